@@ -1,0 +1,61 @@
+"""madcrab: MAD-X lattices, 6-D linear optics, crab and momentum dispersion, IR checks.
+
+Coordinates are ``(x, px, y, py, z, delta)``: ``z > 0`` ahead of the reference particle,
+``delta = dp/p0``. Lengths in m, angles in rad; MAD-X input units (MV, MHz, GeV) on
+element attributes. Crossing angles are half angles unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from .beam import Beam
+from .errors import (
+    LostParticleError,
+    MadcrabError,
+    MadcrabWarning,
+    MadxCycleError,
+    MadxElementError,
+    MadxError,
+    MadxFileError,
+    MadxNameError,
+    MadxSyntaxError,
+    MadxUnsupportedError,
+    MadxWarning,
+    SequenceError,
+    UnstableLatticeError,
+)
+from .lattice import Lattice
+
+__version__ = "0.1.0"
+
+# Public functions live in their layers; import them on first use so that
+# ``import madcrab`` stays fast.
+_LAZY = {
+    "load": "madcrab.madx.interpreter",
+    "loads": "madcrab.madx.interpreter",
+    "twiss": "madcrab.optics.twiss",
+    "write_tfs": "madcrab.optics.tfs",
+    "one_turn_map": "madcrab.optics.maps",
+    "transfer_maps": "madcrab.optics.maps",
+    "dispersion": "madcrab.optics.dispersion",
+    "decoupling_matrix": "madcrab.optics.dispersion",
+    "decoupled_map": "madcrab.optics.dispersion",
+    "check_ir": "madcrab.check",
+    "IRReport": "madcrab.check",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'madcrab' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+__all__ = [
+    "Beam", "Lattice", "LostParticleError", "MadcrabError", "MadcrabWarning",
+    "MadxCycleError", "MadxElementError", "MadxError", "MadxFileError", "MadxNameError",
+    "MadxSyntaxError", "MadxUnsupportedError", "MadxWarning", "SequenceError",
+    "UnstableLatticeError", *_LAZY,
+]

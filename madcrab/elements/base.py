@@ -1,0 +1,133 @@
+"""The element interface every element family implements.
+
+An element knows its parameters (MAD-X attribute names and units, already evaluated to
+numbers), its linear 6x6 map in ``(x, px, y, py, z, delta)`` and its tracking kick.
+It knows nothing about syntax: the interpreter builds elements from evaluated attributes.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import Beam
+
+#: Attributes MAD-X accepts on every element and that carry no physics for madcrab
+#: (aperture, bookkeeping, survey and slicing options). They are kept, never warned about.
+COMMON_ATTRIBUTES: frozenset[str] = frozenset({
+    "l", "at", "from", "apertype", "aperture", "aper_offset", "aper_tol", "aper_vx",
+    "aper_vy", "slot_id", "assembly_id", "mech_sep", "v_pos", "magnet", "kmax", "kmin",
+    "calib", "polarity", "type", "comments", "model", "method", "nst", "thick",
+    "mad8_type", "dx", "dy", "ds", "dphi", "dtheta", "dpsi", "add_angle", "bv",
+    "lrad", "kill_ent_fringe", "kill_exi_fringe", "fringe", "slice", "sequence",
+})
+
+
+class Element:
+    """Base class of all elements.
+
+    Parameters
+    ----------
+    name : str
+        Element name (lower case, as MAD-X prints it).
+    **params
+        Evaluated attributes with MAD-X names and units (``l`` in m, ``k1`` in m^-2,
+        ``angle`` in rad, ``volt`` in MV, ``freq`` in MHz, ``lag`` in units of 2 pi, ...).
+
+    Class attributes
+    ----------------
+    keyword : str
+        The MAD-X base class (``"quadrupole"``), as MAD-X's TWISS ``keyword`` column.
+    aliases : tuple of str
+        Other MAD-X class names handled by the same class (``"hkicker"`` ...).
+    parameters : dict
+        The physics attributes this family accepts, with their MAD-X defaults.
+    """
+
+    keyword: ClassVar[str] = "element"
+    aliases: ClassVar[tuple[str, ...]] = ()
+    parameters: ClassVar[dict[str, object]] = {}
+
+    def __init__(self, name: str, keyword: str | None = None, parent: str | None = None,
+                 **params: object):
+        self.name = name
+        #: the MAD-X class written in the file, when it is an alias (``hkicker``)
+        self.madx_keyword = keyword or self.keyword
+        #: the user-defined class it inherits from (``mb`` for ``mb.a8r1.b1: mb``)
+        self.parent = parent
+        self.l = 0.0
+        for key, default in self.parameters.items():
+            setattr(self, key, list(default) if isinstance(default, list) else default)
+        self.extra: dict[str, object] = {}
+        for key, value in params.items():
+            self.set(key, value)
+
+    # ------------------------------------------------------------------ parameters
+    @classmethod
+    def accepts(cls, attr: str) -> bool:
+        """True when ``attr`` is a MAD-X attribute of this family (or a common one)."""
+        return attr in cls.parameters or attr in COMMON_ATTRIBUTES
+
+    def set(self, attr: str, value: object) -> None:
+        """Set one evaluated attribute; attributes outside :attr:`parameters` are kept
+        in :attr:`extra`."""
+        if attr == "l" or attr in self.parameters:
+            setattr(self, attr, value)
+        else:
+            self.extra[attr] = value
+
+    @property
+    def length(self) -> float:
+        """Path length along the reference orbit [m], the one that sets ``s``."""
+        return float(self.l)
+
+    def params(self) -> dict[str, object]:
+        """The physics attributes and their current values."""
+        out = {"l": self.l}
+        out.update({k: getattr(self, k) for k in self.parameters})
+        return out
+
+    def __repr__(self) -> str:
+        nondefault = {k: v for k, v in self.params().items()
+                      if k == "l" or v != self.parameters.get(k)}
+        body = ", ".join(f"{k}={v!r}" for k, v in nondefault.items())
+        return f"{type(self).__name__}({self.name!r}, {body})"
+
+    # ------------------------------------------------------------------ physics
+    def linear_map(self, beam: Beam, delta: float = 0.0,
+                   orbit: np.ndarray | None = None) -> np.ndarray:
+        """Linear transfer map, a 6x6 array in ``(x, px, y, py, z, delta)``.
+
+        Parameters
+        ----------
+        beam : Beam
+            Reference particle (sets ``beta0``, ``gamma0``, rigidity).
+        delta : float
+            Momentum offset dp/p0 of the particle about which the map is taken.
+        orbit : array of 6, optional
+            Entrance coordinates about which to linearise (closed orbit); ``None`` is
+            the reference orbit (with ``delta`` in its last entry).
+        """
+        raise NotImplementedError(f"{type(self).__name__} has no linear map yet")
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Advance particles in place; ``coords`` has shape ``(6, n)``."""
+        raise NotImplementedError(f"{type(self).__name__} cannot be tracked yet")
+
+
+#: MAD-X class keyword (and aliases) -> element class. Filled by :func:`register`.
+ELEMENT_TYPES: dict[str, type[Element]] = {}
+
+
+def register(cls: type[Element]) -> type[Element]:
+    """Class decorator: make ``cls`` the class of its MAD-X keyword and aliases."""
+    ELEMENT_TYPES[cls.keyword] = cls
+    for alias in cls.aliases:
+        ELEMENT_TYPES[alias] = cls
+    return cls
+
+
+def element_class(keyword: str) -> type[Element] | None:
+    """The element class for a MAD-X base class keyword, or None if unknown."""
+    return ELEMENT_TYPES.get(keyword.lower())

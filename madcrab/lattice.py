@@ -1,0 +1,104 @@
+"""A Lattice: the beam and the ordered elements of one expanded sequence, with ``s``.
+
+The interpreter (:mod:`madcrab.madx.interpreter`) builds it; optics code reads
+``elements`` and ``beam`` only. ``vars`` gives read and write access to the MAD-X
+variables it was built from: setting one re-evaluates every element attribute (and
+position) that depends on it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, MutableMapping
+
+import numpy as np
+import pandas as pd
+
+from .beam import Beam
+from .elements.base import Element
+
+
+class Lattice:
+    """An expanded beam line (drifts included) and its reference particle.
+
+    Parameters
+    ----------
+    elements : list of Element
+        In order along ``s``; implicit drifts included.
+    beam : Beam
+    name : str
+        Sequence (or line) name.
+    vars : MutableMapping, optional
+        The variables of the MAD-X session (see :attr:`vars`).
+    warnings : list of str, optional
+        Warnings raised while building it (also emitted as ``MadxWarning``).
+    """
+
+    def __init__(self, elements: list[Element], beam: Beam | None = None, name: str = "",
+                 vars: MutableMapping | None = None, warnings: list[str] | None = None):
+        self.elements = list(elements)
+        self.beam = beam if beam is not None else Beam()
+        self.name = name
+        self._vars = vars if vars is not None else {}
+        self.warnings = list(warnings or [])
+        self._rebuild = None  # set by the interpreter: callable returning new elements
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def s(self) -> np.ndarray:
+        """``s`` at each element's exit [m], as MAD-X's TWISS ``s`` column."""
+        return np.cumsum([e.length for e in self.elements]) if self.elements else np.zeros(0)
+
+    @property
+    def length(self) -> float:
+        """Total length [m]."""
+        return float(sum(e.length for e in self.elements))
+
+    def table(self) -> pd.DataFrame:
+        """One row per element: ``name keyword s l`` (``s`` at the exit, m) and
+        ``parent`` (the user class it inherits from, if any)."""
+        return pd.DataFrame({
+            "name": [e.name for e in self.elements],
+            "keyword": [e.keyword for e in self.elements],
+            "s": self.s,
+            "l": [e.length for e in self.elements],
+            "parent": [e.parent for e in self.elements],
+        })
+
+    # ------------------------------------------------------------------ access
+    @property
+    def vars(self) -> MutableMapping:
+        """MAD-X variables by lower-case name; assigning re-evaluates what depends on it."""
+        return self._vars
+
+    def __len__(self) -> int:
+        return len(self.elements)
+
+    def __iter__(self) -> Iterator[Element]:
+        return iter(self.elements)
+
+    def __getitem__(self, key: str | int) -> Element:
+        """An element by position or by name (first occurrence; ``"name:2"`` for the
+        second, as in MAD-X tables)."""
+        if isinstance(key, (int, np.integer)):
+            return self.elements[key]
+        return self.elements[self.index(key)]
+
+    def index(self, name: str) -> int:
+        """Index of an element by name (``"name:n"`` for its n-th occurrence)."""
+        name = name.lower()
+        occurrence = 1
+        if ":" in name:
+            base, _, num = name.rpartition(":")
+            if num.isdigit():
+                name, occurrence = base, int(num)
+        count = 0
+        for i, e in enumerate(self.elements):
+            if e.name == name:
+                count += 1
+                if count == occurrence:
+                    return i
+        raise KeyError(f"no element {name!r} (occurrence {occurrence}) in {self.name!r}")
+
+    def __repr__(self) -> str:
+        return (f"<Lattice {self.name!r}: {len(self.elements)} elements, "
+                f"{self.length:.6f} m, {self.beam.particle} {self.beam.energy:g} GeV>")

@@ -1,0 +1,1 @@
+"""MAD-X language: grammar front end (syntax only) and interpreter (values, sequences)."""
