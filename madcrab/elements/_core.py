@@ -1,0 +1,403 @@
+"""Machinery shared by the element families: vectorised maps, caching, tilts, units.
+
+Every family computes its linear maps for *many* elements at once
+(:meth:`MapElement._maps`, numpy arrays of shape ``(n,)`` in, ``(n, 6, 6)`` out), so the
+single-element :meth:`~madcrab.elements.base.Element.linear_map` and the batch
+:func:`linear_maps` used by the optics code share one code path.
+
+MAD-X works in ``(x, px, y, py, t, pt)``; madcrab in ``(x, px, y, py, z, delta)`` with
+``z = beta0 t`` and, to first order, ``delta = pt / beta0`` (``/work/shared/PHYSICS.md``).
+A map ``R`` written in MAD-X's coordinates becomes ``S R S^-1`` with
+``S = diag(1, 1, 1, 1, beta0, 1/beta0)``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import CLIGHT, Beam
+from .base import Element
+
+_EYE6 = np.eye(6)
+
+
+def madx_scaling(beta0: float) -> np.ndarray:
+    """``S = diag(1, 1, 1, 1, beta0, 1/beta0)``: MAD-X ``(t, pt)`` -> madcrab ``(z, delta)``
+    to first order about the reference particle."""
+    return np.diag([1.0, 1.0, 1.0, 1.0, beta0, 1.0 / beta0])
+
+
+def from_madx_map(r: np.ndarray, beta0: float) -> np.ndarray:
+    """A 6x6 (or ``(..., 6, 6)``) map in MAD-X ``(x, px, y, py, t, pt)`` converted to
+    ``(x, px, y, py, z, delta)``: ``S R S^-1``."""
+    s = np.array([1.0, 1.0, 1.0, 1.0, beta0, 1.0 / beta0])
+    return r * s[:, None] / s[None, :]
+
+
+def to_madx_map(m: np.ndarray, beta0: float) -> np.ndarray:
+    """Inverse of :func:`from_madx_map`: ``S^-1 M S``."""
+    s = np.array([1.0, 1.0, 1.0, 1.0, beta0, 1.0 / beta0])
+    return m / s[:, None] * s[None, :]
+
+
+def eye_maps(n: int) -> np.ndarray:
+    """``n`` identity maps, shape ``(n, 6, 6)``."""
+    return np.broadcast_to(_EYE6, (n, 6, 6)).copy()
+
+
+def rotation_maps(angle: np.ndarray) -> np.ndarray:
+    """Maps of a rotation of the transverse frame by ``angle`` [rad] about ``s``:
+    ``x' = x cos + y sin``, ``y' = -x sin + y cos`` (same for the momenta).
+
+    This is MAD-X's SROTATION; an element tilted by ``tilt`` is
+    ``R(-tilt) M R(tilt)``."""
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    m = eye_maps(angle.size)
+    for i in (0, 1):
+        m[:, i, i] = c
+        m[:, i + 2, i + 2] = c
+        m[:, i, i + 2] = s
+        m[:, i + 2, i] = -s
+    return m
+
+
+def tilted(maps: np.ndarray, tilt: np.ndarray) -> np.ndarray:
+    """``R(-tilt) M R(tilt)`` for a batch; untouched where ``tilt == 0``."""
+    tilt = np.asarray(tilt, dtype=float)
+    if not np.any(tilt):
+        return maps
+    r = rotation_maps(tilt)
+    rinv = rotation_maps(-tilt)
+    return rinv @ maps @ r
+
+
+def rotate_coords(coords: np.ndarray, angle: float) -> None:
+    """Rotate the transverse frame of particles ``(6, n)`` in place (see
+    :func:`rotation_maps`)."""
+    if angle == 0.0:
+        return
+    c, s = math.cos(angle), math.sin(angle)
+    x, px, y, py = coords[0].copy(), coords[1].copy(), coords[2].copy(), coords[3].copy()
+    coords[0] = c * x + s * y
+    coords[2] = -s * x + c * y
+    coords[1] = c * px + s * py
+    coords[3] = -s * px + c * py
+
+
+def as_float(value: object, name: str = "value") -> float:
+    """Convert an evaluated attribute to float with a clear error."""
+    from ..errors import MadxElementError
+    if isinstance(value, str):
+        raise MadxElementError(f"attribute {name} must be a number, got the string {value!r}")
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise MadxElementError(f"attribute {name} must be a number, got {value!r}") from None
+
+
+class MapElement(Element):
+    """An element whose linear map is computed by the vectorised :meth:`_maps`.
+
+    Subclasses set :attr:`map_params` (the attributes the map depends on, besides
+    ``l``) and implement :meth:`_maps`. ``linear_map`` caches its result keyed on the
+    beam, ``delta``, ``orbit`` and the current values of :attr:`map_params`, so that
+    changing an attribute (e.g. through ``Lattice.vars``) is always seen.
+    """
+
+    #: attributes (besides ``l``) that enter the linear map
+    map_params: ClassVar[tuple[str, ...]] = ()
+    #: True when the map depends on the entrance orbit (feed-down, RF phase, ...)
+    orbit_dependent: ClassVar[bool] = False
+
+    _mcache: tuple | None = None
+
+    def set(self, attr: str, value: object) -> None:
+        """Set one evaluated attribute, checked against the type of its MAD-X default
+        (numbers, flags, lists of numbers); a wrong type is a
+        :class:`~madcrab.errors.MadxElementError` naming the element and attribute."""
+        if attr == "l" or attr in self.parameters:
+            default = 0.0 if attr == "l" else self.parameters[attr]
+            label = f"{self.name}->{attr}"
+            if isinstance(default, bool):
+                value = bool(as_float(value, label)) if not isinstance(value, bool) else value
+            elif isinstance(default, float):
+                value = as_float(value, label)
+            elif isinstance(default, list):
+                iterable = hasattr(value, "__iter__") and not isinstance(value, str)
+                seq = list(value) if iterable else [value]
+                value = [as_float(v, label) for v in seq]
+        super().set(attr, value)
+
+    # ------------------------------------------------------------------ caching
+    def _param_key(self) -> tuple:
+        vals = [self.l]
+        for k in self.map_params:
+            v = getattr(self, k)
+            vals.append(tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else v)
+        return tuple(vals)
+
+    def linear_map(self, beam: Beam, delta: float = 0.0,
+                   orbit: np.ndarray | None = None) -> np.ndarray:
+        """Linear transfer map, 6x6 in ``(x, px, y, py, z, delta)``.
+
+        Parameters
+        ----------
+        beam : Beam
+            Reference particle (``beta0``, ``gamma0``).
+        delta : float
+            Momentum offset dp/p0 about which to linearise (used when ``orbit`` is None).
+        orbit : array of 6, optional
+            Entrance coordinates about which to linearise; its last entry is the
+            ``delta`` used (the ``delta`` argument is then ignored).
+        """
+        if orbit is not None:
+            orbit = np.asarray(orbit, dtype=float).reshape(6)
+            delta = float(orbit[5])
+            okey = tuple(orbit) if self.orbit_dependent else None
+        else:
+            okey = None
+        key = (beam.mass, beam.energy, beam.charge, float(delta), okey, self._param_key())
+        cache = self._mcache
+        if cache is not None and cache[0] == key:
+            return cache[1].copy()
+        orbits = None
+        if orbit is not None:
+            orbits = orbit[None, :]
+        m = type(self)._maps([self], beam, np.array([float(delta)]), orbits)[0]
+        self._mcache = (key, m)
+        return m.copy()
+
+    @classmethod
+    def _maps(cls, elems: list, beam: Beam, delta: np.ndarray,
+              orbits: np.ndarray | None) -> np.ndarray:
+        """Maps of ``elems`` (all of this class), ``(n, 6, 6)``; ``delta`` shape
+        ``(n,)``; ``orbits`` ``(n, 6)`` entrance orbits or None (reference orbit)."""
+        raise NotImplementedError(f"{cls.__name__} has no linear map yet")
+
+    @staticmethod
+    def _gather(elems: list, names: tuple[str, ...] | list[str]) -> dict[str, np.ndarray]:
+        """Attribute arrays ``(n,)`` of float for a batch of elements."""
+        return {k: np.array([float(getattr(e, k)) for e in elems]) for k in names}
+
+
+def linear_maps(elements: list[Element], beam: Beam, delta: float | np.ndarray = 0.0,
+                orbits: np.ndarray | None = None) -> np.ndarray:
+    """Linear maps of many elements at once, ``(n, 6, 6)`` in ``(x, px, y, py, z, delta)``.
+
+    Elements are grouped by class and each family computes its maps vectorised, so a
+    13,000-element ring takes a few tens of ms.
+
+    Parameters
+    ----------
+    elements : list of Element
+    beam : Beam
+    delta : float or array (n,)
+        Momentum offset dp/p0 about which to linearise (ignored where ``orbits`` given).
+    orbits : array (n, 6), optional
+        Entrance orbit of each element (``orbits[:, 5]`` is then the delta used).
+    """
+    n = len(elements)
+    out = np.empty((n, 6, 6))
+    if orbits is not None:
+        orbits = np.asarray(orbits, dtype=float).reshape(n, 6)
+        deltas = orbits[:, 5].copy()
+    else:
+        deltas = np.broadcast_to(np.asarray(delta, dtype=float), (n,)).copy()
+    groups: dict[type, list[int]] = {}
+    for i, e in enumerate(elements):
+        groups.setdefault(type(e), []).append(i)
+    for cls, idx in groups.items():
+        elems = [elements[i] for i in idx]
+        ia = np.array(idx)
+        if issubclass(cls, MapElement):
+            sub = None if orbits is None else orbits[ia]
+            out[ia] = cls._maps(elems, beam, deltas[ia], sub)
+        else:
+            for j, e in zip(ia, elems, strict=True):
+                orb = None if orbits is None else orbits[j]
+                out[j] = e.linear_map(beam, float(deltas[j]), orb)
+    return out
+
+
+def kc_of(freq_mhz: float, beam: Beam) -> float:
+    """RF wave number ``k = 2 pi f / (beta0 c)`` [1/m] for ``freq`` in MHz."""
+    return 2.0 * math.pi * freq_mhz * 1e6 / (beam.beta0 * CLIGHT)
+
+
+# --------------------------------------------------------------------------- thick bodies
+#: imaginary step of the complex-step derivative d/ddelta (exact to machine precision)
+CSTEP = 1e-30
+
+
+def beta_ratio(beam: Beam, delta: np.ndarray) -> np.ndarray:
+    """``beta0 / beta(delta)`` of a particle with momentum ``p0 (1 + delta)``; accepts
+    complex ``delta`` (complex-step derivatives)."""
+    p = 1.0 + delta
+    bg0 = beam.beta * beam.gamma
+    return beam.beta * np.sqrt(p * p + 1.0 / (bg0 * bg0)) / p
+
+
+def drift_factor(beam: Beam, delta: np.ndarray | float) -> np.ndarray:
+    """``dz/ddelta`` per metre of drift at momentum offset ``delta``,
+    ``beta0 m^2 p0 / (P^2 E)`` = ``-d(beta0/beta)/ddelta`` (``1/gamma0^2`` at
+    ``delta = 0``; MAD-X's ``1/(beta0 gamma0)^2`` in ``(t, pt)``)."""
+    delta = np.asarray(delta, dtype=float)
+    p = 1.0 + delta
+    bg0 = beam.beta * beam.gamma
+    e = np.sqrt(p * p + 1.0 / (bg0 * bg0))     # E / (p0 c)
+    return beam.beta / (bg0 * bg0) / (p * p * e)
+
+
+def focus_functions(k: np.ndarray, length: np.ndarray):
+    """``C, S, D, F`` of the focusing equation ``u'' = -k u`` over ``length``:
+    ``C = cos(sqrt(k) l)``, ``S = sin(sqrt(k) l)/sqrt(k)``, ``D = (1 - C)/k``,
+    ``F = (l - S)/k`` (MAD-X's tmfoc), any sign of ``k``, real or complex. A series
+    is used for ``|k l^2| < 1e-2`` (accurate to ~1e-17, unlike MAD-X's tmsect series
+    which is truncated and off by up to ~1e-9 there)."""
+    k = np.asarray(k)
+    length = np.asarray(length, dtype=float)
+    u = k * length * length
+    small = np.abs(u) < 1e-2
+    if np.all(small):
+        return _focus_series(u, length)
+    with np.errstate(all="ignore"):
+        if np.iscomplexobj(k):
+            sq = np.sqrt(k)
+            c_b = np.cos(sq * length)
+            s_b = np.sin(sq * length) / sq
+        else:
+            sq = np.sqrt(np.abs(k))
+            a = sq * length
+            pos = k > 0
+            c_b = np.where(pos, np.cos(a), np.cosh(a))
+            s_b = np.where(pos, np.sin(a), np.sinh(a)) / sq
+        d_b = (1.0 - c_b) / k
+        f_b = (length - s_b) / k
+    if not np.any(small):
+        return c_b, s_b, d_b, f_b
+    c_s, s_s, d_s, f_s = _focus_series(u, length)
+    return (np.where(small, c_s, c_b), np.where(small, s_s, s_b),
+            np.where(small, d_s, d_b), np.where(small, f_s, f_b))
+
+
+def _focus_series(u, length):
+    """Series of :func:`focus_functions` in ``u = k l^2`` (to ``u^5``)."""
+    c = 1 - u / 2 * (1 - u / 12 * (1 - u / 30 * (1 - u / 56 * (1 - u / 90))))
+    s = length * (1 - u / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72 * (1 - u / 110)))))
+    d = length**2 / 2 * (1 - u / 12 * (1 - u / 30 * (1 - u / 56 * (1 - u / 90))))
+    f = length**3 / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72 * (1 - u / 110))))
+    return c, s, d, f
+
+
+def integral_s2(k: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """``int_0^l S(s)^2 ds = 2 F(4k, l)`` (``S``, ``F`` of :func:`focus_functions`)."""
+    return 2.0 * focus_functions(4.0 * np.asarray(k), length)[3]
+
+
+_BODY_CACHE: dict = {}
+
+
+def _body_coefficients(length, h, k0, k1, beam: Beam, d):
+    """Focusing coefficients of :func:`thick_linear_transfer` at momentum offsets ``d``;
+    cached for real scalar parameters (tracking the same particles again, as a
+    closed-orbit search does, reuses them)."""
+    key = None
+    if not np.iscomplexobj(d) and np.ndim(length) == 0:
+        key = (float(length), float(h), float(k0), float(k1), beam.mass, beam.energy,
+               np.asarray(d).tobytes())
+        hit = _BODY_CACHE.get(key)
+        if hit is not None:
+            return hit
+    p = 1.0 + d
+    kx = (h * k0 + k1) / p
+    ky = -k1 / p
+    b = h - k0 / p
+    cx, sx, dx, fx = focus_functions(kx, length)
+    cy, sy, _, _ = focus_functions(ky, length)
+    isx = integral_s2(kx, length)
+    isy = integral_s2(ky, length)
+    br = beta_ratio(beam, d)
+    out = (p, kx, ky, b, cx, sx, dx, fx, cy, sy, isx, isy, br)
+    if key is not None:
+        if len(_BODY_CACHE) > 200_000:
+            _BODY_CACHE.clear()
+        _BODY_CACHE[key] = out
+    return out
+
+
+def thick_linear_transfer(coords: np.ndarray, length, h, k0, k1, beam: Beam) -> np.ndarray:
+    """Exit coordinates ``(6, n)`` of particles ``coords`` (real or complex) through
+    sector-bend/quadrupole bodies (no edges, no tilt), each particle at its own ``delta``.
+
+    Model (the expanded Hamiltonian of MAD-X's TRANSPORT maps, linear in the transverse
+    coordinates, exact in ``delta``), with ``P = 1 + delta``::
+
+        x' = px / P,  px' = (P h - k0) - (h k0 + k1) x,
+        y' = py / P,  py' = k1 y,
+        z' = 1 - (beta0/beta(delta)) (1 + h x + (x'^2 + y'^2) / 2),
+
+    solved exactly (``int x'^2 ds`` in closed form: ``C^2 + k S^2 = 1``,
+    ``int C S = S(l)^2 / 2``, ``int S^2 = 2 F(4k)``).
+
+    Parameters
+    ----------
+    length, h, k0, k1 : float or arrays (n,)
+        Arc length [m], curvature of the reference orbit [1/m], dipole field
+        ``k0 = B / (B rho)`` [1/m] and gradient ``k1`` [1/m^2], normalised to ``p0``.
+    """
+    x0, px0, y0, py0, z0, d = coords
+    p, kx, ky, b, cx, sx, dx, fx, cy, sy, isx, isy, br = _body_coefficients(
+        length, h, k0, k1, beam, d)
+    xp0, yp0 = px0 / p, py0 / p
+    x1 = cx * x0 + sx * xp0 + b * dx
+    xp1 = -kx * sx * x0 + cx * xp0 + b * sx
+    y1 = cy * y0 + sy * yp0
+    yp1 = -ky * sy * y0 + cy * yp0
+    int_x = sx * x0 + dx * xp0 + b * fx
+    ax, bx_ = xp0, b - kx * x0
+    ay, by_ = yp0, -ky * y0
+    int_p2 = (ax * ax * (length - kx * isx) + ax * bx_ * sx * sx + bx_ * bx_ * isx
+              + ay * ay * (length - ky * isy) + ay * by_ * sy * sy + by_ * by_ * isy)
+    z1 = z0 + length * (1.0 - br) - br * (h * int_x + 0.5 * int_p2)
+    return np.stack([x1, p * xp1, y1, p * yp1, z1, d + 0.0 * x1])
+
+
+def complex_step_jacobian(transfer, orbits: np.ndarray) -> np.ndarray:
+    """Jacobians ``(n, 6, 6)`` of ``transfer((6, n) complex) -> (6, n)`` at ``orbits``
+    ``(n, 6)``, by complex steps (exact to rounding for analytic ``transfer``)."""
+    n = orbits.shape[0]
+    base = orbits.T.astype(complex)
+    m = np.empty((n, 6, 6))
+    for j in range(6):
+        c = base.copy()
+        c[j] += 1j * CSTEP
+        m[:, :, j] = (transfer(c).imag / CSTEP).T
+    return m
+
+
+def thick_linear_maps(length: np.ndarray, h: np.ndarray, k0: np.ndarray, k1: np.ndarray,
+                      beam: Beam, delta: np.ndarray,
+                      orbits: np.ndarray | None = None) -> np.ndarray:
+    """Linear maps ``(n, 6, 6)``: the exact Jacobian of :func:`thick_linear_transfer`
+    about ``orbits`` (entrance, ``(n, 6)``; default on axis at ``delta``). At
+    ``delta = 0``, ``k0 = h`` and on axis this is MAD-X's tmsect/qdbody in
+    ``(x, px, y, py, z, delta)``."""
+    length = np.asarray(length, dtype=float)
+    n = length.size
+    if orbits is None:
+        orbits = np.zeros((n, 6))
+        orbits[:, 5] = delta
+    return complex_step_jacobian(
+        lambda c: thick_linear_transfer(c, length, h, k0, k1, beam), np.asarray(orbits))
+
+
+def thick_linear_track(coords: np.ndarray, length: float, h: float, k0: float, k1: float,
+                       beam: Beam) -> None:
+    """Track particles ``(6, n)`` in place with :func:`thick_linear_transfer`."""
+    if length == 0.0:
+        return
+    coords[:] = thick_linear_transfer(coords, length, h, k0, k1, beam)

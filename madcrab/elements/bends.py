@@ -1,0 +1,284 @@
+"""Dipoles: SBEND, RBEND (as MAD-X converts it) and the thin DIPEDGE.
+
+The body is MAD-X's tmsect (sector bend with gradient), the edges MAD-X's tmfrng:
+``Delta px = h tan(e) x``, ``Delta py = -h tan(psi) y`` with the fringe-field
+correction ``psi = e - 2 h hgap fint sec(e) (1 + sin^2 e)``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import Beam
+from ..errors import MadcrabWarning
+from ._core import (
+    MapElement,
+    beta_ratio,
+    eye_maps,
+    rotate_coords,
+    rotation_maps,
+    thick_linear_maps,
+    thick_linear_track,
+    to_madx_map,
+)
+from ._core import tilted as _tilted
+from .base import register
+
+_BEND_PARAMS: dict[str, object] = {
+    "angle": 0.0, "tilt": 0.0, "k0": 0.0, "k0s": 0.0, "k1": 0.0, "k1s": 0.0, "k2": 0.0,
+    "k2s": 0.0, "k3": 0.0, "k3s": 0.0, "e1": 0.0, "e2": 0.0, "h1": 0.0, "h2": 0.0,
+    "fint": 0.0, "fintx": -1.0, "hgap": 0.0, "ktap": 0.0,
+}
+
+
+def edge_angle_psi(h_k, e, hgap, fint):
+    """MAD-X's vertical edge angle with the fringe-field correction (tmfrng, SLAC-75):
+    ``psi = e - 2 h hgap fint sec(e) (1 + sin(e)^2)``."""
+    corr = 2.0 * h_k * hgap * fint
+    return e - corr / np.cos(e) * (1.0 + np.sin(e) ** 2)
+
+
+def edge_maps(h_k, e, hgap, fint) -> np.ndarray:
+    """Thin edge maps ``(n, 6, 6)``: ``R21 = h tan(e)``, ``R43 = -h tan(psi)``."""
+    h_k = np.asarray(h_k, dtype=float)
+    m = eye_maps(h_k.size)
+    m[:, 1, 0] = h_k * np.tan(e)
+    m[:, 3, 2] = -h_k * np.tan(edge_angle_psi(h_k, e, hgap, fint))
+    return m
+
+
+def edge_track(coords: np.ndarray, h_k: float, e: float, hgap: float, fint: float) -> None:
+    """Thin edge kick (linear, independent of ``delta`` since ``px`` is normalised to
+    ``p0``)."""
+    if h_k == 0.0:
+        return
+    psi = float(edge_angle_psi(h_k, e, hgap, fint))
+    coords[1] += h_k * math.tan(e) * coords[0]
+    coords[3] -= h_k * math.tan(psi) * coords[2]
+
+
+@register
+class SBend(MapElement):
+    """MAD-X SBEND: ``angle`` [rad] over the arc length ``l``, ``k0`` (field, default
+    ``angle/l``), ``k1``, ``e1``, ``e2``, ``h1``, ``h2``, ``fint``, ``fintx`` (negative,
+    the default, means "same as fint", as MAD-X), ``hgap`` [m], ``tilt``.
+
+    About a non-zero transverse orbit the map gets MAD-X's second-order feed-down
+    ``2 TE . X`` (tmsect with ``k2``, tmfrng with ``h1``, ``h2``), so that the optics
+    about a crossing-angle orbit are MAD-X's; tracking stays linear in the transverse
+    coordinates (its Jacobian lacks these terms, of order ``h x l``).
+
+    MAD-X's TWISS ignores ``k1s`` on a bend (tmbend does not pass it to tmsect);
+    madcrab does the same and warns. ``h1``, ``h2`` are second order only.
+    Off momentum: exact linearisation of the expanded Hamiltonian (see
+    :func:`~madcrab.elements._core.thick_linear_maps`), edges independent of ``delta``.
+    """
+
+    keyword = "sbend"
+    parameters: ClassVar[dict[str, object]] = dict(_BEND_PARAMS)
+    map_params: ClassVar[tuple[str, ...]] = (
+        "angle", "tilt", "k0", "k1", "k1s", "k2", "e1", "e2", "h1", "h2", "fint", "fintx",
+        "hgap", "ktap")
+    orbit_dependent = True
+    #: off momentum, use MAD-X's TWISS model of the bend's transverse map (its strengths
+    #: at k/(1+delta) with first-order dipole-error terms, and edges whose x'-kick does
+    #: not scale with 1/(1+delta)), so that chromaticities are MAD-X's; False: the exact
+    #: linearisation of madcrab's expanded Hamiltonian
+    madx_chromatic: ClassVar[bool] = True
+    _warned_k1s = False
+
+    def _edge_angles(self) -> tuple[float, float]:
+        return float(self.e1), float(self.e2)
+
+    def _kill(self) -> tuple[bool, bool]:
+        return (bool(self.extra.get("kill_ent_fringe", False)),
+                bool(self.extra.get("kill_exi_fringe", False)))
+
+    def _geometry(self):
+        """``(l, h, k0, k1, fintx)`` as MAD-X's tmbend uses them."""
+        length = self.length
+        a = float(self.angle)
+        h = a / length if length else 0.0
+        k0 = float(self.k0) if float(self.k0) != 0.0 else h
+        k1 = float(self.k1) * (1 + float(self.ktap))
+        fintx = float(self.fintx)
+        if fintx < 0:
+            fintx = float(self.fint)
+        if self.k1s and not self._warned_k1s:
+            warnings.warn(f"{self.name}: K1S on a bend is ignored (as by MAD-X's TWISS)",
+                          MadcrabWarning, stacklevel=3)
+            self._warned_k1s = True
+        return length, h, k0, k1, fintx
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        n = len(elems)
+        geo = np.array([e._geometry() for e in elems]).reshape(n, 5)
+        length, h, k0, k1, fintx = geo.T
+        e12 = np.array([e._edge_angles() for e in elems]).reshape(n, 2)
+        p = cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h2"))
+        kill = np.array([e._kill() for e in elems]).reshape(n, 2)
+        tilt = p["tilt"]
+        ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], p["hgap"], p["fint"])
+        exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], p["hgap"], fintx)
+        body = thick_linear_maps(length, h, k0, k1, beam, delta)
+        m = exi @ body @ ent
+        off = np.asarray(delta, dtype=float) != 0.0
+        if cls.madx_chromatic and np.any(off):
+            m[off] = cls._madx_off_momentum(m[off], length[off], h[off], k0[off], k1[off],
+                                            p["k2"][off], e12[off], p["hgap"][off],
+                                            p["fint"][off], fintx[off], kill[off], beam,
+                                            np.asarray(delta, dtype=float)[off], p["h2"][off])
+        m = _tilted(m, tilt)
+        if orbits is not None:
+            moving = np.any(orbits[:, :4] != 0.0, axis=1) & (length != 0.0)
+            if np.any(moving):
+                m[moving] += cls._orbit_feed_down(
+                    [e for e, mv in zip(elems, moving, strict=True) if mv], beam,
+                    orbits[moving])
+        zero_len = length == 0.0
+        if np.any(zero_len):
+            m[zero_len] = np.eye(6)
+        return m
+
+    @staticmethod
+    def _madx_off_momentum(m, length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, beam,
+                           delta, h2) -> np.ndarray:
+        """Off momentum, MAD-X's TWISS model of the bend (``madx_chromatic``): its
+        transverse 4x4 (tmsect at ``k1/(1+delta)`` with the first-order ``dh`` terms;
+        edges ``Delta x' = h tan(e) x`` independent of ``delta``), carried to
+        ``px = (1+delta) x'``; the delta column is madcrab's and the z row follows from
+        symplecticity in ``(z, p_z)``."""
+        from ._bend2 import fringe_te, madx_offmomentum_transverse
+        from ._core import focus_functions
+        n = len(length)
+        body = madx_offmomentum_transverse(length, h, k0, k1, k2, delta)
+        hk_ent = np.where(kill[:, 0], 0.0, k0)
+        hk_exi = np.where(kill[:, 1], 0.0, k0)
+        fe = edge_maps(hk_ent, e12[:, 0], hgap, fint)[:, :4, :4]
+        fx = edge_maps(hk_exi, e12[:, 1], hgap, fintx)[:, :4, :4]
+        # MAD-X (tmcat1) feeds the body's off-momentum exit orbit (x, x') = -dh (D, S)
+        # into the exit fringe's second-order terms (even for e2 = 0: its curvature term)
+        p = 1.0 + delta
+        dh = (k0 - h - h * delta) / p
+        _, sx, dx, _ = focus_functions(h * h + k1 / p, length)
+        ea = np.zeros((n, 4))
+        ea[:, 0] = -dh * dx
+        ea[:, 1] = -dh * sx
+        t_exi = fringe_te(hk_exi, k1 / p, e12[:, 1], h2, -1.0)[:, :4, :4, :4]
+        es = np.einsum("nisk,ns->nik", t_exi, ea)
+        a = (fx + 2.0 * es) @ body @ fe
+        p = 1.0 + delta
+        t = np.stack([np.ones(n), 1 / p, np.ones(n), 1 / p], axis=1)
+        a = a * t[:, None, :] / t[:, :, None]          # T^-1 A T
+        out = m.copy()
+        out[:, :4, :4] = a
+        g = 1.0 / beta_ratio(beam, delta)               # dp_z/ddelta = beta/beta0
+        d = out[:, :4, 5] / g[:, None]
+        j4 = np.kron(np.eye(2), np.array([[0.0, 1.0], [-1.0, 0.0]]))
+        out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, j4, a)
+        return out
+
+    @classmethod
+    def _orbit_feed_down(cls, elems, beam, orbits) -> np.ndarray:
+        """``2 TE . X`` of the transverse orbit ``X``: MAD-X's second-order bend map
+        (fringe, tmsect body with ``k2``, fringe; tilted), as its TWISS adds it (tmtrak).
+        Taken on momentum; in madcrab's coordinates."""
+        from ._bend2 import compose2, fringe_te, rotate_te, sector_te
+        n = len(elems)
+        geo = np.array([e._geometry() for e in elems]).reshape(n, 5)
+        length, h, k0, k1, fintx = geo.T
+        e12 = np.array([e._edge_angles() for e in elems]).reshape(n, 2)
+        p = cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h1", "h2"))
+        kill = np.array([e._kill() for e in elems]).reshape(n, 2)
+        zero = np.zeros(n)
+        body = to_madx_map(thick_linear_maps(length, h, k0, k1, beam, zero), beam.beta)
+        ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], p["hgap"], p["fint"])
+        exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], p["hgap"], fintx)
+        t_ent = fringe_te(np.where(kill[:, 0], 0.0, k0), k1, e12[:, 0], p["h1"], 1.0)
+        t_exi = fringe_te(np.where(kill[:, 1], 0.0, k0), k1, e12[:, 1], p["h2"], -1.0)
+        t_body = sector_te(length, h, k1, p["k2"], beam.beta, beam.gamma)
+        r, t = compose2(ent, t_ent, body, t_body)
+        r, t = compose2(r, t, exi, t_exi)
+        t = rotate_te(t, rotation_maps(p["tilt"]), rotation_maps(-p["tilt"]))
+        sc = np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
+        t = t * sc[None, :, None, None] / sc[None, None, :, None] / sc[None, None, None, :]
+        return 2.0 * np.einsum("nijl,nl->nij", t[..., :4], orbits[:, :4])
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Edges (thin, linear) and the exact linear body at each particle's ``delta``,
+        in the tilted frame."""
+        length, h, k0, k1, fintx = self._geometry()
+        if length == 0.0:
+            return
+        e1, e2 = self._edge_angles()
+        kill_ent, kill_exi = self._kill()
+        tilt = float(self.tilt)
+        rotate_coords(coords, tilt)
+        if not kill_ent:
+            edge_track(coords, k0, e1, float(self.hgap), float(self.fint))
+        thick_linear_track(coords, length, h, k0, k1, beam)
+        if not kill_exi:
+            edge_track(coords, k0, e2, float(self.hgap), fintx)
+        rotate_coords(coords, -tilt)
+
+
+@register
+class RBend(SBend):
+    """MAD-X RBEND, converted as MAD-X does: a sector bend with ``e1 + angle/2``,
+    ``e2 + angle/2``; with ``rbarc`` (MAD-X's default ``option, rbarc``) the given ``l``
+    is the chord and the arc length is ``l * (angle/2) / sin(angle/2)``."""
+
+    keyword = "rbend"
+    parameters: ClassVar[dict[str, object]] = {**_BEND_PARAMS, "rbarc": True}
+    map_params: ClassVar[tuple[str, ...]] = (*SBend.map_params, "rbarc")
+
+    @property
+    def length(self) -> float:
+        """Arc length [m] (the path length that sets ``s``)."""
+        a = float(self.angle)
+        if self.rbarc and a != 0.0:
+            return float(self.l) * 0.5 * a / math.sin(0.5 * a)
+        return float(self.l)
+
+    def _edge_angles(self) -> tuple[float, float]:
+        a = float(self.angle)
+        return float(self.e1) + 0.5 * a, float(self.e2) + 0.5 * a
+
+
+@register
+class DipEdge(MapElement):
+    """MAD-X DIPEDGE: thin edge of curvature ``h`` [1/m], angle ``e1``, fringe ``fint``,
+    ``hgap`` [m], ``tilt`` (tmdpdg)."""
+
+    keyword = "dipedge"
+    parameters: ClassVar[dict[str, object]] = {"h": 0.0, "e1": 0.0, "fint": 0.0,
+                                               "hgap": 0.0, "tilt": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("h", "e1", "fint", "hgap", "tilt")
+
+    @property
+    def length(self) -> float:
+        """A DIPEDGE is thin."""
+        return 0.0
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        p = cls._gather(elems, ("h", "e1", "fint", "hgap", "tilt"))
+        m = edge_maps(p["h"], p["e1"], p["hgap"], p["fint"])
+        if SBend.madx_chromatic:
+            # MAD-X: the x' kick h tan(e) x does not scale with 1/(1+delta)
+            pfac = 1.0 + np.asarray(delta, dtype=float)
+            m[:, 1, 0] *= pfac
+            m[:, 3, 2] *= pfac
+        return _tilted(m, p["tilt"])
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Thin linear edge kick in the tilted frame."""
+        tilt = float(self.tilt)
+        rotate_coords(coords, tilt)
+        edge_track(coords, float(self.h), float(self.e1), float(self.hgap), float(self.fint))
+        rotate_coords(coords, -tilt)

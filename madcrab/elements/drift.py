@@ -1,0 +1,142 @@
+"""Field-free elements: DRIFT, MARKER, monitors, instruments, placeholders, collimators
+and BEAMBEAM (a marker for madcrab's optics)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import Beam
+from ._core import MapElement, beta_ratio, drift_factor, eye_maps
+from .base import register
+
+
+def drift_maps(length: np.ndarray, beam: Beam, delta: np.ndarray,
+               px: np.ndarray | None = None, py: np.ndarray | None = None) -> np.ndarray:
+    """Linear maps of drifts of ``length`` [m] about momentum offset ``delta`` (and
+    transverse momenta ``px``, ``py`` of the orbit, default 0): the Jacobian of
+    :func:`drift_track`.
+
+    Expanded (paraxial) Hamiltonian, MAD-X's TWISS model (tmdrf): ``x' = px/(1+delta)``;
+    ``r56 = l / gamma0^2`` on momentum (MAD-X ``l / (beta0 gamma0)^2`` in ``(t, pt)``),
+    off momentum ``l beta0 m^2 / (P^2 E)`` at ``P = p0 (1 + delta)``. About an orbit
+    with ``px != 0`` the ``z`` row gets the terms MAD-X adds from its second-order map.
+    """
+    length = np.asarray(length, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    p = 1.0 + delta
+    m = eye_maps(length.size)
+    m[:, 0, 1] = length / p
+    m[:, 2, 3] = m[:, 0, 1]
+    fac = drift_factor(beam, delta)
+    m[:, 4, 5] = length * fac
+    if px is not None or py is not None:
+        px = np.zeros_like(length) if px is None else np.asarray(px, dtype=float)
+        py = np.zeros_like(length) if py is None else np.asarray(py, dtype=float)
+        br = beta_ratio(beam, delta)
+        p2 = px * px + py * py
+        m[:, 0, 5] = -length * px / p**2
+        m[:, 2, 5] = -length * py / p**2
+        m[:, 4, 1] = -length * px * br / p**2
+        m[:, 4, 3] = -length * py * br / p**2
+        m[:, 4, 5] += length * p2 * br / p**3 + 0.5 * length * p2 / p**2 * fac
+    return m
+
+
+def drift_track(coords: np.ndarray, length: float, beam: Beam) -> None:
+    """Expanded-Hamiltonian drift of particles ``(6, n)`` in place (the model of
+    :func:`drift_maps`, exact in that model): ``x += l px/(1+delta)`` and
+    ``z += l (1 - beta0/beta(delta)) - l (px^2+py^2)/(2 (1+delta)^2)``."""
+    if length == 0.0:
+        return
+    d = coords[5]
+    opd = 1.0 + d
+    xp = coords[1] / opd
+    yp = coords[3] / opd
+    coords[0] += length * xp
+    coords[2] += length * yp
+    bg0 = beam.beta * beam.gamma
+    e = np.sqrt(opd * opd + 1.0 / (bg0 * bg0))     # E / (p0 c)
+    beta_ratio = beam.beta * e / opd               # beta0 / beta
+    coords[4] += length * (1.0 - beta_ratio) - 0.5 * length * (xp * xp + yp * yp) * beta_ratio
+
+
+class _FieldFree(MapElement):
+    """A drift of length ``l`` (zero length: identity)."""
+
+    map_params: ClassVar[tuple[str, ...]] = ()
+    orbit_dependent = True
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        length = np.array([float(e.l) for e in elems])
+        if orbits is None:
+            return drift_maps(length, beam, delta)
+        return drift_maps(length, beam, delta, orbits[:, 1], orbits[:, 3])
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Drift of length ``l`` (see :func:`drift_track`)."""
+        drift_track(coords, float(self.l), beam)
+
+
+@register
+class Drift(_FieldFree):
+    """MAD-X DRIFT: a field-free straight section of length ``l`` [m]."""
+
+    keyword = "drift"
+    parameters: ClassVar[dict[str, object]] = {}
+
+
+@register
+class Marker(_FieldFree):
+    """MAD-X MARKER: zero length, identity map."""
+
+    keyword = "marker"
+    parameters: ClassVar[dict[str, object]] = {}
+
+    @property
+    def length(self) -> float:
+        """Markers have zero length (MAD-X ignores ``l`` on them)."""
+        return 0.0
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        return eye_maps(len(elems))
+
+    orbit_dependent = False
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Nothing happens at a marker."""
+
+
+@register
+class Monitor(_FieldFree):
+    """MAD-X MONITOR, HMONITOR, VMONITOR, INSTRUMENT, PLACEHOLDER: a drift of length ``l``."""
+
+    keyword = "monitor"
+    aliases = ("hmonitor", "vmonitor", "instrument", "placeholder", "blmonitor")
+    parameters: ClassVar[dict[str, object]] = {}
+
+
+@register
+class Collimator(_FieldFree):
+    """MAD-X COLLIMATOR, RCOLLIMATOR, ECOLLIMATOR: a drift of length ``l`` (apertures are
+    kept as common attributes)."""
+
+    keyword = "collimator"
+    aliases = ("rcollimator", "ecollimator")
+    parameters: ClassVar[dict[str, object]] = {"xsize": 0.0, "ysize": 0.0}
+
+
+@register
+class BeamBeam(Marker):
+    """MAD-X BEAMBEAM: a marker for madcrab's optics (MAD-X's TWISS applies the
+    beam-beam kick only with ``option, bborbit``; madcrab's beam-beam lives in
+    :mod:`madcrab.beambeam`)."""
+
+    keyword = "beambeam"
+    parameters: ClassVar[dict[str, object]] = {
+        "sigx": 1.0, "sigy": 1.0, "xma": 0.0, "yma": 0.0, "charge": 1.0, "bbshape": 1.0,
+        "width": 1.0, "bbdir": -1.0,
+    }

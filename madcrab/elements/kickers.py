@@ -1,0 +1,69 @@
+"""Orbit correctors: KICKER, HKICKER, VKICKER, TKICKER (MAD-X's tmcorr).
+
+A kick of ``hkick`` [rad] adds ``hkick`` to ``px`` (normalised to ``p0``, so the angle of
+a particle with ``delta`` changes by ``hkick/(1+delta)``, as MAD-X's ``kick/(1+deltap)``);
+a thick corrector kicks half at each end of a drift. HKICKER and VKICKER use ``kick``,
+KICKER and TKICKER ``hkick`` and ``vkick``. ``tilt`` turns the kick vector by ``tilt``.
+The linear map is the drift's, about the orbit inside the element (the z-row terms of a
+kicked orbit, as MAD-X's TWISS gets them from its second-order drift map).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import Beam
+from ._core import MapElement
+from .base import register
+from .drift import drift_maps, drift_track
+
+
+@register
+class Kicker(MapElement):
+    """MAD-X KICKER/HKICKER/VKICKER/TKICKER (see the module docstring)."""
+
+    keyword = "kicker"
+    aliases = ("hkicker", "vkicker", "tkicker")
+    parameters: ClassVar[dict[str, object]] = {"hkick": 0.0, "vkick": 0.0, "kick": 0.0,
+                                               "tilt": 0.0, "sinkick": 0.0, "sinpeak": 0.0,
+                                               "sintune": 0.0, "sinphase": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick", "tilt")
+    orbit_dependent = True
+
+    def kicks(self) -> tuple[float, float]:
+        """``(Delta px, Delta py)`` of the whole corrector [rad], tilt applied."""
+        kw = self.madx_keyword.lower()
+        if kw == "hkicker":
+            xk, yk = float(self.kick), 0.0
+        elif kw == "vkicker":
+            xk, yk = 0.0, float(self.kick)
+        else:
+            xk, yk = float(self.hkick), float(self.vkick)
+        t = float(self.tilt)
+        if t:
+            c, s = math.cos(t), math.sin(t)
+            xk, yk = xk * c - yk * s, xk * s + yk * c
+        return xk, yk
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        length = np.array([float(e.l) for e in elems])
+        k = np.array([e.kicks() for e in elems]).reshape(len(elems), 2)
+        px = 0.5 * k[:, 0]
+        py = 0.5 * k[:, 1]
+        if orbits is not None:
+            px = px + orbits[:, 1]
+            py = py + orbits[:, 3]
+        return drift_maps(length, beam, delta, px, py)
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Half kick, drift, half kick."""
+        xk, yk = self.kicks()
+        coords[1] += 0.5 * xk
+        coords[3] += 0.5 * yk
+        drift_track(coords, float(self.l), beam)
+        coords[1] += 0.5 * xk
+        coords[3] += 0.5 * yk

@@ -1,0 +1,407 @@
+"""Straight magnets: QUADRUPOLE, SEXTUPOLE, OCTUPOLE, thin MULTIPOLE, SOLENOID.
+
+Strengths are MAD-X's, normalised to the reference momentum ``p0``; a particle with
+momentum offset ``delta`` feels ``k / (1 + delta)`` (in ``x' = px / (1 + delta)``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import Beam
+from ._core import (
+    MapElement,
+    beta_ratio,
+    complex_step_jacobian,
+    drift_factor,
+    eye_maps,
+    rotate_coords,
+    thick_linear_maps,
+    thick_linear_track,
+    tilted,
+)
+from .base import register
+from .drift import drift_maps, drift_track
+
+
+def skew_to_tilt(k: np.ndarray, ks: np.ndarray, tilt: np.ndarray, order: int):
+    """MAD-X's combination of a normal strength ``k`` and a skew ``ks`` of multipole
+    ``order`` (1 quadrupole, 2 sextupole, 3 octupole) into one strength and a tilt:
+    ``tilt' = tilt - atan2(ks, k) / (order + 1)``, ``k' = hypot(k, ks)`` where ``ks != 0``
+    (tmquad, tmsext, tmoct)."""
+    k = np.asarray(k, dtype=float)
+    ks = np.asarray(ks, dtype=float)
+    tilt = np.asarray(tilt, dtype=float)
+    has = ks != 0.0
+    tilt = np.where(has, tilt - np.arctan2(ks, k) / (order + 1), tilt)
+    k = np.where(has, np.hypot(k, ks), k)
+    return k, tilt
+
+
+def orbit_in_frame(orbits: np.ndarray | None, tilt: np.ndarray, n: int) -> np.ndarray:
+    """Entrance orbits ``(n, 6)`` expressed in the tilted element frame."""
+    if orbits is None:
+        return np.zeros((n, 6))
+    o = np.array(orbits, dtype=float, copy=True)
+    c, s = np.cos(tilt), np.sin(tilt)
+    for i in (0, 1):
+        a, b = o[:, i].copy(), o[:, i + 2].copy()
+        o[:, i] = c * a + s * b
+        o[:, i + 2] = -s * a + c * b
+    return o
+
+
+@register
+class Quadrupole(MapElement):
+    """MAD-X QUADRUPOLE: ``k1`` [1/m^2] (``k1 > 0`` focuses in x for a positive
+    particle), ``k1s`` skew gradient, ``tilt`` [rad].
+
+    Map: MAD-X's qdbody (thick), in ``(x, px, y, py, z, delta)``; ``k1s`` is combined
+    with ``k1`` into a tilted normal quadrupole as MAD-X does. Tracking: the exact
+    solution of the same linear equations at each particle's ``delta``.
+    """
+
+    keyword = "quadrupole"
+    parameters: ClassVar[dict[str, object]] = {"k1": 0.0, "k1s": 0.0, "tilt": 0.0,
+                                               "ktap": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("k1", "k1s", "tilt", "ktap")
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        p = cls._gather(elems, ("l", "k1", "k1s", "tilt", "ktap"))
+        k1, tilt = skew_to_tilt(p["k1"] * (1 + p["ktap"]), p["k1s"] * (1 + p["ktap"]),
+                                p["tilt"], 1)
+        zero = np.zeros_like(k1)
+        orb = None if orbits is None else orbit_in_frame(orbits, tilt, len(elems))
+        m = thick_linear_maps(p["l"], zero, zero, k1, beam, delta, orb)
+        return tilted(m, tilt)
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Exact linear thick quadrupole (per-particle ``delta``), in the tilted frame."""
+        k1, k1s, tilt = float(self.k1), float(self.k1s), float(self.tilt)
+        if self.ktap:
+            k1, k1s = k1 * (1 + self.ktap), k1s * (1 + self.ktap)
+        if k1s:
+            tilt, k1 = tilt - math.atan2(k1s, k1) / 2, math.hypot(k1, k1s)
+        if k1 == 0.0:
+            drift_track(coords, float(self.l), beam)
+            return
+        rotate_coords(coords, tilt)
+        thick_linear_track(coords, float(self.l), 0.0, 0.0, k1, beam)
+        rotate_coords(coords, -tilt)
+
+
+class _ThickMultipole(MapElement):
+    """A thick sextupole or octupole: a drift on the reference orbit. About an orbit,
+    MAD-X's TWISS maps: a sextupole is its drift plus ``2 TE . X`` of sxbody's
+    second-order terms (the thick quadrupole of the local gradient along the orbit, to
+    first order in ``k2 l``); an octupole is half kick, drift, half kick (tmoct), which
+    is also how it is tracked. Sextupoles are tracked with ``nslice`` (2)
+    drift-kick-drift slices."""
+
+    order: ClassVar[int] = 2
+    nslice: ClassVar[int] = 2
+    orbit_dependent = True
+
+    def _strengths(self):
+        k = getattr(self, f"k{self.order}") * (1 + getattr(self, "ktap", 0.0))
+        ks = getattr(self, f"k{self.order}s") * (1 + getattr(self, "ktap", 0.0))
+        return k, ks
+
+    def _kc(self) -> complex:
+        """Complex strength ``(k + i ks) e^{-i (order+1) tilt}`` in the lab frame."""
+        k, ks = self._strengths()
+        return complex(k, ks) * complex(np.exp(-1j * (self.order + 1) * float(self.tilt)))
+
+    def _kick(self, coords: np.ndarray, kl: complex) -> None:
+        """Thin kick of integrated complex strength ``kl`` (lab frame)."""
+        w = coords[0] + 1j * coords[2]
+        f = kl * w ** self.order / math.factorial(self.order)
+        coords[1] -= f.real
+        coords[3] += f.imag
+
+    @staticmethod
+    def _kick_jacobian(kl: complex, w: complex, order: int) -> np.ndarray:
+        g = kl * w ** (order - 1) / math.factorial(order - 1)
+        m = np.eye(6)
+        m[1, 0] = -g.real
+        m[1, 2] = g.imag
+        m[3, 0] = g.imag
+        m[3, 2] = g.real
+        return m
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """``nslice`` drift-kick-drift slices (kicks ``k_n l / nslice``)."""
+        length = float(self.l)
+        kc = self._kc()
+        if length == 0.0 or kc == 0:
+            drift_track(coords, length, beam)
+            return
+        ls = length / self.nslice
+        for _ in range(self.nslice):
+            drift_track(coords, 0.5 * ls, beam)
+            self._kick(coords, kc * ls)
+            drift_track(coords, 0.5 * ls, beam)
+
+
+@register
+class Sextupole(_ThickMultipole):
+    """MAD-X SEXTUPOLE: ``k2`` [1/m^3], ``k2s``, ``tilt``."""
+
+    keyword = "sextupole"
+    order = 2
+    parameters: ClassVar[dict[str, object]] = {"k2": 0.0, "k2s": 0.0, "tilt": 0.0,
+                                               "ktap": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("k2", "k2s", "tilt", "ktap")
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        length = np.array([float(e.l) for e in elems])
+        if orbits is None:
+            return drift_maps(length, beam, delta)
+        m = drift_maps(length, beam, delta, orbits[:, 1], orbits[:, 3])
+        # sxbody's second-order terms contracted with the orbit (MAD-X's tmtrak), in
+        # complex form: w = x + i y, p = px + i py, s1..s4 = (k2 l / 2) (1, l/2, l^2/6,
+        # l^3/24) with the complex (tilted, skew) strength
+        kl = np.array([e._kc() for e in elems]) * length
+        w = orbits[:, 0] + 1j * orbits[:, 2]
+        p = orbits[:, 1] + 1j * orbits[:, 3]
+        el = length
+        s1 = kl / 2
+        s2 = s1 * el / 2
+        s3 = s2 * el / 3
+        s4 = s3 * el / 4
+        # rows px, py (k = 2, 4): 2*(s1 w + s2 p); rows x, y: 2*(s2 w + s3 p)
+        a_p = 2 * (s1 * w + s2 * p)          # rows px, py; columns x, y
+        b_p = 2 * (s2 * w + 2 * s3 * p)      # rows px, py; columns px, py
+        a_x = 2 * (s2 * w + s3 * p)          # rows x, y; columns x, y
+        b_x = 2 * (s3 * w + 2 * s4 * p)      # rows x, y; columns px, py
+        for (ra, rb, row) in ((a_x, b_x, 0), (a_p, b_p, 1)):
+            # the Cauchy-Riemann pattern of a kick derived from Re/Im of an analytic f
+            m[:, row, 0] += -ra.real
+            m[:, row, 2] += ra.imag
+            m[:, row + 2, 0] += ra.imag
+            m[:, row + 2, 2] += ra.real
+            m[:, row, 1] += -rb.real
+            m[:, row, 3] += rb.imag
+            m[:, row + 2, 1] += rb.imag
+            m[:, row + 2, 3] += rb.real
+        return m
+
+
+@register
+class Octupole(_ThickMultipole):
+    """MAD-X OCTUPOLE: ``k3`` [1/m^4], ``k3s``, ``tilt``."""
+
+    keyword = "octupole"
+    order = 3
+    parameters: ClassVar[dict[str, object]] = {"k3": 0.0, "k3s": 0.0, "tilt": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("k3", "k3s", "tilt")
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        n = len(elems)
+        length = np.array([float(e.l) for e in elems])
+        if orbits is None:
+            return drift_maps(length, beam, delta)
+        out = np.empty((n, 6, 6))
+        for i, e in enumerate(elems):
+            kl = e._kc() * length[i]
+            c = np.array(orbits[i], dtype=float)[:, None].copy()
+            k1 = cls._kick_jacobian(kl / 2, complex(c[0, 0], c[2, 0]), 3)
+            e._kick(c, kl / 2)
+            d = drift_maps(length[i:i + 1], beam, c[5], c[1], c[3])[0]
+            drift_track(c, float(length[i]), beam)
+            k2 = cls._kick_jacobian(kl / 2, complex(c[0, 0], c[2, 0]), 3)
+            out[i] = k2 @ d @ k1
+        return out
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Half kick, drift, half kick (MAD-X's tmoct)."""
+        kl = self._kc() * float(self.l)
+        if kl:
+            self._kick(coords, kl / 2)
+        drift_track(coords, float(self.l), beam)
+        if kl:
+            self._kick(coords, kl / 2)
+
+
+def multipole_coefficients(knl, ksl, tilt: float) -> np.ndarray:
+    """Complex integrated strengths ``b_n + i a_n`` (``knl[n] + i ksl[n]``, in 1/m^n)
+    rotated by MAD-X's tilt rule: order ``n`` turns by ``-(n+1) tilt`` (tmmult)."""
+    knl = [float(v) for v in (knl or [])]
+    ksl = [float(v) for v in (ksl or [])]
+    nmax = max(len(knl), len(ksl), 1)
+    c = np.zeros(nmax, dtype=complex)
+    c[:len(knl)] += knl
+    c[:len(ksl)] += 1j * np.array(ksl)
+    if tilt:
+        c = c * np.exp(-1j * (np.arange(nmax) + 1) * tilt)
+    return c
+
+
+@register
+class Multipole(MapElement):
+    """MAD-X MULTIPOLE (thin): ``knl``, ``ksl`` lists (``knl[n]`` = ``K_n L`` in 1/m^n),
+    ``tilt``, ``lrad``.
+
+    ``knl[0]``, ``ksl[0]`` bend the *reference* orbit as in MAD-X (tmmult): on momentum
+    they give no kick; a particle with ``delta`` gets ``Delta px = knl[0] delta``,
+    ``Delta py = -ksl[0] delta``, with the path-length terms
+    ``Delta z = (beta0/beta) (-knl[0] x + ksl[0] y)``. With ``lrad > 0`` MAD-X adds
+    the weak focusing ``-knl[0]^2 / lrad`` (option ``thin_foc``, on by default).
+    Higher orders kick as ``Delta px - i Delta py = -sum (knl + i ksl)(x + i y)^n / n!``.
+    """
+
+    keyword = "multipole"
+    parameters: ClassVar[dict[str, object]] = {"knl": [0.0], "ksl": [0.0], "tilt": 0.0,
+                                               "ktap": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("knl", "ksl", "tilt", "ktap")
+    orbit_dependent = True
+
+    def _coeffs(self) -> np.ndarray:
+        return multipole_coefficients(self.knl, self.ksl, float(self.tilt)) * (1 + self.ktap)
+
+    def _lrad(self) -> float:
+        v = self.extra.get("lrad", 0.0)
+        try:
+            return float(v)
+        except (TypeError, ValueError):
+            return 0.0
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        n = len(elems)
+        coeffs = [e._coeffs() for e in elems]
+        nmax = max(len(c) for c in coeffs)
+        c = np.zeros((n, nmax), dtype=complex)
+        for i, ci in enumerate(coeffs):
+            c[i, :len(ci)] = ci
+        lrad = np.array([e._lrad() for e in elems])
+        delta = np.asarray(delta, dtype=float)
+        w = np.zeros(n, dtype=complex) if orbits is None else orbits[:, 0] + 1j * orbits[:, 2]
+        # gradient of the kick: d(Delta px - i Delta py)/dw = -sum_{k>=1} c_k w^(k-1)/(k-1)!
+        g = np.zeros(n, dtype=complex)
+        for k in range(nmax - 1, 0, -1):
+            g = g * w / k + c[:, k]
+        b0, a0 = c[:, 0].real, c[:, 0].imag
+        br = beta_ratio(beam, delta)
+        m = eye_maps(n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            foc_x = np.where(lrad > 0, b0 * b0 / np.where(lrad > 0, lrad, 1.0), 0.0)
+            foc_y = np.where(lrad > 0, a0 * a0 / np.where(lrad > 0, lrad, 1.0), 0.0)
+        m[:, 1, 0] = -g.real - foc_x
+        m[:, 1, 2] = g.imag
+        m[:, 3, 0] = g.imag
+        m[:, 3, 2] = g.real - foc_y
+        m[:, 1, 5] = b0
+        m[:, 3, 5] = -a0
+        m[:, 4, 0] = -b0 * br
+        m[:, 4, 2] = a0 * br
+        if orbits is not None:
+            # d(beta0/beta)/ddelta times the orbit enters the z row's delta column
+            m[:, 4, 5] = -drift_factor(beam, delta) * (-b0 * orbits[:, 0] + a0 * orbits[:, 2])
+        return m
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Thin kick (see the class docstring)."""
+        c = self._coeffs()
+        x, y, d = coords[0].copy(), coords[2].copy(), coords[5]
+        w = x + 1j * y
+        f = np.zeros_like(w)
+        for k in range(len(c) - 1, 0, -1):
+            f = f * w / (k + 1) + c[k]
+        f = f * w
+        b0, a0 = c[0].real, c[0].imag
+        coords[1] += -f.real + b0 * d
+        coords[3] += f.imag - a0 * d
+        lrad = self._lrad()
+        if lrad > 0.0:
+            coords[1] -= b0 * b0 / lrad * x
+            coords[3] -= a0 * a0 / lrad * y
+        if b0 or a0:
+            coords[4] += beta_ratio(beam, d) * (-b0 * x + a0 * y)
+
+
+@register
+class Solenoid(MapElement):
+    """MAD-X SOLENOID: ``ks`` [1/m] (``B_s / (B rho)``), ``ksi`` [rad] for a thin one.
+
+    Map: MAD-X's tmsol0 (thick) and tmsol_th (``l = 0``: uses ``ksi`` for the rotation
+    and ``ks * ksi / 4`` for the focusing, as MAD-X does). Off momentum: the same map in
+    ``x' = px / (1 + delta)`` with ``ks / (1 + delta)``."""
+
+    keyword = "solenoid"
+    parameters: ClassVar[dict[str, object]] = {"ks": 0.0, "ksi": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("ks", "ksi")
+
+    @staticmethod
+    def _matrices(ks, ksi, el, d) -> np.ndarray:
+        """Transverse 4x4 maps ``(n, 4, 4)`` in ``(x, px, y, py)`` at momentum offset
+        ``d`` (real or complex): MAD-X's tmsol0 / tmsol_th in ``x' = px/P`` with
+        ``ks/P``, then ``T^-1 R T`` with ``T = diag(1, 1/P, 1, 1/P)``."""
+        P = 1.0 + d
+        n = np.broadcast(ks, P).size
+        thick = el != 0.0
+        sk = ks / 2.0 / P
+        skl = sk * el
+        co, si = np.cos(skl), np.sin(skl)
+        with np.errstate(all="ignore"):
+            sibk = np.where(np.abs(skl) < 1e-5, (1 - skl**2 / 6) * el, si / sk)
+        q0 = ksi / 2.0 / P
+        ct, st = np.cos(q0), np.sin(q0)
+        q = -(ks / 2.0) * q0
+        r = np.zeros((n, 4, 4), dtype=np.result_type(P, float))
+        r[:, 0, 0] = np.where(thick, co**2, ct)
+        r[:, 1, 1] = r[:, 0, 0]
+        r[:, 2, 2] = r[:, 0, 0]
+        r[:, 3, 3] = r[:, 0, 0]
+        r[:, 0, 1] = np.where(thick, co * sibk, 0.0)
+        r[:, 2, 3] = r[:, 0, 1]
+        r[:, 0, 2] = np.where(thick, co * si, st)
+        r[:, 1, 3] = r[:, 0, 2]
+        r[:, 2, 0] = -r[:, 0, 2]
+        r[:, 3, 1] = -r[:, 0, 2]
+        r[:, 1, 0] = np.where(thick, -sk * co * si, q * ct)
+        r[:, 3, 2] = r[:, 1, 0]
+        r[:, 0, 3] = np.where(thick, si * sibk, 0.0)
+        r[:, 2, 1] = -r[:, 0, 3]
+        r[:, 3, 0] = np.where(thick, sk * si**2, -q * st)
+        r[:, 1, 2] = -r[:, 3, 0]
+        ones = np.ones_like(P * 1.0) * np.ones(n)
+        t = np.stack([ones, 1 / P * ones, ones, 1 / P * ones], axis=1)
+        return r * t[:, None, :] / t[:, :, None]
+
+    @classmethod
+    def _transfer(cls, coords, ks, ksi, el, beam):
+        """Exit coordinates: the linear solenoid at each particle's ``delta``; ``z`` gets
+        ``l (1 - beta0/beta)`` and the path length of the helix."""
+        d = coords[5]
+        r = cls._matrices(ks, ksi, el, d)
+        xt = np.einsum("nij,jn->in", r, coords[:4])
+        # the kinetic transverse momentum keeps its size along the helix, so the path
+        # length term int (x'^2 + y'^2)/2 ds is l |p_kin|^2 / (2 P^2) (exact)
+        p = 1.0 + d
+        kinx = coords[1] + 0.5 * ks * coords[2]
+        kiny = coords[3] - 0.5 * ks * coords[0]
+        br = beta_ratio(beam, d)
+        z = coords[4] + el * (1.0 - br) - 0.5 * br * el * (kinx**2 + kiny**2) / p**2
+        return np.concatenate([xt, z[None], d[None] + 0.0 * z[None]])
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        p = cls._gather(elems, ("l", "ks", "ksi"))
+        n = len(elems)
+        if orbits is None:
+            orbits = np.zeros((n, 6))
+            orbits[:, 5] = delta
+        return complex_step_jacobian(
+            lambda c: cls._transfer(c, p["ks"], p["ksi"], p["l"], beam), orbits)
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """The linear solenoid at each particle's ``delta``."""
+        coords[:] = self._transfer(coords, float(self.ks), float(self.ksi), float(self.l),
+                                   beam).real

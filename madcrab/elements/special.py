@@ -1,0 +1,348 @@
+"""Special elements: ELSEPARATOR, MATRIX, SROTATION, XROTATION, YROTATION, TRANSLATION,
+CHANGEREF, NLLENS, WIRE.
+
+Those whose MAD-X map is written in MAD-X's ``(x, px, y, py, t, pt)`` are converted with
+``S = diag(1, 1, 1, 1, beta0, 1/beta0)`` (:func:`~madcrab.elements._core.from_madx_map`)
+and tracked as the affine map ``x -> S (kick + R S^-1 x)``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import Beam
+from ..errors import MadcrabWarning
+from ._core import MapElement, eye_maps, from_madx_map, rotate_coords, rotation_maps
+from .base import register
+from .drift import drift_maps, drift_track
+
+_MATRIX: dict[str, object] = {}
+for _i in range(1, 7):
+    _MATRIX[f"kick{_i}"] = 0.0
+    for _j in range(1, 7):
+        _MATRIX[f"rm{_i}{_j}"] = 1.0 if _i == _j else 0.0
+        for _k in range(1, 7):
+            _MATRIX[f"tm{_i}{_j}{_k}"] = 0.0
+
+
+def _scales(beam: Beam) -> np.ndarray:
+    return np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
+
+
+class _AffineMadx(MapElement):
+    """An element given as MAD-X's ``kick + R x`` in ``(x, px, y, py, t, pt)``."""
+
+    def madx_map(self, beam: Beam, delta: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(kick (6,), R (6, 6))`` in MAD-X's coordinates."""
+        raise NotImplementedError
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        # affine in MAD-X's sense: the same map at every delta (no chromatic terms)
+        out = np.empty((len(elems), 6, 6))
+        for i, e in enumerate(elems):
+            _, r = e.madx_map(beam, 0.0)
+            out[i] = from_madx_map(r, beam.beta)
+        return out
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """The affine map, with the first-order conversion of ``(z, delta)``."""
+        s = _scales(beam)
+        ek, r = self.madx_map(beam, 0.0)
+        xm = coords / s[:, None]
+        out = ek[:, None] + r @ xm
+        coords[:] = out * s[:, None]
+
+
+@register
+class ElSeparator(_AffineMadx):
+    """MAD-X ELSEPARATOR: field ``ex``, ``ey`` [MV/m], ``tilt`` (tmsep/spbody: a
+    vertical electric field of ``hypot(ex, ey)`` in a frame turned by
+    ``tilt - atan2(ex, ey)``). Kick ``E q / (p0 c)`` includes the charge sign."""
+
+    keyword = "elseparator"
+    parameters: ClassVar[dict[str, object]] = {"ex": 0.0, "ey": 0.0, "tilt": 0.0,
+                                               "ex_l": 0.0, "ey_l": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
+
+    def _field(self) -> tuple[float, float]:
+        ex, ey = float(self.ex), float(self.ey)
+        tilt = float(self.tilt)
+        if ex != 0.0:
+            tilt = tilt - math.atan2(ex, ey)
+        return math.hypot(ex, ey), tilt
+
+    def madx_map(self, beam: Beam, delta: float = 0.0):
+        el = float(self.l)
+        ek = np.zeros(6)
+        r = np.eye(6)
+        if el == 0.0:
+            return ek, r
+        efield, tilt = self._field()
+        beta = beam.beta
+        ekick = efield * 1e-3 * beam.charge / (beam.pc * (1.0 + delta))
+        ekl = ekick * el
+        # series below |ekl| = 0.05 (MAD-X switches at 1e-4, where (cosh - 1)/ekick^2
+        # has already lost ~8 digits)
+        if abs(ekl) > 0.05:
+            ch, sh = math.cosh(ekl), math.sinh(ekl)
+            sy = sh / ekick
+            dy = (ch - 1.0) / ekick**2
+        else:
+            u = ekl * ekl
+            ch = 1.0 + u / 2 * (1 + u / 12 * (1 + u / 30 * (1 + u / 56)))
+            sy = el * (1.0 + u / 6 * (1 + u / 20 * (1 + u / 42 * (1 + u / 72))))
+            sh = sy * ekick
+            dy = el * el / 2 * (1.0 + u / 12 * (1 + u / 30 * (1 + u / 56 * (1 + u / 90))))
+        ek[2] = dy * ekick / beta
+        ek[3] = sy * ekick / beta
+        r[0, 1] = el
+        r[2, 2] = ch - ekl * sh / beta**2
+        r[2, 3] = sy
+        r[2, 5] = (dy - el * sy / beta**2) * ekick
+        r[3, 2] = (sh - ekl * ch / beta**2) * ekick
+        r[3, 3] = ch
+        r[3, 5] = sh - ekl * ch / beta**2
+        r[4, 2] = -r[3, 5]
+        r[4, 3] = -dy * ekick
+        r[4, 5] = -(sy - el * ch / beta**2)
+        if tilt:
+            rot = rotation_maps(np.array([tilt]))[0]
+            rinv = rotation_maps(np.array([-tilt]))[0]
+            r = rinv @ r @ rot
+            ek = rinv @ ek
+        return ek, r
+
+
+_J6 = np.kron(np.eye(3), np.array([[0.0, 1.0], [-1.0, 0.0]]))
+
+
+def matrix_symplecticity(r: np.ndarray) -> float:
+    """``max |R^T J R - J|`` of a 6x6 matrix (in either coordinate system)."""
+    return float(np.abs(r.T @ _J6 @ r - _J6).max())
+
+
+@register
+class Matrix(_AffineMadx):
+    """MAD-X MATRIX: ``rm11..rm66`` and ``kick1..kick6`` in MAD-X's
+    ``(x, px, y, py, t, pt)`` (``tm`` terms are ignored: madcrab is linear here).
+
+    Converted, not reinterpreted: ``M = S R S^-1``. MAD-X's TWISS silently changes a
+    non-symplectic ``RM``; madcrab keeps it and warns with ``max |R^T J R - J|``."""
+
+    keyword = "matrix"
+    parameters: ClassVar[dict[str, object]] = dict(_MATRIX)
+    map_params: ClassVar[tuple[str, ...]] = tuple(
+        k for k in _MATRIX if not k.startswith("tm"))
+    _warned_key: tuple | None = None
+
+    def rm(self) -> np.ndarray:
+        """The 6x6 ``RM`` as given (MAD-X coordinates)."""
+        return np.array([[float(getattr(self, f"rm{i}{j}")) for j in range(1, 7)]
+                         for i in range(1, 7)])
+
+    def madx_map(self, beam: Beam, delta: float = 0.0):
+        r = self.rm()
+        key = tuple(r.ravel())
+        if key != self._warned_key:
+            self._warned_key = key
+            err = matrix_symplecticity(r)
+            if err > 1e-10:
+                warnings.warn(f"MATRIX {self.name}: RM is not symplectic, "
+                              f"max|R^T J R - J| = {err:.3g} (MAD-X's TWISS would change "
+                              "it silently; madcrab uses it as given)",
+                              MadcrabWarning, stacklevel=4)
+        ek = np.array([float(getattr(self, f"kick{i}")) for i in range(1, 7)])
+        return ek, r
+
+
+@register
+class SRotation(MapElement):
+    """MAD-X SROTATION: rotation of the transverse frame by ``angle`` [rad] about ``s``
+    (``x' = x cos + y sin``, tmsrot)."""
+
+    keyword = "srotation"
+    parameters: ClassVar[dict[str, object]] = {"angle": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("angle",)
+
+    @property
+    def length(self) -> float:
+        """Thin."""
+        return 0.0
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        return rotation_maps(np.array([float(e.angle) for e in elems]))
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Rotate the frame."""
+        rotate_coords(coords, float(self.angle))
+
+
+@register
+class XRotation(_AffineMadx):
+    """MAD-X XROTATION (rotation about the x axis, ``angle`` [rad]; tmxrot, linear)."""
+
+    keyword = "xrotation"
+    parameters: ClassVar[dict[str, object]] = {"angle": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("angle",)
+
+    @property
+    def length(self) -> float:
+        """Thin."""
+        return 0.0
+
+    def madx_map(self, beam: Beam, delta: float = 0.0):
+        a = float(self.angle)
+        ek = np.zeros(6)
+        r = np.eye(6)
+        if a == 0.0:
+            return ek, r
+        ca, sa, ta = math.cos(a), math.sin(a), math.tan(a)
+        ek[3] = sa
+        r[2, 2] = 1.0 / ca
+        r[3, 3] = ca
+        r[3, 5] = sa / beam.beta
+        r[4, 2] = -ta / beam.beta
+        return ek, r
+
+
+@register
+class YRotation(_AffineMadx):
+    """MAD-X YROTATION (rotation about the y axis, ``angle`` [rad]; tmyrot uses
+    ``-angle``, linear)."""
+
+    keyword = "yrotation"
+    parameters: ClassVar[dict[str, object]] = {"angle": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("angle",)
+
+    @property
+    def length(self) -> float:
+        """Thin."""
+        return 0.0
+
+    def madx_map(self, beam: Beam, delta: float = 0.0):
+        a = -float(self.angle)
+        ek = np.zeros(6)
+        r = np.eye(6)
+        if a == 0.0:
+            return ek, r
+        ca, sa, ta = math.cos(a), math.sin(a), math.tan(a)
+        ek[1] = sa
+        r[0, 0] = 1.0 / ca
+        r[1, 1] = ca
+        r[1, 5] = sa / beam.beta
+        r[4, 0] = -ta / beam.beta
+        return ek, r
+
+
+@register
+class Translation(MapElement):
+    """MAD-X TRANSLATION: shifts the frame by ``dx``, ``dy``, ``ds`` [m] (tmtrans:
+    ``x -= dx``, ``y -= dy``, ``z -= ds``); identity map."""
+
+    keyword = "translation"
+    parameters: ClassVar[dict[str, object]] = {"dx": 0.0, "dy": 0.0, "ds": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ()
+
+    @property
+    def length(self) -> float:
+        """Thin."""
+        return 0.0
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        return eye_maps(len(elems))
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Shift the coordinates."""
+        coords[0] -= float(self.dx)
+        coords[2] -= float(self.dy)
+        coords[4] -= float(self.ds)
+
+
+class _Inert(MapElement):
+    """Elements MAD-X's TWISS treats as a drift (or a marker); warns when given a
+    non-zero strength."""
+
+    strength_params: ClassVar[tuple[str, ...]] = ()
+    orbit_dependent = True
+
+    def __init__(self, name: str, keyword: str | None = None, parent: str | None = None,
+                 **params: object):
+        super().__init__(name, keyword=keyword, parent=parent, **params)
+        for k in self.strength_params:
+            v = getattr(self, k)
+            vals = v if isinstance(v, (list, tuple)) else [v]
+            if any(float(x) for x in vals):
+                warnings.warn(f"{self.name}: {self.keyword.upper()} is treated as a drift "
+                              f"by madcrab; its {k.upper()} is ignored", MadcrabWarning,
+                              stacklevel=2)
+                break
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        length = np.array([float(e.l) for e in elems])
+        if orbits is None:
+            return drift_maps(length, beam, delta)
+        return drift_maps(length, beam, delta, orbits[:, 1], orbits[:, 3])
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """A drift."""
+        drift_track(coords, float(self.l), beam)
+
+
+@register
+class ChangeRef(_Inert):
+    """MAD-X CHANGEREF (MAD-X's TWISS: 'not implemented', identity)."""
+
+    keyword = "changeref"
+    parameters: ClassVar[dict[str, object]] = {"patch_ang": [0.0, 0.0, 0.0],
+                                               "patch_trans": [0.0, 0.0, 0.0]}
+    strength_params = ("patch_ang", "patch_trans")
+
+
+@register
+class Wire(_Inert):
+    """MAD-X WIRE: a drift here (MAD-X's tmwire kicks with the wire current)."""
+
+    keyword = "wire"
+    parameters: ClassVar[dict[str, object]] = {"current": [0.0], "l_int": [0.0],
+                                               "l_phy": [0.0], "xma": [0.0], "yma": [0.0]}
+    strength_params = ("current",)
+
+
+@register
+class NLLens(MapElement):
+    """MAD-X NLLENS (thin elliptic lens, ``knll`` [m], ``cnll`` [m]): MAD-X's TWISS map
+    is the thin quadrupole ``R21 = -2 knll/cnll^2``, ``R43 = +2 knll/cnll^2``; tracked
+    linearly here (the nonlinear kick is not modelled)."""
+
+    keyword = "nllens"
+    parameters: ClassVar[dict[str, object]] = {"knll": 0.0, "cnll": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("knll", "cnll")
+
+    @property
+    def length(self) -> float:
+        """Thin."""
+        return 0.0
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        m = eye_maps(len(elems))
+        for i, e in enumerate(elems):
+            c = float(e.cnll)
+            k1 = float(e.knll) / c / c if c else 0.0
+            m[i, 1, 0] = -2.0 * k1
+            m[i, 3, 2] = 2.0 * k1
+        return m
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Linear thin lens."""
+        m = self.linear_map(beam)
+        coords[1] += m[1, 0] * coords[0]
+        coords[3] += m[3, 2] * coords[2]
