@@ -41,6 +41,13 @@ class Lattice:
         self._vars = vars if vars is not None else {}
         self.warnings = list(warnings or [])
         self._rebuild = None  # set by the interpreter: callable returning new elements
+        #: names of every SEQUENCE (and LINE) the input defined
+        self.sequence_names: list[str] = []
+        self.line_names: list[str] = []
+        #: the declared ``L`` of the sequence [m] (MAD-X's TWISS summary LENGTH); the sum
+        #: of the element lengths (:attr:`length`) can differ from it by the gaps below
+        #: 1e-6 m that MAD-X drops
+        self.sequence_length: float | None = None
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -50,15 +57,18 @@ class Lattice:
 
     @property
     def length(self) -> float:
-        """Total length [m]."""
+        """Sum of the element lengths [m] (the last ``s``, as MAD-X's TWISS table)."""
         return float(sum(e.length for e in self.elements))
 
     def table(self) -> pd.DataFrame:
         """One row per element: ``name keyword s l`` (``s`` at the exit, m) and
-        ``parent`` (the user class it inherits from, if any)."""
+        ``parent`` (the user class it inherits from, if any).
+
+        ``keyword`` is the MAD-X class as written (``hkicker``, ``rcollimator``), as in
+        MAD-X's TWISS table; the element's ``keyword`` attribute names its family."""
         return pd.DataFrame({
             "name": [e.name for e in self.elements],
-            "keyword": [e.keyword for e in self.elements],
+            "keyword": [getattr(e, "madx_keyword", e.keyword) for e in self.elements],
             "s": self.s,
             "l": [e.length for e in self.elements],
             "parent": [e.parent for e in self.elements],

@@ -1,0 +1,220 @@
+"""Sequence definitions and their expansion into a flat list of placed elements.
+
+MAD-X's rules, checked against MAD-X 5.09.03 through cpymad:
+
+- Each placement's centre is ``at + shift + centre(from)``, with ``shift = +l/2`` for
+  ``refer=entry``, ``0`` for ``centre``, ``-l/2`` for ``exit`` (the sequence's ``refer``),
+  and ``centre(from)`` the centre of the ``from`` element (0 without ``from``).
+- A sequence placed in another sequence counts as an element of the inner sequence's
+  length, placed with the outer ``refer``; with ``refpos=name`` of the inner sequence
+  ``at`` places that element instead. The inner ``$start``/``$end`` markers are kept.
+- Elements are not sorted: a gap between consecutive elements above ``1e-6`` m becomes a
+  drift ``drift_N``; a gap within ``+-1e-6`` m is dropped (``s`` then adds up the element
+  lengths, as MAD-X's TWISS ``s`` does); an overlap beyond ``1e-6`` m is an error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MadxNameError, SequenceError
+
+#: MAD-X's tolerance on gaps and overlaps between consecutive elements [m].
+ELEMENT_TOLERANCE = 1e-6
+
+_REFER_SHIFT = {"entry": 0.5, "centre": 0.0, "center": 0.0, "exit": -0.5}
+
+
+@dataclass(slots=True)
+class Placement:
+    """One node of a sequence: an element definition (or a sequence) at a position.
+
+    ``at`` is a float or a deferred expression (``evaluator.Deferred``); ``absolute``
+    means ``at`` is already the element's centre (after a SEQEDIT)."""
+    target: object  # ElemDef or SeqDef
+    at: object = 0.0
+    frm: str | None = None
+    pos: tuple | None = None
+    is_sequence: bool = False
+    absolute: bool = False
+
+    @property
+    def name(self) -> str:
+        return self.target.name
+
+
+@dataclass
+class SeqDef:
+    """A ``SEQUENCE ... ENDSEQUENCE`` block."""
+    name: str
+    length: object = 0.0
+    refer: str = "centre"
+    refpos: str | None = None
+    placements: list = field(default_factory=list)
+    pos: tuple | None = None
+    closed: bool = False
+    start_marker: object = None
+    end_marker: object = None
+    #: every placement holds an absolute centre (after a SEQEDIT): nothing to compute
+    all_absolute: bool = False
+    #: name -> first placement, built on demand, dropped on every edit
+    first: dict | None = None
+
+    def edited(self) -> None:
+        """Forget what was derived from the placement list."""
+        self.first = None
+
+    def first_placement(self, name: str):
+        if self.first is None:
+            first: dict = {}
+            for p in self.placements:
+                first.setdefault(p.name, p)
+            self.first = first
+        return self.first.get(name)
+
+
+@dataclass(slots=True)
+class Node:
+    """One placed thing of an expanded sequence (before drifts are added)."""
+    target: object        # ElemDef (or marker) for elements
+    centre: float
+    length: float
+    pos: tuple | None
+
+    @property
+    def entry(self) -> float:
+        return self.centre - 0.5 * self.length
+
+
+def _where(pos):
+    if pos is None:
+        return None, None, None
+    return (tuple(pos) + (None, None, None))[:3]
+
+
+class Expander:
+    """Expands sequences; ``length_of(target)`` gives an element's path length and
+    ``eval_at(placement)`` a placement's ``at`` value."""
+
+    def __init__(self, length_of, eval_at, eval_length, marker_for):
+        self.length_of = length_of
+        self.eval_at = eval_at
+        self.eval_length = eval_length
+        self.marker_for = marker_for  # (seq, "start"|"end") -> marker target
+
+    def centres(self, seq: SeqDef) -> tuple[np.ndarray, np.ndarray]:
+        """Centre positions and lengths of the placements of ``seq`` (local frame)."""
+        pl = seq.placements
+        n = len(pl)
+        centre = np.empty(n)
+        length = np.empty(n)
+        shift = _REFER_SHIFT.get(seq.refer, 0.0)
+        first_index: dict[str, int] = {}
+        for i, p in enumerate(pl):
+            first_index.setdefault(p.name, i)
+        done = np.zeros(n, dtype=bool)
+        pending = []
+        for i, p in enumerate(pl):
+            if p.is_sequence:
+                sub = p.target
+                length[i] = self.eval_length(sub)
+            else:
+                length[i] = self.length_of(p.target)
+            if p.frm is None:
+                c = self.eval_at(p)
+                if not p.absolute:
+                    c += self._shift(p, shift, length[i])
+                centre[i] = c
+                done[i] = True
+            else:
+                pending.append(i)
+        if pending:
+            visiting: set[int] = set()
+
+            def resolve(i: int) -> float:
+                if done[i]:
+                    return centre[i]
+                p = pl[i]
+                if i in visiting:
+                    file, line, col = _where(p.pos)
+                    raise SequenceError(f"from= references form a cycle at {p.name!r}",
+                                        file, line, col)
+                visiting.add(i)
+                j = first_index.get(p.frm)
+                if j is None:
+                    file, line, col = _where(p.pos)
+                    raise MadxNameError(
+                        f"from={p.frm!r}: no such element in sequence {seq.name!r}",
+                        file, line, col)
+                c = self.eval_at(p) + resolve(j)
+                if not p.absolute:
+                    c += self._shift(p, shift, length[i])
+                centre[i] = c
+                done[i] = True
+                visiting.discard(i)
+                return c
+
+            for i in pending:
+                resolve(i)
+        return centre, length
+
+    def _shift(self, p: Placement, shift: float, length: float) -> float:
+        """From the placement's reference point to its centre."""
+        if p.is_sequence and p.target.refpos:
+            return self._refpos_offset(p.target, length)
+        return shift * length
+
+    def _refpos_offset(self, sub: SeqDef, sublen: float) -> float:
+        """Shift from 'the refpos element sits at at' to the centre of ``sub``."""
+        c, _ = self.centres(sub)
+        for p, ci in zip(sub.placements, c, strict=False):
+            if p.name == sub.refpos:
+                return sublen / 2 - ci
+        raise MadxNameError(f"refpos={sub.refpos!r} is not in sequence {sub.name!r}",
+                            *_where(sub.pos))
+
+    def nodes(self, seq: SeqDef, offset: float = 0.0, out: list | None = None,
+              depth: int = 0) -> list[Node]:
+        """Flat list of nodes of ``seq`` (nested sequences expanded), ``$start`` and
+        ``$end`` markers included, in order; entry positions global."""
+        if depth > 50:
+            raise SequenceError(f"sequence {seq.name!r} is nested in itself",
+                                *_where(seq.pos))
+        if out is None:
+            out = []
+        total = self.eval_length(seq)
+        centre, length = self.centres(seq)
+        out.append(Node(self.marker_for(seq, "start"), offset, 0.0, seq.pos))
+        centres = (centre + offset).tolist()
+        for p, c, ln in zip(seq.placements, centres, length.tolist(), strict=True):
+            if p.is_sequence:
+                self.nodes(p.target, c - 0.5 * ln, out, depth + 1)
+            else:
+                out.append(Node(p.target, c, ln, p.pos))
+        out.append(Node(self.marker_for(seq, "end"), offset + total, 0.0, seq.pos))
+        return out
+
+
+def gaps(nodes: list[Node], seq_name: str) -> np.ndarray:
+    """Gap before each node (after the previous one's exit); checks overlaps."""
+    centre = np.fromiter((n.centre for n in nodes), float, len(nodes))
+    half = 0.5 * np.fromiter((n.length for n in nodes), float, len(nodes))
+    # As MAD-X: (entry of the next) - (exit of the previous), each from its centre.
+    gap = np.zeros(len(nodes))
+    gap[1:] = (centre[1:] - half[1:]) - (centre[:-1] + half[:-1])
+    bad = np.flatnonzero(gap < -ELEMENT_TOLERANCE)
+    if bad.size:
+        i = int(bad[0])
+        a, b = nodes[i - 1], nodes[i]
+        file, line, col = _where(b.pos)
+        raise SequenceError(
+            f"negative drift in sequence {seq_name!r}: {_label(a)} (entry "
+            f"{a.entry:.9g} m, exit {a.entry + a.length:.9g} m) overlaps {_label(b)} "
+            f"(entry {b.entry:.9g} m) by {-gap[i]:.6g} m", file, line, col)
+    return gap
+
+
+def _label(node: Node) -> str:
+    return repr(getattr(node.target, "name", "?"))

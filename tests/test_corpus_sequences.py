@@ -1,0 +1,230 @@
+"""Every corpus lattice loads and its expanded sequence matches MAD-X's.
+
+Oracles: live MAD-X through cpymad (same recipe: main file, extra files, BEAM,
+post_commands, USE), compared element by element (names without MAD-X's ``:N`` suffix,
+implicit drifts and ``$start``/``$end`` markers left out): ``s`` at the exit and ``l`` to
+1e-9 m, main strengths to 1e-12 relative; and the stored MAD-X Twiss tables
+``twiss/NAME.csv.gz`` (10 significant digits).
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import madcrab
+
+CORPUS = Path(__file__).parent / "data" / "madx-corpus"
+MANIFEST = {r["name"]: r for r in csv.DictReader(open(CORPUS / "manifest.csv"))}
+NAMES = sorted(MANIFEST)
+
+#: Attributes compared with MAD-X when MAD-X says they were set on the element.
+STRENGTHS = ("k0", "k1", "k1s", "k2", "k2s", "k3", "k3s", "angle", "knl", "ksl", "volt",
+             "lag", "freq", "kick", "hkick", "vkick", "ks", "e1", "e2", "tilt")
+
+
+def recipe(name: str) -> str:
+    """The manifest's recipe as MAD-X text (run with the lattice folder as cwd)."""
+    r = MANIFEST[name]
+    files = [r["main_file"]] + [f for f in r["extra_calls"].split("|") if f]
+    text = "".join(f'call, file="{f}";\n' for f in files)
+    if r["beam"] != "(in file)":
+        text += r["beam"] + "\n"
+    text += r["post_commands"] + "\n"
+    text += f"use, sequence={r['sequence']};\n"
+    return text
+
+
+_LOAD_CACHE: dict[str, tuple] = {}
+
+
+def load_corpus(name: str) -> tuple[madcrab.Lattice, float]:
+    """madcrab's lattice (cached per module: the tests only read it) and its load time."""
+    if name not in _LOAD_CACHE:
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", madcrab.MadxWarning)
+            lat = madcrab.loads(recipe(name), cwd=CORPUS / "files" / name)
+        _LOAD_CACHE[name] = (lat, time.perf_counter() - t0)
+    return _LOAD_CACHE[name]
+
+
+def _is_skipped(name: str) -> bool:
+    return name.startswith("drift_") or "$start" in name or "$end" in name
+
+
+_MADX_CACHE: dict[str, dict] = {}
+
+
+def madx_reference(name: str) -> dict:
+    """Names, exit ``s``, ``l`` and set strengths of MAD-X's expanded sequence."""
+    if name in _MADX_CACHE:
+        return _MADX_CACHE[name]
+    from cpymad.madx import Madx
+
+    m = Madx(stdout=False, command_log=None)
+    try:
+        t0 = time.perf_counter()
+        m.chdir(str(CORPUS / "files" / name))
+        m.input(recipe(name))
+        t_madx = time.perf_counter() - t0
+        seq = m.sequence[MANIFEST[name]["sequence"]]
+        els = [e for e in seq.expanded_elements if not _is_skipped(e.name)]
+        out = {"name": [], "s": [], "l": [], "strengths": [], "t_madx": t_madx}
+        # Strengths before TWISS: TWISS rewrites FREQ from HARMON on RF cavities.
+        for e in els:
+            st = {}
+            for a in STRENGTHS:
+                try:
+                    par = e.cmdpar[a]
+                except (KeyError, AttributeError):
+                    continue
+                if par.inform:
+                    st[a] = par.value
+            out["strengths"].append(st)
+        # A TWISS with initial values gives MAD-X's own s and l (RBEND: arc length) for
+        # rings and lines alike.
+        tw = m.twiss(betx=1, bety=1)
+        for n, s, ln in zip(tw.name, tw.s, tw.l, strict=False):
+            n = n.split(":")[0]
+            if _is_skipped(n):
+                continue
+            out["name"].append(n)
+            out["s"].append(s)
+            out["l"].append(ln)
+    finally:
+        m.quit()
+    _MADX_CACHE[name] = out
+    return out
+
+
+def madcrab_rows(lat: madcrab.Lattice) -> tuple[list, np.ndarray, np.ndarray, list]:
+    tab = lat.table()
+    keep = ~tab["name"].map(_is_skipped).to_numpy()
+    els = [e for e, k in zip(lat.elements, keep, strict=False) if k]
+    return (list(tab["name"][keep]), tab["s"].to_numpy()[keep], tab["l"].to_numpy()[keep],
+            els)
+
+
+def param(el, attr: str):
+    """An element's attribute as madcrab holds it (parameter or extra)."""
+    if attr in getattr(type(el), "parameters", {}) or attr == "l":
+        return getattr(el, attr)
+    if attr in el.extra:
+        return el.extra[attr]
+    return getattr(el, attr, None)
+
+
+def _close(a, b) -> bool:
+    a = np.atleast_1d(np.asarray(a, float))
+    b = np.atleast_1d(np.asarray(b, float))
+    n = max(a.size, b.size)
+    a = np.pad(a, (0, n - a.size))
+    b = np.pad(b, (0, n - b.size))
+    return bool(np.all(np.abs(a - b) <= 1e-12 * np.maximum(np.abs(b), 1e-300) + 1e-300))
+
+
+#: Lattices that madcrab refuses, with the exact refusal (type, file, line).
+REFUSED: dict[str, tuple] = {}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_matches_live_madx(name):
+    if name in REFUSED:
+        exc_type, file, line = REFUSED[name]
+        with pytest.raises(exc_type) as info:
+            load_corpus(name)
+        assert (info.value.file, info.value.line) == (file, line)
+        return
+    lat, t_load = load_corpus(name)
+    ref = madx_reference(name)
+    names, s, length, els = madcrab_rows(lat)
+    assert names == ref["name"]
+    np.testing.assert_allclose(length, ref["l"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(s, ref["s"], rtol=0, atol=1e-9)
+    bad = []
+    for el, st in zip(els, ref["strengths"], strict=False):
+        for attr, want in st.items():
+            got = param(el, attr)
+            if got is None:
+                got = 0.0
+            if not _close(got, want):
+                bad.append((el.name, attr, got, want))
+    assert not bad, f"{len(bad)} strengths differ, first: {bad[:5]}"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_matches_stored_twiss_table(name):
+    if name in REFUSED:
+        pytest.skip("refused: see test_matches_live_madx")
+    lat, _ = load_corpus(name)
+    tw = pd.read_csv(CORPUS / "twiss" / f"{name}.csv.gz")
+    tw = tw[~tw["name"].map(lambda n: _is_skipped(n.split(":")[0]))]
+    names, s, length, _ = madcrab_rows(lat)
+    assert names == [n.split(":")[0] for n in tw["name"]]
+    keep = ~lat.table()["name"].map(_is_skipped).to_numpy()
+    assert list(lat.table()["keyword"][keep]) == list(tw["keyword"].str.lower())
+    # 10 significant digits of the stored values
+    np.testing.assert_allclose(s, tw["s"], rtol=5.1e-10, atol=1e-9)
+    np.testing.assert_allclose(length, tw["l"], rtol=5.1e-10, atol=1e-9)
+
+
+def test_reference_counts():
+    """Expanded element counts agree with MAD-X's reference.csv (drifts included)."""
+    ref = {r["name"]: r for r in csv.DictReader(open(CORPUS / "reference.csv"))}
+    for name in ("xt_pimms", "xt_elena", "xt_psb_injection"):
+        lat, _ = load_corpus(name)
+        # MAD-X counts the drifts and the $start/$end markers.
+        n = len(lat.elements)
+        assert n == int(ref[name]["n_elements_expanded"])
+        # MAD-X's summary LENGTH is the declared sequence length (the sum of the element
+        # lengths can differ by the gaps below 1e-6 m that MAD-X drops).
+        assert lat.sequence_length == pytest.approx(float(ref[name]["length_m"]), rel=1e-9)
+        assert lat.length == pytest.approx(lat.sequence_length, abs=1e-5)
+
+
+def test_lhc_vars_change_reevaluates_like_madx():
+    """Setting knobs through Lattice.vars gives the strengths MAD-X gives after the
+    same assignments (crossing-angle knob -> orbit correctors, a quadrupole family)."""
+    from cpymad.madx import Madx
+
+    name = "xt_lhc_2024"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        lat = madcrab.loads(recipe(name), cwd=CORPUS / "files" / name)
+    changes = {"on_x1": 100.0, "kqd.a12": -0.0091, "on_sep5": 1.5}
+    before = [param(e, "kick") for e in lat.elements if e.name.startswith("mcbx")]
+    for k, v in changes.items():
+        lat.vars[k] = v
+    after = [param(e, "kick") for e in lat.elements if e.name.startswith("mcbx")]
+    assert before != after  # the knobs really moved something
+    m = Madx(stdout=False, command_log=None)
+    try:
+        m.chdir(str(CORPUS / "files" / name))
+        m.input(recipe(name))
+        m.input("".join(f"{k} = {v!r};\n" for k, v in changes.items()))
+        bad = []
+        n_checked = 0
+        for el in lat.elements:
+            if _is_skipped(el.name) or not el.name.startswith(("mcb", "mq.")):
+                continue
+            ref = m.elements[el.name]
+            for attr in ("kick", "hkick", "vkick", "k1"):
+                try:
+                    want = ref[attr]
+                except KeyError:
+                    continue
+                got = param(el, attr)
+                n_checked += 1
+                if not _close(0.0 if got is None else got, want):
+                    bad.append((el.name, attr, got, want))
+    finally:
+        m.quit()
+    assert n_checked > 1000
+    assert not bad, bad[:5]

@@ -1,0 +1,379 @@
+"""Semantics of madcrab.load/loads, each compared with live MAD-X (cpymad) on the same text.
+
+Oracle: cpymad (MAD-X 5.09.03): expanded element names, ``s`` and ``l`` from a TWISS with
+initial values, element attributes and variables as MAD-X evaluates them.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import madcrab
+from madcrab import MadxWarning
+
+cpymad = pytest.importorskip("cpymad.madx")
+
+
+def madx_session(text: str):
+    m = cpymad.Madx(stdout=False)
+    m.input(text)
+    return m
+
+
+def _skip(name: str) -> bool:
+    return name.startswith("drift_") or "$" in name
+
+
+def madx_rows(m, seq: str):
+    m.use(sequence=seq)
+    tw = m.twiss(betx=1, bety=1)
+    rows = [(n.split(":")[0], s, ln) for n, s, ln in zip(tw.name, tw.s, tw.l, strict=False)]
+    return [r for r in rows if not _skip(r[0])]
+
+
+def madcrab_rows(lat):
+    tab = lat.table()
+    rows = zip(tab["name"], tab["s"], tab["l"], strict=True)
+    return [(n, s, ln) for n, s, ln in rows if not _skip(n)]
+
+
+def assert_same_rows(lat, m, seq):
+    got, want = madcrab_rows(lat), madx_rows(m, seq)
+    assert [g[0] for g in got] == [w[0] for w in want]
+    np.testing.assert_allclose([g[1] for g in got], [w[1] for w in want], atol=1e-9, rtol=0)
+    np.testing.assert_allclose([g[2] for g in got], [w[2] for w in want], atol=1e-9, rtol=0)
+
+
+def param(el, attr):
+    if attr in getattr(type(el), "parameters", {}) or attr == "l":
+        return getattr(el, attr)
+    return el.extra.get(attr, getattr(el, attr, None))
+
+
+def load_both(text: str, seq: str, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(text + f"\nbeam;\nuse, sequence={seq};\n", **kw)
+    m = madx_session(text + "\nbeam;\n")
+    return lat, m
+
+
+# ---------------------------------------------------------------------- expressions
+EXPRESSIONS = ["2^3^2", "-2^2", "floor(-1.5)", "ceil(1.2)", "round(2.5)", "round(-2.5)",
+               "frac(-1.7)", "sinc(0.5)", "erf(0.3)", "sqrt(2)*exp(1)/log(3)+log10(7)",
+               "sin(1)+cos(2)+tan(0.3)+asin(0.2)+acos(0.1)+atan(3)",
+               "sinh(1)+cosh(0.5)+tanh(2)+abs(-3)", "pi+twopi+degrad+raddeg+e",
+               "clight*qelect/hbar", "emass+pmass+nmass+mumass+umass", "erad+prad+amu0",
+               "version", "1e3*2.5e-2", "1/0", "3 - (-2)", "4*(-1)"]
+
+
+@pytest.mark.parametrize("expr", EXPRESSIONS)
+def test_expression_matches_madx(expr):
+    m = madx_session(f"zz = {expr};")
+    want = m.globals["zz"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(f"zz = {expr};\ns: sequence, l=1;\nendsequence;\n")
+    assert lat.vars["zz"] == pytest.approx(want, rel=1e-15, abs=1e-300)
+
+
+def test_undefined_variable_warns_and_is_zero():
+    text = "a = b + 1;\ns: sequence, l=1;\nendsequence;\n"
+    with pytest.warns(MadxWarning, match=r"<string>:1:.*'b'"):
+        lat = madcrab.loads(text)
+    assert lat.vars["a"] == madx_session(text).eval("a") == 1.0
+
+
+# ---------------------------------------------------------------------- deferred
+DEFERRED = """
+kqf := 0.1; ll = 1; pos := 3 + dx; dx = 0;
+q: quadrupole, l=ll, k1:=kqf*2;
+qd: quadrupole, l=1, k1=kqf*2;
+s: sequence, l=10;
+q1: q, at:=pos;
+q2: qd, at=7;
+endsequence;
+"""
+
+
+def test_deferred_reevaluated_through_vars():
+    lat, m = load_both(DEFERRED, "s")
+    assert param(lat["q1"], "k1") == pytest.approx(0.2)
+    lat.vars["kqf"] = 0.3
+    m.input("kqf = 0.3;")
+    assert param(lat["q1"], "k1") == pytest.approx(m.elements["q1"].k1, rel=1e-15)
+    assert param(lat["q2"], "k1") == pytest.approx(m.elements["q2"].k1, rel=1e-15)  # `=`: frozen
+    assert param(lat["q2"], "k1") == pytest.approx(0.2)
+
+
+def test_deferred_position_moves_element():
+    lat, m = load_both(DEFERRED, "s")
+    lat.vars["dx"] = 1.5
+    m.input("dx = 1.5;")
+    assert_same_rows(lat, m, "s")
+    assert lat.table().set_index("name").loc["q1", "s"] == pytest.approx(5.0)
+
+
+def test_vars_string_is_a_deferred_expression():
+    lat, _ = load_both(DEFERRED, "s")
+    lat.vars["kqf"] = "2*ll"
+    assert param(lat["q1"], "k1") == pytest.approx(4.0)
+    lat.vars["ll"] = 3
+    assert lat.vars["kqf"] == 6
+
+
+# ---------------------------------------------------------------------- inheritance
+INHERIT = """
+x = 1; y := 2;
+q: quadrupole, l=1, k1=x;
+q1: q;
+q2: q, k1:=y;
+q, k1=5, l=2;
+s: sequence, l=20;
+qa: q, at=x+2;
+qb: q2, at=y+5;
+qc: q1, at=12;
+endsequence;
+x = 3; y = 3;
+"""
+
+
+def test_inheritance_copies_at_definition():
+    lat, m = load_both(INHERIT, "s")
+    for name in ("qa", "qb", "qc"):
+        assert param(lat[name], "k1") == pytest.approx(m.elements[name].k1)
+        assert lat[name].l == pytest.approx(m.elements[name].l)
+    assert lat["qa"].parent == "q" and lat["qb"].parent == "q2"
+    assert_same_rows(lat, m, "s")
+
+
+def test_attribute_update_and_arrow():
+    text = ("q: quadrupole, l=1, k1=0.1;\nq, k1=0.25;\nq->l = 2;\nkk := q->k1 * 2;\n"
+            "s: sequence, l=10;\nq, at=5;\nendsequence;\n")
+    lat, m = load_both(text, "s")
+    assert param(lat["q"], "k1") == pytest.approx(m.elements["q"].k1)
+    assert lat.vars["kk"] == pytest.approx(m.eval("kk"))
+    assert_same_rows(lat, m, "s")
+
+
+# ---------------------------------------------------------------------- positions
+@pytest.mark.parametrize("refer", ["entry", "centre", "exit"])
+def test_refer_and_from(refer):
+    text = (f"qa: quadrupole, l=2; qb: quadrupole, l=4;\n"
+            f"s: sequence, l=40, refer={refer};\n"
+            "a: qa, at=5;\nb: qb, at=10, from=a;\nc: qb, at=-10, from=d;\nd: qa, at=30;\n"
+            "endsequence;\n")
+    lat, m = load_both(text, "s")
+    assert_same_rows(lat, m, "s")
+
+
+@pytest.mark.parametrize("inner,outer", [("entry", "centre"), ("entry", "entry"),
+                                         ("entry, refpos=mm", "centre"),
+                                         ("centre", "exit")])
+def test_nested_sequences_and_refpos(inner, outer):
+    text = ("q: quadrupole, l=2; m: marker;\n"
+            f"sub: sequence, l=5, refer={inner};\nx1: q, at=1;\nmm: m, at=4;\nendsequence;\n"
+            f"s: sequence, l=20, refer={outer};\nsub, at=10;\ny: q, at=17;\nendsequence;\n")
+    lat, m = load_both(text, "s")
+    assert_same_rows(lat, m, "s")
+    assert "sub$start" in list(lat.table()["name"])
+
+
+def test_tolerances_of_gaps_and_overlaps():
+    text = ("q: quadrupole, l=1;\ns: sequence, l=10;\nq1: q, at=1;\nq2: q, at=3;\n"
+            "q3: q, at=3+1+2e-7;\nq4: q, at=6.0000005+1-1e-7;\nq5: q, at=8-5e-7+1;\n"
+            "m1: marker, at=9.5;\nendsequence;\n")
+    lat, m = load_both(text, "s")
+    assert_same_rows(lat, m, "s")
+    # the same drifts as MAD-X: gaps below 1e-6 m dropped
+    m.use(sequence="s")
+    want = [e.name for e in m.sequence.s.expanded_elements]
+    assert [e.name for e in lat.elements] == want
+
+
+def test_element_placed_twice_keeps_its_name():
+    text = ("q: quadrupole, l=1;\nm: marker;\ns: sequence, l=10;\nq, at=2;\nm, at=3;\n"
+            "q, at=6;\nendsequence;\n")
+    lat, m = load_both(text, "s")
+    assert_same_rows(lat, m, "s")
+    assert lat.index("q:2") > lat.index("q")
+
+
+# ---------------------------------------------------------------------- lines
+def test_lines_with_repetition_reflection_and_arguments():
+    text = ("a: drift, l=1; b: quadrupole, l=0.5, k1=0.1; c: sbend, l=2, angle=0.01;\n"
+            "mk1: marker; dr2: drift, l=0.3;\n"
+            "sub: line = (a, b);\n"
+            "f(x, y): line = (x, mk1, y);\n"
+            "ring: line = (a, 2*b, (mk1, dr2), 2*(c, mk1), f(dr2, b), -sub, -(a, c), b);\n")
+    # (MAD-X 5.09.03 drops a parenthesised group that follows a reflected member:
+    # (a, -sub, (b, c)) expands to a, b, a. madcrab does not copy that.)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(text + "beam;\nuse, period=ring;\n")
+    m = madx_session(text + "beam;\n")
+    assert_same_rows(lat, m, "ring")
+
+
+# ---------------------------------------------------------------------- seqedit
+SEQEDIT_BASE = ("q: quadrupole, l=1, k1=0.1;\nmk: marker;\nk: hkicker, l=0.2;\n"
+                "s: sequence, l=20;\nq1: q, at=2;\nq2: q, at=6;\nm1: mk, at=9;\n"
+                "q3: q, at=12;\nq4: q, at=16;\nendsequence;\n")
+
+
+@pytest.mark.parametrize("edit", [
+    "install, element=k1, class=k, at=4;",
+    "install, element=k2, class=k, at=1.5, from=m1;",
+    "remove, element=q2;",
+    "move, element=q3, by=1.5;",
+    "move, element=q3, to=2, from=m1;",
+    "replace, element=q4, by=k;",
+    "cycle, start=m1;",
+    "reflect;",
+    "flatten;",
+])
+def test_seqedit(edit):
+    text = SEQEDIT_BASE + f"seqedit, sequence=s;\n{edit}\nendedit;\n"
+    lat, m = load_both(text, "s")
+    assert_same_rows(lat, m, "s")
+
+
+def test_seqedit_remove_selected_class():
+    text = SEQEDIT_BASE + ("seqedit, sequence=s;\nselect, flag=seqedit, class=mk;\n"
+                           "remove, element=selected;\nendedit;\n")
+    lat, m = load_both(text, "s")
+    assert_same_rows(lat, m, "s")
+
+
+# ---------------------------------------------------------------------- control flow
+def test_if_elseif_else_and_while():
+    text = ("n = 0; t = 0;\nwhile (n < 5) { n = n + 1; t = t + n^2; };\n"
+            "if (t > 100) { r = 1; } elseif (t == 55) { r = 2; } else { r = 3; };\n"
+            "if (version >= 50401) { v = 1; };\n"
+            "s: sequence, l=1;\nendsequence;\n")
+    lat, m = load_both(text, "s")
+    for name in ("n", "t", "r", "v"):
+        assert lat.vars[name] == m.eval(name)
+
+
+def test_macro_exec_textual_substitution():
+    text = ("mk(nm, val): macro = { nm.x = val * 2; qq_nm: quadrupole, l=1, k1=val; };\n"
+            "exec, mk(ab, 3);\nexec mk(cd, 0.5);\n"
+            "s: sequence, l=5;\nqq_ab, at=1;\nqq_cd, at=3;\nendsequence;\n")
+    lat, m = load_both(text, "s")
+    assert lat.vars["ab.x"] == m.eval("ab.x") == 6
+    assert param(lat["qq_cd"], "k1") == pytest.approx(m.elements["qq_cd"].k1)
+    assert_same_rows(lat, m, "s")
+
+
+# ---------------------------------------------------------------------- commands
+def test_system_is_never_executed(tmp_path):
+    target = tmp_path / "somefile"
+    text = (f'system, "touch {target}";\n'
+            "s: sequence, l=1;\nendsequence;\n")
+    with pytest.warns(MadxWarning, match="never executed"):
+        madcrab.loads(text, cwd=tmp_path)
+    assert not target.exists()
+    with pytest.raises(madcrab.MadxUnsupportedError):
+        madcrab.loads(text, cwd=tmp_path, strict=True)
+    assert not target.exists()
+
+
+def test_compute_commands_skipped_with_one_warning_each():
+    text = ("s: sequence, l=1;\nendsequence;\nbeam;\nuse, sequence=s;\n"
+            "twiss;\ntwiss, chrom;\nsurvey;\nvalue, 1;\n")
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        lat = madcrab.loads(text)
+    msgs = [str(w.message) for w in rec if issubclass(w.category, MadxWarning)]
+    assert sum("TWISS" in x for x in msgs) == 1
+    assert any("<string>:5:" in x and "TWISS" in x for x in msgs)
+    assert any("SURVEY" in x for x in msgs) and any("VALUE" in x for x in msgs)
+    assert lat.warnings == msgs
+
+
+def test_call_resolved_against_cwd(tmp_path):
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "elems.madx").write_text("q: quadrupole, l=1, k1=0.2;\n")
+    (tmp_path / "main.madx").write_text(
+        'call, file="sub/elems.madx";\ns: sequence, l=4;\nq, at=2;\nendsequence;\n')
+    lat = madcrab.load(tmp_path / "main.madx")
+    assert param(lat["q"], "k1") == pytest.approx(0.2)
+    # several files read in order, as if CALLed one after the other
+    (tmp_path / "strength.madx").write_text("q, k1=0.7;\n")
+    lat = madcrab.load([tmp_path / "main.madx", tmp_path / "strength.madx"])
+    assert param(lat["q"], "k1") == pytest.approx(0.7)
+
+
+def test_return_stops_the_file(tmp_path):
+    text = "a = 1;\nreturn;\na = 2;\ns: sequence, l=1;\nendsequence;\n"
+    (tmp_path / "f.madx").write_text(text)
+    lat = madcrab.loads('call, file="f.madx";\ns2: sequence, l=1;\nendsequence;\n',
+                        cwd=tmp_path, sequence="s2")
+    assert lat.vars["a"] == 1
+
+
+def test_beam_per_sequence():
+    text = ("s: sequence, l=1;\nendsequence;\nt: sequence, l=1;\nendsequence;\n"
+            "beam, particle=proton, pc=450;\nbeam, sequence=t, particle=electron, energy=2;\n")
+    lat = madcrab.loads(text, sequence="s")
+    m = madx_session(text + "use, sequence=s;\nuse, sequence=t;\n")
+    assert lat.beam.particle == "proton"
+    assert lat.beam.energy == pytest.approx(m.sequence.s.beam.energy, rel=1e-14)
+    lat_t = madcrab.loads(text, sequence="t")
+    assert lat_t.beam.particle == "electron"
+    assert lat_t.beam.energy == pytest.approx(m.sequence.t.beam.energy, rel=1e-14)
+
+
+@pytest.mark.parametrize("option", ["", "option, -rbarc;", "option, rbarc;",
+                                    "if (version >= 50401) { option, -rbarc; };"])
+def test_rbarc_option_reaches_rbend(option):
+    text = (f"{option}\nb: rbend, l=2, angle=0.3;\ns: sequence, l=5;\nb, at=2;\n"
+            "q: quadrupole, l=1, at=4;\nendsequence;\n")
+    lat, m = load_both(text, "s")
+    assert_same_rows(lat, m, "s")  # arc length (rbarc) or l as written (-rbarc)
+
+
+def test_start_end_markers_and_drift_names():
+    text = "q: quadrupole, l=1;\nss: sequence, l=4;\nq, at=2;\nendsequence;\n"
+    lat, m = load_both(text, "ss")
+    m.use(sequence="ss")
+    assert [e.name for e in lat.elements] == [e.name for e in
+                                              m.sequence.ss.expanded_elements]
+    assert lat.elements[0].name == "ss$start" and lat.elements[-1].name == "ss$end"
+    assert math.isclose(lat.length, 4.0)
+
+
+def test_cli_info(tmp_path, capsys):
+    from madcrab.cli import main
+
+    (tmp_path / "ring.madx").write_text(
+        "beam, particle=proton, pc=450;\nq: quadrupole, l=1, k1=0.1;\nb: sbend, l=2, "
+        "angle=0.1;\nring: sequence, l=10;\nq, at=1;\nb, at=5;\nendsequence;\n"
+        "twiss;\n")
+    assert main(["info", str(tmp_path / "ring.madx")]) == 0
+    out = capsys.readouterr().out
+    m = madx_session((tmp_path / "ring.madx").read_text().replace("twiss;", "")
+                     + "use, sequence=ring;\n")
+    assert "proton" in out and f"{m.sequence.ring.beam.energy:.10g}" in out
+    assert "ring" in out and "10 m" in out
+    assert "quadrupole" in out and "sbend" in out
+    assert "TWISS" in out and "ring.madx:8:" in out
+    assert main(["info", str(tmp_path / "ring.madx"), "--strict"]) == 2
+
+
+def test_seqedit_select_pattern_before_seqedit_and_nested_flatten():
+    text = ("q: quadrupole, l=1, k1=0.1;\nmk: marker;\n"
+            "sub: sequence, l=4, refer=entry;\nqs1: q, at=0.5;\nms: mk, at=3;\nendsequence;\n"
+            "s: sequence, l=30;\nq1: q, at=2;\nsub, at=8;\nq2: q, at=14;\nqx: q, at=20;\n"
+            "endsequence;\n"
+            'select, flag=seqedit, pattern="^q[12]";\n'
+            "seqedit, sequence=s;\nflatten;\nremove, element=selected;\n"
+            "install, element=mi, class=mk, at=1, from=qx;\nendedit;\n")
+    lat, m = load_both(text, "s")
+    assert_same_rows(lat, m, "s")
+    assert "q1" not in list(lat.table()["name"])
