@@ -43,6 +43,7 @@ _LAZY = {
     "decoupled_map": "madcrab.optics.dispersion",
     "check_ir": "madcrab.check",
     "IRReport": "madcrab.check",
+    "IRCheckError": "madcrab.check",
 }
 
 
