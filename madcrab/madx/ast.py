@@ -16,7 +16,6 @@ are kept as raw text, because MAD-X substitutes macro arguments textually.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
 
 Pos = tuple  # (file: str, line: int, column: int)
 
@@ -67,7 +66,7 @@ class Array:
     items: list
 
 
-Expr = Union[float, str, Var, Attr, Call, BinOp, Neg, Array]
+Expr = float | str | Var | Attr | Call | BinOp | Neg | Array
 
 
 # --------------------------------------------------------------------------- statements
@@ -185,4 +184,4 @@ class MacroCall:
     pos: Pos | None = None
 
 
-Statement = Union[Assign, AttrAssign, Command, LineDef, If, While, MacroDef, MacroCall]
+Statement = Assign | AttrAssign | Command | LineDef | If | While | MacroDef | MacroCall

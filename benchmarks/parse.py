@@ -1,0 +1,205 @@
+"""Cold load times of the largest corpus lattices: madcrab vs MAD-X (cpymad) vs xtrack.
+
+Every number comes from a FRESH Python process (no cache of any kind survives between
+measurements; madcrab keeps none on disk), all measured in the same run:
+
+- madcrab parse: ``madcrab.madx.parser.parse_file`` of each file (the front end alone),
+  after importing it and building the grammar (reported as "grammar build");
+- madcrab load: ``madcrab.loads`` of the corpus recipe (CALL the files, BEAM, USE), if
+  the interpreter is available;
+- MAD-X: ``Madx()`` (process start, reported separately), then the timed part: ``call``
+  of the files, the BEAM command, ``use``;
+- xtrack: ``xtrack.load(file=[...], format="madx")`` (xtrack's own MAD-X loader), after
+  ``import xtrack`` (not timed).
+
+Usage: ``python benchmarks/parse.py [--repeat N] [--only NAME]``; with ``--repeat`` each
+number is the best of N fresh processes. Wall-clock seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CORPUS = ROOT / "tests" / "data" / "madx-corpus" / "files"
+
+CASES = {
+    "LHC 2024": dict(
+        dir="xt_lhc_2024",
+        files=["test_data/lhc_2024/lhc.seq", "test_data/lhc_2024/injection_optics.madx"],
+        beam="beam, sequence=lhcb1, particle=proton, pc=450;",
+        post=[], sequence="lhcb1"),
+    "HL-LHC 1.5": dict(
+        dir="xt_hllhc15_crab",
+        files=["test_data/hllhc15_thick/lhc.seq",
+               "test_data/hllhc15_thick/hllhc_sequence.madx",
+               "test_data/hllhc15_thick/macro.madx"],
+        beam="beam, sequence=lhcb1, particle=proton, energy=7000;",
+        post=["test_data/hllhc15_thick/opt_round_150_1500.madx",
+              "test_data/hllhc15_thick/enable_crabcavities.madx"],
+        sequence="lhcb1"),
+    "FCC-ee Z": dict(
+        dir="xt_fccee_z_cw", files=["test_data/fcc_ee/fccee_z.seq"],
+        beam="beam, particle=positron, energy=45.6;", post=[], sequence="fccee_p_ring"),
+}
+
+
+def _script(case: dict) -> str:
+    calls = "".join(f'call, file="{f}";\n' for f in case["files"])
+    post = "".join(f'call, file="{f}";\n' for f in case["post"])
+    return calls + case["beam"] + "\n" + post + f"use, sequence={case['sequence']};\n"
+
+
+MADCRAB_PARSE = """
+import json, sys, time
+sys.path.insert(0, {root!r})
+t0 = time.perf_counter()
+from madcrab.madx import parser
+t1 = time.perf_counter()
+parser._build()
+t2 = time.perf_counter()
+n = 0
+for f in {files!r}:
+    n += len(parser.parse_file(f))
+t3 = time.perf_counter()
+print(json.dumps(dict(imp=t1 - t0, build=t2 - t1, parse=t3 - t2, statements=n)))
+"""
+
+MADCRAB_LOAD = """
+import json, os, sys, time, warnings
+sys.path.insert(0, {root!r})
+os.chdir({cwd!r})
+import madcrab
+t0 = time.perf_counter()
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    lat = madcrab.loads({script!r}, sequence={sequence!r}, cwd={cwd!r})
+t1 = time.perf_counter()
+print(json.dumps(dict(load=t1 - t0, elements=len(lat.elements))))
+"""
+
+MADX = """
+import json, os, time
+os.chdir({cwd!r})
+t0 = time.perf_counter()
+from cpymad.madx import Madx
+m = Madx(stdout=False)
+t1 = time.perf_counter()
+m.input({script!r})
+t2 = time.perf_counter()
+n = len(m.sequence[{sequence!r}].expanded_elements)
+print(json.dumps(dict(start=t1 - t0, load=t2 - t1, elements=n)))
+"""
+
+XTRACK = """
+import json, os, time, warnings
+os.chdir({cwd!r})
+import xtrack as xt
+t0 = time.perf_counter()
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    env = xt.load(file={files!r}, format="madx")
+t1 = time.perf_counter()
+print(json.dumps(dict(load=t1 - t0)))
+"""
+
+
+def _run(code: str, timeout: float = 600) -> dict:
+    """Run ``code`` in a fresh interpreter; its last stdout line is JSON."""
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
+                          text=True, timeout=timeout, env=env)
+    lines = proc.stdout.strip().splitlines()
+    if proc.returncode != 0 or not lines:
+        last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"error": last[:120]}
+    return json.loads(lines[-1])
+
+
+def _best(code: str, repeat: int) -> dict:
+    results = [_run(code) for _ in range(repeat)]
+    ok = [r for r in results if "error" not in r]
+    if not ok:
+        return results[0]
+    key = "parse" if "parse" in ok[0] else "load"
+    return min(ok, key=lambda r: r[key])
+
+
+def measure(name: str, case: dict, repeat: int) -> dict:
+    cwd = str(CORPUS / case["dir"])
+    files = [str(Path(cwd) / f) for f in case["files"] + case["post"]]
+    script = _script(case)
+    out = {"name": name}
+    out["parse"] = _best(MADCRAB_PARSE.format(root=str(ROOT), files=files), repeat)
+    out["load"] = _best(MADCRAB_LOAD.format(root=str(ROOT), cwd=cwd, script=script,
+                                            sequence=case["sequence"]), repeat)
+    out["madx"] = _best(MADX.format(cwd=cwd, script=script, sequence=case["sequence"]),
+                        repeat)
+    out["xtrack"] = _best(XTRACK.format(cwd=cwd, files=files), repeat)
+    out["mb"] = sum(Path(f).stat().st_size for f in files) / 1e6
+    return out
+
+
+def _cell(result: dict, key: str) -> str:
+    if "error" in result:
+        return "n/a"
+    return f"{result[key]:.2f}"
+
+
+def _ratio(a: dict, ka: str, b: dict, kb: str) -> str:
+    if "error" in a or "error" in b or not b.get(kb):
+        return "-"
+    return f"{a[ka] / b[kb]:.2f}x"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=1, help="best of N fresh processes")
+    ap.add_argument("--only", help="one case name (substring)")
+    args = ap.parse_args(argv)
+    rows = []
+    for name, case in CASES.items():
+        if args.only and args.only.lower() not in name.lower():
+            continue
+        rows.append(measure(name, case, args.repeat))
+    try:
+        load_avg = "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+    except OSError:  # pragma: no cover
+        load_avg = ""
+    print(f"Cold load times, wall-clock seconds, best of {args.repeat} fresh process(es);"
+          f" {os.cpu_count()} cores, {load_avg}")
+    head = (f"{'lattice':<11} {'MB':>4} | {'parse':>6} {'load':>6} | {'MAD-X':>6} "
+            f"{'(start)':>7} | {'xtrack':>6} | {'parse/MADX':>10} {'load/MADX':>9} "
+            f"{'xtrack/MADX':>11}")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        print(f"{r['name']:<11} {r['mb']:4.1f} | {_cell(r['parse'], 'parse'):>6} "
+              f"{_cell(r['load'], 'load'):>6} | {_cell(r['madx'], 'load'):>6} "
+              f"{_cell(r['madx'], 'start'):>7} | {_cell(r['xtrack'], 'load'):>6} | "
+              f"{_ratio(r['parse'], 'parse', r['madx'], 'load'):>10} "
+              f"{_ratio(r['load'], 'load', r['madx'], 'load'):>9} "
+              f"{_ratio(r['xtrack'], 'load', r['madx'], 'load'):>11}")
+    print()
+    print("parse = madcrab front end (parse_file of every file); load = madcrab.loads of "
+          "the recipe (n/a: interpreter not available or failed); MAD-X = call + beam + "
+          "use in a fresh cpymad process, (start) = Madx() itself; xtrack = xtrack.load.")
+    for r in rows:
+        p = r["parse"]
+        if "error" not in p:
+            print(f"  {r['name']}: {p['statements']} statements; madcrab import "
+                  f"{p['imp']:.2f} s, grammar build {p['build']:.2f} s (not in 'parse')")
+        for key in ("parse", "load", "madx", "xtrack"):
+            if "error" in r[key]:
+                print(f"  {r['name']} {key}: not available ({r[key]['error']})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,878 @@
+"""MAD-X front end: text -> flat list of :mod:`madcrab.madx.ast` statements.
+
+How command argument values are represented (``Arg.value`` / ``Arg.text``)
+---------------------------------------------------------------------------
+Every argument of a :class:`~madcrab.madx.ast.Command` is an :class:`~madcrab.madx.ast.Arg`.
+``Arg.name`` is lower-case (or None for a positional value). ``Arg.text`` is the source
+text of the value, as written, with surrounding blanks and comments removed and the case
+kept; for a string literal it is the string's content without the quotes.
+
+=====================  ===============================================  ===================
+written                ``Arg.value``                                    ``Arg.text``
+=====================  ===============================================  ===================
+``l=1.5``              ``1.5``                                          ``"1.5"``
+``k1:=kqf*2``          ``BinOp("*", Var("kqf"), 2.0)``, deferred=True   ``"kqf*2"``
+``at=-3``              ``-3.0`` (a minus before a number is folded)     ``"-3"``
+``file="dir/X.madx"``  ``"dir/X.madx"`` (str)                           ``"dir/X.madx"``
+``file=lhc.seq``       ``Var("lhc.seq")``                               ``"lhc.seq"``
+``class=quadrupole``   ``Var("quadrupole")``                            ``"quadrupole"``
+``pattern="^mb\\."``   ``"^mb\\."`` (str)                               ``"^mb\\."``
+``range=#s/#e``        ``BinOp("/", Var("#s"), Var("#e"))``             ``"#s/#e"``
+``range=ip1/ip5``      ``BinOp("/", Var("ip1"), Var("ip5"))``           ``"ip1/ip5"``
+``chrom`` (flag)       ``True``, name ``"chrom"``                       ``"chrom"``
+``-rbarc``             ``False``, name ``"rbarc"``                      ``"-rbarc"``
+``flag=true``          ``Var("true")`` (MAD-X: the interpreter decides)  ``"true"``
+``value, a+b``         ``BinOp("+", ...)``, name None                   ``"a+b"``
+``system, "ls"``       ``"ls"``, name None                              ``"ls"``
+``column=name,s,betx`` ``["name", "s", "betx"]`` (list of str)          ``"name,s,betx"``
+``deltap=-1e-3:1e-3``  ``None`` (not one expression)                    ``"-1e-3:1e-3"``
+``expr= a = b``        ``None`` (a MATCH constraint equation)           ``"a = b"``
+=====================  ===============================================  ===================
+
+- Bare names are expressions (``Var``): the interpreter decides whether ``lhc.seq``,
+  ``quadrupole`` or ``true`` is a variable, a file, a class or a boolean; ``text`` keeps
+  the written form (MAD-X itself lower-cases unquoted text: use ``value.name`` for that).
+- ``#s`` and ``#e`` are names (``Var("#s")``) so that ranges are ordinary expressions.
+- List-valued parameters: ``column``, ``vaxis``, ``vaxis1`` .. ``vaxis4`` take the
+  comma-separated names after them (as MAD-X does, up to the next ``name=``): the value is
+  the list of lower-cased names (string literals keep their case), ``text`` joins their
+  texts with ``,``. Everywhere else ``a, b`` are two arguments.
+- Flags: a positional bare name is ``Arg(name, True)``, ``-name`` is ``Arg(name, False)``.
+
+Other conventions
+-----------------
+- ``LineItem.args`` (``f(x, -y)`` in a LINE) is a list of ``LineItem``.
+- ``MacroCall.args`` are the raw texts between the commas (case kept, stripped).
+- ``MacroDef.body`` is the exact text between the outer braces.
+- ``pos`` is ``(file, line, column)``, 1-based, on every statement and on ``Var``,
+  ``Attr``, ``Call``; a Command's pos is that of its first token (label or name).
+- ``if``: ``If.pos`` is the ``if`` keyword; ``while`` likewise.
+- Statements that end with a closing brace (``if``/``while`` blocks, macro definitions)
+  need no ``;`` after it (MAD-X accepts both); a ``;`` alone is an empty statement.
+
+Syntax notes (checked against MAD-X 5.09 through cpymad)
+---------------------------------------------------------
+- A sign only starts an expression or a parenthesis: ``2*-3``, ``2^-1``, ``a+-b`` are
+  syntax errors, as MAD-X refuses them; ``-2^2`` is -4 and ``2^3^2`` is 64 (left
+  associative). ``1.d-3`` is 0.001; an exponent letter without digits is ignored
+  (``1.5e`` is 1.5, which MAD-X does with a number broken across lines).
+- ``line macro exec if elseif else while const real int shared`` are reserved words.
+- Not supported (syntax errors): free text as an unquoted value
+  (``title=IP1: beta* = ...``, ``format=28.16g``, ``pattern=mb\\.``); 14 of the 193
+  macro bodies of the HL-LHC ``macro.madx`` have one (plots, ``set, format``); none of
+  the macros the HL-LHC files execute does.
+
+Engines
+-------
+``parse`` uses the fast front end of :mod:`madcrab.madx._front_fast` (the grammar's own
+scanner, lark's LALR tables and lark's callbacks around the transformer, replayed per
+statement shape); ``MADCRAB_PURE_LARK=1`` switches to a plain ``Lark.parse`` with the
+same grammar and transformer. Both give the same statements and the same error
+positions (tests/test_grammar.py, tests/test_grammar_fuzz.py). CPU seconds for the
+2.8 MB LHC ``lhc.seq`` (624k tokens) on the 2-core test machine (loaded, +-15%): lark
+LALR building a tree 5.1; lark with this transformer during parsing 3.7; the same with
+lark-cython 2.9; ``parse_file`` with the fast front end 0.7 (1.0 without pausing the
+cyclic garbage collector; 72 shapes, so the shape memo being cold or warm hardly
+matters). lark-cython is not used: the fast path does not run lark's loops, and
+lark-cython needs its own token class.
+
+Deviations from ast.py: none.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import re
+import threading
+from pathlib import Path
+
+from lark import Lark, Token, Transformer
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from ..errors import MadxFileError, MadxSyntaxError
+from ._front_fast import FastFrontEnd, accepted_terminals
+from .ast import (
+    Arg,
+    Array,
+    Assign,
+    Attr,
+    AttrAssign,
+    BinOp,
+    Call,
+    Command,
+    If,
+    LineDef,
+    LineItem,
+    MacroCall,
+    MacroDef,
+    Neg,
+    Var,
+    While,
+)
+
+__all__ = ["parse", "parse_file", "grammar_path"]
+
+# Parameters whose value is a comma-separated list of names (see the module docstring).
+LIST_PARAMETERS = frozenset({"column", "vaxis", "vaxis1", "vaxis2", "vaxis3", "vaxis4"})
+
+
+# ------------------------------------------------------------------------------ grammar
+def grammar_path() -> Path:
+    """Path of ``madx.lark``: inside the installed package, else the source tree's."""
+    here = Path(__file__).resolve().parent.parent  # .../madcrab
+    installed = here / "grammar" / "madx.lark"
+    if installed.is_file():
+        return installed
+    return here.parent / "grammar" / "madx.lark"
+
+
+# --------------------------------------------------------------------------- pre-scan
+# Macro bodies nest braces: find them here, keep their text aside and blank them (keeping
+# newlines so lines stay right); the grammar then sees `macro = {   }`.
+_SKIP = r'"[^"\n]*"|\'[^\'\n]*\'|/\*[\s\S]*?\*/|//[^\n]*|![^\n]*'
+# `name[(params)]: macro [=] {`: the MACRO keyword (group 1) right after the colon
+_MACRO_START = re.compile(_SKIP + r"|:\s*(macro)(?![a-z0-9_.$%])\s*=?\s*\{", re.IGNORECASE)
+_BRACES = re.compile(_SKIP + r"|([{}])")
+_OPEN_COMMENT = re.compile(_SKIP + r"|(/\*)")
+_NOT_NEWLINE = re.compile(r"[^\n]")
+_MACRO_WORD = re.compile("macro", re.IGNORECASE)
+
+
+def _line_col(text: str, offset: int) -> tuple[int, int]:
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - text.rfind("\n", 0, offset)
+
+
+def _source_line(text: str, line: int) -> str:
+    lines = text.split("\n")
+    return lines[line - 1] if 0 < line <= len(lines) else ""
+
+
+def _blank_macro_bodies(text: str, filename: str) -> tuple[str, dict]:
+    """Return the text with macro bodies blanked and ``{offset of 'macro': (body, body_pos)}``."""
+    bodies: dict = {}
+    if not _MACRO_WORD.search(text):
+        return text, bodies
+    pieces = []
+    last = 0
+    pos = 0
+    while True:
+        m = _MACRO_START.search(text, pos)
+        if m is None:
+            break
+        if m.group(1) is None:  # a string or comment: skip it
+            pos = m.end()
+            continue
+        open_at = m.end() - 1
+        depth = 0
+        close_at = None
+        for b in _BRACES.finditer(text, open_at):
+            brace = b.group(1)
+            if brace == "{":
+                depth += 1
+            elif brace == "}":
+                depth -= 1
+                if depth == 0:
+                    close_at = b.start()
+                    break
+        if close_at is None:
+            line, col = _line_col(text, open_at)
+            raise MadxSyntaxError("unclosed '{' of a macro body: no matching '}'",
+                                  filename, line, col, _source_line(text, line))
+        body = text[open_at + 1:close_at]
+        line, col = _line_col(text, open_at + 1)
+        bodies[m.start(1)] = (body, (filename, line, col))
+        pieces.append(text[last:open_at + 1])
+        pieces.append(_NOT_NEWLINE.sub(" ", body))
+        last = close_at
+        pos = close_at + 1
+    pieces.append(text[last:])
+    return "".join(pieces), bodies
+
+
+# ------------------------------------------------------------------------ transformer
+_COMMENT_IN_TEXT = re.compile(r'("[^"\n]*"|\'[^\'\n]*\')|!.*|//.*|/\*[\s\S]*?\*/|&')
+
+
+class _Names(tuple):
+    """The names of ``quals`` and ``params`` (a type of its own: tokens are tuples too)."""
+
+    __slots__ = ()
+
+
+class _NotExpr:
+    """A command value that is not one expression (kept as raw text only)."""
+
+    __slots__ = ()
+
+
+_NOT_EXPR = _NotExpr()
+
+
+def _clean_text(s: str) -> str:
+    if "!" in s or "/" in s or "&" in s:
+        if "!" in s or "//" in s or "/*" in s or "&" in s:
+            s = _COMMENT_IN_TEXT.sub(lambda m: m.group(1) or " ", s)
+    return s.strip()
+
+
+def _to_float(s: str) -> float:
+    try:
+        return float(s)
+    except ValueError:  # Fortran exponent 1.d-3; a bare exponent letter 1.5e is ignored
+        s = s.lower().replace("d", "e")
+        return float(s[:-1] if s.endswith("e") else s)
+
+
+def _split_macro_args(raw: str) -> list:
+    inner = raw[1:-1]
+    if not inner.strip():
+        return []
+    args, depth, start, quote = [], 0, 0, None
+    for i, c in enumerate(inner):
+        if quote:
+            if c == quote:
+                quote = None
+        elif c in "\"'":
+            quote = c
+        elif c == "(":
+            depth += 1
+        elif c == ")":
+            depth -= 1
+        elif c == "," and depth == 0:
+            args.append(inner[start:i].strip())
+            start = i + 1
+    args.append(inner[start:].strip())
+    return args
+
+
+class _Current:
+    """Per-parse state shared by the callbacks (set by :func:`_parse` under the lock)."""
+
+    file = "<string>"
+
+
+def _pos(tok) -> tuple:
+    """``(file, line, column)`` of a token, 1-based (lark's line/column convention)."""
+    return (_Current.file, tok[3], tok[4])
+
+
+def _expr_or_none(v):
+    return None if v is _NOT_EXPR else v
+
+
+def _neg(x):
+    # A minus before a number literal is folded into the number.
+    if type(x) is float:
+        return -x
+    return Neg(x)
+
+
+# Callbacks that are one expression of their children ``{0}``, ``{1}``, ...: the fast
+# front end inlines them in its compiled replays; the methods below are made from the
+# same text, so both engines run the same code.
+_TEMPLATES = {
+    "number": "_to_float({0}[1])",
+    "string": "{0}[1][1:-1]",
+    "var": "Var({0}[1].lower(), (_Current.file, {0}[3], {0}[4]))",
+    "attr": "Attr({0}[1].lower(), {1}[1].lower(), (_Current.file, {0}[3], {0}[4]))",
+    "neg": "_neg({0})",
+    "op_add": "BinOp('+', {0}, {1})",
+    "op_sub": "BinOp('-', {0}, {1})",
+    "op_mul": "BinOp('*', {0}, {1})",
+    "op_div": "BinOp('/', {0}, {1})",
+    "op_pow": "BinOp('^', {0}, {1})",
+    "op_cmp": "BinOp({1}[1], {0}, {2})",
+    "op_and": "BinOp('&&', {0}, {1})",
+    "op_or": "BinOp('||', {0}, {1})",
+    "empty": "None",
+    # name=value: Arg.text temporarily holds the offset where the value starts (filled
+    # in by _fill_args)
+    "arg_named": "Arg({0}[1].lower(), _expr_or_none({2}), {1}[0] == 'DEFER', "
+                 "{1}[2] + len({1}[1]), (_Current.file, {0}[3], {0}[4]))",
+}
+
+
+def _template_namespace() -> dict:
+    return {"_to_float": _to_float, "_Current": _Current, "_neg": _neg, "Var": Var, "Attr": Attr,
+            "BinOp": BinOp, "Arg": Arg, "_expr_or_none": _expr_or_none}
+
+
+def _template_methods(cls):
+    """Add a method ``name(self, c)`` for each template (children ``c[0]``, ``c[1]``...)."""
+    namespace = _template_namespace()
+    for name, template in _TEMPLATES.items():
+        arity = len(set(re.findall(r"\{(\d+)\}", template)))
+        body = template.format(*[f"c[{i}]" for i in range(arity)])
+        exec(f"def {name}(self, c):\n    return {body}\n", namespace)
+        setattr(cls, name, namespace[name])
+    cls.TEMPLATES = _TEMPLATES
+    cls.TEMPLATE_NAMESPACE = _template_namespace()
+    return cls
+
+
+@_template_methods
+class _ToAst(Transformer):
+    """Callbacks run by the LALR parser at each reduction (no parse tree is built).
+
+    Per-parse state (``src``, ``bodies``, ``end``, and :class:`_Current`) is set by
+    :func:`_parse` under a lock. Tokens are accessed through ``.type``, ``.value`` and
+    ``.start_pos``, ``.line``, ``.column`` only, which lark's ``Token`` and the fast front
+    end's ``Tok`` share.
+    """
+
+    def __init__(self):
+        super().__init__(visit_tokens=False)
+        self.src = ""
+        self.bodies = {}
+        self.end = 0
+
+    @property
+    def file(self):
+        return _Current.file
+
+    # -- lexer callback ---------------------------------------------------------------
+    def on_end_token(self, tok):
+        """Record where a ';' or '}' starts: the end of a command's last argument.
+
+        LALR reduces a command when this token is the look-ahead, so the lexer has just
+        produced it (parser-side terminal callbacks would run only after the reduction).
+        """
+        self.end = tok[2]
+        return tok
+
+    def on_end_lark_token(self, tok):
+        """:meth:`on_end_token` for lark's own lexer (makes the Tok first)."""
+        self.end = tok.start_pos
+        return _to_tok(tok)
+
+    # -- expressions (the simple ones are _TEMPLATES) -----------------------------------
+    def exprlist(self, c):
+        if len(c) == 1:
+            return c
+        items = c[0]
+        items.append(c[2])
+        return items
+
+    def call(self, c):
+        t = c[0]
+        return Call(t[1].lower(), c[1] if len(c) > 1 else [], _pos(t))
+
+    def array(self, c):
+        return Array(c[0] if c else [])
+
+    # -- statements -------------------------------------------------------------------
+    def start(self, c):
+        return c[0] if c else []
+
+    def stmt_list(self, c):
+        if len(c) == 1:
+            return [] if c[0] is None else c
+        items = c[0]
+        if c[1] is not None:
+            items.append(c[1])
+        return items
+
+    def empty(self, c):
+        return None
+
+    def quals(self, c):
+        return _Names(t[1].lower() for t in c)
+
+    def assign(self, c):
+        if len(c) == 4:
+            quals, t, eq, value = c
+        else:
+            quals = ()
+            t, eq, value = c
+        return Assign(t[1].lower(), value, eq[0] == "DEFER", tuple(quals), _pos(t))
+
+    def attr_assign(self, c):
+        t = c[0]
+        return AttrAssign(t[1].lower(), c[1][1].lower(), c[3], c[2][0] == "DEFER",
+                          _pos(t))
+
+    def arglist(self, c):
+        first = c[0]
+        if type(first) is list:
+            first.append(c[1])
+            if len(c) == 3:
+                first.append(c[2])
+            return first
+        return c
+
+    def arg_pos(self, c):
+        v = c[0]
+        tv = type(v)
+        if tv is Var:
+            return Arg(v.name, True, False, None, v.pos)
+        if tv is Neg and type(v.operand) is Var:
+            return Arg(v.operand.name, False, False, None, v.operand.pos)
+        return Arg(None, v, False, None, None)
+
+    def value_colon(self, c):
+        return _NOT_EXPR
+
+    def value_equation(self, c):
+        return _NOT_EXPR
+
+    def _fill_args(self, c):
+        """Arguments from ``c`` = COMMA, arg, COMMA, arg, ... (``,,`` allowed): fill in
+        their texts."""
+        n = len(c)
+        src = self.src
+        args = []
+        comma = None
+        for k in range(n):
+            a = c[k]
+            if type(a) is not Arg:
+                comma = a
+                continue
+            stop = c[k + 1][2] if k + 1 < n else self.end
+            if a.text is None:  # positional: from after the comma
+                start = (comma[2] + len(comma[1]))
+                if a.pos is None:
+                    a.pos = _pos_after(comma)
+            else:
+                start = a.text
+            text = src[start:stop]
+            if "!" in text or "/" in text or "&" in text:
+                text = _clean_text(text)
+            else:
+                text = text.strip()
+            if type(a.value) is str and text[:1] in "\"'":
+                text = a.value
+            a.text = text
+            args.append(a)
+        if len(args) > 1:
+            for a in args:
+                if a.name in LIST_PARAMETERS and a.value is not None:
+                    return _merge_lists(args)
+        return args
+
+    def command(self, c):
+        n = len(c)
+        if type(c[0]) is _Names:  # qualifiers
+            quals, t = c[0], c[1]
+            args = c[2] if n == 3 else None
+        else:
+            quals, t = (), c[0]
+            args = c[1] if n == 2 else None
+        return Command(None, t[1].lower(), self._fill_args(args) if args else [],
+                       tuple(quals), _pos(t))
+
+    def labelled(self, c):
+        # [quals] label ":" [quals] name [arglist]
+        quals = ()
+        i = 0
+        if type(c[0]) is _Names:
+            quals = c[0]
+            i = 1
+        label = c[i]
+        if type(c[i + 1]) is _Names:
+            quals = quals + c[i + 1]
+            i += 1
+        t = c[i + 1]
+        args = c[i + 2] if len(c) > i + 2 else None
+        return Command(label[1].lower(), t[1].lower(),
+                       self._fill_args(args) if args else [], tuple(quals), _pos(label))
+
+    def params(self, c):
+        return _Names(t[1].lower() for t in c)
+
+    def line_def(self, c):
+        t = c[0]
+        if type(c[1]) is _Names:
+            params, items = c[1], c[3:]
+        else:
+            params, items = (), c[2:]
+        return LineDef(t[1].lower(), tuple(params), items, _pos(t))
+
+    def li_name(self, c):
+        return LineItem(c[0][1].lower())
+
+    def li_call(self, c):
+        return LineItem(c[0][1].lower(), None, 1, False, c[1:])
+
+    def li_group(self, c):
+        return LineItem(None, c)
+
+    def li_reflect(self, c):
+        item = c[0]
+        item.reflect = not item.reflect
+        return item
+
+    def li_repeat(self, c):
+        tok, item = c
+        item.repeat *= int(_to_float(tok[1]))
+        return item
+
+    def macro_def(self, c):
+        t = c[0]
+        has_params = type(c[1]) is _Names
+        params = tuple(c[1]) if has_params else ()
+        kw = c[2] if has_params else c[1]  # MACRO keyword: the pre-scan keyed the body by it
+        # (not found by the pre-scan only if a comment hides it, so the body is `{}`)
+        body, body_pos = self.bodies.get(kw[2], ("", None))
+        return MacroDef(t[1].lower(), params, body, body_pos, _pos(t))
+
+    def exec_call(self, c):
+        t = c[0]
+        name = c[1]
+        raw = _clean_text(self.src[(name[2] + len(name[1])):self.end])
+        args = _split_macro_args(raw) if raw.startswith("(") else []
+        return MacroCall(name[1].lower(), args, _pos(t))
+
+    def body(self, c):
+        if not c:
+            return []
+        if type(c[0]) is list:
+            items = c[0]
+            if len(c) == 2:
+                items.append(c[1])
+            return items
+        return c
+
+    def if_block(self, c):
+        t = c[0]
+        branches = []
+        i = 0
+        n = len(c)
+        while i < n:
+            kind = c[i][0]
+            if kind == "ELSE":
+                branches.append((None, c[i + 1]))
+                i += 2
+            else:  # IF / ELSEIF
+                branches.append((c[i + 1], c[i + 2]))
+                i += 3
+        return If(branches, _pos(t))
+
+    def while_block(self, c):
+        t = c[0]
+        return While(c[1], c[2], _pos(t))
+
+
+def _pos_after(tok) -> tuple:
+    file, line, column = _pos(tok)
+    return (file, line, column + 1)
+
+
+def _merge_lists(args: list) -> list:
+    """``column=name,s,betx``: fold the positional names after a list parameter into it."""
+    out = []
+    current = None
+    for a in args:
+        if a.name is not None and a.name in LIST_PARAMETERS and a.value is not None:
+            v = a.value
+            item = v.name if type(v) is Var else v if type(v) is str else None
+            if item is None:
+                out.append(a)
+                current = None
+                continue
+            a.value = [item]
+            current = a
+            out.append(a)
+        elif current is not None and (a.value is True or (a.name is None
+                                                           and type(a.value) is str)):
+            current.value.append(a.name if a.value is True else a.value)
+            current.text += "," + a.text
+        else:
+            current = None
+            out.append(a)
+    return out
+
+
+# ----------------------------------------------------------------------------- parser
+_lock = threading.Lock()
+_engines: dict = {}
+
+
+def _build() -> tuple:
+    """The process-wide lark parser, its transformer and the fast front end (built once).
+
+    The fast front end reads the grammar's terminals, LALR table and callbacks from this
+    Lark object; the plain-lark engine (the reference) is built on first use only.
+    """
+    if not _engines:
+        grammar = grammar_path().read_text()
+        transformer = _ToAst()
+        lark_parser = Lark(grammar, parser="lalr", lexer="basic", transformer=transformer,
+                           g_regex_flags=re.IGNORECASE, maybe_placeholders=True, cache=False)
+        _engines["grammar"] = grammar
+        _engines["transformer"] = transformer
+        _engines["fast"] = FastFrontEnd(lark_parser, transformer.on_end_token, transformer)
+    return _engines["transformer"], _engines["fast"]
+
+
+def _lark_engine():
+    """``Lark.parse`` with the same grammar and transformer (built on first use)."""
+    if "lark" not in _engines:
+        transformer = _engines["transformer"]
+        fast = _engines["fast"]
+        # The callbacks index tokens as tuples (type, value, start, line, column): the
+        # fast front end makes plain tuples; lark's lexer gets a callback making tokens
+        # that index the same way.
+        callbacks = {name: _to_tok for name in fast.terminal_names}
+        callbacks["SEMICOLON"] = callbacks["RBRACE"] = transformer.on_end_lark_token
+        _engines["lark"] = Lark(_engines["grammar"], parser="lalr", lexer="basic",
+                                transformer=transformer, lexer_callbacks=callbacks,
+                                g_regex_flags=re.IGNORECASE, maybe_placeholders=True,
+                                cache=False)
+    return _engines["lark"]
+
+
+class _LarkTok(Token):
+    """lark's Token (its lexer insists on one) that indexes like the fast front end's
+    token tuples ``(type, value, start_pos, line, column)``, which the callbacks use."""
+
+    __slots__ = ()
+
+    def __getitem__(self, i):
+        return (self.type, self.value, self.start_pos, self.line, self.column)[i]
+
+
+def _to_tok(t) -> _LarkTok:
+    return _LarkTok.new_borrow_pos(t.type, t.value, t)
+
+
+def _default_engine() -> str:
+    return "lark" if os.environ.get("MADCRAB_PURE_LARK") else "fast"
+
+
+def parse(text: str, filename: str = "<string>") -> list:
+    """Parse MAD-X text into a flat list of statements (:mod:`madcrab.madx.ast`).
+
+    Parameters
+    ----------
+    text : str
+        MAD-X source.
+    filename : str
+        Name used in positions and error messages.
+
+    Returns
+    -------
+    list of Statement
+
+    Raises
+    ------
+    MadxSyntaxError
+        On any syntax error, with file, line, column, the source line and what was
+        expected there.
+    """
+    return _parse(text, filename, _default_engine())
+
+
+def _parse(text: str, filename: str, engine: str) -> list:
+    """:func:`parse` with a chosen engine: ``"fast"`` (shape replay) or ``"lark"``
+    (plain ``Lark.parse``); both give the same statements and errors."""
+    if not isinstance(text, str):
+        raise MadxSyntaxError(f"MAD-X text must be a str, not {type(text).__name__}",
+                              filename)
+    # The statements are acyclic (reference counting frees them), but creating ~10^6
+    # objects makes the cyclic collector run often over the growing tree: 0.3 of 1.1 s
+    # on the LHC sequence. It is paused while parsing and restored after.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        with _lock:
+            tr, fast = _build()
+            lark_parser = _lark_engine() if engine == "lark" else None
+            blanked, bodies = _blank_macro_bodies(text, filename)
+            _Current.file = filename
+            tr.src = blanked
+            tr.bodies = bodies
+            tr.end = 0
+            try:
+                if engine == "fast":
+                    return fast.parse(blanked)
+                return lark_parser.parse(blanked)
+            finally:
+                tr.src = ""
+                tr.bodies = {}
+    except MadxSyntaxError:
+        raise
+    except UnexpectedInput as err:
+        raise _syntax_error(err, text, filename) from None
+    except RecursionError:
+        raise MadxSyntaxError("expression nested too deeply", filename) from None
+    except Exception as err:  # never let a lark or internal error escape
+        line = getattr(err, "line", None)
+        col = getattr(err, "column", None)
+        raise MadxSyntaxError(f"cannot parse: {err}", filename,
+                              line if isinstance(line, int) and line > 0 else None,
+                              col if isinstance(col, int) and col > 0 else None) from None
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+
+
+def parse_file(path) -> list:
+    """Read and parse a MAD-X file; positions carry ``str(path)`` as the file name.
+
+    Raises
+    ------
+    MadxFileError
+        The file cannot be read.
+    MadxSyntaxError
+        The text is not MAD-X.
+    """
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            text = f.read()
+    except OSError as err:
+        raise MadxFileError(f"cannot read file: {err.strerror or err}", str(path)) from None
+    return parse(text, str(path))
+
+
+# ------------------------------------------------------------------------------ errors
+_READABLE = {
+    "SEMICOLON": "';'", "COMMA": "','", "COLON": "':'", "SET": "'='", "DEFER": "':='",
+    "LPAR": "'('", "RPAR": "')'", "LBRACE": "'{'", "RBRACE": "'}'", "MINUS": "'-'",
+    "PLUS": "'+'", "STAR": "'*'", "SLASH": "'/'", "CIRCUMFLEX": "'^'",
+    "__ANON_0": "'->'", "__ANON_1": "'||'", "__ANON_2": "'&&'", "CMP": "a comparison",
+    "NAME": "a name", "NUMBER": "a number", "STRING": "a string",
+    "CONST": "'const'", "REAL": "'real'", "INT": "'int'", "SHARED": "'shared'",
+    "LINE": "'line'", "MACRO": "'macro'", "EXEC": "'exec'", "IF": "'if'",
+    "ELSEIF": "'elseif'", "ELSE": "'else'", "WHILE": "'while'",
+    "$END": "the end of the input",
+}
+_OPERATORS = {"PLUS", "MINUS", "STAR", "SLASH", "CIRCUMFLEX", "CMP", "__ANON_1", "__ANON_2"}
+_EXPR_START = {"NAME", "NUMBER", "STRING", "LPAR", "LBRACE", "MINUS", "PLUS"}
+
+
+def _readable_expected(expected) -> str:
+    names = set(expected)
+    parts = []
+    if len(names & _OPERATORS) >= 3:
+        names -= _OPERATORS
+        parts.append("an operator")
+    if len(names & _EXPR_START) >= 4:
+        names -= _EXPR_START
+        parts.append("an expression")
+    order = ["SEMICOLON", "COMMA", "RPAR", "RBRACE", "SET", "DEFER", "COLON"]
+    ordered = [n for n in order if n in names] + sorted(n for n in names if n not in order)
+    parts += [_READABLE.get(n, n) for n in ordered if not n.startswith("_")]
+    if not parts:
+        return "nothing"
+    if len(parts) == 1:
+        return parts[0]
+    return ", ".join(parts[:-1]) + " or " + parts[-1]
+
+
+def _found(tok) -> str:
+    kind = tok.type
+    if kind == "$END":
+        return "the end of the input"
+    value = tok.value
+    if kind == "NAME":
+        return f"the name '{value}'"
+    if kind == "NUMBER":
+        return f"the number {value}"
+    if kind == "STRING":
+        return f"the string {value}"
+    return f"'{value}'"
+
+
+def _accepts(err) -> set:
+    """What could really come next at a parse error (both engines)."""
+    accepts = getattr(err, "madcrab_accepts", None)
+    if accepts is None:
+        expected = set(getattr(err, "expected", None) or ())
+        state = getattr(err, "state", None)  # lark's ParserState, with its own table
+        stack = getattr(state, "state_stack", None)
+        conf = getattr(state, "parse_conf", None)
+        if stack and conf is not None:
+            try:
+                accepts = accepted_terminals(conf.states, conf.end_state, stack)
+            except Exception:  # a partial stack: fall back to lark's list
+                accepts = None
+        if not accepts:
+            accepts = expected
+    return set(accepts)
+
+
+def _unclosed_comment(text: str):
+    """Offset of the first '/*' that no '*/' closes (strings and other comments skipped)."""
+    for m in _OPEN_COMMENT.finditer(text):
+        if m.group(1):
+            return m.start(1)
+    return None
+
+
+def _syntax_error(err: UnexpectedInput, text: str, filename: str) -> MadxSyntaxError:
+    """Translate a lark error into MAD-X user terms."""
+    line = getattr(err, "line", None)
+    col = getattr(err, "column", None)
+    is_end = isinstance(err, UnexpectedEOF) or (
+        isinstance(err, UnexpectedToken) and err.token.type == "$END")
+    where = getattr(err, "pos_in_stream", None)
+    if is_end:
+        where = len(text)
+    comment = _unclosed_comment(text)
+    if comment is not None and where is not None and comment <= where + 1:
+        line, col = _line_col(text, comment)
+        msg = "unclosed comment: '/*' without a matching '*/'"
+    elif isinstance(err, UnexpectedCharacters):
+        pos = err.pos_in_stream
+        ch = text[pos] if 0 <= pos < len(text) else ""
+        if ch in "\"'":
+            msg = f"unclosed string: {ch} without a closing {ch} on the same line"
+        else:
+            msg = f"unexpected character {ch!r}"
+    elif not is_end:
+        tok = err.token
+        expected = _accepts(err)
+        msg = f"found {_found(tok)} where {_readable_expected(expected)} was expected"
+        hint = _hint(tok, expected)
+        at = tok.start_pos
+        if tok.type == "NAME" and at > 0 and (text[at - 1].isdigit() or text[at - 1] == "."):
+            hint = ("a number directly followed by letters; a text value such as "
+                    "format=\"28.16g\" needs quotes")
+        if hint:
+            msg += f" ({hint})"
+    else:
+        # end of input: report at the last character
+        expected = _accepts(err)
+        stripped = text.rstrip()
+        line, col = _line_col(text, max(len(stripped) - 1, 0))
+        opened = _unclosed_brace(text)
+        if "RBRACE" in expected and opened is not None:
+            line, col = _line_col(text, opened)
+            msg = "unclosed '{': no matching '}' before the end of the input"
+        elif "SEMICOLON" in expected:
+            msg = "unexpected end of the input: missing ';' at the end of the last statement"
+        elif "RPAR" in expected:
+            msg = "unexpected end of the input: unbalanced parentheses, ')' expected"
+        else:
+            msg = f"unexpected end of the input, expected {_readable_expected(expected)}"
+    if not isinstance(line, int) or line < 1:
+        line, col = None, None
+    source = _source_line(text, line) if line else None
+    return MadxSyntaxError(msg, filename, line, col, source)
+
+
+def _hint(tok, expected: set) -> str:
+    kind = tok.type
+    if "RPAR" in expected and kind in ("SEMICOLON", "COMMA", "RBRACE") and \
+            "SEMICOLON" not in expected:
+        return "unbalanced parentheses: a '(' is not closed"
+    if kind == "RPAR" and "RPAR" not in expected:
+        return "unbalanced parentheses: this ')' has no matching '('"
+    if "SEMICOLON" in expected and kind in ("NAME", "NUMBER", "STRING", "IF", "WHILE",
+                                            "EXEC", "CONST", "REAL", "INT", "SHARED"):
+        return "missing ';' at the end of the previous statement?"
+    return ""
+
+
+def _unclosed_brace(text: str):
+    """Offset of the outermost '{' left open at the end (comments and strings skipped)."""
+    stack = []
+    for m in _BRACES.finditer(text):
+        b = m.group(1)
+        if b == "{":
+            stack.append(m.start())
+        elif b == "}" and stack:
+            stack.pop()
+    return stack[0] if stack else None
