@@ -1,0 +1,341 @@
+"""Closed orbits: 4-D at fixed momentum offset, and 6-D with RF.
+
+Newton iteration: the orbit is tracked through the elements' own ``track`` kicks (so
+sextupole feed-down, kickers and bumps are those of the element layer) and the Jacobian
+is the one-turn map of the elements' linear maps about the tracked orbit, which makes
+the iteration quadratic. Several momentum offsets are solved in one tracking pass
+(particles are tracked as columns of a ``(6, k)`` array).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import LostParticleError, MadcrabError, UnstableLatticeError
+from ..lattice import Lattice
+from .maps import cumulative_maps, element_maps
+
+#: Orbits larger than this [m or rad] count as lost (MAD-X's orbit limit is 1e1).
+ORBIT_LIMIT = 1.0
+
+_RF_KEYWORDS = ("rfcavity", "crabcavity", "rfmultipole")
+
+
+@dataclass
+class ClosedOrbit:
+    """A closed orbit and what was computed on the way.
+
+    Attributes
+    ----------
+    start : array (6,)
+        Orbit at the start of the lattice ``(x, px, y, py, z, delta)``.
+    entrance : array (n + 1, 6)
+        Orbit at the entrance of every element; the last row is the end of the lattice.
+    residual : float
+        ``max |T(x) - x|`` over the solved coordinates at the last iteration.
+    iterations : int
+        Number of Newton steps taken.
+    maps : array (n, 6, 6) or None
+        Element maps linearised about (within the last step of) this orbit, if computed.
+    """
+
+    start: np.ndarray
+    entrance: np.ndarray
+    residual: float
+    iterations: int
+    maps: np.ndarray | None = None
+
+
+def rf_kicks_reference(lattice: Lattice) -> bool:
+    """True when an active RF cavity kicks the reference particle (``sin(2 pi lag) != 0``),
+    so that MAD-X's closed orbit moves in ``z`` (its 6-D search)."""
+    for e in lattice.elements:
+        if e.keyword == "rfcavity" and float(getattr(e, "volt", 0.0) or 0.0) != 0.0:
+            if abs(math.sin(2.0 * math.pi * float(getattr(e, "lag", 0.0) or 0.0))) > 1e-9:
+                return True
+    return False
+
+
+def has_active_rf(lattice: Lattice) -> bool:
+    """True when some RF cavity (not a crab cavity) has a nonzero ``volt``."""
+    for e in lattice.elements:
+        if e.keyword == "rfcavity" and float(getattr(e, "volt", 0.0) or 0.0) != 0.0:
+            return True
+    return False
+
+
+#: Families whose transverse motion at fixed momentum is linear with no kick on the axis
+#: (no dipole field): at fixed ``delta`` their ``track`` is their linear map, so the 4-D
+#: orbit search applies the (batched) map instead of calling ``track`` one by one.
+LINEAR_ON_AXIS = frozenset({"drift", "marker", "monitor", "collimator", "beambeam",
+                            "quadrupole", "solenoid"})
+_MISALIGNMENTS = ("dx", "dy", "ds", "dphi", "dtheta", "dpsi")
+
+
+def _is_linear_on_axis(e) -> bool:
+    if e.keyword not in LINEAR_ON_AXIS:
+        return False
+    extra = getattr(e, "extra", {}) or {}
+    return not any(float(extra.get(k, 0.0) or 0.0) for k in _MISALIGNMENTS)
+
+
+def fast_maps(lattice: Lattice, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices and maps ``(k, m, 6, 6)`` (one set per momentum offset) of the elements
+    that :func:`track_orbit` may apply as matrices at fixed momentum."""
+    idx = np.array([i for i, e in enumerate(lattice.elements) if _is_linear_on_axis(e)],
+                   dtype=int)
+    if len(idx) == 0:
+        return idx, np.zeros((len(deltas), 0, 6, 6))
+    sub = Lattice([lattice.elements[i] for i in idx], lattice.beam)
+    maps = np.stack([element_maps(sub, delta=float(d)) for d in deltas])
+    return idx, maps
+
+
+def track_orbit(lattice: Lattice, start: np.ndarray, fixed_momentum: bool = False,
+                fast: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Track particles through the lattice and keep the orbit at every element entrance.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    start : array (6,) or (6, k)
+        Start coordinates ``(x, px, y, py, z, delta)`` of ``k`` particles.
+    fixed_momentum : bool
+        4-D mode: ``z`` and ``delta`` are restored after every element, so RF cavities
+        do not change the momentum (MAD-X's 4-D TWISS holds ``deltap`` fixed).
+    fast : (indices, maps), optional
+        From :func:`fast_maps` (4-D mode only): these elements are applied as their
+        linear maps (one map set per particle column).
+
+    Returns
+    -------
+    array (n + 1, 6) or (n + 1, 6, k)
+        Row ``i`` is the entrance of element ``i``; the last row is the exit of the last.
+
+    Raises
+    ------
+    LostParticleError
+        When the orbit exceeds :data:`ORBIT_LIMIT` or becomes NaN (naming the element).
+    """
+    start = np.asarray(start, dtype=float)
+    single = start.ndim == 1
+    coords = start.reshape(6, -1).copy()
+    n = len(lattice.elements)
+    out = np.empty((n + 1, 6, coords.shape[1]))
+    beam = lattice.beam
+    zd = coords[4:6].copy()
+    lookup: dict[int, int] = {}
+    if fast is not None and fixed_momentum:
+        lookup = {int(i): j for j, i in enumerate(fast[0])}
+        fmaps = fast[1]
+        kcols = coords.shape[1]
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i, e in enumerate(lattice.elements):
+            out[i] = coords
+            j = lookup.get(i)
+            if j is None:
+                e.track(coords, beam)
+            else:
+                for c in range(kcols):
+                    coords[:, c] = fmaps[c, j] @ coords[:, c]
+            if fixed_momentum:
+                coords[4:6] = zd
+    out[n] = coords
+    bad = ~np.isfinite(out) | (np.abs(out[:, :4]).max(axis=1, keepdims=True) > ORBIT_LIMIT)
+    if bad.any():
+        i = int(np.argwhere(bad.any(axis=(1, 2)))[0, 0])
+        name = lattice.elements[min(i, n - 1)].name
+        raise LostParticleError(
+            f"orbit search: the particle is lost at element {i} ({name!r}): "
+            f"orbit {out[i, :, 0]} beyond {ORBIT_LIMIT:g} (no closed orbit?)")
+    return out[:, :, 0] if single else out
+
+
+def _orbit_maps(lattice: Lattice, entrance: np.ndarray) -> np.ndarray:
+    """Element maps linearised about the entrance orbits ``(n + 1, 6)``."""
+    return element_maps(lattice, orbits=entrance[:-1])
+
+
+def _converged(residual: float, previous: float, x: np.ndarray, tol: float) -> bool:
+    """Converged when the residual is below ``tol`` (relative to ``max(1, |x|)``), or
+    when it has reached the round-off floor (below 1e-12 and no longer decreasing)."""
+    scale = max(1.0, float(np.abs(x).max()))
+    if residual <= tol * scale:
+        return True
+    return residual < 1e-12 * scale and residual >= 0.25 * previous
+
+
+def _newton_step(m: np.ndarray, f: np.ndarray, what: str) -> np.ndarray:
+    """Newton step ``(M - 1)^-1 (-f)`` for the fixed point of the one-turn map."""
+    try:
+        return np.linalg.solve(m - np.eye(len(m)), -f)
+    except np.linalg.LinAlgError:
+        raise UnstableLatticeError(
+            f"{what} closed orbit: the one-turn map minus identity is singular "
+            "(integer tune?)", plane="closed orbit") from None
+
+
+def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
+                    guess: np.ndarray | None = None, tol: float = 1e-15,
+                    max_iter: int = 30, linear_finish: float = 1e-6,
+                    check: Callable[[np.ndarray, float], object] | None = None
+                    ) -> ClosedOrbit | list[ClosedOrbit]:
+    """Transverse closed orbit at fixed momentum offset (MAD-X's 4-D TWISS orbit).
+
+    Each Newton step tracks the particles once through the elements' ``track`` and
+    takes the Jacobian from the elements' linear maps about the tracked orbit. When the
+    residual is below ``linear_finish`` the last step is not tracked again: the orbit
+    along the lattice is corrected with the cumulative linear maps (its error is second
+    order in a step of that size), which saves a full tracking pass.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    delta : float or array of k floats
+        Momentum offset(s) dp/p0; several are solved in the same tracking passes.
+    guess : array (6,) or (6, k), optional
+        Start guesses; their ``delta`` is replaced by ``delta``, their ``z`` is kept
+        (it sets the RF phase seen by the orbit: MAD-X's 6-D orbit with active RF).
+    tol : float
+        Convergence when ``max |T(x) - x| <= tol * max(1, |x|)`` [m, rad].
+    max_iter : int
+    linear_finish : float
+        Residual [m, rad] below which the last Newton step is applied linearly.
+    check : callable, optional
+        Called as ``check(one_turn_map, delta)`` on each Jacobian before it is used
+        (the twiss passes its stability test, so that an unstable ring is reported as
+        such rather than as a diverging orbit).
+
+    Returns
+    -------
+    ClosedOrbit, or a list of them when ``delta`` is an array. ``maps`` holds the element
+    maps linearised about the orbit (reused by the twiss).
+
+    Raises
+    ------
+    UnstableLatticeError
+        No convergence within ``max_iter`` steps (the message gives the residual) or a
+        singular Jacobian (integer tune).
+    LostParticleError
+        The particle is lost while tracking.
+    """
+    deltas = np.atleast_1d(np.asarray(delta, dtype=float))
+    k = len(deltas)
+    x = np.zeros((6, k))
+    if guess is not None:
+        x[:] = np.asarray(guess, dtype=float).reshape(6, -1)
+    else:
+        x[4] = 0.0
+    x[5] = deltas
+    done = np.zeros(k, dtype=bool)
+    results: list[ClosedOrbit | None] = [None] * k
+    residual = np.full(k, np.inf)
+    previous = np.full(k, np.inf)
+    fidx, fmaps = fast_maps(lattice, deltas)
+    # The Jacobian (one-turn map about the orbit) is computed once and reused by all
+    # momentum offsets and steps while the residual keeps falling (the maps of a
+    # 13,000-element ring are the expensive part); it is recomputed when a step stalls.
+    jac: np.ndarray | None = None
+    jac_cum = np.zeros((0, 6, 6))
+    for it in range(max_iter + 1):
+        active = np.flatnonzero(~done)
+        orb = track_orbit(lattice, x[:, active], fixed_momentum=True,
+                          fast=(fidx, fmaps[active]))
+        for j, col in enumerate(active):
+            f = orb[-1, :4, j] - x[:4, col]
+            previous[col], residual[col] = residual[col], float(np.abs(f).max())
+            entrance = orb[:, :, j]
+            if _converged(residual[col], previous[col], x[:4, col], tol):
+                done[col] = True
+                maps = _orbit_maps(lattice, entrance)
+                results[col] = ClosedOrbit(x[:, col].copy(), entrance.copy(),
+                                           residual[col], it, maps=maps)
+                if jac is None:  # a good Jacobian for the other momentum offsets
+                    jac_cum = cumulative_maps(maps)
+                    jac = jac_cum[-1][:4, :4]
+                continue
+            if it == max_iter:
+                continue
+            finish = residual[col] <= linear_finish
+            if residual[col] > 0.5 * previous[col]:
+                jac = None  # stalled: the reused Jacobian is too far off
+            if jac is None:
+                jac_cum = cumulative_maps(_orbit_maps(lattice, entrance))
+                if check is not None:
+                    check(jac_cum[-1], float(deltas[col]))
+                jac = jac_cum[-1][:4, :4]
+            step = _newton_step(jac, f, "4-D")
+            x[:4, col] += step
+            if finish:
+                # the last step is applied through the linear maps instead of tracking
+                # again (its error is second order in a step this small); the element
+                # maps are then taken about the corrected orbit
+                dx = np.zeros(6)
+                dx[:4] = step
+                entrance = entrance.copy()
+                entrance[0] += dx
+                entrance[1:] += jac_cum @ dx
+                entrance[:, 4:6] = orb[:, 4:6, j]
+                done[col] = True
+                results[col] = ClosedOrbit(x[:, col].copy(), entrance, residual[col],
+                                           it + 1, maps=_orbit_maps(lattice, entrance))
+        if done.all():
+            break
+    if not done.all():
+        bad = int(np.flatnonzero(~done)[0])
+        raise UnstableLatticeError(
+            f"4-D closed orbit at delta = {deltas[bad]:.3e} did not converge in {max_iter} "
+            f"Newton steps: residual max|T(x) - x| = {residual[bad]:.3e}",
+            plane="closed orbit", value=float(residual[bad]))
+    return results if np.ndim(delta) else results[0]
+
+
+def closed_orbit_6d(lattice: Lattice, guess: np.ndarray | None = None,
+                    tol: float = 1e-15, max_iter: int = 30,
+                    linear_finish: float = 1e-9) -> ClosedOrbit:
+    """Full 6-D closed orbit (needs active RF: otherwise ``z`` has no fixed point).
+
+    Newton steps with one Jacobian (recomputed only when a step stalls); below a
+    residual of ``linear_finish`` the last step is applied through the linear maps.
+
+    Raises
+    ------
+    MadcrabError
+        No RF cavity with nonzero voltage.
+    UnstableLatticeError
+        No convergence (the message gives the residual) or a singular Jacobian.
+    """
+    if not has_active_rf(lattice):
+        raise MadcrabError("6-D closed orbit needs an RF cavity with nonzero VOLT; "
+                           "use the 4-D closed orbit (fixed delta) instead")
+    x = np.zeros(6) if guess is None else np.asarray(guess, dtype=float).reshape(6).copy()
+    residual = previous = np.inf
+    jac = jac_cum = None
+    for it in range(max_iter + 1):
+        orb = track_orbit(lattice, x)
+        f = orb[-1] - x
+        previous, residual = residual, float(np.abs(f).max())
+        if _converged(residual, previous, x, tol):
+            return ClosedOrbit(x.copy(), orb, residual, it)
+        if it == max_iter:
+            break
+        if jac is None or residual > 0.05 * previous:
+            # the Jacobian is reused while the steps converge fast (the maps are
+            # expensive); the RF makes the 6-D problem more nonlinear than the 4-D one
+            jac_cum = cumulative_maps(_orbit_maps(lattice, orb))
+            jac = jac_cum[-1]
+        step = _newton_step(jac, f, "6-D")
+        x += step
+        if residual <= linear_finish:
+            # last step through the linear maps (second-order error), no more tracking
+            entrance = orb.copy()
+            entrance[0] += step
+            entrance[1:] += jac_cum @ step
+            return ClosedOrbit(x.copy(), entrance, residual, it + 1)
+    raise UnstableLatticeError(
+        f"6-D closed orbit did not converge in {max_iter} Newton steps: residual "
+        f"max|T(x) - x| = {residual:.3e}", plane="closed orbit", value=residual)

@@ -1,0 +1,723 @@
+"""Crab dispersion ``zeta`` and momentum dispersion ``eta`` in 6-D (paper Sec. II).
+
+Definitions (paper Eq. definitionOfCrabDispersion). With the symplectic decoupling matrix
+``M(zeta, eta) = M_zeta M_eta`` (Eq. M-zeta-eta), ``(x, px, y, py, z, delta) = M (xbar,
+..., zbar, deltabar)`` decouples the transverse and the longitudinal planes, and
+
+* ``zeta = dX/dzbar``  (crab dispersion, dimensionless: m/m and rad/m),
+* ``eta  = dX/ddeltabar`` (momentum dispersion, m and rad),
+
+with ``X = (x, px, y, py)``. The last two columns of ``M`` span the longitudinal
+eigen-plane; ``zeta`` is its slice at ``deltabar = 0`` and ``eta`` is derived from the
+slice ``k`` at ``z = 0`` by ``eta = k / (1 - (J zeta) . k)``.
+
+Relation to other codes (see PHYSICS.md): Xsuite's 6-D twiss ``dx_zeta`` equals ``zeta``
+and its ``dx`` (``dpx``, ...) equals ``k``; PTC's ``disp1..4`` equal ``k`` as well. MAD-X's
+4-D TWISS ``dx`` is a derivative with respect to ``PT`` and means little with crab
+cavities on.
+
+Propagation uses the paper's closed forms for dispersing sections (Eq.
+propagationAlongSection) and cavity-like elements (Eq. propagationAlongCavity) where an
+element map has that form, and the general invariant-subspace rule otherwise. The
+closed-orbit form comes from the longitudinal eigen-mode of the one-turn map (any 6-D
+map, coupled or not) or, in the 4-D ``(x, px, z, delta)`` case, from Edwards-Teng
+(Sagan & Rubin, PRSTAB 2, 074001, 1999; paper Eqs. R44Diagonalized to
+closedOrbitDispersion, with Sagan & Rubin's sign of ``W``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..errors import MadcrabError, UnstableLatticeError
+from .symplectic import J4, symplectic_inverse
+
+__all__ = [
+    "ClosedOrbitDispersion",
+    "closed_orbit_dispersion",
+    "crab_dispersion_matrix",
+    "decoupled_map",
+    "decoupling_matrix",
+    "dispersion",
+    "edwards_teng_closed_orbit_dispersion",
+    "eigen_closed_orbit_dispersion",
+    "is_cavity_like",
+    "is_dispersing_section",
+    "longitudinal_block",
+    "momentum_dispersion_matrix",
+    "propagate_dispersion",
+    "propagate_dispersion_along",
+    "propagate_through_cavity",
+    "propagate_through_dispersing_section",
+]
+
+#: Columns of :func:`dispersion` after ``name keyword s``.
+DISPERSION_COLUMNS = ("zeta_x", "zeta_px", "zeta_y", "zeta_py",
+                      "eta_x", "eta_px", "eta_y", "eta_py",
+                      "r55_bar", "r56_bar", "r65_bar", "r66_bar")
+
+_PLANES = ("x", "y", "z")
+#: Allowed | |lambda| - 1 | of a stable mode (finite-difference maps from other codes
+#: are symplectic to ~1e-9 only).
+_STABLE_TOL = 1e-8
+
+
+# --------------------------------------------------------------------------- helpers
+def _vec4(v: object, what: str) -> np.ndarray:
+    a = np.asarray(v if v is not None else np.zeros(4), dtype=float)
+    if a.shape[-1:] == (2,):
+        # (x, px) only: the 4-D (x, px, z, delta) case of the paper.
+        a = np.concatenate([a, np.zeros(a.shape[:-1] + (2,))], axis=-1)
+    if a.shape[-1:] != (4,):
+        raise MadcrabError(f"{what} must have 4 components (x, px, y, py) or 2 (x, px), "
+                           f"got shape {a.shape}")
+    return a
+
+
+def _jdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(J a) . b`` over the last axis (4-vectors); ``J`` is Eq. J4."""
+    return np.einsum("...i,...i->...", a @ J4.T, b)
+
+
+def _map6(r: object, what: str = "map") -> np.ndarray:
+    a = np.asarray(r, dtype=float)
+    if a.shape[-2:] != (6, 6):
+        raise MadcrabError(f"{what} must be 6x6 (or a stack of 6x6), got shape {a.shape}")
+    return a
+
+
+# --------------------------------------------------------------------------- matrices
+def momentum_dispersion_matrix(eta: object) -> np.ndarray:
+    """``M_eta`` of paper Eq. M-eta (6x6, symplectic).
+
+    Parameters
+    ----------
+    eta : array of 4 (or 2)
+        Momentum dispersion ``(eta_x [m], eta_px, eta_y [m], eta_py)``.
+    """
+    eta = _vec4(eta, "eta")
+    m = np.zeros(eta.shape[:-1] + (6, 6))
+    m[..., range(6), range(6)] = 1.0
+    m[..., :4, 5] = eta
+    m[..., 4, :4] = -(eta @ J4.T)
+    return m
+
+
+def crab_dispersion_matrix(zeta: object) -> np.ndarray:
+    """``M_zeta`` of paper Eq. M-zeta (6x6, symplectic).
+
+    Parameters
+    ----------
+    zeta : array of 4 (or 2)
+        Crab dispersion ``(zeta_x, zeta_px [1/m], zeta_y, zeta_py [1/m])``.
+    """
+    zeta = _vec4(zeta, "zeta")
+    m = np.zeros(zeta.shape[:-1] + (6, 6))
+    m[..., range(6), range(6)] = 1.0
+    m[..., :4, 4] = zeta
+    m[..., 5, :4] = zeta @ J4.T
+    return m
+
+
+def decoupling_matrix(zeta: object, eta: object) -> np.ndarray:
+    """``M(zeta, eta) = M_zeta M_eta``, paper Eq. M-zeta-eta (6x6, symplectic).
+
+    ``(x, px, y, py, z, delta)^T = M (xbar, ..., zbar, deltabar)^T`` (Eq.
+    transformation); its columns 5 and 6 are ``(zeta, 1, 0)`` and
+    ``(eta, 0, 1 + (J zeta) . eta)``.
+    """
+    return crab_dispersion_matrix(zeta) @ momentum_dispersion_matrix(eta)
+
+
+def decoupled_map(r: object, zeta1: object, eta1: object, zeta2: object,
+                  eta2: object) -> np.ndarray:
+    """The map in decoupled coordinates, ``Rbar = M2^-1 R M1`` (paper Eq. Rbar).
+
+    Block diagonal (Eq. r1-4c5-6) when ``(zeta2, eta2)`` is the propagation of
+    ``(zeta1, eta1)`` through ``R``. Works on stacks of maps.
+    """
+    r = _map6(r)
+    m1 = decoupling_matrix(zeta1, eta1)
+    m2 = decoupling_matrix(zeta2, eta2)
+    return symplectic_inverse(m2) @ r @ m1
+
+
+# --------------------------------------------------------------------------- general rule
+def _dispersion_from_basis(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(zeta, eta, Q)`` from a 6x2 basis ``[P; Q]`` of the longitudinal plane.
+
+    ``K = P Q^-1``; ``zeta = K[:, 0]``, ``k = K[:, 1]``, ``eta = k / (1 - (J zeta) . k)``.
+    """
+    p = basis[..., :4, :]
+    q = basis[..., 4:, :]
+    det = q[..., 0, 0] * q[..., 1, 1] - q[..., 0, 1] * q[..., 1, 0]
+    if np.any(np.abs(det) < 1e-300) or not np.all(np.isfinite(det)):
+        raise MadcrabError("the longitudinal plane has no (z, delta) projection here "
+                           "(singular Q): crab and momentum dispersion are undefined")
+    qinv = np.stack([np.stack([q[..., 1, 1], -q[..., 0, 1]], -1),
+                     np.stack([-q[..., 1, 0], q[..., 0, 0]], -1)], -2) / det[..., None, None]
+    k = p @ qinv
+    zeta = k[..., :, 0]
+    kk = k[..., :, 1]
+    eta = kk / (1.0 - _jdot(zeta, kk))[..., None]
+    return zeta, eta, q
+
+
+def longitudinal_block(q: np.ndarray, zeta2: np.ndarray, eta2: np.ndarray) -> np.ndarray:
+    """``[[r55_bar, r56_bar], [r65_bar, r66_bar]]`` of ``Rbar`` (paper Eq. Rbar) from the
+    ``(z, delta)`` rows ``Q`` of ``R M1[:, 4:6]``: ``R M1[:, 4:6] = M2[:, 4:6] Rbar_zz``,
+    and ``M2``'s ``(z, delta)`` rows are ``diag(1, 1 + (J zeta2) . eta2)``."""
+    scale = 1.0 + _jdot(zeta2, eta2)
+    out = np.array(q, dtype=float, copy=True)
+    out[..., 1, :] /= scale[..., None]
+    return out
+
+
+def propagate_dispersion(r: object, zeta1: object, eta1: object,
+                         return_block: bool = False):
+    """Propagate ``(zeta, eta)`` through a linear map by the invariant-subspace rule.
+
+    The columns of ``R M1[:, 4:6]`` span the longitudinal plane after ``R``; written as
+    ``[P; Q]``, ``K = P Q^-1``, ``zeta2 = K[:, 0]``, ``eta2 = k / (1 - (J zeta2) . k)`` with
+    ``k = K[:, 1]`` (PHYSICS.md). Exact for any 6x6 map, coupled or not; it solves
+    Eqs. Rbar and r1-4c5-6 of the paper.
+
+    Parameters
+    ----------
+    r : (..., 6, 6) array
+        Map(s) in ``(x, px, y, py, z, delta)``.
+    zeta1, eta1 : (..., 4) arrays
+        Crab [1, 1/m] and momentum [m, 1] dispersion at the entrance.
+    return_block : bool
+        Also return the longitudinal block ``Rbar_zz`` (..., 2, 2).
+
+    Returns
+    -------
+    zeta2, eta2 : (..., 4) arrays  (and ``Rbar_zz`` when asked)
+    """
+    r = _map6(r)
+    m1 = decoupling_matrix(zeta1, eta1)
+    zeta2, eta2, q = _dispersion_from_basis(r @ m1[..., :, 4:6])
+    if return_block:
+        return zeta2, eta2, longitudinal_block(q, zeta2, eta2)
+    return zeta2, eta2
+
+
+# --------------------------------------------------------------------------- closed forms
+def is_dispersing_section(r: object, tol: float = 1e-14) -> np.ndarray:
+    """True where a map has the form of paper Eq. RwithoutCavities (no cavity):
+    ``r_i5 = 0`` (i = 1..4), ``r55 = 1``, row 6 = ``(0, 0, 0, 0, 0, 1)``. ``tol`` is
+    absolute, relative to ``max(1, |R|)``."""
+    r = _map6(r)
+    scale = np.maximum(1.0, np.abs(r).max(axis=(-1, -2)))
+    dev = np.maximum.reduce([
+        np.abs(r[..., :4, 4]).max(axis=-1),
+        np.abs(r[..., 4, 4] - 1.0),
+        np.abs(r[..., 5, :5]).max(axis=-1),
+        np.abs(r[..., 5, 5] - 1.0),
+    ])
+    return dev <= tol * scale
+
+
+def is_cavity_like(r: object, tol: float = 1e-14) -> np.ndarray:
+    """True where a map has the form of paper Eq. Rcavities: ``r_i6 = 0`` (i = 1..4),
+    row 5 = ``(0, 0, 0, 0, 1, 0)``, ``r66 = 1``."""
+    r = _map6(r)
+    scale = np.maximum(1.0, np.abs(r).max(axis=(-1, -2)))
+    dev = np.maximum.reduce([
+        np.abs(r[..., :4, 5]).max(axis=-1),
+        np.abs(r[..., 4, :4]).max(axis=-1),
+        np.abs(r[..., 4, 4] - 1.0),
+        np.abs(r[..., 4, 5]),
+        np.abs(r[..., 5, 5] - 1.0),
+    ])
+    return dev <= tol * scale
+
+
+def propagate_through_dispersing_section(r: object, zeta1: object, eta1: object,
+                                         return_block: bool = False):
+    """Paper Eq. propagationAlongSection, for a map of the form Eq. RwithoutCavities.
+
+    With ``R_d`` the 4x4 block, ``D = R[:4, 5]``, ``B^T = R[4, :4]``, ``r56``:
+    ``r55_bar = 1 + B.zeta1``, ``zeta2 = R_d zeta1 / r55_bar``,
+    ``r56_bar = B.eta1 + r56 (1 + (J zeta1).eta1)``,
+    ``eta2 = r55_bar (R_d eta1 + D (1 + (J zeta1).eta1)) - r56_bar R_d zeta1``;
+    ``r65_bar = 0``, ``r66_bar = 1/r55_bar`` (Eq. RbarWithoutCavitiesSymplecticCondition).
+    The map's form is not checked here (see :func:`is_dispersing_section`).
+    """
+    r = _map6(r)
+    zeta1 = _vec4(zeta1, "zeta1")
+    eta1 = _vec4(eta1, "eta1")
+    rd = r[..., :4, :4]
+    d = r[..., :4, 5]
+    b = r[..., 4, :4]
+    r56 = r[..., 4, 5]
+    one_b = 1.0 + _jdot(zeta1, eta1)
+    r55b = 1.0 + np.einsum("...i,...i->...", b, zeta1)
+    rz = np.einsum("...ij,...j->...i", rd, zeta1)
+    zeta2 = rz / r55b[..., None]
+    r56b = np.einsum("...i,...i->...", b, eta1) + r56 * one_b
+    eta2 = (r55b[..., None] * (np.einsum("...ij,...j->...i", rd, eta1)
+                               + d * one_b[..., None]) - r56b[..., None] * rz)
+    if not return_block:
+        return zeta2, eta2
+    block = np.zeros(np.shape(r55b) + (2, 2))
+    block[..., 0, 0] = r55b
+    block[..., 0, 1] = r56b
+    block[..., 1, 1] = 1.0 / r55b
+    return zeta2, eta2, block
+
+
+def propagate_through_cavity(r: object, zeta1: object, eta1: object,
+                             return_block: bool = False):
+    """Paper Eq. propagationAlongCavity, for a map of the form Eq. Rcavities.
+
+    With ``R_c`` the 4x4 block, ``C = R[:4, 4]``, ``A^T = R[5, :4]``, ``r65``:
+    ``eta2 = R_c eta1``,
+    ``zeta2 = R_c zeta1 + C - (r65 + A.zeta1) eta2 / (1 + (J zeta1).eta1 + A.eta1)``;
+    ``r55_bar = r66_bar = 1``, ``r56_bar = 0`` (Eq. RbarCavities) and
+    ``r65_bar = (r65 + A.zeta1) / (1 + (J zeta1).eta1 + A.eta1)``.
+    """
+    r = _map6(r)
+    zeta1 = _vec4(zeta1, "zeta1")
+    eta1 = _vec4(eta1, "eta1")
+    rc = r[..., :4, :4]
+    c = r[..., :4, 4]
+    a = r[..., 5, :4]
+    r65 = r[..., 5, 4]
+    eta2 = np.einsum("...ij,...j->...i", rc, eta1)
+    num = r65 + np.einsum("...i,...i->...", a, zeta1)
+    den = 1.0 + _jdot(zeta1, eta1) + np.einsum("...i,...i->...", a, eta1)
+    zeta2 = np.einsum("...ij,...j->...i", rc, zeta1) + c - (num / den)[..., None] * eta2
+    if not return_block:
+        return zeta2, eta2
+    block = np.zeros(np.shape(num) + (2, 2))
+    block[..., 0, 0] = 1.0
+    block[..., 1, 1] = 1.0
+    block[..., 1, 0] = num / den
+    return zeta2, eta2, block
+
+
+def propagate_dispersion_along(maps: object, zeta0: object, eta0: object,
+                               closed_forms: bool = True, tol: float = 1e-14):
+    """Propagate ``(zeta, eta)`` element by element through a stack of maps.
+
+    Each element uses Eq. propagationAlongSection or Eq. propagationAlongCavity when its
+    map has that form (to ``tol``), and the general invariant-subspace rule
+    (:func:`propagate_dispersion`) otherwise, or always with ``closed_forms=False``.
+
+    Parameters
+    ----------
+    maps : (n, 6, 6) array
+        Element maps in order.
+    zeta0, eta0 : arrays of 4
+        Values at the entrance of the first map.
+
+    Returns
+    -------
+    zeta, eta : (n, 4) arrays at each element's exit
+    block : (n, 2, 2) array, the longitudinal block of each element's ``Rbar``
+    kind : (n,) array of str, ``"section"``, ``"cavity"`` or ``"general"``
+    """
+    maps = _map6(maps)
+    if maps.ndim != 3:
+        raise MadcrabError(f"maps must be a stack (n, 6, 6), got shape {maps.shape}")
+    n = maps.shape[0]
+    zeta = np.empty((n, 4))
+    eta = np.empty((n, 4))
+    block = np.empty((n, 2, 2))
+    kind = np.full(n, "general", dtype=object)
+    if closed_forms:
+        sec = is_dispersing_section(maps, tol)
+        cav = is_cavity_like(maps, tol) & ~sec
+        kind[sec] = "section"
+        kind[cav] = "cavity"
+    z = _vec4(zeta0, "zeta0").copy()
+    e = _vec4(eta0, "eta0").copy()
+    rule = {"section": propagate_through_dispersing_section,
+            "cavity": propagate_through_cavity, "general": propagate_dispersion}
+    for i in range(n):
+        z, e, b = rule[kind[i]](maps[i], z, e, return_block=True)
+        zeta[i], eta[i], block[i] = z, e, b
+    return zeta, eta, block, kind
+
+
+# --------------------------------------------------------------------------- eigen-modes
+@dataclass
+class EigenModes:
+    """Eigen-modes of a 6x6 one-turn map, ordered x, y, z (by symplectic norm).
+
+    ``vectors[:, k]`` is the eigenvector of mode ``k`` with positive symplectic norm,
+    normalised to ``Im(v^H J v) / 2 = 1``; ``values[k]`` its eigenvalue;
+    ``tunes[k] = arg(values[k]) / (2 pi)`` in ``[0, 1)``.
+    """
+
+    values: np.ndarray
+    vectors: np.ndarray
+    tunes: np.ndarray
+    norms: np.ndarray = field(repr=False)
+
+
+def _plane_norms(v: np.ndarray) -> np.ndarray:
+    """``Im(conj(v_2k) v_2k+1)`` for the three planes (rows) of each column of ``v``."""
+    return np.imag(np.conj(v[0::2]) * v[1::2])
+
+
+def eigen_modes(one_turn: np.ndarray, tol: float = _STABLE_TOL) -> EigenModes:
+    """Eigen-modes of a one-turn map, each assigned to the plane that carries most of its
+    symplectic norm ``|Im(conj(v_2k) v_2k+1)|`` (PHYSICS.md: robust at small synchrotron
+    tune with crab cavities, where the largest component misleads).
+
+    Raises
+    ------
+    UnstableLatticeError
+        When a mode has ``|lambda| != 1`` (to ``tol``) or a real eigenvalue (integer or
+        half-integer tune, or no RF: ``lambda = 1``); the message names the plane.
+    """
+    r = _map6(one_turn, "one-turn map")
+    if not np.all(np.isfinite(r)):
+        raise MadcrabError("the one-turn map has non-finite entries")
+    lam, vec = np.linalg.eig(r)
+    weights = np.abs(vec[0::2]) ** 2 + np.abs(vec[1::2]) ** 2  # (3, 6) plane weights
+    bad = (np.abs(np.abs(lam) - 1.0) > tol) | (np.abs(lam.imag) < tol)
+    if np.any(bad):
+        planes = sorted({_PLANES[int(np.argmax(weights[:, j]))] for j in np.flatnonzero(bad)},
+                        key=_PLANES.index)
+        # The plane of an unstable pair is the one where its eigenvectors live.
+        name = {"x": "horizontal", "y": "vertical", "z": "longitudinal"}
+        what = ", ".join(f"{name[p]} ({p})" for p in planes)
+        vals = ", ".join(f"{x:.10g}" for x in lam[bad])
+        raise UnstableLatticeError(
+            f"the one-turn map has no stable {what} mode: eigenvalues {vals} "
+            f"(|lambda| = {', '.join(f'{abs(x):.10g}' for x in lam[bad])}; a stable mode "
+            "has |lambda| = 1 and Im(lambda) != 0; a ring without RF has lambda = 1 in z)",
+            plane=planes[0], value=lam[bad])
+    norms = _plane_norms(vec)  # (3, 6)
+    total = norms.sum(axis=0)
+    pos = np.flatnonzero(total > 0)
+    if pos.size != 3:
+        raise UnstableLatticeError(
+            f"cannot pair the eigen-modes of the one-turn map (eigenvalues {lam})",
+            plane=None, value=lam)
+    v = vec[:, pos] / np.sqrt(total[pos])
+    share = np.abs(_plane_norms(v))  # (3 planes, 3 modes)
+    # Best assignment of modes to planes (3! permutations).
+    best, best_score = None, -np.inf
+    for perm in ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)):
+        score = sum(share[p, perm[p]] for p in range(3))
+        if score > best_score:
+            best, best_score = perm, score
+    order = list(best)
+    values = lam[pos][order]
+    vectors = v[:, order]
+    tunes = np.mod(np.angle(values) / (2 * np.pi), 1.0)
+    return EigenModes(values=values, vectors=vectors, tunes=tunes,
+                      norms=_plane_norms(vectors))
+
+
+def _longitudinal_mode(one_turn: np.ndarray) -> tuple[np.ndarray, EigenModes]:
+    """The longitudinal eigenvector and all modes.
+
+    :func:`eigen_modes` runs first for its stability check (its error names the unstable
+    plane); the vectors then come from the optics engine's
+    :func:`madcrab.optics.normal_modes.eigenmodes` when it is importable (same
+    symplectic-norm assignment), so that madcrab has one mode convention.
+    """
+    modes = eigen_modes(one_turn)
+    try:
+        from .normal_modes import eigenmodes
+    except ImportError:  # pragma: no cover - optics engine absent
+        return modes.vectors[:, 2], modes
+    vectors, tunes = eigenmodes(one_turn, tol=_STABLE_TOL)
+    modes = EigenModes(values=np.exp(2j * np.pi * np.asarray(tunes)), vectors=vectors,
+                       tunes=np.asarray(tunes), norms=_plane_norms(vectors))
+    return vectors[:, 2], modes
+
+
+# --------------------------------------------------------------------------- closed orbit
+@dataclass
+class ClosedOrbitDispersion:
+    """Closed-orbit crab dispersion and momentum dispersion at the map's point.
+
+    Attributes
+    ----------
+    zeta, eta : arrays of 4
+        ``(x, px, y, py)`` components; ``zeta`` dimensionless [m/m, 1/m], ``eta`` [m, 1].
+    method : str
+        ``"eigen"`` or ``"edwards-teng"``.
+    tunes : array of 3
+        Fractional tunes of the x, y, z modes.
+    g : float or None
+        Edwards-Teng ``g`` (Eq. gWRelation), ``None`` for the eigen method.
+    W : (2, 2) array or None
+        Edwards-Teng ``W`` (Sagan & Rubin sign), ``None`` for the eigen method.
+    rbar_zz : (2, 2) array
+        Longitudinal block of ``M^-1 R M``: the decoupled longitudinal one-turn map.
+    """
+
+    zeta: np.ndarray
+    eta: np.ndarray
+    method: str
+    tunes: np.ndarray
+    g: float | None = None
+    W: np.ndarray | None = None
+    rbar_zz: np.ndarray | None = None
+
+
+def _fixed_point_residual(r: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``propagate(R, zeta, eta) - (zeta, eta)`` for a stack of 8-vectors ``p``."""
+    z2, e2 = propagate_dispersion(r, p[..., :4], p[..., 4:])
+    return np.concatenate([z2, e2], axis=-1) - p
+
+
+def _polish_fixed_point(r: np.ndarray, zeta: np.ndarray, eta: np.ndarray,
+                        iterations: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Newton steps on Eq. closedOrbitCondition, ``(zeta, eta) = propagate(R, zeta, eta)``.
+
+    Near ``nu_x = nu_z`` the eigenvectors are ill-conditioned (the closed orbit's
+    sensitivity grows like ``1/|nu_x - nu_z|``); a few Newton steps with a central
+    difference Jacobian bring the fixed-point residual to round-off. A step is kept only
+    when it lowers the residual.
+    """
+    p = np.concatenate([zeta, eta])
+    f = _fixed_point_residual(r, p)
+    norm = np.abs(f).max()
+    for _ in range(iterations):
+        if norm == 0.0:
+            break
+        h = 1e-7 * max(1.0, float(np.abs(p).max()))
+        steps = np.eye(8) * h
+        jac = (_fixed_point_residual(r, p + steps) - _fixed_point_residual(r, p - steps)).T
+        jac /= 2 * h
+        try:
+            dp = np.linalg.solve(jac, -f)
+        except np.linalg.LinAlgError:
+            break
+        q = p + dp
+        fq = _fixed_point_residual(r, q)
+        nq = np.abs(fq).max()
+        if not np.isfinite(nq) or nq >= norm:
+            break
+        p, f, norm = q, fq, nq
+    return p[:4], p[4:]
+
+
+def eigen_closed_orbit_dispersion(one_turn: object) -> ClosedOrbitDispersion:
+    """Closed-orbit ``zeta``, ``eta`` from the invariant subspace of the longitudinal
+    eigen-mode (PHYSICS.md "The closed-orbit form"): full 6-D, with x-y coupling.
+
+    The real and imaginary parts of the longitudinal eigenvector form the basis
+    ``[P; Q]``; ``K = P Q^-1``, ``zeta = K[:, 0]``, ``eta = k / (1 - (J zeta) . k)``,
+    ``k = K[:, 1]``. This is the fixed point of Eq. closedOrbitCondition.
+    """
+    r = _map6(one_turn, "one-turn map")
+    v, modes = _longitudinal_mode(r)
+    basis = np.stack([v.real, v.imag], axis=-1)
+    zeta, eta, _ = _dispersion_from_basis(basis)
+    zeta, eta = _polish_fixed_point(r, zeta, eta)
+    rbar = decoupled_map(r, zeta, eta, zeta, eta)
+    return ClosedOrbitDispersion(zeta=zeta, eta=eta, method="eigen", tunes=modes.tunes,
+                                 rbar_zz=rbar[4:6, 4:6])
+
+
+def _adj2(m: np.ndarray) -> np.ndarray:
+    """Symplectic conjugate of a 2x2 block (its adjugate)."""
+    return np.array([[m[1, 1], -m[0, 1]], [-m[1, 0], m[0, 0]]])
+
+
+def edwards_teng_closed_orbit_dispersion(one_turn: object,
+                                         coupling_tol: float = 1e-12) -> ClosedOrbitDispersion:
+    """Closed-orbit ``zeta``, ``eta`` by Edwards-Teng in ``(x, px, z, delta)``.
+
+    Sagan & Rubin: ``R = V U V^-1`` (paper Eq. R44Diagonalized), ``V = [[g, W], [-W^+,
+    g]]`` (Eq. R44GeneralDiagonalizedUV), ``H = m + n^+`` with ``m = R_xz``, ``n = R_zx``,
+    ``Delta = (tr R_xx - tr R_zz)/2`` (= ``cos mu_x - cos mu_z`` uncoupled),
+    ``g^2 = 1/2 + 1/2 sqrt(Delta^2 / (Delta^2 + det H))``,
+    ``W = -sgn(Delta) H / (2 g sqrt(Delta^2 + det H))`` (Sagan & Rubin's sign; the paper
+    drops the ``-sgn``, which is right only for ``cos mu_x < cos mu_z``: PHYSICS.md), and
+    ``[zeta, eta] = W diag(1/g, g)`` (Eq. closedOrbitDispersion).
+
+    Raises
+    ------
+    MadcrabError
+        When the vertical plane is coupled to ``(x, px, z, delta)`` (beyond
+        ``coupling_tol``, relative): use ``method="eigen"``.
+    UnstableLatticeError
+        When ``Delta^2 + det H <= 0`` (paper Eq. stabilityCriterion) or a decoupled mode
+        has ``|cos mu| >= 1``.
+    """
+    r = _map6(one_turn, "one-turn map")
+    ix = [0, 1, 4, 5]
+    iy = [2, 3]
+    scale = max(1.0, float(np.abs(r).max()))
+    cpl = max(np.abs(r[np.ix_(ix, iy)]).max(), np.abs(r[np.ix_(iy, ix)]).max())
+    if cpl > coupling_tol * scale:
+        raise MadcrabError(
+            f"Edwards-Teng works in 4-D (x, px, z, delta): the vertical plane is coupled "
+            f"(max |R_y,xz| = {cpl:.3g}); use method='eigen'")
+    r4 = r[np.ix_(ix, ix)]
+    mxx, m, n, mzz = r4[:2, :2], r4[:2, 2:], r4[2:, :2], r4[2:, 2:]
+    h = m + _adj2(n)
+    delta = 0.5 * (np.trace(mxx) - np.trace(mzz))
+    det_h = float(np.linalg.det(h))
+    disc = delta**2 + det_h
+    if disc <= 0.0:
+        raise UnstableLatticeError(
+            f"x-z coupled motion unstable: (cos mu_x - cos mu_z)^2 + det H = {disc:.6g} <= 0 "
+            f"(cos mu_x - cos mu_z = {delta:.6g}, det H = {det_h:.6g}; paper Eq. "
+            "stabilityCriterion)", plane="x-z", value=disc)
+    if h.any():
+        g = float(np.sqrt(0.5 + 0.5 * np.sqrt(delta**2 / disc)))
+        sgn = 1.0 if delta > 0 else -1.0
+        w = -sgn * h / (2.0 * g * np.sqrt(disc))
+    else:
+        g, w = 1.0, np.zeros((2, 2))
+    v = np.block([[g * np.eye(2), w], [-_adj2(w), g * np.eye(2)]])
+    u = np.linalg.solve(v, r4 @ v)
+    for name, blk in (("horizontal (x)", u[:2, :2]), ("longitudinal (z)", u[2:, 2:])):
+        half_trace = 0.5 * np.trace(blk)
+        if abs(half_trace) >= 1.0:
+            raise UnstableLatticeError(
+                f"the one-turn map has no stable {name} mode: cos mu = {half_trace:.10g} "
+                "(Edwards-Teng decoupled block)", plane=name.split()[0], value=half_trace)
+    zx = w @ np.diag([1.0 / g, g])
+    zeta = np.array([zx[0, 0], zx[1, 0], 0.0, 0.0])
+    eta = np.array([zx[0, 1], zx[1, 1], 0.0, 0.0])
+    # Tunes of the decoupled blocks (sign of the (1,2) element picks the branch).
+    tunes = []
+    for blk in (u[:2, :2], r[2:4, 2:4], u[2:, 2:]):
+        mu = np.arccos(np.clip(0.5 * np.trace(blk), -1.0, 1.0))
+        if blk[0, 1] < 0:
+            mu = 2 * np.pi - mu
+        tunes.append(mu / (2 * np.pi))
+    rbar = decoupled_map(r, zeta, eta, zeta, eta)
+    return ClosedOrbitDispersion(zeta=zeta, eta=eta, method="edwards-teng",
+                                 tunes=np.array(tunes), g=g, W=w, rbar_zz=rbar[4:6, 4:6])
+
+
+def closed_orbit_dispersion(one_turn_map: object,
+                            method: str = "eigen") -> ClosedOrbitDispersion:
+    """Closed-orbit (periodic) ``zeta`` and ``eta`` at the point of a one-turn map.
+
+    Parameters
+    ----------
+    one_turn_map : (6, 6) array
+        In ``(x, px, y, py, z, delta)``.
+    method : {"eigen", "edwards-teng"}
+        ``"eigen"``: the longitudinal eigen-mode's invariant subspace (any 6-D map);
+        ``"edwards-teng"``: Sagan & Rubin in 4-D ``(x, px, z, delta)`` (paper Eqs.
+        R44Diagonalized to closedOrbitDispersion); returns ``g`` and ``W`` too.
+    """
+    if method == "eigen":
+        return eigen_closed_orbit_dispersion(one_turn_map)
+    if method in ("edwards-teng", "edwards_teng", "et"):
+        return edwards_teng_closed_orbit_dispersion(one_turn_map)
+    raise MadcrabError(f"unknown method {method!r}: use 'eigen' or 'edwards-teng'")
+
+
+# --------------------------------------------------------------------------- lattice level
+def _element_maps(lattice) -> np.ndarray:
+    try:
+        from .maps import transfer_maps
+    except ImportError as exc:  # pragma: no cover - the optics engine is another module
+        raise MadcrabError("madcrab.optics.maps is not available") from exc
+    return np.asarray(transfer_maps(lattice), dtype=float)
+
+
+def dispersion(lattice, mode: str = "closed", method: str = "eigen", start: str | None = None,
+               zeta0: object = None, eta0: object = None,
+               closed_forms: bool = True) -> pd.DataFrame:
+    """Crab dispersion ``zeta`` and momentum dispersion ``eta`` along a lattice.
+
+    Definitions: paper Eq. definitionOfCrabDispersion, ``zeta = dX/dzbar``, ``eta =
+    dX/ddeltabar`` in the decoupled coordinates of ``M(zeta, eta) = M_zeta M_eta`` (Eq.
+    M-zeta-eta). Xsuite's 6-D ``dx_zeta`` is ``zeta_x``; its ``dx`` is ``k_x`` with
+    ``eta = k / (1 - (J zeta) . k)`` (PHYSICS.md).
+
+    Parameters
+    ----------
+    lattice : madcrab.Lattice
+    mode : {"closed", "open"}
+        ``"closed"``: periodic solution from the one-turn map at the entrance of
+        ``start`` (default: the first element), then propagated around the ring.
+        ``"open"``: propagate ``zeta0``, ``eta0`` given at the entrance of ``start``
+        to the end of the lattice (a transfer line, or an IR from a crab cavity on).
+    method : {"eigen", "edwards-teng"}
+        Closed-orbit method (``mode="closed"`` only).
+    start : str, optional
+        Element name (``"name:n"`` for its n-th occurrence).
+    zeta0, eta0 : arrays of 4 (or 2), optional
+        Open-mode initial values (default zero).
+    closed_forms : bool
+        Use the paper's closed forms (Eqs. propagationAlongSection,
+        propagationAlongCavity) where an element's map has that form.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per element at its exit: ``name keyword s`` [m], ``zeta_x zeta_px zeta_y
+        zeta_py`` [1, 1/m], ``eta_x eta_px eta_y eta_py`` [m, 1], ``r55_bar r56_bar
+        r65_bar r66_bar`` (the element's decoupled longitudinal map, Eq. Rbar; ``r56_bar``
+        in m, ``r65_bar`` in 1/m). ``attrs``: ``mode``, ``method``, ``start``,
+        ``zeta0``, ``eta0``; closed mode also ``q1 q2 qs`` (fractional eigen-mode tunes;
+        ``qs`` the longitudinal one's distance from an integer, ``mode3_tune`` its raw
+        value in ``[0, 1)``), and
+        ``g``, ``W`` for Edwards-Teng.
+    """
+    if mode not in ("closed", "open"):
+        raise MadcrabError(f"unknown mode {mode!r}: use 'closed' or 'open'")
+    elements = list(lattice.elements)
+    if not elements:
+        raise MadcrabError("the lattice has no elements")
+    i0 = 0
+    if start is not None:
+        try:
+            i0 = lattice.index(start)
+        except KeyError as exc:
+            raise MadcrabError(f"start element {start!r} not found in lattice "
+                               f"{getattr(lattice, 'name', '')!r}") from exc
+    maps = _element_maps(lattice)
+    n = len(elements)
+    if maps.shape != (n, 6, 6):
+        raise MadcrabError(f"expected {n} element maps, got shape {maps.shape}")
+    attrs: dict[str, object] = {"mode": mode, "method": method if mode == "closed" else "open",
+                                "start": elements[i0].name}
+    if mode == "closed":
+        order = np.r_[i0:n, 0:i0]
+        one_turn = np.eye(6)
+        for i in order:
+            one_turn = maps[i] @ one_turn
+        co = closed_orbit_dispersion(one_turn, method=method)
+        z0, e0 = co.zeta, co.eta
+        # qs as the distance of the longitudinal tune from an integer: the sense of
+        # rotation in (z, delta) follows the sign of the slip factor.
+        qz = float(np.mod(co.tunes[2], 1.0))
+        attrs.update({"q1": float(co.tunes[0]), "q2": float(co.tunes[1]),
+                      "qs": min(qz, 1.0 - qz), "mode3_tune": qz})
+        if co.g is not None:
+            attrs.update({"g": co.g, "W": co.W.tolist()})
+    else:
+        order = np.arange(i0, n)
+        z0 = _vec4(zeta0, "zeta0")
+        e0 = _vec4(eta0, "eta0")
+    attrs.update({"zeta0": np.asarray(z0).tolist(), "eta0": np.asarray(e0).tolist()})
+    zeta, eta, block, _ = propagate_dispersion_along(maps[order], z0, e0,
+                                                     closed_forms=closed_forms)
+    s = np.asarray(lattice.s, dtype=float)
+    rows = np.sort(order) if mode == "closed" else order
+    inv = np.empty(n, dtype=int)
+    inv[order] = np.arange(len(order))
+    pick = inv[rows]
+    table = pd.DataFrame({
+        "name": [elements[i].name for i in rows],
+        "keyword": [elements[i].keyword for i in rows],
+        "s": s[rows],
+    })
+    values = np.concatenate([zeta[pick], eta[pick], block[pick].reshape(-1, 4)], axis=1)
+    for j, col in enumerate(DISPERSION_COLUMNS):
+        table[col] = values[:, j]
+    table.attrs.update(attrs)
+    return table

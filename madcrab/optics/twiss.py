@@ -1,0 +1,482 @@
+"""Twiss: linear optics along a lattice, as MAD-X's ``TWISS`` (4-D) or from the 6-D map.
+
+``twiss(lattice)`` returns a :class:`pandas.DataFrame` with one row per element of the
+lattice, at its exit, with MAD-X's column names and units:
+
+- ``betx alfx mux bety alfy muy``: for a coupled lattice these are the Edwards-Teng
+  normal-mode functions exactly as MAD-X's TWISS computes them (Edwards & Teng 1973, in
+  MAD-X's form: the coupling matrix ``R`` of ``twcpin``/``twcptk``, columns
+  ``r11 r12 r21 r22``); uncoupled they are the usual Courant-Snyder functions.
+  ``mux muy`` are in units of 2 pi.
+- ``dx dpx dy dpy``: MAD-X's dispersion, derivatives with respect to ``PT``
+  (= the derivative with respect to ``delta`` divided by ``beta0``).
+- ``x px y py``: the closed orbit (4-D: at fixed ``delta = deltap``).
+
+``DataFrame.attrs`` holds the summary: ``q1 q2 dq1 dq2 alfa gammatr length deltap``
+(``dq1 dq2`` as MAD-X's ``TWISS, CHROM``: ``dQ/dPT`` by a forward difference of the tunes
+over ``1e-6`` in ``deltap``, with the off-momentum closed orbit through the sextupoles),
+and ``qs`` for a ring with RF (from the 6-D one-turn map).
+
+``method="6d"`` gives the normal-mode optics of the 6-D one-turn map instead
+(``beta11 beta22 beta33 alfa11 alfa22 alfa33 mu1 mu2 mu3``, see
+:mod:`madcrab.optics.normal_modes`).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
+from ..lattice import Lattice
+from .closed_orbit import (
+    closed_orbit_4d,
+    closed_orbit_6d,
+    has_active_rf,
+    rf_kicks_reference,
+    track_orbit,
+)
+from .maps import cumulative_maps, element_maps
+from .normal_modes import eigenmodes, normal_mode_optics, synchrotron_tune
+from .symplectic import symplectic_inverse
+
+#: MAD-X's step in ``deltap`` for ``TWISS, CHROM`` (``DQ_DELTAP`` in MAD-X's source).
+CHROM_STEP = 1e-6
+
+COLUMNS_4D = ("name", "keyword", "s", "l", "betx", "alfx", "mux", "bety", "alfy", "muy",
+              "dx", "dpx", "dy", "dpy", "x", "px", "y", "py")
+COLUMNS_6D = ("name", "keyword", "s", "l", "beta11", "beta22", "beta33", "alfa11",
+              "alfa22", "alfa33", "mu1", "mu2", "mu3", "x", "px", "y", "py", "z", "delta")
+
+_S2 = np.array([[0.0, 1.0], [-1.0, 0.0]])
+
+
+# --------------------------------------------------------------------------- 2x2 helpers
+def _det2(m: np.ndarray) -> np.ndarray:
+    return m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0]
+
+
+def _bar2(m: np.ndarray) -> np.ndarray:
+    """Symplectic conjugate of 2x2 blocks, ``-S M^T S`` (the adjugate)."""
+    out = np.empty_like(m)
+    out[..., 0, 0] = m[..., 1, 1]
+    out[..., 1, 1] = m[..., 0, 0]
+    out[..., 0, 1] = -m[..., 0, 1]
+    out[..., 1, 0] = -m[..., 1, 0]
+    return out
+
+
+def _inv2(m: np.ndarray) -> np.ndarray:
+    return _bar2(m) / _det2(m)[..., None, None]
+
+
+# --------------------------------------------------------------------------- periodic
+def symplectify(m: np.ndarray) -> np.ndarray:
+    """Nearest-symplectic version of a 6x6 map by MAD-X's ``tmsymp`` (Healey's Cayley
+    transform): ``V = (1 - M)(1 + M)^-1``, ``W = (V^s - V) / 2`` with the symplectic
+    inverse ``V^s = J^T V^T J``, ``M' = (1 + W)(1 - W)^-1``. Identity on symplectic
+    maps; MAD-X's TWISS applies it to the one-turn map before the periodic solution."""
+    eye = np.eye(len(m))
+    try:
+        v = (eye - m) @ np.linalg.inv(eye + m)
+        vs = symplectic_inverse(v)
+        w = 0.5 * (vs - v)
+        out = (eye + w) @ np.linalg.inv(eye - w)
+    except np.linalg.LinAlgError:
+        return m  # an eigenvalue -1 (half-integer tune or unstable): leave it as it is
+    return out if np.isfinite(out).all() else m
+
+
+def edwards_teng_periodic(m: np.ndarray, deltap: float = 0.0) -> dict[str, object]:
+    """Periodic Edwards-Teng functions of a one-turn map, as MAD-X's ``twcpin``.
+
+    Parameters
+    ----------
+    m : array (6, 6) or (4, 4)
+        One-turn map; only the transverse 4x4 block is used.
+    deltap : float
+        Only for the error message.
+
+    Returns
+    -------
+    dict
+        ``r0`` (2x2 coupling matrix), ``betx alfx bety alfy cosmux cosmuy``.
+
+    Raises
+    ------
+    UnstableLatticeError
+        Names the unstable plane (mode) and its ``cos mu``, as MAD-X reports.
+    """
+    a, b, c, d = m[0:2, 0:2], m[0:2, 2:4], m[2:4, 0:2], m[2:4, 2:4]
+    aux = c + _bar2(b)
+    det = float(_det2(aux))
+    dtr = 0.5 * (np.trace(a) - np.trace(d))
+    arg = det + dtr * dtr
+    if arg < 0.0:
+        raise UnstableLatticeError(
+            f"both modes are unstable for delta(p)/p = {deltap:.6g}: linear coupling too "
+            f"strong (det|C + B^+| + ((trA - trD)/2)^2 = {arg:.6g} < 0)",
+            plane="xy", value=arg)
+    if arg == 0.0:
+        r0 = np.eye(2)
+    else:
+        den = -(dtr + math.copysign(math.sqrt(arg), dtr))
+        r0 = aux / den
+    e = a - b @ r0
+    f = d + r0 @ b
+    out: dict[str, object] = {"r0": r0}
+    for plane, blk, mode in (("x", e, 1), ("y", f, 2)):
+        cosmu = 0.5 * (blk[0, 0] + blk[1, 1])
+        out[f"cosmu{plane}"] = cosmu
+        if not abs(cosmu) < 1.0:
+            other = 0.5 * ((f if plane == "x" else e).trace())
+            raise UnstableLatticeError(
+                f"{'horizontal' if plane == 'x' else 'vertical'} plane (mode {mode}) is "
+                f"unstable for delta(p)/p = {deltap:.6g}: cos mu{plane} = {cosmu:.9g} "
+                f"(|cos mu| must be < 1; cos mu{'y' if plane == 'x' else 'x'} = "
+                f"{other:.9g})", plane=plane, value=float(cosmu))
+        sin2 = -blk[0, 1] * blk[1, 0] - 0.25 * (blk[0, 0] - blk[1, 1]) ** 2
+        if sin2 < 0.0:
+            sin2 = 1e-8  # MAD-X's guard (eps)
+        sinmu = math.copysign(math.sqrt(sin2), blk[0, 1])
+        out[f"bet{plane}"] = blk[0, 1] / sinmu
+        out[f"alf{plane}"] = (blk[0, 0] - blk[1, 1]) / (2.0 * sinmu)
+    return out
+
+
+def periodic_dispersion(m: np.ndarray) -> np.ndarray:
+    """Periodic 4-D dispersion ``dX/ddelta`` (x, px, y, py) of a one-turn map:
+    ``(1 - M4) D = M[0:4, 5]`` (MAD-X's ``twdisp``, here per ``delta``)."""
+    try:
+        return np.linalg.solve(np.eye(4) - m[:4, :4], m[:4, 5])
+    except np.linalg.LinAlgError:
+        raise UnstableLatticeError("no periodic dispersion: 1 - M4 is singular "
+                                   "(integer tune)", plane="x") from None
+
+
+# --------------------------------------------------------------------------- propagation
+def propagate_edwards_teng(cum: np.ndarray, init: dict[str, float],
+                           r0: np.ndarray) -> dict[str, np.ndarray]:
+    """Edwards-Teng functions at each element exit from the cumulative maps.
+
+    The mode-1 subspace ``{(u, -R u)}`` and the mode-2 subspace ``{(R^+ v, v)}`` are
+    carried by the maps, so the transfer of mode 1 from the start is
+    ``E = A - B R0`` and of mode 2 ``F = D + C R0^+`` (blocks of the cumulative map), and
+    ``R = -(C - D R0) E^-1``: MAD-X's ``twcptk`` recursion in closed form (without its
+    mode flips, which only strongly coupled lattices need).
+    """
+    a, b = cum[:, 0:2, 0:2], cum[:, 0:2, 2:4]
+    c, d = cum[:, 2:4, 0:2], cum[:, 2:4, 2:4]
+    e = a - b @ r0
+    f = d + c @ _bar2(r0)
+    dete = _det2(e)
+    out: dict[str, np.ndarray] = {}
+    for plane, blk in (("x", e), ("y", f)):
+        bet0, alf0 = init[f"bet{plane}"], init[f"alf{plane}"]
+        tb = blk[:, 0, 0] * bet0 - blk[:, 0, 1] * alf0
+        ta = blk[:, 1, 0] * bet0 - blk[:, 1, 1] * alf0
+        # MAD-X divides both modes by det(E) (= det(F) for symplectic maps)
+        out[f"bet{plane}"] = (tb * tb + blk[:, 0, 1] ** 2) / (dete * bet0)
+        out[f"alf{plane}"] = -(ta * tb + blk[:, 0, 1] * blk[:, 1, 1]) / (dete * bet0)
+        phase = np.arctan2(blk[:, 0, 1], tb)
+        out[f"mu{plane}"] = (np.unwrap(np.concatenate([[0.0], phase]))[1:] / (2 * np.pi)
+                             + init.get(f"mu{plane}", 0.0))
+    r = -(c - d @ r0) @ _inv2(e)
+    for i in range(2):
+        for j in range(2):
+            out[f"r{i + 1}{j + 1}"] = r[:, i, j]
+    return out
+
+
+def madx_dispersion_maps(maps: np.ndarray) -> np.ndarray:
+    """Element maps as MAD-X's TWISS uses them for the dispersion: after each element
+    it resets the dispersion vector to ``(D, 0, 1)``, so the ``z`` column and the
+    ``delta`` row of each map drop out (RF cavities, crab cavities, MATRIX ``RM_i5``)."""
+    p = maps.copy()
+    p[:, 0:4, 4] = 0.0
+    p[:, 5, :] = 0.0
+    p[:, 5, 5] = 1.0
+    return p
+
+
+def madx_propagation_maps(maps: np.ndarray, cum: np.ndarray) -> np.ndarray:
+    """Cumulative maps as MAD-X's TWISS propagates the optics: products of the maps of
+    :func:`madx_dispersion_maps` (the transverse blocks and the delta column of every
+    element), ``cum`` itself when no element couples ``z`` into the transverse plane
+    or changes ``delta``."""
+    p = madx_dispersion_maps(maps)
+    if np.array_equal(p, maps):
+        return cum
+    return cumulative_maps(p)
+
+
+# --------------------------------------------------------------------------- helpers
+def _ring_default(ring: bool | None, init: dict) -> bool:
+    if ring is not None:
+        return bool(ring)
+    return not ("betx" in init or "bety" in init)
+
+
+def _crab_cavities_on(lattice: Lattice) -> list[str]:
+    return [e.name for e in lattice.elements
+            if e.keyword == "crabcavity" and float(getattr(e, "volt", 0.0) or 0.0) != 0.0]
+
+
+def _beta_at(lattice: Lattice, deltap: float) -> float:
+    """Relativistic beta of a particle at momentum offset ``deltap``."""
+    beam = lattice.beam
+    bg = beam.beta * beam.gamma * (1.0 + deltap)
+    return bg / math.sqrt(1.0 + bg * bg)
+
+
+def _base_frame(lattice: Lattice) -> pd.DataFrame:
+    elems = lattice.elements
+    return pd.DataFrame({
+        "name": [e.name for e in elems],
+        "keyword": [getattr(e, "madx_keyword", e.keyword) for e in elems],
+        "s": lattice.s,
+        "l": [e.length for e in elems],
+    })
+
+
+def _tunes_from_maps(maps: np.ndarray, deltap: float) -> tuple[float, float]:
+    """Full tunes (phase advance over the lattice / 2 pi) from element maps."""
+    cum = cumulative_maps(maps)
+    per = edwards_teng_periodic(symplectify(cum[-1]), deltap)
+    opt = propagate_edwards_teng(madx_propagation_maps(maps, cum), per, per["r0"])
+    return float(opt["mux"][-1]), float(opt["muy"][-1])
+
+
+# --------------------------------------------------------------------------- public API
+def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool = True,
+          ring: bool | None = None, **init: float) -> pd.DataFrame:
+    """Linear optics of a ring (periodic solution) or a line (initial conditions).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    method : {"4d", "6d"}
+        ``"4d"``: MAD-X's TWISS (fixed momentum, RF only through the one-turn map);
+        ``"6d"``: normal-mode optics of the 6-D one-turn map (needs active RF).
+    deltap : float
+        Momentum offset dp/p0 of the 4-D optics.
+    chrom : bool
+        Compute ``dq1 dq2`` as MAD-X's ``TWISS, CHROM`` (one more closed orbit).
+    ring : bool, optional
+        Periodic solution; default: a ring unless ``betx``/``bety`` are given.
+    **init : float
+        Initial conditions of a line, MAD-X's names and units: ``betx alfx mux bety alfy
+        muy`` (m, 1, 2 pi), ``dx dpx dy dpy`` (per ``PT``, as MAD-X), ``x px y py`` (m, rad).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per element at its exit (see the module docstring for the columns),
+        summary in ``.attrs``.
+
+    Raises
+    ------
+    UnstableLatticeError
+        No periodic solution (names the plane and ``cos mu``), or no closed orbit.
+    MadcrabError
+        Bad arguments.
+    """
+    known = {"betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
+             "x", "px", "y", "py"}
+    unknown = set(init) - known
+    if unknown:
+        raise MadcrabError(f"twiss: unknown initial condition(s) {sorted(unknown)}; "
+                           f"known: {sorted(known)}")
+    method = method.lower()
+    if method not in ("4d", "6d"):
+        raise MadcrabError(f"twiss: method must be '4d' or '6d', not {method!r}")
+    is_ring = _ring_default(ring, init)
+    if method == "6d":
+        if not is_ring:
+            raise MadcrabError("twiss(method='6d') is for rings (periodic 6-D map)")
+        return _twiss_6d(lattice)
+    return _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
+
+
+def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
+              init: dict) -> pd.DataFrame:
+    crabs = _crab_cavities_on(lattice)
+    if crabs:
+        warnings.warn(
+            f"twiss(method='4d'): crab cavities are on ({', '.join(crabs[:3])}"
+            f"{', ...' if len(crabs) > 3 else ''}); the 4-D dispersion is not periodic "
+            "and means little. Use madcrab.dispersion (crab dispersion zeta, momentum "
+            "dispersion eta) and twiss(method='6d') for the 6-D optics.",
+            MadcrabWarning, stacklevel=3)
+    if getattr(lattice.beam, "radiate", False):
+        warnings.warn(
+            "the beam has RADIATE on: MAD-X's TWISS finds the closed orbit with the "
+            "radiation energy loss (a tapered orbit); madcrab's twiss ignores radiation",
+            MadcrabWarning, stacklevel=3)
+    beta_p = _beta_at(lattice, deltap)
+    if is_ring:
+        deltas = [deltap, deltap + CHROM_STEP] if chrom else [deltap]
+        guess = None
+        if deltap == 0.0 and rf_kicks_reference(lattice):
+            # MAD-X's closed orbit is 6-D when the RF is on: the orbit moves in z to the
+            # RF zero crossing, and the 4-D optics are linearised there
+            co6 = closed_orbit_6d(lattice)
+            guess = np.repeat(co6.start[:, None], len(deltas), axis=1)
+        try:
+            orbits = closed_orbit_4d(
+                lattice, np.array(deltas), guess=guess,
+                check=lambda m, d: edwards_teng_periodic(symplectify(m), d))
+        except LostParticleError:
+            # an unstable ring loses the orbit particle: say why, if that is the cause
+            ref = cumulative_maps(element_maps(lattice, delta=deltap))[-1]
+            edwards_teng_periodic(symplectify(ref), deltap)
+            raise
+        co = orbits[0]
+    else:
+        if "betx" not in init or "bety" not in init:
+            raise MadcrabError("twiss of a line needs both betx and bety (> 0)")
+        start = np.array([init.get("x", 0.0), init.get("px", 0.0), init.get("y", 0.0),
+                          init.get("py", 0.0), 0.0, deltap])
+        from .closed_orbit import ClosedOrbit
+        co = ClosedOrbit(start, track_orbit(lattice, start, fixed_momentum=True), 0.0, 0)
+    maps = co.maps if co.maps is not None else element_maps(lattice,
+                                                             orbits=co.entrance[:-1])
+    if deltap != 0.0:
+        maps = _rescale_momenta(maps, deltap)
+    cum = cumulative_maps(maps)
+    if is_ring:
+        # MAD-X's twcpin works on the symplectified one-turn map
+        ms = symplectify(cum[-1])
+        per = edwards_teng_periodic(ms, deltap)
+        r0 = per["r0"]
+        d0 = periodic_dispersion(ms)
+        start_opt = {k: per[k] for k in ("betx", "alfx", "bety", "alfy")}
+    else:
+        for k in ("betx", "bety"):
+            if not float(init[k]) > 0.0:
+                raise MadcrabError(f"twiss of a line: {k} must be > 0, got {init[k]!r}")
+        r0 = np.zeros((2, 2))
+        start_opt = {k: float(init.get(k, 0.0)) for k in ("betx", "alfx", "bety", "alfy",
+                                                          "mux", "muy")}
+        # MAD-X's dx, dpx are per PT: per delta they are beta times larger
+        d0 = beta_p * np.array([float(init.get(k, 0.0)) for k in ("dx", "dpx", "dy",
+                                                                   "dpy")])
+    # the periodic solution comes from the full one-turn map, the propagation from the
+    # elements' transverse blocks (MAD-X: not exactly periodic with RF, PS Booster)
+    pcum = madx_propagation_maps(maps, cum)
+    opt = propagate_edwards_teng(pcum, start_opt, r0)
+    disp = (pcum @ np.concatenate([d0, [0.0, 1.0]]))[:, :4] / beta_p
+    df = _base_frame(lattice)
+    for col in ("betx", "alfx", "mux", "bety", "alfy", "muy"):
+        df[col] = opt[col]
+    for i, col in enumerate(("dx", "dpx", "dy", "dpy")):
+        df[col] = disp[:, i]
+    exit_orbit = co.entrance[1:]
+    scale = [1.0, 1.0 / (1.0 + deltap), 1.0, 1.0 / (1.0 + deltap)]
+    for i, col in enumerate(("x", "px", "y", "py")):
+        df[col] = exit_orbit[:, i] * scale[i]
+    for col in ("r11", "r12", "r21", "r22"):
+        df[col] = opt[col]
+
+    length = lattice.length
+    q1, q2 = float(opt["mux"][-1]), float(opt["muy"][-1])
+    attrs: dict[str, object] = {
+        "type": "twiss", "method": "4d", "ring": is_ring, "sequence": lattice.name,
+        "particle": lattice.beam.particle, "energy": lattice.beam.energy,
+        "pc": lattice.beam.pc, "gamma": lattice.beam.gamma, "mass": lattice.beam.mass,
+        "charge": lattice.beam.charge, "length": length, "deltap": deltap,
+        "q1": q1, "q2": q2, "dq1": float("nan"), "dq2": float("nan"),
+        "coupled": bool(np.any(cum[-1][0:2, 2:4]) or np.any(cum[-1][2:4, 0:2])),
+        "betxmax": float(df["betx"].max()), "betymax": float(df["bety"].max()),
+        "dxmax": float(df["dx"].abs().max()), "dymax": float(df["dy"].abs().max()),
+        "xcomax": float(df["x"].abs().max()), "ycomax": float(df["y"].abs().max()),
+        "parametrisation": "Edwards-Teng (MAD-X TWISS)",
+    }
+    if is_ring:
+        # momentum compaction as MAD-X: alfa = 1/gamma^2 - (M56 + M5,1:4 D)/C, at the
+        # dispersion of the last element (per delta: M56 here is dz/ddelta)
+        m = cum[-1]
+        d_end = disp[-1] * beta_p
+        eta = -(m[4, 5] + m[4, :4] @ d_end) / length
+        gamma_p = 1.0 / math.sqrt(1.0 - beta_p * beta_p)
+        alfa = 1.0 / gamma_p**2 + eta
+        attrs["alfa"] = alfa
+        # MAD-X: -sqrt(-1/alfa) below zero, 0 for alfa = 0
+        attrs["gammatr"] = (math.copysign(math.sqrt(1.0 / abs(alfa)), alfa)
+                            if alfa != 0 else 0.0)
+        if has_active_rf(lattice):
+            try:
+                _, tunes = eigenmodes(m)
+                attrs["qs"] = synchrotron_tune(tunes[2])
+            except UnstableLatticeError:
+                attrs["qs"] = float("nan")
+        if chrom:
+            q1p, q2p = _off_momentum_tunes(lattice, orbits[1], deltap + CHROM_STEP)
+            dq = _tune_difference(q1p, q1), _tune_difference(q2p, q2)
+            # MAD-X reports dQ/dPT: dPT = beta ddelta
+            attrs["dq1"] = dq[0] / CHROM_STEP / beta_p
+            attrs["dq2"] = dq[1] / CHROM_STEP / beta_p
+    elif chrom:
+        start = co.start.copy()
+        start[5] = deltap + CHROM_STEP
+        orb = track_orbit(lattice, start, fixed_momentum=True)
+        mp = element_maps(lattice, orbits=orb[:-1])
+        mp = _rescale_momenta(mp, deltap + CHROM_STEP)
+        cp = madx_propagation_maps(mp, cumulative_maps(mp))
+        op = propagate_edwards_teng(cp, start_opt, np.zeros((2, 2)))
+        attrs["dq1"] = (float(op["mux"][-1]) - q1) / CHROM_STEP / beta_p
+        attrs["dq2"] = (float(op["muy"][-1]) - q2) / CHROM_STEP / beta_p
+    df.attrs.update(attrs)
+    return df
+
+
+def _off_momentum_tunes(lattice: Lattice, co, delta: float) -> tuple[float, float]:
+    maps = co.maps if co.maps is not None else element_maps(lattice,
+                                                             orbits=co.entrance[:-1])
+    maps = _rescale_momenta(maps, delta)
+    return _tunes_from_maps(maps, delta)
+
+
+def _tune_difference(qa: float, qb: float) -> float:
+    """``qa - qb`` with integer jumps of the fractional tune folded back."""
+    d = qa - qb
+    return d - round(d)
+
+
+def _rescale_momenta(maps: np.ndarray, deltap: float) -> np.ndarray:
+    """Maps in transverse momenta normalised to the off-momentum particle
+    (``px / (1 + deltap)``), as MAD-X, which makes it the reference at ``deltap``."""
+    if deltap == 0.0:
+        return maps
+    s = np.array([1.0, 1.0 / (1.0 + deltap), 1.0, 1.0 / (1.0 + deltap), 1.0, 1.0])
+    return maps * s[:, None] / s[None, :]
+
+
+def _twiss_6d(lattice: Lattice) -> pd.DataFrame:
+    co = closed_orbit_6d(lattice)
+    maps = element_maps(lattice, orbits=co.entrance[:-1])
+    cum = cumulative_maps(maps)
+    modes, tunes = eigenmodes(cum[-1])
+    opt = normal_mode_optics(cum, modes)
+    df = _base_frame(lattice)
+    for col in COLUMNS_6D[4:13]:
+        df[col] = opt[col]
+    for col in ("beta12", "beta21", "beta13", "beta31", "beta23", "beta32"):
+        df[col] = opt[col]
+    for i, col in enumerate(("x", "px", "y", "py", "z", "delta")):
+        df[col] = co.entrance[1:, i]
+    q1 = float(opt["mu1"][-1])
+    q2 = float(opt["mu2"][-1])
+    df.attrs.update({
+        "type": "twiss", "method": "6d", "ring": True, "sequence": lattice.name,
+        "particle": lattice.beam.particle, "energy": lattice.beam.energy,
+        "pc": lattice.beam.pc, "gamma": lattice.beam.gamma, "mass": lattice.beam.mass,
+        "charge": lattice.beam.charge, "length": lattice.length,
+        "q1": q1, "q2": q2, "qs": synchrotron_tune(tunes[2]),
+        "q1_fractional": float(tunes[0]), "q2_fractional": float(tunes[1]),
+        "parametrisation": "6-D normal modes (PTC_TWISS beta_jk, v^H J v = i)",
+    })
+    return df

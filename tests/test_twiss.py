@@ -1,0 +1,239 @@
+"""Unit tests of the optics engine (twiss, closed orbit, normal modes, TFS).
+
+Oracles: the periodic solution recomputed independently from the one-turn map at each
+element (``one_turn_map(at=...)``), known constructed maps (random symplectic
+similarity of a rotation with given tunes), xtrack's ``twiss(method='6d')`` for the 6-D
+optics, and ``tfs.read`` for the TFS files.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import madcrab
+from madcrab.errors import MadcrabWarning, UnstableLatticeError
+from madcrab.optics.closed_orbit import closed_orbit_4d
+from madcrab.optics.maps import cumulative_maps, one_turn_map, transfer_maps
+from madcrab.optics.normal_modes import eigenmodes, symplectic_norms
+from madcrab.optics.symplectic import J6, symplectic_inverse
+from madcrab.optics.twiss import twiss
+
+LATTICES = Path(__file__).parent.parent / "lattices"
+
+
+def fodo_ring():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        return madcrab.load(LATTICES / "fodo_ring.seq")
+
+
+@pytest.fixture(scope="module")
+def ring():
+    return fodo_ring()
+
+
+@pytest.fixture(scope="module")
+def ring_twiss(ring):
+    return twiss(ring)
+
+
+def test_unstable_ring_names_plane_and_cos_mu():
+    lat = fodo_ring()
+    lat.vars["kqf"] = 2.0
+    lat.vars["kqd"] = -2.0
+    with pytest.raises(UnstableLatticeError) as info:
+        twiss(lat)
+    msg = str(info.value)
+    assert "cos mu" in msg and "unstable" in msg
+    assert info.value.plane in ("x", "y", "xy")
+    if info.value.plane in ("x", "y"):
+        assert abs(info.value.value) >= 1.0
+
+
+def test_no_nan_columns(ring_twiss):
+    cols = ["betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy"]
+    assert np.isfinite(ring_twiss[cols].to_numpy()).all()
+
+
+@pytest.fixture(scope="module")
+def ring_no_rf():
+    lat = fodo_ring()
+    lat.vars["v_rf"] = 0.0
+    return lat
+
+
+@pytest.mark.parametrize("where", ["ip", "qd", "mb", "rf"])
+def test_periodic_functions_from_local_one_turn_map(ring_no_rf, where):
+    """betx, alfx at an element exit equal those of the one-turn map taken there
+    (RF off: with RF, MAD-X's propagation, hence madcrab's, is not exactly periodic)."""
+    ring = ring_no_rf
+    ring_twiss = twiss(ring, chrom=False)
+    i = ring.index(where)
+    m = one_turn_map(ring, at=i)
+    for plane, k in (("x", 0), ("y", 2)):
+        blk = m[k:k + 2, k:k + 2]
+        cosmu = 0.5 * np.trace(blk)
+        sinmu = math.copysign(math.sqrt(1 - cosmu**2), blk[0, 1])
+        assert ring_twiss[f"bet{plane}"].iloc[i] == pytest.approx(blk[0, 1] / sinmu,
+                                                                  rel=1e-9)
+        assert ring_twiss[f"alf{plane}"].iloc[i] == pytest.approx(
+            (blk[0, 0] - blk[1, 1]) / (2 * sinmu), abs=1e-9)
+
+
+def test_one_turn_map_at_matches_cumulative(ring):
+    maps = transfer_maps(ring)
+    cum = cumulative_maps(maps)
+    i = ring.index("ip")
+    expected = cum[i] @ cum[-1] @ symplectic_inverse(cum[i])
+    np.testing.assert_allclose(one_turn_map(ring, at="ip"), expected, atol=1e-10)
+
+
+def test_line_initial_conditions_reproduce_ring(ring, ring_twiss):
+    """Started from the ring's values at the start, the line solution is the ring's."""
+    r0 = ring_twiss.iloc[0]
+    init = {k: float(r0[k]) for k in ("betx", "alfx", "bety", "alfy", "dx", "dpx", "dy",
+                                      "dpy")}
+    line = twiss(ring, **init)
+    assert line.attrs["ring"] is False
+    # RF makes MAD-X-style dispersion non-periodic; betas are exact
+    for c in ("betx", "bety"):
+        np.testing.assert_allclose(line[c], ring_twiss[c], rtol=1e-9)
+    for c in ("alfx", "alfy", "mux", "muy"):
+        np.testing.assert_allclose(line[c], ring_twiss[c], atol=1e-9)
+    np.testing.assert_allclose(line["dx"], ring_twiss["dx"], atol=1e-6)
+
+
+def test_line_needs_both_betas(ring):
+    with pytest.raises(madcrab.MadcrabError, match="betx and bety"):
+        twiss(ring, betx=1.0, ring=False)
+    with pytest.raises(madcrab.MadcrabError, match="unknown initial"):
+        twiss(ring, betx=1.0, bety=1.0, betz=3.0)
+
+
+def test_crab_cavities_on_warn():
+    lat = fodo_ring()
+    lat.vars["v_crab"] = 0.5
+    with pytest.warns(MadcrabWarning, match="madcrab.dispersion"):
+        twiss(lat, chrom=False)
+
+
+def test_closed_orbit_failure_reports_residual():
+    lat = fodo_ring()
+    kick = madcrab.loads("beam, particle=positron, energy=3; hk: hkicker, kick=1e-3;"
+                         "l0: line=(hk); use, sequence=l0;").elements[-2]
+    lat.elements.insert(5, kick)
+    with pytest.raises(UnstableLatticeError, match="residual"):
+        closed_orbit_4d(lat, max_iter=0)
+
+
+def random_symplectic(rng, scale=0.3):
+    """exp(J S) with S symmetric: symplectic, coupled in all planes."""
+    s = rng.normal(size=(6, 6)) * scale
+    return expm(J6 @ (s + s.T) / 2)
+
+
+def rotation(tunes):
+    m = np.zeros((6, 6))
+    for k, q in enumerate(tunes):
+        c, s = math.cos(2 * math.pi * q), math.sin(2 * math.pi * q)
+        m[2 * k:2 * k + 2, 2 * k:2 * k + 2] = [[c, s], [-s, c]]
+    return m
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_eigenmodes_tunes_order_and_normalisation(seed):
+    rng = np.random.default_rng(seed)
+    tunes = [0.31, 0.27, 0.012]
+    a = random_symplectic(rng, 0.15)
+    m = a @ rotation(tunes) @ symplectic_inverse(a)
+    v, q = eigenmodes(m)
+    np.testing.assert_allclose(q, tunes, atol=1e-10)
+    for k in range(3):
+        np.testing.assert_allclose(m @ v[:, k], np.exp(2j * math.pi * q[k]) * v[:, k],
+                                   atol=1e-10)
+        assert np.vdot(v[:, k], J6 @ v[:, k]) == pytest.approx(1j, abs=1e-10)
+        assert abs(np.imag(v[2 * k, k])) < 1e-12 and np.real(v[2 * k, k]) > 0
+        norms = symplectic_norms(v[:, k])
+        assert int(np.argmax(np.abs(norms))) == k
+
+
+def test_eigenmodes_by_symplectic_norm_not_largest_component():
+    """A z-mode with a larger delta component in the x plane is still the z mode."""
+    tunes = [0.3, 0.2, 0.03]
+    # strong x-z mixing: the longitudinal mode's x component is large
+    s = np.zeros((6, 6))
+    s[0, 5] = s[5, 0] = 2.5
+    a = expm(J6 @ s)
+    m = a @ rotation(tunes) @ symplectic_inverse(a)
+    v, q = eigenmodes(m)
+    np.testing.assert_allclose(q, tunes, atol=1e-10)
+
+
+def test_unstable_6d_map_raises():
+    m = np.eye(6)
+    m[0:2, 0:2] = [[2.0, 0.0], [0.0, 0.5]]
+    with pytest.raises(UnstableLatticeError, match="unstable"):
+        eigenmodes(m)
+
+
+def test_tfs_round_trip(tmp_path, ring_twiss):
+    import tfs
+
+    path = madcrab.write_tfs(ring_twiss, tmp_path / "twiss.tfs")
+    back = tfs.read(path)
+    assert back.headers["Q1"] == pytest.approx(ring_twiss.attrs["q1"], rel=1e-10)
+    assert back.headers["DQ2"] == pytest.approx(ring_twiss.attrs["dq2"], rel=1e-10)
+    assert back.headers["LENGTH"] == pytest.approx(ring_twiss.attrs["length"])
+    assert back.headers["TYPE"] == "TWISS"
+    for c in ("S", "BETX", "ALFX", "MUX", "DX"):
+        np.testing.assert_allclose(back[c].to_numpy(), ring_twiss[c.lower()].to_numpy(),
+                                   rtol=1e-10, atol=1e-12)
+    assert list(back["NAME"])[:2] == [n.upper() for n in ring_twiss["name"][:2]]
+
+
+def test_cli_twiss_prints_and_writes(tmp_path, capsys):
+    from madcrab.cli import main
+
+    png, out = tmp_path / "t.png", tmp_path / "t.tfs"
+    rc = main(["twiss", str(LATTICES / "fodo_ring.seq"), "--columns", "name", "s", "betx",
+               "dx", "--tfs", str(out), "--plot", str(png), "--max-rows", "5"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "betx" in text and "q1" in text and "dq1" in text
+    assert out.exists() and png.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_6d_optics_vs_xtrack(ring, tmp_path, monkeypatch):
+    """Normal-mode betas and Qs of the fodo ring with RF against xtrack's 6-D twiss.
+
+    xtrack's element models differ from MAD-X's (exact drifts and bends), so the
+    comparison is to 1e-3 relative."""
+    os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
+    monkeypatch.chdir(tmp_path)  # xobjects compiles kernels in the working directory
+    xt = pytest.importorskip("xtrack")
+    from cpymad.madx import Madx
+    from xtrack.mad_loader import MadLoader
+
+    m = Madx(stdout=False)
+    m.chdir(str(LATTICES))
+    m.call("fodo_ring.seq")
+    m.use(sequence="fodo_ring")
+    line = MadLoader(m.sequence.fodo_ring, allow_thick=True).make_line()
+    line.particle_ref = xt.Particles(mass0=ring.beam.mass * 1e9, q0=1,
+                                     p0c=ring.beam.pc * 1e9)
+    tw_x = line.twiss(method="6d")
+    tw = twiss(ring, method="6d")
+    assert tw.attrs["qs"] == pytest.approx(tw_x.qs, rel=2e-3)
+    ip_x = list(tw_x.name).index("ip")
+    ip = ring.index("ip")
+    assert tw["beta11"].iloc[ip] == pytest.approx(tw_x.betx[ip_x], rel=1e-3)
+    assert tw["beta22"].iloc[ip] == pytest.approx(tw_x.bety[ip_x], rel=1e-3)
+    assert tw.attrs["q1"] % 1 == pytest.approx(tw_x.qx % 1, abs=1e-4)

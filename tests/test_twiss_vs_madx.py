@@ -1,0 +1,227 @@
+"""madcrab's Twiss against MAD-X's, element by element, on every corpus lattice.
+
+Oracles: live MAD-X through cpymad (same recipe as the corpus: main file, extra files,
+BEAM, post_commands, USE; then ``TWISS, CHROM``, a line with its initial Twiss), at full
+precision, and the stored MAD-X tables ``twiss/NAME.csv.gz`` (10 significant digits).
+Each lattice is loaded and computed once per module (cached), by both codes.
+
+Tolerances (issue 3): ``betx bety`` 1e-6 relative; ``alfx alfy dx dpx dy dpy`` 1e-6
+absolute (``dx dpx`` 1e-5 with active RF, where MAD-X's 4-D TWISS is not periodic);
+``mux muy`` 1e-6 (2 pi units); tunes 1e-7; chromaticities 1e-3 absolute; ``alfa`` 1e-5
+relative (not in the issue: it follows the dispersion).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import madcrab
+
+HERE = Path(__file__).parent
+CORPUS = HERE / "data" / "madx-corpus"
+LATTICES = HERE.parent / "lattices"
+MANIFEST = {r["name"]: r for r in csv.DictReader(open(CORPUS / "manifest.csv"))}
+NAMES = sorted(MANIFEST)
+BIG = {"xt_lhc_2024", "xt_hllhc15_crab", "xt_fccee_z_cw", "xt_lep", "xt_clic_dr"}
+
+REL_COLUMNS = ("betx", "bety")
+ABS_COLUMNS = ("alfx", "alfy", "dx", "dpx", "dy", "dpy", "mux", "muy")
+TOL = {"betx": 1e-6, "bety": 1e-6, "alfx": 1e-6, "alfy": 1e-6, "dx": 1e-6, "dpx": 1e-6,
+       "dy": 1e-6, "dpy": 1e-6, "mux": 1e-6, "muy": 1e-6}
+TOL_RF = {"dx": 1e-5, "dpx": 1e-5}
+TUNE_TOL = 1e-7
+CHROM_TOL = 1e-3
+
+
+def recipe(name: str) -> str:
+    """The manifest's recipe as MAD-X text (run with the lattice folder as cwd)."""
+    r = MANIFEST[name]
+    files = [r["main_file"]] + [f for f in r["extra_calls"].split("|") if f]
+    text = "".join(f'call, file="{f}";\n' for f in files)
+    if r["beam"] != "(in file)":
+        text += r["beam"] + "\n"
+    text += r["post_commands"] + "\n"
+    text += f"use, sequence={r['sequence']};\n"
+    return text
+
+
+def line_init(name: str) -> dict[str, float]:
+    r = MANIFEST[name]
+    return json.loads(r["line_init"]) if r.get("line_init") else {}
+
+
+def run_madx(text: str, cwd: Path, init: dict) -> tuple[pd.DataFrame, dict, float]:
+    """Live MAD-X: TWISS, CHROM after the recipe; table, summary and the twiss time."""
+    from cpymad.madx import Madx
+
+    m = Madx(stdout=False)
+    try:
+        m.chdir(str(cwd))
+        m.input(text)
+        t0 = time.perf_counter()
+        m.twiss(chrom=True, **init)
+        dt = time.perf_counter() - t0
+        df = m.table.twiss.dframe().reset_index(drop=True)
+        summ = {k: float(m.table.summ[k][0]) for k in ("q1", "q2", "dq1", "dq2", "alfa",
+                                                       "gammatr", "length")}
+    finally:
+        m.quit()
+    return df, summ, dt
+
+
+_CACHE: dict[str, dict] = {}
+
+
+def computed(name: str) -> dict:
+    """Both codes on one lattice (cached per module run)."""
+    if name in _CACHE:
+        return _CACHE[name]
+    if name == "fodo_ring":
+        text, cwd, init = "call, file=\"fodo_ring.seq\";\nuse, sequence=fodo_ring;\n", \
+            LATTICES, {}
+    else:
+        text, cwd, init = recipe(name), CORPUS / "files" / name, line_init(name)
+    out: dict = {}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", madcrab.MadxWarning)
+            warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+            lat = madcrab.loads(text, cwd=cwd)
+    except madcrab.MadxUnsupportedError as exc:
+        out["refused"] = str(exc)
+        _CACHE[name] = out
+        return out
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+        tw = madcrab.twiss(lat, **init)
+    out["t_madcrab"] = time.perf_counter() - t0
+    out["madcrab"] = tw
+    out["lattice"] = lat
+    out["madx"], out["summ"], out["t_madx"] = run_madx(text, cwd, init)
+    _CACHE[name] = out
+    return out
+
+
+def result(name: str) -> dict:
+    out = computed(name)
+    if "refused" in out:
+        pytest.skip(f"madcrab refuses {name}: {out['refused'][:200]}")
+    return out
+
+
+def _strip(names) -> np.ndarray:
+    return np.array([str(n).lower().split(":")[0] for n in names])
+
+
+def deviations(mc: pd.DataFrame, mx: pd.DataFrame) -> dict[str, float]:
+    """Max deviation per column (relative for betas, absolute otherwise)."""
+    out = {}
+    for c in REL_COLUMNS:
+        out[c] = float(np.max(np.abs(mc[c].to_numpy() / mx[c].to_numpy() - 1.0)))
+    for c in ABS_COLUMNS:
+        out[c] = float(np.max(np.abs(mc[c].to_numpy() - mx[c].to_numpy())))
+    return out
+
+
+def has_active_rf(lat) -> bool:
+    return any(e.keyword == "rfcavity" and float(getattr(e, "volt", 0) or 0) != 0
+               for e in lat.elements)
+
+
+def check_columns(name: str, mc: pd.DataFrame, mx: pd.DataFrame, lat) -> None:
+    assert len(mc) == len(mx), f"{name}: {len(mc)} rows, MAD-X {len(mx)}"
+    np.testing.assert_array_equal(_strip(mc["name"]), _strip(mx["name"]))
+    # the stored tables keep 10 significant digits: 3e-6 m at the end of LEP
+    np.testing.assert_allclose(mc["s"], mx["s"], atol=1e-6, rtol=5e-10)
+    tol = dict(TOL)
+    if has_active_rf(lat):
+        tol.update(TOL_RF)
+    dev = deviations(mc, mx)
+    bad = {c: v for c, v in dev.items() if not v <= tol[c]}
+    assert not bad, f"{name}: deviations beyond tolerance {bad} (all: {dev})"
+
+
+#: The one lattice explained as an exception (issue 3 allows one), with the cause measured:
+#: BESSY III's file has ``BEAM, RADIATE=TRUE``, so MAD-X finds its closed orbit with the
+#: synchrotron-radiation energy loss (``pt`` down to -1.07e-4 at ``drift_765``; x' orbit
+#: 1.1e-5), and its optics follow that tapered orbit (betx differs by 1.0e-3, alfx by
+#: 5.7e-3 from the orbit without radiation). madcrab's twiss has no radiation (it warns).
+RADIATION_XFAIL = {"xt_bessy3"}
+
+
+def _param(n: str):
+    marks = []
+    if n in BIG:
+        marks.append(pytest.mark.slow)
+    if n in RADIATION_XFAIL:
+        marks.append(pytest.mark.xfail(reason="MAD-X's closed orbit includes radiation "
+                                       "(BEAM, RADIATE): see RADIATION_XFAIL",
+                                       strict=True))
+    return pytest.param(n, marks=marks)
+
+
+PARAMS = [_param(n) for n in NAMES]
+
+
+@pytest.mark.parametrize("name", PARAMS + ["fodo_ring"])
+def test_columns_vs_live_madx(name):
+    out = result(name)
+    check_columns(name, out["madcrab"], out["madx"], out["lattice"])
+
+
+@pytest.mark.parametrize("name", PARAMS + ["fodo_ring"])
+def test_tunes_and_chromaticity_vs_live_madx(name):
+    out = result(name)
+    a, s = out["madcrab"].attrs, out["summ"]
+    assert abs(a["q1"] - s["q1"]) <= TUNE_TOL, (a["q1"], s["q1"])
+    assert abs(a["q2"] - s["q2"]) <= TUNE_TOL, (a["q2"], s["q2"])
+    assert abs(a["dq1"] - s["dq1"]) <= CHROM_TOL, (a["dq1"], s["dq1"])
+    assert abs(a["dq2"] - s["dq2"]) <= CHROM_TOL, (a["dq2"], s["dq2"])
+    if MANIFEST.get(name, {}).get("twiss_mode", "ring") == "ring":
+        assert a["length"] == pytest.approx(s["length"], abs=1e-9)
+        assert a["alfa"] == pytest.approx(s["alfa"], rel=1e-5)
+
+
+@pytest.mark.parametrize("name", PARAMS)
+def test_columns_vs_stored_table(name):
+    out = result(name)
+    stored = pd.read_csv(CORPUS / "twiss" / f"{name}.csv.gz")
+    check_columns(name, out["madcrab"], stored, out["lattice"])
+
+
+def test_fodo_ring_has_rf_and_low_beta():
+    """The ring of lattices/ does what its README says: active RF, a low-beta IP."""
+    out = result("fodo_ring")
+    tw = out["madcrab"]
+    ip = tw[tw["name"] == "ip"].iloc[0]
+    assert ip["bety"] < 1.0 and ip["betx"] < 2.0
+    assert has_active_rf(out["lattice"])
+    assert 0.0 < tw.attrs["qs"] < 0.1
+
+
+def test_coupled_ring_edwards_teng_vs_live_madx():
+    """x-y coupling (a tilted doublet quadrupole in the fodo ring): madcrab's
+    Edwards-Teng functions and coupling matrix R are MAD-X's."""
+    text = ('call, file="fodo_ring.seq";\nqx2, tilt=0.03;\n'
+            'use, sequence=fodo_ring;\n')
+    mx, summ, _ = run_madx(text, LATTICES, {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        lat = madcrab.loads(text, cwd=LATTICES)
+    tw = madcrab.twiss(lat)
+    assert tw.attrs["coupled"]
+    assert np.abs(mx["dy"]).max() > 1e-3  # the coupling is real
+    check_columns("fodo_ring+tilt", tw, mx, lat)
+    for c in ("r11", "r12", "r21", "r22"):
+        np.testing.assert_allclose(tw[c], mx[c], atol=1e-9, rtol=0)
+    assert abs(tw.attrs["q1"] - summ["q1"]) <= TUNE_TOL
+    assert abs(tw.attrs["q2"] - summ["q2"]) <= TUNE_TOL
