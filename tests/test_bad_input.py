@@ -129,3 +129,16 @@ def test_unused_cycle_is_reported(tmp_path):
         madcrab.loads(text, filename="bad.madx")
     with pytest.raises(MadxCycleError, match="a -> b -> c -> a|b -> c -> a -> b|c -> a"):
         madcrab.loads(text, filename="bad.madx", strict=True)
+
+
+def test_very_deep_expression_is_a_madx_error():
+    """A deferred sum of 3000 terms (deeper than Python's recursion limit when evaluated):
+    a MadxError, never a bare RecursionError; 300 terms are evaluated (oracle: the sum)."""
+    def text(n):
+        return ("".join(f"a{i} = 1;\n" for i in range(n)) + "x := "
+                + "+".join(f"a{i}" for i in range(n)) + ";\nd: drift, l:=x/1000;\n"
+                "r: line=(d);\nuse, sequence=r;\n")
+
+    assert madcrab.loads(text(300)).length == pytest.approx(0.3, rel=1e-15)
+    with pytest.raises(MadxError, match="nested too deeply"):
+        madcrab.loads(text(3000))

@@ -4,42 +4,25 @@ Oracles: live MAD-X through cpymad (same recipe: main file, extra files, BEAM,
 post_commands, USE), compared element by element (names without MAD-X's ``:N`` suffix,
 implicit drifts and ``$start``/``$end`` markers left out): ``s`` at the exit and ``l`` to
 1e-9 m, main strengths to 1e-12 relative; and the stored MAD-X Twiss tables
-``twiss/NAME.csv.gz`` (10 significant digits).
+``twiss/NAME.csv.gz`` (10 significant digits); RF frequencies (FREQ, or HARMON with the
+ring length) as MAD-X's TWISS sets them. The recipe comes from ``tests/corpus.py``.
 """
 
 from __future__ import annotations
 
 import csv
 import time
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from corpus import CORPUS, NAMES, load, madx, recipe
 
 import madcrab
-
-CORPUS = Path(__file__).parent / "data" / "madx-corpus"
-MANIFEST = {r["name"]: r for r in csv.DictReader(open(CORPUS / "manifest.csv"))}
-NAMES = sorted(MANIFEST)
 
 #: Attributes compared with MAD-X when MAD-X says they were set on the element.
 STRENGTHS = ("k0", "k1", "k1s", "k2", "k2s", "k3", "k3s", "angle", "knl", "ksl", "volt",
              "lag", "freq", "kick", "hkick", "vkick", "ks", "e1", "e2", "tilt")
-
-
-def recipe(name: str) -> str:
-    """The manifest's recipe as MAD-X text (run with the lattice folder as cwd)."""
-    r = MANIFEST[name]
-    files = [r["main_file"]] + [f for f in r["extra_calls"].split("|") if f]
-    text = "".join(f'call, file="{f}";\n' for f in files)
-    if r["beam"] != "(in file)":
-        text += r["beam"] + "\n"
-    text += r["post_commands"] + "\n"
-    text += f"use, sequence={r['sequence']};\n"
-    return text
-
 
 _LOAD_CACHE: dict[str, tuple] = {}
 
@@ -48,9 +31,7 @@ def load_corpus(name: str) -> tuple[madcrab.Lattice, float]:
     """madcrab's lattice (cached per module: the tests only read it) and its load time."""
     if name not in _LOAD_CACHE:
         t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", madcrab.MadxWarning)
-            lat = madcrab.loads(recipe(name), cwd=CORPUS / "files" / name)
+        lat = load(name)
         _LOAD_CACHE[name] = (lat, time.perf_counter() - t0)
     return _LOAD_CACHE[name]
 
@@ -66,15 +47,11 @@ def madx_reference(name: str) -> dict:
     """Names, exit ``s``, ``l`` and set strengths of MAD-X's expanded sequence."""
     if name in _MADX_CACHE:
         return _MADX_CACHE[name]
-    from cpymad.madx import Madx
-
-    m = Madx(stdout=False, command_log=None)
-    try:
-        t0 = time.perf_counter()
-        m.chdir(str(CORPUS / "files" / name))
-        m.input(recipe(name))
+    r = recipe(name)
+    t0 = time.perf_counter()
+    with madx(r) as m:
         t_madx = time.perf_counter() - t0
-        seq = m.sequence[MANIFEST[name]["sequence"]]
+        seq = m.sequence[r.sequence]
         els = [e for e in seq.expanded_elements if not _is_skipped(e.name)]
         out = {"name": [], "s": [], "l": [], "strengths": [], "t_madx": t_madx}
         # Strengths before TWISS: TWISS rewrites FREQ from HARMON on RF cavities.
@@ -98,8 +75,10 @@ def madx_reference(name: str) -> dict:
             out["name"].append(n)
             out["s"].append(s)
             out["l"].append(ln)
-    finally:
-        m.quit()
+        # TWISS has set FREQ from HARMON (harmon beta0 c / L) on the RF cavities.
+        out["rf_freq"] = {n.split(":")[0]: m.elements[n.split(":")[0]].freq
+                          for n, k in zip(tw.name, tw.keyword, strict=False)
+                          if k == "rfcavity"}
     _MADX_CACHE[name] = out
     return out
 
@@ -160,6 +139,20 @@ def test_matches_live_madx(name):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_rf_frequencies_match_madx(name):
+    """The RF frequency of every RFCAVITY, FREQ or HARMON, as MAD-X's TWISS sets it."""
+    if name in REFUSED:
+        pytest.skip("refused: see test_matches_live_madx")
+    lat, _ = load_corpus(name)
+    want = madx_reference(name)["rf_freq"]
+    if not want:
+        pytest.skip("no RF cavity")
+    got = {n: lat[n].freq_mhz(lat.beam) for n in want}
+    bad = {n: (got[n], w) for n, w in want.items() if got[n] != pytest.approx(w, rel=1e-12)}
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_matches_stored_twiss_table(name):
     if name in REFUSED:
         pytest.skip("refused: see test_matches_live_madx")
@@ -192,22 +185,15 @@ def test_reference_counts():
 def test_lhc_vars_change_reevaluates_like_madx():
     """Setting knobs through Lattice.vars gives the strengths MAD-X gives after the
     same assignments (crossing-angle knob -> orbit correctors, a quadrupole family)."""
-    from cpymad.madx import Madx
-
     name = "xt_lhc_2024"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", madcrab.MadxWarning)
-        lat = madcrab.loads(recipe(name), cwd=CORPUS / "files" / name)
+    lat = load(name)
     changes = {"on_x1": 100.0, "kqd.a12": -0.0091, "on_sep5": 1.5}
     before = [param(e, "kick") for e in lat.elements if e.name.startswith("mcbx")]
     for k, v in changes.items():
         lat.vars[k] = v
     after = [param(e, "kick") for e in lat.elements if e.name.startswith("mcbx")]
     assert before != after  # the knobs really moved something
-    m = Madx(stdout=False, command_log=None)
-    try:
-        m.chdir(str(CORPUS / "files" / name))
-        m.input(recipe(name))
+    with madx(name) as m:
         m.input("".join(f"{k} = {v!r};\n" for k, v in changes.items()))
         bad = []
         n_checked = 0
@@ -224,7 +210,5 @@ def test_lhc_vars_change_reevaluates_like_madx():
                 n_checked += 1
                 if not _close(0.0 if got is None else got, want):
                     bad.append((el.name, attr, got, want))
-    finally:
-        m.quit()
     assert n_checked > 1000
     assert not bad, bad[:5]

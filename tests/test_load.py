@@ -377,3 +377,146 @@ def test_seqedit_select_pattern_before_seqedit_and_nested_flatten():
     lat, m = load_both(text, "s")
     assert_same_rows(lat, m, "s")
     assert "q1" not in list(lat.table()["name"])
+
+
+# ---------------------------------------------------------------------- RF from HARMON
+RF_RING = """
+dl = 0; h = 4; pcv = 2.0;
+circ := 40 + dl;
+beam, particle=proton, pc:=pcv;
+q: quadrupole, l=1, k1=0.05;
+qd: quadrupole, l=1, k1=-0.05;
+cav: rfcavity, l=0.5, volt=0.2, harmon:=h, lag=0.5;
+cav2: rfcavity, l=0, volt=0.1, harmon=8, lag=0.5;
+r: sequence, l:=circ;
+q, at=5; qd, at=15; cav, at=20; q, at=25; qd, at=35; cav2, at=38;
+endsequence;
+"""
+
+
+def test_rf_frequency_from_harmon_matches_madx():
+    """FREQ from HARMON (``harmon beta0 c / L``) as MAD-X's TWISS sets it on the element,
+    also after the ring length, the harmonic number or the beam changed."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(RF_RING + "use, sequence=r;\n")
+    m = madx_session(RF_RING + "use, sequence=r;\n")
+
+    def compare():
+        m.twiss()
+        for name in ("cav", "cav2"):
+            want = m.elements[name].freq  # MAD-X rewrites FREQ [MHz] during TWISS
+            assert want > 0
+            got = lat[name].freq_mhz(lat.beam)
+            assert got == pytest.approx(want, rel=1e-12), name
+
+    try:
+        compare()
+        # A longer ring: MAD-X needs a new USE for the expanded sequence.
+        lat.vars["dl"] = 0.5
+        m.input("dl = 0.5; use, sequence=r;")
+        assert lat.sequence_length == pytest.approx(40.5, abs=1e-12)
+        compare()
+        lat.vars["h"] = 6
+        m.input("h = 6;")
+        compare()
+        # MAD-X evaluates a BEAM's ``:=`` when the BEAM runs; madcrab when pcv changes.
+        lat.vars["pcv"] = 0.5
+        m.input("pcv = 0.5; beam, particle=proton, pc:=pcv;")
+        compare()
+    finally:
+        m.quit()
+
+
+# ---------------------------------------------------------------------- parse cache
+def _lattice_summary(lat):
+    """Everything a user sees of a lattice: rows, every element attribute, the beam."""
+    tab = lat.table()
+    attrs = [(e.name, type(e).__name__, repr(sorted(e.params().items())),
+              repr(sorted(e.extra.items()))) for e in lat.elements]
+    b = lat.beam
+    return (list(tab["name"]), list(tab["keyword"]), list(tab["s"]), list(tab["l"]), attrs,
+            (b.particle, b.energy, b.mass, b.charge), lat.sequence_length)
+
+
+def _cache_entries(folder):
+    return sorted(p for p in folder.rglob("*.pickle.z"))
+
+
+def _no_file_parsing(monkeypatch):
+    """Make the front end fail on any file (the recipe text itself may still parse)."""
+    from madcrab.madx import parser
+
+    real = parser.parse
+
+    def parse(text, filename="<string>"):
+        if filename != "<string>":
+            raise AssertionError(f"{filename} was parsed, not read from the cache")
+        return real(text, filename)
+
+    monkeypatch.setattr(parser, "parse", parse)
+
+
+def test_parse_cache_warm_load_equals_cold(tmp_path, monkeypatch):
+    """A corpus lattice (two files) loaded cold, then warm from the cache without
+    parsing: the same lattice, the same values after a vars change."""
+    from corpus import load as corpus_load
+
+    monkeypatch.delenv("MADCRAB_CACHE", raising=False)
+    plain = corpus_load("xt_sps_thick", cache=False)
+    cold = corpus_load("xt_sps_thick", cache=tmp_path)
+    assert len(_cache_entries(tmp_path)) == 2  # sps.seq and lhc_q20.str
+    _no_file_parsing(monkeypatch)
+    warm = corpus_load("xt_sps_thick", cache=tmp_path)
+    assert _lattice_summary(warm) == _lattice_summary(cold) == _lattice_summary(plain)
+    knob = next(k for k in ("kqf", "kqd") if k in warm.vars)
+    for lat in (cold, warm):
+        lat.vars[knob] = 0.0123
+    assert _lattice_summary(warm) == _lattice_summary(cold)
+
+
+def test_parse_cache_misses_changed_file_and_repairs_corrupt_entry(tmp_path, monkeypatch):
+    monkeypatch.delenv("MADCRAB_CACHE", raising=False)
+    cache = tmp_path / "cache"
+    f = tmp_path / "ring.seq"
+    text = ("q: quadrupole, l=1, k1={k};\nr: sequence, l=10;\nq, at=5;\nendsequence;\n"
+            "beam;\nuse, sequence=r;\n")
+    f.write_text(text.format(k="0.1"))
+    assert madcrab.load(f, cache=cache)["q"].k1 == 0.1
+    f.write_text(text.format(k="0.2"))  # same size, other content
+    assert madcrab.load(f, cache=cache)["q"].k1 == 0.2
+    entries = _cache_entries(cache)
+    assert len(entries) == 2
+    # A changed front end (grammar or parser source) gives other keys.
+    from madcrab.madx import parse_cache
+
+    monkeypatch.setattr(parse_cache, "_fingerprint", "another front end")
+    assert madcrab.load(f, cache=cache)["q"].k1 == 0.2
+    assert len(_cache_entries(cache)) == 3
+    monkeypatch.undo()
+    monkeypatch.delenv("MADCRAB_CACHE", raising=False)
+    # Corrupt every entry: ignored, the file is parsed again and the entry rewritten.
+    for p in _cache_entries(cache):
+        p.write_bytes(p.read_bytes()[:40] + b"garbage")
+    assert madcrab.load(f, cache=cache)["q"].k1 == 0.2
+    _no_file_parsing(monkeypatch)
+    assert madcrab.load(f, cache=cache)["q"].k1 == 0.2  # served by the rewritten entry
+
+
+def test_parse_cache_is_opt_in(tmp_path, monkeypatch):
+    """Off by default; ``MADCRAB_CACHE=dir`` or ``cache=True`` (XDG folder) turn it on."""
+    f = tmp_path / "ring.seq"
+    f.write_text("d: drift, l=2;\nr: line=(d, d);\nbeam;\nuse, sequence=r;\n")
+    xdg = tmp_path / "xdg"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(xdg))
+    monkeypatch.delenv("MADCRAB_CACHE", raising=False)
+    madcrab.load(f)
+    assert not xdg.exists()
+    madcrab.load(f, cache=True)
+    assert len(_cache_entries(xdg / "madcrab")) == 1
+    env_dir = tmp_path / "env"
+    monkeypatch.setenv("MADCRAB_CACHE", str(env_dir))
+    madcrab.load(f, cache=False)
+    assert not env_dir.exists()
+    assert madcrab.load(f).length == 4.0
+    assert len(_cache_entries(env_dir)) == 1

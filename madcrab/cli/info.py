@@ -18,6 +18,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="turn every warning into an error")
     parser.add_argument("--cwd", default=None,
                         help="directory CALL resolves against (default: the first file's)")
+    parser.add_argument("--cache", nargs="?", const=True, default=None, metavar="DIR",
+                        help="keep parsed files in a cache keyed by their content (in DIR, "
+                        "default $XDG_CACHE_HOME/madcrab or ~/.cache/madcrab; also "
+                        "enabled by the environment variable MADCRAB_CACHE=DIR)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -25,7 +29,8 @@ def run(args: argparse.Namespace) -> int:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        lat = load(args.files, sequence=args.sequence, strict=args.strict, cwd=args.cwd)
+        lat = load(args.files, sequence=args.sequence, strict=args.strict, cwd=args.cwd,
+                   cache=args.cache)
     b = lat.beam
     print(f"beam:      {b.particle}, energy {b.energy:.10g} GeV, pc {b.pc:.10g} GeV, "
           f"gamma {b.gamma:.10g}, mass {b.mass:.10g} GeV, charge {b.charge:g}")

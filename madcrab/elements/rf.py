@@ -30,12 +30,12 @@ class _RFBase(MapElement):
     circumference: float | None = None
 
     def freq_mhz(self, beam: Beam) -> float:
-        """RF frequency [MHz]: ``freq``, or ``harmon * f_rev`` when ``freq`` is 0 and
-        the ring length is known."""
-        f = float(self.freq)
-        if f == 0.0 and float(self.harmon) and self.circumference:
-            f = float(self.harmon) * beam.beta * CLIGHT / float(self.circumference) * 1e-6
-        return f
+        """RF frequency [MHz]: ``harmon * f_rev`` when ``harmon > 0`` and the ring length
+        is known (MAD-X's TWISS then overrides ``freq``, checked on ESRF-EBS: 352.35 MHz
+        from ``harmon = 992`` against ``freq = 352.20``), else ``freq``."""
+        if float(self.harmon) > 0 and self.circumference:
+            return float(self.harmon) * beam.beta * CLIGHT / float(self.circumference) * 1e-6
+        return float(self.freq)
 
     def wave_number(self, beam: Beam) -> float:
         """``k = 2 pi f / (beta0 c)`` [1/m]."""
@@ -88,7 +88,8 @@ class RFCavity(_RFBase):
     parameters: ClassVar[dict[str, object]] = {
         **_RF, "n_bessel": 0.0, "no_cavity_totalpath": False, "noise": 0.0,
         "shunt": 0.0, "tfill": 0.0, "betrf": 0.0, "pg": 0.0, "ktap": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ("volt", "lag", "freq", "harmon")
+    # circumference: the frequency follows HARMON and the ring length (set by the interpreter)
+    map_params: ClassVar[tuple[str, ...]] = ("volt", "lag", "freq", "harmon", "circumference")
     orbit_dependent = True
 
     def energy_kick(self, z: np.ndarray | float, beam: Beam) -> np.ndarray | float:

@@ -123,24 +123,26 @@ def free_names(expr: object, out: set | None = None) -> set:
     """Variable names (and ``"obj->attr"`` references) an expression reads."""
     if out is None:
         out = set()
-    t = type(expr)
-    if t is float or t is str or t is int or expr is None or t is bool:
-        return out
-    if t is Var:
-        out.add(expr.name)
-    elif t is BinOp:
-        free_names(expr.left, out)
-        free_names(expr.right, out)
-    elif t is Neg:
-        free_names(expr.operand, out)
-    elif t is Call:
-        for a in expr.args:
-            free_names(a, out)
-    elif t is Array:
-        for a in expr.items:
-            free_names(a, out)
-    elif t is Attr:
-        out.add(f"{expr.obj}->{expr.attr}")
+    # A loop, not recursion: a sum of thousands of terms is a tree that deep.
+    todo = [expr]
+    while todo:
+        x = todo.pop()
+        t = type(x)
+        if t is float or t is str or t is int or x is None or t is bool:
+            continue
+        if t is Var:
+            out.add(x.name)
+        elif t is BinOp:
+            todo.append(x.right)
+            todo.append(x.left)
+        elif t is Neg:
+            todo.append(x.operand)
+        elif t is Call:
+            todo.extend(x.args)
+        elif t is Array:
+            todo.extend(x.items)
+        elif t is Attr:
+            out.add(f"{x.obj}->{x.attr}")
     return out
 
 

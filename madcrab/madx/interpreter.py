@@ -13,6 +13,11 @@ MAD-X semantics followed (checked with cpymad on MAD-X 5.09.03 where marked in t
   directory): for :func:`load` the folder of the first file unless ``cwd=`` is given.
 - Commands that compute (TWISS, MATCH, PTC_*, ...) are skipped with one warning per
   command name; ``SYSTEM`` is never executed (a warning, an error with ``strict=True``).
+- RFCAVITY with ``harmon``: the element gets the sequence length as ``circumference``
+  (MAD-X: ``freq = harmon beta0 c / L``), again whenever ``Lattice.vars`` changes it.
+
+``cache=`` (or ``$MADCRAB_CACHE``) keeps the parsed statements of files in a cache keyed
+by their content (:mod:`madcrab.madx.parse_cache`); off by default.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ from ..errors import (
 from ..lattice import Lattice
 from . import ast as A
 from .evaluator import Deferred, Evaluator, free_names
+from .parse_cache import resolve as resolve_cache
 from .sequence import ELEMENT_TOLERANCE, Expander, Placement, SeqDef, gaps
 
 #: MAD-X element classes (base types).
@@ -122,9 +128,12 @@ def _generic_class(keyword: str) -> type:
 class Interpreter:
     """State of one MAD-X session (variables, elements, sequences, beams)."""
 
-    def __init__(self, strict: bool = False, cwd: str | os.PathLike | None = None):
+    def __init__(self, strict: bool = False, cwd: str | os.PathLike | None = None,
+                 cache: bool | str | os.PathLike | None = False):
         self.strict = strict
         self.cwd = Path(cwd) if cwd is not None else Path.cwd()
+        #: the parse cache of files (:mod:`madcrab.madx.parse_cache`), or None
+        self.parse_cache = resolve_cache(cache)
         self.ev = Evaluator(self.warn, self.attr_value)
         self.elements: dict[str, ElemDef] = {}
         self.sequences: dict[str, SeqDef] = {}
@@ -163,16 +172,20 @@ class Interpreter:
         p = Path(path)
         full = p if p.is_absolute() else (base or self.cwd) / p
         try:
-            text = full.read_text(errors="replace")
+            text = full.read_text(encoding="utf-8", errors="replace")
         except OSError as exc:
             raise self.error(MadxFileError, f"cannot read file {str(path)!r}: "
                              f"{exc.strerror or exc}", pos) from None
-        self.run_text(text, str(path))
+        self.run_text(text, str(path), cached=True)
 
-    def run_text(self, text: str, filename: str) -> None:
-        from .parser import parse
+    def run_text(self, text: str, filename: str, cached: bool = False) -> None:
+        """Parse and run MAD-X text; ``cached``: through the parse cache, if enabled."""
+        if cached and self.parse_cache is not None:
+            statements = self.parse_cache.parse(text, filename)
+        else:
+            from .parser import parse
 
-        statements = parse(text, filename)
+            statements = parse(text, filename)
         try:
             self.run(statements)
         except _StopFile:
@@ -728,13 +741,14 @@ class Interpreter:
             seq.placements = [p for p in seq.placements if not self._is_selected(p)]
             seq.edited()
         else:
-            before = len(seq.placements)
-            seq.placements = [p for p in seq.placements if p.name != which]
-            if seq.first is not None:
-                seq.first.pop(which, None)
-            if len(seq.placements) == before:
+            # The name index answers "not there" without a pass over the placements
+            # (HL-LHC removes hundreds of names from 13,000 placements).
+            if seq.first_placement(which) is None:
                 self.warn(f"REMOVE: no element {which!r} in {seq.name!r}", st.pos,
                           MadxNameError)
+                return
+            seq.placements = [p for p in seq.placements if p.target.name != which]
+            seq.first.pop(which, None)
 
     def edit_move(self, st: A.Command) -> None:
         seq = self.edit_seq
@@ -1071,10 +1085,34 @@ class Interpreter:
         lat._vars = state.vars
         lat._rebuild = state.rebuild
         lat.sequence_names = sorted(self.sequences)
-        lat.sequence_length = (self.eval_length(self.sequences[name])
-                               if name in self.sequences else lat.length)
+        lat.sequence_length = self.sequence_length_of(name, lat)
         lat.line_names = sorted(self.lines)
+        set_rf_circumference(lat)
         return lat
+
+    def sequence_length_of(self, name: str, lat: Lattice) -> float:
+        """The declared ``L`` of sequence ``name`` [m]; for a LINE the sum of its
+        element lengths."""
+        if name in self.sequences:
+            return self.eval_length(self.sequences[name])
+        return lat.length
+
+
+def set_rf_circumference(lat: Lattice) -> None:
+    """Give every RF element the ring length, so that ``harmon`` becomes a frequency.
+
+    MAD-X (``adjust_beam``/``adjust_rfc``, at each TWISS) sets ``freq0 = beta0 c / L``
+    with ``L`` the sequence length and ``freq = harmon freq0`` on every RFCAVITY with
+    ``harmon > 0``; the element computes the frequency from its ``circumference`` and the
+    beam it is given, so a change of the beam needs nothing here.
+    """
+    circ = lat.sequence_length
+    if circ is None:
+        return
+    circ = float(circ)
+    for e in lat.elements:
+        if hasattr(type(e), "circumference") and e.circumference != circ:
+            e.circumference = circ  # part of the element's map-cache key
 
 
 # ---------------------------------------------------------------------- vars / rebuild
@@ -1177,6 +1215,8 @@ class _LatticeState:
         elements, defs = interp.expand(self.name)
         self.lat.elements = elements
         self._set_defs(defs)
+        self.lat.sequence_length = interp.sequence_length_of(self.name, self.lat)
+        set_rf_circumference(self.lat)
 
 
 class VarsMapping(MutableMapping):
@@ -1196,8 +1236,14 @@ class VarsMapping(MutableMapping):
         return ev.lookup(key)
 
     def __setitem__(self, key: str, value) -> None:
+        try:
+            self._assign(key.lower(), value)
+        except RecursionError:
+            raise MadxError(f"setting {key!r}: an expression is nested too deeply to "
+                            "evaluate (recursion limit)") from None
+
+    def _assign(self, key: str, value) -> None:
         ev = self._state.interp.ev
-        key = key.lower()
         if isinstance(value, str):
             from .parser import parse
 
@@ -1282,11 +1328,16 @@ def _run_and_build(interp: Interpreter, runner, sequence: str | None) -> Lattice
         pass
     except RecursionError:
         raise MadxError("input nested too deeply (recursion limit)") from None
-    return interp.lattice(sequence)
+    try:
+        return interp.lattice(sequence)
+    except RecursionError:
+        raise MadxError("an expression or sequence is nested too deeply to evaluate "
+                        "(recursion limit)") from None
 
 
 def load(path_or_paths: str | os.PathLike | Iterable, sequence: str | None = None,
-         strict: bool = False, cwd: str | os.PathLike | None = None) -> Lattice:
+         strict: bool = False, cwd: str | os.PathLike | None = None,
+         cache: bool | str | os.PathLike | None = None) -> Lattice:
     """Read MAD-X files and expand one sequence into a :class:`~madcrab.lattice.Lattice`.
 
     Parameters
@@ -1301,6 +1352,11 @@ def load(path_or_paths: str | os.PathLike | Iterable, sequence: str | None = Non
     cwd : path, optional
         Working directory against which ``CALL`` resolves relative names; default the
         folder of the first file.
+    cache : bool or path, optional
+        Keep the parsed statements of each file in a cache keyed by the file's content
+        (:mod:`madcrab.madx.parse_cache`): ``True`` for ``$XDG_CACHE_HOME/madcrab`` (or
+        ``~/.cache/madcrab``), a path for that folder, ``False`` never. Default: only
+        when the environment variable ``MADCRAB_CACHE`` names a folder.
 
     Raises
     ------
@@ -1315,7 +1371,7 @@ def load(path_or_paths: str | os.PathLike | Iterable, sequence: str | None = Non
         raise MadxFileError("no file given")
     if cwd is None:
         cwd = Path(paths[0]).resolve().parent
-    interp = Interpreter(strict=strict, cwd=cwd)
+    interp = Interpreter(strict=strict, cwd=cwd, cache=cache)
 
     def runner():
         for p in paths:
@@ -1326,8 +1382,10 @@ def load(path_or_paths: str | os.PathLike | Iterable, sequence: str | None = Non
 
 
 def loads(text: str, sequence: str | None = None, strict: bool = False,
-          cwd: str | os.PathLike | None = None, filename: str = "<string>") -> Lattice:
+          cwd: str | os.PathLike | None = None, filename: str = "<string>",
+          cache: bool | str | os.PathLike | None = None) -> Lattice:
     """Like :func:`load` for MAD-X text; ``CALL`` resolves against ``cwd`` (default the
-    current directory)."""
-    interp = Interpreter(strict=strict, cwd=cwd)
+    current directory). ``cache`` applies to the CALLed files (``text`` itself is
+    always parsed)."""
+    interp = Interpreter(strict=strict, cwd=cwd, cache=cache)
     return _run_and_build(interp, lambda: interp.run_text(text, filename), sequence)

@@ -1,0 +1,146 @@
+"""The corpus recipe, once: how to load a lattice of ``tests/data/madx-corpus`` in madcrab
+and in MAD-X (cpymad) the same way.
+
+The recipe of ``manifest.csv`` (see the corpus README): in the lattice folder
+``files/NAME`` (``workdir``), the ``pre_commands``, then ``CALL`` the main file and the
+extra files in order, then the BEAM command (unless the files have it: ``(in file)``),
+then the ``post_commands`` (HL-LHC: more CALLs), then ``USE`` the sequence. A line
+(``twiss_mode == "line"``) needs the initial Twiss of ``line_init`` for TWISS.
+
+API (import as ``from corpus import ...`` inside ``tests/``, or ``from tests.corpus import
+...`` from the repository root)::
+
+    NAMES                          # corpus lattice names, sorted
+    r = recipe("xt_lhc_2024")      # a Recipe:
+    r.text                         #   MAD-X text of the recipe (CALLs, BEAM, ..., USE)
+    r.cwd                          #   folder the text must run in (CALLs are relative)
+    r.sequence, r.is_line          #   sequence to USE; True for a transfer line
+    r.twiss_init                   #   {} for a ring, line_init (betx, ...) for a line
+    lat = load(r)                  # madcrab.loads(r.text, cwd=r.cwd), MadxWarnings
+                                   #   silenced (keyword arguments go to madcrab.loads)
+    with madx(r) as m:             # a cpymad Madx that has run r.text, in a temporary
+        m.twiss(**r.twiss_init)    #   directory (MAD-X's output files land there, not
+                                   #   in the repository); quit and removed on exit
+    with madx_in(path) as m: ...   # the same for any folder (e.g. ``lattices/``), no text
+
+``load`` and ``madx`` also accept a lattice name instead of a Recipe.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import tempfile
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+CORPUS = Path(__file__).resolve().parent / "data" / "madx-corpus"
+MANIFEST: dict[str, dict[str, str]] = {
+    r["name"]: r for r in csv.DictReader(open(CORPUS / "manifest.csv", newline=""))}
+NAMES: list[str] = sorted(MANIFEST)
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How one corpus lattice is read (see the module docstring)."""
+
+    name: str
+    cwd: Path
+    text: str
+    sequence: str
+    is_line: bool
+    twiss_init: dict[str, float] = field(default_factory=dict)
+    #: folders (relative to ``cwd``) MAD-X's commands expect to exist (manifest ``mkdirs``)
+    mkdirs: tuple[str, ...] = ()
+
+
+def _split(cell: str | None) -> list[str]:
+    return [f for f in (cell or "").split("|") if f.strip()]
+
+
+def recipe(name: str) -> Recipe:
+    """The manifest's recipe of corpus lattice ``name``."""
+    r = MANIFEST[name]
+    lines = []
+    if r.get("pre_commands"):
+        lines.append(r["pre_commands"])
+    for f in [r["main_file"]] + _split(r.get("extra_calls")):
+        lines.append(f'call, file="{f}";')
+    if r["beam"].strip() and r["beam"].strip() != "(in file)":
+        lines.append(r["beam"])
+    if r.get("post_commands"):
+        lines.append(r["post_commands"])
+    lines.append(f"use, sequence={r['sequence']};")
+    is_line = r.get("twiss_mode", "ring") == "line"
+    init = json.loads(r["line_init"]) if is_line and r.get("line_init") else {}
+    return Recipe(name=name, cwd=CORPUS / "files" / name / (r.get("workdir") or "."),
+                  text="\n".join(lines) + "\n", sequence=r["sequence"], is_line=is_line,
+                  twiss_init=init, mkdirs=tuple(_split(r.get("mkdirs"))))
+
+
+def _as_recipe(r: Recipe | str) -> Recipe:
+    return recipe(r) if isinstance(r, str) else r
+
+
+def load(r: Recipe | str, **kwargs):
+    """madcrab's lattice of the recipe (``madcrab.loads(r.text, cwd=r.cwd, **kwargs)``),
+    with madcrab's MadxWarnings (skipped commands, unknown attributes) silenced."""
+    import madcrab
+
+    r = _as_recipe(r)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        return madcrab.loads(r.text, cwd=r.cwd, **kwargs)
+
+
+def _link_tree(src: Path, dst: Path) -> None:
+    """Real folders, symbolic links to the files: MAD-X reads the corpus files, and
+    whatever it writes (also into sub-folders) stays in ``dst``."""
+    for root, dirs, files in os.walk(src):
+        rel = Path(root).relative_to(src)
+        (dst / rel).mkdir(parents=True, exist_ok=True)
+        for d in dirs:
+            (dst / rel / d).mkdir(exist_ok=True)
+        for f in files:
+            os.symlink(Path(root) / f, dst / rel / f)
+
+
+@contextmanager
+def madx_in(cwd: str | os.PathLike, text: str = "", mkdirs: tuple[str, ...] = (),
+            **madx_kwargs) -> Iterator:
+    """A cpymad ``Madx`` running in a temporary mirror of ``cwd`` (links to its files),
+    after ``text``; quit and the folder removed on exit. ``madx_kwargs`` go to ``Madx``
+    (default ``stdout=False``)."""
+    from cpymad.madx import Madx
+
+    tmp = Path(tempfile.mkdtemp(prefix="madcrab-madx-"))
+    m = None
+    try:
+        _link_tree(Path(cwd), tmp)
+        for d in mkdirs:
+            (tmp / d).mkdir(parents=True, exist_ok=True)
+        madx_kwargs.setdefault("stdout", False)
+        m = Madx(cwd=str(tmp), **madx_kwargs)
+        if text:
+            m.input(text)
+        yield m
+    finally:
+        if m is not None:
+            try:
+                m.quit()
+            except Exception:  # noqa: BLE001 - a dead MAD-X process is already gone
+                pass
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextmanager
+def madx(r: Recipe | str, **madx_kwargs) -> Iterator:
+    """A cpymad ``Madx`` that has run the recipe (sequence USEd), in a temporary folder."""
+    r = _as_recipe(r)
+    with madx_in(r.cwd, r.text, r.mkdirs, **madx_kwargs) as m:
+        yield m
