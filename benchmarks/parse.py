@@ -79,7 +79,7 @@ import madcrab
 t0 = time.perf_counter()
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
-    lat = madcrab.loads({script!r}, sequence={sequence!r}, cwd={cwd!r})
+    lat = madcrab.loads({script!r}, sequence={sequence!r}, cwd={cwd!r}, cache=False)
 t1 = time.perf_counter()
 print(json.dumps(dict(load=t1 - t0, elements=len(lat.elements))))
 """

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import csv
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from corpus import CORPUS, NAMES, load, madx, recipe
+from corpus import CORPUS, NAMES, Recipe, load, madx, recipe
 
 import madcrab
 
@@ -43,11 +44,12 @@ def _is_skipped(name: str) -> bool:
 _MADX_CACHE: dict[str, dict] = {}
 
 
-def madx_reference(name: str) -> dict:
+def madx_reference(name: str | Recipe) -> dict:
     """Names, exit ``s``, ``l`` and set strengths of MAD-X's expanded sequence."""
+    r = name if isinstance(name, Recipe) else recipe(name)
+    name = r.name
     if name in _MADX_CACHE:
         return _MADX_CACHE[name]
-    r = recipe(name)
     t0 = time.perf_counter()
     with madx(r) as m:
         t_madx = time.perf_counter() - t0
@@ -109,6 +111,37 @@ def _close(a, b) -> bool:
     return bool(np.all(np.abs(a - b) <= 1e-12 * np.maximum(np.abs(b), 1e-300) + 1e-300))
 
 
+def assert_matches_madx(lat: madcrab.Lattice, ref: dict) -> None:
+    """Same names in order, ``s`` and ``l`` to 1e-9 m, set strengths to 1e-12 relative."""
+    names, s, length, els = madcrab_rows(lat)
+    assert names == ref["name"]
+    assert names == ref["name"]
+    np.testing.assert_allclose(length, ref["l"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(s, ref["s"], rtol=0, atol=1e-9)
+    bad = []
+    for el, st in zip(els, ref["strengths"], strict=False):
+        for attr, want in st.items():
+            got = param(el, attr)
+            if got is None:
+                got = 0.0
+            if not _close(got, want):
+                bad.append((el.name, attr, got, want))
+    assert not bad, f"{len(bad)} strengths differ, first: {bad[:5]}"
+
+
+LATTICES = Path(__file__).resolve().parent.parent / "lattices"
+
+
+@pytest.mark.parametrize("path", sorted(LATTICES.glob("*.seq")), ids=lambda p: p.name)
+def test_model_lattice_matches_live_madx(path):
+    """The files of ``lattices/`` expand as in MAD-X (same comparison as the corpus)."""
+    lat = madcrab.load(path)
+    r = Recipe(name=f"lattices/{path.name}", cwd=path.parent, sequence=lat.name,
+               text=f'call, file="{path.name}";\nuse, sequence={lat.name};\n',
+               is_line=False)
+    assert_matches_madx(lat, madx_reference(r))
+
+
 #: Lattices that madcrab refuses, with the exact refusal (type, file, line).
 REFUSED: dict[str, tuple] = {}
 
@@ -122,20 +155,7 @@ def test_matches_live_madx(name):
         assert (info.value.file, info.value.line) == (file, line)
         return
     lat, t_load = load_corpus(name)
-    ref = madx_reference(name)
-    names, s, length, els = madcrab_rows(lat)
-    assert names == ref["name"]
-    np.testing.assert_allclose(length, ref["l"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(s, ref["s"], rtol=0, atol=1e-9)
-    bad = []
-    for el, st in zip(els, ref["strengths"], strict=False):
-        for attr, want in st.items():
-            got = param(el, attr)
-            if got is None:
-                got = 0.0
-            if not _close(got, want):
-                bad.append((el.name, attr, got, want))
-    assert not bad, f"{len(bad)} strengths differ, first: {bad[:5]}"
+    assert_matches_madx(lat, madx_reference(name))
 
 
 @pytest.mark.parametrize("name", NAMES)
