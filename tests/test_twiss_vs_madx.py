@@ -13,8 +13,6 @@ relative (not in the issue: it follows the dispersion).
 
 from __future__ import annotations
 
-import csv
-import json
 import time
 import warnings
 from pathlib import Path
@@ -22,14 +20,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from corpus import CORPUS, MANIFEST, NAMES, Recipe, madx_in, recipe
 
 import madcrab
 
 HERE = Path(__file__).parent
-CORPUS = HERE / "data" / "madx-corpus"
 LATTICES = HERE.parent / "lattices"
-MANIFEST = {r["name"]: r for r in csv.DictReader(open(CORPUS / "manifest.csv"))}
-NAMES = sorted(MANIFEST)
 BIG = {"xt_lhc_2024", "xt_hllhc15_crab", "xt_fccee_z_cw", "xt_lep", "xt_clic_dr"}
 
 REL_COLUMNS = ("betx", "bety")
@@ -41,39 +37,21 @@ TUNE_TOL = 1e-7
 CHROM_TOL = 1e-3
 
 
-def recipe(name: str) -> str:
-    """The manifest's recipe as MAD-X text (run with the lattice folder as cwd)."""
-    r = MANIFEST[name]
-    files = [r["main_file"]] + [f for f in r["extra_calls"].split("|") if f]
-    text = "".join(f'call, file="{f}";\n' for f in files)
-    if r["beam"] != "(in file)":
-        text += r["beam"] + "\n"
-    text += r["post_commands"] + "\n"
-    text += f"use, sequence={r['sequence']};\n"
-    return text
+def fodo_recipe(extra: str = "") -> Recipe:
+    """``lattices/fodo_ring.seq`` as a recipe (``extra``: MAD-X lines before USE)."""
+    return Recipe(name="fodo_ring", cwd=LATTICES, sequence="fodo_ring", is_line=False,
+                  text=f'call, file="fodo_ring.seq";\n{extra}use, sequence=fodo_ring;\n')
 
 
-def line_init(name: str) -> dict[str, float]:
-    r = MANIFEST[name]
-    return json.loads(r["line_init"]) if r.get("line_init") else {}
-
-
-def run_madx(text: str, cwd: Path, init: dict) -> tuple[pd.DataFrame, dict, float]:
+def run_madx(r: Recipe) -> tuple[pd.DataFrame, dict, float]:
     """Live MAD-X: TWISS, CHROM after the recipe; table, summary and the twiss time."""
-    from cpymad.madx import Madx
-
-    m = Madx(stdout=False)
-    try:
-        m.chdir(str(cwd))
-        m.input(text)
+    with madx_in(r.cwd, r.text, r.mkdirs) as m:
         t0 = time.perf_counter()
-        m.twiss(chrom=True, **init)
+        m.twiss(chrom=True, **r.twiss_init)
         dt = time.perf_counter() - t0
         df = m.table.twiss.dframe().reset_index(drop=True)
         summ = {k: float(m.table.summ[k][0]) for k in ("q1", "q2", "dq1", "dq2", "alfa",
                                                        "gammatr", "length")}
-    finally:
-        m.quit()
     return df, summ, dt
 
 
@@ -84,17 +62,13 @@ def computed(name: str) -> dict:
     """Both codes on one lattice (cached per module run)."""
     if name in _CACHE:
         return _CACHE[name]
-    if name == "fodo_ring":
-        text, cwd, init = "call, file=\"fodo_ring.seq\";\nuse, sequence=fodo_ring;\n", \
-            LATTICES, {}
-    else:
-        text, cwd, init = recipe(name), CORPUS / "files" / name, line_init(name)
+    r = fodo_recipe() if name == "fodo_ring" else recipe(name)
     out: dict = {}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", madcrab.MadxWarning)
             warnings.simplefilter("ignore", madcrab.MadcrabWarning)
-            lat = madcrab.loads(text, cwd=cwd)
+            lat = madcrab.loads(r.text, cwd=r.cwd)
     except madcrab.MadxUnsupportedError as exc:
         out["refused"] = str(exc)
         _CACHE[name] = out
@@ -102,11 +76,11 @@ def computed(name: str) -> dict:
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", madcrab.MadcrabWarning)
-        tw = madcrab.twiss(lat, **init)
+        tw = madcrab.twiss(lat, **r.twiss_init)
     out["t_madcrab"] = time.perf_counter() - t0
     out["madcrab"] = tw
     out["lattice"] = lat
-    out["madx"], out["summ"], out["t_madx"] = run_madx(text, cwd, init)
+    out["madx"], out["summ"], out["t_madx"] = run_madx(r)
     _CACHE[name] = out
     return out
 
@@ -211,12 +185,11 @@ def test_fodo_ring_has_rf_and_low_beta():
 def test_coupled_ring_edwards_teng_vs_live_madx():
     """x-y coupling (a tilted doublet quadrupole in the fodo ring): madcrab's
     Edwards-Teng functions and coupling matrix R are MAD-X's."""
-    text = ('call, file="fodo_ring.seq";\nqx2, tilt=0.03;\n'
-            'use, sequence=fodo_ring;\n')
-    mx, summ, _ = run_madx(text, LATTICES, {})
+    r = fodo_recipe("qx2, tilt=0.03;\n")
+    mx, summ, _ = run_madx(r)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", madcrab.MadxWarning)
-        lat = madcrab.loads(text, cwd=LATTICES)
+        lat = madcrab.loads(r.text, cwd=r.cwd)
     tw = madcrab.twiss(lat)
     assert tw.attrs["coupled"]
     assert np.abs(mx["dy"]).max() > 1e-3  # the coupling is real
