@@ -14,7 +14,6 @@ closed orbit at ``deltap`` and ``deltap + 1e-6`` for the chromaticity, as MAD-X'
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import sys
 import tempfile
@@ -24,21 +23,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # the corpus recipe, shared with the tests
+
+from corpus import madx, recipe  # noqa: E402
 
 import madcrab  # noqa: E402
 
-CORPUS = ROOT / "tests" / "data" / "madx-corpus"
-MANIFEST = {r["name"]: r for r in csv.DictReader(open(CORPUS / "manifest.csv"))}
 DEFAULT = ("xt_lhc_2024", "xt_hllhc15_crab", "xt_fccee_z_cw")
-
-
-def recipe(name: str) -> str:
-    r = MANIFEST[name]
-    files = [r["main_file"]] + [f for f in r["extra_calls"].split("|") if f]
-    text = "".join(f'call, file="{f}";\n' for f in files)
-    if r["beam"] != "(in file)":
-        text += r["beam"] + "\n"
-    return text + r["post_commands"] + f"\nuse, sequence={r['sequence']};\n"
 
 
 def best_of(fn, repeat: int) -> float:
@@ -51,13 +42,12 @@ def best_of(fn, repeat: int) -> float:
 
 
 def bench(name: str, repeat: int, with_xtrack: bool) -> dict:
-    cwd = CORPUS / "files" / name
-    text = recipe(name)
+    r = recipe(name)
     out: dict = {"name": name}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            lat = madcrab.loads(text, cwd=cwd)
+            lat = madcrab.loads(r.text, cwd=r.cwd)
         except madcrab.MadcrabError as exc:
             out["madcrab"] = f"refused: {str(exc)[:80]}"
             lat = None
@@ -65,17 +55,20 @@ def bench(name: str, repeat: int, with_xtrack: bool) -> dict:
             out["n"] = len(lat)
             out["madcrab"] = best_of(lambda: madcrab.twiss(lat), repeat)
 
-    from cpymad.madx import Madx
-    m = Madx(stdout=False)
-    m.chdir(str(cwd))
-    m.input(text)
-    out["madx"] = best_of(lambda: m.twiss(chrom=True), repeat)
+    with madx(r) as m:
+        _madx_and_xtrack(m, r, out, repeat, with_xtrack)
+    return out
+
+
+def _madx_and_xtrack(m, r, out: dict, repeat: int, with_xtrack: bool) -> None:
+    """MAD-X's TWISS, CHROM (and xtrack's 4-D twiss of the same sequence) in ``m``."""
+    out["madx"] = best_of(lambda: m.twiss(chrom=True, **r.twiss_init), repeat)
     if with_xtrack:
         try:
             os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
             import xtrack as xt
             from xtrack.mad_loader import MadLoader
-            seq = m.sequence[MANIFEST[name]["sequence"]]
+            seq = m.sequence[r.sequence]
             here = os.getcwd()
             with tempfile.TemporaryDirectory() as tmp:
                 os.chdir(tmp)  # xobjects compiles its kernels in the working directory
@@ -90,8 +83,6 @@ def bench(name: str, repeat: int, with_xtrack: bool) -> dict:
                     os.chdir(here)
         except Exception as exc:  # xtrack is optional here
             out["xtrack"] = f"failed: {type(exc).__name__}"
-    m.quit()
-    return out
 
 
 def fmt(v) -> str:
