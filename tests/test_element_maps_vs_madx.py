@@ -97,6 +97,8 @@ CASES = [
     ("quad_weak", "quadrupole", {"l": 0.5, "k1": 1e-7}, ["p2"]),
     ("quad_tilt", "quadrupole", {"l": 1.1, "k1": 0.3, "tilt": 0.37}, ["p2", "e18"]),
     ("quad_skew", "quadrupole", {"l": 1.1, "k1": 0.2, "k1s": -0.15}, ["p2", "e18"]),
+    ("quad_skew_tilt", "quadrupole", {"l": 0.71, "k1": -0.23, "k1s": -0.046, "tilt": -0.19},
+     ["p2", "e18"]),
     ("sext", "sextupole", {"l": 0.4, "k2": 3.0}, ["p2"]),
     ("oct", "octupole", {"l": 0.4, "k3": 30.0}, ["p2"]),
     ("sbend", "sbend", {"l": 2.5, "angle": 0.21}, list(BEAMS)),
@@ -253,9 +255,12 @@ def test_madx_bend_series_is_truncated():
     ("drift", {"l": 3.7}),
     ("quadrupole", {"l": 1.3, "k1": 0.71}),
     ("quadrupole", {"l": 1.1, "k1": 0.3, "tilt": 0.37}),
+    ("quadrupole", {"l": 0.71, "k1": -0.23, "k1s": -0.046, "tilt": -0.19}),
     ("solenoid", {"l": 1.7, "ks": 0.61}),
     ("multipole", {"knl": [0.0, 0.05, 0.3], "ksl": [0.0, 0.01]}),
     ("sextupole", {"l": 0.4, "k2": 3.0}),
+    ("elseparator", {"l": 4.0}),                    # LEP's separators (off: a drift)
+    ("elseparator", {"l": 2.0, "ex": 40.0, "ey": 20.0}),
 ])
 @pytest.mark.parametrize("deltap", [1e-3, -4e-3])
 def test_off_momentum_transverse_map_matches_madx(keyword, params, deltap):
@@ -435,3 +440,22 @@ def test_thick_crab_off_crest_madx_quirk(beam):
     assert relerr(madx_way[:4], expected[:4]) < 1e-8
     gap = np.abs(el.linear_map(b)[0, 5] - expected[0, 5])
     assert gap == pytest.approx(0.3 * abs(px_k), rel=1e-5)
+
+
+@pytest.mark.parametrize(("keyword", "params"), [
+    ("rbend", {"l": 9.45, "angle": -0.0015325}),                  # LHC's D1 (MBX)
+    ("sbend", {"l": 2.0, "angle": 0.2, "k1": 0.05, "e1": 0.1, "e2": -0.05, "fint": 0.5,
+               "hgap": 0.03, "k2": 0.5, "tilt": 0.2}),
+])
+def test_bend_orbit_tracking_matches_madx(keyword, params):
+    """Off axis MAD-X's TWISS tracks the orbit through a bend with its second-order
+    map (tmtrak); madcrab's ``track`` adds the same transverse terms, so that closed
+    orbits through separation dipoles at a crossing orbit are MAD-X's (without them:
+    7e-10 m per LHC D1 at x = 6 mm, 1e-8 m on the LHC's closed orbit)."""
+    start = {"x": 6e-3, "px": 8e-5, "y": -1.6e-3, "py": -1.6e-5}
+    _, orb, beta0, _ = madx_element_map(keyword, params, "p7000", orbit=start)
+    el, b = ours(keyword, params, "p7000")
+    c = np.array([[start["x"]], [start["px"]], [start["y"]], [start["py"]], [0.0], [0.0]])
+    el.track(c, b)
+    scale = np.abs(orb[:4]).max()
+    assert np.abs(c[:4, 0] - orb[:4]).max() < 1e-13 * scale + 1e-18

@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 
 from madcrab.beam import Beam
 from madcrab.elements import ELEMENT_TYPES, element_class, linear_maps
-from madcrab.elements._core import beta_ratio
 from madcrab.errors import MadcrabWarning
 
 J = np.kron(np.eye(3), np.array([[0.0, 1.0], [-1.0, 0.0]]))
@@ -124,23 +123,25 @@ def test_every_map_is_symplectic(keyword):
                 assert err < 1e-12, (keyword, el, err)
 
 
+@pytest.mark.parametrize("madx_chromatic", [False, True])
 @pytest.mark.parametrize("keyword", ["drift", "quadrupole", "sbend", "rbend", "solenoid",
-                                     "multipole", "sextupole", "dipedge", "kicker"])
-def test_off_momentum_maps_are_symplectic_in_z_pz(keyword, monkeypatch):
-    """Off momentum ``(z, delta)`` is not a canonical pair (``{z, delta} = beta0/beta``);
-    in ``(z, p_z = (E - E0)/(beta0 p0 c))`` the map of a magnet is symplectic (bends:
-    madcrab's exact model; MAD-X's off-momentum bend model is first order in delta)."""
+                                     "multipole", "sextupole", "octupole", "dipedge",
+                                     "kicker"])
+def test_off_momentum_maps_about_orbits_are_symplectic(keyword, madx_chromatic,
+                                                       monkeypatch):
+    """``z`` is the canonical conjugate of ``delta`` (the transverse path length is not
+    scaled by ``beta0/beta``), so maps off momentum and about any orbit are symplectic in
+    ``(x, px, y, py, z, delta)``; MAD-X's truncated bend/sextupole maps are corrected."""
     from madcrab.elements import SBend
-    monkeypatch.setattr(SBend, "madx_chromatic", False)
+    monkeypatch.setattr(SBend, "madx_chromatic", madx_chromatic)
     rng = np.random.default_rng(7)
     for trial in range(10):
         el = make(keyword, random_params(keyword, rng))
         beam = BEAMS[trial % len(BEAMS)]
         d = rng.uniform(-0.01, 0.01)
-        m = el.linear_map(beam, delta=d)
-        dpz = 1.0 / float(beta_ratio(beam, np.array(d)))   # dp_z/ddelta = beta/beta0
-        s = np.diag([1, 1, 1, 1, 1, dpz])
-        assert symplectic_error(s @ m @ np.linalg.inv(s)) < 1e-12
+        assert symplectic_error(el.linear_map(beam, delta=d)) < 1e-12
+        orbit = np.r_[rng.normal(0, 2e-3, 5), d]
+        assert symplectic_error(el.linear_map(beam, orbit=orbit)) < 1e-12, (el, orbit)
 
 
 @settings(max_examples=60, deadline=None)
@@ -199,6 +200,9 @@ def test_map_is_jacobian_of_track(keyword, delta, monkeypatch):
     momentum: with madcrab's exact model, which is what they track)."""
     from madcrab.elements import SBend
     monkeypatch.setattr(SBend, "madx_chromatic", False)
+    if keyword == "elseparator" and delta:
+        pytest.skip("ELSEPARATOR's map off momentum is MAD-X's tmsep at deltap; its "
+                    "tracking is MAD-X's affine map at deltap = 0")
     rng = np.random.default_rng(abs(hash((keyword, delta))) % 2**32)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MadcrabWarning)
@@ -371,14 +375,10 @@ def test_bad_attribute_values_raise_madx_element_error():
     assert element_class("quadrupole")("q", apertype="circle").extra["apertype"] == "circle"
 
 
-def test_madx_chromatic_bend_is_nearly_symplectic():
-    """MAD-X's off-momentum bend model: symplectic to second order in delta."""
+def test_madx_chromatic_bend_is_symplectic():
+    """MAD-X's off-momentum bend model (first order in delta), made symplectic."""
     rng = np.random.default_rng(9)
     for trial in range(10):
         el = make("sbend", random_params("sbend", rng))
         beam = BEAMS[trial % len(BEAMS)]
-        d = 1e-6
-        m = el.linear_map(beam, delta=d)
-        dpz = 1.0 / float(beta_ratio(beam, np.array(d)))
-        s = np.diag([1, 1, 1, 1, 1, dpz])
-        assert symplectic_error(s @ m @ np.linalg.inv(s)) < 1e-11
+        assert symplectic_error(el.linear_map(beam, delta=1e-3)) < 1e-12

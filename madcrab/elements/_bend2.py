@@ -198,15 +198,25 @@ def fringe_te(h, sk1, edge, he, sig: float) -> np.ndarray:
     return _symm(te)
 
 
+def _left(r, te):
+    """``R[i,a] T[a,j,k]`` for batches ``(n, 6, 6)``, ``(n, 6, 6, 6)`` (one matmul)."""
+    n = te.shape[0]
+    return (r @ te.reshape(n, 6, 36)).reshape(n, 6, 6, 6)
+
+
+def _right(te, r):
+    """``T[i,b,c] R[b,j] R[c,k]`` (two batched matmuls; plain einsum over the four
+    indices was 80% of a LHC twiss)."""
+    u = te @ r[:, None]                              # T[i,b,c] R[c,k]
+    return np.swapaxes(r, -1, -2)[:, None] @ u       # R[b,j] U[i,b,k]
+
+
 def compose2(ra, ta, rb, tb):
     """Second-order concatenation (b after a, no zero-order terms; MAD-X's tmcat):
     ``T = Rb Ta + Tb(Ra, Ra)``; returns ``(Rb Ra, T)``."""
-    r = rb @ ra
-    t = (np.einsum("nil,nljk->nijk", rb, ta)
-         + np.einsum("nilm,nlj,nmk->nijk", tb, ra, ra))
-    return r, t
+    return rb @ ra, _left(rb, ta) + _right(tb, ra)
 
 
 def rotate_te(te, rin, rout):
     """``T'[i,j,k] = Rout[i,a] T[a,b,c] Rin[b,j] Rin[c,k]``."""
-    return np.einsum("nia,nabc,nbj,nck->nijk", rout, te, rin, rin)
+    return _left(rout, _right(te, rin))

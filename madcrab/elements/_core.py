@@ -48,6 +48,26 @@ def eye_maps(n: int) -> np.ndarray:
     return np.broadcast_to(_EYE6, (n, 6, 6)).copy()
 
 
+_J6 = np.kron(np.eye(3), np.array([[0.0, 1.0], [-1.0, 0.0]]))
+
+
+def symplectify(maps: np.ndarray, iterations: int = 2) -> np.ndarray:
+    """Symplectic correction of nearly symplectic maps ``(n, 6, 6)``:
+    ``M <- M (1 + J A / 2)`` with ``A = M^T J M - J``, which squares the error at each
+    step (``A`` is antisymmetric, so ``M'^T J M' = J + O(A^2)``).
+
+    Used where madcrab copies MAD-X's truncated maps (``RE + 2 TE . X`` about an orbit,
+    first-order ``dh`` terms off momentum): those are symplectic only to first order in
+    the orbit / ``delta``; the correction is of the size of the truncation itself."""
+    m = np.array(maps, dtype=float, copy=True)
+    for _ in range(iterations):
+        a = np.swapaxes(m, -1, -2) @ _J6 @ m - _J6
+        if not np.any(np.abs(a) > 1e-15):
+            break
+        m = m + m @ (0.5 * (_J6 @ a))
+    return m
+
+
 def rotation_maps(angle: np.ndarray) -> np.ndarray:
     """Maps of a rotation of the transverse frame by ``angle`` [rad] about ``s``:
     ``x' = x cos + y sin``, ``y' = -x sin + y cos`` (same for the momenta).
@@ -338,10 +358,17 @@ def thick_linear_transfer(coords: np.ndarray, length, h, k0, k1, beam: Beam) -> 
 
         x' = px / P,  px' = (P h - k0) - (h k0 + k1) x,
         y' = py / P,  py' = k1 y,
-        z' = 1 - (beta0/beta(delta)) (1 + h x + (x'^2 + y'^2) / 2),
+        z' = (1 - beta0/beta(delta)) - h x - (x'^2 + y'^2) / 2,
 
     solved exactly (``int x'^2 ds`` in closed form: ``C^2 + k S^2 = 1``,
     ``int C S = S(l)^2 / 2``, ``int S^2 = 2 F(4k)``).
+
+    This is the flow of ``H = px^2/(2P) + (h k0 + k1) x^2/2 - (P h - k0) x + ... + f(delta)``
+    with ``z`` the canonical conjugate of ``delta``: the path-length terms ``h x`` and
+    ``x'^2/2`` are *not* multiplied by ``beta0/beta`` (that would be the time-of-flight
+    ``beta0 T``, whose pair with ``delta`` is not canonical off momentum: ``M^T J M - J``
+    of order ``(1 - beta0/beta) px l``, 1e-7 to 1e-5 at ``delta = 1e-3``). Both agree to
+    first order about the reference (``delta = 0``), where MAD-X's maps are defined.
 
     Parameters
     ----------
@@ -362,7 +389,7 @@ def thick_linear_transfer(coords: np.ndarray, length, h, k0, k1, beam: Beam) -> 
     ay, by_ = yp0, -ky * y0
     int_p2 = (ax * ax * (length - kx * isx) + ax * bx_ * sx * sx + bx_ * bx_ * isx
               + ay * ay * (length - ky * isy) + ay * by_ * sy * sy + by_ * by_ * isy)
-    z1 = z0 + length * (1.0 - br) - br * (h * int_x + 0.5 * int_p2)
+    z1 = z0 + length * (1.0 - br) - (h * int_x + 0.5 * int_p2)
     return np.stack([x1, p * xp1, y1, p * yp1, z1, d + 0.0 * x1])
 
 

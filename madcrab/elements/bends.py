@@ -17,10 +17,10 @@ from ..beam import Beam
 from ..errors import MadcrabWarning
 from ._core import (
     MapElement,
-    beta_ratio,
     eye_maps,
     rotate_coords,
     rotation_maps,
+    symplectify,
     thick_linear_maps,
     thick_linear_track,
     to_madx_map,
@@ -69,8 +69,9 @@ class SBend(MapElement):
 
     About a non-zero transverse orbit the map gets MAD-X's second-order feed-down
     ``2 TE . X`` (tmsect with ``k2``, tmfrng with ``h1``, ``h2``), so that the optics
-    about a crossing-angle orbit are MAD-X's; tracking stays linear in the transverse
-    coordinates (its Jacobian lacks these terms, of order ``h x l``).
+    about a crossing-angle orbit are MAD-X's; tracking adds the same transverse
+    second-order terms to the exact linear body (as MAD-X's TWISS orbit, tmtrak), so
+    that the map is the Jacobian of ``track`` and closed orbits are MAD-X's.
 
     MAD-X's TWISS ignores ``k1s`` on a bend (tmbend does not pass it to tmsect);
     madcrab does the same and warns. ``h1``, ``h2`` are second order only.
@@ -89,6 +90,8 @@ class SBend(MapElement):
     #: not scale with 1/(1+delta)), so that chromaticities are MAD-X's; False: the exact
     #: linearisation of madcrab's expanded Hamiltonian
     madx_chromatic: ClassVar[bool] = True
+    #: track with MAD-X's transverse second-order terms (as its TWISS orbit does)
+    second_order: ClassVar[bool] = True
     _warned_k1s = False
 
     def _edge_angles(self) -> tuple[float, float]:
@@ -134,12 +137,17 @@ class SBend(MapElement):
                                             p["fint"][off], fintx[off], kill[off], beam,
                                             np.asarray(delta, dtype=float)[off], p["h2"][off])
         m = _tilted(m, tilt)
+        fix = off if cls.madx_chromatic else np.zeros(n, dtype=bool)
         if orbits is not None:
             moving = np.any(orbits[:, :4] != 0.0, axis=1) & (length != 0.0)
             if np.any(moving):
                 m[moving] += cls._orbit_feed_down(
                     [e for e, mv in zip(elems, moving, strict=True) if mv], beam,
                     orbits[moving])
+                fix = fix | moving
+        if np.any(fix):
+            # MAD-X's truncated maps are symplectic to first order only
+            m[fix] = symplectify(m[fix])
         zero_len = length == 0.0
         if np.any(zero_len):
             m[zero_len] = np.eye(6)
@@ -152,7 +160,7 @@ class SBend(MapElement):
         transverse 4x4 (tmsect at ``k1/(1+delta)`` with the first-order ``dh`` terms;
         edges ``Delta x' = h tan(e) x`` independent of ``delta``), carried to
         ``px = (1+delta) x'``; the delta column is madcrab's and the z row follows from
-        symplecticity in ``(z, p_z)``."""
+        symplecticity in ``(z, delta)``."""
         from ._bend2 import fringe_te, madx_offmomentum_transverse
         from ._core import focus_functions
         n = len(length)
@@ -177,8 +185,7 @@ class SBend(MapElement):
         a = a * t[:, None, :] / t[:, :, None]          # T^-1 A T
         out = m.copy()
         out[:, :4, :4] = a
-        g = 1.0 / beta_ratio(beam, delta)               # dp_z/ddelta = beta/beta0
-        d = out[:, :4, 5] / g[:, None]
+        d = out[:, :4, 5]
         j4 = np.kron(np.eye(2), np.array([[0.0, 1.0], [-1.0, 0.0]]))
         out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, j4, a)
         return out
@@ -188,6 +195,23 @@ class SBend(MapElement):
         """``2 TE . X`` of the transverse orbit ``X``: MAD-X's second-order bend map
         (fringe, tmsect body with ``k2``, fringe; tilted), as its TWISS adds it (tmtrak).
         Taken on momentum; in madcrab's coordinates."""
+        t = cls._second_order(elems, beam)
+        return 2.0 * (t[..., :4] @ orbits[:, None, :4, None])[..., 0]
+
+    def _transverse_te(self, beam: Beam) -> np.ndarray:
+        """MAD-X's second-order terms ``T[i, j, k]``, ``i, j, k < 4`` (cached)."""
+        key = (beam.mass, beam.energy, beam.charge, self._param_key())
+        cache = getattr(self, "_te_cache", None)
+        if cache is not None and cache[0] == key:
+            return cache[1]
+        t = type(self)._second_order([self], beam)[0][:4, :4, :4].copy()
+        self._te_cache = (key, t)
+        return t
+
+    @classmethod
+    def _second_order(cls, elems, beam) -> np.ndarray:
+        """MAD-X's second-order bend map ``TE`` ``(n, 6, 6, 6)`` in madcrab's
+        coordinates (on momentum)."""
         from ._bend2 import compose2, fringe_te, rotate_te, sector_te
         n = len(elems)
         geo = np.array([e._geometry() for e in elems]).reshape(n, 5)
@@ -204,10 +228,12 @@ class SBend(MapElement):
         t_body = sector_te(length, h, k1, p["k2"], beam.beta, beam.gamma)
         r, t = compose2(ent, t_ent, body, t_body)
         r, t = compose2(r, t, exi, t_exi)
-        t = rotate_te(t, rotation_maps(p["tilt"]), rotation_maps(-p["tilt"]))
+        tilted = p["tilt"] != 0.0        # most bends: skip the rotation
+        if np.any(tilted):
+            tt = p["tilt"][tilted]
+            t[tilted] = rotate_te(t[tilted], rotation_maps(tt), rotation_maps(-tt))
         sc = np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
-        t = t * sc[None, :, None, None] / sc[None, None, :, None] / sc[None, None, None, :]
-        return 2.0 * np.einsum("nijl,nl->nij", t[..., :4], orbits[:, :4])
+        return t * sc[None, :, None, None] / sc[None, None, :, None] / sc[None, None, None, :]
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Edges (thin, linear) and the exact linear body at each particle's ``delta``,
@@ -218,6 +244,7 @@ class SBend(MapElement):
         e1, e2 = self._edge_angles()
         kill_ent, kill_exi = self._kill()
         tilt = float(self.tilt)
+        x0 = coords[:4].copy() if self.second_order else None
         rotate_coords(coords, tilt)
         if not kill_ent:
             edge_track(coords, k0, e1, float(self.hgap), float(self.fint))
@@ -225,6 +252,13 @@ class SBend(MapElement):
         if not kill_exi:
             edge_track(coords, k0, e2, float(self.hgap), fintx)
         rotate_coords(coords, -tilt)
+        if x0 is not None and np.abs(x0).max() > 1e-7:
+            # MAD-X's TWISS orbit (tmtrak) has the transverse second-order terms; the
+            # body above is linear in x, y (exact in delta). Without them the LHC's
+            # orbit through D1/D2 (x = 6 mm) is 7e-10 m off MAD-X's per magnet; below
+            # 1e-7 they are < 1e-14 |T| (skipped: most bends, for speed)
+            t = self._transverse_te(beam)
+            coords[:4] += np.einsum("ijk,jn,kn->in", t, x0, x0)
 
 
 @register

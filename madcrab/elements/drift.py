@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..beam import Beam
-from ._core import MapElement, beta_ratio, drift_factor, eye_maps
+from ._core import MapElement, drift_factor, eye_maps
 from .base import register
 
 
@@ -21,7 +21,9 @@ def drift_maps(length: np.ndarray, beam: Beam, delta: np.ndarray,
     Expanded (paraxial) Hamiltonian, MAD-X's TWISS model (tmdrf): ``x' = px/(1+delta)``;
     ``r56 = l / gamma0^2`` on momentum (MAD-X ``l / (beta0 gamma0)^2`` in ``(t, pt)``),
     off momentum ``l beta0 m^2 / (P^2 E)`` at ``P = p0 (1 + delta)``. About an orbit
-    with ``px != 0`` the ``z`` row gets the terms MAD-X adds from its second-order map.
+    with ``px != 0`` the ``z`` row gets the terms MAD-X adds from its second-order map
+    (``z`` conjugate to ``delta``: the transverse path length is not scaled by
+    ``beta0/beta``, so the map is symplectic in ``(z, delta)`` at any ``delta``).
     """
     length = np.asarray(length, dtype=float)
     delta = np.asarray(delta, dtype=float)
@@ -34,13 +36,12 @@ def drift_maps(length: np.ndarray, beam: Beam, delta: np.ndarray,
     if px is not None or py is not None:
         px = np.zeros_like(length) if px is None else np.asarray(px, dtype=float)
         py = np.zeros_like(length) if py is None else np.asarray(py, dtype=float)
-        br = beta_ratio(beam, delta)
         p2 = px * px + py * py
         m[:, 0, 5] = -length * px / p**2
         m[:, 2, 5] = -length * py / p**2
-        m[:, 4, 1] = -length * px * br / p**2
-        m[:, 4, 3] = -length * py * br / p**2
-        m[:, 4, 5] += length * p2 * br / p**3 + 0.5 * length * p2 / p**2 * fac
+        m[:, 4, 1] = m[:, 0, 5]
+        m[:, 4, 3] = m[:, 2, 5]
+        m[:, 4, 5] += length * p2 / p**3
     return m
 
 
@@ -59,7 +60,7 @@ def drift_track(coords: np.ndarray, length: float, beam: Beam) -> None:
     bg0 = beam.beta * beam.gamma
     e = np.sqrt(opd * opd + 1.0 / (bg0 * bg0))     # E / (p0 c)
     beta_ratio = beam.beta * e / opd               # beta0 / beta
-    coords[4] += length * (1.0 - beta_ratio) - 0.5 * length * (xp * xp + yp * yp) * beta_ratio
+    coords[4] += length * (1.0 - beta_ratio) - 0.5 * length * (xp * xp + yp * yp)
 
 
 class _FieldFree(MapElement):

@@ -16,9 +16,9 @@ from ._core import (
     MapElement,
     beta_ratio,
     complex_step_jacobian,
-    drift_factor,
     eye_maps,
     rotate_coords,
+    symplectify,
     thick_linear_maps,
     thick_linear_track,
     tilted,
@@ -189,6 +189,10 @@ class Sextupole(_ThickMultipole):
             m[:, row, 3] += rb.imag
             m[:, row + 2, 1] += rb.imag
             m[:, row + 2, 3] += rb.real
+        # RE + 2 TE . X is symplectic to first order in the orbit only
+        moving = np.any(orbits[:, :4] != 0.0, axis=1) & (length != 0.0)
+        if np.any(moving):
+            m[moving] = symplectify(m[moving])
         return m
 
 
@@ -251,8 +255,9 @@ class Multipole(MapElement):
     ``knl[0]``, ``ksl[0]`` bend the *reference* orbit as in MAD-X (tmmult): on momentum
     they give no kick; a particle with ``delta`` gets ``Delta px = knl[0] delta``,
     ``Delta py = -ksl[0] delta``, with the path-length terms
-    ``Delta z = (beta0/beta) (-knl[0] x + ksl[0] y)``. With ``lrad > 0`` MAD-X adds
-    the weak focusing ``-knl[0]^2 / lrad`` (option ``thin_foc``, on by default).
+    ``Delta z = -knl[0] x + ksl[0] y`` (``z`` conjugate to ``delta``, so symplectic).
+    With ``lrad > 0`` MAD-X adds the weak focusing ``-knl[0]^2 / lrad`` (option
+    ``thin_foc``, on by default).
     Higher orders kick as ``Delta px - i Delta py = -sum (knl + i ksl)(x + i y)^n / n!``.
     """
 
@@ -288,7 +293,6 @@ class Multipole(MapElement):
         for k in range(nmax - 1, 0, -1):
             g = g * w / k + c[:, k]
         b0, a0 = c[:, 0].real, c[:, 0].imag
-        br = beta_ratio(beam, delta)
         m = eye_maps(n)
         with np.errstate(divide="ignore", invalid="ignore"):
             foc_x = np.where(lrad > 0, b0 * b0 / np.where(lrad > 0, lrad, 1.0), 0.0)
@@ -299,11 +303,8 @@ class Multipole(MapElement):
         m[:, 3, 2] = g.real - foc_y
         m[:, 1, 5] = b0
         m[:, 3, 5] = -a0
-        m[:, 4, 0] = -b0 * br
-        m[:, 4, 2] = a0 * br
-        if orbits is not None:
-            # d(beta0/beta)/ddelta times the orbit enters the z row's delta column
-            m[:, 4, 5] = -drift_factor(beam, delta) * (-b0 * orbits[:, 0] + a0 * orbits[:, 2])
+        m[:, 4, 0] = -b0
+        m[:, 4, 2] = a0
         return m
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
@@ -323,7 +324,7 @@ class Multipole(MapElement):
             coords[1] -= b0 * b0 / lrad * x
             coords[3] -= a0 * a0 / lrad * y
         if b0 or a0:
-            coords[4] += beta_ratio(beam, d) * (-b0 * x + a0 * y)
+            coords[4] += -b0 * x + a0 * y
 
 
 @register
@@ -388,7 +389,7 @@ class Solenoid(MapElement):
         kinx = coords[1] + 0.5 * ks * coords[2]
         kiny = coords[3] - 0.5 * ks * coords[0]
         br = beta_ratio(beam, d)
-        z = coords[4] + el * (1.0 - br) - 0.5 * br * el * (kinx**2 + kiny**2) / p**2
+        z = coords[4] + el * (1.0 - br) - 0.5 * el * (kinx**2 + kiny**2) / p**2
         return np.concatenate([xt, z[None], d[None] + 0.0 * z[None]])
 
     @classmethod

@@ -16,7 +16,14 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import MadcrabWarning
-from ._core import MapElement, eye_maps, from_madx_map, rotate_coords, rotation_maps
+from ._core import (
+    MapElement,
+    beta_ratio,
+    eye_maps,
+    from_madx_map,
+    rotate_coords,
+    rotation_maps,
+)
 from .base import register
 from .drift import drift_maps, drift_track
 
@@ -69,6 +76,22 @@ class ElSeparator(_AffineMadx):
                                                "ex_l": 0.0, "ey_l": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
 
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        """MAD-X's tmsep at ``deltap``: kick ``E / (p0 c (1 + delta))`` and a map in
+        ``x' = px / (1 + delta)``, carried to ``px`` by ``T^-1 R T`` with the conformal
+        ``T = diag(1, 1/P, 1, 1/P, 1, 1/P)`` (keeps it symplectic). Without the
+        ``1/(1 + delta)`` of the drift part LEP's 40 separators moved its ``dq1`` by
+        +0.8 from MAD-X."""
+        out = np.empty((len(elems), 6, 6))
+        for i, e in enumerate(elems):
+            d = float(delta[i])
+            _, r = e.madx_map(beam, d)
+            p = 1.0 + d
+            t = np.array([1.0, 1.0 / p, 1.0, 1.0 / p, 1.0, 1.0 / p])
+            out[i] = from_madx_map(r, beam.beta) * t[None, :] / t[:, None]
+        return out
+
     def _field(self) -> tuple[float, float]:
         ex, ey = float(self.ex), float(self.ey)
         tilt = float(self.tilt)
@@ -83,7 +106,8 @@ class ElSeparator(_AffineMadx):
         if el == 0.0:
             return ek, r
         efield, tilt = self._field()
-        beta = beam.beta
+        # MAD-X's tmsep at deltap uses the velocity of the off-momentum particle
+        beta = beam.beta / float(beta_ratio(beam, np.array(delta))) if delta else beam.beta
         ekick = efield * 1e-3 * beam.charge / (beam.pc * (1.0 + delta))
         ekl = ekick * el
         # series below |ekl| = 0.05 (MAD-X switches at 1e-4, where (cosh - 1)/ekick^2
