@@ -181,7 +181,7 @@ def _newton_step(m: np.ndarray, f: np.ndarray, what: str) -> np.ndarray:
 
 def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
                     guess: np.ndarray | None = None, tol: float = 1e-15,
-                    max_iter: int = 30, linear_finish: float = 1e-6,
+                    max_iter: int = 30, linear_finish: float = 1e-9,
                     check: Callable[[np.ndarray, float], object] | None = None
                     ) -> ClosedOrbit | list[ClosedOrbit]:
     """Transverse closed orbit at fixed momentum offset (MAD-X's 4-D TWISS orbit).
