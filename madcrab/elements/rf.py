@@ -17,7 +17,7 @@ from ..beam import CLIGHT, Beam
 from ..errors import MadcrabWarning
 from ._core import MapElement, rotate_coords
 from .base import register
-from .drift import drift_maps, drift_track
+from .drift import _FieldFree, drift_maps, drift_track
 
 _RF = {"volt": 0.0, "lag": 0.0, "freq": 0.0, "harmon": 0.0}
 
@@ -297,7 +297,7 @@ class RFMultipole(_RFBase):
 
 
 @register
-class TWCavity(_RFBase):
+class TWCavity(_FieldFree, _RFBase):
     """MAD-X TWCAVITY: MAD-X's TWISS treats it as a drift; so does madcrab (with a
     warning when ``volt`` is not zero)."""
 
@@ -312,14 +312,4 @@ class TWCavity(_RFBase):
             warnings.warn(f"{self.name}: TWCAVITY is treated as a drift (as MAD-X's TWISS)",
                           MadcrabWarning, stacklevel=2)
 
-    @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
-        length = np.array([float(e.l) for e in elems])
-        if orbits is None:
-            return drift_maps(length, beam, delta)
-        return drift_maps(length, beam, delta, orbits[:, 1], orbits[:, 3])
-
-    def track(self, coords: np.ndarray, beam: Beam) -> None:
-        """A drift."""
-        drift_track(coords, float(self.l), beam)
 

@@ -25,7 +25,7 @@ from ._core import (
     rotation_maps,
 )
 from .base import register
-from .drift import drift_maps, drift_track
+from .drift import _FieldFree
 
 _MATRIX: dict[str, object] = {}
 for _i in range(1, 7):
@@ -289,7 +289,7 @@ class Translation(MapElement):
         coords[4] -= float(self.ds)
 
 
-class _Inert(MapElement):
+class _Inert(_FieldFree):
     """Elements MAD-X's TWISS treats as a drift (or a marker); warns when given a
     non-zero strength."""
 
@@ -308,16 +308,6 @@ class _Inert(MapElement):
                               stacklevel=2)
                 break
 
-    @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
-        length = np.array([float(e.l) for e in elems])
-        if orbits is None:
-            return drift_maps(length, beam, delta)
-        return drift_maps(length, beam, delta, orbits[:, 1], orbits[:, 3])
-
-    def track(self, coords: np.ndarray, beam: Beam) -> None:
-        """A drift."""
-        drift_track(coords, float(self.l), beam)
 
 
 @register
