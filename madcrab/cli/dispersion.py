@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ._common import print_table
+
 HELP = ("crab dispersion zeta and momentum dispersion eta in 6-D (closed orbit or "
         "propagated), printed, written as TFS or plotted")
 
@@ -143,7 +145,6 @@ def plot_dispersion(table, path: str, title: str = "") -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import pandas as pd
 
     from .. import load
     from ..errors import MadcrabError
@@ -158,12 +159,7 @@ def run(args: argparse.Namespace) -> int:
     table = dispersion(lattice, mode=args.mode, method=args.method, start=args.start,
                        zeta0=zeta0, eta0=eta0)
     columns = list(ALL_COLUMNS if args.all_columns else COLUMNS)
-    shown = table[columns]
-    if args.max_rows is not None:
-        shown = shown.head(args.max_rows)
-    with pd.option_context("display.max_rows", None, "display.max_columns", None,
-                           "display.width", 200, "display.float_format", "{:.6g}".format):
-        print(shown.to_string(index=False))
+    print_table(table, columns, args.max_rows)
     attrs = table.attrs
     print(f"\nsummary ({lattice.name}, {len(table)} elements, mode {attrs['mode']}, "
           f"method {attrs['method']}, start {attrs['start']}):")

@@ -7,6 +7,8 @@ import argparse
 import math
 import sys
 
+from ._common import print_table
+
 HELP = "compute Twiss (MAD-X's 4-D TWISS, or 6-D normal modes) and print, write or plot it"
 
 DEFAULT_COLUMNS = ("name", "keyword", "s", "betx", "alfx", "mux", "bety", "alfy", "muy",
@@ -71,7 +73,6 @@ def format_summary(attrs: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import pandas as pd
 
     from .. import load
     from ..errors import MadcrabError
@@ -88,12 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if missing:
         raise MadcrabError(f"unknown column(s) {missing}; available: "
                            f"{' '.join(map(str, table.columns))}")
-    shown = table[columns]
-    if args.max_rows is not None:
-        shown = shown.head(args.max_rows)
-    with pd.option_context("display.max_rows", None, "display.max_columns", None,
-                           "display.width", 200, "display.float_format", "{:.6g}".format):
-        print(shown.to_string(index=False))
+    print_table(table, columns, args.max_rows)
     print(f"\nsummary ({lattice.name}, {len(table)} elements, method {args.method}):")
     print(format_summary(table.attrs))
     if args.tfs:
