@@ -38,6 +38,11 @@ TOL = {"betx": 1e-6, "bety": 1e-6, "alfx": 1e-6, "alfy": 1e-6, "dx": 1e-6, "dpx"
 TOL_RF = {"dx": 1e-5, "dpx": 1e-5}
 TUNE_TOL = 1e-7
 CHROM_TOL = 1e-3
+#: MAD-X's closed-orbit tolerance for the live oracle. At its default (1e-6) MAD-X stops
+#: with an orbit that is not closed (FCC-ee: x up to 1.2e-10 m, start and end differ);
+#: its strong sextupoles turn that into a y beta-beat of 6.5e-9 (alfy off by 2.0e-5 at
+#: qc1l1.1, where alfy = 3143). At 1e-15 the orbit is 1.7e-15 m and madcrab agrees.
+ORBIT_TOL = 1e-15
 
 
 def fodo_recipe(extra: str = "") -> Recipe:
@@ -60,7 +65,7 @@ def run_madx(r: Recipe) -> tuple[pd.DataFrame, dict, float]:
             m.use(sequence=r.sequence)
             assert not m.sequence[r.sequence].beam.radiate
         t0 = time.perf_counter()
-        m.twiss(chrom=True, **r.twiss_init)
+        m.twiss(chrom=True, tolerance=ORBIT_TOL, **r.twiss_init)
         dt = time.perf_counter() - t0
         df = m.table.twiss.dframe().reset_index(drop=True)
         summ = {k: float(m.table.summ[k][0]) for k in ("q1", "q2", "dq1", "dq2", "alfa",
@@ -74,7 +79,7 @@ def run_madx(r: Recipe) -> tuple[pd.DataFrame, dict, float]:
             # -7.5949208). The chromaticity oracle is MAD-X with its cavities off.
             for n in set(cavities):
                 m.input(f"{n}, volt = 0;")
-            m.twiss(chrom=True, **r.twiss_init)
+            m.twiss(chrom=True, tolerance=ORBIT_TOL, **r.twiss_init)
             summ["dq1_rf_on"], summ["dq2_rf_on"] = summ["dq1"], summ["dq2"]
             summ["dq1"] = float(m.table.summ["dq1"][0])
             summ["dq2"] = float(m.table.summ["dq2"][0])
@@ -156,14 +161,10 @@ def check_columns(name: str, mc: pd.DataFrame, mx: pd.DataFrame, lat) -> None:
 #: twiss has no radiation (it warns); the live comparison runs MAD-X with RADIATE off.
 STORED_WITH_RADIATION = {"xt_bessy3"}
 
-#: The one lattice explained as an exception (issue 3 allows one, README "Agreement with
-#: MAD-X"): FCC-ee's alfy differs from MAD-X's by 2.04e-5 absolute at qc1l1.1, where
-#: |alfy| = 3143 and bety = 6916 m: 6.5e-9 relative (at most 8.4e-8 relative to
-#: max(|alfy|, 1) elsewhere; bety: 7.8e-8 relative at most). The
-#: element maps agree with MAD-X's to 1.5e-12; the closed orbit to 1e-10 whatever the
-#: Newton tolerance; madcrab's own alfy there, propagated from the start or taken from
-#: the one-turn map at that element, differs by 2.8e-6. The cause is not found.
-ALFA_EXCEPTION = {"xt_fccee_z_cw"}
+#: The stored FCC-ee table was made with MAD-X's default orbit tolerance (see ORBIT_TOL):
+#: live MAD-X at that default matches it to 4e-7 in alfy at qc1l1.1, madcrab differs from
+#: it by 1.6e-5 there (and agrees with MAD-X at ORBIT_TOL to 1e-8).
+STORED_WITH_OPEN_ORBIT = {"xt_fccee_z_cw"}
 
 
 def _param(n: str, stored: bool = False):
@@ -173,22 +174,16 @@ def _param(n: str, stored: bool = False):
     if stored and n in STORED_WITH_RADIATION:
         marks.append(pytest.mark.xfail(reason="stored MAD-X table made with radiation: "
                                        "see STORED_WITH_RADIATION", strict=True))
+    if stored and n in STORED_WITH_OPEN_ORBIT:
+        marks.append(pytest.mark.xfail(reason="stored MAD-X table made with an orbit "
+                                       "closed to 1e-10 m only: see ORBIT_TOL", strict=True))
     return pytest.param(n, marks=marks)
-
-
-def _columns_param(n: str, stored: bool = False):
-    p = _param(n, stored)
-    if n in ALFA_EXCEPTION:
-        p = pytest.param(n, marks=[*p.marks, pytest.mark.xfail(
-            reason="alfy 2.04e-5 absolute at |alfy| = 3143: see ALFA_EXCEPTION",
-            strict=True)])
-    return p
 
 
 PARAMS = [_param(n) for n in NAMES]
 
 
-@pytest.mark.parametrize("name", [_columns_param(n) for n in NAMES] + ["fodo_ring"])
+@pytest.mark.parametrize("name", PARAMS + ["fodo_ring"])
 def test_columns_vs_live_madx(name):
     out = result(name)
     check_columns(name, out["madcrab"], out["madx"], out["lattice"])
@@ -207,29 +202,11 @@ def test_tunes_and_chromaticity_vs_live_madx(name):
         assert a["alfa"] == pytest.approx(s["alfa"], rel=1e-5)
 
 
-@pytest.mark.parametrize("name", [_columns_param(n, stored=True) for n in NAMES])
+@pytest.mark.parametrize("name", [_param(n, stored=True) for n in NAMES])
 def test_columns_vs_stored_table(name):
     out = result(name)
     stored = pd.read_csv(CORPUS / "twiss" / f"{name}.csv.gz")
     check_columns(name, out["madcrab"], stored, out["lattice"])
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(ALFA_EXCEPTION))
-def test_exception_lattice_other_columns(name):
-    """The exception lattice still meets every other tolerance, and its alfa is within
-    1e-7 relative (of max(|alfa|, 1)) of MAD-X's (measured: 8.4e-8 in alfy)."""
-    out = result(name)
-    mc, mx = out["madcrab"], out["madx"]
-    dev = deviations(mc, mx)
-    tol = dict(TOL)
-    if has_active_rf(out["lattice"]):
-        tol.update(TOL_RF)
-    bad = {c: v for c, v in dev.items() if c not in ("alfx", "alfy") and not v <= tol[c]}
-    assert not bad, bad
-    for c in ("alfx", "alfy"):
-        rel = np.abs(mc[c].to_numpy() - mx[c].to_numpy()) / np.maximum(np.abs(mx[c]), 1.0)
-        assert rel.max() < 1e-7, (c, rel.max())
 
 
 def test_fodo_ring_has_rf_and_low_beta():
