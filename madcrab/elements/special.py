@@ -207,13 +207,15 @@ class SRotation(MapElement):
         rotate_coords(coords, float(self.angle))
 
 
-@register
-class XRotation(_AffineMadx):
-    """MAD-X XROTATION (rotation about the x axis, ``angle`` [rad]; tmxrot, linear)."""
+class _AxisRotation(_AffineMadx):
+    """MAD-X XROTATION / YROTATION: a thin rotation of the frame by ``angle`` [rad]
+    about a transverse axis; MAD-X's linear map (tmxrot, tmyrot) acts on the other
+    plane (``_plane``: 2 for y, 0 for x), with tmyrot using ``-angle`` (``_sign``)."""
 
-    keyword = "xrotation"
     parameters: ClassVar[dict[str, object]] = {"angle": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("angle",)
+    _plane: ClassVar[int] = 2
+    _sign: ClassVar[float] = 1.0
 
     @property
     def length(self) -> float:
@@ -221,47 +223,36 @@ class XRotation(_AffineMadx):
         return 0.0
 
     def madx_map(self, beam: Beam, delta: float = 0.0):
-        a = float(self.angle)
+        a = self._sign * float(self.angle)
         ek = np.zeros(6)
         r = np.eye(6)
         if a == 0.0:
             return ek, r
+        i = self._plane
         ca, sa, ta = math.cos(a), math.sin(a), math.tan(a)
-        ek[3] = sa
-        r[2, 2] = 1.0 / ca
-        r[3, 3] = ca
-        r[3, 5] = sa / beam.beta
-        r[4, 2] = -ta / beam.beta
+        ek[i + 1] = sa
+        r[i, i] = 1.0 / ca
+        r[i + 1, i + 1] = ca
+        r[i + 1, 5] = sa / beam.beta
+        r[4, i] = -ta / beam.beta
         return ek, r
 
 
 @register
-class YRotation(_AffineMadx):
+class XRotation(_AxisRotation):
+    """MAD-X XROTATION (rotation about the x axis, ``angle`` [rad]; tmxrot, linear)."""
+
+    keyword = "xrotation"
+
+
+@register
+class YRotation(_AxisRotation):
     """MAD-X YROTATION (rotation about the y axis, ``angle`` [rad]; tmyrot uses
     ``-angle``, linear)."""
 
     keyword = "yrotation"
-    parameters: ClassVar[dict[str, object]] = {"angle": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ("angle",)
-
-    @property
-    def length(self) -> float:
-        """Thin."""
-        return 0.0
-
-    def madx_map(self, beam: Beam, delta: float = 0.0):
-        a = -float(self.angle)
-        ek = np.zeros(6)
-        r = np.eye(6)
-        if a == 0.0:
-            return ek, r
-        ca, sa, ta = math.cos(a), math.sin(a), math.tan(a)
-        ek[1] = sa
-        r[0, 0] = 1.0 / ca
-        r[1, 1] = ca
-        r[1, 5] = sa / beam.beta
-        r[4, 0] = -ta / beam.beta
-        return ek, r
+    _plane = 0
+    _sign = -1.0
 
 
 @register
