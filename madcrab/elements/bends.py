@@ -16,6 +16,7 @@ import numpy as np
 from ..beam import Beam
 from ..errors import MadcrabWarning
 from ._core import (
+    _J6,
     MapElement,
     eye_maps,
     rotate_coords,
@@ -186,8 +187,7 @@ class SBend(MapElement):
         out = m.copy()
         out[:, :4, :4] = a
         d = out[:, :4, 5]
-        j4 = np.kron(np.eye(2), np.array([[0.0, 1.0], [-1.0, 0.0]]))
-        out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, j4, a)
+        out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, _J6[:4, :4], a)
         return out
 
     @classmethod

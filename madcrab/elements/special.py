@@ -17,6 +17,7 @@ import numpy as np
 from ..beam import Beam
 from ..errors import MadcrabWarning
 from ._core import (
+    _J6,
     MapElement,
     beta_ratio,
     eye_maps,
@@ -141,8 +142,6 @@ class ElSeparator(_AffineMadx):
             ek = rinv @ ek
         return ek, r
 
-
-_J6 = np.kron(np.eye(3), np.array([[0.0, 1.0], [-1.0, 0.0]]))
 
 
 def matrix_symplecticity(r: np.ndarray) -> float:
