@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 
+from ._version import __version__ as __version__
 from .beam import Beam
 from .errors import (
     LostParticleError,
@@ -26,8 +27,6 @@ from .errors import (
     UnstableLatticeError,
 )
 from .lattice import Lattice
-
-__version__ = "0.1.0"
 
 # Public functions live in their layers; import them on first use so that
 # ``import madcrab`` stays fast.

@@ -405,7 +405,7 @@ def _crab_bump(v: SimpleNamespace, maps_on: np.ndarray) -> None:
     their sum (the leakage) and ``k_eta``, ``k_zeta``: the paper's
     ``(R_a^-1 C_a R_a)(R_b C_b R_b^-1)`` built from the lattice's maps with crabs on/off."""
     from .optics.dispersion import propagate_dispersion
-    from .optics.symplectic import symplectic_inverse
+    from .symplectic import symplectic_inverse
     b_on = _section(maps_on, v.p_b, v.p_ip)
     a_on = _section(maps_on, v.p_ip, v.p_a)
     zero = np.zeros(4)
@@ -432,7 +432,7 @@ def _closed_orbit_on(v: SimpleNamespace, maps_on: np.ndarray) -> None:
     """Crab cavities on: the closed-orbit zeta, eta at the IP, in the paper's R_t frame
     (exact), and the largest |zeta_x| outside the bump."""
     from .optics.dispersion import propagate_dispersion_along
-    from .optics.symplectic import symplectic_inverse
+    from .symplectic import symplectic_inverse
     try:
         co_ip = _closed(_one_turn(maps_on, v.p_ip), "ring with the crab cavities on, at the IP")
     except UnstableLatticeError as exc:

@@ -27,7 +27,7 @@ from madcrab.optics.dispersion import (
     propagate_through_cavity,
     propagate_through_dispersing_section,
 )
-from madcrab.optics.symplectic import J4, J6, symplecticity_error
+from madcrab.symplectic import J4, J6, symplecticity_error
 
 RNG_SEED = 20261215
 

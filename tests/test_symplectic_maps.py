@@ -1,7 +1,7 @@
 """Symplecticity of element maps, cumulative maps and one-turn maps.
 
 Oracle: the symplectic condition itself, ``M^T J M = J`` to 1e-12 relative to
-``max(1, |M|^2)`` (:func:`madcrab.optics.symplectic.symplecticity_error`), on
+``max(1, |M|^2)`` (:func:`madcrab.symplectic.symplecticity_error`), on
 - a line of every element family with random parameters, linearised about a random
   tracked orbit off momentum (so feed-down and chromatic terms are exercised);
 - every cumulative map and the one-turn map of every corpus lattice madcrab loads and of
@@ -20,7 +20,7 @@ import pytest
 import madcrab
 from madcrab.optics.closed_orbit import closed_orbit_4d, track_orbit
 from madcrab.optics.maps import cumulative_maps, element_maps
-from madcrab.optics.symplectic import symplecticity_error
+from madcrab.symplectic import symplecticity_error
 
 HERE = Path(__file__).parent
 CORPUS = HERE / "data" / "madx-corpus"

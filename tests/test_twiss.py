@@ -22,8 +22,8 @@ from madcrab.errors import MadcrabWarning, UnstableLatticeError
 from madcrab.optics.closed_orbit import closed_orbit_4d
 from madcrab.optics.maps import cumulative_maps, one_turn_map, transfer_maps
 from madcrab.optics.normal_modes import eigenmodes, symplectic_norms
-from madcrab.optics.symplectic import J6, symplectic_inverse
 from madcrab.optics.twiss import twiss
+from madcrab.symplectic import J6, symplectic_inverse
 
 LATTICES = Path(__file__).parent.parent / "lattices"
 

@@ -48,26 +48,6 @@ def eye_maps(n: int) -> np.ndarray:
     return np.broadcast_to(_EYE6, (n, 6, 6)).copy()
 
 
-_J6 = np.kron(np.eye(3), np.array([[0.0, 1.0], [-1.0, 0.0]]))
-
-
-def symplectify(maps: np.ndarray, iterations: int = 2) -> np.ndarray:
-    """Symplectic correction of nearly symplectic maps ``(n, 6, 6)``:
-    ``M <- M (1 + J A / 2)`` with ``A = M^T J M - J``, which squares the error at each
-    step (``A`` is antisymmetric, so ``M'^T J M' = J + O(A^2)``).
-
-    Used where madcrab copies MAD-X's truncated maps (``RE + 2 TE . X`` about an orbit,
-    first-order ``dh`` terms off momentum): those are symplectic only to first order in
-    the orbit / ``delta``; the correction is of the size of the truncation itself."""
-    m = np.array(maps, dtype=float, copy=True)
-    for _ in range(iterations):
-        a = np.swapaxes(m, -1, -2) @ _J6 @ m - _J6
-        if not np.any(np.abs(a) > 1e-15):
-            break
-        m = m + m @ (0.5 * (_J6 @ a))
-    return m
-
-
 def rotation_maps(angle: np.ndarray) -> np.ndarray:
     """Maps of a rotation of the transverse frame by ``angle`` [rad] about ``s``:
     ``x' = x cos + y sin``, ``y' = -x sin + y cos`` (same for the momenta).

@@ -15,13 +15,12 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import MadcrabWarning
+from ..symplectic import J6, symplectify_first_order
 from ._core import (
-    _J6,
     MapElement,
     eye_maps,
     rotate_coords,
     rotation_maps,
-    symplectify,
     thick_linear_maps,
     thick_linear_track,
     to_madx_map,
@@ -148,7 +147,7 @@ class SBend(MapElement):
                 fix = fix | moving
         if np.any(fix):
             # MAD-X's truncated maps are symplectic to first order only
-            m[fix] = symplectify(m[fix])
+            m[fix] = symplectify_first_order(m[fix])
         zero_len = length == 0.0
         if np.any(zero_len):
             m[zero_len] = np.eye(6)
@@ -187,7 +186,7 @@ class SBend(MapElement):
         out = m.copy()
         out[:, :4, :4] = a
         d = out[:, :4, 5]
-        out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, _J6[:4, :4], a)
+        out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, J6[:4, :4], a)
         return out
 
     @classmethod

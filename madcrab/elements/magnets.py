@@ -12,13 +12,13 @@ from typing import ClassVar
 import numpy as np
 
 from ..beam import Beam
+from ..symplectic import symplectify_first_order
 from ._core import (
     MapElement,
     beta_ratio,
     complex_step_jacobian,
     eye_maps,
     rotate_coords,
-    symplectify,
     thick_linear_maps,
     thick_linear_track,
     tilted,
@@ -192,7 +192,7 @@ class Sextupole(_ThickMultipole):
         # RE + 2 TE . X is symplectic to first order in the orbit only
         moving = np.any(orbits[:, :4] != 0.0, axis=1) & (length != 0.0)
         if np.any(moving):
-            m[moving] = symplectify(m[moving])
+            m[moving] = symplectify_first_order(m[moving])
         return m
 
 

@@ -16,8 +16,8 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import MadcrabWarning
+from ..symplectic import J6
 from ._core import (
-    _J6,
     MapElement,
     beta_ratio,
     eye_maps,
@@ -146,7 +146,7 @@ class ElSeparator(_AffineMadx):
 
 def matrix_symplecticity(r: np.ndarray) -> float:
     """``max |R^T J R - J|`` of a 6x6 matrix (in either coordinate system)."""
-    return float(np.abs(r.T @ _J6 @ r - _J6).max())
+    return float(np.abs(r.T @ J6 @ r - J6).max())
 
 
 @register

@@ -44,7 +44,7 @@ def front_end_fingerprint() -> str:
     the grammar and the front end's source files."""
     global _fingerprint
     if _fingerprint is None:
-        from .. import __version__
+        from .._version import __version__
         from .parser import grammar_path
 
         h = hashlib.sha256()

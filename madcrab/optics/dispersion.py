@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import MadcrabError, UnstableLatticeError
-from .symplectic import J4, symplectic_inverse
+from ..symplectic import J4, adjugate2, symplectic_inverse
 
 __all__ = [
     "ClosedOrbitDispersion",
@@ -523,11 +523,6 @@ def eigen_closed_orbit_dispersion(one_turn: object) -> ClosedOrbitDispersion:
                                  rbar_zz=rbar[4:6, 4:6])
 
 
-def _adj2(m: np.ndarray) -> np.ndarray:
-    """Symplectic conjugate of a 2x2 block (its adjugate)."""
-    return np.array([[m[1, 1], -m[0, 1]], [-m[1, 0], m[0, 0]]])
-
-
 def edwards_teng_closed_orbit_dispersion(one_turn: object,
                                          coupling_tol: float = 1e-12) -> ClosedOrbitDispersion:
     """Closed-orbit ``zeta``, ``eta`` by Edwards-Teng in ``(x, px, z, delta)``.
@@ -560,7 +555,7 @@ def edwards_teng_closed_orbit_dispersion(one_turn: object,
             f"(max |R_y,xz| = {cpl:.3g}); use method='eigen'")
     r4 = r[np.ix_(ix, ix)]
     mxx, m, n, mzz = r4[:2, :2], r4[:2, 2:], r4[2:, :2], r4[2:, 2:]
-    h = m + _adj2(n)
+    h = m + adjugate2(n)
     delta = 0.5 * (np.trace(mxx) - np.trace(mzz))
     det_h = float(np.linalg.det(h))
     disc = delta**2 + det_h
@@ -575,7 +570,7 @@ def edwards_teng_closed_orbit_dispersion(one_turn: object,
         w = -sgn * h / (2.0 * g * np.sqrt(disc))
     else:
         g, w = 1.0, np.zeros((2, 2))
-    v = np.block([[g * np.eye(2), w], [-_adj2(w), g * np.eye(2)]])
+    v = np.block([[g * np.eye(2), w], [-adjugate2(w), g * np.eye(2)]])
     u = np.linalg.solve(v, r4 @ v)
     for name, blk in (("horizontal (x)", u[:2, :2]), ("longitudinal (z)", u[2:, 2:])):
         half_trace = 0.5 * np.trace(blk)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import MadcrabError
 from ..lattice import Lattice
-from .symplectic import symplectic_inverse
+from ..symplectic import symplectic_inverse
 
 
 def _batch_linear_maps():

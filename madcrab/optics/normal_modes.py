@@ -26,7 +26,7 @@ import itertools
 import numpy as np
 
 from ..errors import UnstableLatticeError
-from .symplectic import J6
+from ..symplectic import J6
 
 PLANES = ("x", "y", "z")
 

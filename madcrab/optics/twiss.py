@@ -32,6 +32,7 @@ import pandas as pd
 
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
+from ..symplectic import adjugate2, det2, symplectify_cayley
 from .closed_orbit import (
     closed_orbit_4d,
     closed_orbit_6d,
@@ -41,7 +42,6 @@ from .closed_orbit import (
 )
 from .maps import cumulative_maps, element_maps
 from .normal_modes import eigenmodes, normal_mode_optics, synchrotron_tune
-from .symplectic import symplectic_inverse
 
 #: MAD-X's step in ``deltap`` for ``TWISS, CHROM`` (``DQ_DELTAP`` in MAD-X's source).
 CHROM_STEP = 1e-6
@@ -51,45 +51,11 @@ COLUMNS_4D = ("name", "keyword", "s", "l", "betx", "alfx", "mux", "bety", "alfy"
 COLUMNS_6D = ("name", "keyword", "s", "l", "beta11", "beta22", "beta33", "alfa11",
               "alfa22", "alfa33", "mu1", "mu2", "mu3", "x", "px", "y", "py", "z", "delta")
 
-_S2 = np.array([[0.0, 1.0], [-1.0, 0.0]])
-
-
-# --------------------------------------------------------------------------- 2x2 helpers
-def _det2(m: np.ndarray) -> np.ndarray:
-    return m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0]
-
-
-def _bar2(m: np.ndarray) -> np.ndarray:
-    """Symplectic conjugate of 2x2 blocks, ``-S M^T S`` (the adjugate)."""
-    out = np.empty_like(m)
-    out[..., 0, 0] = m[..., 1, 1]
-    out[..., 1, 1] = m[..., 0, 0]
-    out[..., 0, 1] = -m[..., 0, 1]
-    out[..., 1, 0] = -m[..., 1, 0]
-    return out
-
-
 def _inv2(m: np.ndarray) -> np.ndarray:
-    return _bar2(m) / _det2(m)[..., None, None]
+    return adjugate2(m) / det2(m)[..., None, None]
 
 
 # --------------------------------------------------------------------------- periodic
-def symplectify(m: np.ndarray) -> np.ndarray:
-    """Nearest-symplectic version of a 6x6 map by MAD-X's ``tmsymp`` (Healey's Cayley
-    transform): ``V = (1 - M)(1 + M)^-1``, ``W = (V^s - V) / 2`` with the symplectic
-    inverse ``V^s = J^T V^T J``, ``M' = (1 + W)(1 - W)^-1``. Identity on symplectic
-    maps; MAD-X's TWISS applies it to the one-turn map before the periodic solution."""
-    eye = np.eye(len(m))
-    try:
-        v = (eye - m) @ np.linalg.inv(eye + m)
-        vs = symplectic_inverse(v)
-        w = 0.5 * (vs - v)
-        out = (eye + w) @ np.linalg.inv(eye - w)
-    except np.linalg.LinAlgError:
-        return m  # an eigenvalue -1 (half-integer tune or unstable): leave it as it is
-    return out if np.isfinite(out).all() else m
-
-
 def edwards_teng_periodic(m: np.ndarray, deltap: float = 0.0) -> dict[str, object]:
     """Periodic Edwards-Teng functions of a one-turn map, as MAD-X's ``twcpin``.
 
@@ -111,8 +77,8 @@ def edwards_teng_periodic(m: np.ndarray, deltap: float = 0.0) -> dict[str, objec
         Names the unstable plane (mode) and its ``cos mu``, as MAD-X reports.
     """
     a, b, c, d = m[0:2, 0:2], m[0:2, 2:4], m[2:4, 0:2], m[2:4, 2:4]
-    aux = c + _bar2(b)
-    det = float(_det2(aux))
+    aux = c + adjugate2(b)
+    det = float(det2(aux))
     dtr = 0.5 * (np.trace(a) - np.trace(d))
     arg = det + dtr * dtr
     if arg < 0.0:
@@ -171,8 +137,8 @@ def propagate_edwards_teng(cum: np.ndarray, init: dict[str, float],
     a, b = cum[:, 0:2, 0:2], cum[:, 0:2, 2:4]
     c, d = cum[:, 2:4, 0:2], cum[:, 2:4, 2:4]
     e = a - b @ r0
-    f = d + c @ _bar2(r0)
-    dete = _det2(e)
+    f = d + c @ adjugate2(r0)
+    dete = det2(e)
     out: dict[str, np.ndarray] = {}
     for plane, blk in (("x", e), ("y", f)):
         bet0, alf0 = init[f"bet{plane}"], init[f"alf{plane}"]
@@ -245,7 +211,7 @@ def _base_frame(lattice: Lattice) -> pd.DataFrame:
 def _tunes_from_maps(maps: np.ndarray, deltap: float) -> tuple[float, float]:
     """Full tunes (phase advance over the lattice / 2 pi) from element maps."""
     cum = cumulative_maps(maps)
-    per = edwards_teng_periodic(symplectify(cum[-1]), deltap)
+    per = edwards_teng_periodic(symplectify_cayley(cum[-1]), deltap)
     opt = propagate_edwards_teng(madx_propagation_maps(maps, cum), per, per["r0"])
     return float(opt["mux"][-1]), float(opt["muy"][-1])
 
@@ -328,11 +294,11 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         try:
             orbits = closed_orbit_4d(
                 lattice, np.array(deltas), guess=guess,
-                check=lambda m, d: edwards_teng_periodic(symplectify(m), d))
+                check=lambda m, d: edwards_teng_periodic(symplectify_cayley(m), d))
         except LostParticleError:
             # an unstable ring loses the orbit particle: say why, if that is the cause
             ref = cumulative_maps(element_maps(lattice, delta=deltap))[-1]
-            edwards_teng_periodic(symplectify(ref), deltap)
+            edwards_teng_periodic(symplectify_cayley(ref), deltap)
             raise
         co = orbits[0]
     else:
@@ -349,7 +315,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     cum = cumulative_maps(maps)
     if is_ring:
         # MAD-X's twcpin works on the symplectified one-turn map
-        ms = symplectify(cum[-1])
+        ms = symplectify_cayley(cum[-1])
         per = edwards_teng_periodic(ms, deltap)
         r0 = per["r0"]
         d0 = periodic_dispersion(ms)
