@@ -531,7 +531,7 @@ def _criteria(v: SimpleNamespace, factor: float) -> list[cr.Criterion]:
         v.notes.append("cos mu_x > cos mu_z: the paper's weak-coupling zeta_co,x and eta_co,x "
                        "(zeta_co_x_weak, eta_co_x_weak, its signs) have the wrong sign on this "
                        "side of the resonance (its W lacks Sagan & Rubin's -sgn(cos mu_x - cos "
-                       "mu_z), PHYSICS.md); their magnitudes, and so the criteria, hold; the "
+                       "mu_z), docs/physics.md); their magnitudes, and so the criteria, hold; the "
                        "exact zeta_co_x, eta_co_x have the right sign")
     if not cr.stability_can_fail(v.mu_x, v.mu_z):
         v.notes.append("the paper's stability criteria cannot fail for fractional tunes both "

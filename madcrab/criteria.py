@@ -296,7 +296,7 @@ def allowed_phase_error(sigma_x: float, sigma_z: float, theta_c: float, mu_x: fl
     ``|Delta Psi| <= atan(factor sigma_x |cos mu_x_bar - cos mu_z| / (sigma_z theta_c
     |sin mu_x|))``.
 
-    ``beta*`` cancels. Note (PHYSICS.md): the paper's 0.80 / 0.58 deg are not reproduced
+    ``beta*`` cancels. Note (docs/physics.md): the paper's 0.80 / 0.58 deg are not reproduced
     by this, its own formula, with its stated inputs (1.37 / 1.25 deg).
     """
     mu_num = mu_x if mu_x_bar is None else mu_x_bar

@@ -603,7 +603,7 @@ def test_closure_fails_when_crabs_do_not_match_theta_c():
 def test_weak_coupling_closed_orbit_vs_exact(nu_x):
     """The paper's weak-coupling zeta_co,x (momentum leakage, r56 = 0.4 m) against the exact
     closed orbit: magnitudes agree away from nu_z (within 1%); the sign agrees only for
-    cos mu_x < cos mu_z (PHYSICS.md: the paper's W lacks -sgn), which the report says."""
+    cos mu_x < cos mu_z (docs/physics.md: the paper's W lacks -sgn), which the report says."""
     lat = load(DISPERSION)
     lat.vars["d_cc"], lat.vars["dp_cc"], lat.vars["r56_ir"] = 0.0, 0.0, 0.4
     lat.vars["nu_x"] = nu_x

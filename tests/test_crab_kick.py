@@ -1,6 +1,6 @@
 """Single-particle crab-cavity and RF-cavity kicks against MAD-X's TRACK (cpymad) and
 xtrack 0.118 (``xt.CrabCavity``, ``xt.Cavity``, built by xtrack's own MAD-X importer),
-checking ``/work/shared/PHYSICS.md``'s mapping of paper Eq. 1:
+checking ``docs/physics.md``'s mapping of paper Eq. 1:
 ``k_c = 2 pi FREQ / (beta0 c)``, ``lambda = k_c VOLT / (p0 c)``, ``phi_c = -2 pi LAG``.
 
 Coordinates: MAD-X ``(x, px, y, py, t, pt)``; xtrack ``(x, px, y, py, zeta, delta)`` =

@@ -2,7 +2,7 @@
 
 Oracles: the paper's matrices (R_t1, R_bb, L^-1 B L, R_t2, R_t3) multiplied out with
 numpy, their eigenvalues and eigenvectors, and the numbers worked out by hand in
-PHYSICS.md. Nothing here is the code's own output.
+docs/physics.md. Nothing here is the code's own output.
 """
 
 from __future__ import annotations
@@ -119,7 +119,7 @@ def test_dynamical_tune_unstable_raises():
 
 # ---------------------------------------------------------------------- phase error
 def test_allowed_phase_error_physics_md_numbers():
-    """PHYSICS.md: the paper's formula with its stated inputs gives about 1.37 and 1.25
+    """docs/physics.md: the paper's formula with its stated inputs gives about 1.37 and 1.25
     deg (not the paper's 0.80 / 0.58 deg)."""
     out = {}
     for nu_x in (0.08, 0.07):

@@ -277,7 +277,7 @@ def test_eigen_method_handles_x_y_coupling_and_edwards_teng_refuses_it():
 
 def test_small_synchrotron_tune_with_large_crab_dispersion():
     # A horizontal eigenvector with a large delta component must not be taken for the
-    # longitudinal mode (PHYSICS.md, mode identification by symplectic norm).
+    # longitudinal mode (docs/physics.md, mode identification by symplectic norm).
     zeta = np.array([-0.0125, 0.0, 0, 0])
     eta = np.array([0.8, 0.3, 0, 0])
     r = one_turn(zeta, eta, 0.08, 0.06, 0.005, bx=0.5, bz=400.0)

@@ -82,7 +82,7 @@ def test_ideal_ir_closes_the_crab_bump():
 @pytest.mark.parametrize("name", ["crab_ir_ideal.seq", "crab_ir_dispersion.seq",
                                   "crab_ir_phase.seq"])
 def test_crab_voltage_gives_the_papers_strength(name):
-    """Eq. CCstrength through PHYSICS.md's mapping; changing theta_c or beta_cc in the
+    """Eq. CCstrength through docs/physics.md's mapping; changing theta_c or beta_cc in the
     file changes VOLT (lambda = theta_c / (Lambda sin Psi))."""
     lat = load(name)
     for settings in ({}, {"theta_c": 0.02}, {"beta_cc": 150.0}):
@@ -402,7 +402,7 @@ def test_eigen_equals_edwards_teng_on_the_lattice(nu_x):
 
 @pytest.mark.parametrize("qs", [0.005, 0.032])
 def test_small_synchrotron_tune_on_the_eic_like_ring(qs):
-    """Modes identified by symplectic norm (PHYSICS.md): the tunes stay (0.08, 0.06, qs)
+    """Modes identified by symplectic norm (docs/physics.md): the tunes stay (0.08, 0.06, qs)
     and zeta* = -theta_c with crab cavities on at small Qs (Xsuite 0.118 swaps modes on
     such rings); Edwards-Teng agrees."""
     lat = load("eic_like_ring.seq", qs_target=qs)

@@ -5,7 +5,7 @@ Particles are drawn uncorrelated at the crab cavity CCB (paper Eq. gaussianDistr
 in the coordinates without dispersion; the crabs-off dispersion (d, d') of the lattice
 file's variables is added by M_eta, paper Eq. M-eta), kicked by the LINEAR thin crab of paper
 Eq. pxpz (Delta px = -lambda z, Delta delta = -lambda x, lambda from the file's VOLT by
-PHYSICS.md's mapping) and carried to the IP by MAD-X's own linear map (cpymad TWISS
+docs/physics.md's mapping) and carried to the IP by MAD-X's own linear map (cpymad TWISS
 RMATRIX): neither uses madcrab. Their second moments at the IP must give madcrab's open
 ``zeta_x`` and ``eta_x`` within 4 standard errors (seeded RNG).
 

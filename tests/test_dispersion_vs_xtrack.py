@@ -1,6 +1,6 @@
 """Peer check against xtrack on ``lattices/eic_like_ring.seq`` (crab cavities and RF on).
 
-Definitions (PHYSICS.md): xtrack's ``dx_zeta`` is madcrab's ``zeta``; its ``dx`` is ``k``,
+Definitions (docs/physics.md): xtrack's ``dx_zeta`` is madcrab's ``zeta``; its ``dx`` is ``k``,
 the slice of the longitudinal eigen-plane at ``z = 0``, so madcrab's
 ``eta = k / (1 - (J zeta) . k)``. xtrack reports values at element ENTRANCES (its row j+1
 is madcrab's row j, the exit of element j) and has an extra ``_end_point`` row. In the

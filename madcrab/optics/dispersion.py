@@ -11,7 +11,7 @@ with ``X = (x, px, y, py)``. The last two columns of ``M`` span the longitudinal
 eigen-plane; ``zeta`` is its slice at ``deltabar = 0`` and ``eta`` is derived from the
 slice ``k`` at ``z = 0`` by ``eta = k / (1 - (J zeta) . k)``.
 
-Relation to other codes (see PHYSICS.md): Xsuite's 6-D twiss ``dx_zeta`` equals ``zeta``
+Relation to other codes (see docs/physics.md): Xsuite's 6-D twiss ``dx_zeta`` equals ``zeta``
 and its ``dx`` (``dpx``, ...) equals ``k``; PTC's ``disp1..4`` equal ``k`` as well. MAD-X's
 4-D TWISS ``dx`` is a derivative with respect to ``PT`` and means little with crab
 cavities on.
@@ -182,7 +182,7 @@ def propagate_dispersion(r: object, zeta1: object, eta1: object,
 
     The columns of ``R M1[:, 4:6]`` span the longitudinal plane after ``R``; written as
     ``[P; Q]``, ``K = P Q^-1``, ``zeta2 = K[:, 0]``, ``eta2 = k / (1 - (J zeta2) . k)`` with
-    ``k = K[:, 1]`` (PHYSICS.md). Exact for any 6x6 map, coupled or not; it solves
+    ``k = K[:, 1]`` (docs/physics.md). Exact for any 6x6 map, coupled or not; it solves
     Eqs. Rbar and r1-4c5-6 of the paper.
 
     Parameters
@@ -368,7 +368,7 @@ def _plane_norms(v: np.ndarray) -> np.ndarray:
 
 def eigen_modes(one_turn: np.ndarray, tol: float = _STABLE_TOL) -> EigenModes:
     """Eigen-modes of a one-turn map, each assigned to the plane that carries most of its
-    symplectic norm ``|Im(conj(v_2k) v_2k+1)|`` (PHYSICS.md: robust at small synchrotron
+    symplectic norm ``|Im(conj(v_2k) v_2k+1)|`` (docs/physics.md: robust at small synchrotron
     tune with crab cavities, where the largest component misleads).
 
     Raises
@@ -507,7 +507,7 @@ def _polish_fixed_point(r: np.ndarray, zeta: np.ndarray, eta: np.ndarray,
 
 def eigen_closed_orbit_dispersion(one_turn: object) -> ClosedOrbitDispersion:
     """Closed-orbit ``zeta``, ``eta`` from the invariant subspace of the longitudinal
-    eigen-mode (PHYSICS.md "The closed-orbit form"): full 6-D, with x-y coupling.
+    eigen-mode (docs/physics.md "The closed-orbit form"): full 6-D, with x-y coupling.
 
     The real and imaginary parts of the longitudinal eigenvector form the basis
     ``[P; Q]``; ``K = P Q^-1``, ``zeta = K[:, 0]``, ``eta = k / (1 - (J zeta) . k)``,
@@ -532,7 +532,7 @@ def edwards_teng_closed_orbit_dispersion(one_turn: object,
     ``Delta = (tr R_xx - tr R_zz)/2`` (= ``cos mu_x - cos mu_z`` uncoupled),
     ``g^2 = 1/2 + 1/2 sqrt(Delta^2 / (Delta^2 + det H))``,
     ``W = -sgn(Delta) H / (2 g sqrt(Delta^2 + det H))`` (Sagan & Rubin's sign; the paper
-    drops the ``-sgn``, which is right only for ``cos mu_x < cos mu_z``: PHYSICS.md), and
+    drops the ``-sgn``, which is right only for ``cos mu_x < cos mu_z``: docs/physics.md), and
     ``[zeta, eta] = W diag(1/g, g)`` (Eq. closedOrbitDispersion).
 
     Raises
@@ -630,7 +630,7 @@ def dispersion(lattice, mode: str = "closed", method: str = "eigen", start: str 
     Definitions: paper Eq. definitionOfCrabDispersion, ``zeta = dX/dzbar``, ``eta =
     dX/ddeltabar`` in the decoupled coordinates of ``M(zeta, eta) = M_zeta M_eta`` (Eq.
     M-zeta-eta). Xsuite's 6-D ``dx_zeta`` is ``zeta_x``; its ``dx`` is ``k_x`` with
-    ``eta = k / (1 - (J zeta) . k)`` (PHYSICS.md).
+    ``eta = k / (1 - (J zeta) . k)`` (docs/physics.md).
 
     Parameters
     ----------

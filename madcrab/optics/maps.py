@@ -1,6 +1,6 @@
 """Transfer maps of a lattice: element maps, cumulative maps and one-turn maps.
 
-All maps are 6x6 in ``(x, px, y, py, z, delta)`` (see ``PHYSICS.md``) and are handled as
+All maps are 6x6 in ``(x, px, y, py, z, delta)`` (see ``docs/physics.md``) and are handled as
 ``(n, 6, 6)`` arrays: the element maps come from the element classes (batched per element
 family when :func:`madcrab.elements._core.linear_maps` is available), the cumulative
 products are a log-depth parallel prefix product, so a 13,000-element ring is a few

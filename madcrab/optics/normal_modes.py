@@ -7,7 +7,7 @@ Conventions (coordinates ``(x, px, y, py, z, delta)``):
   conjugate pair exactly one member can be so normalised, and its eigenvalue gives the
   tune ``mu / 2 pi`` (in ``[0, 1)``).
 - Modes are assigned to planes ``x, y, z`` by the share of the symplectic norm each
-  plane carries, ``|Im(conj(v_2j) v_2j+1)|`` (``PHYSICS.md``: the largest *component* can
+  plane carries, ``|Im(conj(v_2j) v_2j+1)|`` (``docs/physics.md``: the largest *component* can
   sit in the wrong plane with crab cavities at small ``Qs``).
 - The phase of mode ``k`` is chosen so that its component in its own plane's position
   coordinate (``x``, ``y`` or ``z``) is real and positive at the map's location.
