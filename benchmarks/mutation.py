@@ -1,0 +1,348 @@
+"""Mutation testing of the modules whose mistakes give wrong numbers or wrong verdicts.
+
+A small AST mutator (no dependency): each *mutant* is the module with ONE small change,
+the kind a tired physicist makes. For every module the script applies one mutant at a
+time to a scratch copy of the repository, runs a fast subset of the tests that guard the
+module (``pytest -x -q -m "not slow" FILES``, with a timeout per mutant) and counts the
+mutant *killed* when the tests fail (or time out), *survived* when they pass. It prints the
+score per module and lists the survivors (``file:line  mutation``) so that each can be
+killed by a test with an independent oracle or an exact property, or named equivalent.
+
+Mutation operators:
+
+- comparisons ``<`` <-> ``<=``, ``>`` <-> ``>=``, ``==`` <-> ``!=``, ``is`` <-> ``is not``,
+  ``in`` <-> ``not in``;
+- arithmetic ``+`` <-> ``-``, ``*`` <-> ``/`` (also in ``+=`` ...), ``**`` -> ``*``;
+- ``and`` <-> ``or``; unary minus dropped; ``not`` dropped;
+- numeric constants ``c`` -> ``c + 1`` and ``c`` -> ``0``;
+- ``min`` <-> ``max``, ``abs(x)`` -> ``x``;
+- ``return x`` -> ``return 0``.
+
+Docstrings, the text of exceptions and warnings (``raise ...``, ``warnings.warn(...)``),
+f-strings and type annotations are not mutated: a mistake there gives no wrong number.
+
+Not part of the test suite (it runs the tests hundreds of times). The machine may be
+shared: sample the mutants and run it with ``nice``::
+
+    nice python benchmarks/mutation.py --max-per-module 30 --seed 1
+    nice python benchmarks/mutation.py --only symplectic --list   # the sites, no run
+
+A mutant that survives is either a gap in the tests or *equivalent* (it computes the same
+thing, e.g. ``x < 0`` -> ``x <= 0`` where ``x == 0`` gives the same result both ways);
+the closing notes of the mutation-testing issue name the equivalent ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import os
+import random
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: Modules under test and the fast tests that guard them (paths relative to the repo).
+#: ``functions``: if set, only code inside functions whose name is listed is mutated.
+TARGETS: dict[str, dict] = {
+    "evaluator": {
+        "files": ["madcrab/madx/evaluator.py"],
+        "tests": ["tests/test_grammar.py", "tests/test_load.py", "tests/test_bad_input.py"],
+    },
+    "dispersion": {
+        "files": ["madcrab/optics/dispersion.py"],
+        "tests": ["tests/test_dispersion_math.py", "tests/test_dispersion_paper.py",
+                  "tests/test_mutants_optics.py"],
+    },
+    "twiss": {
+        "files": ["madcrab/optics/twiss.py"],
+        "tests": ["tests/test_twiss.py", "tests/test_mutants_optics.py"],
+    },
+    "normal_modes": {
+        "files": ["madcrab/optics/normal_modes.py"],
+        "tests": ["tests/test_twiss.py", "tests/test_dispersion_math.py",
+                  "tests/test_mutants_optics.py"],
+    },
+    "elements": {
+        "files": ["madcrab/elements/_core.py", "madcrab/elements/drift.py",
+                  "madcrab/elements/magnets.py", "madcrab/elements/bends.py",
+                  "madcrab/elements/_bend2.py", "madcrab/elements/rf.py",
+                  "madcrab/elements/kickers.py", "madcrab/elements/special.py"],
+        "tests": ["tests/test_elements.py", "tests/test_crab_kick.py",
+                  "tests/test_element_maps_vs_madx.py", "tests/test_mutants_elements.py"],
+        # the element *map and kick* code, not attribute bookkeeping
+        "skip_functions": {"__init__", "__repr__", "accepts", "set", "params", "register",
+                           "element_class", "get", "_param_key", "as_float"},
+    },
+    "symplectic": {
+        "files": ["madcrab/symplectic.py"],
+        "tests": ["tests/test_symplectic.py", "tests/test_dispersion_math.py"],
+    },
+    "criteria": {
+        "files": ["madcrab/criteria.py"],
+        "tests": ["tests/test_criteria.py", "tests/test_mutants_criteria.py"],
+    },
+    "ir": {  # present once madcrab/ir/ exists
+        "files": ["madcrab/ir/*.py"],
+        "tests": ["tests/test_check.py", "tests/test_criteria.py"],
+    },
+}
+
+_CMP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt,
+        ast.Eq: ast.NotEq, ast.NotEq: ast.Eq, ast.Is: ast.IsNot, ast.IsNot: ast.Is,
+        ast.In: ast.NotIn, ast.NotIn: ast.In}
+_BIN = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,
+        ast.Pow: ast.Mult}
+_SYM = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==",
+        ast.NotEq: "!=", ast.Is: "is", ast.IsNot: "is not", ast.In: "in",
+        ast.NotIn: "not in", ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/",
+        ast.Pow: "**", ast.And: "and", ast.Or: "or"}
+
+
+@dataclass(frozen=True)
+class Site:
+    """One mutation: the ``index``-th node visited in ``path``, with ``variant``."""
+
+    path: str
+    line: int
+    index: int
+    variant: int
+    what: str
+
+    def label(self) -> str:
+        return f"{self.path}:{self.line}  {self.what}"
+
+
+def _quiet_nodes(tree: ast.AST) -> set[int]:
+    """ids of nodes whose mutation gives no wrong number: docstrings, annotations,
+    f-strings, the arguments of ``raise`` and ``warnings.warn``."""
+    quiet: set[int] = set()
+
+    def mark(node: ast.AST | None) -> None:
+        if node is not None:
+            quiet.update(id(n) for n in ast.walk(node))
+
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.FunctionDef, ast.AsyncFunctionDef,
+                             ast.ClassDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value,
+                                                                     ast.Constant):
+                mark(body[0])
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            mark(node.returns)
+            for a in node.args.args + node.args.kwonlyargs + node.args.posonlyargs:
+                mark(a.annotation)
+        if isinstance(node, ast.AnnAssign):
+            mark(node.annotation)
+        if isinstance(node, (ast.Raise, ast.JoinedStr, ast.Assert)):
+            mark(node)
+        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                and node.func.attr == "warn"):
+            mark(node)
+    return quiet
+
+
+def _skipped_functions(tree: ast.AST, names: set[str]) -> set[int]:
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name in names:
+            out.update(id(n) for n in ast.walk(node))
+    return out
+
+
+def _variants(node: ast.AST) -> list[str]:
+    """Descriptions of the mutations possible at ``node`` (in a fixed order)."""
+    if isinstance(node, ast.Compare) and len(node.ops) == 1 and type(node.ops[0]) in _CMP:
+        op = type(node.ops[0])
+        return [f"{_SYM[op]} -> {_SYM[_CMP[op]]}"]
+    if isinstance(node, (ast.BinOp, ast.AugAssign)) and type(node.op) in _BIN:
+        op = type(node.op)
+        return [f"{_SYM[op]} -> {_SYM[_BIN[op]]}"]
+    if isinstance(node, ast.BoolOp):
+        return ["and -> or" if isinstance(node.op, ast.And) else "or -> and"]
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.Not)):
+        return ["unary - dropped" if isinstance(node.op, ast.USub) else "not dropped"]
+    if (isinstance(node, ast.Constant) and isinstance(node.value, (int, float))
+            and not isinstance(node.value, bool)):
+        out = [f"{node.value!r} -> {node.value + 1!r}"]
+        if node.value != 0:
+            out.append(f"{node.value!r} -> 0")
+        return out
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+        if node.func.id in ("min", "max"):
+            return [f"{node.func.id} -> {'max' if node.func.id == 'min' else 'min'}"]
+        if node.func.id == "abs" and len(node.args) == 1:
+            return ["abs(x) -> x"]
+    if (isinstance(node, ast.Return) and node.value is not None
+            and not (isinstance(node.value, ast.Constant) and node.value.value in (0, None))):
+        return ["return x -> return 0"]
+    return []
+
+
+def _apply(node: ast.AST, variant: int) -> ast.AST:
+    """The mutated replacement of ``node``."""
+    if isinstance(node, ast.Compare):
+        node.ops = [_CMP[type(node.ops[0])]()]
+    elif isinstance(node, (ast.BinOp, ast.AugAssign)):
+        node.op = _BIN[type(node.op)]()
+    elif isinstance(node, ast.BoolOp):
+        node.op = ast.Or() if isinstance(node.op, ast.And) else ast.And()
+    elif isinstance(node, ast.UnaryOp):
+        return node.operand
+    elif isinstance(node, ast.Constant):
+        node.value = node.value + 1 if variant == 0 else type(node.value)(0)
+    elif isinstance(node, ast.Call) and node.func.id in ("min", "max"):
+        node.func = ast.Name(id="max" if node.func.id == "min" else "min", ctx=ast.Load())
+    elif isinstance(node, ast.Call):  # abs
+        return node.args[0]
+    elif isinstance(node, ast.Return):
+        node.value = ast.Constant(value=0)
+    return node
+
+
+def _candidates(tree: ast.AST, skip: set[str]) -> list[ast.AST]:
+    """Every mutable node of ``tree`` in a fixed (walk) order."""
+    quiet = _quiet_nodes(tree) | _skipped_functions(tree, skip)
+    return [n for n in ast.walk(tree) if id(n) not in quiet and _variants(n)]
+
+
+def sites(path: str, skip: set[str] = frozenset()) -> list[Site]:
+    tree = ast.parse((ROOT / path).read_text())
+    out = []
+    for index, node in enumerate(_candidates(tree, skip)):
+        for variant, what in enumerate(_variants(node)):
+            out.append(Site(path, node.lineno, index, variant, what))
+    return out
+
+
+def mutant_source(site: Site, skip: set[str] = frozenset()) -> str:
+    tree = ast.parse((ROOT / site.path).read_text())
+    node = _candidates(tree, skip)[site.index]
+
+    class Swap(ast.NodeTransformer):
+        def generic_visit(self, n):
+            if n is node:
+                return _apply(n, site.variant)
+            return super().generic_visit(n)
+
+    tree = Swap().visit(tree)
+    ast.fix_missing_locations(tree)
+    return ast.unparse(tree)
+
+
+def _scratch_repo() -> Path:
+    """A scratch copy of the package and tests; data and lattices are linked."""
+    tmp = Path(tempfile.mkdtemp(prefix="madcrab-mutants-"))
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "data")
+    shutil.copytree(ROOT / "madcrab", tmp / "madcrab", ignore=ignore)
+    shutil.copytree(ROOT / "tests", tmp / "tests", ignore=ignore)
+    for name in ("grammar", "lattices", "docs"):
+        if (ROOT / name).exists():
+            (tmp / name).symlink_to(ROOT / name)
+    (tmp / "tests" / "data").symlink_to(ROOT / "tests" / "data")
+    shutil.copy(ROOT / "pyproject.toml", tmp / "pyproject.toml")
+    return tmp
+
+
+def run_tests(repo: Path, tests: list[str], timeout: float) -> tuple[str, float]:
+    """``("pass" | "fail" | "timeout", seconds)`` of the test subset in ``repo``."""
+    env = dict(os.environ, PYTHONPATH=str(repo), PYTHONDONTWRITEBYTECODE="1",
+               PYTHONHASHSEED="0")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-m", "not slow", "-p",
+           "no:cacheprovider", "-o", "addopts=", "--no-header", "-W", "ignore", *tests]
+    t0 = time.perf_counter()
+    try:
+        res = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return "timeout", time.perf_counter() - t0
+    status = "pass" if res.returncode == 0 else "fail"
+    if res.returncode not in (0, 1):  # 2: interrupted (import error in the mutant) etc.
+        status = "fail"
+    return status, time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", nargs="*", help="target names (default: all present)")
+    ap.add_argument("--max-per-module", type=int, default=30,
+                    help="mutants sampled per target (0: all)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--timeout-factor", type=float, default=3.0,
+                    help="a mutant times out after this many times the clean run")
+    ap.add_argument("--list", action="store_true", help="print the sampled sites, no run")
+    args = ap.parse_args(argv)
+
+    rng = random.Random(args.seed)
+    names = args.only or list(TARGETS)
+    repo = None if args.list else _scratch_repo()
+    summary = []
+    try:
+        for name in names:
+            spec = TARGETS[name]
+            files = sorted({str(p.relative_to(ROOT)) for pattern in spec["files"]
+                            for p in ROOT.glob(pattern)})
+            tests = [t for t in spec["tests"] if (ROOT / t).exists()]
+            if not files or not tests:
+                print(f"\n== {name}: not present, skipped")
+                continue
+            skip = spec.get("skip_functions", set())
+            pool = [s for f in files for s in sites(f, skip)]
+            chosen = (pool if not args.max_per_module or args.max_per_module >= len(pool)
+                      else rng.sample(pool, args.max_per_module))
+            chosen.sort(key=lambda s: (s.path, s.line, s.index, s.variant))
+            print(f"\n== {name}: {len(chosen)} of {len(pool)} mutants; tests: "
+                  f"{' '.join(tests)}", flush=True)
+            if args.list:
+                for s in chosen:
+                    print("  ", s.label())
+                continue
+            status, clean = run_tests(repo, tests, timeout=1800)
+            if status != "pass":
+                print(f"   the unmutated tests do not pass ({status}): skipped")
+                continue
+            timeout = max(30.0, args.timeout_factor * clean)
+            print(f"   clean run {clean:.1f} s; timeout per mutant {timeout:.0f} s",
+                  flush=True)
+            killed, survivors = 0, []
+            for s in chosen:
+                target = repo / s.path
+                original = target.read_text()
+                target.write_text(mutant_source(s, skip))
+                try:
+                    status, dt = run_tests(repo, tests, timeout)
+                finally:
+                    target.write_text(original)
+                if status == "pass":
+                    survivors.append(s)
+                else:
+                    killed += 1
+                print(f"   {'SURVIVED' if status == 'pass' else status:8s} {dt:6.1f} s  "
+                      f"{s.label()}", flush=True)
+            score = killed / len(chosen) if chosen else float("nan")
+            summary.append((name, killed, len(chosen), score, survivors))
+    finally:
+        if repo is not None:
+            shutil.rmtree(repo, ignore_errors=True)
+
+    if summary:
+        print("\nmodule          killed / mutants   score")
+        for name, killed, n, score, _ in summary:
+            print(f"{name:15s} {killed:6d} / {n:<7d}  {100 * score:5.1f} %")
+        total_k = sum(s[1] for s in summary)
+        total_n = sum(s[2] for s in summary)
+        print(f"{'all':15s} {total_k:6d} / {total_n:<7d}  {100 * total_k / total_n:5.1f} %")
+        for name, *_, survivors in summary:
+            for s in survivors:
+                print(f"survivor [{name}] {s.label()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
