@@ -9,6 +9,7 @@ users (``tfs-pandas``, ``pymadng``, ``omc3``...).
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -91,7 +92,10 @@ def write_tfs(table: pd.DataFrame, path: str | Path) -> Path:
                if not (isinstance(v, float) and math.isinf(v))}
     path = Path(path)
     try:
-        tfs.write(path, tfs.TfsDataFrame(df, headers=headers), save_index=False)
+        with warnings.catch_warnings():  # tfs-pandas' own deprecated call (pyproject.toml)
+            warnings.filterwarnings("ignore", r"The convert_\w+ keyword in \w+\.convert_dtypes",
+                                    DeprecationWarning)
+            tfs.write(path, tfs.TfsDataFrame(df, headers=headers), save_index=False)
     except OSError as exc:
         raise MadcrabError(f"write_tfs: cannot write {path}: {exc}") from None
     return path
