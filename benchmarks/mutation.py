@@ -94,6 +94,31 @@ TARGETS: dict[str, dict] = {
     },
 }
 
+#: The planted mistakes of the mutation-testing issue that these tests must catch:
+#: ``(name, file, exact text, replacement, tests)``. ``--planted`` plants each in the
+#: scratch copy and runs the tests (the IR check's two and the evaluator's ``<=`` are
+#: listed too: their tests come with the IR and parser work).
+PLANTED = [
+    ("det(E) dropped from coupled betx", "madcrab/optics/twiss.py",
+     "out[f\"bet{plane}\"] = (tb * tb + blk[:, 0, 1] ** 2) / (dete * bet0)",
+     "out[f\"bet{plane}\"] = (tb * tb + blk[:, 0, 1] ** 2) / bet0",
+     ["tests/test_mutants_optics.py", "tests/test_twiss.py"]),
+    ("symplecticity_error returns 0", "madcrab/symplectic.py",
+     "return float(np.max(err / scale))", "return 0.0",
+     ["tests/test_symplectic.py"]),
+    ("crab-cavity closed-form sign", "madcrab/optics/dispersion.py",
+     "zeta2 = np.einsum(\"...ij,...j->...i\", rc, zeta1) + c - (num / den)[..., None] * eta2",
+     "zeta2 = np.einsum(\"...ij,...j->...i\", rc, zeta1) + c + (num / den)[..., None] * eta2",
+     ["tests/test_dispersion_math.py", "tests/test_dispersion_paper.py"]),
+    ("crab kick strength without beta0", "madcrab/elements/rf.py",
+     "return 2.0 * math.pi * self.freq_mhz(beam) * 1e6 / (beam.beta * CLIGHT)",
+     "return 2.0 * math.pi * self.freq_mhz(beam) * 1e6 / CLIGHT",
+     ["tests/test_crab_kick.py", "tests/test_elements.py"]),
+    ("<= evaluated as < in MAD-X expressions", "madcrab/madx/evaluator.py",
+     "\"<=\": lambda a, b: a <= b", "\"<=\": lambda a, b: a < b",
+     ["tests/test_grammar.py", "tests/test_load.py"]),
+]
+
 _CMP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt,
         ast.Eq: ast.NotEq, ast.NotEq: ast.Eq, ast.Is: ast.IsNot, ast.IsNot: ast.Is,
         ast.In: ast.NotIn, ast.NotIn: ast.In}
@@ -251,21 +276,89 @@ def _scratch_repo() -> Path:
     return tmp
 
 
+def _pytest_args(tests: list[str]) -> list[str]:
+    return ["-x", "-q", "-m", "not slow", "-p", "no:cacheprovider", "-o", "addopts=",
+            "--no-header", "-W", "ignore", *tests]
+
+
 def run_tests(repo: Path, tests: list[str], timeout: float) -> tuple[str, float]:
-    """``("pass" | "fail" | "timeout", seconds)`` of the test subset in ``repo``."""
+    """``("pass" | "fail" | "timeout", seconds)`` of the test subset in ``repo``, in a
+    fresh interpreter."""
     env = dict(os.environ, PYTHONPATH=str(repo), PYTHONDONTWRITEBYTECODE="1",
                PYTHONHASHSEED="0")
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-m", "not slow", "-p",
-           "no:cacheprovider", "-o", "addopts=", "--no-header", "-W", "ignore", *tests]
+    cmd = [sys.executable, "-m", "pytest", *_pytest_args(tests)]
     t0 = time.perf_counter()
     try:
         res = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - t0
-    status = "pass" if res.returncode == 0 else "fail"
-    if res.returncode not in (0, 1):  # 2: interrupted (import error in the mutant) etc.
-        status = "fail"
-    return status, time.perf_counter() - t0
+    return ("pass" if res.returncode == 0 else "fail"), time.perf_counter() - t0
+
+
+def preload() -> None:
+    """Import the heavy third-party modules once, so that each forked run only imports
+    madcrab (never imported here) and the tests."""
+    for name in ("numpy", "scipy.linalg", "scipy.optimize", "pandas", "lark", "pytest",
+                 "hypothesis", "tfs", "matplotlib"):
+        try:
+            __import__(name)
+        except ImportError:
+            pass
+    assert not any(m == "madcrab" or m.startswith("madcrab.") for m in sys.modules)
+
+
+def run_tests_forked(repo: Path, tests: list[str], timeout: float) -> tuple[str, float]:
+    """As :func:`run_tests`, in a child forked from this (preloaded) process: the child
+    imports the mutated madcrab from ``repo`` and runs pytest in-process."""
+    t0 = time.perf_counter()
+    pid = os.fork()
+    if pid == 0:  # the child: never returns
+        try:
+            os.chdir(repo)
+            sys.path.insert(0, str(repo))
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 1)
+            os.dup2(devnull, 2)
+            import pytest
+            rc = int(pytest.main(_pytest_args(tests)))
+        except BaseException:
+            rc = 99
+        os._exit(rc)
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            rc = os.waitstatus_to_exitcode(status)
+            return ("pass" if rc == 0 else "fail"), time.perf_counter() - t0
+        if time.perf_counter() - t0 > timeout:
+            os.kill(pid, 9)
+            os.waitpid(pid, 0)
+            return "timeout", time.perf_counter() - t0
+        time.sleep(0.05)
+
+
+def run_planted(runner) -> int:
+    """Plant each mistake of :data:`PLANTED` in a scratch copy; report caught or not."""
+    repo = _scratch_repo()
+    caught = 0
+    try:
+        for name, path, old, new, tests in PLANTED:
+            target = repo / path
+            original = target.read_text()
+            if original.count(old) != 1:
+                print(f"   n/a      {name}: the text to change is not in {path} (moved?)")
+                continue
+            target.write_text(original.replace(old, new))
+            try:
+                status, dt = runner(repo, [t for t in tests if (ROOT / t).exists()], 1800)
+            finally:
+                target.write_text(original)
+            caught += status != "pass"
+            print(f"   {'caught' if status != 'pass' else 'MISSED':8s} {dt:6.1f} s  {name}  "
+                  f"({path}; tests: {' '.join(tests)})", flush=True)
+    finally:
+        shutil.rmtree(repo, ignore_errors=True)
+    print(f"planted mistakes caught: {caught} / {len(PLANTED)}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -277,8 +370,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout-factor", type=float, default=3.0,
                     help="a mutant times out after this many times the clean run")
     ap.add_argument("--list", action="store_true", help="print the sampled sites, no run")
+    ap.add_argument("--no-fork", action="store_true",
+                    help="a fresh interpreter per mutant (slower; default: fork a "
+                         "preloaded process)")
+    ap.add_argument("--planted", action="store_true",
+                    help="plant the issue's mistakes (PLANTED) one at a time instead")
     args = ap.parse_args(argv)
+    runner = run_tests if args.no_fork or not hasattr(os, "fork") else run_tests_forked
+    if runner is run_tests_forked and not args.list and not args.planted:
+        preload()
 
+    if args.planted:
+        if runner is run_tests_forked:
+            preload()
+        return run_planted(runner)
     rng = random.Random(args.seed)
     names = args.only or list(TARGETS)
     repo = None if args.list else _scratch_repo()
@@ -303,7 +408,7 @@ def main(argv: list[str] | None = None) -> int:
                 for s in chosen:
                     print("  ", s.label())
                 continue
-            status, clean = run_tests(repo, tests, timeout=1800)
+            status, clean = runner(repo, tests, timeout=1800)
             if status != "pass":
                 print(f"   the unmutated tests do not pass ({status}): skipped")
                 continue
@@ -316,7 +421,7 @@ def main(argv: list[str] | None = None) -> int:
                 original = target.read_text()
                 target.write_text(mutant_source(s, skip))
                 try:
-                    status, dt = run_tests(repo, tests, timeout)
+                    status, dt = runner(repo, tests, timeout)
                 finally:
                     target.write_text(original)
                 if status == "pass":
