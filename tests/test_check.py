@@ -28,7 +28,7 @@ THETA_C = 12.5e-3
 
 def load(path: Path) -> madcrab.Lattice:
     if not path.exists():
-        pytest.skip(f"{path.name} not written yet")
+        pytest.fail(f"expected lattice {path.name} is missing", pytrace=False)
     return madcrab.load(str(path))
 
 
@@ -257,7 +257,7 @@ def test_dynamical_tune_eic_above_013(nu_x, nu_y):
 # ---------------------------------------------------------------------- from the lattice
 def test_numbers_follow_the_seq_text():
     if not IDEAL.exists():
-        pytest.skip("crab_ir_ideal.seq not written yet")
+        pytest.fail("expected lattice crab_ir_ideal.seq is missing", pytrace=False)
     text = IDEAL.read_text()
     base = check_ir(madcrab.loads(text, cwd=str(LATTICES)), theta_c=THETA_C)
     old = "beta_star   = 0.5;"
@@ -276,7 +276,7 @@ def test_numbers_follow_the_seq_text():
 # ---------------------------------------------------------------------- errors
 def _ideal_text() -> str:
     if not IDEAL.exists():
-        pytest.skip("crab_ir_ideal.seq not written yet")
+        pytest.fail("expected lattice crab_ir_ideal.seq is missing", pytrace=False)
     return IDEAL.read_text()
 
 
@@ -323,7 +323,7 @@ def test_error_unstable_ring():
 # ---------------------------------------------------------------------- CLI
 def test_cli_exit_codes_and_json(tmp_path, capsys):
     if not (IDEAL.exists() and DISPERSION.exists()):
-        pytest.skip("lattice files not written yet")
+        pytest.fail("expected lattice files are missing", pytrace=False)
     out = tmp_path / "report.json"
     assert main(["check", str(IDEAL), "--theta-c", "0.0125", "--json", str(out)]) == 0
     text = capsys.readouterr().out
@@ -527,7 +527,7 @@ def test_optics_vs_madx_twiss(dpsi_b, dpsi_a):
     MAD-X TWISS (cpymad) of the same file, crab cavities off (MAD-X's TWISS is 4-D)."""
     cpymad = pytest.importorskip("cpymad.madx")
     if not PHASE.exists():
-        pytest.skip("crab_ir_phase.seq not written yet")
+        pytest.fail("expected lattice crab_ir_phase.seq is missing", pytrace=False)
     m = cpymad.Madx(stdout=False)
     m.call(str(PHASE))
     m.input(f"on_crab = 0; dpsi_b = {dpsi_b!r}; dpsi_a = {dpsi_a!r}; use, sequence=ring;")

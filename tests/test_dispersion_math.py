@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sl
+from helpers import random_symplectic, rotation
 
 from madcrab.errors import MadcrabError, UnstableLatticeError
 from madcrab.optics.dispersion import (
@@ -30,11 +31,6 @@ from madcrab.optics.dispersion import (
 from madcrab.symplectic import J4, J6, symplecticity_error
 
 RNG_SEED = 20261215
-
-
-def random_symplectic(rng: np.random.Generator, n: int, scale: float = 0.3) -> np.ndarray:
-    s = rng.normal(size=(n, n)) * scale
-    return sl.expm(np.kron(np.eye(n // 2), [[0.0, 1.0], [-1.0, 0.0]]) @ (s + s.T))
 
 
 def random_section(rng: np.random.Generator) -> np.ndarray:
@@ -59,10 +55,6 @@ def random_cavity(rng: np.random.Generator) -> np.ndarray:
     r[5, :4] = rc.T @ J4 @ c
     r[5, 4] = rng.normal()
     return r
-
-
-def rotation(mu: float, beta: float) -> np.ndarray:
-    return np.array([[np.cos(mu), beta * np.sin(mu)], [-np.sin(mu) / beta, np.cos(mu)]])
 
 
 def rel(a, b) -> float:

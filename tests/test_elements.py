@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import warnings
+import zlib
 
 import numpy as np
 import pytest
@@ -92,9 +93,8 @@ def random_params(keyword: str, rng: np.random.Generator) -> dict:
     raise KeyError(keyword)
 
 
-# The MAD-X orbit-rotation elements XROTATION/YROTATION are MAD-X's linear (non-exact)
-# patches: symplectic only to first order in the angle (tmxrot: R33 = 1/cos, R44 = cos).
-NON_SYMPLECTIC = {"xrotation", "yrotation"}
+# Every map, XROTATION/YROTATION included (MAD-X's tmxrot: R33 = 1/cos, R44 = cos, with
+# the matching t-y and py-pt terms, is symplectic for any angle), to 1e-12.
 KEYWORDS = sorted(ELEMENT_TYPES)
 
 
@@ -108,7 +108,7 @@ def symplectic_error(m: np.ndarray, jform: np.ndarray = J) -> float:
 
 @pytest.mark.parametrize("keyword", KEYWORDS)
 def test_every_map_is_symplectic(keyword):
-    rng = np.random.default_rng(abs(hash(keyword)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(keyword.encode()))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MadcrabWarning)
         for trial in range(20):
@@ -117,10 +117,7 @@ def test_every_map_is_symplectic(keyword):
             m = el.linear_map(beam)
             assert m.shape == (6, 6) and np.all(np.isfinite(m))
             err = symplectic_error(m)
-            if keyword in NON_SYMPLECTIC:
-                assert err < 1e-3
-            else:
-                assert err < 1e-12, (keyword, el, err)
+            assert err < 1e-12, (keyword, el, err)
 
 
 @pytest.mark.parametrize("madx_chromatic", [False, True])
@@ -203,7 +200,7 @@ def test_map_is_jacobian_of_track(keyword, delta, monkeypatch):
     if keyword == "elseparator" and delta:
         pytest.skip("ELSEPARATOR's map off momentum is MAD-X's tmsep at deltap; its "
                     "tracking is MAD-X's affine map at deltap = 0")
-    rng = np.random.default_rng(abs(hash((keyword, delta))) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(f"{keyword}:{delta!r}".encode()))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MadcrabWarning)
         for trial in range(4):

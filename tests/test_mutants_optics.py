@@ -16,18 +16,13 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg as sl
+from helpers import rotation
 
 from madcrab.optics.normal_modes import eigenmodes, symplectic_norms, synchrotron_tune
 from madcrab.optics.twiss import edwards_teng_periodic, propagate_edwards_teng
 from madcrab.symplectic import J6, symplectic_inverse
 
 SEED = 20261217
-
-
-def rot(mu: float, beta: float, alpha: float = 0.0) -> np.ndarray:
-    """Twiss rotation ``[[c + a s, b s], [-(1 + a^2)/b s, c - a s]]``."""
-    c, s = math.cos(mu), math.sin(mu)
-    return np.array([[c + alpha * s, beta * s], [-(1 + alpha ** 2) / beta * s, c - alpha * s]])
 
 
 def normalising(beta: float, alpha: float) -> np.ndarray:
@@ -48,7 +43,7 @@ def coupled_ring(rng: np.random.Generator, n: int = 12, skew: float = 0.02) -> n
         arc = np.eye(6)
         for p in range(2):
             b_in, b_out = normalising(*twiss[i][p]), normalising(*twiss[i + 1][p])
-            arc[2 * p:2 * p + 2, 2 * p:2 * p + 2] = (b_out @ rot(mus[p][i], 1.0)
+            arc[2 * p:2 * p + 2, 2 * p:2 * p + 2] = (b_out @ rotation(mus[p][i], 1.0)
                                                      @ np.linalg.inv(b_in))
         kick = np.eye(6)
         k = skew * rng.uniform(-1, 1)
@@ -96,7 +91,7 @@ def test_coupled_edwards_teng_tunes_are_the_eigen_tunes():
     m = cumulative(maps)[-1]
     et = edwards_teng_periodic(m)
     m6 = m.copy()
-    m6[4:6, 4:6] = rot(2 * math.pi * 0.01, 10.0)  # a longitudinal mode far from both
+    m6[4:6, 4:6] = rotation(2 * math.pi * 0.01, 10.0)  # a longitudinal mode far from both
     _, q = eigenmodes(m6)
     assert sorted([et["cosmux"], et["cosmuy"]]) == pytest.approx(
         sorted(np.cos(2 * math.pi * q[:2])), abs=1e-10)
@@ -110,7 +105,7 @@ def test_eigenmodes_of_random_coupled_maps(seed):
     s = rng.normal(size=(6, 6)) * 0.08
     a = sl.expm(J6 @ (s + s.T))
     tunes = [rng.uniform(0.05, 0.45), rng.uniform(0.05, 0.45), rng.uniform(0.002, 0.04)]
-    r = sl.block_diag(*[rot(2 * math.pi * t, b) for t, b in zip(tunes, (7.0, 3.0, 40.0),
+    r = sl.block_diag(*[rotation(2 * math.pi * t, b) for t, b in zip(tunes, (7.0, 3.0, 40.0),
                                                                  strict=True)])
     m = a @ r @ symplectic_inverse(a)
     v, q = eigenmodes(m)
@@ -139,7 +134,7 @@ def test_normal_mode_optics_of_an_uncoupled_ring_are_its_twiss_functions():
     for i in range(n):
         for k in range(3):
             maps[i, 2 * k:2 * k + 2, 2 * k:2 * k + 2] = (
-                normalising(*twiss[i + 1][k]) @ rot(mus[k][i], 1.0)
+                normalising(*twiss[i + 1][k]) @ rotation(mus[k][i], 1.0)
                 @ np.linalg.inv(normalising(*twiss[i][k])))
     cum = cumulative(maps)
     from madcrab.optics.normal_modes import normal_mode_optics

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sl
+from helpers import random_symplectic
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -36,12 +37,6 @@ J6_BY_HAND = np.array([
     [0, 0, 0, 0, 0, 1], [0, 0, 0, 0, -1, 0]], dtype=float)
 
 SEED = 20261217
-
-
-def random_symplectic(rng: np.random.Generator, n: int = 6, scale: float = 0.3) -> np.ndarray:
-    """``exp(J S)`` with ``S`` symmetric: symplectic to rounding."""
-    s = rng.normal(size=(n, n)) * scale
-    return sl.expm(symplectic_form(n) @ (s + s.T))
 
 
 def direct_error(m: np.ndarray, j: np.ndarray) -> float:

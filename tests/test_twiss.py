@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
+from helpers import random_symplectic, rotation
+from scipy.linalg import block_diag, expm
 
 import madcrab
 from madcrab.errors import MadcrabWarning, UnstableLatticeError
@@ -133,26 +134,17 @@ def test_closed_orbit_failure_reports_residual():
         closed_orbit_4d(lat, max_iter=0)
 
 
-def random_symplectic(rng, scale=0.3):
-    """exp(J S) with S symmetric: symplectic, coupled in all planes."""
-    s = rng.normal(size=(6, 6)) * scale
-    return expm(J6 @ (s + s.T) / 2)
-
-
-def rotation(tunes):
-    m = np.zeros((6, 6))
-    for k, q in enumerate(tunes):
-        c, s = math.cos(2 * math.pi * q), math.sin(2 * math.pi * q)
-        m[2 * k:2 * k + 2, 2 * k:2 * k + 2] = [[c, s], [-s, c]]
-    return m
+def rotations(tunes):
+    """Uncoupled 6x6 map: a rotation by ``2 pi q`` (beta = 1) in each plane."""
+    return block_diag(*[rotation(2 * math.pi * q, 1.0) for q in tunes])
 
 
 @pytest.mark.parametrize("seed", range(5))
 def test_eigenmodes_tunes_order_and_normalisation(seed):
     rng = np.random.default_rng(seed)
     tunes = [0.31, 0.27, 0.012]
-    a = random_symplectic(rng, 0.15)
-    m = a @ rotation(tunes) @ symplectic_inverse(a)
+    a = random_symplectic(rng, 6, 0.075)
+    m = a @ rotations(tunes) @ symplectic_inverse(a)
     v, q = eigenmodes(m)
     np.testing.assert_allclose(q, tunes, atol=1e-10)
     for k in range(3):
@@ -171,7 +163,7 @@ def test_eigenmodes_by_symplectic_norm_not_largest_component():
     s = np.zeros((6, 6))
     s[0, 5] = s[5, 0] = 2.5
     a = expm(J6 @ s)
-    m = a @ rotation(tunes) @ symplectic_inverse(a)
+    m = a @ rotations(tunes) @ symplectic_inverse(a)
     v, q = eigenmodes(m)
     np.testing.assert_allclose(q, tunes, atol=1e-10)
 
