@@ -39,10 +39,23 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pytest
+
 CORPUS = Path(__file__).resolve().parent / "data" / "madx-corpus"
 MANIFEST: dict[str, dict[str, str]] = {
     r["name"]: r for r in csv.DictReader(open(CORPUS / "manifest.csv", newline=""))}
 NAMES: list[str] = sorted(MANIFEST)
+#: The corpus lattices whose load + live MAD-X comparison takes more than a few seconds
+#: (measured): their tests are marked ``slow`` by :func:`params`.
+SLOW: frozenset[str] = frozenset({
+    "xt_lhc_2024", "xt_hllhc15_crab", "xt_fccee_z_cw", "xt_lep", "xt_clic_dr", "xt_sls",
+    "at_esrf_ebs", "xt_bessy3", "xt_sps_thick", "xt_psb_injection"})
+
+
+def params(names=None) -> list:
+    """``names`` (default all) as pytest parameters, the :data:`SLOW` ones marked slow."""
+    return [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+            for n in (NAMES if names is None else names)]
 
 
 @dataclass(frozen=True)

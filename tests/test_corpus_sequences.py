@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from corpus import CORPUS, NAMES, Recipe, load, madx, recipe
+from corpus import CORPUS, Recipe, load, madx, params, recipe
 
 import madcrab
 
@@ -146,7 +146,7 @@ def test_model_lattice_matches_live_madx(path):
 REFUSED: dict[str, tuple] = {}
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", params())
 def test_matches_live_madx(name):
     if name in REFUSED:
         exc_type, file, line = REFUSED[name]
@@ -158,7 +158,7 @@ def test_matches_live_madx(name):
     assert_matches_madx(lat, madx_reference(name))
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", params())
 def test_rf_frequencies_match_madx(name):
     """The RF frequency of every RFCAVITY, FREQ or HARMON, as MAD-X's TWISS sets it."""
     if name in REFUSED:
@@ -172,7 +172,7 @@ def test_rf_frequencies_match_madx(name):
     assert not bad, bad
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", params())
 def test_matches_stored_twiss_table(name):
     if name in REFUSED:
         pytest.skip("refused: see test_matches_live_madx")
@@ -202,6 +202,7 @@ def test_reference_counts():
         assert lat.length == pytest.approx(lat.sequence_length, abs=1e-5)
 
 
+@pytest.mark.slow
 def test_lhc_vars_change_reevaluates_like_madx():
     """Setting knobs through Lattice.vars gives the strengths MAD-X gives after the
     same assignments (crossing-angle knob -> orbit correctors, a quadrupole family)."""

@@ -72,7 +72,8 @@ STARTS = np.array([
 
 @pytest.mark.parametrize(("particle", "energy"), [("proton", 2.0), ("electron", 0.01),
                                                   ("proton", 7000.0)])
-@pytest.mark.parametrize("lag", [0.0, 0.13, 0.5])
+@pytest.mark.parametrize("lag", [pytest.param(0.0, marks=pytest.mark.slow), 0.13,
+                                 pytest.param(0.5, marks=pytest.mark.slow)])
 def test_thin_crab_kick_vs_madx_track(particle, energy, lag):
     """MAD-X TRACK's crab (ttcrabrf): ``Delta px = (V/pc) sin(2 pi lag - w t)``,
     ``Delta pt = -w (V/pc) x cos(2 pi lag - w t)``, ``w = 2 pi f / c``. The voltage
@@ -96,6 +97,7 @@ def test_thin_crab_kick_vs_madx_track(particle, energy, lag):
     assert np.abs(d_madx - c[5]).max() <= np.abs(dpt).max() ** 2 + 1e-18
 
 
+@pytest.mark.slow
 def test_madx_track_crab_ramp_quirks():
     """The MAD-X quirks themselves: no ``rv*`` given -> no crab kick in TRACK (TWISS
     kicks); ``rv*`` given but no ``rph1`` -> TRACK uses ``lagf`` instead of ``lag``."""
