@@ -53,7 +53,9 @@ ROOT = Path(__file__).resolve().parent.parent
 TARGETS: dict[str, dict] = {
     "evaluator": {
         "files": ["madcrab/madx/evaluator.py"],
-        "tests": ["tests/test_grammar.py", "tests/test_load.py", "tests/test_bad_input.py"],
+        # the expression tests with oracles that need no MAD-X session (the MAD-X
+        # comparisons of test_load.py take minutes per mutant on a shared machine)
+        "tests": ["tests/test_mutants_evaluator.py", "tests/test_bad_input.py"],
     },
     "dispersion": {
         "files": ["madcrab/optics/dispersion.py"],
@@ -75,7 +77,7 @@ TARGETS: dict[str, dict] = {
                   "madcrab/elements/_bend2.py", "madcrab/elements/rf.py",
                   "madcrab/elements/kickers.py", "madcrab/elements/special.py"],
         "tests": ["tests/test_elements.py", "tests/test_crab_kick.py",
-                  "tests/test_element_maps_vs_madx.py", "tests/test_mutants_elements.py"],
+                  "tests/test_mutants_elements.py", "tests/test_element_maps_vs_madx.py"],
         # the element *map and kick* code, not attribute bookkeeping
         "skip_functions": {"__init__", "__repr__", "accepts", "set", "params", "register",
                            "element_class", "get", "_param_key", "as_float"},
@@ -349,7 +351,8 @@ def run_planted(runner) -> int:
                 continue
             target.write_text(original.replace(old, new))
             try:
-                status, dt = runner(repo, [t for t in tests if (ROOT / t).exists()], 1800)
+                status, dt = runner(repo, [t for t in tests
+                                           if (ROOT / t.split("::")[0]).exists()], 1800)
             finally:
                 target.write_text(original)
             caught += status != "pass"
@@ -393,7 +396,7 @@ def main(argv: list[str] | None = None) -> int:
             spec = TARGETS[name]
             files = sorted({str(p.relative_to(ROOT)) for pattern in spec["files"]
                             for p in ROOT.glob(pattern)})
-            tests = [t for t in spec["tests"] if (ROOT / t).exists()]
+            tests = [t for t in spec["tests"] if (ROOT / t.split("::")[0]).exists()]
             if not files or not tests:
                 print(f"\n== {name}: not present, skipped")
                 continue

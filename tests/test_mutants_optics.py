@@ -152,3 +152,17 @@ def test_normal_mode_optics_of_an_uncoupled_ring_are_its_twiss_functions():
         np.testing.assert_allclose(opt[key], 0.0, atol=1e-20)
     for k in range(3):
         assert opt[f"mu{k + 1}"][-1] == pytest.approx(q[k], abs=1e-10)
+
+
+@pytest.mark.parametrize(("block", "worst"), [
+    (np.diag([1.5, 1 / 1.5]), 1.5),          # symplectic, hyperbolic: the mode that grows
+    (0.5 * np.eye(2), 0.5),                   # damped (not symplectic): the one furthest in
+])
+def test_unstable_mode_reported_is_the_one_furthest_from_the_unit_circle(block, worst):
+    """The error names the eigenvalue furthest from ``|lambda| = 1``, with its value."""
+    from madcrab.errors import UnstableLatticeError
+    m = sl.block_diag(block, rotation(1.0, 2.0), rotation(0.1, 30.0))
+    with pytest.raises(UnstableLatticeError, match="unstable") as info:
+        eigenmodes(m)
+    assert abs(info.value.value) == pytest.approx(worst, rel=1e-12)
+    assert f"{worst:.6g}" in str(info.value)
