@@ -151,6 +151,10 @@ def test_normal_mode_optics_of_an_uncoupled_ring_are_its_twiss_functions():
     for key in ("beta12", "beta21", "beta13", "beta31", "beta23", "beta32"):
         np.testing.assert_allclose(opt[key], 0.0, atol=1e-20)
     for k in range(3):
+        assert opt[f"mu{k + 1}"].shape == (n,)
+        # the phase advance of each element, accumulated: what the ring was built with
+        np.testing.assert_allclose(opt[f"mu{k + 1}"], np.cumsum(mus[k]) / (2 * math.pi),
+                                   atol=1e-10)
         assert opt[f"mu{k + 1}"][-1] == pytest.approx(q[k], abs=1e-10)
 
 
