@@ -182,3 +182,10 @@ def test_deferred_expression_follows_its_inputs():
     assert lat.vars["a"] == 7.0
     lat.vars["b"] = 10.0
     assert lat.vars["a"] == 21.0
+
+
+def test_exist_tells_defined_from_undefined():
+    """MAD-X's ``exist(name)``: 1 for a variable set by ``=`` or ``:=``, 0 otherwise."""
+    assert value("exist(b)", pre="b = 2;") == 1.0
+    assert value("exist(d)", pre="d := b + 1;") == 1.0
+    assert value("exist(nothing_here)") == 0.0
