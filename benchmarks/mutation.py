@@ -64,7 +64,11 @@ TARGETS: dict[str, dict] = {
     },
     "twiss": {
         "files": ["madcrab/optics/twiss.py"],
-        "tests": ["tests/test_twiss.py", "tests/test_mutants_optics.py"],
+        "tests": ["tests/test_twiss.py", "tests/test_mutants_optics.py",
+                  # MAD-X on the model rings (the corpus ones take minutes)
+                  "tests/test_twiss_vs_madx.py::test_tunes_and_chromaticity_vs_live_madx"
+                  "[fodo_ring]",
+                  "tests/test_twiss_vs_madx.py::test_coupled_ring_edwards_teng_vs_live_madx"],
     },
     "normal_modes": {
         "files": ["madcrab/optics/normal_modes.py"],
@@ -376,6 +380,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-fork", action="store_true",
                     help="a fresh interpreter per mutant (slower; default: fork a "
                          "preloaded process)")
+    ap.add_argument("--recheck", metavar="LOG",
+                    help="run only the mutants a previous run's output LOG lists as SURVIVED")
     ap.add_argument("--planted", action="store_true",
                     help="plant the issue's mistakes (PLANTED) one at a time instead")
     args = ap.parse_args(argv)
@@ -402,6 +408,11 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             skip = spec.get("skip_functions", set())
             pool = [s for f in files for s in sites(f, skip)]
+            if args.recheck:
+                seen = {line.split("s  ", 1)[1].strip()
+                        for line in Path(args.recheck).read_text().splitlines()
+                        if line.strip().startswith("SURVIVED")}
+                pool = [s for s in pool if s.label() in seen]
             chosen = (pool if not args.max_per_module or args.max_per_module >= len(pool)
                       else rng.sample(pool, args.max_per_module))
             chosen.sort(key=lambda s: (s.path, s.line, s.index, s.variant))

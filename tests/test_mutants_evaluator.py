@@ -189,3 +189,32 @@ def test_exist_tells_defined_from_undefined():
     assert value("exist(b)", pre="b = 2;") == 1.0
     assert value("exist(d)", pre="d := b + 1;") == 1.0
     assert value("exist(nothing_here)") == 0.0
+
+
+def test_power_of_zero_to_a_negative_exponent_is_infinite():
+    """MAD-X 5.09 (C's pow): ``0^(-1) = inf``; Python would raise."""
+    assert value("0^(-1)") == math.inf
+
+
+def test_random_functions_have_the_stated_distributions():
+    """madcrab's seeded generator (MAD-X's cannot be reproduced): ``ranf`` uniform in
+    [0, 1), ``gauss`` standard normal, ``tgauss(c)`` normal cut at ``|g| <= c``."""
+    n = 400
+    body = "".join(f"u{i} = ranf(); g{i} = gauss(); t{i} = tgauss(1.5);\n" for i in range(n))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(body + "s: sequence, l=1;\nendsequence;\n")
+    u = [lat.vars[f"u{i}"] for i in range(n)]
+    g = [lat.vars[f"g{i}"] for i in range(n)]
+    t = [lat.vars[f"t{i}"] for i in range(n)]
+    assert all(0 <= x < 1 for x in u) and abs(sum(u) / n - 0.5) < 0.05
+    mean = sum(g) / n
+    assert abs(mean) < 0.2 and abs(sum((x - mean) ** 2 for x in g) / n - 1) < 0.25
+    assert all(abs(x) <= 1.5 for x in t) and abs(sum(t) / n) < 0.2
+    assert max(abs(x) for x in t) > 1.0
+
+
+def test_table_function_is_zero_with_a_warning():
+    with pytest.warns(MadxWarning, match="table"):
+        lat = madcrab.loads("zz = 5 + table(twiss, ip, betx);\ns: sequence, l=1;\nendsequence;\n")
+    assert lat.vars["zz"] == 5.0

@@ -170,3 +170,30 @@ def test_unstable_mode_reported_is_the_one_furthest_from_the_unit_circle(block, 
         eigenmodes(m)
     assert abs(info.value.value) == pytest.approx(worst, rel=1e-12)
     assert f"{worst:.6g}" in str(info.value)
+
+
+def test_line_chromaticity_is_the_derivative_of_the_line_phase_advance():
+    """A line's ``dq1, dq2`` (MAD-X: dQ/dPT with the initial conditions held) equal the
+    central difference of the end phase advance of the same line at ``deltap = +-h``,
+    computed by separate Twiss runs (agreement ~1e-5 expected: forward vs central
+    difference, ``h = 1e-5``; tolerance 1e-3)."""
+    import warnings
+
+    from helpers import lattice_path
+
+    import madcrab
+    from madcrab.optics.twiss import twiss
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        lat = madcrab.load(lattice_path("fodo_ring.seq"))
+    lat.vars["v_rf"] = 0.0
+    init = {"betx": 12.0, "alfx": 0.4, "bety": 7.0, "alfy": -0.3}
+    line = twiss(lat, **init)
+    h = 1e-5
+    plus = twiss(lat, deltap=h, chrom=False, **init)
+    minus = twiss(lat, deltap=-h, chrom=False, **init)
+    for q, mu in (("dq1", "mux"), ("dq2", "muy")):
+        # d/dPT = d/(beta0 ddelta); beta0 = 1 - 1.5e-8 for these 3 GeV positrons
+        want = (plus[mu].iloc[-1] - minus[mu].iloc[-1]) / (2 * h)
+        assert line.attrs[q] == pytest.approx(want, abs=1e-3), q
+        assert abs(want) > 0.1
