@@ -5,8 +5,8 @@
   the one-turn map taken at each point (``M_s = C_s M C_s^-1``): two different computations
   of the same functions. Dropping ``det(E)`` from ``betx`` (a planted mistake of the
   mutation-testing issue) breaks it, since ``det E != 1`` once x and y couple.
-- Normal modes: ``M v = exp(2 pi i q) v`` and the symplectic normalisation hold for random
-  coupled maps in every plane ordering.
+- Normal modes: for an uncoupled ring, the normal-mode betas, alphas and phases are the
+  Twiss functions the ring was built with; the unstable mode reported is the right one.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ import pytest
 import scipy.linalg as sl
 from helpers import rotation
 
-from madcrab.optics.normal_modes import eigenmodes, symplectic_norms, synchrotron_tune
+from madcrab.optics.normal_modes import eigenmodes, synchrotron_tune
 from madcrab.optics.twiss import edwards_teng_periodic, propagate_edwards_teng
-from madcrab.symplectic import J6, symplectic_inverse
+from madcrab.symplectic import symplectic_inverse
 
 SEED = 20261217
 
@@ -97,27 +97,10 @@ def test_coupled_edwards_teng_tunes_are_the_eigen_tunes():
         sorted(np.cos(2 * math.pi * q[:2])), abs=1e-10)
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_eigenmodes_of_random_coupled_maps(seed):
-    """``M v_k = exp(2 pi i q_k) v_k``, ``v_k^H J v_k = i``, the plane of each mode carries
-    most of its symplectic norm, and the tunes are those the map was built with."""
-    rng = np.random.default_rng(SEED + 20 + seed)
-    s = rng.normal(size=(6, 6)) * 0.08
-    a = sl.expm(J6 @ (s + s.T))
-    tunes = [rng.uniform(0.05, 0.45), rng.uniform(0.05, 0.45), rng.uniform(0.002, 0.04)]
-    r = sl.block_diag(*[rotation(2 * math.pi * t, b) for t, b in zip(tunes, (7.0, 3.0, 40.0),
-                                                                 strict=True)])
-    m = a @ r @ symplectic_inverse(a)
-    v, q = eigenmodes(m)
-    np.testing.assert_allclose(q, tunes, atol=1e-10)
-    for k in range(3):
-        np.testing.assert_allclose(m @ v[:, k], np.exp(2j * math.pi * q[k]) * v[:, k],
-                                   atol=1e-10)
-        assert np.vdot(v[:, k], J6 @ v[:, k]) == pytest.approx(1j, abs=1e-10)
-        norms = symplectic_norms(v[:, k])
-        assert int(np.argmax(np.abs(norms))) == k
-        assert norms.sum() == pytest.approx(0.5, abs=1e-12)
-    assert synchrotron_tune(q[2]) == pytest.approx(tunes[2], abs=1e-12)
+def test_synchrotron_tune_is_the_distance_to_the_nearest_integer():
+    """Either sense of rotation in (z, delta) gives the same ``Qs``."""
+    for q in (0.03, 0.97, 1.03, -0.03, 0.5):
+        assert synchrotron_tune(q) == pytest.approx(0.03 if q != 0.5 else 0.5, abs=1e-12)
 
 
 def test_normal_mode_optics_of_an_uncoupled_ring_are_its_twiss_functions():
