@@ -44,9 +44,13 @@ _LAZY = {
     "IRReport": "madcrab.check",
     "IRCheckError": "madcrab.check",
 }
+#: subpackages reached as attributes (``madcrab.scan(...)`` is callable: see madcrab.scan)
+_SUBPACKAGES = {"scan"}
 
 
 def __getattr__(name: str):
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f"madcrab.{name}")
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'madcrab' has no attribute {name!r}")
@@ -57,5 +61,5 @@ __all__ = [
     "Beam", "Lattice", "LostParticleError", "MadcrabError", "MadcrabWarning",
     "MadxCycleError", "MadxElementError", "MadxError", "MadxFileError", "MadxNameError",
     "MadxSyntaxError", "MadxUnsupportedError", "MadxWarning", "SequenceError",
-    "UnstableLatticeError", *_LAZY,
+    "UnstableLatticeError", *_LAZY, *_SUBPACKAGES,
 ]

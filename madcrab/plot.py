@@ -126,3 +126,99 @@ def plot_twiss(table: pd.DataFrame, lattice=None, path: str | Path | None = None
     if path is not None:
         fig.savefig(path, dpi=130)
     return fig
+
+
+#: scan outputs drawn against the scanned variable, with their axis labels
+_SCAN_SIZES = (("sigma_x_eq", r"$\sigma_x$ [$\mu$m]", 1e6), ("sigma_y_eq",
+               r"$\sigma_y$ [$\mu$m]", 1e6), ("luminosity_eq", r"$L$ [cm$^{-2}$s$^{-1}$]", 1e-4))
+_SCAN_META = {"point", "index", "status", "error", "seed", "wall_time", "worker"}
+
+
+def _scan_inputs(frame: pd.DataFrame) -> list[str]:
+    """The scanned inputs: columns that vary and are neither metadata nor outputs."""
+    out = []
+    for c in frame.columns:
+        if c in _SCAN_META or c.endswith(("__value", "__limit", "__margin", "__verdict")):
+            continue
+        if c in {"passed", "n_failed", "alive"} or c.endswith("_eq"):
+            continue
+        if frame[c].nunique(dropna=True) > 1:
+            out.append(c)
+    return out
+
+
+def plot_scan(frame: pd.DataFrame, x: str | None = None, path: str | Path | None = None):
+    """Paper-style figures of a scan (:func:`madcrab.scan.scan`'s table).
+
+    - weak-strong / tracking scans: equilibrium ``sigma_x``, ``sigma_y`` (and luminosity)
+      against ``x``, one curve per value of a second scanned input (e.g. the working
+      point's case file);
+    - ``check`` scans over one input: each criterion's margin (limit - value, in the
+      criterion's unit, > 0 passes) against ``x``; over two inputs: a map of the number
+      of failed criteria.
+
+    Parameters
+    ----------
+    frame : DataFrame
+        The scan's rows (points with ``status != "ok"`` are left out).
+    x : str, optional
+        The input on the x axis (default the first scanned one).
+    path : str or Path, optional
+        Where to save (format from the suffix: .png, .pdf, .svg).
+    """
+    from matplotlib.figure import Figure
+
+    ok = frame[frame["status"] == "ok"] if "status" in frame else frame
+    if ok.empty:
+        raise MadcrabError("the scan has no finished point to plot")
+    inputs = _scan_inputs(ok)
+    if x is None:
+        if not inputs:
+            raise MadcrabError("the scan varies no input: nothing to plot against")
+        x = inputs[0]
+    if x not in ok:
+        raise MadcrabError(f"no column {x!r} in the scan; scanned inputs: {inputs}")
+    others = [c for c in inputs if c != x]
+    sizes = [s for s in _SCAN_SIZES if s[0] in ok]
+    margins = [c for c in ok.columns if c.endswith("__margin") and ok[c].notna().any()]
+    if sizes:
+        fig = Figure(figsize=(6.5, 3.2 * len(sizes)), constrained_layout=True)
+        axes = fig.subplots(len(sizes), 1, sharex=True, squeeze=False)[:, 0]
+        groups = ok.groupby(others[0]) if others else [(None, ok)]
+        for ax, (col, label, scale) in zip(axes, sizes, strict=True):
+            for key, g in groups:
+                g = g.sort_values(x)
+                name = None if key is None else f"{others[0]} = {Path(str(key)).stem}"
+                ax.plot(g[x], g[col] * scale, "o-", ms=3, label=name)
+            ax.set_ylabel(label)
+            if others:
+                ax.legend(fontsize=8)
+        axes[-1].set_xlabel(x)
+    elif len(inputs) >= 2 and x in inputs and "n_failed" in ok:
+        y = others[0]
+        table = ok.pivot_table(index=y, columns=x, values="n_failed", aggfunc="max")
+        fig = Figure(figsize=(6.5, 5), constrained_layout=True)
+        ax = fig.subplots()
+        xs, ys = table.columns.to_numpy(float), table.index.to_numpy(float)
+        mesh = ax.pcolormesh(xs, ys, table.to_numpy(float), shading="nearest",
+                             cmap="RdYlGn_r", vmin=0)
+        fig.colorbar(mesh, ax=ax, label="failed criteria")
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        ax.set_title("check verdict (0 = PASS)")
+    elif margins:
+        fig = Figure(figsize=(7, 4.5), constrained_layout=True)
+        ax = fig.subplots()
+        g = ok.sort_values(x)
+        for c in margins:
+            limit = g[c.replace("__margin", "__limit")].abs().replace(0, np.nan)
+            ax.plot(g[x], g[c] / limit, "o-", ms=3, label=c[: -len("__margin")])
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xlabel(x)
+        ax.set_ylabel("margin / |limit|  (> 0 passes)")
+        ax.legend(fontsize=7)
+    else:
+        raise MadcrabError("the scan has neither sizes nor check margins to plot")
+    if path is not None:
+        fig.savefig(path, dpi=130)
+    return fig

@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMANDS = ("info", "twiss", "dispersion", "check")
+SUBCOMMANDS = ("info", "twiss", "dispersion", "check", "scan", "plot-scan")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -20,9 +20,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
         try:
-            module = importlib.import_module(f"madcrab.cli.{name}")
+            module = importlib.import_module(f"madcrab.cli.{name.replace('-', '_')}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"madcrab.cli.{name}":
+            if exc.name != f"madcrab.cli.{name.replace('-', '_')}":
                 raise
             continue
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
