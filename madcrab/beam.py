@@ -119,12 +119,8 @@ class Beam:
 
     @property
     def beta(self) -> float:
+        """Reference velocity over c (the ``beta0`` of the physics docs)."""
         return self.pc / self.energy
-
-    @property
-    def beta0(self) -> float:
-        """Alias of :attr:`beta`, the reference velocity over c."""
-        return self.beta
 
     @property
     def brho(self) -> float:

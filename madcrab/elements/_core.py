@@ -18,16 +18,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..beam import CLIGHT, Beam
+from ..beam import Beam
 from .base import Element
 
 _EYE6 = np.eye(6)
-
-
-def madx_scaling(beta0: float) -> np.ndarray:
-    """``S = diag(1, 1, 1, 1, beta0, 1/beta0)``: MAD-X ``(t, pt)`` -> madcrab ``(z, delta)``
-    to first order about the reference particle."""
-    return np.diag([1.0, 1.0, 1.0, 1.0, beta0, 1.0 / beta0])
 
 
 def from_madx_map(r: np.ndarray, beta0: float) -> np.ndarray:
@@ -221,11 +215,6 @@ def linear_maps(elements: list[Element], beam: Beam, delta: float | np.ndarray =
                 orb = None if orbits is None else orbits[j]
                 out[j] = e.linear_map(beam, float(deltas[j]), orb)
     return out
-
-
-def kc_of(freq_mhz: float, beam: Beam) -> float:
-    """RF wave number ``k = 2 pi f / (beta0 c)`` [1/m] for ``freq`` in MHz."""
-    return 2.0 * math.pi * freq_mhz * 1e6 / (beam.beta0 * CLIGHT)
 
 
 # --------------------------------------------------------------------------- thick bodies

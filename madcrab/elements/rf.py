@@ -120,7 +120,7 @@ class RFCavity(_RFBase):
 class CrabCavity(_RFBase):
     """MAD-X CRABCAVITY: ``volt`` [MV], ``freq`` [MHz], ``lag`` [2 pi], ``tilt``.
 
-    Kick: paper Eq. 1 with ``/work/shared/PHYSICS.md``'s mapping,
+    Kick: paper Eq. (1) pxpz with ``/work/shared/PHYSICS.md``'s mapping,
     ``Delta px = -lambda sin(k_c z + phi_c) / k_c``,
     ``Delta delta = -lambda cos(k_c z + phi_c) x``, with ``k_c = 2 pi freq / (beta0 c)``,
     ``lambda = k_c V / (p0 c)`` and ``phi_c = -2 pi lag`` (MAD-X's tmcrab:
@@ -155,7 +155,7 @@ class CrabCavity(_RFBase):
         return float(self.freq)
 
     def kick_strength(self, beam: Beam) -> tuple[float, float, float]:
-        """``(lambda [1/m], k_c [1/m], phi_c [rad])`` of paper Eq. 1:
+        """``(lambda [1/m], k_c [1/m], phi_c [rad])`` of paper Eq. (1) pxpz:
         ``lambda = k_c V / (p0 c)``, ``k_c = 2 pi f / (beta0 c)``, ``phi_c = -2 pi lag``."""
         k = self.wave_number(beam)
         return k * self.amplitude(beam), k, -2.0 * math.pi * float(self.lag)

@@ -22,9 +22,6 @@ from .maps import cumulative_maps, element_maps
 #: Orbits larger than this [m or rad] count as lost (MAD-X's orbit limit is 1e1).
 ORBIT_LIMIT = 1.0
 
-_RF_KEYWORDS = ("rfcavity", "crabcavity", "rfmultipole")
-
-
 @dataclass
 class ClosedOrbit:
     """A closed orbit and what was computed on the way.

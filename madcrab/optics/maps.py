@@ -2,7 +2,7 @@
 
 All maps are 6x6 in ``(x, px, y, py, z, delta)`` (see ``PHYSICS.md``) and are handled as
 ``(n, 6, 6)`` arrays: the element maps come from the element classes (batched per element
-family when :func:`madcrab.elements._core.linear_maps` is available), the cumulative
+family by :func:`madcrab.elements._core.linear_maps`), the cumulative
 products are a log-depth parallel prefix product, so a 13,000-element ring is a few
 batched matrix products rather than a Python loop.
 """
@@ -11,18 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..elements._core import linear_maps
 from ..errors import MadcrabError
 from ..lattice import Lattice
-from ..symplectic import symplectic_inverse
-
-
-def _batch_linear_maps():
-    """The element layer's batched map builder, if it offers one."""
-    try:
-        from ..elements._core import linear_maps
-    except ImportError:  # element layer without batching: one call per element
-        return None
-    return linear_maps
 
 
 def element_maps(lattice: Lattice, delta: float = 0.0,
@@ -45,14 +36,7 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
         orbits = np.asarray(orbits, dtype=float)
         if orbits.shape != (n, 6):
             raise MadcrabError(f"orbits must have shape ({n}, 6), got {orbits.shape}")
-    batch = _batch_linear_maps()
-    if batch is not None:
-        return batch(elements, lattice.beam, delta, orbits)
-    out = np.empty((n, 6, 6))
-    for i, e in enumerate(elements):
-        orb = None if orbits is None else orbits[i]
-        out[i] = e.linear_map(lattice.beam, float(delta), orb)
-    return out
+    return linear_maps(elements, lattice.beam, delta, orbits)
 
 
 def cumulative_maps(maps: np.ndarray) -> np.ndarray:
@@ -143,9 +127,3 @@ def one_turn_map(lattice: Lattice, at: int | str | None = None, delta: float = 0
     order = np.concatenate([np.arange(i + 1, n), np.arange(0, i + 1)])
     return map_product(maps[order])
 
-
-def one_turn_maps_along(cumulative: np.ndarray) -> np.ndarray:
-    """One-turn map at the exit of every element from the cumulative maps:
-    ``M_i = C_i M C_i^-1`` with ``M = C_(n-1)``, shape ``(n, 6, 6)``."""
-    total = cumulative[-1]
-    return cumulative @ total @ symplectic_inverse(cumulative)
