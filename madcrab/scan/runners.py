@@ -14,10 +14,9 @@ import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-import madcrab
-
 from ..errors import MadcrabError
 from ..lattice import Lattice
+from ..madx.interpreter import load
 
 #: one loaded lattice per (files, sequence) in each worker process; points copy it
 _LATTICES: dict[tuple, Lattice] = {}
@@ -28,7 +27,7 @@ def base_lattice(files: tuple[str, ...], sequence: str | None) -> Lattice:
     key = (files, sequence)
     lat = _LATTICES.get(key)
     if lat is None:
-        lat = madcrab.load(list(files), sequence=sequence)
+        lat = load(list(files), sequence=sequence)
         _LATTICES.clear()  # one base per process is enough; keep memory flat
         _LATTICES[key] = lat
     return lat
@@ -73,7 +72,9 @@ def run_check(files, sequence, variables, params, seed) -> dict:
     """``check_ir`` on the point's lattice: the verdict, and per criterion its value,
     limit, margin and verdict (columns ``<criterion>__value`` ...)."""
     lat = point_lattice(files, sequence, variables)
-    report = madcrab.check_ir(lat, **params)
+    from ..check import check_ir  # the IR layer (docs/architecture.md: not the face)
+
+    report = check_ir(lat, **params)
     d = report.to_dict()
     row: dict[str, object] = {"passed": bool(report.passed)}
     n_fail = 0
