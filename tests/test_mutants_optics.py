@@ -180,3 +180,22 @@ def test_line_chromaticity_is_the_derivative_of_the_line_phase_advance():
         want = (plus[mu].iloc[-1] - minus[mu].iloc[-1]) / (2 * h)
         assert line.attrs[q] == pytest.approx(want, abs=1e-3), q
         assert abs(want) > 0.1
+
+
+def test_two_component_dispersions_are_the_4d_case_for_stacks_too():
+    """``(x, px)``-only dispersions mean ``y = py = 0`` (the paper's 4-D case), for one
+    vector and for a stack of them."""
+    from helpers import random_symplectic
+
+    from madcrab.optics.dispersion import propagate_dispersion
+    rng = np.random.default_rng(SEED + 40)
+    r = np.stack([random_symplectic(rng, 6, 0.2) for _ in range(3)])
+    z2, e2 = rng.normal(size=(3, 2)) * 0.1, rng.normal(size=(3, 2)) * 0.1
+    pad = np.zeros((3, 2))
+    got = propagate_dispersion(r, z2, e2)
+    want = propagate_dispersion(r, np.hstack([z2, pad]), np.hstack([e2, pad]))
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, atol=1e-14)
+    one = propagate_dispersion(r[1], z2[1], e2[1])
+    for g, w in zip(one, want, strict=True):
+        np.testing.assert_allclose(g, w[1], atol=1e-14)
