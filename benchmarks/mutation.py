@@ -122,7 +122,7 @@ PLANTED = [
      ["tests/test_crab_kick.py", "tests/test_elements.py"]),
     ("<= evaluated as < in MAD-X expressions", "madcrab/madx/evaluator.py",
      "\"<=\": lambda a, b: a <= b", "\"<=\": lambda a, b: a < b",
-     ["tests/test_grammar.py", "tests/test_load.py"]),
+     ["tests/test_mutants_evaluator.py", "tests/test_grammar.py", "tests/test_load.py"]),
 ]
 
 _CMP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt,
