@@ -386,7 +386,8 @@ def test_non_text_input_and_missing_file():
 
 
 # ----------------------------------------------------------------------------- corpus
-@pytest.mark.parametrize("path", CORPUS_FILES, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p in BIG else p
+                                  for p in CORPUS_FILES], ids=lambda p: p.name)
 def test_every_corpus_file_parses(path):
     statements = parse_file(path)
     assert statements
