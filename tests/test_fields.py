@@ -1,0 +1,151 @@
+"""The field of a 2-D Gaussian (madcrab.fields) against direct numerical integration.
+
+Two independent oracles:
+* the one-dimensional integral representation (derived from the Gaussian's potential,
+  no Faddeeva function), integrated by adaptive quadrature to 1e-13;
+* the plain Coulomb superposition over the charge density, written in polar coordinates
+  around the field point (which removes the 1/r singularity), for a few points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import quad
+from scipy.special import erfc, erfcx
+
+from madcrab.errors import MadcrabError
+from madcrab.fields import ROUND_THRESHOLD, gaussian_field
+
+
+def field_by_q_integral(x, y, sx, sy):
+    """Ex = x int_0^inf exp(-x^2/(2sx^2+q) - y^2/(2sy^2+q)) / ((2sx^2+q)^1.5 (2sy^2+q)^.5).
+
+    Evaluated in units of s = max(sx, sy) (E scales as 1/s) so that quad sees O(1) numbers.
+    """
+    s = max(sx, sy)
+    x, y, sx, sy = x / s, y / s, sx / s, sy / s
+
+    def integrand(q, first):
+        a, b = 2 * sx * sx + q, 2 * sy * sy + q
+        e = np.exp(-x * x / a - y * y / b)
+        return e / (a**1.5 * b**0.5) if first else e / (a**0.5 * b**1.5)
+
+    ex = x * quad(integrand, 0, np.inf, args=(True,), epsabs=0, epsrel=1e-13, limit=500)[0]
+    ey = y * quad(integrand, 0, np.inf, args=(False,), epsabs=0, epsrel=1e-13, limit=500)[0]
+    return np.array([ex, ey]) / s
+
+
+def field_by_coulomb_sum(x, y, sx, sy):
+    """E(r) = int rho(r') (r - r') / |r - r'|^2 d^2r' with r' = r + t (cos phi, sin phi):
+    E = -int_0^2pi dphi (cos phi, sin phi) R(phi), R(phi) = int_0^inf rho(r + t e_phi) dt.
+
+    Along a ray rho = exp(-(A t^2 + 2 B t + C)) / (2 pi sx sy), so R is the Gaussian tail
+    integral sqrt(pi / A) / 2 exp(b^2 - C) erfc(b), b = B / sqrt(A); the angle integral is
+    adaptive quadrature.
+    """
+    def ray(phi):
+        c, s = np.cos(phi), np.sin(phi)
+        a = c * c / (2 * sx * sx) + s * s / (2 * sy * sy)
+        bb = x * c / (2 * sx * sx) + y * s / (2 * sy * sy)
+        cc = x * x / (2 * sx * sx) + y * y / (2 * sy * sy)
+        b = bb / np.sqrt(a)
+        tail = np.exp(-cc) * erfcx(b) if b >= 0 else np.exp(b * b - cc) * erfc(b)
+        return 0.5 * np.sqrt(np.pi / a) * tail / (2 * np.pi * sx * sy)
+
+    opts = dict(epsabs=0, epsrel=1e-12, limit=400)
+    ex = -quad(lambda p: np.cos(p) * ray(p), 0, 2 * np.pi, **opts)[0]
+    ey = -quad(lambda p: np.sin(p) * ray(p), 0, 2 * np.pi, **opts)[0]
+    return np.array([ex, ey])
+
+
+def _rel_err(got, ref):
+    return np.abs(np.asarray(got) - ref).max() / np.hypot(*ref)
+
+
+coord = st.floats(-8, 8, allow_nan=False)
+
+
+@settings(max_examples=100, deadline=None)
+@given(x=coord, y=coord, ratio=st.floats(0.02, 50.0), scale=st.sampled_from([1e-6, 1.0]))
+def test_flat_and_round_field_vs_integral(x, y, ratio, scale):
+    sx, sy = scale * 1.0, scale * ratio
+    x, y = scale * x * max(1, ratio), scale * y * max(1, ratio)
+    ref = field_by_q_integral(x, y, sx, sy)
+    if np.hypot(*ref) == 0:
+        return
+    got = gaussian_field(x, y, sx, sy)
+    assert _rel_err(got, ref) < 1e-11
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=coord, y=coord, asym=st.floats(-3 * ROUND_THRESHOLD, 3 * ROUND_THRESHOLD))
+def test_nearly_round_field_vs_integral(x, y, asym):
+    """Both sides of the round switch (|sx^2-sy^2| / (sx^2+sy^2) = asym)."""
+    sy = 1.0
+    sx = np.sqrt((1 + asym) / (1 - asym))
+    ref = field_by_q_integral(x, y, sx, sy)
+    if np.hypot(*ref) < 1e-300:
+        return
+    # 1e-9: the round expansion's third order (~3e-10 at the threshold) and the
+    # Bassetti-Erskine cancellation just above it (~1/sqrt(d), measured 2e-11).
+    assert _rel_err(gaussian_field(x, y, sx, sy), ref) < 1e-9
+
+
+@pytest.mark.parametrize("sx, sy", [(95e-6, 8.5e-6), (8.5e-6, 95e-6), (1.0, 1.0),
+                                    (1.0, 1.0003), (1.0, 1.2)])
+@pytest.mark.parametrize("x, y", [(0.3, 0.1), (-1.5, 2.0), (4.0, -0.5)])
+def test_field_vs_coulomb_superposition(sx, sy, x, y):
+    s = max(sx, sy)
+    ref = field_by_coulomb_sum(x * s, y * s, sx, sy)
+    assert _rel_err(gaussian_field(x * s, y * s, sx, sy), ref) < 1e-9
+
+
+@pytest.mark.parametrize("x, y", [(0.7, 0.9), (3.0, 0.1), (0.01, 0.02), (-2.0, 5.0)])
+def test_continuous_across_round_switch(x, y):
+    t = ROUND_THRESHOLD
+    sx = np.sqrt((1 + t) / (1 - t))  # exactly on the threshold for sy = 1
+    below = np.array(gaussian_field(x, y, sx * (1 - 1e-12), 1.0))
+    above = np.array(gaussian_field(x, y, sx * (1 + 1e-12), 1.0))
+    assert np.abs(below - above).max() / np.hypot(*below) < 1e-9
+
+
+@pytest.mark.parametrize("sx, sy", [(3.0, 1.0), (1.0, 3.0), (1.0, 1.0), (1.0, 1.0005)])
+def test_finite_and_linear_at_origin(sx, sy):
+    ex0, ey0 = gaussian_field(0.0, 0.0, sx, sy)
+    assert ex0 == 0.0 and ey0 == 0.0
+    # linear regime: E = (x / (sx (sx + sy)), y / (sy (sx + sy))) for r -> 0
+    h = 1e-7
+    ex, ey = gaussian_field(h, h, sx, sy)
+    assert ex / h == pytest.approx(1 / (sx * (sx + sy)), rel=1e-6)
+    assert ey / h == pytest.approx(1 / (sy * (sx + sy)), rel=1e-6)
+
+
+def test_far_field_is_a_line_charge_and_symmetries():
+    x, y = 3e3, -4e3
+    ex, ey = gaussian_field(x, y, 2.0, 0.5)
+    assert ex == pytest.approx(x / (x * x + y * y), rel=1e-6)
+    assert ey == pytest.approx(y / (x * x + y * y), rel=1e-6)
+    # Swapping the axes swaps the components; Ex odd in x, Ey odd in y.
+    a = np.array(gaussian_field(0.3, -1.1, 2.0, 0.7))
+    b = np.array(gaussian_field(-1.1, 0.3, 0.7, 2.0))
+    np.testing.assert_allclose(a, b[::-1], rtol=1e-14)
+    c = np.array(gaussian_field(-0.3, -1.1, 2.0, 0.7))
+    np.testing.assert_allclose(c, [-a[0], a[1]], rtol=1e-14)
+
+
+def test_broadcasting_over_slices():
+    x = np.linspace(-3, 3, 7)
+    sx = np.array([[1.0], [2.0], [1.0005]])
+    ex, ey = gaussian_field(x, 0.5, sx, 1.0)
+    assert ex.shape == (3, 7)
+    for i in range(3):
+        e1 = gaussian_field(x, 0.5, float(sx[i, 0]), 1.0)
+        np.testing.assert_array_equal(ex[i], e1[0])
+
+
+def test_bad_sizes_raise():
+    with pytest.raises(MadcrabError, match="positive RMS sizes"):
+        gaussian_field(0.1, 0.2, 0.0, 1.0)
