@@ -43,7 +43,7 @@ from scipy.special import gammainc, wofz
 
 from madcrab.errors import MadcrabError
 
-__all__ = ["ROUND_THRESHOLD", "gaussian_field"]
+__all__ = ["ROUND_THRESHOLD", "gaussian_field", "gaussian_field_and_size_derivatives"]
 
 #: Relative asymmetry ``|sx^2 - sy^2| / (sx^2 + sy^2)`` below which the nearly-round
 #: expansion replaces Bassetti-Erskine.
@@ -80,7 +80,7 @@ def _g(k: int, s: np.ndarray) -> np.ndarray:
     return out
 
 
-def _field_nearly_round(x, y, sx2, sy2):
+def _field_nearly_round(x, y, sx2, sy2, with_g=False):
     """Round field of ``Sigma`` plus the first two orders in ``d``.
 
     Writing ``2 sx^2 = 2 Sigma + 2d``, ``2 sy^2 = 2 Sigma - 2d`` in the integral
@@ -90,13 +90,20 @@ def _field_nearly_round(x, y, sx2, sy2):
     second derivative. With ``U = 1 / (2 Sigma)``, ``s = r^2 U`` and
     ``int_0^U u^k exp(-r^2 u) du = U^(k+1) g_k(s)``:
 
-    ``Ex / x = U g0 + d (A U^3 g2 - 2 U^2 g1)
-               + d^2 / 2 (A^2 U^5 g4 - (4A + 8 r^2) U^4 g3 + 12 U^3 g2)``,
-    ``Ey / y = U g0 + d (A U^3 g2 + 2 U^2 g1)
-               + d^2 / 2 (A^2 U^5 g4 + (4A - 8 r^2) U^4 g3 + 12 U^3 g2)``.
+    ``P = Ex / x = U g0 + d (A U^3 g2 - 2 U^2 g1)
+                   + d^2 / 2 (A^2 U^5 g4 - (4A + 8 r^2) U^4 g3 + 12 U^3 g2)``,
+    ``Q = Ey / y = U g0 + d (A U^3 g2 + 2 U^2 g1)
+                   + d^2 / 2 (A^2 U^5 g4 + (4A - 8 r^2) U^4 g3 + 12 U^3 g2)``.
 
     The neglected third order is ``O((d / Sigma)^3)``: a few 1e-10 relative for
     ``|d| / Sigma <= ROUND_THRESHOLD`` (measured: 3e-10 at the threshold).
+
+    With ``with_g`` also ``Gx = (P + x dP/dx) / 2``, ``Gy = (Q + y dQ/dy) / 2`` (see
+    :func:`gaussian_field_and_size_derivatives`), using ``dg_k/ds = -g_(k+1)``:
+    ``dP/dx = 2x [-U^2 g1 + d (4 U^3 g2 - A U^4 g3)
+                  + d^2/2 ((8A + 8 r^2) U^5 g4 - A^2 U^6 g5 - 28 U^4 g3)]``,
+    ``dQ/dy = 2y [-U^2 g1 + d (-4 U^3 g2 - A U^4 g3)
+                  + d^2/2 ((8 r^2 - 8A) U^5 g4 - A^2 U^6 g5 - 28 U^4 g3)]``.
     """
     sig = 0.5 * (sx2 + sy2)
     d = 0.5 * (sx2 - sy2)
@@ -106,20 +113,32 @@ def _field_nearly_round(x, y, sx2, sy2):
     g0, g1, g2, g3, g4 = (_g(k, s) for k in range(5))
     a = 2.0 * (x * x - y * y)
     u2 = u * u
+    u3 = u2 * u
+    u4 = u2 * u2
     base = u * g0
-    first_a = a * u * u2 * g2
+    first_a = a * u3 * g2
     first_i = 2.0 * u2 * g1
-    second_c = a * a * u2 * u2 * u * g4 + 12.0 * u2 * u * g2
-    second_a = 4.0 * a * u2 * u2 * g3
-    second_r = 8.0 * r2 * u2 * u2 * g3
+    second_c = a * a * u4 * u * g4 + 12.0 * u3 * g2
+    second_a = 4.0 * a * u4 * g3
+    second_r = 8.0 * r2 * u4 * g3
     half_d2 = 0.5 * d * d
-    ex = x * (base + d * (first_a - first_i) + half_d2 * (second_c - second_a - second_r))
-    ey = y * (base + d * (first_a + first_i) + half_d2 * (second_c + second_a - second_r))
-    return ex, ey
+    p = base + d * (first_a - first_i) + half_d2 * (second_c - second_a - second_r)
+    q = base + d * (first_a + first_i) + half_d2 * (second_c + second_a - second_r)
+    if not with_g:
+        return x * p, y * q
+    g5 = _g(5, s)
+    common = -u2 * g1
+    c2 = -a * a * u4 * u2 * g5 - 28.0 * u4 * g3
+    dp = 2.0 * (common + d * (4.0 * u3 * g2 - a * u4 * g3)
+                + half_d2 * ((8.0 * a + 8.0 * r2) * u4 * u * g4 + c2))
+    dq = 2.0 * (common + d * (-4.0 * u3 * g2 - a * u4 * g3)
+                + half_d2 * ((8.0 * r2 - 8.0 * a) * u4 * u * g4 + c2))
+    return x * p, y * q, 0.5 * (p + x * x * dp), 0.5 * (q + y * y * dq)
 
 
 def _field_bassetti_erskine(x, y, sx, sy):
-    """Bassetti-Erskine for ``sx > sy`` (any signs of x, y).
+    """Bassetti-Erskine for ``sx > sy`` (any signs of x, y); also returns the Gaussian
+    factor ``exp(-x^2/(2 sx^2) - y^2/(2 sy^2))``.
 
     ``Ey + i Ex = sqrt(pi) / S * [w((|x| + i|y|)/S)
                   - exp(-x^2/(2 sx^2) - y^2/(2 sy^2)) w((|x| sy/sx + i |y| sx/sy)/S)]``
@@ -132,7 +151,66 @@ def _field_bassetti_erskine(x, y, sx, sy):
     w2 = wofz((ax * (sy / sx) + 1j * ay * (sx / sy)) / big_s)
     expo = np.exp(-0.5 * (ax * ax / (sx * sx) + ay * ay / (sy * sy)))
     val = (_SQRT_PI / big_s) * (w1 - expo * w2)
-    return np.copysign(val.imag, x), np.copysign(val.real, y)
+    return np.copysign(val.imag, x), np.copysign(val.real, y), expo
+
+
+def _fields(x, y, sigma_x, sigma_y, with_g: bool):
+    x, y, sx, sy = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                         for a in (x, y, sigma_x, sigma_y)))
+    if not (np.all(sx > 0) and np.all(sy > 0)):
+        raise MadcrabError(
+            f"the field of a Gaussian needs positive RMS sizes, got sigma_x in "
+            f"[{sx.min():g}, {sx.max():g}] m, sigma_y in [{sy.min():g}, {sy.max():g}] m")
+    shape = x.shape
+    x, y, sx, sy = (a.ravel() for a in (x, y, sx, sy))
+    sx2 = sx * sx
+    sy2 = sy * sy
+    round_ = np.abs(sx2 - sy2) <= ROUND_THRESHOLD * (sx2 + sy2)
+    flat_x = ~round_ & (sx > sy)
+    flat_y = ~round_ & ~flat_x
+    nout = 4 if with_g else 2
+    if flat_x.all():  # the common case of a flat strong beam: no masking
+        out = list(_flat_fields(x, y, sx, sy, sx2, sy2, with_g))
+    else:
+        out = [np.empty(x.shape) for _ in range(nout)]
+        if round_.any():
+            m = round_
+            res = _field_nearly_round(x[m], y[m], sx2[m], sy2[m], with_g)
+            for o, r in zip(out, res, strict=True):
+                o[m] = r
+        for m, swap in ((flat_x, False), (flat_y, True)):
+            if not m.any():
+                continue
+            if swap:
+                res = _flat_fields(y[m], x[m], sy[m], sx[m], sy2[m], sx2[m], with_g)
+                res = (res[1], res[0]) + ((res[3], res[2]) if with_g else ())
+            else:
+                res = _flat_fields(x[m], y[m], sx[m], sy[m], sx2[m], sy2[m], with_g)
+            for o, r in zip(out, res, strict=True):
+                o[m] = r
+    return tuple(o.reshape(shape) for o in out)
+
+
+def _flat_fields(x, y, sx, sy, sx2, sy2, with_g):
+    """Fields for ``sx > sy``: Bassetti-Erskine, the linear field in the core, and the
+    size derivatives from the field (exact identities, no expansion)."""
+    ex, ey, expo = _field_bassetti_erskine(x, y, sx, sy)
+    # Very close to the centre Bassetti-Erskine is a difference of two numbers near
+    # sqrt(pi)/S: use the linear field there (its cubic correction is ~ r^2/sigma^2).
+    core = (x * x / sx2 + y * y / sy2) < _CORE_R2
+    if core.any():
+        ssum = sx + sy
+        ex = np.where(core, x / (sx * ssum), ex)
+        ey = np.where(core, y / (sy * ssum), ey)
+    if not with_g:
+        return ex, ey
+    # Gx = -(x Ex + y Ey + (sy/sx) e - 1) / (2 (sx^2 - sy^2)),
+    # Gy = +(x Ex + y Ey + (sx/sy) e - 1) / (2 (sx^2 - sy^2))
+    inv = 0.5 / (sx2 - sy2)
+    xe = x * ex + y * ey - 1.0
+    gx = -(xe + (sy / sx) * expo) * inv
+    gy = (xe + (sx / sy) * expo) * inv
+    return ex, ey, gx, gy
 
 
 def gaussian_field(x, y, sigma_x, sigma_y) -> tuple[np.ndarray, np.ndarray]:
@@ -152,6 +230,11 @@ def gaussian_field(x, y, sigma_x, sigma_y) -> tuple[np.ndarray, np.ndarray]:
         ``lambda`` [C/m]; ``(Ex, Ey) -> (x, y) / r^2`` for ``r >> sigma``. Shape: the
         broadcast shape of the inputs.
 
+    Raises
+    ------
+    MadcrabError
+        A size that is not positive (with the range of sizes given).
+
     Notes
     -----
     Bassetti-Erskine (Faddeeva ``wofz``) for flat beams with the axes swapped when
@@ -161,40 +244,31 @@ def gaussian_field(x, y, sigma_x, sigma_y) -> tuple[np.ndarray, np.ndarray]:
     ``1e-5 sigma`` of the centre a flat beam's field is its linear term (Bassetti-Erskine
     loses digits there).
     """
-    x, y, sx, sy = np.broadcast_arrays(*(np.asarray(a, dtype=float)
-                                         for a in (x, y, sigma_x, sigma_y)))
-    if not (np.all(sx > 0) and np.all(sy > 0)):
-        raise MadcrabError(
-            f"gaussian_field needs positive RMS sizes, got sigma_x in "
-            f"[{sx.min():g}, {sx.max():g}] m, sigma_y in [{sy.min():g}, {sy.max():g}] m")
-    shape = x.shape
-    x, y, sx, sy = (a.ravel() for a in (x, y, sx, sy))
-    ex = np.empty(x.shape)
-    ey = np.empty(x.shape)
-    sx2 = sx * sx
-    sy2 = sy * sy
-    round_ = np.abs(sx2 - sy2) <= ROUND_THRESHOLD * (sx2 + sy2)
-    flat_x = ~round_ & (sx > sy)
-    flat_y = ~round_ & ~flat_x
-    if round_.any():
-        m = round_
-        ex[m], ey[m] = _field_nearly_round(x[m], y[m], sx2[m], sy2[m])
-    # Very close to the centre Bassetti-Erskine is a difference of two numbers near
-    # sqrt(pi)/S: use the linear field there (its cubic correction is ~ r^2/sigma^2).
-    core = (x * x / sx2 + y * y / sy2) < _CORE_R2
-    flat_x_core = flat_x & core
-    flat_y_core = flat_y & core
-    flat_x &= ~core
-    flat_y &= ~core
-    if flat_x.any():
-        m = flat_x
-        ex[m], ey[m] = _field_bassetti_erskine(x[m], y[m], sx[m], sy[m])
-    if flat_y.any():
-        m = flat_y
-        ey[m], ex[m] = _field_bassetti_erskine(y[m], x[m], sy[m], sx[m])
-    m = flat_x_core | flat_y_core
-    if m.any():
-        ssum = sx[m] + sy[m]
-        ex[m] = x[m] / (sx[m] * ssum)
-        ey[m] = y[m] / (sy[m] * ssum)
-    return ex.reshape(shape), ey.reshape(shape)
+    return _fields(x, y, sigma_x, sigma_y, with_g=False)
+
+
+def gaussian_field_and_size_derivatives(x, y, sigma_x, sigma_y
+                                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+    """The reduced field and its derivatives with respect to the variances.
+
+    With the reduced potential ``phi`` (``E = -grad phi``, normalised so that its
+    far-field ``-log r`` carries no size-dependent constant),
+    ``Gx = -d phi / d(sigma_x^2) = (1/2) dEx/dx`` and ``Gy = -d phi / d(sigma_y^2) =
+    (1/2) dEy/dy`` (a Gaussian's potential obeys the heat equation in its variances).
+    These enter the energy change of the synchro-beam map when the slice sizes vary
+    through the collision (hourglass); xfields calls them ``Gx``, ``Gy`` (in SI, times
+    ``1 / (2 pi eps0)``).
+
+    Parameters and conventions as :func:`gaussian_field`.
+
+    Returns
+    -------
+    Ex, Ey : numpy.ndarray [1/m]
+    Gx, Gy : numpy.ndarray [1/m^2]
+        For flat beams ``Gx = -(x Ex + y Ey + (sy/sx) e - 1) / (2 (sx^2 - sy^2))``,
+        ``Gy = (x Ex + y Ey + (sx/sy) e - 1) / (2 (sx^2 - sy^2))`` with ``e`` the
+        Gaussian factor; nearly round: the expansion of the field differentiated
+        (second order in ``sx^2 - sy^2``). At the centre ``Gx = 1/(2 sx (sx + sy))``.
+    """
+    return _fields(x, y, sigma_x, sigma_y, with_g=True)

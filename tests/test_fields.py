@@ -17,7 +17,7 @@ from scipy.integrate import quad
 from scipy.special import erfc, erfcx
 
 from madcrab.errors import MadcrabError
-from madcrab.fields import ROUND_THRESHOLD, gaussian_field
+from madcrab.fields import ROUND_THRESHOLD, gaussian_field, gaussian_field_and_size_derivatives
 
 
 def field_by_q_integral(x, y, sx, sy):
@@ -149,3 +149,48 @@ def test_broadcasting_over_slices():
 def test_bad_sizes_raise():
     with pytest.raises(MadcrabError, match="positive RMS sizes"):
         gaussian_field(0.1, 0.2, 0.0, 1.0)
+
+
+def size_derivatives_by_q_integral(x, y, sx, sy):
+    """Gx = -d phi/d(sx^2) = int_0^inf e (1/(2 a^1.5 b^.5) - x^2/(a^2.5 b^.5)) dq,
+    a = 2 sx^2 + q, b = 2 sy^2 + q, e = exp(-x^2/a - y^2/b) (and x <-> y for Gy)."""
+    s = max(sx, sy)
+    x, y, sx, sy = x / s, y / s, sx / s, sy / s
+
+    def integrand(q, first):
+        a, b = 2 * sx * sx + q, 2 * sy * sy + q
+        e = np.exp(-x * x / a - y * y / b)
+        if first:
+            return e * (0.5 / (a**1.5 * b**0.5) - x * x / (a**2.5 * b**0.5))
+        return e * (0.5 / (a**0.5 * b**1.5) - y * y / (a**0.5 * b**2.5))
+
+    opts = dict(epsabs=0, epsrel=1e-13, limit=500)
+    return np.array([quad(integrand, 0, np.inf, args=(True,), **opts)[0],
+                     quad(integrand, 0, np.inf, args=(False,), **opts)[0]]) / s**2
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=coord, y=coord, ratio=st.one_of(st.floats(0.05, 20.0),
+                                        st.floats(1 - 3 * ROUND_THRESHOLD,
+                                                  1 + 3 * ROUND_THRESHOLD)))
+def test_size_derivatives_vs_integral(x, y, ratio):
+    sx, sy = 1.0, ratio
+    x, y = x * max(1, ratio), y * max(1, ratio)
+    ref = size_derivatives_by_q_integral(x, y, sx, sy)
+    ex, ey, gx, gy = gaussian_field_and_size_derivatives(x, y, sx, sy)
+    np.testing.assert_array_equal([ex, ey], gaussian_field(x, y, sx, sy))
+    # Far out G ~ sigma^2 / r^4 is a difference of O(1 / (sx^2 - sy^2)) terms: compare
+    # relative to the larger of |G| and 1e-3 of its value at the centre.
+    scale = max(np.abs(ref).max(), 1e-3 * 0.5 / (sx * (sx + sy)))
+    assert np.abs(np.array([gx, gy]) - ref).max() / scale < 1e-9
+
+
+@pytest.mark.parametrize("sx, sy", [(2.0, 0.7), (0.7, 2.0), (1.0, 1.0004)])
+def test_size_derivatives_are_half_the_field_gradient(sx, sy):
+    """Gx = (1/2) dEx/dx, Gy = (1/2) dEy/dy (central differences)."""
+    x, y, h = 0.8, -0.5, 1e-5
+    _, _, gx, gy = gaussian_field_and_size_derivatives(x, y, sx, sy)
+    dex = (gaussian_field(x + h, y, sx, sy)[0] - gaussian_field(x - h, y, sx, sy)[0]) / (2 * h)
+    dey = (gaussian_field(x, y + h, sx, sy)[1] - gaussian_field(x, y - h, sx, sy)[1]) / (2 * h)
+    assert gx == pytest.approx(0.5 * dex, rel=1e-8)
+    assert gy == pytest.approx(0.5 * dey, rel=1e-8)
