@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 CLIGHT = 299_792_458.0  # m/s
 QELECT = 1.602176634e-19  # C
+EPSILON0 = 8.8541878128e-12  # F/m (CODATA 2018)
 EMASS = 0.51099895000e-3  # GeV
 PMASS = 0.93827208816  # GeV
 NMASS = 0.93956542052  # GeV

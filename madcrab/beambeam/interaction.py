@@ -1,0 +1,220 @@
+"""The weak-strong beam-beam element: boost, synchro-beam mapping, Bassetti-Erskine kicks.
+
+For each weak particle (coordinates ``(x, px, y, py, z, delta)``, ``z > 0`` ahead) the
+element
+
+1. boosts into the head-on frame (Hirata, :mod:`madcrab.beambeam.boost`; ``theta_c`` is
+   the HALF crossing angle);
+2. meets the strong slices one by one, head first (Hirata's synchro-beam mapping): slice
+   ``i`` at ``z*_i`` is met at the collision point ``S = (z* - z*_i) / 2``; the particle
+   is drifted to ``S``, kicked there by the field of the slice's Gaussian (sizes
+   transported from the IP to ``S``: hourglass), and drifted back, which is
+   ``x -= S Fx``, ``px += Fx`` (same in y) and the energy change
+
+       d delta = (1/2) (Gx dSig11/dS + Gy dSig33/dS)
+                 + (1/2) [Fx (px + Fx/2 - px_i) + Fy (py + Fy/2 - py_i)]
+
+   with ``F = K E(x_bar, y_bar; Sigma(S))``, ``G = K dphi/dSigma`` (see
+   :func:`madcrab.fields.gaussian_field_and_size_derivatives`) and the strength
+   ``K = N_i q_s q_w e / (2 pi eps0 p0c)`` (``= 2 N_i r_e / (beta0 gamma)`` for
+   electrons on protons, with its sign: attractive for opposite charges);
+3. boosts back.
+
+This is the map of xfields' ``BeamBeamBiGaussian3D`` for an uncoupled strong beam
+(``Sigma_13 = Sigma_14 = Sigma_23 = Sigma_24 = 0``), written independently in numpy;
+tests compare the two particle by particle.
+
+Luminosity: while kicking, the element sums the overlap ``N_i rho_i(x_bar, y_bar)`` of
+every weak particle with every slice at its collision point (the soft-Gaussian
+luminosity of xfields), and reports ``luminosity = f_rev * kbunch * w * sum`` [m^-2 s^-1]
+with ``w = npart / n`` the weak particles per macro-particle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..beam import CLIGHT, EPSILON0, QELECT, Beam
+from ..errors import MadcrabError
+from ..fields import gaussian_field_and_size_derivatives
+from .boost import boost, inverse_boost
+from .strong_beam import StrongBeam
+
+
+class BeamBeam:
+    """Weak-strong 6-D beam-beam interaction (a tracker plug-in element).
+
+    Parameters
+    ----------
+    strong_beam : StrongBeam
+        The rigid opposing bunch and its slices.
+    theta_c : float
+        HALF crossing angle [rad] (Table EIC-CDR: 25 mrad full, so 12.5e-3).
+    alpha : float
+        Crossing plane [rad]: 0 horizontal (default), pi/2 vertical.
+    n_slices : int, optional
+        Re-slice the strong beam into this many slices (default: the strong beam's own).
+    revolution_frequency : float, optional
+        [Hz]; with it :meth:`monitor_values` reports the luminosity in m^-2 s^-1.
+        Without it the luminosity column is per crossing [m^-2].
+    weak_population : float, optional
+        Weak particles per bunch; default ``beam.npart`` of the tracked beam.
+    n_bunches : int, optional
+        Colliding bunch pairs; default ``beam.kbunch``.
+    luminosity : bool
+        Accumulate the luminosity (a few per cent of the element's time). With the kicks
+        on it includes the pinch (the weak particles are focused during the crossing:
+        +13% for the EIC bunches without hourglass).
+    kicks : bool
+        If False the particles are not changed: a pure luminosity monitor of the
+        geometry (crossing, crabbing, hourglass).
+
+    Notes
+    -----
+    The element works on the alive particles of ``coords`` in place; ``beam`` gives the
+    weak beam's charge and reference momentum.
+    """
+
+    def __init__(self, strong_beam: StrongBeam, theta_c: float, alpha: float = 0.0,
+                 n_slices: int | None = None, revolution_frequency: float | None = None,
+                 weak_population: float | None = None, n_bunches: int | None = None,
+                 luminosity: bool = True, kicks: bool = True):
+        if not isinstance(strong_beam, StrongBeam):
+            raise MadcrabError("BeamBeam needs a madcrab.beambeam.StrongBeam, "
+                               f"got {type(strong_beam).__name__}")
+        if not (abs(theta_c) < math.pi / 2):
+            raise MadcrabError(f"BeamBeam: the half crossing angle theta_c = {theta_c!r} rad "
+                               "must be below pi/2 in magnitude")
+        if n_slices is not None and int(n_slices) != strong_beam.n_slices:
+            from dataclasses import replace
+            strong_beam = replace(strong_beam, n_slices=int(n_slices))
+        self.strong_beam = strong_beam
+        self.theta_c = float(theta_c)
+        self.alpha = float(alpha)
+        self.revolution_frequency = revolution_frequency
+        self.weak_population = weak_population
+        self.n_bunches = n_bunches
+        self.luminosity = bool(luminosity)
+        self.kicks = bool(kicks)
+        self._last_overlap: float | None = None
+        self._last_weight: float = 0.0
+        self._slices_star()
+
+    @property
+    def n_slices(self) -> int:
+        return self.strong_beam.n_slices
+
+    def _slices_star(self) -> None:
+        """Slice centroids and second moments in the head-on frame (xfields' rules:
+        ``x* = x + tan(phi) z``, ``z* = z / cos(phi)``, ``Sigma_12* = Sigma_12 / cos(phi)``,
+        ``Sigma_22* = Sigma_22 / cos^2(phi)``; the slices have ``px = py = delta = 0``)."""
+        sb = self.strong_beam
+        phi = self.theta_c
+        c = math.cos(phi)
+        z = sb.slice_z
+        x_lab = sb.slice_x_lab(phi)
+        ca, sa = math.cos(self.alpha), math.sin(self.alpha)
+        # A vertical crossing tilts the slice in y; the crab model acts in the crossing plane.
+        crossing = x_lab + math.tan(phi) * z
+        self.slice_x_star = ca * crossing
+        self.slice_y_star = sa * crossing
+        self.slice_z_star = z / c
+        self.slice_n = sb.slice_population
+        sig = sb.sigma_matrix_ip()
+        self.sig11, self.sig33 = sig["Sigma_11"], sig["Sigma_33"]
+        self.sig12, self.sig34 = sig["Sigma_12"] / c, sig["Sigma_34"] / c
+        self.sig22, self.sig44 = sig["Sigma_22"] / c**2, sig["Sigma_44"] / c**2
+
+    def strength(self, beam: Beam) -> float:
+        """``q_s q_w e / (2 pi eps0 p0c)`` [m]: multiply by a slice's population and the
+        reduced field [1/m] of :mod:`madcrab.fields` to get the kick in ``px``."""
+        return (self.strong_beam.charge * beam.charge * QELECT
+                / (2.0 * math.pi * EPSILON0 * beam.p0c_ev))
+
+    def track(self, coords: np.ndarray, beam: Beam, alive: np.ndarray | None = None) -> None:
+        """Apply the interaction to ``coords`` (6, n) in place (alive particles only)."""
+        if coords.ndim != 2 or coords.shape[0] != 6:
+            raise MadcrabError(f"BeamBeam.track needs coordinates of shape (6, n), "
+                               f"got {coords.shape}")
+        n_total = coords.shape[1]
+        if alive is None:
+            part = coords
+        else:
+            idx = np.flatnonzero(alive)
+            part = coords[:, idx]
+        if part.shape[1] == 0:
+            self._last_overlap = 0.0
+            return
+        if not self.kicks:
+            part = part.copy()
+        overlap = self._kick(part, self.strength(beam))
+        if alive is not None and self.kicks:
+            coords[:, idx] = part
+        npart = self.weak_population if self.weak_population is not None else beam.npart
+        self._last_overlap = overlap
+        self._last_weight = (npart / n_total) if npart else 1.0 / n_total
+        self._last_bunches = self.n_bunches if self.n_bunches is not None else beam.kbunch
+
+    def _kick(self, part: np.ndarray, k_unit: float) -> float:
+        """Boost, synchro-beam kicks of all slices, inverse boost; returns
+        ``sum_particles sum_slices N_i rho_i`` [m^-2] (0 without luminosity)."""
+        boost(part, self.theta_c, self.alpha)
+        x, px, y, py, z, delta = part
+        lumi = 0.0
+        for i in range(self.n_slices):
+            n_i = self.slice_n[i]
+            if n_i == 0:
+                continue
+            s = 0.5 * (z - self.slice_z_star[i])
+            sig11 = self.sig11 + s * (2.0 * self.sig12 + self.sig22 * s)
+            sig33 = self.sig33 + s * (2.0 * self.sig34 + self.sig44 * s)
+            ds_sig11 = 2.0 * (self.sig12 + self.sig22 * s)
+            ds_sig33 = 2.0 * (self.sig34 + self.sig44 * s)
+            xb = x + px * s - self.slice_x_star[i]
+            yb = y + py * s - self.slice_y_star[i]
+            if self.luminosity:
+                rho = np.exp(-0.5 * (xb * xb / sig11 + yb * yb / sig33)) / (
+                    2.0 * math.pi * np.sqrt(sig11 * sig33))
+                lumi += n_i * float(rho.sum())
+            if not self.kicks:
+                continue
+            ex, ey, gx, gy = gaussian_field_and_size_derivatives(
+                xb, yb, np.sqrt(sig11), np.sqrt(sig33))
+            k = k_unit * n_i
+            fx = k * ex
+            fy = k * ey
+            dd = 0.5 * k * (gx * ds_sig11 + gy * ds_sig33) + 0.5 * (
+                fx * (px + 0.5 * fx) + fy * (py + 0.5 * fy))
+            delta += dd
+            x -= s * fx
+            px += fx
+            y -= s * fy
+            py += fy
+        inverse_boost(part, self.theta_c, self.alpha)
+        return lumi
+
+    def luminosity_per_crossing(self) -> float:
+        """Luminosity of the last crossing [m^-2] (weak particles per macro-particle times
+        the summed overlap)."""
+        if self._last_overlap is None:
+            raise MadcrabError("BeamBeam: no crossing tracked yet")
+        return self._last_weight * self._last_overlap
+
+    def monitor_values(self) -> dict[str, float]:
+        """``{"luminosity": ...}`` of the last crossing: m^-2 s^-1 with a revolution
+        frequency (times the number of bunches), m^-2 per crossing without."""
+        if not self.luminosity or self._last_overlap is None:
+            return {}
+        lum = self.luminosity_per_crossing()
+        if self.revolution_frequency:
+            lum *= self.revolution_frequency * max(int(self._last_bunches or 1), 1)
+        return {"luminosity": lum}
+
+
+def revolution_frequency(circumference: float, beam: Beam) -> float:
+    """``beta0 c / C`` [Hz]."""
+    if not circumference > 0:
+        raise MadcrabError(f"circumference must be > 0, got {circumference!r} m")
+    return beam.beta * CLIGHT / circumference
