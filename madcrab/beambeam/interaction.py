@@ -99,6 +99,7 @@ class BeamBeam:
         self.luminosity = bool(luminosity)
         self.kicks = bool(kicks)
         self._last_overlap: float | None = None
+        self._sizes_star = (math.nan, math.nan)
         self._last_weight: float = 0.0
         self._slices_star()
 
@@ -162,6 +163,7 @@ class BeamBeam:
         ``sum_particles sum_slices N_i rho_i`` [m^-2] (0 without luminosity)."""
         boost(part, self.theta_c, self.alpha)
         x, px, y, py, z, delta = part
+        self._sizes_star = (float(np.std(x)), float(np.std(y)))
         lumi = 0.0
         for i in range(self.n_slices):
             n_i = self.slice_n[i]
@@ -203,14 +205,19 @@ class BeamBeam:
         return self._last_weight * self._last_overlap
 
     def monitor_values(self) -> dict[str, float]:
-        """``{"luminosity": ...}`` of the last crossing: m^-2 s^-1 with a revolution
-        frequency (times the number of bunches), m^-2 per crossing without."""
-        if not self.luminosity or self._last_overlap is None:
+        """Of the last crossing: ``luminosity`` (m^-2 s^-1 with a revolution frequency,
+        times the number of bunches; m^-2 per crossing without) and the weak beam's RMS
+        sizes in the head-on frame before the kicks, ``sigma_x_star``, ``sigma_y_star``
+        [m] (the betatron sizes: the crab tilt is boosted away)."""
+        if self._last_overlap is None:
             return {}
-        lum = self.luminosity_per_crossing()
-        if self.revolution_frequency:
-            lum *= self.revolution_frequency * max(int(self._last_bunches or 1), 1)
-        return {"luminosity": lum}
+        out = {"sigma_x_star": self._sizes_star[0], "sigma_y_star": self._sizes_star[1]}
+        if self.luminosity:
+            lum = self.luminosity_per_crossing()
+            if self.revolution_frequency:
+                lum *= self.revolution_frequency * max(int(self._last_bunches or 1), 1)
+            out["luminosity"] = lum
+        return out
 
 
 def revolution_frequency(circumference: float, beam: Beam) -> float:
