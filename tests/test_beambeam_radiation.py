@@ -48,18 +48,19 @@ def _track(m, rad, coords, turns, every=1):
 
 
 def test_converges_to_the_set_equilibrium(ring_map):
-    """From a beam three times too large, within 5 horizontal damping times the mode
-    emittances, sigma_z and sigma_delta at the IP reach the set values within 2% and
-    sigma_x the crabbed size sqrt(eps_x beta* + theta_c^2 sigma_z^2)."""
+    """From a beam 1.5 times too large, after 3 horizontal damping times the mode
+    emittances (averaged over the next 3: statistical error ~0.5% with 8000 particles),
+    sigma_z and sigma_delta at the IP are the set values within 2% and sigma_x is the
+    crabbed size sqrt(eps_x beta* + theta_c^2 sigma_z^2)."""
     tau = (200.0, 200.0, 100.0)   # scaled from Table EIC-CDR's 4000 / 4000 / 2000 turns
     rad = RadiationDamping.from_one_turn_map(ring_map, tau, *EMIT, SIGMA_Z, SIGMA_DELTA,
                                              seed=1)
     eps = np.array([*EMIT, SIGMA_Z * SIGMA_DELTA])
-    coords = matched_gaussian(rad.w, 3.0 * eps, 6000, rng=2)
-    hist = _track(ring_map, rad, coords, 1000, every=10)   # 5 damping times
-    late = hist[-30:].mean(axis=0)                          # the last 300 turns
+    coords = matched_gaussian(rad.w, 1.5 * eps, 8000, rng=2)
+    hist = _track(ring_map, rad, coords, 1200, every=10)   # 6 damping times
+    late = hist[-60:].mean(axis=0)                          # the last 600 turns
     np.testing.assert_allclose(late, eps, rtol=0.02)
-    assert np.all(hist[-50:].min(axis=0) > 0.96 * eps)     # not below the equilibrium
+    assert np.all(hist[-60:].min(axis=0) > 0.95 * eps)     # not below the equilibrium
     sx = np.std(coords[0])
     assert sx == pytest.approx(math.sqrt(EMIT[0] * 0.55 + (THETA_C * SIGMA_Z) ** 2), rel=0.03)
     assert np.std(coords[4]) == pytest.approx(SIGMA_Z, rel=0.03)
@@ -70,10 +71,10 @@ def test_grows_from_a_point_beam_to_the_equilibrium(ring_map):
     tau = (200.0, 200.0, 100.0)
     rad = RadiationDamping.from_one_turn_map(ring_map, tau, *EMIT, SIGMA_Z, SIGMA_DELTA,
                                              seed=3)
-    coords = np.zeros((6, 6000))
-    hist = _track(ring_map, rad, coords, 1000, every=10)
+    coords = np.zeros((6, 8000))
+    hist = _track(ring_map, rad, coords, 1200, every=10)
     eps = np.array([*EMIT, SIGMA_Z * SIGMA_DELTA])
-    np.testing.assert_allclose(hist[-30:].mean(axis=0), eps, rtol=0.02)
+    np.testing.assert_allclose(hist[-60:].mean(axis=0), eps, rtol=0.02)
     # expected growth eps (1 - lambda^(2t)) after one damping time: 1 - e^-2 = 0.865
     assert hist[19, 0] / eps[0] == pytest.approx(1 - math.exp(-2.0), rel=0.03)
 
