@@ -231,3 +231,47 @@ def luminosity_head_on(setup: WeakStrongSetup) -> float:
     f = revolution_frequency(setup.lattice.length, setup.beam) * setup.beam.kbunch
     return head_on_luminosity(setup.beam.npart, sb.population, f, sx, sy, sb.sigma_x,
                               sb.sigma_y)
+
+
+def run(case: dict, particles: int, turns: int, seed: int | None = None,
+        out: str | Path | None = None, checkpoint_every: int | None = None,
+        resume: bool = False, progress=None):
+    """Run a case: matched electrons at the IP, ``turns`` turns with beam-beam and
+    radiation; returns ``(monitor DataFrame, summary dict)``.
+
+    ``mode = "linear"`` tracks with the 6-D one-turn map (no checkpoints; ``out`` gets
+    ``monitor.parquet``); ``"element"``/``"segments"`` use :class:`madcrab.tracking.Tracker`
+    (streaming to ``out/monitor.parquet``, checkpoints, resume)."""
+    import pandas as pd
+
+    from .radiation import matched_gaussian
+
+    if particles < 1 or turns < 1:
+        raise MadcrabError(f"need particles >= 1 and turns >= 1, got {particles}, {turns}")
+    setup = build(case, seed=seed)
+    coords = matched_gaussian(setup.w, setup.emittances, particles, rng=seed)
+    outdir = Path(out) if out is not None else None
+    if outdir is not None:
+        outdir.mkdir(parents=True, exist_ok=True)
+    if setup.mode == "linear":
+        if resume or checkpoint_every:
+            raise MadcrabError("checkpoints and resume need a tracker mode "
+                               "(mode 'element' or 'segments')")
+        monitor = pd.DataFrame(linear_track(setup, coords, turns, progress))
+        if outdir is not None:
+            monitor.to_parquet(outdir / "monitor.parquet", index=False)
+    else:
+        try:
+            from ..tracking import Particles, Tracker
+        except ImportError:
+            raise MadcrabError(f"tracking mode {setup.mode!r} needs madcrab.tracking, "
+                               "which this installation lacks; use mode 'linear'") from None
+        hooks = [h for h in (setup.beambeam, setup.radiation) if h is not None]
+        tracker = Tracker(setup.lattice, mode=setup.mode, elements_at={setup.ip: hooks},
+                          monitor_at=setup.ip, seed=seed)
+        part = Particles.from_coords(setup.beam, coords)
+        monitor = tracker.track(part, turns, out=outdir, checkpoint_every=checkpoint_every,
+                                resume=resume, progress=progress)
+    summary = summarize(monitor, case, setup, particles, turns, seed)
+    summary["luminosity_head_on_geometric"] = luminosity_head_on(setup)
+    return monitor, summary

@@ -33,29 +33,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import pandas as pd
+    from ..beambeam.case import apply_settings, read_case
+    from ..beambeam.case import run as run_case
 
-    from ..beambeam.case import (
-        apply_settings,
-        build,
-        linear_track,
-        luminosity_head_on,
-        read_case,
-        summarize,
-    )
-    from ..beambeam.radiation import matched_gaussian
-    from ..errors import MadcrabError
-
-    if args.particles < 1 or args.turns < 1:
-        raise MadcrabError(f"need --particles >= 1 and --turns >= 1, got {args.particles}, "
-                           f"{args.turns}")
     case = apply_settings(read_case(args.case), args.settings)
     if args.mode:
         case.setdefault("tracking", {})["mode"] = args.mode
-    setup = build(case, seed=args.seed)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    coords = matched_gaussian(setup.w, setup.emittances, args.particles, rng=args.seed)
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
@@ -68,30 +52,12 @@ def run(args: argparse.Namespace) -> int:
                 bar.set_postfix(alive=alive)
 
     try:
-        if setup.mode == "linear":
-            if args.resume or args.checkpoint_every:
-                raise MadcrabError("checkpoints and --resume need a tracker mode "
-                                   "(--mode element or segments)")
-            monitor = pd.DataFrame(linear_track(setup, coords, args.turns, progress))
-            monitor.to_parquet(out / "monitor.parquet", index=False)
-        else:
-            try:
-                from ..tracking import Particles, Tracker
-            except ImportError:
-                raise MadcrabError(f"tracking mode {setup.mode!r} needs madcrab.tracking, "
-                                   "which this installation lacks; use --mode linear") from None
-            hooks = [h for h in (setup.beambeam, setup.radiation) if h is not None]
-            tracker = Tracker(setup.lattice, mode=setup.mode, elements_at={setup.ip: hooks},
-                              monitor_at=setup.ip, seed=args.seed)
-            particles = Particles.from_coords(setup.beam, coords)
-            monitor = tracker.track(particles, args.turns, out=out,
-                                    checkpoint_every=args.checkpoint_every,
+        monitor, summary = run_case(case, args.particles, args.turns, seed=args.seed,
+                                    out=out, checkpoint_every=args.checkpoint_every,
                                     resume=args.resume, progress=progress)
     finally:
         if bar is not None:
             bar.close()
-    summary = summarize(monitor, case, setup, args.particles, args.turns, args.seed)
-    summary["luminosity_head_on_geometric"] = luminosity_head_on(setup)
     with open(out / "summary.json", "w") as f:
         json.dump(summary, f, indent=2, default=float)
     print(f"sigma_x_eq = {summary['sigma_x_eq']:.6g} m, sigma_y_eq = "
