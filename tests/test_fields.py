@@ -180,9 +180,11 @@ def test_size_derivatives_vs_integral(x, y, ratio):
     ex, ey, gx, gy = gaussian_field_and_size_derivatives(x, y, sx, sy)
     np.testing.assert_array_equal([ex, ey], gaussian_field(x, y, sx, sy))
     # Far out G ~ sigma^2 / r^4 is a difference of O(1 / (sx^2 - sy^2)) terms: compare
-    # relative to the larger of |G| and 1e-3 of its value at the centre.
+    # relative to the larger of |G| and 1e-3 of its value at the centre. Just above the
+    # round switch the flat formula amplifies the field's rounding by
+    # (sx^2 + sy^2) / |sx^2 - sy^2| <= 1000: 1e-8 (measured up to 2e-9 there).
     scale = max(np.abs(ref).max(), 1e-3 * 0.5 / (sx * (sx + sy)))
-    assert np.abs(np.array([gx, gy]) - ref).max() / scale < 1e-9
+    assert np.abs(np.array([gx, gy]) - ref).max() / scale < 1e-8
 
 
 @pytest.mark.parametrize("sx, sy", [(2.0, 0.7), (0.7, 2.0), (1.0, 1.0004)])
