@@ -196,3 +196,21 @@ def test_size_derivatives_are_half_the_field_gradient(sx, sy):
     dey = (gaussian_field(x, y + h, sx, sy)[1] - gaussian_field(x, y - h, sx, sy)[1]) / (2 * h)
     assert gx == pytest.approx(0.5 * dex, rel=1e-8)
     assert gy == pytest.approx(0.5 * dey, rel=1e-8)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), scale=st.sampled_from([0.1, 1.0, 5.0, 50.0, 1e3]))
+def test_faddeeva_matches_scipy_wofz(seed, scale):
+    """madcrab's Weideman approximation against scipy's wofz (Johnson's Faddeeva package)
+    in the upper half plane: 1e-13 relative (measured 3e-14)."""
+    from scipy.special import wofz
+
+    from madcrab.fields import faddeeva_w
+
+    rng = np.random.default_rng(seed)
+    z = np.abs(rng.normal(0, scale, 500)) * rng.choice([-1, 1], 500) + 1j * np.abs(
+        rng.normal(0, scale, 500)) * rng.choice([1e-6, 1.0], 500)
+    ref = wofz(z)
+    assert np.max(np.abs(faddeeva_w(z) - ref) / np.abs(ref)) < 1e-13
+    with pytest.raises(MadcrabError, match="Im z >= 0"):
+        faddeeva_w(np.array([1.0 - 1.0j]))

@@ -176,14 +176,17 @@ class BeamBeam:
             ds_sig33 = 2.0 * (self.sig34 + self.sig44 * s)
             xb = x + px * s - self.slice_x_star[i]
             yb = y + py * s - self.slice_y_star[i]
-            if self.luminosity:
-                rho = np.exp(-0.5 * (xb * xb / sig11 + yb * yb / sig33)) / (
-                    2.0 * math.pi * np.sqrt(sig11 * sig33))
-                lumi += n_i * float(rho.sum())
+            sx = np.sqrt(sig11)
+            sy = np.sqrt(sig33)
             if not self.kicks:
+                lumi += n_i * float(np.sum(np.exp(-0.5 * (xb * xb / sig11 + yb * yb / sig33))
+                                           / (2.0 * math.pi * sx * sy)))
                 continue
-            ex, ey, gx, gy = gaussian_field_and_size_derivatives(
-                xb, yb, np.sqrt(sig11), np.sqrt(sig33))
+            res = gaussian_field_and_size_derivatives(xb, yb, sx, sy,
+                                                      with_density=self.luminosity)
+            ex, ey, gx, gy = res[:4]
+            if self.luminosity:
+                lumi += n_i * float(res[4].sum())
             k = k_unit * n_i
             fx = k * ex
             fy = k * ey
