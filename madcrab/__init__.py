@@ -43,6 +43,9 @@ _LAZY = {
     "check_ir": "madcrab.check",
     "IRReport": "madcrab.check",
     "IRCheckError": "madcrab.check",
+    "StrongBeam": "madcrab.beambeam",
+    "BeamBeam": "madcrab.beambeam",
+    "RadiationDamping": "madcrab.beambeam",
 }
 #: subpackages reached as attributes (``madcrab.scan(...)`` is callable: see madcrab.scan)
 _SUBPACKAGES = {"scan"}
