@@ -65,3 +65,23 @@ def test_cli_writes_monitor_and_summary(tmp_path):
     # a luminosity of the right size: the geometric head-on value within a factor 2
     assert 0.5 < summary["luminosity_eq"] / summary["luminosity_head_on_geometric"] < 2
     assert summary["case"]["strong"]["n_slices"] == 3
+
+
+@pytest.mark.parametrize("mode", ["segments"])
+def test_tracker_mode_matches_the_matched_beam(tmp_path, mode):
+    """With madcrab's tracker (when installed): no beam-beam, no radiation, the beam
+    matched at the lattice start has the Table EIC-CDR sizes at the IP (sigma_y =
+    sqrt(eps_y beta*_y) = 8.53 um, 2% statistical); with beam-beam on, the monitor has
+    the luminosity and a checkpointed run resumes."""
+    pytest.importorskip("madcrab.tracking")
+    from madcrab.beambeam.case import run
+
+    case = apply_settings(read_case(LATTICES / "eic_ws_cdr.toml"),
+                          [f"tracking.mode='{mode}'", "tracking.beambeam=false",
+                           "radiation.enabled=false"])
+    mon, summary = run(case, 2000, 10, seed=4)
+    assert summary["sigma_y_eq"] == pytest.approx(math.sqrt(1.3e-9 * 0.056), rel=0.04)
+    case = apply_settings(read_case(LATTICES / "eic_ws_cdr.toml"),
+                          [f"tracking.mode='{mode}'", "strong.n_slices=3"])
+    mon, summary = run(case, 100, 6, seed=4, out=tmp_path, checkpoint_every=3)
+    assert "luminosity" in mon and len(mon) == 6

@@ -244,12 +244,17 @@ def run(case: dict, particles: int, turns: int, seed: int | None = None,
     (streaming to ``out/monitor.parquet``, checkpoints, resume)."""
     import pandas as pd
 
-    from .radiation import matched_gaussian
+    from ..optics.maps import one_turn_map
+    from .radiation import matched_gaussian, normal_mode_matrix
 
     if particles < 1 or turns < 1:
         raise MadcrabError(f"need particles >= 1 and turns >= 1, got {particles}, {turns}")
     setup = build(case, seed=seed)
-    coords = matched_gaussian(setup.w, setup.emittances, particles, rng=seed)
+    # the linear mode starts at the IP; madcrab's tracker starts each turn at the
+    # lattice's first element, so its beam is matched there
+    w0 = setup.w if setup.mode == "linear" else normal_mode_matrix(
+        one_turn_map(setup.lattice))
+    coords = matched_gaussian(w0, setup.emittances, particles, rng=seed)
     outdir = Path(out) if out is not None else None
     if outdir is not None:
         outdir.mkdir(parents=True, exist_ok=True)
