@@ -333,3 +333,22 @@ def test_kicks_agree_with_xfields(tmp_path, monkeypatch):
         err = np.abs(d_mine[i] - d_ref[i]) - 1e-9 * np.abs(d_ref[i])
         assert np.all(err <= 1e-15), (name, float(err.max()))
     assert np.abs(d_ref[1]).max() > 1e-5   # the kicks are real
+
+
+def test_blocks_do_not_change_the_result(monkeypatch):
+    """The element works on blocks of particles (cache); any block size gives the same
+    coordinates bit for bit and the same luminosity and head-on-frame sizes."""
+    import madcrab.beambeam.interaction as inter
+
+    beam = electrons()
+    c0 = _weak_bunch(1000, (0.55, 0.056), (20e-9, 1.3e-9), 0.02, 5.5e-4, crabbed=True)
+    out = []
+    for chunk in (inter._CHUNK, 7):
+        monkeypatch.setattr(inter, "_CHUNK", chunk)
+        bb = BeamBeam(eic_protons(), theta_c=THETA_C, revolution_frequency=1.0)
+        c = c0.copy()
+        bb.track(c, beam)
+        out.append((c, bb.monitor_values()))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    for key in ("luminosity", "sigma_x_star", "sigma_y_star"):
+        assert out[0][1][key] == pytest.approx(out[1][1][key], rel=1e-12)

@@ -42,6 +42,10 @@ from ..fields import gaussian_field_and_size_derivatives
 from .boost import boost, inverse_boost
 from .strong_beam import StrongBeam
 
+#: Particles per block (bounds the temporaries of the slice loop; measured: no speed
+#: difference between 4096 and one block of 1e5 particles).
+_CHUNK = 16384
+
 
 class BeamBeam:
     """Weak-strong 6-D beam-beam interaction (a tracker plug-in element).
@@ -150,7 +154,15 @@ class BeamBeam:
             return
         if not self.kicks:
             part = part.copy()
-        overlap = self._kick(part, self.strength(beam))
+        k_unit = self.strength(beam)
+        overlap = 0.0
+        self._moments = np.zeros(5)
+        n = part.shape[1]
+        for a in range(0, n, _CHUNK):
+            overlap += self._kick(part[:, a:a + _CHUNK], k_unit)
+        m = self._moments
+        self._sizes_star = tuple(float(np.sqrt(max(m[j + 1] / m[0] - (m[j] / m[0]) ** 2, 0.0)))
+                                 for j in (1, 3))
         if alive is not None and self.kicks:
             coords[:, idx] = part
         npart = self.weak_population if self.weak_population is not None else beam.npart
@@ -163,7 +175,7 @@ class BeamBeam:
         ``sum_particles sum_slices N_i rho_i`` [m^-2] (0 without luminosity)."""
         boost(part, self.theta_c, self.alpha)
         x, px, y, py, z, delta = part
-        self._sizes_star = (float(np.std(x)), float(np.std(y)))
+        self._moments += np.array([x.size, x.sum(), (x * x).sum(), y.sum(), (y * y).sum()])
         lumi = 0.0
         for i in range(self.n_slices):
             n_i = self.slice_n[i]
