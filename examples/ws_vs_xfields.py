@@ -1,0 +1,94 @@
+"""Equilibrium sizes of the ideal EIC case with madcrab's BeamBeam and with xfields'
+BeamBeamBiGaussian3D as the beam-beam element, everything else identical (the 6-D
+one-turn map at the IP, madcrab's RadiationDamping with the same seed, the same initial
+particles). The two equilibria should agree within their statistical errors (the
+standard error of the mean over the last 1000 turns, from the spread of 10 blocks).
+
+Environment: ``MADCRAB_WS_PARTICLES`` (default 2000), ``MADCRAB_WS_TURNS`` (default
+20000), ``MADCRAB_WS_CASE`` (default eic_ws_cdr.toml). xfields compiles its kernel in a
+temporary directory first (minutes on a loaded machine).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from weakstrong import xfields_element  # noqa: E402
+
+from madcrab.beam import EMASS  # noqa: E402
+from madcrab.beambeam import boost, matched_gaussian  # noqa: E402
+from madcrab.beambeam.case import build, read_case  # noqa: E402
+from madcrab.beambeam.radiation import RadiationDamping  # noqa: E402
+
+N = int(os.environ.get("MADCRAB_WS_PARTICLES", 2000))
+T = int(os.environ.get("MADCRAB_WS_TURNS", 20000))
+CASE = os.environ.get("MADCRAB_WS_CASE", "eic_ws_cdr.toml")
+
+
+def sizes_star(c, theta):
+    b = c.copy()
+    boost(b, theta)
+    return b[0].std(), b[2].std()
+
+
+def track(setup, kick, seed=1):
+    rad = RadiationDamping(setup.w, setup.radiation.damping_turns, setup.emittances, seed=seed)
+    c = matched_gaussian(setup.w, setup.emittances, N, rng=seed)
+    hist = np.empty((T, 2))
+    for t in range(T):
+        c[:] = setup.one_turn_map @ c
+        kick(c)
+        rad.track(c)
+        hist[t] = sizes_star(c, setup.theta_c)
+    return hist
+
+
+def equilibrium(hist):
+    last = hist[-1000:]
+    blocks = last.reshape(10, -1, 2).mean(axis=1)
+    return last.mean(axis=0), blocks.std(axis=0, ddof=1) / np.sqrt(10)
+
+
+def main() -> None:
+    import xobjects as xo
+    import xpart as xp
+
+    xo.settings.allow_kernel_compilation = True
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        setup = build(read_case(ROOT / "lattices" / CASE), seed=1)
+    here = os.getcwd()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.chdir(tmp)
+        try:
+            el = xfields_element(setup)
+
+            def xf_kick(c):
+                p = xp.Particles(mass0=EMASS * 1e9, q0=setup.beam.charge,
+                                 p0c=setup.beam.p0c_ev, x=c[0], px=c[1], y=c[2], py=c[3],
+                                 zeta=c[4], delta=c[5])
+                el.track(p)
+                c[:] = np.array([p.x, p.px, p.y, p.py, p.zeta, p.delta])
+
+            hx = track(setup, xf_kick)
+        finally:
+            os.chdir(here)
+    hm = track(setup, lambda c: setup.beambeam.track(c, setup.beam))
+    for name, h in (("madcrab", hm), ("xfields", hx)):
+        mean, err = equilibrium(h)
+        print(f"{name}: sigma_x* = {mean[0] * 1e6:.3f} +- {err[0] * 1e6:.3f} um, "
+              f"sigma_y* = {mean[1] * 1e6:.4f} +- {err[1] * 1e6:.4f} um")
+
+
+if __name__ == "__main__":
+    main()
