@@ -160,6 +160,13 @@ def test_strong_beam_slices_and_crab_models():
     np.testing.assert_allclose(lab + math.tan(THETA_C) * z, sb.x_star(z, THETA_C), atol=1e-18)
 
 
+def test_reslicing_keeps_the_beam():
+    sb = eic_protons(n_slices=11)
+    bb = BeamBeam(sb, theta_c=THETA_C, n_slices=5)
+    assert bb.n_slices == 5 and sb.n_slices == 11
+    assert (bb.strong_beam.sigma_x, bb.strong_beam.emit_y) == (sb.sigma_x, sb.emit_y)
+
+
 def test_bad_input_is_reported():
     with pytest.raises(MadcrabError, match="exactly one of emit_x"):
         StrongBeam(population=1e11, sigma_z=0.06, beta_x=0.8, beta_y=0.07, emit_y=1e-9)

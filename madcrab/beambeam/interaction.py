@@ -93,7 +93,8 @@ class BeamBeam:
                                "must be below pi/2 in magnitude")
         if n_slices is not None and int(n_slices) != strong_beam.n_slices:
             from dataclasses import replace
-            strong_beam = replace(strong_beam, n_slices=int(n_slices))
+            strong_beam = replace(strong_beam, n_slices=int(n_slices), sigma_x=None,
+                                  sigma_y=None)  # the emittances carry the sizes
         self.strong_beam = strong_beam
         self.theta_c = float(theta_c)
         self.alpha = float(alpha)
