@@ -359,3 +359,20 @@ def test_blocks_do_not_change_the_result(monkeypatch):
     np.testing.assert_array_equal(out[0][0], out[1][0])
     for key in ("luminosity", "sigma_x_star", "sigma_y_star"):
         assert out[0][1][key] == pytest.approx(out[1][1][key], rel=1e-12)
+
+
+def test_lost_particles_lower_the_luminosity():
+    """A tracker passes only the alive particles: with half of them gone the luminosity
+    (kicks off, same particles) halves."""
+    beam = electrons()
+    c = _weak_bunch(2000, (0.55, 0.056), (20e-9, 1.3e-9), 0.02, 5.5e-4, crabbed=True)
+    bb = BeamBeam(eic_protons(), theta_c=THETA_C, revolution_frequency=1.0, kicks=False)
+    bb.track(c, beam)
+    full = bb.monitor_values()["luminosity"]
+    half = c[:, ::2].copy()
+    bb.track(half, beam)
+    ref = BeamBeam(eic_protons(), theta_c=THETA_C, revolution_frequency=1.0, kicks=False)
+    ref.track(half, beam)   # the same 1000 particles as a whole bunch
+    assert bb.monitor_values()["luminosity"] == pytest.approx(
+        0.5 * ref.monitor_values()["luminosity"], rel=1e-12)
+    assert bb.monitor_values()["luminosity"] == pytest.approx(0.5 * full, rel=0.1)

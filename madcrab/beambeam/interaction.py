@@ -64,7 +64,9 @@ class BeamBeam:
         [Hz]; with it :meth:`monitor_values` reports the luminosity in m^-2 s^-1.
         Without it the luminosity column is per crossing [m^-2].
     weak_population : float, optional
-        Weak particles per bunch; default ``beam.npart`` of the tracked beam.
+        Weak particles per bunch; default ``beam.npart`` of the tracked beam. Each
+        macro-particle stands for ``weak_population / n`` of them, ``n`` the largest
+        number of particles the element has been given (lost ones count as lost).
     n_bunches : int, optional
         Colliding bunch pairs; default ``beam.kbunch``.
     luminosity : bool
@@ -105,6 +107,7 @@ class BeamBeam:
         self.kicks = bool(kicks)
         self._last_overlap: float | None = None
         self._sizes_star = (math.nan, math.nan)
+        self._n_macro = 0
         self._last_weight: float = 0.0
         self._slices_star()
 
@@ -144,7 +147,10 @@ class BeamBeam:
         if coords.ndim != 2 or coords.shape[0] != 6:
             raise MadcrabError(f"BeamBeam.track needs coordinates of shape (6, n), "
                                f"got {coords.shape}")
-        n_total = coords.shape[1]
+        # macro-particles of the bunch: the most this element has seen (a tracker passes
+        # only the alive particles), so that lost particles lower the luminosity
+        self._n_macro = max(self._n_macro, coords.shape[1])
+        n_total = self._n_macro
         if alive is None:
             part = coords
         else:
