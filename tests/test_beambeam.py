@@ -6,8 +6,8 @@
   the beam parameters (Table EIC-CDR: xi = 0.09 / 0.10), through a one-turn map of a
   real lattice file (madcrab.optics.maps.one_turn_map);
 - luminosity: crabbed crossing = head-on (hourglass integral), uncrabbed = Piwinski;
-- peer check with xfields' BeamBeamBiGaussian3D, particle by particle (slow: xfields
-  compiles its kernel here).
+- peer check with xfields' BeamBeamBiGaussian3D, particle by particle (xfields compiles
+  its kernel here, minutes: run with ``MADCRAB_XFIELDS_PEER=1 pytest -m slow``).
 """
 
 from __future__ import annotations
@@ -297,6 +297,9 @@ def test_uncrabbed_crossing_loses_the_piwinski_factor():
 
 # ----------------------------------------------------------------------------- xfields peer
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("MADCRAB_XFIELDS_PEER"),
+                    reason="xfields compiles its kernel here (3-10 min on 2 shared cores, "
+                    "over the slow-test budget): set MADCRAB_XFIELDS_PEER=1")
 def test_kicks_agree_with_xfields(tmp_path, monkeypatch):
     """Same weak particles, same strong slices (passed to xfields in the accelerator
     frame, boosted by xfields itself) and the same half angle: after one crossing every
