@@ -127,16 +127,24 @@ WEAKSTRONG_PARAMS = frozenset({"case", "particles", "turns", "seed", "n_slices"}
 
 
 def run_weakstrong(files, sequence, variables, params, seed) -> dict:
-    """One weak-strong run of a case file (``case``); its summary's equilibrium sizes and
-    luminosity."""
-    from ..beambeam import run_case
+    """One weak-strong run of a case file (``case``, see :mod:`madcrab.beambeam.case`)
+    with the point's lattice variables set; its summary's equilibrium sizes [m] and
+    luminosity [m^-2 s^-1]."""
+    from ..beambeam.case import read_case
+    from ..beambeam.case import run as run_case
 
     p = dict(params)
-    case = p.pop("case", None)
-    if case is None:
+    path = p.pop("case", None)
+    if path is None:
         raise MadcrabError("a weakstrong scan needs a 'case' (a case TOML file)")
     p.pop("seed", None)
-    summary = run_case(case, seed=seed, set_vars=dict(variables), **p)
+    case = read_case(path)
+    case["lattice"].setdefault("vars", {}).update(
+        {k.lower(): float(v) for k, v in variables.items()})
+    if "n_slices" in p:
+        case["strong"]["n_slices"] = int(p.pop("n_slices"))
+    _, summary = run_case(case, particles=int(p.pop("particles", 1000)),
+                          turns=int(p.pop("turns", 1000)), seed=seed)
     return {k: v for k, v in summary.items() if isinstance(v, (int, float, str, bool))}
 
 
