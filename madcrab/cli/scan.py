@@ -29,12 +29,12 @@ def run(args: argparse.Namespace) -> int:
     from ..scan.engine import scan
     from ._common import print_table
 
-    spec, grid, default_out = load_scan_file(args.file)
-    frame = scan(spec, grid, run=spec.run, client=args.scheduler,
+    spec, points, default_out = load_scan_file(args.file)
+    frame = scan(spec, points, run=spec.run, client=args.scheduler,
                  out=args.out or default_out, n_workers=args.workers,
                  progress=None if not args.quiet else False)
     if not args.quiet:
-        inputs = [c for c in frame.columns if c in {k for p in [grid] for k in p}]
+        inputs = [c for c in frame.columns if c in {k for p in points for k in p}]
         outputs = [c for c in ("passed", "n_failed", "sigma_x_eq", "sigma_y_eq",
                                "luminosity_eq", "alive") if c in frame.columns]
         print_table(frame, ["index", "status", *inputs, *outputs])

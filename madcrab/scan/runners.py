@@ -128,8 +128,8 @@ WEAKSTRONG_PARAMS = frozenset({"case", "particles", "turns", "seed", "n_slices"}
 
 def run_weakstrong(files, sequence, variables, params, seed) -> dict:
     """One weak-strong run of a case file (``case``, see :mod:`madcrab.beambeam.case`)
-    with the point's lattice variables set; its summary's equilibrium sizes [m] and
-    luminosity [m^-2 s^-1]."""
+    with the point's lattice variables set (and ``table.key`` inputs as case-file
+    settings); its summary's equilibrium sizes [m] and luminosity [m^-2 s^-1]."""
     from ..beambeam.case import read_case
     from ..beambeam.case import run as run_case
 
@@ -139,8 +139,12 @@ def run_weakstrong(files, sequence, variables, params, seed) -> dict:
         raise MadcrabError("a weakstrong scan needs a 'case' (a case TOML file)")
     p.pop("seed", None)
     case = read_case(path)
-    case["lattice"].setdefault("vars", {}).update(
-        {k.lower(): float(v) for k, v in variables.items()})
+    for key, value in variables.items():
+        table, dot, sub = key.partition(".")
+        if dot:  # a case-file setting, e.g. lattice.file = "crab_ir_phase.seq"
+            case.setdefault(table, {})[sub] = value
+        else:  # a MAD-X variable of the case's lattice
+            case["lattice"].setdefault("vars", {})[key.lower()] = float(value)
     if "n_slices" in p:
         case["strong"]["n_slices"] = int(p.pop("n_slices"))
     _, summary = run_case(case, particles=int(p.pop("particles", 1000)),
