@@ -6,7 +6,7 @@
     files = ["crab_ir_dispersion.seq"]  # CALLed in order; relative to this file
     sequence = "ring"                   # optional
     seed = 0                            # optional: the scan's seed
-    out = "scan_dd"                     # optional: dataset directory, relative to this file
+    out = "scan_dd"                     # optional: dataset directory (relative: to the cwd)
 
     [params]                            # fixed run parameters and lattice variables
     theta_c = 0.0125
@@ -79,7 +79,7 @@ def load_scan_file(path: str | Path) -> tuple[ScanSpec, list[dict], Path | None]
                     run=str(doc.get("run", "check")), sequence=doc.get("sequence"),
                     params=params, seed=int(doc.get("seed", 0)))
     out = doc.get("out")
-    return spec, points, (folder / out) if out else None
+    return spec, points, Path(out) if out else None
 
 
 def run_scan_file(path: str | Path, client=None, out: str | Path | None = None,
