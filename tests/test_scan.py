@@ -149,7 +149,8 @@ def test_rerun_after_an_interrupted_scan_computes_only_the_missing_points(tmp_pa
     scan_file = tmp_path / "scan.toml"
     values = ", ".join(repr(float(v)) for v in np.linspace(0.0, 0.01, 24))
     scan_file.write_text(
-        f'run = "check"\nfiles = ["{PHASE.as_posix()}"]\nout = "res"\n'
+        f'run = "check"\nfiles = ["{PHASE.as_posix()}"]\n'
+        f'out = "{(tmp_path / "res").as_posix()}"\n'
         f"[params]\ntheta_c = 0.0125\n[grid]\ndpsi_b = [{values}]\n")
     proc = subprocess.Popen([sys.executable, "-m", "madcrab", "scan", str(scan_file),
                              "--scheduler", "serial"], stdout=subprocess.DEVNULL,
