@@ -37,12 +37,13 @@ _LAZY = {
     "write_tfs": "madcrab.optics.tfs",
     "one_turn_map": "madcrab.optics.maps",
     "transfer_maps": "madcrab.optics.maps",
-    "dispersion": "madcrab.optics.dispersion",
+    "dispersion": "madcrab.optics.lattice_dispersion",
+    "RingMaps": "madcrab.optics.ring_maps",
     "decoupling_matrix": "madcrab.optics.dispersion",
     "decoupled_map": "madcrab.optics.dispersion",
-    "check_ir": "madcrab.check",
-    "IRReport": "madcrab.check",
-    "IRCheckError": "madcrab.check",
+    "check_ir": "madcrab.ir.check",
+    "IRReport": "madcrab.ir.report",
+    "IRCheckError": "madcrab.errors",
 }
 
 

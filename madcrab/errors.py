@@ -98,3 +98,9 @@ class MadxWarning(UserWarning):
 
 class MadcrabWarning(UserWarning):
     """A warning about physics or numerics (non-symplectic matrix, 4-D twiss with crabs, ...)."""
+
+
+class IRCheckError(MadcrabError):
+    """The lattice is not a local crab-crossing IR madcrab can check: no IP, more than
+    one candidate IP, no crab cavity on one side, crab cavities off. The message says
+    what was looked for and what to pass instead."""

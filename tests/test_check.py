@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import madcrab
-from madcrab.check import IRCheckError, check_ir
+from madcrab import IRCheckError, check_ir
 from madcrab.cli import main
 
 LATTICES = Path(__file__).resolve().parent.parent / "lattices"
@@ -287,9 +287,11 @@ def test_error_no_ip():
 
 
 def test_error_two_ips_lists_them():
+    # ip2 at the ring's start: the crab cavities of ip lie between ip and ip2 (a second IP
+    # between the IP and a crab cavity would end that side's group there)
     text = _ideal_text().replace("ip:  marker;", "ip:  marker; ip2: marker;").replace(
-        "  qa,  at", "  ip2, at := l_arc + 2.5*lambda_ir;\n  qa,  at")
-    with pytest.raises(IRCheckError, match="2 candidate IPs.*ip .*ip2"):
+        "  arc, at = 0;", "  ip2, at = 0;\n  arc, at = 0;")
+    with pytest.raises(IRCheckError, match="2 candidate IPs.*ip2 .*ip "):
         check_ir(madcrab.loads(text))
     assert check_ir(madcrab.loads(text), ip="ip", theta_c=THETA_C).passed
 
@@ -561,7 +563,7 @@ def test_eic_like_ring_vs_madx():
     lat = load(EIC)
     r = check_ir(lat)
     print(r)
-    ccb, cca, ip = r.crab_before.value, r.crab_after.value, r.ip.value
+    (ccb,), (cca,), ip = r.crab_before.value, r.crab_after.value, r.ip.value
     m = cpymad.Madx(stdout=False)
     m.call(str(EIC))
     seq = lat.name

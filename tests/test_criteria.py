@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from madcrab import UnstableLatticeError
-from madcrab import criteria as c
+from madcrab.ir import criteria as c
 
 TWO_PI = 2 * math.pi
 # Table initialSize / tab:EIC-CDR (electron)

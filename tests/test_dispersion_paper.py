@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import madcrab
-from madcrab.optics import crab_formulas as cf
+from madcrab.ir import formulas as cf
 from madcrab.optics.dispersion import closed_orbit_dispersion, propagate_dispersion
 from madcrab.optics.maps import transfer_maps
 

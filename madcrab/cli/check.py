@@ -45,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from .. import load
-    from ..check import check_ir
+    from ..ir.check import check_ir
 
     # either crab cavity may be named alone: the other is then the nearest on its side
     reports = []

@@ -148,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
 
     from .. import load
     from ..errors import MadcrabError
-    from ..optics.dispersion import dispersion
+    from ..optics.lattice_dispersion import dispersion
 
     files = args.files if len(args.files) > 1 else args.files[0]
     lattice = load(files, sequence=args.sequence)

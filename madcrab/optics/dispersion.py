@@ -30,7 +30,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from ..errors import MadcrabError, UnstableLatticeError
 from ..symplectic import J4, adjugate2, symplectic_inverse
@@ -41,7 +40,6 @@ __all__ = [
     "crab_dispersion_matrix",
     "decoupled_map",
     "decoupling_matrix",
-    "dispersion",
     "edwards_teng_closed_orbit_dispersion",
     "eigen_closed_orbit_dispersion",
     "is_cavity_like",
@@ -54,7 +52,7 @@ __all__ = [
     "propagate_through_dispersing_section",
 ]
 
-#: Columns of :func:`dispersion` after ``name keyword s``.
+#: Columns of :func:`madcrab.optics.lattice_dispersion.dispersion` after ``name keyword s``.
 DISPERSION_COLUMNS = ("zeta_x", "zeta_px", "zeta_y", "zeta_py",
                       "eta_x", "eta_px", "eta_y", "eta_py",
                       "r55_bar", "r56_bar", "r65_bar", "r66_bar")
@@ -611,108 +609,3 @@ def closed_orbit_dispersion(one_turn_map: object,
     if method in ("edwards-teng", "edwards_teng", "et"):
         return edwards_teng_closed_orbit_dispersion(one_turn_map)
     raise MadcrabError(f"unknown method {method!r}: use 'eigen' or 'edwards-teng'")
-
-
-# --------------------------------------------------------------------------- lattice level
-def _element_maps(lattice) -> np.ndarray:
-    try:
-        from .maps import transfer_maps
-    except ImportError as exc:  # pragma: no cover - the optics engine is another module
-        raise MadcrabError("madcrab.optics.maps is not available") from exc
-    return np.asarray(transfer_maps(lattice), dtype=float)
-
-
-def dispersion(lattice, mode: str = "closed", method: str = "eigen", start: str | None = None,
-               zeta0: object = None, eta0: object = None,
-               closed_forms: bool = True) -> pd.DataFrame:
-    """Crab dispersion ``zeta`` and momentum dispersion ``eta`` along a lattice.
-
-    Definitions: paper Eq. definitionOfCrabDispersion, ``zeta = dX/dzbar``, ``eta =
-    dX/ddeltabar`` in the decoupled coordinates of ``M(zeta, eta) = M_zeta M_eta`` (Eq.
-    M-zeta-eta). Xsuite's 6-D ``dx_zeta`` is ``zeta_x``; its ``dx`` is ``k_x`` with
-    ``eta = k / (1 - (J zeta) . k)`` (PHYSICS.md).
-
-    Parameters
-    ----------
-    lattice : madcrab.Lattice
-    mode : {"closed", "open"}
-        ``"closed"``: periodic solution from the one-turn map at the entrance of
-        ``start`` (default: the first element), then propagated around the ring.
-        ``"open"``: propagate ``zeta0``, ``eta0`` given at the entrance of ``start``
-        to the end of the lattice (a transfer line, or an IR from a crab cavity on).
-    method : {"eigen", "edwards-teng"}
-        Closed-orbit method (``mode="closed"`` only).
-    start : str, optional
-        Element name (``"name:n"`` for its n-th occurrence).
-    zeta0, eta0 : arrays of 4 (or 2), optional
-        Open-mode initial values (default zero).
-    closed_forms : bool
-        Use the paper's closed forms (Eqs. propagationAlongSection,
-        propagationAlongCavity) where an element's map has that form.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per element at its exit: ``name keyword s`` [m], ``zeta_x zeta_px zeta_y
-        zeta_py`` [1, 1/m], ``eta_x eta_px eta_y eta_py`` [m, 1], ``r55_bar r56_bar
-        r65_bar r66_bar`` (the element's decoupled longitudinal map, Eq. Rbar; ``r56_bar``
-        in m, ``r65_bar`` in 1/m). ``attrs``: ``mode``, ``method``, ``start``,
-        ``zeta0``, ``eta0``; closed mode also ``q1 q2 qs`` (fractional eigen-mode tunes;
-        ``qs`` the longitudinal one's distance from an integer, ``mode3_tune`` its raw
-        value in ``[0, 1)``), and
-        ``g``, ``W`` for Edwards-Teng.
-    """
-    if mode not in ("closed", "open"):
-        raise MadcrabError(f"unknown mode {mode!r}: use 'closed' or 'open'")
-    elements = list(lattice.elements)
-    if not elements:
-        raise MadcrabError("the lattice has no elements")
-    i0 = 0
-    if start is not None:
-        try:
-            i0 = lattice.index(start)
-        except KeyError as exc:
-            raise MadcrabError(f"start element {start!r} not found in lattice "
-                               f"{getattr(lattice, 'name', '')!r}") from exc
-    maps = _element_maps(lattice)
-    n = len(elements)
-    if maps.shape != (n, 6, 6):
-        raise MadcrabError(f"expected {n} element maps, got shape {maps.shape}")
-    attrs: dict[str, object] = {"mode": mode, "method": method if mode == "closed" else "open",
-                                "start": elements[i0].name}
-    if mode == "closed":
-        order = np.r_[i0:n, 0:i0]
-        one_turn = np.eye(6)
-        for i in order:
-            one_turn = maps[i] @ one_turn
-        co = closed_orbit_dispersion(one_turn, method=method)
-        z0, e0 = co.zeta, co.eta
-        # qs as the distance of the longitudinal tune from an integer: the sense of
-        # rotation in (z, delta) follows the sign of the slip factor.
-        qz = float(np.mod(co.tunes[2], 1.0))
-        attrs.update({"q1": float(co.tunes[0]), "q2": float(co.tunes[1]),
-                      "qs": min(qz, 1.0 - qz), "mode3_tune": qz})
-        if co.g is not None:
-            attrs.update({"g": co.g, "W": co.W.tolist()})
-    else:
-        order = np.arange(i0, n)
-        z0 = _vec4(zeta0, "zeta0")
-        e0 = _vec4(eta0, "eta0")
-    attrs.update({"zeta0": np.asarray(z0).tolist(), "eta0": np.asarray(e0).tolist()})
-    zeta, eta, block, _ = propagate_dispersion_along(maps[order], z0, e0,
-                                                     closed_forms=closed_forms)
-    s = np.asarray(lattice.s, dtype=float)
-    rows = np.sort(order) if mode == "closed" else order
-    inv = np.empty(n, dtype=int)
-    inv[order] = np.arange(len(order))
-    pick = inv[rows]
-    table = pd.DataFrame({
-        "name": [elements[i].name for i in rows],
-        "keyword": [elements[i].keyword for i in rows],
-        "s": s[rows],
-    })
-    values = np.concatenate([zeta[pick], eta[pick], block[pick].reshape(-1, 4)], axis=1)
-    for j, col in enumerate(DISPERSION_COLUMNS):
-        table[col] = values[:, j]
-    table.attrs.update(attrs)
-    return table

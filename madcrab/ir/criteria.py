@@ -2,13 +2,13 @@
 
 Every function works on plain numbers (SI units: m, rad) and names the paper equation it
 comes from. Phases ``mu_x``, ``mu_z`` are one-turn phase advances in rad in the paper's
-parametrisation of the one-turn map at the IP (Eq. Rt2: ``R12 = beta* sin mu_x``,
+parametrisation of the one-turn map at the IP (Eq. (48) Rt2: ``R12 = beta* sin mu_x``,
 longitudinal ``R56 = (sigma_z / sigma_delta) sin mu_z``), so ``sin mu`` carries the sign
 of the off-diagonal element.
 
 The beam-size constraints of the paper are written as ``value << bound``; madcrab makes
 them ``value <= factor * bound`` with a safety ``factor`` (the paper uses 1/10 in Sec.
-weak-strong, Eq. zetaConstraintFromCrabLeakageBB).
+weak-strong, Eq. (80) zetaConstraintFromCrabLeakageBB).
 """
 
 from __future__ import annotations
@@ -16,11 +16,12 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-from .errors import UnstableLatticeError
+from ..errors import UnstableLatticeError
+from .equations import cite
 
 # The left-hand sides of the stability criteria are H5's paper formulas; re-exported here
 # so that every criterion can be found in one module.
-from .optics.crab_formulas import (  # noqa: F401
+from .formulas import (  # noqa: F401
     stability_criterion_crab_leakage,
     stability_criterion_momentum_leakage,
 )
@@ -98,7 +99,7 @@ def tune_from_phase(mu: float) -> float:
 def focal_length_beam_beam(xi_x: float, beta_star: float) -> float:
     """Focal length of the linearised beam-beam kick, ``f_x = beta* / (4 pi xi_x)`` [m].
 
-    Paper Eq. linearBB and the equation after it (``1/f_x = 4 pi xi_x / beta*``).
+    Paper Eq. (71) linearBB and the equation after it (``1/f_x = 4 pi xi_x / beta*``).
     ``xi_x`` is the beam-beam parameter, ``beta_star`` [m].
     """
     if xi_x == 0:
@@ -119,7 +120,7 @@ def a_x(Lambda: float, theta_c: float, d_prime: float, f_x: float) -> float:
 
 
 # ---------------------------------------------------------------------- stability
-# Eq. stabilityCriterion and its crab-leakage form: the left-hand sides are
+# Eq. (51) stabilityCriterion and its crab-leakage form: the left-hand sides are
 # ``stability_criterion_momentum_leakage`` and ``stability_criterion_crab_leakage``
 # (madcrab.optics.crab_formulas); the functions below turn them into criteria.
 def stability_can_fail(mu_x: float, mu_z: float) -> bool:
@@ -150,7 +151,7 @@ def stability_criterion(name: str, lhs: float, mu_x: float, mu_z: float, equatio
 # ---------------------------------------------------------------------- beam-size bounds
 def crab_constraint_bound(sigma_x: float, sigma_delta: float, mu_x: float, mu_z: float,
                           factor: float = 0.1) -> float:
-    """Bound on ``|k_eta / 2|`` [m] from paper Eq. constraintGivenByCrab, times ``factor``:
+    """Bound on ``|k_eta / 2|`` [m] from paper Eq. (56) constraintGivenByCrab, times ``factor``:
 
     ``factor * sigma_x |cos mu_x - cos mu_z| / (sigma_delta |sin mu_z|)``.
 
@@ -164,7 +165,7 @@ def crab_constraint_bound(sigma_x: float, sigma_delta: float, mu_x: float, mu_z:
 
 
 def momentum_constraint_bound(sigma_x: float, sigma_delta: float, factor: float = 0.1) -> float:
-    """Bound on ``|k_eta / 2|`` [m] from paper Eq. constraintGivenByMomentum, times
+    """Bound on ``|k_eta / 2|`` [m] from paper Eq. (57) constraintGivenByMomentum, times
     ``factor``: ``factor * sigma_x / sigma_delta``."""
     return factor * sigma_x / sigma_delta
 
@@ -172,13 +173,13 @@ def momentum_constraint_bound(sigma_x: float, sigma_delta: float, factor: float 
 def crab_leakage_constraint_bound(sigma_x: float, sigma_z: float, beta_star: float,
                                   mu_x: float, mu_z: float, factor: float = 0.1,
                                   mu_x_bar: float | None = None) -> float:
-    """Bound on ``|k_zeta / 2|`` [1/m] from paper Eq. zetaConstraintFromCrabLeakage, times
+    """Bound on ``|k_zeta / 2|`` [1/m] from paper Eq. (69) zetaConstraintFromCrabLeakage, times
     ``factor``:
 
     ``factor * sigma_x |cos mu_x - cos mu_z| / (beta* sigma_z |sin mu_x|)``.
 
-    With ``mu_x_bar`` (the dynamical phase, Eq. dynamicalTuneAndBeta) it is the beam-beam
-    form, Eq. zetaConstraintFromCrabLeakageBB: ``cos mu_x`` in the numerator becomes
+    With ``mu_x_bar`` (the dynamical phase, Eq. (77) dynamicalTuneAndBeta) it is the beam-beam
+    form, Eq. (80) zetaConstraintFromCrabLeakageBB: ``cos mu_x`` in the numerator becomes
     ``cos mu_x_bar``; the paper keeps the bare ``sin mu_x`` in the denominator, and so does
     madcrab.
     """
@@ -191,10 +192,10 @@ def crab_leakage_constraint_bound(sigma_x: float, sigma_z: float, beta_star: flo
 
 def constraint_given_by_crab(k_eta: float, sigma_x: float, sigma_delta: float, mu_x: float,
                              mu_z: float, factor: float = 0.1) -> Criterion:
-    """Paper Eq. constraintGivenByCrab as a criterion: ``|k_eta/2| <= bound`` [m]."""
+    """Paper Eq. (56) constraintGivenByCrab as a criterion: ``|k_eta/2| <= bound`` [m]."""
     limit = crab_constraint_bound(sigma_x, sigma_delta, mu_x, mu_z, factor)
     return upper_bound("constraintGivenByCrab |k_eta/2|", abs(k_eta) / 2, limit,
-                       "Eq. constraintGivenByCrab", "m",
+                       "Eq. (56) constraintGivenByCrab", "m",
                        inputs=dict(k_eta=k_eta, sigma_x=sigma_x, sigma_delta=sigma_delta,
                                    nu_x=tune_from_phase(mu_x), nu_z=tune_from_phase(mu_z),
                                    factor=factor))
@@ -202,10 +203,10 @@ def constraint_given_by_crab(k_eta: float, sigma_x: float, sigma_delta: float, m
 
 def constraint_given_by_momentum(k_eta: float, sigma_x: float, sigma_delta: float,
                                  factor: float = 0.1) -> Criterion:
-    """Paper Eq. constraintGivenByMomentum as a criterion: ``|k_eta/2| <= bound`` [m]."""
+    """Paper Eq. (57) constraintGivenByMomentum as a criterion: ``|k_eta/2| <= bound`` [m]."""
     limit = momentum_constraint_bound(sigma_x, sigma_delta, factor)
     return upper_bound("constraintGivenByMomentum |k_eta/2|", abs(k_eta) / 2, limit,
-                       "Eq. constraintGivenByMomentum", "m",
+                       "Eq. (57) constraintGivenByMomentum", "m",
                        inputs=dict(k_eta=k_eta, sigma_x=sigma_x, sigma_delta=sigma_delta,
                                    factor=factor))
 
@@ -214,7 +215,7 @@ def zeta_constraint_from_crab_leakage(k_zeta: float, sigma_x: float, sigma_z: fl
                                       beta_star: float, mu_x: float, mu_z: float,
                                       factor: float = 0.1,
                                       mu_x_bar: float | None = None) -> Criterion:
-    """Paper Eq. zetaConstraintFromCrabLeakage (or, with ``mu_x_bar``, Eq.
+    """Paper Eq. (69) zetaConstraintFromCrabLeakage (or, with ``mu_x_bar``, Eq.
     zetaConstraintFromCrabLeakageBB) as a criterion: ``|k_zeta/2| <= bound`` [1/m]."""
     limit = crab_leakage_constraint_bound(sigma_x, sigma_z, beta_star, mu_x, mu_z, factor,
                                           mu_x_bar)
@@ -224,7 +225,7 @@ def zeta_constraint_from_crab_leakage(k_zeta: float, sigma_x: float, sigma_z: fl
                   nu_x=tune_from_phase(mu_x), nu_z=tune_from_phase(mu_z), factor=factor)
     if bb:
         inputs["nu_x_bar"] = tune_from_phase(mu_x_bar)
-    return upper_bound(f"{label} |k_zeta/2|", abs(k_zeta) / 2, limit, f"Eq. {label}", "1/m",
+    return upper_bound(f"{label} |k_zeta/2|", abs(k_zeta) / 2, limit, cite(label), "1/m",
                        inputs=inputs)
 
 
@@ -270,7 +271,8 @@ def dynamical_tune_and_beta(mu_x: float, beta_star: float, xi_x: float, Lambda: 
     cos_bar = math.cos(mu_x) - 0.5 * (beta_star / f_x + a * a * f_x / beta_star) * math.sin(mu_x)
     if abs(cos_bar) >= 1:
         raise UnstableLatticeError(
-            f"horizontal motion is unstable with the beam-beam kick (Eq. dynamicalTuneAndBeta):"
+            f"horizontal motion is unstable with the beam-beam kick (Eq. (77) "
+            f"dynamicalTuneAndBeta):"
             f" cos(mu_x_bar) = {cos_bar:.6g} for nu_x = {tune_from_phase(mu_x):.6g}, "
             f"xi_x = {xi_x:g}, beta* = {beta_star:g} m, a_x = {a:.6g}",
             plane="x (beam-beam)", value=cos_bar)
@@ -287,10 +289,10 @@ def allowed_phase_error(sigma_x: float, sigma_z: float, theta_c: float, mu_x: fl
                         mu_z: float, factor: float = 0.1,
                         mu_x_bar: float | None = None) -> float:
     """Largest ``|Delta Psi|`` [rad] with ``Psi_b = Psi_a = pi/2 - Delta Psi`` that meets
-    paper Eq. zetaConstraintFromCrabLeakage (Eq. zetaConstraintFromCrabLeakageBB with
-    ``mu_x_bar``; its numerical form is Eq. numericalCriterion).
+    paper Eq. (69) zetaConstraintFromCrabLeakage (Eq. (80) zetaConstraintFromCrabLeakageBB with
+    ``mu_x_bar``; its numerical form is Eq. (82) numericalCriterion).
 
-    With ``Psi_a = Psi_b = pi/2 - Delta Psi``, Eq. kzetaDef gives
+    With ``Psi_a = Psi_b = pi/2 - Delta Psi``, Eq. (65) kzetaDef gives
     ``|k_zeta/2| = theta_c |tan Delta Psi| / beta*``, so
 
     ``|Delta Psi| <= atan(factor sigma_x |cos mu_x_bar - cos mu_z| / (sigma_z theta_c
@@ -319,10 +321,10 @@ def allowed_phase_error_formula(sigma_x: float, sigma_z: float, theta_c: float, 
     dpsi = allowed_phase_error(sigma_x, sigma_z, theta_c, mu_x, mu_z, factor, mu_x_bar)
     return (
         f"|Delta Psi| <= atan(factor*sigma_x*|cos(mu_x{bar}) - cos(mu_z)|"
-        f" / (sigma_z*theta_c*|sin(mu_x)|))  [Eq. {eq} with Psi_a = Psi_b = pi/2 - Delta Psi]\n"
+        f" / (sigma_z*theta_c*|sin(mu_x)|))  [{cite(eq)} with Psi_a = Psi_b = pi/2 - Delta Psi]\n"
         f"  factor = {factor:g}, sigma_x = {sigma_x:.6g} m, sigma_z = {sigma_z:.6g} m, "
         f"theta_c = {theta_c:.6g} rad,\n"
-        + (f"  nu_x_bar = {tune_from_phase(mu_num):.6g} (Eq. dynamicalTuneAndBeta), "
+        + (f"  nu_x_bar = {tune_from_phase(mu_num):.6g} (Eq. (77) dynamicalTuneAndBeta), "
            if mu_x_bar is not None else "  ")
         + f"nu_x = {tune_from_phase(mu_x):.6g}, nu_z = {tune_from_phase(mu_z):.6g}\n"
         f"  = atan({factor:g}*{sigma_x:.6g}*{abs(math.cos(mu_num) - math.cos(mu_z)):.6g}"
@@ -333,8 +335,8 @@ def allowed_phase_error_formula(sigma_x: float, sigma_z: float, theta_c: float, 
 
 def allowed_dispersion_product(sigma_x: float, sigma_delta: float, theta_c: float,
                                mu_x: float, mu_z: float, factor: float = 0.1) -> float:
-    """Largest ``|d d' + r56|`` [m] that meets both paper Eq. constraintGivenByCrab and Eq.
-    constraintGivenByMomentum, with ``k_eta = 2 theta_c (d d' + r56)`` (Eq. ketaDef):
+    """Largest ``|d d' + r56|`` [m] that meets both paper Eq. (56) constraintGivenByCrab and Eq.
+    constraintGivenByMomentum, with ``k_eta = 2 theta_c (d d' + r56)`` (Eq. (47) ketaDef):
 
     ``|d d' + r56| <= min(crab bound, momentum bound) / theta_c``.
     """

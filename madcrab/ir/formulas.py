@@ -3,7 +3,7 @@
 Small functions, one per formula, named after what it computes, for tests and for the
 IR tolerance checks (:mod:`madcrab.check`). All work in the 4-D phase space ``(x, px, z,
 delta)`` of the paper; 2-vectors are ``(x, px)`` components. Units: lengths in m, angles
-in rad, ``lambda`` (crab kick strength, paper Eq. pxpz) in 1/m, ``r56`` in m, ``d`` in m,
+in rad, ``lambda`` (crab kick strength, paper Eq. (1) pxpz) in 1/m, ``r56`` in m, ``d`` in m,
 ``d'`` dimensionless, ``theta_c`` the HALF crossing angle.
 
 Which results are exact and which are approximations:
@@ -11,7 +11,7 @@ Which results are exact and which are approximations:
 * exact (for the paper's model maps R_b, R_a, C_b, C_a):
   :func:`dispersion_before_collision`, :func:`dispersion_after_collision`,
   :func:`crab_strength_needed`, :func:`one_turn_map_Rt1`, :func:`one_turn_map_Rt3`
-  (the paper's product is exact for Eq. kzetaDef with Eq. CCstrength strengths);
+  (the paper's product is exact for Eq. (65) kzetaDef with Eq. (63) CCstrength strengths);
 * first order in the crab strength: :func:`dispersion_before_collision_first_order`,
   :func:`dispersion_after_collision_first_order`, :func:`k_eta`,
   :func:`one_turn_map_Rt2`;
@@ -46,7 +46,7 @@ __all__ = [
 
 
 def crab_strength_needed(theta_c: float, Lambda: float, psi: float = np.pi / 2) -> float:
-    """Crab strength that closes the crab dispersion at the IP, paper Eq. CCstrength:
+    """Crab strength that closes the crab dispersion at the IP, paper Eq. (63) CCstrength:
     ``lambda = theta_c / (Lambda sin psi)`` [1/m].
 
     Parameters
@@ -104,7 +104,7 @@ def dispersion_before_collision_first_order(lambda_b: float, Lambda: float, d: f
                                             beta: float | None = None,
                                             beta_star: float | None = None
                                             ) -> tuple[np.ndarray, np.ndarray]:
-    """First order in ``lambda_b``: paper Eq. dispersionBeforeCollision1stOrder.
+    """First order in ``lambda_b``: paper Eq. (40) dispersionBeforeCollision1stOrder.
 
     ``zeta_b = (-Lambda lambda_b, 0)``,
     ``eta_b = Lambda lambda_b (d d' + r56, -d^2 / (beta beta*))``.
@@ -139,7 +139,7 @@ def dispersion_after_collision_first_order(lambda_a: float, Lambda: float, d: fl
                                            beta: float | None = None,
                                            beta_star: float | None = None
                                            ) -> tuple[np.ndarray, np.ndarray]:
-    """First order in ``lambda_a``: paper Eq. dispersionAfterCollision1stOrder.
+    """First order in ``lambda_a``: paper Eq. (44) dispersionAfterCollision1stOrder.
 
     ``zeta_a = (Lambda lambda_a, 0)``,
     ``eta_a = Lambda lambda_a (d d' + r56, d^2 / (beta beta*))``.
@@ -152,14 +152,14 @@ def dispersion_after_collision_first_order(lambda_a: float, Lambda: float, d: fl
 
 def k_eta(theta_c: float, d: float, dp: float, r56: float) -> float:
     """Residual momentum dispersion at the IP, ``k_eta = 2 theta_c (d d' + r56)`` [m]:
-    paper Eq. ketaDef (``eta_a + eta_b ~ (k_eta, 0)`` to first order)."""
+    paper Eq. (47) ketaDef (``eta_a + eta_b ~ (k_eta, 0)`` to first order)."""
     return 2.0 * theta_c * (d * dp + r56)
 
 
 def k_zeta(theta_c: float, psi_a: float, psi_b: float, beta_star: float) -> float:
     """Crab-dispersion leakage, ``k_zeta = -theta_c (cot psi_a + cot psi_b) / beta*``
-    [1/m]: paper Eq. kzetaDef (``zeta_a + zeta_b = (0, k_zeta)`` with the strengths of
-    Eq. CCstrength). ``psi_b``: CCB to IP, ``psi_a``: IP to CCA [rad]."""
+    [1/m]: paper Eq. (65) kzetaDef (``zeta_a + zeta_b = (0, k_zeta)`` with the strengths of
+    Eq. (63) CCstrength). ``psi_b``: CCB to IP, ``psi_a``: IP to CCA [rad]."""
     return -theta_c * (1.0 / np.tan(psi_a) + 1.0 / np.tan(psi_b)) / beta_star
 
 
@@ -179,7 +179,7 @@ def one_turn_map_Rt1(mu_x: float, mu_z: float, beta_star: float, sigma_z: float,
 
 def one_turn_map_Rt2(mu_x: float, mu_z: float, beta_star: float, sigma_z: float,
                      sigma_delta: float, k_eta: float) -> np.ndarray:
-    """One-turn map at the IP with momentum-dispersion leakage, paper Eq. Rt2 (first
+    """One-turn map at the IP with momentum-dispersion leakage, paper Eq. (48) Rt2 (first
     order in ``k_eta``): ``R_t1 [[1, 0, 0, k_eta], [0, 1, 0, 0], [0, k_eta, 1, 0],
     [0, 0, 0, 1]]`` (4x4 in ``(x, px, z, delta)``)."""
     kick = np.eye(4)
@@ -191,7 +191,7 @@ def one_turn_map_Rt2(mu_x: float, mu_z: float, beta_star: float, sigma_z: float,
 def one_turn_map_Rt3(mu_x: float, mu_z: float, beta_star: float, sigma_z: float,
                      sigma_delta: float, k_zeta: float) -> np.ndarray:
     """One-turn map at the IP with crab-dispersion leakage, the unlabelled equation after
-    paper Eq. kzetaDef: ``R_t1 [[1, 0, 0, 0], [0, 1, k_zeta, 0], [0, 0, 1, 0],
+    paper Eq. (65) kzetaDef: ``R_t1 [[1, 0, 0, 0], [0, 1, k_zeta, 0], [0, 0, 1, 0],
     [k_zeta, 0, 0, 1]]`` (4x4 in ``(x, px, z, delta)``)."""
     kick = np.eye(4)
     kick[1, 2] = k_zeta
@@ -202,7 +202,7 @@ def one_turn_map_Rt3(mu_x: float, mu_z: float, beta_star: float, sigma_z: float,
 def stability_criterion_momentum_leakage(mu_x: float, mu_z: float, k_eta: float,
                                          beta_star: float, sigma_z: float,
                                          sigma_delta: float) -> float:
-    """Left side of paper Eq. stabilityCriterion (stable when > 0):
+    """Left side of paper Eq. (51) stabilityCriterion (stable when > 0):
     ``(cos mu_x - cos mu_z)^2 + k_eta^2 sin mu_x sin mu_z / (beta* sigma_z/sigma_delta)``.
     Its second term is positive for fractional tunes in (0, 0.5): it cannot fail there."""
     return ((np.cos(mu_x) - np.cos(mu_z)) ** 2
@@ -226,7 +226,7 @@ def _sgn(x: float) -> float:
 def zeta_co_x_momentum_leakage(k_eta: float, mu_x: float, mu_z: float, sigma_z: float,
                                sigma_delta: float) -> float:
     """Closed-orbit crab dispersion at the IP from momentum leakage, weak coupling (paper
-    equation after Eq. stabilityCriterion):
+    equation after Eq. (51) stabilityCriterion):
     ``zeta_co,x = -k_eta sin mu_z / (2 |cos mu_x - cos mu_z| sigma_z/sigma_delta)``."""
     return -k_eta * np.sin(mu_z) / (2.0 * abs(np.cos(mu_x) - np.cos(mu_z))
                                     * sigma_z / sigma_delta)
@@ -257,7 +257,7 @@ def zeta_co_x(mu_x: float, mu_z: float, *, k_eta: float = 0.0, k_zeta: float = 0
               sigma_delta: float | None = None) -> float:
     """Closed-orbit ``zeta_co,x`` at the IP in the weak-coupling approximation, the sum
     of the momentum-leakage form (needs ``sigma_z`` [m], ``sigma_delta``) and the
-    crab-leakage form (Eq. closedOrbitDispersionFromCrabLeakage, needs ``beta_star``
+    crab-leakage form (Eq. (68) closedOrbitDispersionFromCrabLeakage, needs ``beta_star``
     [m]); both are first order in their ``k``, so they add."""
     out = 0.0
     if k_eta:
