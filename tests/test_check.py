@@ -341,7 +341,7 @@ def test_cli_exit_codes_and_json(tmp_path, capsys):
     # a failing design
     assert main(["check", str(DISPERSION), "--theta-c", "0.0125"]) == 1
     # several files: the worst status; JSON a list
-    assert main(["check", str(IDEAL), str(DISPERSION), "--json", str(out)]) == 1
+    assert main(["check", "--each", str(IDEAL), str(DISPERSION), "--json", str(out)]) == 1
     assert len(json.loads(out.read_text())) == 2
     # bad input: exit 2
     assert main(["check", str(IDEAL), "--ip", "nowhere"]) == 2

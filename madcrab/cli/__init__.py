@@ -10,6 +10,8 @@ import argparse
 import importlib
 import sys
 
+from .._version import __version__
+
 SUBCOMMANDS = ("info", "twiss", "dispersion", "check")
 
 
@@ -17,6 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="madcrab",
         description="MAD-X lattices, 6-D optics, crab dispersion and IR tolerance checks.")
+    parser.add_argument("--version", action="version", version=f"madcrab {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
         try:
