@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 import madcrab
 from madcrab import IRCheckError, check_ir
@@ -616,3 +617,251 @@ def test_weak_coupling_closed_orbit_vs_exact(nu_x):
     above = math.cos(2 * math.pi * nu_x) > math.cos(2 * math.pi * lat.vars["nu_z"])
     assert (exact * weak < 0) == above
     assert any("wrong sign" in n for n in r.notes) == above
+
+
+# ---------------------------------------------------------------------- exact verdicts
+IP_DISPERSION = LATTICES / "crab_ir_ip_dispersion.seq"
+THREE = LATTICES / "crab_ir_three_cavities.seq"
+
+
+def closed_zeta_eta(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Independent of madcrab: closed-orbit zeta and eta of a one-turn map from the
+    real and imaginary parts of its longitudinal eigenvector (numpy): the plane
+    [P; Q], K = P Q^-1, zeta = K[:, 0], k = K[:, 1], eta = k / (1 - (J zeta).k)."""
+    w, v = np.linalg.eig(m)
+    k = int(np.argmax(np.abs(v[4]) ** 2 + np.abs(v[5]) ** 2))
+    return _plane_dispersion(np.column_stack([v[:, k].real, v[:, k].imag]))
+
+
+def _plane_dispersion(basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    kk = basis[:4] @ np.linalg.inv(basis[4:])
+    zeta, k = kk[:, 0], kk[:, 1]
+    jz = np.array([zeta[1], -zeta[0], zeta[3], -zeta[2]])
+    return zeta, k / (1.0 - jz @ k)
+
+
+@pytest.mark.parametrize("theta_c", [THETA_C, None])
+def test_ip_dispersion_ring_fails_on_exact_and_names_cause(theta_c):
+    """Momentum dispersion D* = 0.48 m at the IP, d' = +-0.048 at the crab cavities, d = 0:
+    the paper's first-order criteria PASS (k_eta = 2 theta_c (d d' + r56) ~ 0), the exact
+    closed-orbit momentum dispersion at the IP fails; the report says so and names
+    eta_x* and the cavities' d'. The report's closed-orbit zeta*, eta* equal the
+    eigenvector of the one-turn map at the IP (numpy)."""
+    lat = load(IP_DISPERSION)
+    r = check_ir(lat, theta_c=theta_c)
+    print(r)
+    assert not r.passed
+    paper = [c for c in r.criteria if not c.name.startswith("exact")]
+    assert all(c.passed for c in paper)
+    exact_eta = r.criterion("exact eta at IP")
+    assert exact_eta.verdict == "FAIL"
+    zeta, eta = closed_zeta_eta(madcrab.one_turn_map(lat, at="ip"))
+    assert r.eta_ip.value[0] == pytest.approx(eta[0], rel=1e-9)
+    assert r.zeta_ip.value[0] == pytest.approx(zeta[0], rel=1e-9)
+    assert r.eta_ip.value[0] == pytest.approx(lat.vars["dstar"], rel=1e-3)
+    assert exact_eta.value == pytest.approx(abs(eta[0]) * r.sigma_delta.value, rel=1e-9)
+    note = next(n for n in r.notes if "first-order criteria PASS" in n)
+    assert "eta_x* = 0.48 m" in note and "ccb" in note and "0.048" in note
+    assert r.dp_ccb.value == pytest.approx(lat.vars["dstar"] / 10.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("w, d_sp", [((0.5, 0.5, 0.0), 0.0), ((0.5, 0.5, 0.0), 1.5),
+                                     ((1 / 3, 1 / 3, 1 / 3), 0.0), ((0.5, 0.3, 0.2), 1.5)])
+def test_several_cavities_per_side_pass_and_theta_c_inferred(w, d_sp, tmp_path):
+    """Two and three cavities per side, at one place or spread over 3 m with the phase
+    kept: PASS, theta_c inferred to 1% (it is 12.5 mrad by construction: the cavities
+    share one cavity's kick), every cavity named, an off one named as left out."""
+    lat = load(THREE)
+    lat.vars["w1"], lat.vars["w2"], lat.vars["w3"] = w
+    lat.vars["d_sp"] = d_sp
+    r = check_ir(lat)
+    assert r.passed, str(r)
+    assert r.theta_c.value == pytest.approx(THETA_C, rel=1e-2)
+    n = 3 if w[2] else 2
+    assert r.crab_before.value == [f"ccb{k}" for k in range(1, n + 1)]
+    assert r.crab_after.value == [f"cca{k}" for k in range(1, n + 1)]
+    if n == 2:
+        assert any("ccb3 left out" in x for x in r.notes)
+        assert any("cca3" in x for x in r.crab_excluded.value)
+    data = json.loads(r.to_json())
+    assert data["crab_before"] == r.crab_before.value
+    assert data["crab_after"] == r.crab_after.value
+    # named explicitly (several names) gives the same report
+    named = check_ir(lat, crab_before=r.crab_before.value, crab_after=r.crab_after.value)
+    assert named.theta_c.value == pytest.approx(r.theta_c.value, rel=1e-12)
+    # with theta_c given the closure holds too
+    assert check_ir(lat, theta_c=THETA_C).criterion("closure").verdict == "PASS"
+
+
+def _flip_check(lat, var: str, lo: float, hi: float, crit: str, **kw) -> float:
+    """Scan ``var`` from a PASS (``lo``) to a FAIL (``hi``) of criterion ``crit``: find
+    where the reported value crosses the reported limit (Brent, on value/limit - 1) and
+    check the verdict flips there: PASS just before, FAIL just after. Returns the
+    ratio value/limit at the crossing."""
+    def report(x):
+        lat.vars[var] = x
+        return check_ir(lat, **kw).criterion(crit)
+
+    assert report(lo).verdict == "PASS"
+    assert report(hi).verdict == "FAIL"
+    def excess(x):
+        c = report(x)
+        return c.value / c.limit - 1.0
+
+    flip = brentq(excess, lo, hi, xtol=1e-14, rtol=1e-12)
+    step = 1e-7 * (hi - lo)
+    assert report(flip - step).verdict == "PASS" and report(flip + step).verdict == "FAIL"
+    c = report(flip)
+    print(f"{crit}: flips at {var} = {flip:.9g}; value {c.value:.9g}, limit {c.limit:.9g}")
+    return c.value / c.limit
+
+
+def test_exact_eta_at_ip_flips_at_reported_limit():
+    lat = load(IP_DISPERSION)
+    ratio = _flip_check(lat, "dstar", 0.0, 0.48, "exact eta at IP", theta_c=THETA_C,
+                        sigma_x=9.5e-5)
+    assert ratio == pytest.approx(1.0, abs=1e-9)
+
+
+def test_exact_tilt_flips_at_reported_limit():
+    """The crab voltages set for theta (the file's theta_c) checked against 12.5 mrad."""
+    lat = load(IDEAL)
+    ratio = _flip_check(lat, "theta_c", THETA_C, 0.9 * THETA_C, "exact tilt at IP",
+                        theta_c=THETA_C)
+    assert ratio == pytest.approx(1.0, abs=1e-9)
+
+
+def test_exact_zeta_leak_outside_bump_flips_at_reported_limit():
+    """Phase errors of the IR leak crab dispersion into the ring."""
+    lat = load(PHASE)
+    ratio = _flip_check(lat, "dpsi_b", 0.0, -0.2, "exact leak outside bump zeta_x",
+                        theta_c=THETA_C)
+    assert ratio == pytest.approx(1.0, abs=1e-9)
+
+
+def test_exact_eta_leak_outside_bump_flips_at_reported_limit():
+    """An r56 between CCB and the IP leaks momentum dispersion into the ring."""
+    lat = load(DISPERSION)
+    lat.vars["d_cc"], lat.vars["dp_cc"] = 0.0, 0.0
+    ratio = _flip_check(lat, "r56_ir", 0.0, 2.0, "exact leak outside bump eta_x",
+                        theta_c=THETA_C)
+    assert ratio == pytest.approx(1.0, abs=1e-9)
+
+
+# ---------------------------------------------------------------------- planted mistakes
+def test_closure_takes_the_worse_side():
+    """CCB at 0.8 of its voltage, CCA right: the before side tilts 0.8 theta_c (Eq.
+    dispersionBeforeCollision with d = 0: zeta_b = -Lambda lambda_b), so the closure
+    error is 0.2 theta_c from that side (the after side's is 0) and the check FAILs;
+    the VOLT that closes the bump is CCB's design voltage."""
+    lat = load(IDEAL)
+    design_volt = lat["ccb"].volt
+    lat["ccb"].volt = 0.8 * design_volt
+    r = check_ir(lat, theta_c=THETA_C)
+    c = r.criterion("closure")
+    assert c.verdict == "FAIL"
+    assert c.value == pytest.approx(0.2 * THETA_C, rel=1e-6)
+    assert r.volt_to_close_before.value[0] == pytest.approx(design_volt, rel=1e-6)
+    assert r.volt_to_close_after.value[0] == pytest.approx(design_volt, rel=1e-6)
+    assert any("closure fails" in n and "ccb" in n for n in r.notes)
+
+
+@pytest.mark.parametrize("args", [(0.5, 0.2, 0.1, -0.3, 0.4, 0.7), (1, 0.5, 0.3, -0.4, 0.8, 1.1)])
+def test_leakage_is_the_before_side_then_the_after_side(args):
+    """The leakage seen at the IP is the dispersion of R_t1^-1 R_t with zero input, R_t =
+    R_b M_CCB R_b^-1 the one-turn map with the crab kicks folded in, R_t1 the crab-off
+    one-turn map at the IP (R_t = R_t1 (R_a^-1 C_a R_a)(R_b C_b R_b^-1)): built here
+    from the element maps with numpy; the other product order gives other numbers."""
+    lat = asymmetric_ir(*args)
+    r = check_ir(lat, theta_c=THETA_C)
+    on = madcrab.transfer_maps(lat)
+    for e in lat.elements:
+        if e.keyword == "crabcavity":
+            e.volt = 0.0
+    off = madcrab.transfer_maps(lat)
+
+    def prod(maps):
+        out = np.eye(6)
+        for x in maps:
+            out = x @ out
+        return out
+
+    # elements: ip, ra, cca, rr, ccb, rb (IP exit = point 1, CCB entrance = point 4)
+    b_off = prod(off[4:6])
+    r_t = b_off @ prod(np.concatenate([on[4:], on[:4]])) @ np.linalg.inv(b_off)
+    r_t1 = prod(np.concatenate([off[1:], off[:1]]))
+    zeta, eta = _plane_dispersion((np.linalg.inv(r_t1) @ r_t)[:, 4:6])
+    assert r.k_eta.value == pytest.approx(eta[0], rel=1e-9)
+    assert r.k_zeta.value == pytest.approx(zeta[1], rel=1e-9, abs=1e-15)
+    fold_b = prod(on[4:6]) @ np.linalg.inv(b_off)
+    a_off = prod(off[1:3])
+    fold_a = np.linalg.inv(a_off) @ prod(on[1:3])
+    _, eta_wrong = _plane_dispersion((fold_b @ fold_a)[:, 4:6])
+    assert abs(eta_wrong[0] - eta[0]) > 1e-6 * abs(eta[0])
+
+
+# ---------------------------------------------------------------------- report
+def test_equations_cited_by_number():
+    """Every equation the report cites carries the paper's number; the docs table is the
+    code's table."""
+    from madcrab.ir.equations import EQUATION_NUMBERS
+
+    lat = load(PHASE)
+    r = check_ir(lat, theta_c=THETA_C, xi_x=0.09)
+    text = r.text(verbose=True)
+    assert "Eq. (63) CCstrength" in text and "Eq. (80) zetaConstraintFromCrabLeakageBB" in text
+    import re
+    unnumbered = re.findall(r"Eqs?\. (?!\()([A-Za-z][\w-]*)", text)
+    assert not [u for u in unnumbered if u in EQUATION_NUMBERS], unnumbered
+    doc = (LATTICES.parent / "docs" / "equations.md").read_text()
+    rows = dict((lab, int(n)) for n, lab in re.findall(r"\| \((\d+)\) \| `([^`]+)` \|", doc))
+    assert rows == EQUATION_NUMBERS
+    # the phase verdict gives the actual Delta Psi beside the allowed one
+    c = r.criterion("zetaConstraintFromCrabLeakageBB")
+    assert "Delta Psi_b =" in c.note and "allowed |Delta Psi| =" in c.note
+
+
+def test_verdict_table_first_verbose_quantities():
+    r = check_ir(load(IDEAL), theta_c=THETA_C)
+    short, full = str(r), r.text(verbose=True)
+    assert short.splitlines()[1].startswith("criterion")
+    assert "quantity" not in short and "beta_star" not in short
+    assert "beta_star" in full and "allowed phase error" in full
+
+
+def test_stability_diagnosis_names_the_plane_twiss_names():
+    """A ring unstable only in y: check_ir names y alone, as twiss does."""
+    lat = load(IDEAL)
+    lat.vars["ay11"], lat.vars["ay12"], lat.vars["ay21"], lat.vars["ay22"] = 3.0, 0.0, 0.0, 1 / 3
+    with pytest.raises(madcrab.UnstableLatticeError) as tw:
+        madcrab.twiss(lat, chrom=False)
+    with pytest.raises(madcrab.UnstableLatticeError) as ch:
+        check_ir(lat)
+    assert tw.value.plane == ch.value.plane == "y"
+    text = str(ch.value)
+    assert "vertical (y)" in text and "horizontal" not in text and "longitudinal" not in text
+
+
+def test_cli_one_input_set_strict_version_each(tmp_path, capsys):
+    """Several files are one input (a knobs file CALLed after the sequence), --set,
+    --strict, --version, --each with a heading per file, --verbose."""
+    knobs = tmp_path / "knobs.madx"
+    knobs.write_text("theta_c = 0.010;\n")
+    assert main(["check", str(IDEAL), str(knobs), "--theta-c", "0.0125"]) == 1
+    assert "closure fails" in capsys.readouterr().out
+    assert main(["check", str(IDEAL), "--set", "theta_c=0.010", "--theta-c", "0.0125"]) == 1
+    capsys.readouterr()
+    assert main(["check", str(IDEAL), "--set", "theta_c=0.010", "--set", "theta_c=0.0125",
+                 "--theta-c", "0.0125", "--strict", "--verbose"]) == 0
+    out = capsys.readouterr().out
+    assert "quantity" in out and "RESULT: PASS" in out
+    assert main(["check", str(IDEAL), "--set", "nosuchvar=1"]) == 2
+    assert main(["check", "--each", str(IDEAL), str(PHASE)]) == 0
+    out = capsys.readouterr().out
+    assert f"== {IDEAL}" in out and f"== {PHASE}" in out
+    assert main(["check", str(THREE), "--crab-before", "ccb1", "ccb2", "ccb3",
+                 "--crab-after", "cca1", "cca2", "cca3"]) == 0
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert madcrab.__version__ in capsys.readouterr().out

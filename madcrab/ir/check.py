@@ -752,11 +752,11 @@ def _quantities(lay: IRLayout, ring: RingMaps, bare: BareOptics, x: Crossing, bu
     put("zeta_co_x_weak",
         cf.zeta_co_x(bare.mu_x, bare.mu_z, k_eta=bump.k_eta, k_zeta=bump.k_zeta,
                      beta_star=bare.beta_star, sigma_z=bare.beta_z, sigma_delta=1.0), "1",
-        "weak coupling, Eqs. (52) after stabilityCriterion and "
+        "weak coupling, Eqs. (53) (after stabilityCriterion) and "
         "closedOrbitDispersionFromCrabLeakage")
     put("eta_co_x_weak", cf.eta_co_x(bare.mu_x, bare.mu_z, k_eta=bump.k_eta,
                                      k_zeta=bump.k_zeta), "m",
-        "weak coupling, Eq. (52) after stabilityCriterion")
+        "weak coupling, Eq. (53) (after stabilityCriterion)")
     put("sigma_x", beam.sigma_x, "m", "horizontal size at the IP")
     put("sigma_z", beam.sigma_z, "m", "bunch length")
     put("sigma_delta", beam.sigma_delta, "1", "momentum spread")

@@ -5,8 +5,8 @@ dispersion in colliders with local crab crossing scheme").
 The numbers were counted from the paper's LaTeX source, in order: every ``equation``
 environment is one number (an ``aligned`` or ``gathered`` block inside it shares it),
 every row of an ``align`` without ``\\nonumber`` one number; the paper has 82, the
-labelled ones are below (the unlabelled ones keep their place in the count, e.g. Eq. (52)
-is the one after Eq. (51) stabilityCriterion). The same table is in ``docs/equations.md``.
+labelled ones are below (the unlabelled ones keep their place in the count, e.g. Eq. (53)
+is the second after Eq. (51) stabilityCriterion). The same table is in ``docs/equations.md``.
 
 Citations in madcrab read ``Eq. (63) CCstrength``: the number to look up, the label to
 search the source for.
