@@ -50,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="open mode: crab dispersion at the start")
     parser.add_argument("--eta0", metavar="'EX EPX [EY EPY]'",
                         help="open mode: momentum dispersion at the start [m, 1]")
+    parser.add_argument("--orbit", choices=("closed", "design"), default="closed",
+                        help="linearise about the closed orbit (default: 6-D with RF on) "
+                        "or the design orbit")
     parser.add_argument("--all-columns", action="store_true",
                         help="print the vertical components too")
     parser.add_argument("--max-rows", type=int, default=None,
@@ -157,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
     if args.mode == "closed" and (zeta0 is not None or eta0 is not None):
         raise MadcrabError("--zeta0/--eta0 are for --mode open")
     table = dispersion(lattice, mode=args.mode, method=args.method, start=args.start,
-                       zeta0=zeta0, eta0=eta0)
+                       zeta0=zeta0, eta0=eta0, orbit=args.orbit)
     columns = list(ALL_COLUMNS if args.all_columns else COLUMNS)
     print_table(table, columns, args.max_rows)
     attrs = table.attrs
@@ -169,6 +172,8 @@ def run(args: argparse.Namespace) -> int:
     if "W" in attrs:
         print(f"  W       {attrs['W']}")
     print(f"  zeta0   {attrs['zeta0']}\n  eta0    {attrs['eta0']}")
+    print(f"  orbit   {attrs['orbit']}; max |x px y py z delta| = "
+          + " ".join(f"{v:.4g}" for v in attrs["orbit_max"]))
     print("  zeta = dX/dzbar, eta = dX/ddeltabar (paper Eq. definitionOfCrabDispersion);"
           " Xsuite's dx_zeta = zeta_x")
     if args.tfs:

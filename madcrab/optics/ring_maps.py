@@ -24,8 +24,10 @@ Orbits (``orbit=``):
 
 Sections are direct (pairwise-tree) products of the element maps; ``C_q C_p^-1`` with the
 symplectic inverse of the cumulative products (:meth:`section_from_cumulative`) is the
-cheap alternative for many sections: on the paper's IR models the two agree to 1e-13
-relative (measured by ``tests/test_ring_maps.py``).
+cheap alternative for many sections: the two agree to 4e-11 relative on
+``crab_ir_dispersion.seq``, 1e-11 on ``eic_like_ring.seq``, 7e-15 on
+``orbit_crab_ring.seq`` (measured by ``tests/test_ring_maps.py``); the direct products are
+the default.
 """
 
 from __future__ import annotations
