@@ -856,7 +856,7 @@ def test_cli_one_input_set_strict_version_each(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "quantity" in out and "RESULT: PASS" in out
     assert main(["check", str(IDEAL), "--set", "nosuchvar=1"]) == 2
-    assert main(["check", "--each", str(IDEAL), str(PHASE)]) == 0
+    assert main(["check", "--each", str(IDEAL), str(PHASE)]) == 1  # the phase IR fails
     out = capsys.readouterr().out
     assert f"== {IDEAL}" in out and f"== {PHASE}" in out
     assert main(["check", str(THREE), "--crab-before", "ccb1", "ccb2", "ccb3",
