@@ -176,8 +176,9 @@ class Bump:
 
 @dataclass
 class ClosedOn:
-    """Crab cavities on: closed-orbit zeta, eta at the IP, in the R_t frame, and along
-    the ring outside the bump (element exits) with the beam size there."""
+    """Crab cavities on: closed-orbit zeta, eta at the IP, in the R_t frame, and their
+    leak along the ring outside the bump (element exits; crabs on minus crabs off) with
+    the crab-off beta and momentum dispersion there."""
 
     zeta_ip: np.ndarray
     eta_ip: np.ndarray
@@ -328,8 +329,9 @@ def _closed_orbit_on(ring: RingMaps, lay: IRLayout, bare: BareOptics, bump: Bump
     one_turn = c[pts] @ c[-1] @ symplectic_inverse(c[pts])
     rbar = decoupled_map(one_turn, z_off, e_off, z_off, e_off)
     beta = rbar[:, 0, 1] / math.sin(bare.mu_x)
+    # the leak: what the crab cavities add to the crab-off zeta, eta (RF, design bends)
     return ClosedOn(co_ip.zeta, co_ip.eta, float(co_t.zeta[0]), float(co_t.eta[0]), names,
-                    z_on[:, 0], e_on[:, 0], beta, e_off[:, 0])
+                    z_on[:, 0] - z_off[:, 0], e_on[:, 0] - e_off[:, 0], beta, e_off[:, 0])
 
 
 def _closed_of(r_t: np.ndarray):
@@ -524,7 +526,7 @@ def _exact_criteria(co: ClosedOn, x: Crossing, beam: BeamSizes,
                                       "zeta_x"),
                                      ("eta_x sigma_delta", co.outside_eta_x,
                                       beam.sigma_delta, "eta_x")):
-        name = f"exact leak outside bump {what}"
+        name = f"exact leak outside bump {what}"  # crabs on minus off
         if len(values) == 0:
             crit.append(cr.Criterion(name, 0.0, 0.0, 0.0, cr.NOT_APPLICABLE,
                                      "closed orbit, crabs on", "m",
@@ -536,7 +538,7 @@ def _exact_criteria(co: ClosedOn, x: Crossing, beam: BeamSizes,
         k = int(np.argmax(val / lim))
         crit.append(cr.upper_bound(
             name, float(val[k]), float(lim[k]), "closed orbit, crabs on", "m",
-            note=f"worst element {co.outside_names[k]}: {sym} = {float(values[k]):.6g}, "
+            note=f"worst element {co.outside_names[k]}: leaked {sym} = {float(values[k]):.6g}, "
                  f"sigma_x there = {float(sig[k]):.6g} m (crabs off); limit factor*sigma_x(s)",
             inputs=dict(element=co.outside_names[k], value=float(values[k]),
                         sigma_x_s=float(sig[k]), factor=factor,
@@ -578,11 +580,11 @@ def _advice(crit: list[cr.Criterion], paper: list[cr.Criterion], exact: list[cr.
     if paper_ok != exact_ok:
         failed = [c.name for c in (exact if paper_ok else paper) if not c.passed]
         causes = []
-        if abs(bare.eta_x_star_off) > 1e-9:
+        if abs(bare.eta_x_star_off) > 1e-6:
             causes.append(f"momentum dispersion at the IP with the crab cavities off, eta_x* "
                           f"= {bare.eta_x_star_off:.4g} m (the paper's model has none)")
         for c in bare.before + bare.after:
-            if abs(c.d) > 1e-9 or abs(c.dp) > 1e-9:
+            if abs(c.d) > 1e-6 or abs(c.dp) > 1e-6:
                 causes.append(f"(d, d') = ({c.d:.4g} m, {c.dp:.4g}) at {c.name}")
         if len(bare.before) + len(bare.after) > 2:
             causes.append("several cavities per side")
@@ -729,9 +731,11 @@ def _quantities(lay: IRLayout, ring: RingMaps, bare: BareOptics, x: Crossing, bu
     put("leakage_eta", bump.leakage_eta, eu, "eta_a + eta_b: bump with crabs on / off, at "
         "the IP")
     put("zeta_x_outside_max", float(np.abs(co.outside_zeta_x).max()) if len(co.outside_zeta_x)
-        else 0.0, "1", "max |zeta_x| closed orbit outside the crab bump")
+        else 0.0, "1", "max |zeta_x| leaked outside the crab bump (closed orbit, crabs on "
+        "minus off)")
     put("eta_x_outside_max", float(np.abs(co.outside_eta_x).max()) if len(co.outside_eta_x)
-        else 0.0, "m", "max |eta_x| closed orbit outside the crab bump")
+        else 0.0, "m", "max |eta_x| leaked outside the crab bump (closed orbit, crabs on "
+        "minus off)")
     put("k_eta", bump.k_eta, "m", "Eq. ketaDef (leakage eta_x, from the lattice)")
     # per side (Eqs. dispersionBefore/AfterCollision1stOrder): theta_c (d d' + r56) before,
     # theta_c (r56 - d d') after with CCA's own (d, d'); symmetric IR: Eq. ketaDef
