@@ -231,7 +231,8 @@ def test_crab_on_vs_xtrack_twiss_6d(xtrack_twiss_orbit):
                                                    "dpy_zeta")], axis=1)
     kx = np.stack([np.asarray(tw[c])[1:] for c in ("dx", "dpx", "dy", "dpy")], axis=1)
     ex = eta_from_k(zx, kx)
-    assert np.asarray(tw.x)[1:] == pytest.approx(table.x.to_numpy(), abs=1e-9)
+    # closed orbits: 7.7e-9 m apart (measured; xtrack's exact bends, madcrab's MAD-X bends)
+    assert np.asarray(tw.x)[1:] == pytest.approx(table.x.to_numpy(), abs=2e-8)
     zeta, eta = table[ZETA].to_numpy(), table[ETA].to_numpy()
     scale_z, scale_e = np.abs(zeta[:, :2]).max(), np.abs(eta[:, :2]).max()
     for point in POINTS:
