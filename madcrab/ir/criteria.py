@@ -122,7 +122,7 @@ def a_x(Lambda: float, theta_c: float, d_prime: float, f_x: float) -> float:
 # ---------------------------------------------------------------------- stability
 # Eq. (51) stabilityCriterion and its crab-leakage form: the left-hand sides are
 # ``stability_criterion_momentum_leakage`` and ``stability_criterion_crab_leakage``
-# (madcrab.optics.crab_formulas); the functions below turn them into criteria.
+# (madcrab.ir.formulas); the functions below turn them into criteria.
 def stability_can_fail(mu_x: float, mu_z: float) -> bool:
     """Whether the paper's stability criteria can fail at all.
 

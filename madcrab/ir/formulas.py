@@ -1,7 +1,7 @@
 """The paper's closed-form results for a local crab-crossing IR (paper Sec. III).
 
 Small functions, one per formula, named after what it computes, for tests and for the
-IR tolerance checks (:mod:`madcrab.check`). All work in the 4-D phase space ``(x, px, z,
+IR tolerance checks (:mod:`madcrab.ir.check`). All work in the 4-D phase space ``(x, px, z,
 delta)`` of the paper; 2-vectors are ``(x, px)`` components. Units: lengths in m, angles
 in rad, ``lambda`` (crab kick strength, paper Eq. (1) pxpz) in 1/m, ``r56`` in m, ``d`` in m,
 ``d'`` dimensionless, ``theta_c`` the HALF crossing angle.
