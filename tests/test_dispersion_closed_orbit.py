@@ -19,6 +19,11 @@ Oracles:
 3. xtrack's 6-D twiss about its closed orbit (slow), crab cavities on, with the numerical
    settings of ``tests/test_dispersion_vs_xtrack.py`` (its helpers are imported):
    ``dx_zeta`` is ``zeta``, ``k/(1 - (J zeta).k)`` from its ``dx`` is ``eta``.
+   Measured (xtrack 0.118.4): closed orbits 7.7e-9 m apart (xtrack's exact bends vs
+   madcrab's MAD-X bends), max|zeta - dx_zeta| / max|zeta| = 9.7e-8, the same for eta
+   6.5e-7 (its largest at the arc dipoles, where eta_x = 5.8 m), at the IP, cavities and
+   RF 6e-9 to 8e-8; Qs 0.0802391 in both (6.5e-7). Most of the time is xtrack compiling
+   its kernels (20 min on a loaded 2-core machine, 4 min of CPU).
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ from madcrab.symplectic import symplectify_cayley
 LATTICES = Path(__file__).resolve().parent.parent / "lattices"
 RING = LATTICES / "orbit_crab_ring.seq"
 #: points compared: IP, crab cavities, RF, and two arc elements
-POINTS = ("ip", "ccb", "cca", "rf", "mb:5", "qd:20")
+POINTS = ("ip", "ccb", "cca", "rf", "mb:5", "qd:10")
 
 
 def ring(**values) -> madcrab.Lattice:
