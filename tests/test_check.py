@@ -665,6 +665,29 @@ def test_ip_dispersion_ring_fails_on_exact_and_names_cause(theta_c):
     assert r.dp_ccb.value == pytest.approx(lat.vars["dstar"] / 10.0, rel=1e-9)
 
 
+@pytest.mark.parametrize("theta_c", [THETA_C, None])
+def test_unmatched_ip_dispersion_fails_on_exact_tilt(theta_c):
+    """The same IR with the arc's dispersion not closed (match = 0: one dispersion kick
+    R26 = p, R51 = -p a turn): eta_x* = 0.126 m at the IP, d' at the cavities, and the
+    closed-orbit tilt at the IP is -0.074 instead of -theta_c. The paper's criteria PASS
+    (k_eta ~ 0), the exact tilt FAILs; the report says so and names eta_x*; the tilt is
+    the eigenvector of the one-turn map at the IP (numpy)."""
+    lat = load(IP_DISPERSION)
+    lat.vars["match"] = 0
+    r = check_ir(lat, theta_c=theta_c)
+    assert not r.passed
+    assert all(c.passed for c in r.criteria if not c.name.startswith("exact"))
+    tilt = r.criterion("exact tilt at IP")
+    assert tilt.verdict == "FAIL"
+    zeta, _ = closed_zeta_eta(madcrab.one_turn_map(lat, at="ip"))
+    assert r.zeta_ip.value[0] == pytest.approx(zeta[0], rel=1e-9)
+    assert tilt.value == pytest.approx(abs(zeta[0] + r.theta_c.value) * r.sigma_z.value,
+                                       rel=1e-9)
+    assert r.theta_c.value == pytest.approx(THETA_C, rel=1e-2)
+    note = next(n for n in r.notes if "first-order criteria PASS" in n)
+    assert "exact tilt at IP" in note and "eta_x* =" in note and "at ccb" in note
+
+
 @pytest.mark.parametrize("w, d_sp", [((0.5, 0.5, 0.0), 0.0), ((0.5, 0.5, 0.0), 1.5),
                                      ((1 / 3, 1 / 3, 1 / 3), 0.0), ((0.5, 0.3, 0.2), 1.5)])
 def test_several_cavities_per_side_pass_and_theta_c_inferred(w, d_sp, tmp_path):
