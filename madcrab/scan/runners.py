@@ -65,7 +65,7 @@ class Runner:
 
 
 # --------------------------------------------------------------------------- check
-CHECK_PARAMS = frozenset({"ip", "crab_before", "crab_after", "theta_c", "sigma_x",
+CHECK_PARAMS = frozenset({"ip", "crab_before", "crab_after", "theta_c", "sigma_x", "orbit",
                           "sigma_z", "sigma_delta", "xi_x", "xi_y", "factor"})
 
 
