@@ -177,3 +177,24 @@ def test_rerun_after_an_interrupted_scan_computes_only_the_missing_points(tmp_pa
                  out=tmp_path / "fresh", params=PARAMS)
     pd.testing.assert_frame_equal(_stable(frame).drop(columns="point"),
                                   _stable(fresh).drop(columns="point"))
+
+
+def test_weakstrong_points_equal_direct_runs_with_the_same_seed(tmp_path):
+    """A weakstrong point is the case run with the point's variables and seed (direct
+    call of madcrab.beambeam.case.run as the oracle)."""
+    from madcrab.beambeam.case import read_case
+    from madcrab.beambeam.case import run as run_case
+
+    case = LATTICES / "eic_ws_cdr.toml"
+    points = [{"case": str(case), "nu_x": 0.08}, {"case": str(case), "nu_x": 0.075}]
+    frame = scan(LATTICES / "crab_ir_ideal.seq", points, run="weakstrong",
+                 client="serial", out=tmp_path, params={"particles": 64, "turns": 6})
+    assert (frame["status"] == "ok").all(), frame["error"].tolist()
+    assert frame["seed"].nunique() == 2
+    for _, row in frame.iterrows():
+        c = read_case(case)
+        c["lattice"].setdefault("vars", {})["nu_x"] = row["nu_x"]
+        _, summary = run_case(c, particles=64, turns=6, seed=int(row["seed"]))
+        assert row["sigma_x_eq"] == summary["sigma_x_eq"]
+        assert row["luminosity_eq"] == summary["luminosity_eq"]
+    assert frame.loc[0, "sigma_x_eq"] != frame.loc[1, "sigma_x_eq"]
