@@ -80,11 +80,26 @@ class SequenceError(MadxError):
 
 
 class UnstableLatticeError(MadcrabError):
-    """No stable periodic solution; the message names the plane or mode and the numbers."""
+    """No stable periodic solution; the message names the plane or mode and the numbers.
 
-    def __init__(self, message: str, plane: str | None = None, value: object = None):
+    Attributes
+    ----------
+    plane : str or None
+        The (first) unstable plane or mode (``"x"``, ``"y"``, ``"z"``, ``"xy"``, ...).
+    planes : tuple of str
+        Every unstable plane among ``"x" "y" "z"`` (from ``plane`` unless given).
+    value : object
+        The numbers (``cos mu``, eigenvalues, residual).
+    """
+
+    def __init__(self, message: str, plane: str | None = None, value: object = None,
+                 planes: tuple[str, ...] | None = None):
         self.plane = plane
         self.value = value
+        if planes is None:
+            named = plane is not None and set(plane) <= set("xyz-")
+            planes = tuple(p for p in "xyz" if named and p in plane)
+        self.planes = tuple(planes)
         super().__init__(message)
 
 

@@ -27,13 +27,15 @@ closedOrbitDispersion, with Sagan & Rubin's sign of ``W``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from ..errors import MadcrabError, UnstableLatticeError
 from ..symplectic import J4, adjugate2, symplectic_inverse
+from .maps import map_product, transfer_maps
+from .normal_modes import eigenmodes
 
 __all__ = [
     "ClosedOrbitDispersion",
@@ -58,11 +60,6 @@ __all__ = [
 DISPERSION_COLUMNS = ("zeta_x", "zeta_px", "zeta_y", "zeta_py",
                       "eta_x", "eta_px", "eta_y", "eta_py",
                       "r55_bar", "r56_bar", "r65_bar", "r66_bar")
-
-_PLANES = ("x", "y", "z")
-#: Allowed | |lambda| - 1 | of a stable mode (finite-difference maps from other codes
-#: are symplectic to ~1e-9 only).
-_STABLE_TOL = 1e-8
 
 
 # --------------------------------------------------------------------------- helpers
@@ -346,95 +343,12 @@ def propagate_dispersion_along(maps: object, zeta0: object, eta0: object,
 
 
 # --------------------------------------------------------------------------- eigen-modes
-@dataclass
-class EigenModes:
-    """Eigen-modes of a 6x6 one-turn map, ordered x, y, z (by symplectic norm).
-
-    ``vectors[:, k]`` is the eigenvector of mode ``k`` with positive symplectic norm,
-    normalised to ``Im(v^H J v) / 2 = 1``; ``values[k]`` its eigenvalue;
-    ``tunes[k] = arg(values[k]) / (2 pi)`` in ``[0, 1)``.
-    """
-
-    values: np.ndarray
-    vectors: np.ndarray
-    tunes: np.ndarray
-    norms: np.ndarray = field(repr=False)
-
-
-def _plane_norms(v: np.ndarray) -> np.ndarray:
-    """``Im(conj(v_2k) v_2k+1)`` for the three planes (rows) of each column of ``v``."""
-    return np.imag(np.conj(v[0::2]) * v[1::2])
-
-
-def eigen_modes(one_turn: np.ndarray, tol: float = _STABLE_TOL) -> EigenModes:
-    """Eigen-modes of a one-turn map, each assigned to the plane that carries most of its
-    symplectic norm ``|Im(conj(v_2k) v_2k+1)|`` (PHYSICS.md: robust at small synchrotron
-    tune with crab cavities, where the largest component misleads).
-
-    Raises
-    ------
-    UnstableLatticeError
-        When a mode has ``|lambda| != 1`` (to ``tol``) or a real eigenvalue (integer or
-        half-integer tune, or no RF: ``lambda = 1``); the message names the plane.
-    """
-    r = _map6(one_turn, "one-turn map")
-    if not np.all(np.isfinite(r)):
-        raise MadcrabError("the one-turn map has non-finite entries")
-    lam, vec = np.linalg.eig(r)
-    weights = np.abs(vec[0::2]) ** 2 + np.abs(vec[1::2]) ** 2  # (3, 6) plane weights
-    bad = (np.abs(np.abs(lam) - 1.0) > tol) | (np.abs(lam.imag) < tol)
-    if np.any(bad):
-        planes = sorted({_PLANES[int(np.argmax(weights[:, j]))] for j in np.flatnonzero(bad)},
-                        key=_PLANES.index)
-        # The plane of an unstable pair is the one where its eigenvectors live.
-        name = {"x": "horizontal", "y": "vertical", "z": "longitudinal"}
-        what = ", ".join(f"{name[p]} ({p})" for p in planes)
-        vals = ", ".join(f"{x:.10g}" for x in lam[bad])
-        raise UnstableLatticeError(
-            f"the one-turn map has no stable {what} mode: eigenvalues {vals} "
-            f"(|lambda| = {', '.join(f'{abs(x):.10g}' for x in lam[bad])}; a stable mode "
-            "has |lambda| = 1 and Im(lambda) != 0; a ring without RF has lambda = 1 in z)",
-            plane=planes[0], value=lam[bad])
-    norms = _plane_norms(vec)  # (3, 6)
-    total = norms.sum(axis=0)
-    pos = np.flatnonzero(total > 0)
-    if pos.size != 3:
-        raise UnstableLatticeError(
-            f"cannot pair the eigen-modes of the one-turn map (eigenvalues {lam})",
-            plane=None, value=lam)
-    v = vec[:, pos] / np.sqrt(total[pos])
-    share = np.abs(_plane_norms(v))  # (3 planes, 3 modes)
-    # Best assignment of modes to planes (3! permutations).
-    best, best_score = None, -np.inf
-    for perm in ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)):
-        score = sum(share[p, perm[p]] for p in range(3))
-        if score > best_score:
-            best, best_score = perm, score
-    order = list(best)
-    values = lam[pos][order]
-    vectors = v[:, order]
-    tunes = np.mod(np.angle(values) / (2 * np.pi), 1.0)
-    return EigenModes(values=values, vectors=vectors, tunes=tunes,
-                      norms=_plane_norms(vectors))
-
-
-def _longitudinal_mode(one_turn: np.ndarray) -> tuple[np.ndarray, EigenModes]:
-    """The longitudinal eigenvector and all modes.
-
-    :func:`eigen_modes` runs first for its stability check (its error names the unstable
-    plane); the vectors then come from the optics engine's
-    :func:`madcrab.optics.normal_modes.eigenmodes` when it is importable (same
-    symplectic-norm assignment), so that madcrab has one mode convention.
-    """
-    modes = eigen_modes(one_turn)
-    try:
-        from .normal_modes import eigenmodes
-    except ImportError:  # pragma: no cover - optics engine absent
-        return modes.vectors[:, 2], modes
-    vectors, tunes = eigenmodes(one_turn, tol=_STABLE_TOL)
-    modes = EigenModes(values=np.exp(2j * np.pi * np.asarray(tunes)), vectors=vectors,
-                       tunes=np.asarray(tunes), norms=_plane_norms(vectors))
-    return vectors[:, 2], modes
+def _longitudinal_mode(one_turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The longitudinal eigenvector and the tunes of the x, y, z modes, from madcrab's
+    one eigen-mode solver :func:`madcrab.optics.normal_modes.eigenmodes` (its error names
+    the unstable planes)."""
+    vectors, tunes = eigenmodes(one_turn)
+    return vectors[:, 2], tunes
 
 
 # --------------------------------------------------------------------------- closed orbit
@@ -514,12 +428,12 @@ def eigen_closed_orbit_dispersion(one_turn: object) -> ClosedOrbitDispersion:
     ``k = K[:, 1]``. This is the fixed point of Eq. closedOrbitCondition.
     """
     r = _map6(one_turn, "one-turn map")
-    v, modes = _longitudinal_mode(r)
+    v, tunes = _longitudinal_mode(r)
     basis = np.stack([v.real, v.imag], axis=-1)
     zeta, eta, _ = _dispersion_from_basis(basis)
     zeta, eta = _polish_fixed_point(r, zeta, eta)
     rbar = decoupled_map(r, zeta, eta, zeta, eta)
-    return ClosedOrbitDispersion(zeta=zeta, eta=eta, method="eigen", tunes=modes.tunes,
+    return ClosedOrbitDispersion(zeta=zeta, eta=eta, method="eigen", tunes=tunes,
                                  rbar_zz=rbar[4:6, 4:6])
 
 
@@ -614,14 +528,6 @@ def closed_orbit_dispersion(one_turn_map: object,
 
 
 # --------------------------------------------------------------------------- lattice level
-def _element_maps(lattice) -> np.ndarray:
-    try:
-        from .maps import transfer_maps
-    except ImportError as exc:  # pragma: no cover - the optics engine is another module
-        raise MadcrabError("madcrab.optics.maps is not available") from exc
-    return np.asarray(transfer_maps(lattice), dtype=float)
-
-
 def dispersion(lattice, mode: str = "closed", method: str = "eigen", start: str | None = None,
                zeta0: object = None, eta0: object = None,
                closed_forms: bool = True) -> pd.DataFrame:
@@ -674,7 +580,7 @@ def dispersion(lattice, mode: str = "closed", method: str = "eigen", start: str 
         except KeyError as exc:
             raise MadcrabError(f"start element {start!r} not found in lattice "
                                f"{getattr(lattice, 'name', '')!r}") from exc
-    maps = _element_maps(lattice)
+    maps = transfer_maps(lattice)
     n = len(elements)
     if maps.shape != (n, 6, 6):
         raise MadcrabError(f"expected {n} element maps, got shape {maps.shape}")
@@ -682,9 +588,7 @@ def dispersion(lattice, mode: str = "closed", method: str = "eigen", start: str 
                                 "start": elements[i0].name}
     if mode == "closed":
         order = np.r_[i0:n, 0:i0]
-        one_turn = np.eye(6)
-        for i in order:
-            one_turn = maps[i] @ one_turn
+        one_turn = map_product(maps[order])
         co = closed_orbit_dispersion(one_turn, method=method)
         z0, e0 = co.zeta, co.eta
         # qs as the distance of the longitudinal tune from an integer: the sense of

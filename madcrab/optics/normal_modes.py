@@ -25,7 +25,7 @@ import itertools
 
 import numpy as np
 
-from ..errors import UnstableLatticeError
+from ..errors import MadcrabError, UnstableLatticeError
 from ..symplectic import J6
 
 PLANES = ("x", "y", "z")
@@ -46,16 +46,69 @@ def symplectic_norms(v: np.ndarray) -> np.ndarray:
     return np.imag(np.conj(v[0::2]) * v[1::2])
 
 
-def eigenmodes(one_turn_map: np.ndarray, tol: float = 1e-9
+#: Allowed ``| |lambda| - 1 |`` and smallest ``|Im(lambda)|`` of a stable mode
+#: (finite-difference maps from other codes are symplectic to ~1e-9 only).
+STABLE_TOL = 1e-8
+
+_PLANE_NAMES = {"x": "horizontal", "y": "vertical", "z": "longitudinal"}
+
+
+def mode_cos_mu(eigenvalue: complex) -> complex:
+    """``cos mu = (lambda + 1/lambda) / 2`` of the symplectic pair ``lambda, 1/lambda``:
+    half the trace of the mode's 2x2 block (MAD-X's ``cos mu``) when the plane is
+    uncoupled; real unless the pair is part of a complex quartet."""
+    lam = complex(eigenvalue)
+    return 0.5 * (lam + 1.0 / lam)
+
+
+def _unstable_error(lam: np.ndarray, vecs: np.ndarray, bad: np.ndarray
+                    ) -> UnstableLatticeError:
+    """The error for the eigenvalues ``lam[bad]``: each is named after the plane that
+    carries most of the symplectic product ``a^T J b`` with its partner ``b`` (the
+    eigenvector of ``1/lambda``), per plane ``a_2j b_2j+1 - a_2j+1 b_2j``: the share a
+    stable mode's norm has (``a = conj(b)``), independent of the beta functions. Each
+    comes with its ``cos mu`` (:func:`mode_cos_mu`)."""
+    idx = np.flatnonzero(bad)
+    plane_of = []
+    for i in idx:
+        others = idx[idx != i]
+        j = others[int(np.argmin(np.abs(lam[others] - 1.0 / lam[i])))] if len(others) else i
+        a, b = vecs[:, i], vecs[:, j]
+        plane_of.append(PLANES[int(np.argmax(np.abs(a[0::2] * b[1::2] - a[1::2] * b[0::2])))])
+    planes = tuple(p for p in PLANES if p in plane_of)
+    cos_mu: dict[str, complex | float] = {}
+    for p in planes:
+        c = mode_cos_mu(lam[idx[plane_of.index(p)]])
+        cos_mu[p] = c.real if abs(c.imag) <= 1e-12 * max(1.0, abs(c)) else c
+    what = " and ".join(f"{_PLANE_NAMES[p]} ({p})" for p in planes)
+    cos_txt = ", ".join(f"cos mu_{p} = {c:.10g}" for p, c in cos_mu.items())
+    vals = ", ".join(f"{x:.10g}" for x in lam[bad])
+    mods = ", ".join(f"{abs(x):.10g}" for x in lam[bad])
+    err = UnstableLatticeError(
+        f"the one-turn map is unstable: no stable {what} mode: {cos_txt} "
+        f"(eigenvalues {vals}, "
+        f"|lambda| = {mods}; a stable mode has |lambda| = 1 and Im(lambda) != 0, i.e. "
+        "|cos mu| < 1; a ring without RF has lambda = 1 in z)",
+        plane=planes[0], value=lam[bad], planes=planes)
+    err.cos_mu = cos_mu
+    return err
+
+
+def eigenmodes(one_turn_map: np.ndarray, tol: float = STABLE_TOL
                ) -> tuple[np.ndarray, np.ndarray]:
     """The three normalised eigen-modes of a 6x6 one-turn map, ordered ``x, y, z``.
+
+    madcrab's one eigen-mode solver: the Twiss (``method="6d"``, ``qs``), the closed-orbit
+    crab dispersion and the IR check all use it, so an unstable ring is diagnosed the
+    same way everywhere.
 
     Parameters
     ----------
     one_turn_map : array (6, 6)
         In ``(x, px, y, py, z, delta)``.
     tol : float
-        Allowed ``| |lambda| - 1 |`` for a stable mode.
+        A mode is stable when ``| |lambda| - 1 | <= tol`` and ``|Im(lambda)| >= tol``
+        (a real eigenvalue is an integer or half-integer tune, or no RF: ``lambda = 1``).
 
     Returns
     -------
@@ -68,21 +121,32 @@ def eigenmodes(one_turn_map: np.ndarray, tol: float = 1e-9
 
     Raises
     ------
+    MadcrabError
+        Non-finite entries in the map.
     UnstableLatticeError
-        An eigenvalue off the unit circle (names the mode and ``|lambda|``), or modes that
-        cannot be assigned to distinct planes.
+        A mode off the unit circle or with a real eigenvalue: the message names every
+        unstable plane with its ``cos mu`` and eigenvalues; ``planes`` (tuple of
+        ``"x" "y" "z"``), ``cos_mu`` (dict plane -> ``cos mu``), ``plane`` (the first),
+        ``value`` (the unstable eigenvalues). Also raised when the modes cannot be
+        assigned to distinct planes.
     """
     m = np.asarray(one_turn_map, dtype=float)
+    if m.shape != (6, 6):
+        raise MadcrabError(f"one-turn map must be 6x6, got shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise MadcrabError("the one-turn map has non-finite entries")
     w, vecs = np.linalg.eig(m)
+    bad = (np.abs(np.abs(w) - 1.0) > tol) | (np.abs(w.imag) < tol)
+    if np.any(bad):
+        raise _unstable_error(w, vecs, bad)
     # symplectic norm of each eigenvector: v^H J v = i s
     s = np.real(np.einsum("ij,ik,kj->j", np.conj(vecs), J6, vecs) / 1j)
     keep = np.flatnonzero(s > 0)
-    if len(keep) != 3 or np.any(np.abs(np.abs(w[keep]) - 1.0) > tol):
-        worst = int(np.argmax(np.abs(np.abs(w) - 1.0)))
+    if len(keep) != 3:
         raise UnstableLatticeError(
-            f"6-D one-turn map is unstable: eigenvalue {w[worst]:.6g} has "
-            f"|lambda| = {abs(w[worst]):.12g} (stable modes need |lambda| = 1)",
-            plane="6d", value=complex(w[worst]))
+            f"cannot pair the eigen-modes of the one-turn map (eigenvalues {w}; "
+            f"{len(keep)} of them have a positive symplectic norm, a stable map has 3)",
+            plane="6d", value=w)
     v = vecs[:, keep] / np.sqrt(s[keep])
     lam = w[keep]
     share = np.abs(symplectic_norms(v))          # (plane, mode)

@@ -94,16 +94,22 @@ def edwards_teng_periodic(m: np.ndarray, deltap: float = 0.0) -> dict[str, objec
     e = a - b @ r0
     f = d + r0 @ b
     out: dict[str, object] = {"r0": r0}
-    for plane, blk, mode in (("x", e, 1), ("y", f, 2)):
+    cos_mu = {"x": 0.5 * float(e.trace()), "y": 0.5 * float(f.trace())}
+    bad = tuple(p for p, c in cos_mu.items() if not abs(c) < 1.0)
+    if bad:
+        # every unstable plane is named, as the 6-D eigen-mode solver does
+        p, q = bad[0], "y" if bad[0] == "x" else "x"
+        what = " and ".join(f"{'horizontal' if b == 'x' else 'vertical'} plane (mode "
+                            f"{1 if b == 'x' else 2})" for b in bad)
+        err = UnstableLatticeError(
+            f"{what} {'is' if len(bad) == 1 else 'are'} unstable for delta(p)/p = "
+            f"{deltap:.6g}: cos mu{p} = {cos_mu[p]:.9g} (|cos mu| must be < 1; "
+            f"cos mu{q} = {cos_mu[q]:.9g})", plane=p, value=cos_mu[p], planes=bad)
+        err.cos_mu = {b: cos_mu[b] for b in bad}
+        raise err
+    for plane, blk in (("x", e), ("y", f)):
         cosmu = 0.5 * (blk[0, 0] + blk[1, 1])
         out[f"cosmu{plane}"] = cosmu
-        if not abs(cosmu) < 1.0:
-            other = 0.5 * ((f if plane == "x" else e).trace())
-            raise UnstableLatticeError(
-                f"{'horizontal' if plane == 'x' else 'vertical'} plane (mode {mode}) is "
-                f"unstable for delta(p)/p = {deltap:.6g}: cos mu{plane} = {cosmu:.9g} "
-                f"(|cos mu| must be < 1; cos mu{'y' if plane == 'x' else 'x'} = "
-                f"{other:.9g})", plane=plane, value=float(cosmu))
         sin2 = -blk[0, 1] * blk[1, 0] - 0.25 * (blk[0, 0] - blk[1, 1]) ** 2
         if sin2 < 0.0:
             sin2 = 1e-8  # MAD-X's guard (eps)
