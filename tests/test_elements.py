@@ -382,3 +382,28 @@ def test_madx_chromatic_bend_is_symplectic():
         el = make("sbend", random_params("sbend", rng))
         beam = BEAMS[trial % len(BEAMS)]
         assert symplectic_error(el.linear_map(beam, delta=1e-3)) < 1e-12
+
+
+@settings(max_examples=40, deadline=None)
+@given(keyword=st.sampled_from(sorted(ELEMENT_TYPES)), volt=st.sampled_from([0.0, 3.0]),
+       lag=st.sampled_from([0.0, 0.5, 0.25, 0.1]), freq=st.sampled_from([0.0, 400.0]))
+def test_cavity_predicates_match_the_maps_and_the_tracking(keyword, volt, lag, freq):
+    """``is_active_cavity``, ``is_active_crab_cavity`` and ``kicks_reference`` (what the
+    optics asks) agree with what the element does: an active cavity focuses in ``z``
+    (``r65 != 0``), an active crab cavity gives ``px`` a ``z`` dependence (``r25 != 0``),
+    and the reference particle's ``delta`` changes when the cavity kicks it."""
+    cls = ELEMENT_TYPES[keyword]
+    params = {k: v for k, v in (("volt", volt), ("lag", lag), ("freq", freq))
+              if k in cls.parameters}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        e = cls("e", **params)
+    if keyword in ("rfcavity", "crabcavity") and not freq:
+        return  # no wave number: no linear signature to compare with
+    m = e.linear_map(BEAMS[0])
+    assert e.is_active_cavity == (keyword == "rfcavity" and abs(m[5, 4]) > 0)
+    assert e.is_active_crab_cavity == (keyword == "crabcavity" and abs(m[1, 4]) > 0)
+    c = np.zeros((6, 1))
+    if keyword in ("rfcavity", "crabcavity", "drift", "marker"):
+        e.track(c, BEAMS[0])
+        assert e.kicks_reference == (keyword == "rfcavity" and abs(c[5, 0]) > 1e-12)

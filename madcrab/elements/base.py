@@ -94,6 +94,26 @@ class Element:
         body = ", ".join(f"{k}={v!r}" for k, v in nondefault.items())
         return f"{type(self).__name__}({self.name!r}, {body})"
 
+    # ------------------------------------------------------------------ questions
+    # What the optics asks of an element, answered by its family (RF cavities override).
+    @property
+    def is_active_cavity(self) -> bool:
+        """True for an accelerating RF cavity (MAD-X RFCAVITY) with nonzero ``volt``: it
+        gives the ring a longitudinal focusing (6-D closed orbit and optics)."""
+        return False
+
+    @property
+    def is_active_crab_cavity(self) -> bool:
+        """True for a crab cavity (MAD-X CRABCAVITY) with nonzero ``volt``."""
+        return False
+
+    @property
+    def kicks_reference(self) -> bool:
+        """True when the element changes the momentum of the reference particle on the
+        design orbit (an active RFCAVITY with ``sin(2 pi lag) != 0``), so that the closed
+        orbit moves in ``z`` (MAD-X's 6-D orbit search)."""
+        return False
+
     # ------------------------------------------------------------------ physics
     def linear_map(self, beam: Beam, delta: float = 0.0,
                    orbit: np.ndarray | None = None) -> np.ndarray:

@@ -92,6 +92,14 @@ class RFCavity(_RFBase):
     map_params: ClassVar[tuple[str, ...]] = ("volt", "lag", "freq", "harmon", "circumference")
     orbit_dependent = True
 
+    @property
+    def is_active_cavity(self) -> bool:
+        return float(self.volt) != 0.0
+
+    @property
+    def kicks_reference(self) -> bool:
+        return self.is_active_cavity and abs(math.sin(2.0 * math.pi * float(self.lag))) > 1e-9
+
     def energy_kick(self, z: np.ndarray | float, beam: Beam) -> np.ndarray | float:
         """``Delta delta`` of a particle at ``z`` [m]."""
         a = self.amplitude(beam) / beam.beta
@@ -149,6 +157,10 @@ class CrabCavity(_RFBase):
                 f"{self.name}: MAD-X ignores HARMON on a CRABCAVITY; with FREQ = 0 the "
                 "cavity gives no crab kick (only a constant kick (V/pc) sin(2 pi lag))",
                 MadcrabWarning, stacklevel=2)
+
+    @property
+    def is_active_crab_cavity(self) -> bool:
+        return float(self.volt) != 0.0
 
     def freq_mhz(self, beam: Beam) -> float:
         """``freq`` [MHz]; ``harmon`` is ignored, as in MAD-X."""

@@ -9,7 +9,6 @@ the iteration quadratic. Several momentum offsets are solved in one tracking pas
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -50,19 +49,12 @@ class ClosedOrbit:
 def rf_kicks_reference(lattice: Lattice) -> bool:
     """True when an active RF cavity kicks the reference particle (``sin(2 pi lag) != 0``),
     so that MAD-X's closed orbit moves in ``z`` (its 6-D search)."""
-    for e in lattice.elements:
-        if e.keyword == "rfcavity" and float(getattr(e, "volt", 0.0) or 0.0) != 0.0:
-            if abs(math.sin(2.0 * math.pi * float(getattr(e, "lag", 0.0) or 0.0))) > 1e-9:
-                return True
-    return False
+    return any(e.kicks_reference for e in lattice.elements)
 
 
 def has_active_rf(lattice: Lattice) -> bool:
     """True when some RF cavity (not a crab cavity) has a nonzero ``volt``."""
-    for e in lattice.elements:
-        if e.keyword == "rfcavity" and float(getattr(e, "volt", 0.0) or 0.0) != 0.0:
-            return True
-    return False
+    return any(e.is_active_cavity for e in lattice.elements)
 
 
 #: Families whose transverse motion at fixed momentum is linear with no kick on the axis

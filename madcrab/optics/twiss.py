@@ -193,8 +193,7 @@ def _ring_default(ring: bool | None, init: dict) -> bool:
 
 
 def _crab_cavities_on(lattice: Lattice) -> list[str]:
-    return [e.name for e in lattice.elements
-            if e.keyword == "crabcavity" and float(getattr(e, "volt", 0.0) or 0.0) != 0.0]
+    return [e.name for e in lattice.elements if e.is_active_crab_cavity]
 
 
 def _beta_at(lattice: Lattice, deltap: float) -> float:
