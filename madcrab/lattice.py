@@ -48,6 +48,10 @@ class Lattice:
         #: of the element lengths (:attr:`length`) can differ from it by the gaps below
         #: 1e-6 m that MAD-X drops
         self.sequence_length: float | None = None
+        #: options of the element maps every optics call on this lattice uses (see
+        #: ``madcrab.elements._core.MAP_OPTIONS``: ``{"madx_chromatic": False}`` for
+        #: madcrab's exact off-momentum bends); they travel with the lattice
+        self.options: dict[str, object] = {}
 
     # ------------------------------------------------------------------ geometry
     @property

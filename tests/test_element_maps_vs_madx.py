@@ -287,7 +287,7 @@ def test_off_momentum_transverse_map_matches_madx(keyword, params, deltap):
     ("dipedge", {"h": 0.2, "e1": 0.3, "fint": 0.5, "hgap": 0.02}),
 ])
 def test_off_momentum_bend_matches_madx(keyword, params):
-    """Off momentum MAD-X's bend is its own model (``SBend.madx_chromatic``): tmsect at
+    """Off momentum MAD-X's bend is its own model (map option ``madx_chromatic``): tmsect at
     ``k1/(1+deltap)`` with first-order dipole-error terms, edges whose ``x'`` kick does
     not scale with ``1/(1+deltap)``, and the exit fringe's second-order terms fed by the
     body's off-momentum orbit (tmcat1). Reproduced to second order in ``deltap``

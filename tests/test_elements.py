@@ -127,21 +127,19 @@ def test_every_map_is_symplectic(keyword):
 @pytest.mark.parametrize("keyword", ["drift", "quadrupole", "sbend", "rbend", "solenoid",
                                      "multipole", "sextupole", "octupole", "dipedge",
                                      "kicker"])
-def test_off_momentum_maps_about_orbits_are_symplectic(keyword, madx_chromatic,
-                                                       monkeypatch):
+def test_off_momentum_maps_about_orbits_are_symplectic(keyword, madx_chromatic):
     """``z`` is the canonical conjugate of ``delta`` (the transverse path length is not
     scaled by ``beta0/beta``), so maps off momentum and about any orbit are symplectic in
     ``(x, px, y, py, z, delta)``; MAD-X's truncated bend/sextupole maps are corrected."""
-    from madcrab.elements import SBend
-    monkeypatch.setattr(SBend, "madx_chromatic", madx_chromatic)
     rng = np.random.default_rng(7)
     for trial in range(10):
         el = make(keyword, random_params(keyword, rng))
         beam = BEAMS[trial % len(BEAMS)]
         d = rng.uniform(-0.01, 0.01)
-        assert symplectic_error(el.linear_map(beam, delta=d)) < 1e-12
+        opt = {"madx_chromatic": madx_chromatic}
+        assert symplectic_error(el.linear_map(beam, delta=d, **opt)) < 1e-12
         orbit = np.r_[rng.normal(0, 2e-3, 5), d]
-        assert symplectic_error(el.linear_map(beam, orbit=orbit)) < 1e-12, (el, orbit)
+        assert symplectic_error(el.linear_map(beam, orbit=orbit, **opt)) < 1e-12, (el, orbit)
 
 
 @settings(max_examples=60, deadline=None)
@@ -194,12 +192,10 @@ def jacobian_of_track(el, beam, x0: np.ndarray, h: float = 1e-6) -> np.ndarray:
 
 @pytest.mark.parametrize("keyword", KEYWORDS)
 @pytest.mark.parametrize("delta", [0.0, 2e-3])
-def test_map_is_jacobian_of_track(keyword, delta, monkeypatch):
+def test_map_is_jacobian_of_track(keyword, delta):
     """Independent check of map against kick: the finite-difference Jacobian of
     ``track`` about the (off-momentum) reference orbit equals ``linear_map`` (bends off
     momentum: with madcrab's exact model, which is what they track)."""
-    from madcrab.elements import SBend
-    monkeypatch.setattr(SBend, "madx_chromatic", False)
     if keyword == "elseparator" and delta:
         pytest.skip("ELSEPARATOR's map off momentum is MAD-X's tmsep at deltap; its "
                     "tracking is MAD-X's affine map at deltap = 0")
@@ -214,26 +210,24 @@ def test_map_is_jacobian_of_track(keyword, delta, monkeypatch):
             if keyword in ("rfcavity", "crabcavity", "rfmultipole"):
                 x0[4] = rng.uniform(-0.05, 0.05)   # off-crest
             jac = jacobian_of_track(el, beam, x0)
-            m = el.linear_map(beam, orbit=x0)
+            m = el.linear_map(beam, orbit=x0, madx_chromatic=False)
             err = np.abs(jac - m).max() / max(1.0, np.abs(m).max())
             assert err < 1e-7, (keyword, el, jac - m)
 
 
 @pytest.mark.parametrize("keyword", ["multipole", "quadrupole", "kicker", "drift",
                                      "crabcavity", "dipedge", "solenoid"])
-def test_map_is_jacobian_of_track_about_an_orbit(keyword, monkeypatch):
+def test_map_is_jacobian_of_track_about_an_orbit(keyword):
     """About a transverse orbit (transverse rows for the thick bodies). Bends are left
     out on purpose: about an orbit their map carries MAD-X's second-order feed-down
     (tested against MAD-X), which their linear tracking does not."""
-    from madcrab.elements import SBend
-    monkeypatch.setattr(SBend, "madx_chromatic", False)
     rng = np.random.default_rng(11)
     for trial in range(4):
         el = make(keyword, random_params(keyword, rng))
         beam = BEAMS[trial % len(BEAMS)]
         x0 = np.array([1e-3, -2e-4, -5e-4, 3e-4, 0.01, 1e-3])
         jac = jacobian_of_track(el, beam, x0)
-        m = el.linear_map(beam, orbit=x0)
+        m = el.linear_map(beam, orbit=x0, madx_chromatic=False)
         rows = slice(0, 4) if keyword in ("quadrupole", "sbend", "solenoid") else slice(0, 6)
         err = np.abs(jac[rows] - m[rows]).max() / max(1.0, np.abs(m).max())
         assert err < 1e-7, (keyword, jac - m)
@@ -407,3 +401,32 @@ def test_cavity_predicates_match_the_maps_and_the_tracking(keyword, volt, lag, f
     if keyword in ("rfcavity", "crabcavity", "drift", "marker"):
         e.track(c, BEAMS[0])
         assert e.kicks_reference == (keyword == "rfcavity" and abs(c[5, 0]) > 1e-12)
+
+
+def test_map_options_travel_with_the_call_and_the_lattice():
+    """``madx_chromatic`` is an option of the call or of ``Lattice.options`` (no class
+    state): a pickled lattice (what a Dask worker receives) computes the same maps as
+    the lattice in the caller, and each element's own ``linear_map`` agrees."""
+    import pickle
+
+    from madcrab.elements._core import map_options
+    from madcrab.errors import MadcrabError
+    from madcrab.lattice import Lattice
+    from madcrab.optics.maps import element_maps
+
+    rng = np.random.default_rng(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadcrabWarning)
+        elems = [make(k, random_params(k, rng)) for k in ("sbend", "dipedge", "quadrupole")]
+    lat = Lattice(elems, BEAMS[1])
+    madx = element_maps(lat, delta=2e-3)
+    exact = element_maps(lat, delta=2e-3, madx_chromatic=False)
+    assert np.abs(madx[:2] - exact[:2]).max() > 1e-9       # the option matters for bends
+    np.testing.assert_array_equal(madx[2], exact[2])       # and not for a quadrupole
+    lat.options["madx_chromatic"] = False
+    remote = pickle.loads(pickle.dumps(lat))
+    np.testing.assert_array_equal(element_maps(remote, delta=2e-3), exact)
+    for e, m in zip(elems, exact, strict=True):
+        np.testing.assert_array_equal(e.linear_map(BEAMS[1], 2e-3, madx_chromatic=False), m)
+    with pytest.raises(MadcrabError, match="unknown map option"):
+        map_options(madx_chromatc=False)

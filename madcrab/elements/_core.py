@@ -93,6 +93,33 @@ def as_float(value: object, name: str = "value") -> float:
         raise MadxElementError(f"attribute {name} must be a number, got {value!r}") from None
 
 
+#: Options of the linear maps and their defaults: keyword arguments of
+#: :meth:`MapElement.linear_map`, :func:`linear_maps` and
+#: :func:`madcrab.optics.maps.element_maps`, or entries of ``Lattice.options``. They
+#: travel with the call (or the pickled lattice), never through class state, so that a
+#: worker process computes what the caller asked for.
+#:
+#: ``madx_chromatic`` (bool, default True): off momentum, bends and dipole edges use
+#: MAD-X's TWISS model of their transverse map (strengths at ``k/(1+delta)`` with
+#: first-order dipole-error terms, edges whose ``x'`` kick does not scale with
+#: ``1/(1+delta)``), so that chromaticities are MAD-X's; False: the exact linearisation
+#: of madcrab's expanded Hamiltonian (the Jacobian of ``track``).
+MAP_OPTIONS: dict[str, object] = {"madx_chromatic": True}
+
+
+def map_options(*given: dict | None, **options: object) -> dict[str, object]:
+    """:data:`MAP_OPTIONS` updated by the dicts ``given`` then by ``options`` (later
+    wins); an unknown name is a :class:`~madcrab.errors.MadcrabError`."""
+    from ..errors import MadcrabError
+    out = dict(MAP_OPTIONS)
+    for d in (*given, options):
+        for k, v in (d or {}).items():
+            if k not in MAP_OPTIONS:
+                raise MadcrabError(f"unknown map option {k!r}; known: {sorted(MAP_OPTIONS)}")
+            out[k] = v
+    return out
+
+
 class MapElement(Element):
     """An element whose linear map is computed by the vectorised :meth:`_maps`.
 
@@ -106,6 +133,8 @@ class MapElement(Element):
     map_params: ClassVar[tuple[str, ...]] = ()
     #: True when the map depends on the entrance orbit (feed-down, RF phase, ...)
     orbit_dependent: ClassVar[bool] = False
+    #: the :data:`MAP_OPTIONS` this family's :meth:`_maps` takes as keyword arguments
+    map_options: ClassVar[tuple[str, ...]] = ()
 
     _mcache: tuple | None = None
 
@@ -135,7 +164,7 @@ class MapElement(Element):
         return tuple(vals)
 
     def linear_map(self, beam: Beam, delta: float = 0.0,
-                   orbit: np.ndarray | None = None) -> np.ndarray:
+                   orbit: np.ndarray | None = None, **options: object) -> np.ndarray:
         """Linear transfer map, 6x6 in ``(x, px, y, py, z, delta)``.
 
         Parameters
@@ -147,21 +176,26 @@ class MapElement(Element):
         orbit : array of 6, optional
             Entrance coordinates about which to linearise; its last entry is the
             ``delta`` used (the ``delta`` argument is then ignored).
+        **options
+            Map options (:data:`MAP_OPTIONS`, e.g. ``madx_chromatic=False``).
         """
+        opts = map_options(options)
+        own = {k: opts[k] for k in self.map_options}
         if orbit is not None:
             orbit = np.asarray(orbit, dtype=float).reshape(6)
             delta = float(orbit[5])
             okey = tuple(orbit) if self.orbit_dependent else None
         else:
             okey = None
-        key = (beam.mass, beam.energy, beam.charge, float(delta), okey, self._param_key())
+        key = (beam.mass, beam.energy, beam.charge, float(delta), okey, self._param_key(),
+               tuple(own.values()))
         cache = self._mcache
         if cache is not None and cache[0] == key:
             return cache[1].copy()
         orbits = None
         if orbit is not None:
             orbits = orbit[None, :]
-        m = type(self)._maps([self], beam, np.array([float(delta)]), orbits)[0]
+        m = type(self)._maps([self], beam, np.array([float(delta)]), orbits, **own)[0]
         self._mcache = (key, m)
         return m.copy()
 
@@ -169,7 +203,8 @@ class MapElement(Element):
     def _maps(cls, elems: list, beam: Beam, delta: np.ndarray,
               orbits: np.ndarray | None) -> np.ndarray:
         """Maps of ``elems`` (all of this class), ``(n, 6, 6)``; ``delta`` shape
-        ``(n,)``; ``orbits`` ``(n, 6)`` entrance orbits or None (reference orbit)."""
+        ``(n,)``; ``orbits`` ``(n, 6)`` entrance orbits or None (reference orbit); the
+        options named in :attr:`map_options` come as keyword arguments."""
         raise NotImplementedError(f"{cls.__name__} has no linear map yet")
 
     @staticmethod
@@ -179,7 +214,7 @@ class MapElement(Element):
 
 
 def linear_maps(elements: list[Element], beam: Beam, delta: float | np.ndarray = 0.0,
-                orbits: np.ndarray | None = None) -> np.ndarray:
+                orbits: np.ndarray | None = None, **options: object) -> np.ndarray:
     """Linear maps of many elements at once, ``(n, 6, 6)`` in ``(x, px, y, py, z, delta)``.
 
     Elements are grouped by class and each family computes its maps vectorised, so a
@@ -193,7 +228,10 @@ def linear_maps(elements: list[Element], beam: Beam, delta: float | np.ndarray =
         Momentum offset dp/p0 about which to linearise (ignored where ``orbits`` given).
     orbits : array (n, 6), optional
         Entrance orbit of each element (``orbits[:, 5]`` is then the delta used).
+    **options
+        Map options (:data:`MAP_OPTIONS`).
     """
+    opts = map_options(options)
     n = len(elements)
     out = np.empty((n, 6, 6))
     if orbits is not None:
@@ -209,7 +247,8 @@ def linear_maps(elements: list[Element], beam: Beam, delta: float | np.ndarray =
         ia = np.array(idx)
         if issubclass(cls, MapElement):
             sub = None if orbits is None else orbits[ia]
-            out[ia] = cls._maps(elems, beam, deltas[ia], sub)
+            out[ia] = cls._maps(elems, beam, deltas[ia], sub,
+                                **{k: opts[k] for k in cls.map_options})
         else:
             for j, e in zip(ia, elems, strict=True):
                 orb = None if orbits is None else orbits[j]

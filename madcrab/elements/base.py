@@ -116,7 +116,7 @@ class Element:
 
     # ------------------------------------------------------------------ physics
     def linear_map(self, beam: Beam, delta: float = 0.0,
-                   orbit: np.ndarray | None = None) -> np.ndarray:
+                   orbit: np.ndarray | None = None, **options: object) -> np.ndarray:
         """Linear transfer map, a 6x6 array in ``(x, px, y, py, z, delta)``.
 
         Parameters
@@ -128,6 +128,8 @@ class Element:
         orbit : array of 6, optional
             Entrance coordinates about which to linearise (closed orbit); ``None`` is
             the reference orbit (with ``delta`` in its last entry).
+        **options
+            Map options (``madcrab.elements._core.MAP_OPTIONS``).
         """
         raise NotImplementedError(f"{type(self).__name__} has no linear map yet")
 

@@ -85,13 +85,9 @@ class SBend(MapElement):
         "angle", "tilt", "k0", "k1", "k1s", "k2", "e1", "e2", "h1", "h2", "fint", "fintx",
         "hgap", "ktap")
     orbit_dependent = True
-    #: off momentum, use MAD-X's TWISS model of the bend's transverse map (its strengths
-    #: at k/(1+delta) with first-order dipole-error terms, and edges whose x'-kick does
-    #: not scale with 1/(1+delta)), so that chromaticities are MAD-X's; False: the exact
-    #: linearisation of madcrab's expanded Hamiltonian
-    madx_chromatic: ClassVar[bool] = True
-    #: track with MAD-X's transverse second-order terms (as its TWISS orbit does)
-    second_order: ClassVar[bool] = True
+    #: ``madx_chromatic`` (see :data:`~madcrab.elements._core.MAP_OPTIONS`): off momentum,
+    #: MAD-X's TWISS model of the transverse map, or madcrab's exact linearisation
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
     _warned_k1s = False
 
     def _edge_angles(self) -> tuple[float, float]:
@@ -118,7 +114,7 @@ class SBend(MapElement):
         return length, h, k0, k1, fintx
 
     @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         n = len(elems)
         geo = np.array([e._geometry() for e in elems]).reshape(n, 5)
         length, h, k0, k1, fintx = geo.T
@@ -131,13 +127,13 @@ class SBend(MapElement):
         body = thick_linear_maps(length, h, k0, k1, beam, delta)
         m = exi @ body @ ent
         off = np.asarray(delta, dtype=float) != 0.0
-        if cls.madx_chromatic and np.any(off):
+        if madx_chromatic and np.any(off):
             m[off] = cls._madx_off_momentum(m[off], length[off], h[off], k0[off], k1[off],
                                             p["k2"][off], e12[off], p["hgap"][off],
                                             p["fint"][off], fintx[off], kill[off], beam,
                                             np.asarray(delta, dtype=float)[off], p["h2"][off])
         m = _tilted(m, tilt)
-        fix = off if cls.madx_chromatic else np.zeros(n, dtype=bool)
+        fix = off if madx_chromatic else np.zeros(n, dtype=bool)
         if orbits is not None:
             moving = np.any(orbits[:, :4] != 0.0, axis=1) & (length != 0.0)
             if np.any(moving):
@@ -156,7 +152,7 @@ class SBend(MapElement):
     @staticmethod
     def _madx_off_momentum(m, length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, beam,
                            delta, h2) -> np.ndarray:
-        """Off momentum, MAD-X's TWISS model of the bend (``madx_chromatic``): its
+        """Off momentum, MAD-X's TWISS model of the bend (option ``madx_chromatic``): its
         transverse 4x4 (tmsect at ``k1/(1+delta)`` with the first-order ``dh`` terms;
         edges ``Delta x' = h tan(e) x`` independent of ``delta``), carried to
         ``px = (1+delta) x'``; the delta column is madcrab's and the z row follows from
@@ -243,7 +239,7 @@ class SBend(MapElement):
         e1, e2 = self._edge_angles()
         kill_ent, kill_exi = self._kill()
         tilt = float(self.tilt)
-        x0 = coords[:4].copy() if self.second_order else None
+        x0 = coords[:4].copy()
         rotate_coords(coords, tilt)
         if not kill_ent:
             edge_track(coords, k0, e1, float(self.hgap), float(self.fint))
@@ -251,7 +247,7 @@ class SBend(MapElement):
         if not kill_exi:
             edge_track(coords, k0, e2, float(self.hgap), fintx)
         rotate_coords(coords, -tilt)
-        if x0 is not None and np.abs(x0).max() > 1e-7:
+        if np.abs(x0).max() > 1e-7:
             # MAD-X's TWISS orbit (tmtrak) has the transverse second-order terms; the
             # body above is linear in x, y (exact in delta). Without them the LHC's
             # orbit through D1/D2 (x = 6 mm) is 7e-10 m off MAD-X's per magnet; below
@@ -292,6 +288,7 @@ class DipEdge(MapElement):
     parameters: ClassVar[dict[str, object]] = {"h": 0.0, "e1": 0.0, "fint": 0.0,
                                                "hgap": 0.0, "tilt": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("h", "e1", "fint", "hgap", "tilt")
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
 
     @property
     def length(self) -> float:
@@ -299,10 +296,10 @@ class DipEdge(MapElement):
         return 0.0
 
     @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         p = cls._gather(elems, ("h", "e1", "fint", "hgap", "tilt"))
         m = edge_maps(p["h"], p["e1"], p["hgap"], p["fint"])
-        if SBend.madx_chromatic:
+        if madx_chromatic:
             # MAD-X: the x' kick h tan(e) x does not scale with 1/(1+delta)
             pfac = 1.0 + np.asarray(delta, dtype=float)
             m[:, 1, 0] *= pfac

@@ -17,7 +17,7 @@ from ..lattice import Lattice
 
 
 def element_maps(lattice: Lattice, delta: float = 0.0,
-                 orbits: np.ndarray | None = None) -> np.ndarray:
+                 orbits: np.ndarray | None = None, **options: object) -> np.ndarray:
     """Linear map of every element, ``(n, 6, 6)``.
 
     Parameters
@@ -27,6 +27,9 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
         Momentum offset dp/p0 about which to linearise (ignored where ``orbits`` is given).
     orbits : array (n, 6), optional
         Entrance orbit of each element; ``orbits[:, 5]`` is then the ``delta`` used.
+    **options
+        Map options (:data:`madcrab.elements._core.MAP_OPTIONS`, e.g.
+        ``madx_chromatic=False``); they override ``lattice.options``.
     """
     elements = lattice.elements
     n = len(elements)
@@ -36,7 +39,8 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
         orbits = np.asarray(orbits, dtype=float)
         if orbits.shape != (n, 6):
             raise MadcrabError(f"orbits must have shape ({n}, 6), got {orbits.shape}")
-    return linear_maps(elements, lattice.beam, delta, orbits)
+    return linear_maps(elements, lattice.beam, delta, orbits,
+                       **{**getattr(lattice, "options", {}), **options})
 
 
 def cumulative_maps(maps: np.ndarray) -> np.ndarray:
