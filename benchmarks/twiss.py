@@ -53,6 +53,8 @@ def bench(name: str, repeat: int, with_xtrack: bool) -> dict:
             lat = None
         if lat is not None:
             out["n"] = len(lat)
+            # the first twiss in the process fills the element caches: timed apart
+            out["first"] = best_of(lambda: madcrab.twiss(lat), 1)
             out["madcrab"] = best_of(lambda: madcrab.twiss(lat), repeat)
 
     with madx(r) as m:
@@ -95,15 +97,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--no-xtrack", action="store_true")
     args = p.parse_args(argv)
-    print(f"{'lattice':18s} {'elements':>8s} {'madcrab':>8s} {'MAD-X':>8s} {'xtrack':>8s}"
-          f" {'mc/MAD-X':>9s} {'mc/xt':>7s}   [s, best of {args.repeat}]")
+    print(f"{'lattice':18s} {'elements':>8s} {'1st call':>8s} {'madcrab':>8s} {'MAD-X':>8s}"
+          f" {'xtrack':>8s} {'mc/MAD-X':>9s} {'mc/xt':>7s}   [s, best of {args.repeat} "
+          "after the first call]")
     for name in args.names:
         r = bench(name, args.repeat, not args.no_xtrack)
         mc, mx, xt_ = r.get("madcrab"), r.get("madx"), r.get("xtrack", "-")
         ratio_mx = f"{mc / mx:9.2f}" if isinstance(mc, float) else f"{'-':>9s}"
         ratio_xt = (f"{mc / xt_:7.2f}" if isinstance(mc, float) and isinstance(xt_, float)
                     else f"{'-':>7s}")
-        print(f"{name:18s} {r.get('n', '-'):>8} {fmt(mc)} {fmt(mx)} {fmt(xt_)} "
+        print(f"{name:18s} {r.get('n', '-'):>8} {fmt(r.get('first', '-'))} {fmt(mc)} "
+              f"{fmt(mx)} {fmt(xt_)} "
               f"{ratio_mx} {ratio_xt}", flush=True)
     return 0
 

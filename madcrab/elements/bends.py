@@ -61,6 +61,11 @@ def edge_track(coords: np.ndarray, h_k: float, e: float, hgap: float, fint: floa
     coords[3] -= h_k * math.tan(psi) * coords[2]
 
 
+#: MAD-X's second-order bend maps by (beam, class, parameters, killed fringes): a memo
+#: of :meth:`SBend._second_order` (pure function of its key)
+_TE_SHARED: dict = {}
+
+
 @register
 class SBend(MapElement):
     """MAD-X SBEND: ``angle`` [rad] over the arc length ``l``, ``k0`` (field, default
@@ -190,7 +195,7 @@ class SBend(MapElement):
         """``2 TE . X`` of the transverse orbit ``X``: MAD-X's second-order bend map
         (fringe, tmsect body with ``k2``, fringe; tilted), as its TWISS adds it (tmtrak).
         Taken on momentum; in madcrab's coordinates."""
-        t = cls._second_order(elems, beam)
+        t = cls._shared_second_order(elems, beam)
         return 2.0 * (t[..., :4] @ orbits[:, None, :4, None])[..., 0]
 
     def _transverse_te(self, beam: Beam) -> np.ndarray:
@@ -199,9 +204,28 @@ class SBend(MapElement):
         cache = getattr(self, "_te_cache", None)
         if cache is not None and cache[0] == key:
             return cache[1]
-        t = type(self)._second_order([self], beam)[0][:4, :4, :4].copy()
+        t = type(self)._shared_second_order([self], beam)[0][:4, :4, :4].copy()
         self._te_cache = (key, t)
         return t
+
+    @classmethod
+    def _shared_second_order(cls, elems, beam) -> np.ndarray:
+        """:meth:`_second_order` of ``elems``, computed once per distinct bend (class,
+        parameters, killed fringes, beam) and shared: a ring has a few bend types but
+        hundreds of bends, and the first orbit search needs them all."""
+        bkey = (beam.mass, beam.energy, beam.charge)
+        keys = [(bkey, type(e), e._param_key(), e._kill()) for e in elems]
+        missing: dict = {}
+        for e, k in zip(elems, keys, strict=True):
+            if k not in _TE_SHARED and k not in missing:
+                missing[k] = e
+        if missing:
+            if len(_TE_SHARED) + len(missing) > 100_000:
+                _TE_SHARED.clear()
+            for k, t in zip(missing, cls._second_order(list(missing.values()), beam),
+                            strict=True):
+                _TE_SHARED[k] = t
+        return np.stack([_TE_SHARED[k] for k in keys])
 
     @classmethod
     def _second_order(cls, elems, beam) -> np.ndarray:
