@@ -46,8 +46,13 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
 def cumulative_maps(maps: np.ndarray) -> np.ndarray:
     """Cumulative products ``C_i = M_i M_(i-1) ... M_0`` of a sequence of maps.
 
-    A Hillis-Steele parallel prefix: ``ceil(log2 n)`` batched matrix products over the
-    whole array instead of ``n`` small ones in Python.
+    Blocked prefix product: the ``n`` maps are cut into about ``sqrt(n)`` blocks of
+    ``b`` maps; the running products inside all blocks are ``b`` batched products (one
+    per position in the block), the block totals are chained (``n / b`` small products)
+    and each block is then carried by its predecessors' product (one batched product).
+    That is about ``2 n`` matrix products in ``2 sqrt(n)`` NumPy calls, against
+    ``n log2 n`` for a parallel (Hillis-Steele) prefix; the order of the factors is the
+    sequential one, as MAD-X's.
 
     Parameters
     ----------
@@ -58,14 +63,25 @@ def cumulative_maps(maps: np.ndarray) -> np.ndarray:
     array (n, k, k)
         ``C[i]`` maps the entrance of element 0 to the exit of element ``i``.
     """
-    c = np.array(maps, dtype=float, copy=True)
-    n = len(c)
-    step = 1
-    while step < n:
-        # right-hand side is evaluated from the old values before assignment
-        c[step:] = c[step:] @ c[:-step]
-        step *= 2
-    return c
+    m = np.asarray(maps, dtype=float)
+    n, k = len(m), m.shape[-1]
+    if n == 0:
+        return m.copy()
+    b = max(1, int(np.sqrt(n)))
+    nb = -(-n // b)
+    if nb * b != n:   # identities at the end fill the last block
+        m = np.concatenate([m, np.broadcast_to(np.eye(k), (nb * b - n, k, k))])
+    blocks = m.reshape(nb, b, k, k)
+    c = np.empty_like(blocks)
+    c[:, 0] = blocks[:, 0]
+    for j in range(1, b):
+        np.matmul(blocks[:, j], c[:, j - 1], out=c[:, j])
+    before = np.empty((nb, k, k))   # product of all the blocks before block i
+    before[0] = np.eye(k)
+    for i in range(1, nb):
+        before[i] = c[i - 1, -1] @ before[i - 1]
+    c[1:] = c[1:] @ before[1:, None]
+    return c.reshape(nb * b, k, k)[:n].copy() if nb * b != n else c.reshape(n, k, k)
 
 
 def map_product(maps: np.ndarray) -> np.ndarray:
