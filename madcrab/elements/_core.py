@@ -14,6 +14,7 @@ A map ``R`` written in MAD-X's coordinates becomes ``S R S^-1`` with
 from __future__ import annotations
 
 import math
+import operator
 from typing import ClassVar
 
 import numpy as np
@@ -120,6 +121,11 @@ def map_options(*given: dict | None, **options: object) -> dict[str, object]:
     return out
 
 
+#: per element class: the getter of ``l`` and its :attr:`MapElement.map_params`, and the
+#: positions of the list-valued ones
+_KEY_GETTERS: dict[type, tuple[operator.attrgetter, tuple[int, ...]]] = {}
+
+
 class MapElement(Element):
     """An element whose linear map is computed by the vectorised :meth:`_maps`.
 
@@ -157,11 +163,24 @@ class MapElement(Element):
 
     # ------------------------------------------------------------------ caching
     def _param_key(self) -> tuple:
-        vals = [self.l]
-        for k in self.map_params:
-            v = getattr(self, k)
-            vals.append(tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else v)
-        return tuple(vals)
+        """``(l, *map_params)`` with sequences as tuples: the key of the map caches."""
+        entry = _KEY_GETTERS.get(type(self))
+        if entry is None:
+            names = self.map_params
+            # the list-valued attributes (MAD-X defaults that are lists: knl, ksl, ...)
+            lists = tuple(i + 1 for i, k in enumerate(names)
+                          if isinstance(self.parameters.get(k), list))
+            entry = _KEY_GETTERS[type(self)] = (operator.attrgetter("l", *names), lists)
+        getter, lists = entry
+        vals = getter(self)
+        if not isinstance(vals, tuple):
+            return (vals,)
+        if lists:
+            vals = list(vals)
+            for i in lists:
+                vals[i] = tuple(vals[i])
+            return tuple(vals)
+        return vals
 
     def linear_map(self, beam: Beam, delta: float = 0.0,
                    orbit: np.ndarray | None = None, **options: object) -> np.ndarray:
