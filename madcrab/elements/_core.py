@@ -6,7 +6,7 @@ single-element :meth:`~madcrab.elements.base.Element.linear_map` and the batch
 :func:`linear_maps` used by the optics code share one code path.
 
 MAD-X works in ``(x, px, y, py, t, pt)``; madcrab in ``(x, px, y, py, z, delta)`` with
-``z = beta0 t`` and, to first order, ``delta = pt / beta0`` (``/work/shared/PHYSICS.md``).
+``z = beta0 t`` and, to first order, ``delta = pt / beta0`` (``docs/physics.md``).
 A map ``R`` written in MAD-X's coordinates becomes ``S R S^-1`` with
 ``S = diag(1, 1, 1, 1, beta0, 1/beta0)``.
 """

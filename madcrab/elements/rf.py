@@ -1,7 +1,7 @@
 """RF structures: RFCAVITY, CRABCAVITY, RFMULTIPOLE, TWCAVITY.
 
 Units as in MAD-X: ``volt`` [MV], ``freq`` [MHz], ``lag`` [2 pi]. The RF wave number in
-madcrab's ``z`` is ``k = 2 pi freq / (beta0 c)`` (``/work/shared/PHYSICS.md``).
+madcrab's ``z`` is ``k = 2 pi freq / (beta0 c)`` (``docs/physics.md``).
 A thick cavity of length ``l`` is drift(l/2) - kick - drift(l/2), as in MAD-X.
 """
 
@@ -128,7 +128,7 @@ class RFCavity(_RFBase):
 class CrabCavity(_RFBase):
     """MAD-X CRABCAVITY: ``volt`` [MV], ``freq`` [MHz], ``lag`` [2 pi], ``tilt``.
 
-    Kick: paper Eq. (1) pxpz with ``/work/shared/PHYSICS.md``'s mapping,
+    Kick: paper Eq. (1) pxpz with ``docs/physics.md``'s mapping,
     ``Delta px = -lambda sin(k_c z + phi_c) / k_c``,
     ``Delta delta = -lambda cos(k_c z + phi_c) x``, with ``k_c = 2 pi freq / (beta0 c)``,
     ``lambda = k_c V / (p0 c)`` and ``phi_c = -2 pi lag`` (MAD-X's tmcrab:
