@@ -382,10 +382,11 @@ def test_madx_chromatic_bend_is_symplectic():
 @given(keyword=st.sampled_from(sorted(ELEMENT_TYPES)), volt=st.sampled_from([0.0, 3.0]),
        lag=st.sampled_from([0.0, 0.5, 0.25, 0.1]), freq=st.sampled_from([0.0, 400.0]))
 def test_cavity_predicates_match_the_maps_and_the_tracking(keyword, volt, lag, freq):
-    """``is_active_cavity``, ``is_active_crab_cavity`` and ``kicks_reference`` (what the
-    optics asks) agree with what the element does: an active cavity focuses in ``z``
-    (``r65 != 0``), an active crab cavity gives ``px`` a ``z`` dependence (``r25 != 0``),
-    and the reference particle's ``delta`` changes when the cavity kicks it."""
+    """``is_active_cavity``, ``is_crab_cavity``, ``is_active_crab_cavity`` and
+    ``kicks_reference`` (what the optics asks) agree with what the element does: an
+    active cavity focuses in ``z`` (``r65 != 0``), an active crab cavity gives ``px`` a
+    ``z`` dependence (``r25 != 0``), and the reference particle's ``delta`` changes when
+    the cavity kicks it."""
     cls = ELEMENT_TYPES[keyword]
     params = {k: v for k, v in (("volt", volt), ("lag", lag), ("freq", freq))
               if k in cls.parameters}
@@ -397,6 +398,7 @@ def test_cavity_predicates_match_the_maps_and_the_tracking(keyword, volt, lag, f
     m = e.linear_map(BEAMS[0])
     assert e.is_active_cavity == (keyword == "rfcavity" and abs(m[5, 4]) > 0)
     assert e.is_active_crab_cavity == (keyword == "crabcavity" and abs(m[1, 4]) > 0)
+    assert e.is_crab_cavity == (keyword == "crabcavity")
     c = np.zeros((6, 1))
     if keyword in ("rfcavity", "crabcavity", "drift", "marker"):
         e.track(c, BEAMS[0])

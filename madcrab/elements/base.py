@@ -96,6 +96,9 @@ class Element:
 
     # ------------------------------------------------------------------ questions
     # What the optics asks of an element, answered by its family (RF cavities override).
+    #: True for a crab cavity (MAD-X CRABCAVITY), whatever its ``volt``
+    is_crab_cavity: ClassVar[bool] = False
+
     @property
     def is_active_cavity(self) -> bool:
         """True for an accelerating RF cavity (MAD-X RFCAVITY) with nonzero ``volt``: it

@@ -158,6 +158,8 @@ class CrabCavity(_RFBase):
                 "cavity gives no crab kick (only a constant kick (V/pc) sin(2 pi lag))",
                 MadcrabWarning, stacklevel=2)
 
+    is_crab_cavity = True
+
     @property
     def is_active_crab_cavity(self) -> bool:
         return float(self.volt) != 0.0
