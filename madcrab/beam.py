@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .errors import MadxError
+
 CLIGHT = 299_792_458.0  # m/s
 QELECT = 1.602176634e-19  # C
 EMASS = 0.51099895000e-3  # GeV
@@ -49,6 +51,9 @@ class Beam:
     sige : float       relative energy spread dE/E
     npart : float      particles per bunch
     kbunch : int       number of bunches
+    bv : float         beam direction, MAD-X's ``BV``: 1, or -1 for a beam that runs
+                       against the sequence's field convention (LHC beam 2). Elements
+                       apply it as MAD-X does (:meth:`madcrab.elements.Element.seen_by`).
     """
 
     particle: str = "positron"
@@ -64,6 +69,7 @@ class Beam:
     kbunch: int = 1
     bcurrent: float = 0.0
     radiate: bool = False
+    bv: float = 1.0
     sequence: str | None = None
     extra: dict = field(default_factory=dict)
 
@@ -100,6 +106,11 @@ class Beam:
             kwargs["kbunch"] = int(p["kbunch"])
         if "radiate" in p:
             kwargs["radiate"] = bool(p["radiate"])
+        if "bv" in p:
+            bv = float(p["bv"])
+            if bv not in (1.0, -1.0):
+                raise MadxError(f"BEAM, BV = {bv:g}: the beam direction BV must be 1 or -1")
+            kwargs["bv"] = bv
         beam = cls(particle=particle, mass=mass, charge=charge, energy=energy,
                    sequence=p.get("sequence"), **kwargs)
         if "exn" in p and "ex" not in p:

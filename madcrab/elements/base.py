@@ -7,11 +7,14 @@ It knows nothing about syntax: the interpreter builds elements from evaluated at
 
 from __future__ import annotations
 
+import copy
+import functools
 from typing import ClassVar
 
 import numpy as np
 
 from ..beam import Beam
+from ..errors import MadxError
 
 #: Attributes MAD-X accepts on every element and that carry no physics for madcrab
 #: (aperture, bookkeeping, survey and slicing options). They are kept, never warned about.
@@ -43,11 +46,34 @@ class Element:
         Other MAD-X class names handled by the same class (``"hkicker"`` ...).
     parameters : dict
         The physics attributes this family accepts, with their MAD-X defaults.
+    bv_attributes : tuple of str
+        The attributes MAD-X multiplies by the beam's ``BV`` (``BEAM, BV = -1``, LHC
+        beam 2): its magnetic strengths (see :meth:`seen_by`).
+
+    Beam direction
+    --------------
+    MAD-X applies ``BEAM, BV`` inside each element routine of TWISS and TRACK (the
+    node's ``other_bv``, set from the beam for every node by ``set_node_bv``). madcrab
+    does it in one place: every ``linear_map``, ``_maps`` and ``track`` a family defines
+    is wrapped (``__init_subclass__``) so that, for a beam with ``bv = -1``, it runs on
+    :meth:`seen_by`, the element as that beam sees it. Families never read ``beam.bv``.
     """
 
     keyword: ClassVar[str] = "element"
     aliases: ClassVar[tuple[str, ...]] = ()
     parameters: ClassVar[dict[str, object]] = {}
+    bv_attributes: ClassVar[tuple[str, ...]] = ()
+    #: the beam direction this object represents (``-1``: a :meth:`seen_by` view)
+    bv: float = 1.0
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        if "linear_map" in cls.__dict__:
+            cls.linear_map = _map_for_beam_direction(cls.__dict__["linear_map"])
+        if "track" in cls.__dict__:
+            cls.track = _track_for_beam_direction(cls.__dict__["track"])
+        if isinstance(cls.__dict__.get("_maps"), classmethod):
+            cls._maps = classmethod(_maps_for_beam_direction(cls.__dict__["_maps"].__func__))
 
     def __init__(self, name: str, keyword: str | None = None, parent: str | None = None,
                  **params: object):
@@ -94,6 +120,59 @@ class Element:
         body = ", ".join(f"{k}={v!r}" for k, v in nondefault.items())
         return f"{type(self).__name__}({self.name!r}, {body})"
 
+    # ------------------------------------------------------------------ beam direction
+    def _apply_bv(self, bv: float) -> None:
+        """Turn this (copied) element into what a beam with ``BV = bv`` sees: MAD-X
+        multiplies the :attr:`bv_attributes` by ``bv`` (lists element by element).
+        Families with another rule (RF phases) extend this."""
+        for k in self.bv_attributes:
+            v = getattr(self, k)
+            if isinstance(v, (list, tuple)):
+                setattr(self, k, [bv * float(x) for x in v])
+            else:
+                setattr(self, k, bv * float(v))
+
+    def _bv_key(self) -> tuple:
+        return (float(self.l),
+                tuple(_frozen(getattr(self, k)) for k in self.parameters),
+                tuple(sorted((k, _frozen(v)) for k, v in self.extra.items())))
+
+    def seen_by(self, beam: Beam) -> Element:
+        """The element as a beam with ``beam.bv`` sees it.
+
+        ``bv = 1`` (the default): the element itself. ``bv = -1`` (``BEAM, BV = -1``):
+        a copy whose :attr:`bv_attributes` are multiplied by ``-1`` as MAD-X's element
+        routines do with the node's ``other_bv`` (magnetic strengths, kicks, bend angle
+        and edge angles; not tilts, not electric fields); RF phases see ``-z``
+        (:meth:`_apply_bv` of the RF families). The copy is cached and rebuilt when an
+        attribute changes.
+
+        Raises
+        ------
+        MadxError
+            ``bv`` other than 1 or -1.
+        """
+        bv = float(getattr(beam, "bv", 1.0))
+        if bv == 1.0 or self.bv != 1.0:
+            return self
+        if bv != -1.0:
+            raise MadxError(f"BEAM, BV = {bv:g}: MAD-X's beam direction must be 1 or -1")
+        key = (bv, self._bv_key())
+        cached = self.__dict__.get("_bv_view")
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        view = copy.copy(self)
+        for attr in ("_bv_view", "_mcache", "_te_cache"):
+            view.__dict__.pop(attr, None)
+        view.extra = dict(self.extra)
+        for k, v in self.__dict__.items():
+            if isinstance(v, list):
+                setattr(view, k, list(v))
+        view._apply_bv(bv)
+        view.bv = bv
+        self._bv_view = (key, view)
+        return view
+
     # ------------------------------------------------------------------ physics
     def linear_map(self, beam: Beam, delta: float = 0.0,
                    orbit: np.ndarray | None = None) -> np.ndarray:
@@ -114,6 +193,39 @@ class Element:
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Advance particles in place; ``coords`` has shape ``(6, n)``."""
         raise NotImplementedError(f"{type(self).__name__} cannot be tracked yet")
+
+
+def _frozen(v: object) -> object:
+    """A hashable, comparable stand-in for an attribute value (lists become tuples)."""
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return tuple(_frozen(x) for x in v)
+    return v
+
+
+def _map_for_beam_direction(method):
+    """Wrap ``linear_map(self, beam, ...)``: run it on ``self.seen_by(beam)``."""
+    @functools.wraps(method)
+    def wrapper(self, beam, *args, **kwargs):
+        return method(self.seen_by(beam), beam, *args, **kwargs)
+    return wrapper
+
+
+def _track_for_beam_direction(method):
+    """Wrap ``track(self, coords, beam, ...)``: run it on ``self.seen_by(beam)``."""
+    @functools.wraps(method)
+    def wrapper(self, coords, beam, *args, **kwargs):
+        return method(self.seen_by(beam), coords, beam, *args, **kwargs)
+    return wrapper
+
+
+def _maps_for_beam_direction(func):
+    """Wrap the batch ``_maps(cls, elems, beam, ...)``: the elements as the beam sees them."""
+    @functools.wraps(func)
+    def wrapper(cls, elems, beam, *args, **kwargs):
+        if getattr(beam, "bv", 1.0) != 1.0:
+            elems = [e.seen_by(beam) for e in elems]
+        return func(cls, elems, beam, *args, **kwargs)
+    return wrapper
 
 
 #: MAD-X class keyword (and aliases) -> element class. Filled by :func:`register`.

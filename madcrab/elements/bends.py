@@ -61,6 +61,15 @@ def edge_track(coords: np.ndarray, h_k: float, e: float, hgap: float, fint: floa
     coords[3] -= h_k * math.tan(psi) * coords[2]
 
 
+def _bv_signs(elems) -> np.ndarray:
+    """``BEAM, BV`` of each bend (``-1`` on a :meth:`~madcrab.elements.Element.seen_by`
+    view). With ``BV = -1`` MAD-X 5.09's edges keep the second-order terms (tmfrng) of the
+    bend as written, curvature and edge angle both unchanged, with the gradient ``k1``
+    of the beam's sign (measured against MAD-X: orbit feed-down and chromaticity); the
+    linear edge kick ``h tan(e)`` is the same either way."""
+    return np.array([float(e.bv) for e in elems])
+
+
 @register
 class SBend(MapElement):
     """MAD-X SBEND: ``angle`` [rad] over the arc length ``l``, ``k0`` (field, default
@@ -84,6 +93,9 @@ class SBend(MapElement):
     map_params: ClassVar[tuple[str, ...]] = (
         "angle", "tilt", "k0", "k1", "k1s", "k2", "e1", "e2", "h1", "h2", "fint", "fintx",
         "hgap", "ktap")
+    #: MAD-X's tmbend: angle, field, gradients and the edge angles change sign with BV
+    bv_attributes: ClassVar[tuple[str, ...]] = ("angle", "k0", "k1", "k1s", "k2", "e1",
+                                                "e2")
     orbit_dependent = True
     #: off momentum, use MAD-X's TWISS model of the bend's transverse map (its strengths
     #: at k/(1+delta) with first-order dipole-error terms, and edges whose x'-kick does
@@ -135,7 +147,8 @@ class SBend(MapElement):
             m[off] = cls._madx_off_momentum(m[off], length[off], h[off], k0[off], k1[off],
                                             p["k2"][off], e12[off], p["hgap"][off],
                                             p["fint"][off], fintx[off], kill[off], beam,
-                                            np.asarray(delta, dtype=float)[off], p["h2"][off])
+                                            np.asarray(delta, dtype=float)[off], p["h2"][off],
+                                            _bv_signs(elems)[off])
         m = _tilted(m, tilt)
         fix = off if cls.madx_chromatic else np.zeros(n, dtype=bool)
         if orbits is not None:
@@ -155,7 +168,7 @@ class SBend(MapElement):
 
     @staticmethod
     def _madx_off_momentum(m, length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, beam,
-                           delta, h2) -> np.ndarray:
+                           delta, h2, bv=1.0) -> np.ndarray:
         """Off momentum, MAD-X's TWISS model of the bend (``madx_chromatic``): its
         transverse 4x4 (tmsect at ``k1/(1+delta)`` with the first-order ``dh`` terms;
         edges ``Delta x' = h tan(e) x`` independent of ``delta``), carried to
@@ -177,7 +190,7 @@ class SBend(MapElement):
         ea = np.zeros((n, 4))
         ea[:, 0] = -dh * dx
         ea[:, 1] = -dh * sx
-        t_exi = fringe_te(hk_exi, k1 / p, e12[:, 1], h2, -1.0)[:, :4, :4, :4]
+        t_exi = fringe_te(bv * hk_exi, k1 / p, bv * e12[:, 1], h2, -1.0)[:, :4, :4, :4]
         es = np.einsum("nisk,ns->nik", t_exi, ea)
         a = (fx + 2.0 * es) @ body @ fe
         p = 1.0 + delta
@@ -222,8 +235,9 @@ class SBend(MapElement):
         body = to_madx_map(thick_linear_maps(length, h, k0, k1, beam, zero), beam.beta)
         ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], p["hgap"], p["fint"])
         exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], p["hgap"], fintx)
-        t_ent = fringe_te(np.where(kill[:, 0], 0.0, k0), k1, e12[:, 0], p["h1"], 1.0)
-        t_exi = fringe_te(np.where(kill[:, 1], 0.0, k0), k1, e12[:, 1], p["h2"], -1.0)
+        bv = _bv_signs(elems)
+        t_ent = fringe_te(bv * np.where(kill[:, 0], 0.0, k0), k1, bv * e12[:, 0], p["h1"], 1.0)
+        t_exi = fringe_te(bv * np.where(kill[:, 1], 0.0, k0), k1, bv * e12[:, 1], p["h2"], -1.0)
         t_body = sector_te(length, h, k1, p["k2"], beam.beta, beam.gamma)
         r, t = compose2(ent, t_ent, body, t_body)
         r, t = compose2(r, t, exi, t_exi)
@@ -264,7 +278,11 @@ class SBend(MapElement):
 class RBend(SBend):
     """MAD-X RBEND, converted as MAD-X does: a sector bend with ``e1 + angle/2``,
     ``e2 + angle/2``; with ``rbarc`` (MAD-X's default ``option, rbarc``) the given ``l``
-    is the chord and the arc length is ``l * (angle/2) / sin(angle/2)``."""
+    is the chord and the arc length is ``l * (angle/2) / sin(angle/2)``.
+
+    With ``BEAM, BV = -1`` MAD-X adds the half angle *before* changing the sign of the
+    bend (``e1 + bv angle/2`` then times ``bv``): the edges are ``-e1 + angle/2`` while
+    the curvature is ``-angle/l`` (measured in MAD-X 5.09); madcrab does the same."""
 
     keyword = "rbend"
     parameters: ClassVar[dict[str, object]] = {**_BEND_PARAMS, "rbarc": True}
@@ -280,7 +298,7 @@ class RBend(SBend):
 
     def _edge_angles(self) -> tuple[float, float]:
         a = float(self.angle)
-        return float(self.e1) + 0.5 * a, float(self.e2) + 0.5 * a
+        return float(self.e1) + 0.5 * a * self.bv, float(self.e2) + 0.5 * a * self.bv
 
 
 @register

@@ -31,6 +31,7 @@ class Kicker(MapElement):
                                                "tilt": 0.0, "sinkick": 0.0, "sinpeak": 0.0,
                                                "sintune": 0.0, "sinphase": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick", "tilt")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick")
     orbit_dependent = True
 
     def kicks(self) -> tuple[float, float]:

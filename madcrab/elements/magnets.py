@@ -68,6 +68,7 @@ class Quadrupole(MapElement):
     parameters: ClassVar[dict[str, object]] = {"k1": 0.0, "k1s": 0.0, "tilt": 0.0,
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k1", "k1s", "tilt", "ktap")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("k1", "k1s")
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -156,6 +157,7 @@ class Sextupole(_ThickMultipole):
     parameters: ClassVar[dict[str, object]] = {"k2": 0.0, "k2s": 0.0, "tilt": 0.0,
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k2", "k2s", "tilt", "ktap")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("k2", "k2s")
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -204,6 +206,7 @@ class Octupole(_ThickMultipole):
     order = 3
     parameters: ClassVar[dict[str, object]] = {"k3": 0.0, "k3s": 0.0, "tilt": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k3", "k3s", "tilt")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("k3", "k3s")
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -265,6 +268,7 @@ class Multipole(MapElement):
     parameters: ClassVar[dict[str, object]] = {"knl": [0.0], "ksl": [0.0], "tilt": 0.0,
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("knl", "ksl", "tilt", "ktap")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("knl", "ksl")
     orbit_dependent = True
 
     def _coeffs(self) -> np.ndarray:
@@ -338,6 +342,7 @@ class Solenoid(MapElement):
     keyword = "solenoid"
     parameters: ClassVar[dict[str, object]] = {"ks": 0.0, "ksi": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ks", "ksi")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("ks", "ksi")
 
     @staticmethod
     def _matrices(ks, ksi, el, d) -> np.ndarray:

@@ -46,6 +46,14 @@ class _RFBase(MapElement):
         sign, as in MAD-X)."""
         return float(self.volt) * 1e6 / beam.p0c_ev
 
+    def _apply_bv(self, bv: float) -> None:
+        """``BEAM, BV = -1``: the RF phase sees ``-z`` (MAD-X 5.09's TWISS orbit and
+        maps equal those of ``lag -> 0.5 - lag`` at the same VOLT, for RFCAVITY and
+        CRABCAVITY alike)."""
+        super()._apply_bv(bv)
+        if bv == -1.0:
+            self.lag = 0.5 - float(self.lag)
+
     def _kick_jacobian(self, beam: Beam, orbit: np.ndarray) -> np.ndarray:
         """Jacobian of the thin kick at ``orbit`` (6,)."""
         raise NotImplementedError
