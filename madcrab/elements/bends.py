@@ -62,12 +62,18 @@ def edge_track(coords: np.ndarray, h_k: float, e: float, hgap: float, fint: floa
 
 
 def _bv_signs(elems) -> np.ndarray:
-    """``BEAM, BV`` of each bend (``-1`` on a :meth:`~madcrab.elements.Element.seen_by`
-    view). With ``BV = -1`` MAD-X 5.09's edges keep the second-order terms (tmfrng) of the
-    bend as written, curvature and edge angle both unchanged, with the gradient ``k1``
-    of the beam's sign (measured against MAD-X: orbit feed-down and chromaticity); the
-    linear edge kick ``h tan(e)`` is the same either way."""
-    return np.array([float(e.bv) for e in elems])
+    """Sign of the edges' curvature and angle in their second-order terms (tmfrng) for
+    bends seen by a beam with ``BV = -1`` (:meth:`~madcrab.elements.Element.seen_by`).
+
+    MAD-X 5.09's edges with ``BV = -1``, measured against it (linear optics, orbit
+    feed-down, chromaticity; the view has angle, ``k0``, ``k1``, ``k2``, ``e1``, ``e2``
+    of the opposite sign): without ``K0`` the edges are those of the bend as written
+    (curvature ``angle/l`` and ``e1``, ``e2`` unchanged; an RBEND's ``e + angle/2``
+    becomes ``e - angle/2``), with the beam's ``k1``; with ``K0`` given the edges see the
+    field ``-k0`` at the unchanged angles ``e1``, ``e2`` (an RBEND's half angle is
+    ``-angle/2``). Returns ``-1`` where the edge terms take the view's curvature and
+    angle with the opposite sign, else ``1``."""
+    return np.array([float(e.bv) if float(e.k0) == 0.0 else 1.0 for e in elems])
 
 
 @register
@@ -93,7 +99,7 @@ class SBend(MapElement):
     map_params: ClassVar[tuple[str, ...]] = (
         "angle", "tilt", "k0", "k1", "k1s", "k2", "e1", "e2", "h1", "h2", "fint", "fintx",
         "hgap", "ktap")
-    #: MAD-X's tmbend: angle, field, gradients and the edge angles change sign with BV
+    #: MAD-X's tmbend: angle, field, gradients change sign with BV (the edges: _bv_signs)
     bv_attributes: ClassVar[tuple[str, ...]] = ("angle", "k0", "k1", "k1s", "k2", "e1",
                                                 "e2")
     orbit_dependent = True
@@ -107,7 +113,9 @@ class SBend(MapElement):
     _warned_k1s = False
 
     def _edge_angles(self) -> tuple[float, float]:
-        return float(self.e1), float(self.e2)
+        """``(e1, e2)`` of the edge maps (with ``BV = -1``, see :func:`_bv_signs`)."""
+        sg = self.bv if float(self.k0) != 0.0 else 1.0
+        return sg * float(self.e1), sg * float(self.e2)
 
     def _kill(self) -> tuple[bool, bool]:
         return (bool(self.extra.get("kill_ent_fringe", False)),
@@ -280,9 +288,11 @@ class RBend(SBend):
     ``e2 + angle/2``; with ``rbarc`` (MAD-X's default ``option, rbarc``) the given ``l``
     is the chord and the arc length is ``l * (angle/2) / sin(angle/2)``.
 
-    With ``BEAM, BV = -1`` MAD-X adds the half angle *before* changing the sign of the
-    bend (``e1 + bv angle/2`` then times ``bv``): the edges are ``-e1 + angle/2`` while
-    the curvature is ``-angle/l`` (measured in MAD-X 5.09); madcrab does the same."""
+    With ``BEAM, BV = -1`` (measured in MAD-X 5.09): with ``rbarc`` the edges are
+    ``-e1 + angle/2`` while the curvature is ``-angle/l`` (MAD-X adds the half angle to
+    the sector bend it makes of the RBEND before the beam's sign is applied); without
+    ``rbarc`` the RBEND of angle ``-angle`` (edges ``-e1 - angle/2``, second-order
+    edge terms included). madcrab does the same."""
 
     keyword = "rbend"
     parameters: ClassVar[dict[str, object]] = {**_BEND_PARAMS, "rbarc": True}
@@ -298,7 +308,9 @@ class RBend(SBend):
 
     def _edge_angles(self) -> tuple[float, float]:
         a = float(self.angle)
-        return float(self.e1) + 0.5 * a * self.bv, float(self.e2) + 0.5 * a * self.bv
+        e1, e2 = super()._edge_angles()
+        half = 0.5 * a * (self.bv if float(self.k0) == 0.0 else 1.0)
+        return e1 + half, e2 + half
 
 
 @register
