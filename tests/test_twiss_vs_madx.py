@@ -10,6 +10,9 @@ absolute (``dx dpx`` 1e-5 with active RF, where MAD-X's 4-D TWISS is not periodi
 ``mux muy`` 1e-6 (2 pi units); tunes 1e-7; chromaticities 1e-3 absolute; ``alfa`` 1e-5
 relative (not in the issue: it follows the dispersion).
 
+LHC beam 2 (``lhcb2`` of the LHC 2024 files with ``BEAM, BV = -1``) is compared as the
+corpus lattices are (slow).
+
 Chromaticity with active RF cavities is compared with MAD-X's ``TWISS, CHROM`` with the
 cavities' VOLT set to 0: with a cavity on, MAD-X counts DELTAP twice (see ``run_madx``).
 """
@@ -49,6 +52,21 @@ def fodo_recipe(extra: str = "") -> Recipe:
     """``lattices/fodo_ring.seq`` as a recipe (``extra``: MAD-X lines before USE)."""
     return Recipe(name="fodo_ring", cwd=LATTICES, sequence="fodo_ring", is_line=False,
                   text=f'call, file="fodo_ring.seq";\n{extra}use, sequence=fodo_ring;\n')
+
+
+def lhcb2_recipe() -> Recipe:
+    """LHC 2024 beam 2: the corpus recipe of ``xt_lhc_2024`` with ``lhcb2`` and
+    ``BEAM, BV = -1``, as every LHC beam-2 file has it."""
+    r = recipe("xt_lhc_2024")
+    text = r.text.replace("beam, sequence=lhcb1, particle=proton, pc=450;",
+                          "beam, sequence=lhcb2, particle=proton, pc=450, bv=-1;")
+    text = text.replace("use, sequence=lhcb1;", "use, sequence=lhcb2;")
+    assert "bv=-1" in text and "sequence=lhcb2;" in text
+    return Recipe(name=LHCB2, cwd=r.cwd, text=text, sequence="lhcb2", is_line=False)
+
+
+#: the name of the lhcb2 case in the live tests
+LHCB2 = "xt_lhc_2024_lhcb2_bv-1"
 
 
 def run_madx(r: Recipe) -> tuple[pd.DataFrame, dict, float]:
@@ -93,7 +111,8 @@ def computed(name: str) -> dict:
     """Both codes on one lattice (cached per module run)."""
     if name in _CACHE:
         return _CACHE[name]
-    r = fodo_recipe() if name == "fodo_ring" else recipe(name)
+    r = (fodo_recipe() if name == "fodo_ring" else lhcb2_recipe() if name == LHCB2
+         else recipe(name))
     out: dict = {}
     try:
         with warnings.catch_warnings():
@@ -180,7 +199,7 @@ def _param(n: str, stored: bool = False):
     return pytest.param(n, marks=marks)
 
 
-PARAMS = [_param(n) for n in NAMES]
+PARAMS = [_param(n) for n in NAMES] + [pytest.param(LHCB2, marks=pytest.mark.slow)]
 
 
 @pytest.mark.parametrize("name", PARAMS + ["fodo_ring"])

@@ -1,0 +1,201 @@
+"""MAD-X physics that madcrab must follow, against live MAD-X (cpymad): ``BEAM, BV = -1``.
+
+``BV = -1`` (LHC beam 2) changes the sign of the magnetic strengths, kicks and bend
+angles as MAD-X's element routines see them, with MAD-X 5.09's own rules for the bend
+edges (with and without ``K0``, RBEND with and without ``rbarc``) and the RF phase.
+The differential test writes random small rings (quadrupoles, sector and rectangular
+bends with edges, gradients and sextupole components, kickers, thin multipoles,
+sextupoles, octupoles, solenoids) with a closed orbit through all of them, and compares
+madcrab's TWISS with MAD-X's at ``BV = -1``. A ring MAD-X finds unstable is not counted.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+import madcrab
+
+cpymad = pytest.importorskip("cpymad.madx")
+
+#: tolerances as the corpus Twiss test (betas relative, the rest absolute)
+BETA_TOL, ALFA_TOL, DISP_TOL, ORBIT_TOL, TUNE_TOL, CHROM_TOL = (1e-6, 1e-6, 1e-6, 1e-9,
+                                                                1e-7, 1e-3)
+
+
+def madx_twiss(text: str):
+    """MAD-X's TWISS, CHROM of ``text`` (orbit to 1e-15); None when TWISS fails."""
+    m = cpymad.Madx(stdout=False)
+    try:
+        m.input(text)
+        try:
+            tw = m.twiss(chrom=True, tolerance=1e-15)
+        except cpymad.TwissFailed:
+            return None
+        df = tw.dframe().reset_index(drop=True)
+        summ = {k: float(m.table.summ[k][0]) for k in ("q1", "q2", "dq1", "dq2")}
+        return df, summ
+    finally:
+        m.quit()
+
+
+def madcrab_twiss(text: str):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+        lat = madcrab.loads(text)
+        return lat, madcrab.twiss(lat)
+
+
+def compare(text: str) -> dict[str, float] | None:
+    """Largest deviations of madcrab's TWISS from MAD-X's; None when MAD-X fails."""
+    mx = madx_twiss(text)
+    if mx is None:
+        return None
+    df, summ = mx
+    try:
+        lat, tw = madcrab_twiss(text)
+    except madcrab.UnstableLatticeError:
+        return {"madcrab_unstable": 1.0}
+    assert len(tw) == len(df)
+    dev = {c: float(np.max(np.abs(tw[c].to_numpy() / df[c].to_numpy() - 1)))
+           for c in ("betx", "bety")}
+    for c in ("alfx", "alfy", "dx", "dpx", "dy", "dpy", "x", "px", "y", "py"):
+        dev[c] = float(np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())))
+    for k in ("q1", "q2", "dq1", "dq2"):
+        dev[k] = abs(tw.attrs[k] - summ[k])
+    dev["orbit_size"] = float(np.max(np.abs(df["x"])) + np.max(np.abs(df["y"])))
+    return dev
+
+
+def assert_agrees(dev: dict[str, float], text: str) -> None:
+    tol = {"betx": BETA_TOL, "bety": BETA_TOL, "alfx": ALFA_TOL, "alfy": ALFA_TOL,
+           "dx": DISP_TOL, "dpx": DISP_TOL, "dy": DISP_TOL, "dpy": DISP_TOL,
+           "x": ORBIT_TOL, "px": ORBIT_TOL, "y": ORBIT_TOL, "py": ORBIT_TOL,
+           "q1": TUNE_TOL, "q2": TUNE_TOL, "dq1": CHROM_TOL, "dq2": CHROM_TOL,
+           "madcrab_unstable": 0.0}
+    bad = {k: v for k, v in dev.items() if k in tol and not v <= tol[k]}
+    assert not bad, f"madcrab vs MAD-X at BV = -1: {bad}\n{text}"
+
+
+# --------------------------------------------------------------------------- generator
+def _num(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.floats(lo, hi, allow_nan=False).map(lambda v: float(f"{v:.6g}"))
+
+
+def _signed(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.tuples(st.sampled_from((-1.0, 1.0)), _num(lo, hi)).map(lambda t: t[0] * t[1])
+
+
+@st.composite
+def bend(draw, name: str) -> str:
+    kind = draw(st.sampled_from(("sbend", "rbend")))
+    length = draw(_num(0.5, 2.0))
+    angle = draw(_signed(0.005, 0.08))
+    attrs = [f"l={length}", f"angle={angle}"]
+    if draw(st.booleans()):
+        attrs += [f"e1={draw(_signed(0.0, 0.05))}", f"e2={draw(_signed(0.0, 0.05))}"]
+    if draw(st.booleans()):
+        attrs.append(f"k1={draw(_signed(0.0, 0.02))}")
+    if draw(st.booleans()):
+        attrs.append(f"k2={draw(_signed(0.0, 0.3))}")
+    if draw(st.booleans()):
+        attrs += [f"hgap={draw(_num(0.0, 0.04))}", f"fint={draw(_num(0.0, 0.6))}"]
+    if draw(st.booleans()) and kind == "sbend":
+        attrs.append(f"k0={angle / length!r}")    # the field of the bend, given
+    if draw(st.booleans()):
+        attrs.append(f"tilt={draw(_signed(0.0, 0.3))}")
+    return f"{name}: {kind}, {', '.join(attrs)};"
+
+
+@st.composite
+def insert(draw, name: str) -> str:
+    kind = draw(st.sampled_from(("kicker", "hkicker", "vkicker", "multipole", "sextupole",
+                                 "octupole", "quadrupole", "solenoid")))
+    if kind == "kicker":
+        body = f"kicker, hkick={draw(_signed(0, 3e-4))}, vkick={draw(_signed(0, 3e-4))}"
+    elif kind in ("hkicker", "vkicker"):
+        body = f"{kind}, kick={draw(_signed(0, 3e-4))}"
+    elif kind == "multipole":
+        knl = [draw(_signed(0, 2e-4)), draw(_signed(0, 0.02)), draw(_signed(0, 0.5))]
+        ksl = [0.0, draw(_signed(0, 0.01)), draw(_signed(0, 0.2))]
+        body = (f"multipole, knl={{{', '.join(map(str, knl))}}}, "
+                f"ksl={{{', '.join(map(str, ksl))}}}")
+    elif kind == "sextupole":
+        body = f"sextupole, l=0.3, k2={draw(_signed(0, 2.0))}, k2s={draw(_signed(0, 1.0))}"
+    elif kind == "octupole":
+        body = f"octupole, l=0.3, k3={draw(_signed(0, 50.0))}, k3s={draw(_signed(0, 20))}"
+    elif kind == "quadrupole":
+        body = (f"quadrupole, l=0.3, k1={draw(_signed(0, 0.02))}, "
+                f"k1s={draw(_signed(0, 0.01))}")
+    else:
+        body = f"solenoid, l=0.5, ks={draw(_signed(0, 0.1))}"
+    return f"{name}: {body};"
+
+
+@st.composite
+def ring_bv_minus(draw) -> str:
+    """A random two-cell ring seen by a proton beam with ``BV = -1``."""
+    kf = draw(_num(0.15, 0.3))
+    kd = -draw(_num(0.15, 0.3))
+    defs = [f"qf: quadrupole, l=0.5, k1={kf};", f"qd: quadrupole, l=0.5, k1={kd};",
+            draw(bend("b1")), draw(bend("b2")), draw(insert("i1")), draw(insert("i2")),
+            draw(insert("i3")),
+            # always an orbit: it goes through every element off axis
+            f"kk: kicker, hkick={draw(_signed(5e-5, 2e-4))}, "
+            f"vkick={draw(_signed(5e-5, 2e-4))};"]
+    places = ("qf, at=0; b1, at=2; i1, at=6; qd, at=10; b2, at=13; i2, at=17; "
+              "qf, at=20; kk, at=23; b1, at=25; qd, at=30; i3, at=33; b2, at=35;")
+    rbarc = "" if draw(st.booleans()) else "option, rbarc=false;\n"
+    return (rbarc + "\n".join(defs) + f"\nring: sequence, l=40, refer=entry;\n{places}\n"
+            "endsequence;\nbeam, particle=proton, pc=10, bv=-1;\nuse, sequence=ring;\n")
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(ring_bv_minus())
+def test_bv_minus_one_twiss_vs_madx_generated(text):
+    """Random rings with an orbit through bends, kickers, multipoles, sextupoles, ...:
+    madcrab's TWISS at ``BEAM, BV = -1`` is MAD-X's."""
+    dev = compare(text)
+    assume(dev is not None)
+    assert dev["orbit_size"] > 1e-6  # the orbit is real
+    assert_agrees(dev, text)
+
+
+FIXED = """{option}
+qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+x: {element};
+k: kicker, hkick=2e-4, vkick=2e-3;
+ring: sequence, l=40, refer=entry;
+qf, at=0; qd, at=10; x, at=17; qf, at=20; k, at=25; qd, at=30;
+endsequence;
+beam, particle=proton, pc=10, bv=-1;
+use, sequence=ring;
+"""
+
+
+@pytest.mark.parametrize("element,option", [
+    ("sbend, l=2, angle=0.05, e1=0.01, e2=0.02, k1=0.01, k2=0.1, fint=0.5, hgap=0.03", ""),
+    ("sbend, l=2, angle=0.05, k0=0.025, e1=0.01, e2=0.02, k1=0.01, k2=0.1", ""),
+    ("rbend, l=2, angle=0.05, e1=0.01, k1=0.01, k2=0.1", ""),
+    ("rbend, l=2, angle=0.05, e1=0.01, k1=0.01, k2=0.1", "option, rbarc=false;"),
+    ("rbend, l=2, angle=0.05, k0=0.025, e1=0.01, k1=0.01", "option, rbarc=false;"),
+])
+def test_bv_minus_one_element_rules_vs_madx(element, option):
+    """The edge rules of MAD-X 5.09's bends at BV = -1 (with and without K0, RBEND with
+    and without rbarc), with an orbit through the bend."""
+    text = FIXED.format(element=element, option=option)
+    dev = compare(text)
+    assert dev is not None
+    assert_agrees(dev, text)
+
+
+def test_bv_is_plus_or_minus_one():
+    with pytest.raises(madcrab.MadxError, match="BV"):
+        madcrab.loads("beam, bv=2;")
