@@ -143,6 +143,23 @@ class Beam:
         return self.pc * 1e9 / (CLIGHT * abs(self.charge))
 
     @property
+    def arad(self) -> float:
+        """Classical radius of the particle, ``q^2 e^2 / (4 pi eps0 m c^2)`` [m] (MAD-X's
+        ``arad``: 1.5347e-18 m for a proton)."""
+        return 1e-7 * CLIGHT**2 * QELECT * self.charge**2 / (self.mass * 1e9)
+
+    def particles_per_bunch(self, circumference: float | None = None) -> float:
+        """Particles per bunch as MAD-X's TWISS uses them (``update_beam``/
+        ``adjust_beam``): with ``bcurrent > 0`` and a ring length ``circumference`` [m],
+        ``npart = bcurrent / (beta0 f0 e)`` with the revolution frequency
+        ``f0 = beta0 c / circumference`` (measured in MAD-X 5.09: 1.0501e12 for 0.5 A in a
+        100 m ring at pc = 10 GeV, ``kbunch`` not entering); else ``npart``."""
+        if self.bcurrent and float(self.bcurrent) > 0.0 and circumference:
+            f0 = self.beta * CLIGHT / float(circumference)
+            return float(self.bcurrent) / (self.beta * f0 * QELECT)
+        return float(self.npart)
+
+    @property
     def p0c_ev(self) -> float:
         """Reference momentum times c [eV]."""
         return self.pc * 1e9

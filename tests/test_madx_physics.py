@@ -199,3 +199,67 @@ def test_bv_minus_one_element_rules_vs_madx(element, option):
 def test_bv_is_plus_or_minus_one():
     with pytest.raises(madcrab.MadxError, match="BV"):
         madcrab.loads("beam, bv=2;")
+
+
+# --------------------------------------------------------------------------- BEAMBEAM
+BB_RING = """
+qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+{defs}
+ring: sequence, l=40, refer=entry;
+qf, at=0; bb1, at=5; qd, at=10; bb2, at=15; qf, at=20; bb3, at=25; qd, at=30; bb4, at=35;
+endsequence;
+beam, particle=proton, pc=10, {beam};
+use, sequence=ring;
+"""
+
+BB_CASES = {
+    # round, flat (x), flat (y), offset (coupling), opposite charge, element npart
+    "round_flat_offset": (
+        "bb1: beambeam, sigx=1e-3, sigy=1e-3;\n"
+        "bb2: beambeam, sigx=2e-3, sigy=0.5e-3;\n"
+        "bb3: beambeam, sigx=0.4e-3, sigy=1.5e-3, xma=0.5e-3, yma=-0.7e-3;\n"
+        "bb4: beambeam, sigx=1e-3, sigy=1e-3, xma=1.5e-3, yma=1e-3, charge=-1;",
+        "npart=2e11"),
+    "npart_from_bcurrent": (
+        "bb1: beambeam, sigx=1e-3, sigy=0.8e-3;\n"
+        "bb2: beambeam, sigx=1e-3, sigy=1e-3, npart=5e10;\n"
+        "bb3: beambeam, sigx=0.3e-3, sigy=0.6e-3, xma=2e-3;\n"
+        "bb4: beambeam, sigx=1e-3, sigy=1e-3, bbdir=1, npart=3e13;",
+        "bcurrent=0.02"),
+    "electron_opposite_charge": (
+        "bb1: beambeam, sigx=1e-4, sigy=1e-4, charge=1;\n"
+        "bb2: beambeam, sigx=3e-4, sigy=0.2e-4, charge=1, xma=1e-4;\n"
+        "bb3: beambeam, sigx=1e-4, sigy=2e-4;\n"
+        "bb4: beambeam, sigx=2e-4, sigy=1e-4, yma=1e-4, bbdir=0;",
+        "npart=2e8"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BB_CASES))
+def test_beambeam_lenses_twiss_vs_madx(case):
+    """Rings with several BEAMBEAM lenses (round, flat both ways, offset ``xma/yma``,
+    both charge signs, BBDIR, the element's NPART and the beam's, NPART from BCURRENT and
+    the ring length): madcrab's tunes and optics are MAD-X's TWISS."""
+    defs, beam = BB_CASES[case]
+    text = BB_RING.format(defs=defs, beam=beam)
+    if case.startswith("electron"):
+        text = text.replace("particle=proton, pc=10", "particle=electron, pc=2")
+    mx = madx_twiss(text)
+    assert mx is not None
+    df, summ = mx
+    lat, tw = madcrab_twiss(text)
+    without = madcrab_twiss(text.replace("beambeam,", "marker,"))[1]
+    # the lenses matter: tune shifts far above the tolerance
+    shift = max(abs(tw.attrs["q1"] - without.attrs["q1"]),
+                abs(tw.attrs["q2"] - without.attrs["q2"]))
+    assert shift > 1e-3, shift
+    dev = {c: float(np.max(np.abs(tw[c].to_numpy() / df[c].to_numpy() - 1)))
+           for c in ("betx", "bety")}
+    for c in ("alfx", "alfy", "r11", "r12", "r21", "r22"):
+        dev[c] = float(np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())))
+    dev["q1"] = abs(tw.attrs["q1"] - summ["q1"])
+    dev["q2"] = abs(tw.attrs["q2"] - summ["q2"])
+    tol = {"betx": BETA_TOL, "bety": BETA_TOL, "q1": TUNE_TOL, "q2": TUNE_TOL}
+    bad = {k: v for k, v in dev.items() if not v <= tol.get(k, ALFA_TOL)}
+    assert not bad, f"{case}: {bad} (tune shift of the lenses {shift:.3g})"

@@ -8,8 +8,9 @@ from / to MAD-X's ``(x, px, y, py, t, pt)``.
 
 from ._core import from_madx_map, linear_maps, to_madx_map
 from .base import COMMON_ATTRIBUTES, ELEMENT_TYPES, Element, element_class, register
+from .beambeam_lens import BeamBeam
 from .bends import DipEdge, RBend, SBend
-from .drift import BeamBeam, Collimator, Drift, Marker, Monitor
+from .drift import Collimator, Drift, Marker, Monitor
 from .kickers import Kicker
 from .magnets import Multipole, Octupole, Quadrupole, Sextupole, Solenoid
 from .rf import CrabCavity, RFCavity, RFMultipole, TWCavity

@@ -129,15 +129,3 @@ class Collimator(_FieldFree):
     aliases = ("rcollimator", "ecollimator")
     parameters: ClassVar[dict[str, object]] = {"xsize": 0.0, "ysize": 0.0}
 
-
-@register
-class BeamBeam(Marker):
-    """MAD-X BEAMBEAM: a marker for madcrab's optics (MAD-X's TWISS applies the
-    beam-beam kick only with ``option, bborbit``; madcrab's beam-beam lives in
-    :mod:`madcrab.beambeam`)."""
-
-    keyword = "beambeam"
-    parameters: ClassVar[dict[str, object]] = {
-        "sigx": 1.0, "sigy": 1.0, "xma": 0.0, "yma": 0.0, "charge": 1.0, "bbshape": 1.0,
-        "width": 1.0, "bbdir": -1.0,
-    }

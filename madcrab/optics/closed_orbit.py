@@ -71,8 +71,8 @@ def has_active_rf(lattice: Lattice) -> bool:
 #: Families whose transverse motion at fixed momentum is linear with no kick on the axis
 #: (no dipole field): at fixed ``delta`` their ``track`` is their linear map, so the 4-D
 #: orbit search applies the (batched) map instead of calling ``track`` one by one.
-LINEAR_ON_AXIS = frozenset({"drift", "marker", "monitor", "collimator", "beambeam",
-                            "quadrupole", "solenoid"})
+LINEAR_ON_AXIS = frozenset({"drift", "marker", "monitor", "collimator", "quadrupole",
+                            "solenoid"})
 _MISALIGNMENTS = ("dx", "dy", "ds", "dphi", "dtheta", "dpsi")
 
 

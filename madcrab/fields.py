@@ -1,0 +1,274 @@
+"""The electric field of a 2-D Gaussian charge distribution (ground floor).
+
+The charge density (unit total charge per unit length) is
+
+    rho(x, y) = exp(-x^2 / (2 sigma_x^2) - y^2 / (2 sigma_y^2)) / (2 pi sigma_x sigma_y)
+
+and the functions here return the *reduced* field ``(Ex, Ey)`` defined by
+
+    E_SI(x, y) = lambda / (2 pi eps0) * (Ex, Ey)
+
+for a line charge density ``lambda`` [C/m]. So ``(Ex, Ey)`` has units 1/m and tends to
+``(x, y) / r^2`` far from the beam (a line charge of unit strength); the factor
+``lambda / (2 pi eps0)`` (or, for a beam-beam kick, ``2 N r_e / gamma`` and friends) is
+left to the caller.
+
+Equivalently, in the integral representation used for the checks (valid for any sizes):
+
+    Ex = x * int_0^inf exp(-x^2/(2 sx^2 + q) - y^2/(2 sy^2 + q))
+                       / ((2 sx^2 + q)^(3/2) (2 sy^2 + q)^(1/2)) dq
+
+and the same for ``Ey`` with ``x <-> y``, ``sx <-> sy``.
+
+Three regimes are used (all vectorised, all inputs broadcast against each other):
+
+* ``sigma_x > sigma_y`` (flat): the Bassetti-Erskine formula with the Faddeeva function
+  ``w(z) = exp(-z^2) erfc(-i z)`` (:func:`scipy.special.wofz`); M. Bassetti and G. A.
+  Erskine, CERN-ISR-TH/80-06 (1980);
+* ``sigma_y > sigma_x``: the same formula with the axes swapped;
+* nearly round, ``|sigma_x^2 - sigma_y^2| <= ROUND_THRESHOLD * (sigma_x^2 + sigma_y^2)``:
+  the round-beam field of ``Sigma = (sigma_x^2 + sigma_y^2) / 2`` plus its first- and
+  second-order corrections in ``d = (sigma_x^2 - sigma_y^2) / 2``. The neglected term is
+  ``O((d / Sigma)^3)`` (a few 1e-10 relative at the threshold), so the switch is
+  continuous to that level, and the Bassetti-Erskine cancellation (``1 / sqrt(d)``)
+  never enters.
+
+Everything is finite at ``r -> 0`` (the field vanishes linearly there).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import gammainc, wofz
+
+from madcrab.errors import MadcrabError
+
+__all__ = ["ROUND_THRESHOLD", "gaussian_field", "gaussian_field_and_size_derivatives"]
+
+#: Relative asymmetry ``|sx^2 - sy^2| / (sx^2 + sy^2)`` below which the nearly-round
+#: expansion replaces Bassetti-Erskine.
+ROUND_THRESHOLD = 1e-3
+
+_SQRT_PI = np.sqrt(np.pi)
+
+# (x/sx)^2 + (y/sy)^2 below which the flat field is its linear term
+# (x / (sx (sx + sy)), y / (sy (sx + sy))): relative error ~ 1e-10 / 4.
+_CORE_R2 = 1e-10
+
+# Series of g_k(s) = int_0^1 v^k exp(-s v) dv for s < 1 (alternating, terms <= 1; the
+# truncation error after 22 terms is below 1/22! ~ 1e-21).
+_N_SERIES = 22
+_FACT = np.cumprod(np.r_[1.0, np.arange(1, _N_SERIES, dtype=float)])
+
+
+def _g(k: int, s: np.ndarray) -> np.ndarray:
+    """``g_k(s) = int_0^1 v^k exp(-s v) dv = gamma(k+1, s) / s^(k+1)`` for ``s >= 0``.
+
+    Power series for ``s < 1`` (no cancellation, exact at ``s = 0``), the regularised
+    incomplete gamma function otherwise.
+    """
+    s = np.asarray(s, dtype=float)
+    out = np.empty_like(s)
+    small = s < 1.0
+    ss = s[small]
+    acc = np.zeros_like(ss)
+    for n in range(_N_SERIES - 1, -1, -1):  # Horner in (-s)
+        acc = acc * (-ss) + 1.0 / (_FACT[n] * (n + k + 1))
+    out[small] = acc
+    sl = s[~small]
+    out[~small] = gammainc(k + 1, sl) * _FACT[k] / sl ** (k + 1)
+    return out
+
+
+def _field_nearly_round(x, y, sx2, sy2, with_g=False):
+    """Round field of ``Sigma`` plus the first two orders in ``d``.
+
+    Writing ``2 sx^2 = 2 Sigma + 2d``, ``2 sy^2 = 2 Sigma - 2d`` in the integral
+    representation of the module docstring and ``u = 1 / (2 Sigma + q)``, the integrand of
+    ``Ex / x`` is ``exp(L)`` with ``dL/dd = A u^2 - 2u``, ``d2L/dd2 = 8 u^2 - 8 r^2 u^3``
+    (``A = 2 (x^2 - y^2)``) at ``d = 0``; for ``Ey / y``: ``dL/dd = A u^2 + 2u``, same
+    second derivative. With ``U = 1 / (2 Sigma)``, ``s = r^2 U`` and
+    ``int_0^U u^k exp(-r^2 u) du = U^(k+1) g_k(s)``:
+
+    ``P = Ex / x = U g0 + d (A U^3 g2 - 2 U^2 g1)
+                   + d^2 / 2 (A^2 U^5 g4 - (4A + 8 r^2) U^4 g3 + 12 U^3 g2)``,
+    ``Q = Ey / y = U g0 + d (A U^3 g2 + 2 U^2 g1)
+                   + d^2 / 2 (A^2 U^5 g4 + (4A - 8 r^2) U^4 g3 + 12 U^3 g2)``.
+
+    The neglected third order is ``O((d / Sigma)^3)``: a few 1e-10 relative for
+    ``|d| / Sigma <= ROUND_THRESHOLD`` (measured: 3e-10 at the threshold).
+
+    With ``with_g`` also ``Gx = (P + x dP/dx) / 2``, ``Gy = (Q + y dQ/dy) / 2`` (see
+    :func:`gaussian_field_and_size_derivatives`), using ``dg_k/ds = -g_(k+1)``:
+    ``dP/dx = 2x [-U^2 g1 + d (4 U^3 g2 - A U^4 g3)
+                  + d^2/2 ((8A + 8 r^2) U^5 g4 - A^2 U^6 g5 - 28 U^4 g3)]``,
+    ``dQ/dy = 2y [-U^2 g1 + d (-4 U^3 g2 - A U^4 g3)
+                  + d^2/2 ((8 r^2 - 8A) U^5 g4 - A^2 U^6 g5 - 28 U^4 g3)]``.
+    """
+    sig = 0.5 * (sx2 + sy2)
+    d = 0.5 * (sx2 - sy2)
+    u = 0.5 / sig
+    r2 = x * x + y * y
+    s = r2 * u
+    g0, g1, g2, g3, g4 = (_g(k, s) for k in range(5))
+    a = 2.0 * (x * x - y * y)
+    u2 = u * u
+    u3 = u2 * u
+    u4 = u2 * u2
+    base = u * g0
+    first_a = a * u3 * g2
+    first_i = 2.0 * u2 * g1
+    second_c = a * a * u4 * u * g4 + 12.0 * u3 * g2
+    second_a = 4.0 * a * u4 * g3
+    second_r = 8.0 * r2 * u4 * g3
+    half_d2 = 0.5 * d * d
+    p = base + d * (first_a - first_i) + half_d2 * (second_c - second_a - second_r)
+    q = base + d * (first_a + first_i) + half_d2 * (second_c + second_a - second_r)
+    if not with_g:
+        return x * p, y * q
+    g5 = _g(5, s)
+    common = -u2 * g1
+    c2 = -a * a * u4 * u2 * g5 - 28.0 * u4 * g3
+    dp = 2.0 * (common + d * (4.0 * u3 * g2 - a * u4 * g3)
+                + half_d2 * ((8.0 * a + 8.0 * r2) * u4 * u * g4 + c2))
+    dq = 2.0 * (common + d * (-4.0 * u3 * g2 - a * u4 * g3)
+                + half_d2 * ((8.0 * r2 - 8.0 * a) * u4 * u * g4 + c2))
+    return x * p, y * q, 0.5 * (p + x * x * dp), 0.5 * (q + y * y * dq)
+
+
+def _field_bassetti_erskine(x, y, sx, sy):
+    """Bassetti-Erskine for ``sx > sy`` (any signs of x, y); also returns the Gaussian
+    factor ``exp(-x^2/(2 sx^2) - y^2/(2 sy^2))``.
+
+    ``Ey + i Ex = sqrt(pi) / S * [w((|x| + i|y|)/S)
+                  - exp(-x^2/(2 sx^2) - y^2/(2 sy^2)) w((|x| sy/sx + i |y| sx/sy)/S)]``
+    with ``S = sqrt(2 (sx^2 - sy^2))``, then ``Ex`` odd in x and ``Ey`` odd in y.
+    """
+    ax = np.abs(x)
+    ay = np.abs(y)
+    big_s = np.sqrt(2.0 * (sx * sx - sy * sy))
+    w1 = wofz((ax + 1j * ay) / big_s)
+    w2 = wofz((ax * (sy / sx) + 1j * ay * (sx / sy)) / big_s)
+    expo = np.exp(-0.5 * (ax * ax / (sx * sx) + ay * ay / (sy * sy)))
+    val = (_SQRT_PI / big_s) * (w1 - expo * w2)
+    return np.copysign(val.imag, x), np.copysign(val.real, y), expo
+
+
+def _fields(x, y, sigma_x, sigma_y, with_g: bool):
+    x, y, sx, sy = np.broadcast_arrays(*(np.asarray(a, dtype=float)
+                                         for a in (x, y, sigma_x, sigma_y)))
+    if not (np.all(sx > 0) and np.all(sy > 0)):
+        raise MadcrabError(
+            f"the field of a Gaussian needs positive RMS sizes, got sigma_x in "
+            f"[{sx.min():g}, {sx.max():g}] m, sigma_y in [{sy.min():g}, {sy.max():g}] m")
+    shape = x.shape
+    x, y, sx, sy = (a.ravel() for a in (x, y, sx, sy))
+    sx2 = sx * sx
+    sy2 = sy * sy
+    round_ = np.abs(sx2 - sy2) <= ROUND_THRESHOLD * (sx2 + sy2)
+    flat_x = ~round_ & (sx > sy)
+    flat_y = ~round_ & ~flat_x
+    nout = 4 if with_g else 2
+    if flat_x.all():  # the common case of a flat strong beam: no masking
+        out = list(_flat_fields(x, y, sx, sy, sx2, sy2, with_g))
+    else:
+        out = [np.empty(x.shape) for _ in range(nout)]
+        if round_.any():
+            m = round_
+            res = _field_nearly_round(x[m], y[m], sx2[m], sy2[m], with_g)
+            for o, r in zip(out, res, strict=True):
+                o[m] = r
+        for m, swap in ((flat_x, False), (flat_y, True)):
+            if not m.any():
+                continue
+            if swap:
+                res = _flat_fields(y[m], x[m], sy[m], sx[m], sy2[m], sx2[m], with_g)
+                res = (res[1], res[0]) + ((res[3], res[2]) if with_g else ())
+            else:
+                res = _flat_fields(x[m], y[m], sx[m], sy[m], sx2[m], sy2[m], with_g)
+            for o, r in zip(out, res, strict=True):
+                o[m] = r
+    return tuple(o.reshape(shape) for o in out)
+
+
+def _flat_fields(x, y, sx, sy, sx2, sy2, with_g):
+    """Fields for ``sx > sy``: Bassetti-Erskine, the linear field in the core, and the
+    size derivatives from the field (exact identities, no expansion)."""
+    ex, ey, expo = _field_bassetti_erskine(x, y, sx, sy)
+    # Very close to the centre Bassetti-Erskine is a difference of two numbers near
+    # sqrt(pi)/S: use the linear field there (its cubic correction is ~ r^2/sigma^2).
+    core = (x * x / sx2 + y * y / sy2) < _CORE_R2
+    if core.any():
+        ssum = sx + sy
+        ex = np.where(core, x / (sx * ssum), ex)
+        ey = np.where(core, y / (sy * ssum), ey)
+    if not with_g:
+        return ex, ey
+    # Gx = -(x Ex + y Ey + (sy/sx) e - 1) / (2 (sx^2 - sy^2)),
+    # Gy = +(x Ex + y Ey + (sx/sy) e - 1) / (2 (sx^2 - sy^2))
+    inv = 0.5 / (sx2 - sy2)
+    xe = x * ex + y * ey - 1.0
+    gx = -(xe + (sy / sx) * expo) * inv
+    gy = (xe + (sx / sy) * expo) * inv
+    return ex, ey, gx, gy
+
+
+def gaussian_field(x, y, sigma_x, sigma_y) -> tuple[np.ndarray, np.ndarray]:
+    """Reduced electric field of a 2-D Gaussian of unit charge per unit length.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Field point [m] relative to the centre of the distribution.
+    sigma_x, sigma_y : array_like
+        RMS sizes [m], positive; broadcast against ``x``, ``y``.
+
+    Returns
+    -------
+    Ex, Ey : numpy.ndarray
+        Field [1/m] such that ``E_SI = lambda / (2 pi eps0) * (Ex, Ey)`` for a line charge
+        ``lambda`` [C/m]; ``(Ex, Ey) -> (x, y) / r^2`` for ``r >> sigma``. Shape: the
+        broadcast shape of the inputs.
+
+    Raises
+    ------
+    MadcrabError
+        A size that is not positive (with the range of sizes given).
+
+    Notes
+    -----
+    Bassetti-Erskine (Faddeeva ``wofz``) for flat beams with the axes swapped when
+    ``sigma_y > sigma_x``; for ``|sx^2 - sy^2| <= ROUND_THRESHOLD (sx^2 + sy^2)`` the
+    round field with its first- and second-order asymmetry corrections (continuous
+    across the switch to a few 1e-10 relative). Finite (zero) at ``x = y = 0``; within
+    ``1e-5 sigma`` of the centre a flat beam's field is its linear term (Bassetti-Erskine
+    loses digits there).
+    """
+    return _fields(x, y, sigma_x, sigma_y, with_g=False)
+
+
+def gaussian_field_and_size_derivatives(x, y, sigma_x, sigma_y
+                                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+    """The reduced field and its derivatives with respect to the variances.
+
+    With the reduced potential ``phi`` (``E = -grad phi``, normalised so that its
+    far-field ``-log r`` carries no size-dependent constant),
+    ``Gx = -d phi / d(sigma_x^2) = (1/2) dEx/dx`` and ``Gy = -d phi / d(sigma_y^2) =
+    (1/2) dEy/dy`` (a Gaussian's potential obeys the heat equation in its variances).
+    These enter the energy change of the synchro-beam map when the slice sizes vary
+    through the collision (hourglass); xfields calls them ``Gx``, ``Gy`` (in SI, times
+    ``1 / (2 pi eps0)``).
+
+    Parameters and conventions as :func:`gaussian_field`.
+
+    Returns
+    -------
+    Ex, Ey : numpy.ndarray [1/m]
+    Gx, Gy : numpy.ndarray [1/m^2]
+        For flat beams ``Gx = -(x Ex + y Ey + (sy/sx) e - 1) / (2 (sx^2 - sy^2))``,
+        ``Gy = (x Ex + y Ey + (sx/sy) e - 1) / (2 (sx^2 - sy^2))`` with ``e`` the
+        Gaussian factor; nearly round: the expansion of the field differentiated
+        (second order in ``sx^2 - sy^2``). At the centre ``Gx = 1/(2 sx (sx + sy))``.
+    """
+    return _fields(x, y, sigma_x, sigma_y, with_g=True)
