@@ -263,3 +263,53 @@ def test_beambeam_lenses_twiss_vs_madx(case):
     tol = {"betx": BETA_TOL, "bety": BETA_TOL, "q1": TUNE_TOL, "q2": TUNE_TOL}
     bad = {k: v for k, v in dev.items() if not v <= tol.get(k, ALFA_TOL)}
     assert not bad, f"{case}: {bad} (tune shift of the lenses {shift:.3g})"
+
+
+# --------------------------------------------------------------------------- RF on
+def _rf_ring_with_orbit(tmp_path):
+    """``lattices/fodo_ring.seq`` with its monitors made thin kickers (an orbit whose
+    path length moves the 6-D orbit in z and delta), the crab cavity on, the RF lag off
+    the zero crossing."""
+    from pathlib import Path
+
+    src = (Path(__file__).parent.parent / "lattices" / "fodo_ring.seq").read_text()
+    assert "bpm: monitor;" in src
+    (tmp_path / "fodo_ring.seq").write_text(
+        src.replace("bpm: monitor;", "bpm: kicker, hkick=1e-5, vkick=-1e-5;"))
+    return ('call, file="fodo_ring.seq";\nv_crab = 0.5;\nlag_rf = 0.45;\n'
+            'use, sequence=fodo_ring;\n')
+
+
+def test_twiss_with_active_rf_about_the_6d_orbit_vs_madx(tmp_path, monkeypatch):
+    """RF and crab cavities on and a kicker orbit: MAD-X's TWISS finds the closed orbit
+    in 6-D (t0, pt0 != 0) and takes the optics about it; so does madcrab's
+    (measured before: betx off by 4.0e-4, Q by 1.6e-5, x by 1.1e-4 m; now 1.1e-7,
+    1.2e-8, 8e-9 m). The 4-D dispersion is compared loosely: with a crab cavity on it
+    is not periodic (twiss warns), and differs by 3.1e-5 m. Chromaticity is not
+    compared here (with a kicker orbit MAD-X's and madcrab's differ even without RF)."""
+    text = _rf_ring_with_orbit(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    mx = madx_twiss(text)
+    assert mx is not None
+    df, summ = mx
+    t0, pt0 = float(df["t"].iloc[0]), float(df["pt"].iloc[0])
+    assert abs(t0) > 1e-3 and abs(pt0) > 1e-6      # MAD-X's orbit is 6-D
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+        lat = madcrab.loads(text)
+        tw = madcrab.twiss(lat)
+    from madcrab.optics.closed_orbit import closed_orbit_6d
+    co = closed_orbit_6d(lat)
+    assert abs(co.start[5] * lat.beam.beta - pt0) < 1e-9   # delta = pt / beta0
+    assert abs(co.start[4] / lat.beam.beta - t0) < 1e-8    # z = beta0 t
+    for c in ("betx", "bety"):
+        assert np.max(np.abs(tw[c].to_numpy() / df[c].to_numpy() - 1)) < BETA_TOL, c
+    for c in ("alfx", "alfy", "mux", "muy"):
+        assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < ALFA_TOL, c
+    for c in ("x", "px", "y", "py"):
+        assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < 2e-8, c
+    for c in ("dx", "dpx", "dy", "dpy"):
+        assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < 1e-4, c
+    assert abs(tw.attrs["q1"] - summ["q1"]) < TUNE_TOL
+    assert abs(tw.attrs["q2"] - summ["q2"]) < TUNE_TOL

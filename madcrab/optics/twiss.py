@@ -37,7 +37,6 @@ from .closed_orbit import (
     closed_orbit_4d,
     closed_orbit_6d,
     has_active_rf,
-    rf_kicks_reference,
     track_orbit,
 )
 from .maps import cumulative_maps, element_maps
@@ -285,22 +284,28 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     beta_p = _beta_at(lattice, deltap)
     if is_ring:
         deltas = [deltap, deltap + CHROM_STEP] if chrom else [deltap]
-        guess = None
-        if deltap == 0.0 and rf_kicks_reference(lattice):
-            # MAD-X's closed orbit is 6-D when the RF is on: the orbit moves in z to the
-            # RF zero crossing, and the 4-D optics are linearised there
-            co6 = closed_orbit_6d(lattice)
+        guess = co6 = None
+        if deltap == 0.0 and has_active_rf(lattice):
+            # MAD-X's TWISS (tmclor) finds the closed orbit in 6-D when a cavity is on:
+            # a lag moves it in z to the RF zero crossing, the path length of a
+            # transverse orbit (kickers) gives it z and delta != 0; the optics are
+            # linearised about that orbit
+            co6 = _closed_orbit_6d_checked(lattice)
             guess = np.repeat(co6.start[:, None], len(deltas), axis=1)
-        try:
-            orbits = closed_orbit_4d(
-                lattice, np.array(deltas), guess=guess,
-                check=lambda m, d: edwards_teng_periodic(symplectify_cayley(m), d))
-        except LostParticleError:
-            # an unstable ring loses the orbit particle: say why, if that is the cause
-            ref = cumulative_maps(element_maps(lattice, delta=deltap))[-1]
-            edwards_teng_periodic(symplectify_cayley(ref), deltap)
-            raise
-        co = orbits[0]
+        orbits: list = []
+        if co6 is None or chrom:
+            # the 4-D orbits at fixed momentum: the optics without RF, and the
+            # chromaticity (MAD-X's without its RF double count, see the README)
+            try:
+                orbits = closed_orbit_4d(
+                    lattice, np.array(deltas), guess=guess,
+                    check=lambda m, d: edwards_teng_periodic(symplectify_cayley(m), d))
+            except LostParticleError:
+                # an unstable ring loses the orbit particle: say why, if that is the cause
+                ref = cumulative_maps(element_maps(lattice, delta=deltap))[-1]
+                edwards_teng_periodic(symplectify_cayley(ref), deltap)
+                raise
+        co = orbits[0] if co6 is None else co6
     else:
         if "betx" not in init or "bety" not in init:
             raise MadcrabError("twiss of a line needs both betx and bety (> 0)")
@@ -381,7 +386,11 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
                 attrs["qs"] = float("nan")
         if chrom:
             q1p, q2p = _off_momentum_tunes(lattice, orbits[1], deltap + CHROM_STEP)
-            dq = _tune_difference(q1p, q1), _tune_difference(q2p, q2)
+            # about the 6-D orbit (delta != 0 there) the tunes at fixed momentum are the
+            # reference of the difference, not the optics' tunes
+            q1c, q2c = ((q1, q2) if co6 is None else
+                        _off_momentum_tunes(lattice, orbits[0], deltap))
+            dq = _tune_difference(q1p, q1c), _tune_difference(q2p, q2c)
             # MAD-X reports dQ/dPT: dPT = beta ddelta
             attrs["dq1"] = dq[0] / CHROM_STEP / beta_p
             attrs["dq2"] = dq[1] / CHROM_STEP / beta_p
@@ -397,6 +406,16 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         attrs["dq2"] = (float(op["muy"][-1]) - q2) / CHROM_STEP / beta_p
     df.attrs.update(attrs)
     return df
+
+
+def _closed_orbit_6d_checked(lattice: Lattice):
+    """The 6-D closed orbit for the twiss; an unstable ring is reported as such."""
+    try:
+        return closed_orbit_6d(lattice)
+    except (LostParticleError, UnstableLatticeError):
+        ref = cumulative_maps(element_maps(lattice))[-1]
+        edwards_teng_periodic(symplectify_cayley(ref), 0.0)
+        raise
 
 
 def _off_momentum_tunes(lattice: Lattice, co, delta: float) -> tuple[float, float]:
