@@ -22,6 +22,9 @@ import madcrab
 
 cpymad = pytest.importorskip("cpymad.madx")
 
+#: each test runs MAD-X and madcrab on small rings (about 20 s of CPU for the module)
+pytestmark = pytest.mark.slow
+
 #: tolerances as the corpus Twiss test (betas relative, the rest absolute)
 BETA_TOL, ALFA_TOL, DISP_TOL, ORBIT_TOL, TUNE_TOL, CHROM_TOL = (1e-6, 1e-6, 1e-6, 1e-9,
                                                                 1e-7, 1e-3)
@@ -197,8 +200,10 @@ def test_bv_minus_one_element_rules_vs_madx(element, option):
 
 
 def test_bv_is_plus_or_minus_one():
-    with pytest.raises(madcrab.MadxError, match="BV"):
-        madcrab.loads("beam, bv=2;")
+    from madcrab.beam import Beam
+    assert Beam.from_madx({"bv": -1}).bv == -1.0
+    with pytest.raises(madcrab.MadxError, match="BV = 2"):
+        Beam.from_madx({"bv": 2})
 
 
 # --------------------------------------------------------------------------- BEAMBEAM

@@ -42,6 +42,9 @@ from .closed_orbit import (
 from .maps import cumulative_maps, element_maps
 from .normal_modes import eigenmodes, normal_mode_optics, synchrotron_tune
 
+#: a 6-D closed-orbit ``delta`` below this is taken as zero (the 4-D orbit is used)
+DELTA_6D_FLOOR = 1e-10
+
 #: MAD-X's step in ``deltap`` for ``TWISS, CHROM`` (``DQ_DELTAP`` in MAD-X's source).
 CHROM_STEP = 1e-6
 
@@ -292,6 +295,11 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
             # linearised about that orbit
             co6 = _closed_orbit_6d_checked(lattice)
             guess = np.repeat(co6.start[:, None], len(deltas), axis=1)
+            if abs(co6.start[5]) < DELTA_6D_FLOOR:
+                # no momentum offset beyond the 6-D search's round-off: the 4-D orbit
+                # at delta = 0 (with the 6-D z) is the same orbit, closed more precisely
+                # (FCC-ee: a 6-D delta of round-off size moves alfy by 1e-5 at alfy = 3143)
+                co6 = None
         orbits: list = []
         if co6 is None or chrom:
             # the 4-D orbits at fixed momentum: the optics without RF, and the
