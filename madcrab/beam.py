@@ -12,6 +12,7 @@ from .errors import MadxError
 
 CLIGHT = 299_792_458.0  # m/s
 QELECT = 1.602176634e-19  # C
+EPSILON0 = 8.8541878128e-12  # F/m (CODATA 2018)
 EMASS = 0.51099895000e-3  # GeV
 PMASS = 0.93827208816  # GeV
 NMASS = 0.93956542052  # GeV
@@ -130,12 +131,8 @@ class Beam:
 
     @property
     def beta(self) -> float:
+        """Reference velocity over c (the ``beta0`` of the physics docs)."""
         return self.pc / self.energy
-
-    @property
-    def beta0(self) -> float:
-        """Alias of :attr:`beta`, the reference velocity over c."""
-        return self.beta
 
     @property
     def brho(self) -> float:

@@ -10,19 +10,22 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMANDS = ("info", "twiss", "dispersion", "check")
+from .._version import __version__
+
+SUBCOMMANDS = ("info", "twiss", "dispersion", "check", "scan", "plot-scan", "weakstrong")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="madcrab",
         description="MAD-X lattices, 6-D optics, crab dispersion and IR tolerance checks.")
+    parser.add_argument("--version", action="version", version=f"madcrab {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
         try:
-            module = importlib.import_module(f"madcrab.cli.{name}")
+            module = importlib.import_module(f"madcrab.cli.{name.replace('-', '_')}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"madcrab.cli.{name}":
+            if exc.name != f"madcrab.cli.{name.replace('-', '_')}":
                 raise
             continue
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
