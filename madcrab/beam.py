@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .errors import MadxError
+
 CLIGHT = 299_792_458.0  # m/s
 QELECT = 1.602176634e-19  # C
 EPSILON0 = 8.8541878128e-12  # F/m (CODATA 2018)
@@ -50,6 +52,9 @@ class Beam:
     sige : float       relative energy spread dE/E
     npart : float      particles per bunch
     kbunch : int       number of bunches
+    bv : float         beam direction, MAD-X's ``BV``: 1, or -1 for a beam that runs
+                       against the sequence's field convention (LHC beam 2). Elements
+                       apply it as MAD-X does (:meth:`madcrab.elements.Element.seen_by`).
     """
 
     particle: str = "positron"
@@ -65,6 +70,7 @@ class Beam:
     kbunch: int = 1
     bcurrent: float = 0.0
     radiate: bool = False
+    bv: float = 1.0
     sequence: str | None = None
     extra: dict = field(default_factory=dict)
 
@@ -101,6 +107,11 @@ class Beam:
             kwargs["kbunch"] = int(p["kbunch"])
         if "radiate" in p:
             kwargs["radiate"] = bool(p["radiate"])
+        if "bv" in p:
+            bv = float(p["bv"])
+            if bv not in (1.0, -1.0):
+                raise MadxError(f"BEAM, BV = {bv:g}: the beam direction BV must be 1 or -1")
+            kwargs["bv"] = bv
         beam = cls(particle=particle, mass=mass, charge=charge, energy=energy,
                    sequence=p.get("sequence"), **kwargs)
         if "exn" in p and "ex" not in p:
@@ -127,6 +138,23 @@ class Beam:
     def brho(self) -> float:
         """Magnetic rigidity [T m]."""
         return self.pc * 1e9 / (CLIGHT * abs(self.charge))
+
+    @property
+    def arad(self) -> float:
+        """Classical radius of the particle, ``q^2 e^2 / (4 pi eps0 m c^2)`` [m] (MAD-X's
+        ``arad``: 1.5347e-18 m for a proton)."""
+        return 1e-7 * CLIGHT**2 * QELECT * self.charge**2 / (self.mass * 1e9)
+
+    def particles_per_bunch(self, circumference: float | None = None) -> float:
+        """Particles per bunch as MAD-X's TWISS uses them (``update_beam``/
+        ``adjust_beam``): with ``bcurrent > 0`` and a ring length ``circumference`` [m],
+        ``npart = bcurrent / (beta0 f0 e)`` with the revolution frequency
+        ``f0 = beta0 c / circumference`` (measured in MAD-X 5.09: 1.0501e12 for 0.5 A in a
+        100 m ring at pc = 10 GeV, ``kbunch`` not entering); else ``npart``."""
+        if self.bcurrent and float(self.bcurrent) > 0.0 and circumference:
+            f0 = self.beta * CLIGHT / float(circumference)
+            return float(self.bcurrent) / (self.beta * f0 * QELECT)
+        return float(self.npart)
 
     @property
     def p0c_ev(self) -> float:

@@ -66,6 +66,21 @@ def edge_track(coords: np.ndarray, h_k: float, e: float, hgap: float, fint: floa
 _TE_SHARED: dict = {}
 
 
+def _bv_signs(elems) -> np.ndarray:
+    """Sign of the edges' curvature and angle in their second-order terms (tmfrng) for
+    bends seen by a beam with ``BV = -1`` (:meth:`~madcrab.elements.Element.seen_by`).
+
+    MAD-X 5.09's edges with ``BV = -1``, measured against it (linear optics, orbit
+    feed-down, chromaticity; the view has angle, ``k0``, ``k1``, ``k2``, ``e1``, ``e2``
+    of the opposite sign): without ``K0`` the edges are those of the bend as written
+    (curvature ``angle/l`` and ``e1``, ``e2`` unchanged; an RBEND's ``e + angle/2``
+    becomes ``e - angle/2``), with the beam's ``k1``; with ``K0`` given the edges see the
+    field ``-k0`` at the unchanged angles ``e1``, ``e2`` (an RBEND's half angle is
+    ``-angle/2``). Returns ``-1`` where the edge terms take the view's curvature and
+    angle with the opposite sign, else ``1``."""
+    return np.array([float(e.bv) if float(e.k0) == 0.0 else 1.0 for e in elems])
+
+
 @register
 class SBend(MapElement):
     """MAD-X SBEND: ``angle`` [rad] over the arc length ``l``, ``k0`` (field, default
@@ -89,6 +104,9 @@ class SBend(MapElement):
     map_params: ClassVar[tuple[str, ...]] = (
         "angle", "tilt", "k0", "k1", "k1s", "k2", "e1", "e2", "h1", "h2", "fint", "fintx",
         "hgap", "ktap")
+    #: MAD-X's tmbend: angle, field, gradients change sign with BV (the edges: _bv_signs)
+    bv_attributes: ClassVar[tuple[str, ...]] = ("angle", "k0", "k1", "k1s", "k2", "e1",
+                                                "e2")
     orbit_dependent = True
     #: ``madx_chromatic`` (see :data:`~madcrab.elements._core.MAP_OPTIONS`): off momentum,
     #: MAD-X's TWISS model of the transverse map, or madcrab's exact linearisation
@@ -96,7 +114,9 @@ class SBend(MapElement):
     _warned_k1s = False
 
     def _edge_angles(self) -> tuple[float, float]:
-        return float(self.e1), float(self.e2)
+        """``(e1, e2)`` of the edge maps (with ``BV = -1``, see :func:`_bv_signs`)."""
+        sg = self.bv if float(self.k0) != 0.0 else 1.0
+        return sg * float(self.e1), sg * float(self.e2)
 
     def _kill(self) -> tuple[bool, bool]:
         return (bool(self.extra.get("kill_ent_fringe", False)),
@@ -136,7 +156,8 @@ class SBend(MapElement):
             m[off] = cls._madx_off_momentum(m[off], length[off], h[off], k0[off], k1[off],
                                             p["k2"][off], e12[off], p["hgap"][off],
                                             p["fint"][off], fintx[off], kill[off], beam,
-                                            np.asarray(delta, dtype=float)[off], p["h2"][off])
+                                            np.asarray(delta, dtype=float)[off], p["h2"][off],
+                                            _bv_signs(elems)[off])
         m = _tilted(m, tilt)
         fix = off if madx_chromatic else np.zeros(n, dtype=bool)
         if orbits is not None:
@@ -156,7 +177,7 @@ class SBend(MapElement):
 
     @staticmethod
     def _madx_off_momentum(m, length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, beam,
-                           delta, h2) -> np.ndarray:
+                           delta, h2, bv=1.0) -> np.ndarray:
         """Off momentum, MAD-X's TWISS model of the bend (option ``madx_chromatic``): its
         transverse 4x4 (tmsect at ``k1/(1+delta)`` with the first-order ``dh`` terms;
         edges ``Delta x' = h tan(e) x`` independent of ``delta``), carried to
@@ -178,7 +199,7 @@ class SBend(MapElement):
         ea = np.zeros((n, 4))
         ea[:, 0] = -dh * dx
         ea[:, 1] = -dh * sx
-        t_exi = fringe_te(hk_exi, k1 / p, e12[:, 1], h2, -1.0)[:, :4, :4, :4]
+        t_exi = fringe_te(bv * hk_exi, k1 / p, bv * e12[:, 1], h2, -1.0)[:, :4, :4, :4]
         es = np.einsum("nisk,ns->nik", t_exi, ea)
         a = (fx + 2.0 * es) @ body @ fe
         p = 1.0 + delta
@@ -214,7 +235,7 @@ class SBend(MapElement):
         parameters, killed fringes, beam) and shared: a ring has a few bend types but
         hundreds of bends, and the first orbit search needs them all."""
         bkey = (beam.mass, beam.energy, beam.charge)
-        keys = [(bkey, type(e), e._param_key(), e._kill()) for e in elems]
+        keys = [(bkey, type(e), e._param_key(), e._kill(), float(e.bv)) for e in elems]
         missing: dict = {}
         for e, k in zip(elems, keys, strict=True):
             if k not in _TE_SHARED and k not in missing:
@@ -242,8 +263,9 @@ class SBend(MapElement):
         body = to_madx_map(thick_linear_maps(length, h, k0, k1, beam, zero), beam.beta)
         ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], p["hgap"], p["fint"])
         exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], p["hgap"], fintx)
-        t_ent = fringe_te(np.where(kill[:, 0], 0.0, k0), k1, e12[:, 0], p["h1"], 1.0)
-        t_exi = fringe_te(np.where(kill[:, 1], 0.0, k0), k1, e12[:, 1], p["h2"], -1.0)
+        bv = _bv_signs(elems)
+        t_ent = fringe_te(bv * np.where(kill[:, 0], 0.0, k0), k1, bv * e12[:, 0], p["h1"], 1.0)
+        t_exi = fringe_te(bv * np.where(kill[:, 1], 0.0, k0), k1, bv * e12[:, 1], p["h2"], -1.0)
         t_body = sector_te(length, h, k1, p["k2"], beam.beta, beam.gamma)
         r, t = compose2(ent, t_ent, body, t_body)
         r, t = compose2(r, t, exi, t_exi)
@@ -284,7 +306,13 @@ class SBend(MapElement):
 class RBend(SBend):
     """MAD-X RBEND, converted as MAD-X does: a sector bend with ``e1 + angle/2``,
     ``e2 + angle/2``; with ``rbarc`` (MAD-X's default ``option, rbarc``) the given ``l``
-    is the chord and the arc length is ``l * (angle/2) / sin(angle/2)``."""
+    is the chord and the arc length is ``l * (angle/2) / sin(angle/2)``.
+
+    With ``BEAM, BV = -1`` (measured in MAD-X 5.09): with ``rbarc`` the edges are
+    ``-e1 + angle/2`` while the curvature is ``-angle/l`` (MAD-X adds the half angle to
+    the sector bend it makes of the RBEND before the beam's sign is applied); without
+    ``rbarc`` the RBEND of angle ``-angle`` (edges ``-e1 - angle/2``, second-order
+    edge terms included). madcrab does the same."""
 
     keyword = "rbend"
     parameters: ClassVar[dict[str, object]] = {**_BEND_PARAMS, "rbarc": True}
@@ -300,7 +328,9 @@ class RBend(SBend):
 
     def _edge_angles(self) -> tuple[float, float]:
         a = float(self.angle)
-        return float(self.e1) + 0.5 * a, float(self.e2) + 0.5 * a
+        e1, e2 = super()._edge_angles()
+        half = 0.5 * a * (self.bv if float(self.k0) == 0.0 else 1.0)
+        return e1 + half, e2 + half
 
 
 @register

@@ -1,0 +1,320 @@
+"""MAD-X physics that madcrab must follow, against live MAD-X (cpymad): ``BEAM, BV = -1``.
+
+``BV = -1`` (LHC beam 2) changes the sign of the magnetic strengths, kicks and bend
+angles as MAD-X's element routines see them, with MAD-X 5.09's own rules for the bend
+edges (with and without ``K0``, RBEND with and without ``rbarc``) and the RF phase.
+The differential test writes random small rings (quadrupoles, sector and rectangular
+bends with edges, gradients and sextupole components, kickers, thin multipoles,
+sextupoles, octupoles, solenoids) with a closed orbit through all of them, and compares
+madcrab's TWISS with MAD-X's at ``BV = -1``. A ring MAD-X finds unstable is not counted.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+import madcrab
+
+cpymad = pytest.importorskip("cpymad.madx")
+
+#: each test runs MAD-X and madcrab on small rings (about 20 s of CPU for the module)
+pytestmark = pytest.mark.slow
+
+#: tolerances as the corpus Twiss test (betas relative, the rest absolute)
+BETA_TOL, ALFA_TOL, DISP_TOL, ORBIT_TOL, TUNE_TOL, CHROM_TOL = (1e-6, 1e-6, 1e-6, 1e-9,
+                                                                1e-7, 1e-3)
+
+
+def madx_twiss(text: str):
+    """MAD-X's TWISS, CHROM of ``text`` (orbit to 1e-15); None when TWISS fails."""
+    m = cpymad.Madx(stdout=False)
+    try:
+        m.input(text)
+        try:
+            tw = m.twiss(chrom=True, tolerance=1e-15)
+        except cpymad.TwissFailed:
+            return None
+        df = tw.dframe().reset_index(drop=True)
+        summ = {k: float(m.table.summ[k][0]) for k in ("q1", "q2", "dq1", "dq2")}
+        return df, summ
+    finally:
+        m.quit()
+
+
+def madcrab_twiss(text: str):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+        lat = madcrab.loads(text)
+        return lat, madcrab.twiss(lat)
+
+
+def compare(text: str) -> dict[str, float] | None:
+    """Largest deviations of madcrab's TWISS from MAD-X's; None when MAD-X fails."""
+    mx = madx_twiss(text)
+    if mx is None:
+        return None
+    df, summ = mx
+    try:
+        lat, tw = madcrab_twiss(text)
+    except madcrab.UnstableLatticeError:
+        return {"madcrab_unstable": 1.0}
+    assert len(tw) == len(df)
+    dev = {c: float(np.max(np.abs(tw[c].to_numpy() / df[c].to_numpy() - 1)))
+           for c in ("betx", "bety")}
+    for c in ("alfx", "alfy", "dx", "dpx", "dy", "dpy", "x", "px", "y", "py"):
+        dev[c] = float(np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())))
+    for k in ("q1", "q2", "dq1", "dq2"):
+        dev[k] = abs(tw.attrs[k] - summ[k])
+    dev["orbit_size"] = float(np.max(np.abs(df["x"])) + np.max(np.abs(df["y"])))
+    return dev
+
+
+def assert_agrees(dev: dict[str, float], text: str) -> None:
+    tol = {"betx": BETA_TOL, "bety": BETA_TOL, "alfx": ALFA_TOL, "alfy": ALFA_TOL,
+           "dx": DISP_TOL, "dpx": DISP_TOL, "dy": DISP_TOL, "dpy": DISP_TOL,
+           "x": ORBIT_TOL, "px": ORBIT_TOL, "y": ORBIT_TOL, "py": ORBIT_TOL,
+           "q1": TUNE_TOL, "q2": TUNE_TOL, "dq1": CHROM_TOL, "dq2": CHROM_TOL,
+           "madcrab_unstable": 0.0}
+    bad = {k: v for k, v in dev.items() if k in tol and not v <= tol[k]}
+    assert not bad, f"madcrab vs MAD-X at BV = -1: {bad}\n{text}"
+
+
+# --------------------------------------------------------------------------- generator
+def _num(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.floats(lo, hi, allow_nan=False).map(lambda v: float(f"{v:.6g}"))
+
+
+def _signed(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.tuples(st.sampled_from((-1.0, 1.0)), _num(lo, hi)).map(lambda t: t[0] * t[1])
+
+
+@st.composite
+def bend(draw, name: str) -> str:
+    kind = draw(st.sampled_from(("sbend", "rbend")))
+    length = draw(_num(0.5, 2.0))
+    angle = draw(_signed(0.005, 0.08))
+    attrs = [f"l={length}", f"angle={angle}"]
+    if draw(st.booleans()):
+        attrs += [f"e1={draw(_signed(0.0, 0.05))}", f"e2={draw(_signed(0.0, 0.05))}"]
+    if draw(st.booleans()):
+        attrs.append(f"k1={draw(_signed(0.0, 0.02))}")
+    if draw(st.booleans()):
+        attrs.append(f"k2={draw(_signed(0.0, 0.3))}")
+    if draw(st.booleans()):
+        attrs += [f"hgap={draw(_num(0.0, 0.04))}", f"fint={draw(_num(0.0, 0.6))}"]
+    if draw(st.booleans()) and kind == "sbend":
+        attrs.append(f"k0={angle / length!r}")    # the field of the bend, given
+    if draw(st.booleans()):
+        attrs.append(f"tilt={draw(_signed(0.0, 0.3))}")
+    return f"{name}: {kind}, {', '.join(attrs)};"
+
+
+@st.composite
+def insert(draw, name: str) -> str:
+    kind = draw(st.sampled_from(("kicker", "hkicker", "vkicker", "multipole", "sextupole",
+                                 "octupole", "quadrupole", "solenoid")))
+    if kind == "kicker":
+        body = f"kicker, hkick={draw(_signed(0, 3e-4))}, vkick={draw(_signed(0, 3e-4))}"
+    elif kind in ("hkicker", "vkicker"):
+        body = f"{kind}, kick={draw(_signed(0, 3e-4))}"
+    elif kind == "multipole":
+        knl = [draw(_signed(0, 2e-4)), draw(_signed(0, 0.02)), draw(_signed(0, 0.5))]
+        ksl = [0.0, draw(_signed(0, 0.01)), draw(_signed(0, 0.2))]
+        body = (f"multipole, knl={{{', '.join(map(str, knl))}}}, "
+                f"ksl={{{', '.join(map(str, ksl))}}}")
+    elif kind == "sextupole":
+        body = f"sextupole, l=0.3, k2={draw(_signed(0, 2.0))}, k2s={draw(_signed(0, 1.0))}"
+    elif kind == "octupole":
+        body = f"octupole, l=0.3, k3={draw(_signed(0, 50.0))}, k3s={draw(_signed(0, 20))}"
+    elif kind == "quadrupole":
+        body = (f"quadrupole, l=0.3, k1={draw(_signed(0, 0.02))}, "
+                f"k1s={draw(_signed(0, 0.01))}")
+    else:
+        body = f"solenoid, l=0.5, ks={draw(_signed(0, 0.1))}"
+    return f"{name}: {body};"
+
+
+@st.composite
+def ring_bv_minus(draw) -> str:
+    """A random two-cell ring seen by a proton beam with ``BV = -1``."""
+    kf = draw(_num(0.15, 0.3))
+    kd = -draw(_num(0.15, 0.3))
+    defs = [f"qf: quadrupole, l=0.5, k1={kf};", f"qd: quadrupole, l=0.5, k1={kd};",
+            draw(bend("b1")), draw(bend("b2")), draw(insert("i1")), draw(insert("i2")),
+            draw(insert("i3")),
+            # always an orbit: it goes through every element off axis
+            f"kk: kicker, hkick={draw(_signed(5e-5, 2e-4))}, "
+            f"vkick={draw(_signed(5e-5, 2e-4))};"]
+    places = ("qf, at=0; b1, at=2; i1, at=6; qd, at=10; b2, at=13; i2, at=17; "
+              "qf, at=20; kk, at=23; b1, at=25; qd, at=30; i3, at=33; b2, at=35;")
+    rbarc = "" if draw(st.booleans()) else "option, rbarc=false;\n"
+    return (rbarc + "\n".join(defs) + f"\nring: sequence, l=40, refer=entry;\n{places}\n"
+            "endsequence;\nbeam, particle=proton, pc=10, bv=-1;\nuse, sequence=ring;\n")
+
+
+@settings(max_examples=8, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(ring_bv_minus())
+def test_bv_minus_one_twiss_vs_madx_generated(text):
+    """Random rings with an orbit through bends, kickers, multipoles, sextupoles, ...:
+    madcrab's TWISS at ``BEAM, BV = -1`` is MAD-X's."""
+    dev = compare(text)
+    assume(dev is not None)
+    assert dev["orbit_size"] > 1e-6  # the orbit is real
+    assert_agrees(dev, text)
+
+
+FIXED = """{option}
+qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+x: {element};
+k: kicker, hkick=2e-4, vkick=2e-3;
+ring: sequence, l=40, refer=entry;
+qf, at=0; qd, at=10; x, at=17; qf, at=20; k, at=25; qd, at=30;
+endsequence;
+beam, particle=proton, pc=10, bv=-1;
+use, sequence=ring;
+"""
+
+
+@pytest.mark.parametrize("element,option", [
+    ("sbend, l=2, angle=0.05, e1=0.01, e2=0.02, k1=0.01, k2=0.1, fint=0.5, hgap=0.03", ""),
+    ("sbend, l=2, angle=0.05, k0=0.025, e1=0.01, e2=0.02, k1=0.01, k2=0.1", ""),
+    ("rbend, l=2, angle=0.05, e1=0.01, k1=0.01, k2=0.1", ""),
+    ("rbend, l=2, angle=0.05, e1=0.01, k1=0.01, k2=0.1", "option, rbarc=false;"),
+    ("rbend, l=2, angle=0.05, k0=0.025, e1=0.01, k1=0.01", "option, rbarc=false;"),
+])
+def test_bv_minus_one_element_rules_vs_madx(element, option):
+    """The edge rules of MAD-X 5.09's bends at BV = -1 (with and without K0, RBEND with
+    and without rbarc), with an orbit through the bend."""
+    text = FIXED.format(element=element, option=option)
+    dev = compare(text)
+    assert dev is not None
+    assert_agrees(dev, text)
+
+
+def test_bv_is_plus_or_minus_one():
+    from madcrab.beam import Beam
+    assert Beam.from_madx({"bv": -1}).bv == -1.0
+    with pytest.raises(madcrab.MadxError, match="BV = 2"):
+        Beam.from_madx({"bv": 2})
+
+
+# --------------------------------------------------------------------------- BEAMBEAM
+BB_RING = """
+qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+{defs}
+ring: sequence, l=40, refer=entry;
+qf, at=0; bb1, at=5; qd, at=10; bb2, at=15; qf, at=20; bb3, at=25; qd, at=30; bb4, at=35;
+endsequence;
+beam, particle=proton, pc=10, {beam};
+use, sequence=ring;
+"""
+
+BB_CASES = {
+    # round, flat (x), flat (y), offset (coupling), opposite charge, element npart
+    "round_flat_offset": (
+        "bb1: beambeam, sigx=1e-3, sigy=1e-3;\n"
+        "bb2: beambeam, sigx=2e-3, sigy=0.5e-3;\n"
+        "bb3: beambeam, sigx=0.4e-3, sigy=1.5e-3, xma=0.5e-3, yma=-0.7e-3;\n"
+        "bb4: beambeam, sigx=1e-3, sigy=1e-3, xma=1.5e-3, yma=1e-3, charge=-1;",
+        "npart=2e11"),
+    "npart_from_bcurrent": (
+        "bb1: beambeam, sigx=1e-3, sigy=0.8e-3;\n"
+        "bb2: beambeam, sigx=1e-3, sigy=1e-3, npart=5e10;\n"
+        "bb3: beambeam, sigx=0.3e-3, sigy=0.6e-3, xma=2e-3;\n"
+        "bb4: beambeam, sigx=1e-3, sigy=1e-3, bbdir=1, npart=3e13;",
+        "bcurrent=0.02"),
+    "electron_opposite_charge": (
+        "bb1: beambeam, sigx=1e-4, sigy=1e-4, charge=1;\n"
+        "bb2: beambeam, sigx=3e-4, sigy=0.2e-4, charge=1, xma=1e-4;\n"
+        "bb3: beambeam, sigx=1e-4, sigy=2e-4;\n"
+        "bb4: beambeam, sigx=2e-4, sigy=1e-4, yma=1e-4, bbdir=0;",
+        "npart=2e8"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BB_CASES))
+def test_beambeam_lenses_twiss_vs_madx(case):
+    """Rings with several BEAMBEAM lenses (round, flat both ways, offset ``xma/yma``,
+    both charge signs, BBDIR, the element's NPART and the beam's, NPART from BCURRENT and
+    the ring length): madcrab's tunes and optics are MAD-X's TWISS."""
+    defs, beam = BB_CASES[case]
+    text = BB_RING.format(defs=defs, beam=beam)
+    if case.startswith("electron"):
+        text = text.replace("particle=proton, pc=10", "particle=electron, pc=2")
+    mx = madx_twiss(text)
+    assert mx is not None
+    df, summ = mx
+    lat, tw = madcrab_twiss(text)
+    without = madcrab_twiss(text.replace("beambeam,", "marker,"))[1]
+    # the lenses matter: tune shifts far above the tolerance
+    shift = max(abs(tw.attrs["q1"] - without.attrs["q1"]),
+                abs(tw.attrs["q2"] - without.attrs["q2"]))
+    assert shift > 1e-3, shift
+    dev = {c: float(np.max(np.abs(tw[c].to_numpy() / df[c].to_numpy() - 1)))
+           for c in ("betx", "bety")}
+    for c in ("alfx", "alfy", "r11", "r12", "r21", "r22"):
+        dev[c] = float(np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())))
+    dev["q1"] = abs(tw.attrs["q1"] - summ["q1"])
+    dev["q2"] = abs(tw.attrs["q2"] - summ["q2"])
+    tol = {"betx": BETA_TOL, "bety": BETA_TOL, "q1": TUNE_TOL, "q2": TUNE_TOL}
+    bad = {k: v for k, v in dev.items() if not v <= tol.get(k, ALFA_TOL)}
+    assert not bad, f"{case}: {bad} (tune shift of the lenses {shift:.3g})"
+
+
+# --------------------------------------------------------------------------- RF on
+def _rf_ring_with_orbit(tmp_path):
+    """``lattices/fodo_ring.seq`` with its monitors made thin kickers (an orbit whose
+    path length moves the 6-D orbit in z and delta), the crab cavity on, the RF lag off
+    the zero crossing."""
+    from pathlib import Path
+
+    src = (Path(__file__).parent.parent / "lattices" / "fodo_ring.seq").read_text()
+    assert "bpm: monitor;" in src
+    (tmp_path / "fodo_ring.seq").write_text(
+        src.replace("bpm: monitor;", "bpm: kicker, hkick=1e-5, vkick=-1e-5;"))
+    return ('call, file="fodo_ring.seq";\nv_crab = 0.5;\nlag_rf = 0.45;\n'
+            'use, sequence=fodo_ring;\n')
+
+
+def test_twiss_with_active_rf_about_the_6d_orbit_vs_madx(tmp_path, monkeypatch):
+    """RF and crab cavities on and a kicker orbit: MAD-X's TWISS finds the closed orbit
+    in 6-D (t0, pt0 != 0) and takes the optics about it; so does madcrab's
+    (measured before: betx off by 4.0e-4, Q by 1.6e-5, x by 1.1e-4 m; now 1.1e-7,
+    1.2e-8, 8e-9 m). The 4-D dispersion is compared loosely: with a crab cavity on it
+    is not periodic (twiss warns), and differs by 3.1e-5 m. Chromaticity is not
+    compared here (with a kicker orbit MAD-X's and madcrab's differ even without RF)."""
+    text = _rf_ring_with_orbit(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    mx = madx_twiss(text)
+    assert mx is not None
+    df, summ = mx
+    t0, pt0 = float(df["t"].iloc[0]), float(df["pt"].iloc[0])
+    assert abs(t0) > 1e-3 and abs(pt0) > 1e-6      # MAD-X's orbit is 6-D
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+        lat = madcrab.loads(text)
+        tw = madcrab.twiss(lat)
+    from madcrab.optics.closed_orbit import closed_orbit_6d
+    co = closed_orbit_6d(lat)
+    assert abs(co.start[5] * lat.beam.beta - pt0) < 1e-9   # delta = pt / beta0
+    assert abs(co.start[4] / lat.beam.beta - t0) < 1e-8    # z = beta0 t
+    for c in ("betx", "bety"):
+        assert np.max(np.abs(tw[c].to_numpy() / df[c].to_numpy() - 1)) < BETA_TOL, c
+    for c in ("alfx", "alfy", "mux", "muy"):
+        assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < ALFA_TOL, c
+    for c in ("x", "px", "y", "py"):
+        assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < 2e-8, c
+    for c in ("dx", "dpx", "dy", "dpy"):
+        assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < 1e-4, c
+    assert abs(tw.attrs["q1"] - summ["q1"]) < TUNE_TOL
+    assert abs(tw.attrs["q2"] - summ["q2"]) < TUNE_TOL
