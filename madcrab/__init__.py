@@ -35,6 +35,9 @@ _LAZY = {
     "loads": "madcrab.madx.interpreter",
     "twiss": "madcrab.optics.twiss",
     "write_tfs": "madcrab.optics.tfs",
+    "read_tfs": "madcrab.optics.tfs",
+    "survey": "madcrab.optics.survey",
+    "to_xtrack": "madcrab.export.xtrack",
     "one_turn_map": "madcrab.optics.maps",
     "transfer_maps": "madcrab.optics.maps",
     "dispersion": "madcrab.optics.dispersion",
@@ -51,6 +54,12 @@ def __getattr__(name: str):
     if module is None:
         raise AttributeError(f"module 'madcrab' has no attribute {name!r}")
     return getattr(importlib.import_module(module), name)
+
+
+def __dir__() -> list[str]:
+    """The public API (lazy exports included), so that ``dir(madcrab)`` and
+    ``help(madcrab)`` list it."""
+    return sorted(set(__all__) | {"__version__"})
 
 
 __all__ = [

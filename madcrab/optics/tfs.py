@@ -95,3 +95,61 @@ def write_tfs(table: pd.DataFrame, path: str | Path) -> Path:
     except OSError as exc:
         raise MadcrabError(f"write_tfs: cannot write {path}: {exc}") from None
     return path
+
+
+#: attrs of madcrab's tables that are booleans (TFS writes them as 0/1)
+_BOOL_ATTRS = frozenset({"ring", "coupled"})
+#: columns whose strings madcrab keeps lower case (MAD-X writes them upper case)
+_LOWER_COLUMNS = ("name", "keyword", "parent")
+
+
+def read_tfs(path: str | Path) -> pd.DataFrame:
+    """Read a TFS file (MAD-X's or :func:`write_tfs`'s) as a madcrab table.
+
+    The inverse of :func:`write_tfs`: column names lower case as :func:`madcrab.twiss`
+    returns them, ``name keyword`` values lower case, the ``@`` headers in
+    ``DataFrame.attrs`` under lower-case keys (``q1 q2 length ...``; ``type`` lower
+    case, ``ring coupled`` back to booleans). A MAD-X TWISS file reads the same way, so
+    its columns line up with madcrab's (``betx dx ...``; MAD-X's dispersion is per PT,
+    as madcrab's ``dx``).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    pandas.DataFrame
+        A plain DataFrame (not a ``TfsDataFrame``), default integer index.
+
+    Raises
+    ------
+    MadcrabError
+        The file is missing or is not a TFS table (with tfs-pandas' reason).
+    """
+    import tfs
+
+    path = Path(path)
+    try:
+        tdf = tfs.read(path)
+    except FileNotFoundError:
+        raise MadcrabError(f"read_tfs: no file {path}") from None
+    except Exception as exc:  # noqa: BLE001 - tfs-pandas raises several types
+        raise MadcrabError(f"read_tfs: {path} is not a readable TFS table: "
+                           f"{type(exc).__name__}: {exc}") from None
+    headers = dict(tdf.headers)
+    df = pd.DataFrame(tdf).reset_index(drop=True)
+    df.columns = [str(c).lower() for c in df.columns]
+    for c in _LOWER_COLUMNS:
+        if c in df.columns and (df[c].dtype == object or pd.api.types.is_string_dtype(df[c])):
+            df[c] = df[c].astype(str).str.lower()
+    attrs: dict[str, object] = {}
+    for key, value in headers.items():
+        k = str(key).lower()
+        if k in _BOOL_ATTRS and isinstance(value, (int, float, np.integer, np.floating)):
+            value = bool(value)
+        elif k == "type" and isinstance(value, str):
+            value = value.lower()
+        attrs[k] = value
+    df.attrs = attrs
+    return df

@@ -1,0 +1,267 @@
+"""``to_xtrack``: a madcrab lattice as an ``xtrack.Line``, element by element.
+
+Each madcrab element becomes the xtrack element whose model matches madcrab's (the
+attribute mapping is xtrack's own MAD-X loader's, ``xtrack/mad_loader.py``, applied to
+madcrab's evaluated attributes):
+
+==============  ===================================================================
+madcrab         xtrack
+==============  ===================================================================
+SBEND           ``Bend``; ``k1 = 0``: ``model="bend-kick-bend"`` (the exact sector bend,
+                whose linearisation is MAD-X's SBEND map); ``k1 != 0``:
+                ``model="mat-kick-mat"`` (the thick combined-function map of the
+                expanded Hamiltonian, MAD-X's tmsect). Linear edges with ``e1 e2 fint
+                fintx hgap`` (MAD-X's tmfrng), ``tilt`` -> ``rot_s_rad``.
+RBEND           the same ``Bend``, as madcrab and MAD-X convert it: arc length,
+                edges ``e1 + angle/2``, ``e2 + angle/2``.
+QUADRUPOLE      ``Quadrupole`` (``k1 k1s``), SEXTUPOLE ``Sextupole``, OCTUPOLE
+                ``Octupole``; thin ones (``l = 0``, no field in MAD-X) ``Marker``.
+MULTIPOLE       ``Multipole`` (``knl ksl``, ``hxl = knl[0]``: MAD-X's ``knl[0]`` bends
+                the reference, ``length = lrad``).
+KICKER ...      ``Multipole`` with ``knl = [-hkick]``, ``ksl = [vkick]`` (thick: ``isthick``).
+RFCAVITY        ``Cavity``: ``voltage = VOLT 1e6 / |q|`` [V], ``frequency`` [Hz] (madcrab's
+                ``freq_mhz``: ``harmon`` resolved as MAD-X), ``phase = 2 pi LAG``.
+CRABCAVITY      ``CrabCavity``: ``crab_voltage = VOLT 1e6 / |q|`` [V], ``frequency =
+                FREQ 1e6`` [Hz], ``phase = 2 pi LAG``, ``tilt`` -> ``rot_s_rad``: with
+                the reference particle below, the kick of paper Eq. 1 with
+                ``k_c = 2 pi f/(beta0 c)``, ``lambda = k_c V/(p0 c)``, ``phi_c = -2 pi LAG``
+                (docs/physics.md), as madcrab's.
+SOLENOID        ``UniformSolenoid`` (``ks``).
+DIPEDGE         ``DipoleEdge``.
+SROTATION ...   ``Rotation`` (``rot_s_rad``, ``rot_x_rad``, ``rot_y_rad``);
+                TRANSLATION ``Translation``.
+MATRIX, ...     ``FirstOrderTaylorMap`` of madcrab's own affine map in MAD-X's
+                ``(x, px, y, py, t, pt)`` (ELSEPARATOR, XROTATION, YROTATION too).
+drifts, markers, monitors, collimators, inactive BEAMBEAM: ``Drift`` / ``Marker``.
+==============  ===================================================================
+
+Element names are madcrab's (repeated names get xtrack's ``name:n`` suffixes, as
+``Line.from_madx_sequence``). The reference particle is the lattice's BEAM.
+xtrack is optional (``pip install madcrab[xsuite]``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from contextlib import contextmanager
+
+import numpy as np
+
+from ..errors import MadcrabError
+from ..lattice import Lattice
+
+#: xtrack's model for a bend without gradient (exact) and with one (expanded, thick)
+BEND_MODEL = "bend-kick-bend"
+COMBINED_FUNCTION_MODEL = "mat-kick-mat"
+
+
+def _import_xtrack():
+    try:
+        import xtrack as xt
+    except ImportError as exc:
+        raise MadcrabError(
+            "to_xtrack needs xtrack (an optional dependency): pip install "
+            f"'madcrab[xsuite]' ({exc})") from None
+    return xt
+
+
+def _f(value) -> float:
+    return float(value or 0.0)
+
+
+def _tilted(el, tilt: float):
+    if tilt:
+        el.rot_s_rad = tilt
+    return el
+
+
+def _affine(xt, e, beam):
+    """A FirstOrderTaylorMap of madcrab's affine map in MAD-X's coordinates."""
+    kick, r = e.madx_map(beam, 0.0)
+    return xt.FirstOrderTaylorMap(length=e.length, m0=np.asarray(kick, dtype=float),
+                                  m1=np.asarray(r, dtype=float))
+
+
+def _bend(xt, e, edges: tuple[float, float]):
+    k1 = _f(e.k1)
+    fint = _f(e.fint)
+    fintx = _f(e.fintx)
+    kw = dict(length=e.length, angle=_f(e.angle), k1=k1,
+              edge_entry_angle=edges[0], edge_exit_angle=edges[1],
+              edge_entry_fint=fint, edge_exit_fint=fintx if fintx >= 0 else fint,
+              edge_entry_hgap=_f(e.hgap), edge_exit_hgap=_f(e.hgap),
+              model=BEND_MODEL if k1 == 0.0 else COMBINED_FUNCTION_MODEL)
+    if _f(e.k2):
+        kw["k2"] = _f(e.k2)
+    if _f(e.k0):
+        kw["k0"] = _f(e.k0)
+    return _tilted(xt.Bend(**kw), _f(e.tilt))
+
+
+def _element(xt, e, beam):
+    """The xtrack element of madcrab element ``e``."""
+    kw = e.keyword
+    length = e.length
+    charge = abs(beam.charge) or 1.0
+    if kw in ("drift", "marker", "monitor", "collimator", "beambeam"):
+        return xt.Drift(length=length) if length else xt.Marker()
+    if kw == "sbend":
+        return _bend(xt, e, (_f(e.e1), _f(e.e2)))
+    if kw == "rbend":
+        return _bend(xt, e, e._edge_angles())
+    if kw == "quadrupole":
+        if not length:
+            return xt.Marker()
+        return _tilted(xt.Quadrupole(length=length, k1=_f(e.k1), k1s=_f(e.k1s)),
+                       _f(e.tilt))
+    if kw == "sextupole":
+        if not length:
+            return xt.Marker()
+        return _tilted(xt.Sextupole(length=length, k2=_f(e.k2), k2s=_f(e.k2s)),
+                       _f(e.tilt))
+    if kw == "octupole":
+        if not length:
+            return xt.Marker()
+        return _tilted(xt.Octupole(length=length, k3=_f(e.k3), k3s=_f(e.k3s)),
+                       _f(e.tilt))
+    if kw == "multipole":
+        scale = 1.0 + _f(e.ktap)
+        knl = [float(v) * scale for v in (e.knl or [0.0])]
+        ksl = [float(v) * scale for v in (e.ksl or [0.0])]
+        n = max(len(knl), len(ksl))
+        knl += [0.0] * (n - len(knl))
+        ksl += [0.0] * (n - len(ksl))
+        if ksl[0]:
+            raise MadcrabError(f"to_xtrack: {e.name}: a MULTIPOLE with ksl[0] = {ksl[0]} "
+                               "(vertical reference bend) has no xtrack counterpart")
+        el = xt.Multipole(knl=knl, ksl=ksl, order=n - 1, hxl=knl[0],
+                          length=e._lrad())
+        return _tilted(el, _f(e.tilt))
+    if kw == "kicker":
+        xk, yk = e.kicks()
+        return xt.Multipole(knl=[-xk], ksl=[yk], length=length, isthick=bool(length))
+    if kw == "rfcavity":
+        return xt.Cavity(length=length, voltage=_f(e.volt) * 1e6 / charge,
+                         frequency=e.freq_mhz(beam) * 1e6,
+                         phase=2.0 * math.pi * _f(e.lag))
+    if kw == "crabcavity":
+        return _tilted(xt.CrabCavity(length=length, crab_voltage=_f(e.volt) * 1e6 / charge,
+                                     frequency=e.freq_mhz(beam) * 1e6,
+                                     phase=2.0 * math.pi * _f(e.lag)), _f(e.tilt))
+    if kw == "solenoid":
+        if not length or not _f(e.ks):
+            return xt.Drift(length=length) if length else xt.Marker()
+        return xt.UniformSolenoid(length=length, ks=_f(e.ks))
+    if kw == "dipedge":
+        return _tilted(xt.DipoleEdge(k=_f(e.h), e1=_f(e.e1), hgap=_f(e.hgap),
+                                     fint=_f(e.fint)), _f(e.tilt))
+    if kw == "srotation":
+        return xt.Rotation(rot_s_rad=_f(e.angle))
+    if kw == "translation":
+        return xt.Translation(shift_x=_f(e.dx), shift_y=_f(e.dy))
+    if kw in ("matrix", "elseparator", "xrotation", "yrotation"):
+        return _affine(xt, e, beam)
+    raise MadcrabError(f"to_xtrack: element {e.name!r} ({e.madx_keyword}) has no xtrack "
+                       "counterpart in madcrab's exporter")
+
+
+def to_xtrack(lattice: Lattice, tracker: bool = False):
+    """The lattice as an :class:`xtrack.Line`, element by element (models in the
+    module docstring), with the BEAM as reference particle.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    tracker : bool
+        Also build the tracker, with the tracking kernel compiled once per process for
+        every element family this exporter writes (:func:`build_tracker`), so that a
+        second lattice does not compile again.
+
+    Returns
+    -------
+    xtrack.Line
+        ``particle_ref``: mass ``beam.mass`` [GeV] -> eV, charge ``beam.charge`` [e],
+        ``p0c = beam.pc`` [GeV] -> eV.
+
+    Raises
+    ------
+    MadcrabError
+        xtrack is not installed, or an element has no xtrack counterpart (names it).
+    """
+    xt = _import_xtrack()
+    beam = lattice.beam
+    elements = [_element(xt, e, beam) for e in lattice.elements]
+    names = [e.name for e in lattice.elements]
+    seen: dict[str, int] = {}
+    unique = []
+    for n in names:
+        k = seen.get(n, 0)
+        unique.append(n if k == 0 else f"{n}:{k}")
+        seen[n] = k + 1
+    line = xt.Line(elements=elements, element_names=unique)
+    line.particle_ref = xt.Particles(mass0=beam.mass * 1e9, q0=beam.charge,
+                                     p0c=beam.pc * 1e9)
+    if tracker:
+        build_tracker(line)
+    return line
+
+
+# ---------------------------------------------------------------- one kernel per process
+_KERNEL: dict = {}
+
+
+@contextmanager
+def _outside_source_tree():
+    """xobjects compiles with setuptools in the working directory, which fails inside a
+    source tree with several top-level packages: compile in a temporary folder."""
+    here = os.getcwd()
+    with tempfile.TemporaryDirectory(prefix="madcrab-xsuite-") as tmp:
+        os.chdir(tmp)
+        try:
+            yield
+        finally:
+            os.chdir(here)
+
+
+def _template_line(xt):
+    """One element of every xtrack class :func:`to_xtrack` writes."""
+    els = [xt.Drift(length=1.0), xt.Marker(),
+           xt.Bend(length=1.0, angle=1e-3, model=BEND_MODEL),
+           xt.Bend(length=1.0, angle=1e-3, k1=1e-3, model=COMBINED_FUNCTION_MODEL),
+           xt.Quadrupole(length=1.0), xt.Sextupole(length=1.0), xt.Octupole(length=1.0),
+           xt.Multipole(knl=[0.0]), xt.Cavity(length=0.0), xt.CrabCavity(length=0.0),
+           xt.UniformSolenoid(length=1.0), xt.DipoleEdge(), xt.Rotation(),
+           xt.Translation(), xt.FirstOrderTaylorMap()]
+    line = xt.Line(elements=els, element_names=[f"e{i}" for i in range(len(els))])
+    line.particle_ref = xt.Particles(p0c=1e9)
+    return line
+
+
+def build_tracker(line) -> None:
+    """Build ``line``'s tracker with one tracking kernel shared by every line of this
+    process (compiled on first use, 1-2 min, for all the classes :func:`to_xtrack`
+    writes), instead of one compilation per set of element classes.
+
+    Parameters
+    ----------
+    line : xtrack.Line
+        From :func:`to_xtrack` (other element classes make xtrack compile its own).
+    """
+    xt = _import_xtrack()
+    import xobjects as xo
+
+    xo.settings.allow_kernel_compilation = True
+    os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
+    with _outside_source_tree():
+        if not _KERNEL:
+            template = _template_line(xt)
+            template.build_tracker(use_prebuilt_kernels=False)
+            template.twiss(method="4d")  # compiles the tracking kernel
+            _KERNEL.update(template.tracker.track_kernel)
+        try:
+            line.build_tracker(track_kernel=dict(_KERNEL), use_prebuilt_kernels=False)
+        except Exception:  # noqa: BLE001 - classes outside the template: own kernel
+            line.discard_tracker()
+            line.build_tracker(use_prebuilt_kernels=False)
