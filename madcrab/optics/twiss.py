@@ -218,7 +218,8 @@ def _tunes_from_maps(maps: np.ndarray, deltap: float) -> tuple[float, float]:
 
 # --------------------------------------------------------------------------- public API
 def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool = True,
-          ring: bool | None = None, **init: float) -> pd.DataFrame:
+          ring: bool | None = None, centre: bool = False, rmatrix: bool = False,
+          **init: float) -> pd.DataFrame:
     """Linear optics of a ring (periodic solution) or a line (initial conditions).
 
     Parameters
@@ -233,6 +234,12 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
         Compute ``dq1 dq2`` as MAD-X's ``TWISS, CHROM`` (one more closed orbit).
     ring : bool, optional
         Periodic solution; default: a ring unless ``betx``/``bety`` are given.
+    centre : bool
+        As MAD-X's ``TWISS, CENTRE``: the 4-D optics at the middle of each element
+        (:func:`centre_table`), ``s`` at the middle.
+    rmatrix : bool
+        Add ``re11 ... re66``, the cumulative map in MAD-X's ``(x, px, y, py, t, pt)``
+        (MAD-X's ``TWISS, RMATRIX``; 4-D only).
     **init : float
         Initial conditions of a line, MAD-X's names and units: ``betx alfx mux bety alfy
         muy`` (m, 1, 2 pi), ``dx dpx dy dpy`` (per ``PT``, as MAD-X), ``x px y py`` (m, rad).
@@ -264,7 +271,11 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
         if not is_ring:
             raise MadcrabError("twiss(method='6d') is for rings (periodic 6-D map)")
         return _twiss_6d(lattice)
-    return _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
+    table = _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
+    add_strength_columns(table, lattice)
+    if rmatrix:
+        add_re_columns(table, lattice, float(deltap))
+    return centre_table(table, lattice) if centre else table
 
 
 def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
@@ -446,3 +457,205 @@ def _twiss_6d(lattice: Lattice) -> pd.DataFrame:
         "parametrisation": "6-D normal modes (PTC_TWISS beta_jk, v^H J v = i)",
     })
     return df
+
+
+# --------------------------------------------------------------------------- table extras
+#: MAD-X's TWISS strength columns (integrated strengths of each element)
+STRENGTH_COLUMNS = ("angle", "k0l", "k1l", "k2l", "k3l", "k1sl", "tilt")
+#: element families whose map from the entrance to a fraction of the length is the map of
+#: the same element made shorter (bends: with the angle scaled, no exit edge)
+_SLICEABLE = frozenset({"drift", "marker", "monitor", "collimator", "kicker", "quadrupole",
+                        "sextupole", "octupole", "sbend", "rbend", "solenoid"})
+
+
+def element_strengths(e) -> dict[str, float]:
+    """One element's MAD-X TWISS strength columns ``angle k0l k1l k2l k3l k1sl tilt``:
+    thick magnets ``k_n l`` (SBEND/RBEND: ``k0l = k0 l``, 0 when ``k0`` is not set, as MAD-X), thin
+    MULTIPOLEs ``knl[n]``, ``ksl[1]`` (``angle``: its ANGLE attribute, not ``knl[0]``); the rest 0 (``tilt`` where the element has one)."""
+    out = dict.fromkeys(STRENGTH_COLUMNS, 0.0)
+    kw = e.keyword
+    length = e.length
+
+    def f(name: str) -> float:
+        try:
+            return float(getattr(e, name, 0.0) or 0.0)
+        except (TypeError, ValueError):
+            return 0.0
+
+    out["tilt"] = f("tilt")
+    if kw in ("sbend", "rbend"):
+        out["angle"] = f("angle")
+        out["k0l"] = f("k0") * length
+        out["k1l"] = f("k1") * length
+        out["k2l"] = f("k2") * length
+        out["k3l"] = f("k3") * length
+        out["k1sl"] = f("k1s") * length
+    elif kw == "quadrupole":
+        out["k1l"], out["k1sl"] = f("k1") * length, f("k1s") * length
+    elif kw == "sextupole":
+        out["k2l"] = f("k2") * length
+    elif kw == "octupole":
+        out["k3l"] = f("k3") * length
+    elif kw == "multipole":
+        knl = [float(v) for v in (e.knl or [])] + [0.0] * 4
+        ksl = [float(v) for v in (e.ksl or [])] + [0.0] * 4
+        try:
+            out["angle"] = float(e.extra.get("angle", 0.0) or 0.0)
+        except (TypeError, ValueError):
+            out["angle"] = 0.0
+        out["k0l"], out["k1l"], out["k2l"], out["k3l"] = knl[:4]
+        out["k1sl"] = ksl[1]
+    return out
+
+
+def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
+    """Add MAD-X's strength columns (:data:`STRENGTH_COLUMNS`) to a twiss table."""
+    rows = [element_strengths(e) for e in lattice.elements]
+    for c in STRENGTH_COLUMNS:
+        table[c] = [r[c] for r in rows]
+    return table
+
+
+def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0) -> pd.DataFrame:
+    """Add ``re11 ... re66``: the cumulative transfer map from the start to each
+    element's exit in MAD-X's ``(x, px, y, py, t, pt)`` (MAD-X's ``TWISS, RMATRIX``),
+    linearised about the closed orbit in ``x px y py`` of the table."""
+    from ..elements import to_madx_map
+
+    orbit = np.zeros((len(lattice.elements), 6))
+    entrance = np.zeros((len(table), 4))
+    entrance[1:] = table[["x", "px", "y", "py"]].to_numpy()[:-1]
+    if len(table):
+        entrance[0] = table[["x", "px", "y", "py"]].to_numpy()[-1]
+    orbit[:, :4] = entrance
+    orbit[:, 5] = deltap
+    cum = cumulative_maps(element_maps(lattice, orbits=orbit))
+    rm = to_madx_map(cum, lattice.beam.beta)
+    for i in range(6):
+        for j in range(6):
+            table[f"re{i + 1}{j + 1}"] = rm[:, i, j]
+    return table
+
+
+def entrance_part(e, fraction: float):
+    """A copy of thick element ``e`` cut to ``fraction`` of its length, from the
+    entrance (bends: angle scaled, exit edge and fringe off; RF and crab cavities up to
+    their centre: the drift before the kick), or None when the family cannot be cut that
+    way (matrices ...: their optics are only known at the ends).
+    """
+    import copy
+
+    if e.keyword in ("rfcavity", "crabcavity") and e.length and fraction <= 0.5:
+        # madcrab's thick cavity: drift, kick at the centre, drift
+        from ..elements import Drift
+
+        return Drift(e.name, l=e.length * fraction)
+    if e.keyword not in _SLICEABLE or not e.length:
+        return None
+    part = copy.copy(e)
+    part.extra = dict(e.extra)
+    if e.keyword in ("sbend", "rbend"):
+        from ..elements import SBend
+
+        part = SBend(e.name, **{k: getattr(e, k) for k in SBend.parameters})
+        part.extra = dict(e.extra)
+        e1, _ = e._edge_angles()
+        part.l = e.length * fraction
+        part.angle = float(e.angle) * fraction
+        part.e1, part.e2 = e1, 0.0
+        part.h2 = 0.0
+        part.extra["kill_exi_fringe"] = True
+    else:
+        part.l = float(e.l) * fraction
+    return part
+
+
+def optics_inside(table: pd.DataFrame, lattice: Lattice,
+                  fractions: np.ndarray | list[float] | None = None,
+                  step: float | None = None) -> pd.DataFrame:
+    """4-D optics at points inside the thick elements, from a :func:`twiss` table.
+
+    The Courant-Snyder functions at the element entrance (the previous row) are carried
+    by the map of the element cut at each point (:func:`entrance_part`, on the
+    reference orbit); for a coupled lattice the planes' own 2x2 blocks are used, so the
+    values are those of the uncoupled approximation between the element ends.
+
+    Parameters
+    ----------
+    table : DataFrame
+        A 4-D twiss table of ``lattice``.
+    lattice : Lattice
+    fractions : sequence of float, optional
+        Points as fractions of each element's length (``[0.5]``: the centres).
+    step : float, optional
+        Instead of ``fractions``: points every ``step`` metres inside each element.
+
+    Returns
+    -------
+    DataFrame
+        ``name keyword s l betx alfx mux bety alfy muy dx dpx dy dpy x px y py`` at each
+        point inside (rows in ``s`` order, element ends excluded unless a fraction is 1),
+        ``index`` the element's row in ``table``, ``fraction``.
+    """
+    beam = lattice.beam
+    rows: list[dict] = []
+    beta_p = beam.beta
+    cols = ("betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
+            "x", "px", "y", "py")
+    prev = {c: float(table[c].iloc[-1]) for c in cols}
+    prev["mux"] = prev["muy"] = 0.0
+    is_ring = bool(table.attrs.get("ring", True))
+    s_vals = table["s"].to_numpy()
+    for i, e in enumerate(lattice.elements):
+        if i == 0 and not is_ring:
+            prev = {c: float(table[c].iloc[0]) for c in cols}
+        fr = fractions
+        if step is not None:
+            n = int(e.length // step)
+            fr = (np.arange(1, n + 1) * step / e.length) if n and e.length else []
+            fr = [f for f in fr if f < 1.0]
+        for f in (fr if fr is not None else []):
+            part = entrance_part(e, float(f))
+            if part is None:
+                continue
+            m = part.linear_map(beam, 0.0)
+            row = {"name": e.name, "keyword": getattr(e, "madx_keyword", e.keyword),
+                   "s": s_vals[i] - e.length * (1.0 - float(f)), "l": e.length,
+                   "index": i, "fraction": float(f)}
+            for p, (b, a, mu) in ((0, ("betx", "alfx", "mux")), (2, ("bety", "alfy", "muy"))):
+                b0, a0 = prev[b], prev[a]
+                m11, m12, m21, m22 = m[p, p], m[p, p + 1], m[p + 1, p], m[p + 1, p + 1]
+                row[b] = ((m11 * b0 - m12 * a0) ** 2 + m12 * m12) / b0
+                row[a] = -((m11 * b0 - m12 * a0) * (m21 * b0 - m22 * a0)
+                           + m12 * m22) / b0
+                row[mu] = prev[mu] + math.atan2(m12, m11 * b0 - m12 * a0) / (2 * math.pi)
+            d = m @ np.array([prev["dx"] * beta_p, prev["dpx"] * beta_p, prev["dy"] * beta_p,
+                              prev["dpy"] * beta_p, 0.0, 1.0])
+            row.update(dx=d[0] / beta_p, dpx=d[1] / beta_p, dy=d[2] / beta_p,
+                       dpy=d[3] / beta_p)
+            o = m[:4, :4] @ np.array([prev["x"], prev["px"], prev["y"], prev["py"]])
+            row.update(x=o[0], px=o[1], y=o[2], py=o[3])
+            rows.append(row)
+        prev = {c: float(table[c].iloc[i]) for c in cols}
+    return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
+                                       "fraction"])
+
+
+def centre_table(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
+    """MAD-X's ``TWISS, CENTRE``: the optics at each element's centre instead of its
+    exit (``s`` there too); thin elements and families that cannot be cut
+    (:func:`entrance_part`) keep their exit values."""
+    mid = optics_inside(table, lattice, fractions=[0.5])
+    out = table.copy()
+    out.attrs = dict(table.attrs)
+    idx = mid["index"].to_numpy()
+    for c in ("s", "betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
+              "x", "px", "y", "py"):
+        col = out[c].to_numpy(dtype=float).copy()
+        col[idx] = mid[c].to_numpy()
+        out[c] = col
+    thick = out["l"].to_numpy() > 0
+    s_mid = table["s"].to_numpy() - 0.5 * table["l"].to_numpy()
+    out.loc[thick, "s"] = s_mid[thick]
+    out.attrs["centre"] = True
+    return out
