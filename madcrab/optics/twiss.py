@@ -517,9 +517,10 @@ def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
 
 
 def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0) -> pd.DataFrame:
-    """Add ``re11 ... re66``: the cumulative transfer map from the start to each
-    element's exit in MAD-X's ``(x, px, y, py, t, pt)`` (MAD-X's ``TWISS, RMATRIX``),
-    linearised about the closed orbit in ``x px y py`` of the table."""
+    """Add ``re11 ... re66`` as MAD-X's ``TWISS, RMATRIX``, in MAD-X's
+    ``(x, px, y, py, t, pt)``, linearised about the table's ``x px y py`` orbit: for a
+    ring the one-turn map at each element's exit ``C_i M C_i^-1`` (``C_i`` the map from
+    the start), for a line the map from the start ``C_i``."""
     from ..elements import to_madx_map
 
     orbit = np.zeros((len(lattice.elements), 6))
@@ -530,6 +531,8 @@ def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0) -
     orbit[:, :4] = entrance
     orbit[:, 5] = deltap
     cum = cumulative_maps(element_maps(lattice, orbits=orbit))
+    if table.attrs.get("ring", True):
+        cum = cum @ cum[-1] @ np.linalg.inv(cum)
     rm = to_madx_map(cum, lattice.beam.beta)
     for i in range(6):
         for j in range(6):
