@@ -469,9 +469,11 @@ _SLICEABLE = frozenset({"drift", "marker", "monitor", "collimator", "kicker", "q
 
 
 def element_strengths(e) -> dict[str, float]:
-    """One element's MAD-X TWISS strength columns ``angle k0l k1l k2l k3l k1sl tilt``:
-    thick magnets ``k_n l`` (SBEND/RBEND: ``k0l = k0 l``, 0 when ``k0`` is not set, as MAD-X), thin
-    MULTIPOLEs ``knl[n]``, ``ksl[1]`` (``angle``: its ANGLE attribute, not ``knl[0]``); the rest 0 (``tilt`` where the element has one)."""
+    """One element's MAD-X TWISS strength columns ``angle k0l k1l k2l k3l k1sl tilt``.
+
+    Thick magnets ``k_n l`` (SBEND/RBEND: ``k0l = k0 l``, 0 when ``k0`` is not set, as
+    MAD-X); thin MULTIPOLEs ``knl[n]``, ``ksl[1]`` (``angle``: its ANGLE attribute, not
+    ``knl[0]``); the rest 0 (``tilt`` where the element has one)."""
     out = dict.fromkeys(STRENGTH_COLUMNS, 0.0)
     kw = e.keyword
     length = e.length
