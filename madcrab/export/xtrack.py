@@ -175,9 +175,7 @@ def to_xtrack(lattice: Lattice, tracker: bool = False):
     ----------
     lattice : Lattice
     tracker : bool
-        Also build the tracker, with the tracking kernel compiled once per process for
-        every element family this exporter writes (:func:`build_tracker`), so that a
-        second lattice does not compile again.
+        Also build the tracker and compile its kernel (:func:`build_tracker`).
 
     Returns
     -------
@@ -208,10 +206,7 @@ def to_xtrack(lattice: Lattice, tracker: bool = False):
     return line
 
 
-# ---------------------------------------------------------------- one kernel per process
-_KERNEL: dict = {}
-
-
+# ---------------------------------------------------------------- tracker
 @contextmanager
 def _outside_source_tree():
     """xobjects compiles with setuptools in the working directory, which fails inside a
@@ -225,43 +220,21 @@ def _outside_source_tree():
             os.chdir(here)
 
 
-def _template_line(xt):
-    """One element of every xtrack class :func:`to_xtrack` writes."""
-    els = [xt.Drift(length=1.0), xt.Marker(),
-           xt.Bend(length=1.0, angle=1e-3, model=BEND_MODEL),
-           xt.Bend(length=1.0, angle=1e-3, k1=1e-3, model=COMBINED_FUNCTION_MODEL),
-           xt.Quadrupole(length=1.0), xt.Sextupole(length=1.0), xt.Octupole(length=1.0),
-           xt.Multipole(knl=[0.0]), xt.Cavity(length=0.0), xt.CrabCavity(length=0.0),
-           xt.UniformSolenoid(length=1.0), xt.DipoleEdge(), xt.Rotation(),
-           xt.Translation(), xt.FirstOrderTaylorMap()]
-    line = xt.Line(elements=els, element_names=[f"e{i}" for i in range(len(els))])
-    line.particle_ref = xt.Particles(p0c=1e9)
-    return line
-
-
 def build_tracker(line) -> None:
-    """Build ``line``'s tracker with one tracking kernel shared by every line of this
-    process (compiled on first use, 1-2 min, for all the classes :func:`to_xtrack`
-    writes), instead of one compilation per set of element classes.
+    """Build ``line``'s tracker and compile its tracking kernel (xtrack without prebuilt
+    kernels: 1-5 min on a loaded 2-core machine), in a temporary folder.
 
     Parameters
     ----------
     line : xtrack.Line
-        From :func:`to_xtrack` (other element classes make xtrack compile its own).
     """
-    xt = _import_xtrack()
+    _import_xtrack()
     import xobjects as xo
 
     xo.settings.allow_kernel_compilation = True
     os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
     with _outside_source_tree():
-        if not _KERNEL:
-            template = _template_line(xt)
-            template.build_tracker(use_prebuilt_kernels=False)
-            template.twiss(method="4d")  # compiles the tracking kernel
-            _KERNEL.update(template.tracker.track_kernel)
-        try:
-            line.build_tracker(track_kernel=dict(_KERNEL), use_prebuilt_kernels=False)
-        except Exception:  # noqa: BLE001 - classes outside the template: own kernel
-            line.discard_tracker()
-            line.build_tracker(use_prebuilt_kernels=False)
+        line.build_tracker()
+        # compile now (inside the temporary folder), not at the first track
+        p = line.build_particles(x=0.0)
+        line.track(p)

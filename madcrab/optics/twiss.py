@@ -577,7 +577,8 @@ def entrance_part(e, fraction: float):
 
 def optics_inside(table: pd.DataFrame, lattice: Lattice,
                   fractions: np.ndarray | list[float] | None = None,
-                  step: float | None = None) -> pd.DataFrame:
+                  step: float | None = None, max_points: int = 8,
+                  s_range: tuple[float, float] | None = None) -> pd.DataFrame:
     """4-D optics at points inside the thick elements, from a :func:`twiss` table.
 
     The Courant-Snyder functions at the element entrance (the previous row) are carried
@@ -593,7 +594,11 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
     fractions : sequence of float, optional
         Points as fractions of each element's length (``[0.5]``: the centres).
     step : float, optional
-        Instead of ``fractions``: points every ``step`` metres inside each element.
+        Instead of ``fractions``: points every ``step`` metres inside each element, at
+        most ``max_points`` per element.
+    max_points : int
+    s_range : (float, float), optional
+        Only the elements that overlap this range of ``s`` [m].
 
     Returns
     -------
@@ -602,46 +607,56 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
         point inside (rows in ``s`` order, element ends excluded unless a fraction is 1),
         ``index`` the element's row in ``table``, ``fraction``.
     """
+    from ..elements import linear_maps
+
     beam = lattice.beam
-    rows: list[dict] = []
     beta_p = beam.beta
     cols = ("betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
             "x", "px", "y", "py")
-    prev = {c: float(table[c].iloc[-1]) for c in cols}
-    prev["mux"] = prev["muy"] = 0.0
-    is_ring = bool(table.attrs.get("ring", True))
     s_vals = table["s"].to_numpy()
+    # the cut elements first, so that their maps are built in one vectorised call
+    points: list[tuple[int, float]] = []
+    parts = []
     for i, e in enumerate(lattice.elements):
-        if i == 0 and not is_ring:
-            prev = {c: float(table[c].iloc[0]) for c in cols}
+        if s_range is not None and not (s_vals[i] >= s_range[0]
+                                        and s_vals[i] - e.length <= s_range[1]):
+            continue
         fr = fractions
         if step is not None:
-            n = int(e.length // step)
-            fr = (np.arange(1, n + 1) * step / e.length) if n and e.length else []
-            fr = [f for f in fr if f < 1.0]
+            n = min(int(e.length // step), max_points)
+            fr = (np.arange(1, n + 1) / (n + 1)) if n else []
         for f in (fr if fr is not None else []):
             part = entrance_part(e, float(f))
-            if part is None:
-                continue
-            m = part.linear_map(beam, 0.0)
-            row = {"name": e.name, "keyword": getattr(e, "madx_keyword", e.keyword),
-                   "s": s_vals[i] - e.length * (1.0 - float(f)), "l": e.length,
-                   "index": i, "fraction": float(f)}
-            for p, (b, a, mu) in ((0, ("betx", "alfx", "mux")), (2, ("bety", "alfy", "muy"))):
-                b0, a0 = prev[b], prev[a]
-                m11, m12, m21, m22 = m[p, p], m[p, p + 1], m[p + 1, p], m[p + 1, p + 1]
-                row[b] = ((m11 * b0 - m12 * a0) ** 2 + m12 * m12) / b0
-                row[a] = -((m11 * b0 - m12 * a0) * (m21 * b0 - m22 * a0)
-                           + m12 * m22) / b0
-                row[mu] = prev[mu] + math.atan2(m12, m11 * b0 - m12 * a0) / (2 * math.pi)
-            d = m @ np.array([prev["dx"] * beta_p, prev["dpx"] * beta_p, prev["dy"] * beta_p,
-                              prev["dpy"] * beta_p, 0.0, 1.0])
-            row.update(dx=d[0] / beta_p, dpx=d[1] / beta_p, dy=d[2] / beta_p,
-                       dpy=d[3] / beta_p)
-            o = m[:4, :4] @ np.array([prev["x"], prev["px"], prev["y"], prev["py"]])
-            row.update(x=o[0], px=o[1], y=o[2], py=o[3])
-            rows.append(row)
-        prev = {c: float(table[c].iloc[i]) for c in cols}
+            if part is not None:
+                points.append((i, float(f)))
+                parts.append(part)
+    rows: list[dict] = []
+    if not parts:
+        return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
+                                           "fraction"])
+    maps = linear_maps(parts, beam, 0.0)
+    values = table[list(cols)].to_numpy(dtype=float)
+    is_ring = bool(table.attrs.get("ring", True))
+    start = values[-1].copy() if is_ring else values[0].copy()
+    start[2] = start[5] = 0.0  # phase at the start
+    for (i, f), m in zip(points, maps, strict=True):
+        e = lattice.elements[i]
+        prev = dict(zip(cols, start if i == 0 else values[i - 1], strict=True))
+        row = {"name": e.name, "keyword": getattr(e, "madx_keyword", e.keyword),
+               "s": s_vals[i] - e.length * (1.0 - f), "l": e.length,
+               "index": i, "fraction": f}
+        for p, (b, a, mu) in ((0, ("betx", "alfx", "mux")), (2, ("bety", "alfy", "muy"))):
+            b0, a0 = prev[b], prev[a]
+            m11, m12, m21, m22 = m[p, p], m[p, p + 1], m[p + 1, p], m[p + 1, p + 1]
+            row[b] = ((m11 * b0 - m12 * a0) ** 2 + m12 * m12) / b0
+            row[a] = -((m11 * b0 - m12 * a0) * (m21 * b0 - m22 * a0) + m12 * m22) / b0
+            row[mu] = prev[mu] + math.atan2(m12, m11 * b0 - m12 * a0) / (2 * math.pi)
+        d = m @ np.array([prev["dx"] * beta_p, prev["dpx"] * beta_p, prev["dy"] * beta_p,
+                          prev["dpy"] * beta_p, 0.0, 1.0])
+        row.update(dx=d[0] / beta_p, dpx=d[1] / beta_p, dy=d[2] / beta_p, dpy=d[3] / beta_p)
+        o = m[:4, :4] @ np.array([prev["x"], prev["px"], prev["y"], prev["py"]])
+        row.update(x=o[0], px=o[1], y=o[2], py=o[3])
+        rows.append(row)
     return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
                                        "fraction"])
 

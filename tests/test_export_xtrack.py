@@ -1,0 +1,119 @@
+"""``madcrab.to_xtrack``: the exported line's optics in xtrack equal madcrab's.
+
+Oracle: xtrack 0.118 (its own tracking code) on the line madcrab exports, against
+madcrab's twiss / dispersion of the same lattice. xtrack compiles its tracking kernel
+for each line (minutes on a loaded machine): every test here but the error and
+element-mapping checks is slow.
+
+- 4-D: ``line.twiss(method="4d")`` beta functions equal madcrab's 4-D twiss to 1e-6
+  relative, with xtrack's exact sector bend (``model="bend-kick-bend"``) for bends
+  without gradient and ``"mat-kick-mat"`` for combined-function bends.
+- 6-D: ``dx_zeta`` of the exported EIC-like ring equals madcrab's ``zeta_x`` to 1e-6
+  relative, with the numerical settings of ``test_dispersion_vs_xtrack.py`` (Richardson
+  one-turn matrix, ``step_W_sigma = 0.1``), whose helpers are reused.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from corpus import load
+
+import madcrab
+from madcrab.errors import MadcrabError
+
+from test_dispersion_vs_xtrack import LATTICE, ZETA, _one_turn_matrix_richardson
+
+xt = pytest.importorskip("xtrack")
+
+CORPUS_FIVE = ["xt_lhc_2024", "xt_fccee_z_cw", "xt_sps_thick", "at_esrf_ebs",
+               "xt_psb_injection"]
+
+
+def test_element_models_and_reference_particle():
+    from madcrab.export.xtrack import BEND_MODEL, COMBINED_FUNCTION_MODEL
+
+    lat = madcrab.load(LATTICE)
+    line = madcrab.to_xtrack(lat)
+    assert len(line.element_names) == len(lat)
+    assert line.particle_ref.p0c[0] == pytest.approx(lat.beam.pc * 1e9, rel=1e-14)
+    assert line.particle_ref.q0 == lat.beam.charge
+    for e, n in zip(lat.elements, line.element_names, strict=True):
+        x = line[n]
+        if e.keyword == "sbend":
+            assert x.model == (BEND_MODEL if not e.k1 else COMBINED_FUNCTION_MODEL)
+            assert x.angle == pytest.approx(e.angle, rel=1e-15)
+        if e.keyword == "crabcavity":
+            assert x.frequency == pytest.approx(e.freq * 1e6, rel=1e-15)
+            assert x.phase == pytest.approx(2 * np.pi * e.lag, rel=1e-15, abs=1e-15)
+    s_x = np.asarray(line.get_table().s)[1:]
+    assert np.abs(s_x - lat.s).max() < 1e-9
+
+
+def test_unsupported_element_is_named():
+    lat = madcrab.loads("""
+    beam, particle=proton, pc=10;
+    w: wire, current={1.0}, l_int={1.0}, l_phy={1.0}, xma={0.01}, yma={0.0};
+    q: quadrupole, l=1, k1=0.1;
+    seq: sequence, l=10; q, at=2; w, at=5; endsequence;
+    use, sequence=seq;
+    """)
+    with pytest.raises(MadcrabError, match="'w'"):
+        madcrab.to_xtrack(lat)
+
+
+def _beta_deviation(lat) -> float:
+    from madcrab.export import build_tracker
+
+    line = madcrab.to_xtrack(lat)
+    build_tracker(line)
+    tw = line.twiss(method="4d")
+    mine = madcrab.twiss(lat, chrom=False)
+    return max(float(np.abs(np.asarray(tw[c])[1:] / mine[c].to_numpy() - 1).max())
+               for c in ("betx", "bety"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["eic_like_ring", *CORPUS_FIVE])
+def test_4d_beta_vs_xtrack(name):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+        lat = madcrab.load(LATTICE) if name == "eic_like_ring" else load(name)
+        dev = _beta_deviation(lat)
+    print(name, "max |beta_xtrack / beta_madcrab - 1| =", dev)
+    assert dev < 1e-6
+
+
+@pytest.mark.slow
+def test_6d_dx_zeta_vs_xtrack():
+    from madcrab.export import build_tracker
+
+    lat = madcrab.load(LATTICE)
+    lat.vars["qs_target"] = 0.03
+    table = madcrab.dispersion(lat)
+    line = madcrab.to_xtrack(lat)
+    build_tracker(line)
+    tw = line.twiss(method="6d", R_matrix=_one_turn_matrix_richardson(line),
+                    step_W_sigma=0.1)
+    zx = np.asarray(tw["dx_zeta"])[1:]
+    zeta = table[ZETA[0]].to_numpy()
+    rel = np.abs(zeta - zx).max() / np.abs(zeta).max()
+    print("max|zeta_x - dx_zeta| / max|zeta_x| =", rel)
+    assert rel < 1e-6
+
+
+def test_missing_xtrack_is_a_clear_error(monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def fake(name, *args, **kwargs):
+        if name == "xtrack" or name.startswith("xtrack."):
+            raise ImportError("No module named 'xtrack'")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake)
+    with pytest.raises(MadcrabError, match=r"madcrab\[xsuite\]"):
+        madcrab.to_xtrack(madcrab.load(LATTICE))
