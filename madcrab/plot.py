@@ -105,9 +105,11 @@ def _mark(ax, ips, crabs, labels: bool = False) -> None:
 
 def _layout(ax, table: pd.DataFrame, lattice=None) -> None:
     """Element boxes; a legend entry only for the families present."""
+    from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
 
     elements = lattice.elements if lattice is not None else None
+    boxes, colours = [], []
     s = table["s"].to_numpy()
     span = (s[-1] - s[0]) if len(s) > 1 else 1.0
     present: dict[str, str] = {}
@@ -126,8 +128,11 @@ def _layout(ax, table: pd.DataFrame, lattice=None) -> None:
             y0, h = (0.0, height) if sign > 0 else (-height, height)
         else:
             y0, h = -height / 2, height
-        ax.add_patch(Rectangle((s0, y0), width, h, color=colour, lw=0))
+        boxes.append(Rectangle((s0, y0), width, h))
+        colours.append(colour)
         present[label] = colour
+    if boxes:
+        ax.add_collection(PatchCollection(boxes, facecolors=colours, edgecolors="none"))
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_ylim(-1.05, 1.05)
     ax.set_yticks([])

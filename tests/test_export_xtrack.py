@@ -18,11 +18,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from corpus import load
+from test_dispersion_vs_xtrack import LATTICE, ZETA, _one_turn_matrix_richardson
 
 import madcrab
 from madcrab.errors import MadcrabError
-
-from test_dispersion_vs_xtrack import LATTICE, ZETA, _one_turn_matrix_richardson
 
 xt = pytest.importorskip("xtrack")
 

@@ -10,13 +10,15 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMANDS = ("info", "twiss", "dispersion", "check")
+SUBCOMMANDS = ("info", "twiss", "dispersion", "check", "survey")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="madcrab",
         description="MAD-X lattices, 6-D optics, crab dispersion and IR tolerance checks.")
+    parser.add_argument("--quiet", "-q", action="store_true",
+                        help="no warnings and no progress indicator on stderr")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
         try:
@@ -33,8 +35,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from ..errors import MadcrabError
+    from ._common import setup_output
 
     args = build_parser().parse_args(argv)
+    setup_output(args.quiet)
     try:
         return int(args._run(args) or 0)
     except MadcrabError as exc:

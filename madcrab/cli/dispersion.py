@@ -56,92 +56,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print at most this many rows (default: all)")
     parser.add_argument("--tfs", metavar="OUT", help="write the table as a TFS file")
     parser.add_argument("--plot", metavar="OUT.png",
-                        help="plot zeta_x and eta_x along s, crab cavities and IP marked")
-
-
-def _curve(table, column: str):
-    """``s`` and values with the entrance point added and a break across thick MATRIX
-    elements (their interior is unknown: no straight line through an arc matrix)."""
-    import numpy as np
-
-    s = table["s"].to_numpy(dtype=float)
-    v = table[column].to_numpy(dtype=float)
-    length = np.diff(np.r_[0.0, s])
-    xs, ys = [], []
-    for si, vi, li, kw in zip(s, v, length, table["keyword"].str.lower(), strict=True):
-        if kw == "matrix" and li > 0:
-            xs += [si - li, np.nan]
-            ys += [np.nan, np.nan]
-        xs.append(si)
-        ys.append(vi)
-    return np.asarray(xs), np.asarray(ys)
-
-
-def plot_dispersion(table, path: str, title: str = "") -> None:
-    """zeta_x and eta_x along ``s``: the whole lattice (left) and the crab-cavity region
-    (right, when there are crab cavities); crab cavities and IP marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    keyword = table["keyword"].str.lower()
-    names = table["name"].str.lower()
-    crabs = table[keyword == "crabcavity"]
-    ips = table[names.str.match(r"^ip")]
-    zoom = None
-    if len(crabs):
-        lo, hi = crabs["s"].min(), crabs["s"].max()
-        pad = max(0.25 * (hi - lo), 1.0)
-        zoom = (lo - pad, hi + pad)
-    ncol = 2 if zoom else 1
-    fig, axes = plt.subplots(2, ncol, sharex="col", squeeze=False,
-                             figsize=(11 if zoom else 8, 5.5),
-                             gridspec_kw={"width_ratios": [2, 1] if zoom else [1]})
-    for col in range(ncol):
-        for row, (column, color, label) in enumerate(
-                (("zeta_x", "tab:blue", r"$\zeta_x$"),
-                 ("eta_x", "tab:red", r"$\eta_x$ [m]"))):
-            ax = axes[row, col]
-            xs, ys = _curve(table, column)
-            ax.plot(xs, ys, color=color, lw=1.2)
-            ax.axhline(0.0, color="0.7", lw=0.6)
-            if col == 0:
-                ax.set_ylabel(label)
-            for i, (_, r) in enumerate(crabs.iterrows()):
-                ax.axvline(r.s, color="tab:green", ls="--", lw=0.9,
-                           label="crab cavity" if i == 0 else None)
-            for i, (_, r) in enumerate(ips.iterrows()):
-                ax.axvline(r.s, color="k", ls=":", lw=1.0, label="IP" if i == 0 else None)
-            if row == 1:
-                ax.set_xlabel("s [m]")
-        if col == 1:
-            axes[0, 1].set_xlim(*zoom)
-            for row in range(2):
-                ax = axes[row, 1]
-                inside = table[(table.s >= zoom[0]) & (table.s <= zoom[1])]
-                col_name = "zeta_x" if row == 0 else "eta_x"
-                if len(inside):
-                    lo_v, hi_v = inside[col_name].min(), inside[col_name].max()
-                    span = max(hi_v - lo_v, 1e-30)
-                    ax.set_ylim(lo_v - 0.1 * span, hi_v + 0.1 * span)
-            for _, r in crabs.iterrows():
-                axes[0, 1].annotate(r["name"], (r.s, 1.0), xycoords=("data", "axes fraction"),
-                                    fontsize=8, ha="center", va="bottom", color="tab:green")
-            for _, r in ips.iterrows():
-                axes[0, 1].annotate(r["name"], (r.s, 1.0), xycoords=("data", "axes fraction"),
-                                    fontsize=8, ha="center", va="bottom")
-            axes[0, 1].set_title("crab-cavity region", fontsize=9, pad=14)
-    if len(crabs) or len(ips):
-        axes[0, 0].legend(loc="best", fontsize=8)
-    attrs = table.attrs
-    info = f"mode {attrs.get('mode')}, method {attrs.get('method')}"
-    if "q1" in attrs:
-        info += f", Q1 {attrs['q1']:.4f}, Q2 {attrs['q2']:.4f}, Qs {attrs['qs']:.4f}"
-    fig.suptitle((title + "\n" if title else "") + info, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+                        help="plot zeta_x and eta_x along s, crab cavities and IP marked, "
+                        "one zoom panel per IR (PNG, PDF or SVG by the suffix)")
+    parser.add_argument("--range", metavar="S1:S2|E1/E2", dest="s_range",
+                        help="plot only s in [S1, S2] m, or from element E1 to E2")
+    parser.add_argument("--theta-c", type=float, default=None, metavar="RAD",
+                        help="HALF crossing angle [rad]: draw zeta_x = -theta_c at the IPs")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -184,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
             path = write_tfs(out, args.tfs)
             print(f"wrote {path}", file=sys.stderr)
     if args.plot:
-        plot_dispersion(table, args.plot, title=str(args.files[-1]))
+        from ..plot import parse_range, plot_dispersion
+        plot_dispersion(table, args.plot, title=str(args.files[-1]),
+                        s_range=parse_range(args.s_range, table), theta_c=args.theta_c)
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0

@@ -7,7 +7,7 @@ import argparse
 import math
 import sys
 
-from ._common import print_table
+from ._common import print_table, progress
 
 HELP = "compute Twiss (MAD-X's 4-D TWISS, or 6-D normal modes) and print, write or plot it"
 
@@ -35,7 +35,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="treat as a line with these initial conditions "
                         "(betx=10 bety=10 alfx=0 ...)")
     parser.add_argument("--tfs", metavar="OUT", help="write the table as a TFS file")
-    parser.add_argument("--plot", metavar="OUT.png", help="save the beta/dispersion plot")
+    parser.add_argument("--plot", metavar="OUT.png", help="save the beta/dispersion plot "
+                        "(PNG, PDF or SVG by the suffix)")
+    parser.add_argument("--range", metavar="S1:S2|E1/E2", dest="s_range",
+                        help="plot only s in [S1, S2] m, or from element E1 to E2")
+    parser.add_argument("--centre", action="store_true",
+                        help="optics at the element centres (MAD-X's TWISS, CENTRE)")
     parser.add_argument("--max-rows", type=int, default=None,
                         help="print at most this many rows (default: all)")
 
@@ -79,10 +84,12 @@ def run(args: argparse.Namespace) -> int:
     from ..optics.twiss import twiss
 
     files = args.files if len(args.files) > 1 else args.files[0]
-    lattice = load(files, sequence=args.sequence)
+    with progress(f"loading {files}"):
+        lattice = load(files, sequence=args.sequence)
     init = _parse_init(args.line)
-    table = twiss(lattice, method=args.method, deltap=args.deltap,
-                  chrom=not args.no_chrom, **init)
+    with progress(f"twiss of {lattice.name}"):
+        table = twiss(lattice, method=args.method, deltap=args.deltap,
+                      chrom=not args.no_chrom, centre=args.centre, **init)
     default = DEFAULT_COLUMNS if args.method == "4d" else DEFAULT_COLUMNS_6D
     columns = [c.lower() for c in (args.columns or default)]
     missing = [c for c in columns if c not in table.columns]
@@ -97,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         path = write_tfs(table, args.tfs)
         print(f"wrote {path}", file=sys.stderr)
     if args.plot:
-        from ..plot import plot_twiss
-        plot_twiss(table, lattice, path=args.plot)
+        from ..plot import parse_range, plot_twiss
+        plot_twiss(table, lattice, path=args.plot, s_range=parse_range(args.s_range, table))
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0
