@@ -119,6 +119,7 @@ def test_survey_footprint_and_cli(tmp_path, capsys):
     assert "theta" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_cli_twiss_plot_range_and_one_line_warnings(tmp_path, capsys):
     out = tmp_path / "beta.png"
     with warnings.catch_warnings():  # restores the filters and showwarning afterwards

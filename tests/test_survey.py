@@ -3,7 +3,7 @@
 Oracle: MAD-X 5.09 runs the corpus recipe, then ``SURVEY`` (optionally with start values);
 its table is compared row by row with madcrab's survey of madcrab's lattice of the same
 recipe: ``x y z`` to 1e-9 m, ``theta phi psi globaltilt`` to 1e-12 rad, ``s`` to 1e-9 m.
-All but two small rings are marked slow (LHC: 20 s to load).
+All but one small ring are marked slow (LHC: 20 s to load).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from test_twiss_vs_madx import LATTICES
 import madcrab
 from madcrab.errors import MadcrabError
 
-#: the quick subset: two small rings (< 1 s each); the others are marked slow
-QUICK = {"xt_psb_injection", "xt_elena"}
+#: the quick subset: one small ring; the others are marked slow
+QUICK = {"xt_psb_injection"}
 
 COORD_TOL = 1e-9
 ANGLE_TOL = 1e-12

@@ -17,8 +17,8 @@ from test_twiss_vs_madx import LATTICES, ORBIT_TOL
 import madcrab
 from madcrab.optics.twiss import STRENGTH_COLUMNS
 
-QUICK = ["xt_psb_injection", "xt_elena"]
-SLOW = ["xt_sps_thick", "at_esrf_ebs", "xt_sls"]
+QUICK = ["xt_psb_injection"]
+SLOW = ["xt_elena", "xt_sps_thick", "at_esrf_ebs", "xt_sls"]
 PARAMS = QUICK + [pytest.param(n, marks=pytest.mark.slow) for n in SLOW]
 
 
