@@ -40,12 +40,16 @@ _LAZY = {
     "to_xtrack": "madcrab.export.xtrack",
     "one_turn_map": "madcrab.optics.maps",
     "transfer_maps": "madcrab.optics.maps",
-    "dispersion": "madcrab.optics.dispersion",
+    "dispersion": "madcrab.optics.lattice_dispersion",
+    "RingMaps": "madcrab.optics.ring_maps",
     "decoupling_matrix": "madcrab.optics.dispersion",
     "decoupled_map": "madcrab.optics.dispersion",
-    "check_ir": "madcrab.check",
-    "IRReport": "madcrab.check",
-    "IRCheckError": "madcrab.check",
+    "check_ir": "madcrab.ir.check",
+    "IRReport": "madcrab.ir.report",
+    "IRCheckError": "madcrab.errors",
+    "StrongBeam": "madcrab.beambeam",
+    "BeamBeam": "madcrab.beambeam",
+    "RadiationDamping": "madcrab.beambeam",
 }
 #: subpackages reached as attributes (``madcrab.scan(...)`` is callable: see madcrab.scan)
 _SUBPACKAGES = {"scan"}

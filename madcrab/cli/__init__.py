@@ -10,13 +10,17 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMANDS = ("info", "twiss", "dispersion", "check", "survey", "scan", "plot-scan")
+from .._version import __version__
+
+SUBCOMMANDS = ("info", "twiss", "dispersion", "check", "survey", "scan", "plot-scan",
+               "weakstrong")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="madcrab",
         description="MAD-X lattices, 6-D optics, crab dispersion and IR tolerance checks.")
+    parser.add_argument("--version", action="version", version=f"madcrab {__version__}")
     parser.add_argument("--quiet", "-q", action="store_true",
                         help="no warnings and no progress indicator on stderr")
     sub = parser.add_subparsers(dest="command", required=True)

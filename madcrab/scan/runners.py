@@ -65,7 +65,7 @@ class Runner:
 
 
 # --------------------------------------------------------------------------- check
-CHECK_PARAMS = frozenset({"ip", "crab_before", "crab_after", "theta_c", "sigma_x",
+CHECK_PARAMS = frozenset({"ip", "crab_before", "crab_after", "theta_c", "sigma_x", "orbit",
                           "sigma_z", "sigma_delta", "xi_x", "xi_y", "factor"})
 
 
@@ -127,16 +127,28 @@ WEAKSTRONG_PARAMS = frozenset({"case", "particles", "turns", "seed", "n_slices"}
 
 
 def run_weakstrong(files, sequence, variables, params, seed) -> dict:
-    """One weak-strong run of a case file (``case``); its summary's equilibrium sizes and
-    luminosity."""
-    from ..beambeam import run_case
+    """One weak-strong run of a case file (``case``, see :mod:`madcrab.beambeam.case`)
+    with the point's lattice variables set (and ``table.key`` inputs as case-file
+    settings); its summary's equilibrium sizes [m] and luminosity [m^-2 s^-1]."""
+    from ..beambeam.case import read_case
+    from ..beambeam.case import run as run_case
 
     p = dict(params)
-    case = p.pop("case", None)
-    if case is None:
+    path = p.pop("case", None)
+    if path is None:
         raise MadcrabError("a weakstrong scan needs a 'case' (a case TOML file)")
     p.pop("seed", None)
-    summary = run_case(case, seed=seed, set_vars=dict(variables), **p)
+    case = read_case(path)
+    for key, value in variables.items():
+        table, dot, sub = key.partition(".")
+        if dot:  # a case-file setting, e.g. lattice.file = "crab_ir_phase.seq"
+            case.setdefault(table, {})[sub] = value
+        else:  # a MAD-X variable of the case's lattice
+            case["lattice"].setdefault("vars", {})[key.lower()] = float(value)
+    if "n_slices" in p:
+        case["strong"]["n_slices"] = int(p.pop("n_slices"))
+    _, summary = run_case(case, particles=int(p.pop("particles", 1000)),
+                          turns=int(p.pop("turns", 1000)), seed=seed)
     return {k: v for k, v in summary.items() if isinstance(v, (int, float, str, bool))}
 
 
