@@ -492,5 +492,5 @@ def plot_scan(frame: pd.DataFrame, x: str | None = None, path: str | Path | None
     else:
         raise MadcrabError("the scan has neither sizes nor check margins to plot")
     if path is not None:
-        fig.savefig(path, dpi=130)
+        save(fig, path)
     return fig
