@@ -35,14 +35,21 @@ _LAZY = {
     "loads": "madcrab.madx.interpreter",
     "twiss": "madcrab.optics.twiss",
     "write_tfs": "madcrab.optics.tfs",
+    "read_tfs": "madcrab.optics.tfs",
+    "survey": "madcrab.optics.survey",
+    "to_xtrack": "madcrab.export.xtrack",
     "one_turn_map": "madcrab.optics.maps",
     "transfer_maps": "madcrab.optics.maps",
-    "dispersion": "madcrab.optics.dispersion",
+    "dispersion": "madcrab.optics.lattice_dispersion",
+    "RingMaps": "madcrab.optics.ring_maps",
     "decoupling_matrix": "madcrab.optics.dispersion",
     "decoupled_map": "madcrab.optics.dispersion",
-    "check_ir": "madcrab.check",
-    "IRReport": "madcrab.check",
-    "IRCheckError": "madcrab.check",
+    "check_ir": "madcrab.ir.check",
+    "IRReport": "madcrab.ir.report",
+    "IRCheckError": "madcrab.errors",
+    "StrongBeam": "madcrab.beambeam",
+    "BeamBeam": "madcrab.beambeam",
+    "RadiationDamping": "madcrab.beambeam",
 }
 #: subpackages reached as attributes (``madcrab.scan(...)`` is callable: see madcrab.scan)
 _SUBPACKAGES = {"scan"}
@@ -55,6 +62,12 @@ def __getattr__(name: str):
     if module is None:
         raise AttributeError(f"module 'madcrab' has no attribute {name!r}")
     return getattr(importlib.import_module(module), name)
+
+
+def __dir__() -> list[str]:
+    """The public API (lazy exports included), so that ``dir(madcrab)`` and
+    ``help(madcrab)`` list it."""
+    return sorted(set(__all__) | {"__version__"})
 
 
 __all__ = [

@@ -61,6 +61,26 @@ def edge_track(coords: np.ndarray, h_k: float, e: float, hgap: float, fint: floa
     coords[3] -= h_k * math.tan(psi) * coords[2]
 
 
+#: MAD-X's second-order bend maps by (beam, class, parameters, killed fringes): a memo
+#: of :meth:`SBend._second_order` (pure function of its key)
+_TE_SHARED: dict = {}
+
+
+def _bv_signs(elems) -> np.ndarray:
+    """Sign of the edges' curvature and angle in their second-order terms (tmfrng) for
+    bends seen by a beam with ``BV = -1`` (:meth:`~madcrab.elements.Element.seen_by`).
+
+    MAD-X 5.09's edges with ``BV = -1``, measured against it (linear optics, orbit
+    feed-down, chromaticity; the view has angle, ``k0``, ``k1``, ``k2``, ``e1``, ``e2``
+    of the opposite sign): without ``K0`` the edges are those of the bend as written
+    (curvature ``angle/l`` and ``e1``, ``e2`` unchanged; an RBEND's ``e + angle/2``
+    becomes ``e - angle/2``), with the beam's ``k1``; with ``K0`` given the edges see the
+    field ``-k0`` at the unchanged angles ``e1``, ``e2`` (an RBEND's half angle is
+    ``-angle/2``). Returns ``-1`` where the edge terms take the view's curvature and
+    angle with the opposite sign, else ``1``."""
+    return np.array([float(e.bv) if float(e.k0) == 0.0 else 1.0 for e in elems])
+
+
 @register
 class SBend(MapElement):
     """MAD-X SBEND: ``angle`` [rad] over the arc length ``l``, ``k0`` (field, default
@@ -84,18 +104,19 @@ class SBend(MapElement):
     map_params: ClassVar[tuple[str, ...]] = (
         "angle", "tilt", "k0", "k1", "k1s", "k2", "e1", "e2", "h1", "h2", "fint", "fintx",
         "hgap", "ktap")
+    #: MAD-X's tmbend: angle, field, gradients change sign with BV (the edges: _bv_signs)
+    bv_attributes: ClassVar[tuple[str, ...]] = ("angle", "k0", "k1", "k1s", "k2", "e1",
+                                                "e2")
     orbit_dependent = True
-    #: off momentum, use MAD-X's TWISS model of the bend's transverse map (its strengths
-    #: at k/(1+delta) with first-order dipole-error terms, and edges whose x'-kick does
-    #: not scale with 1/(1+delta)), so that chromaticities are MAD-X's; False: the exact
-    #: linearisation of madcrab's expanded Hamiltonian
-    madx_chromatic: ClassVar[bool] = True
-    #: track with MAD-X's transverse second-order terms (as its TWISS orbit does)
-    second_order: ClassVar[bool] = True
+    #: ``madx_chromatic`` (see :data:`~madcrab.elements._core.MAP_OPTIONS`): off momentum,
+    #: MAD-X's TWISS model of the transverse map, or madcrab's exact linearisation
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
     _warned_k1s = False
 
     def _edge_angles(self) -> tuple[float, float]:
-        return float(self.e1), float(self.e2)
+        """``(e1, e2)`` of the edge maps (with ``BV = -1``, see :func:`_bv_signs`)."""
+        sg = self.bv if float(self.k0) != 0.0 else 1.0
+        return sg * float(self.e1), sg * float(self.e2)
 
     def _kill(self) -> tuple[bool, bool]:
         return (bool(self.extra.get("kill_ent_fringe", False)),
@@ -118,7 +139,7 @@ class SBend(MapElement):
         return length, h, k0, k1, fintx
 
     @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         n = len(elems)
         geo = np.array([e._geometry() for e in elems]).reshape(n, 5)
         length, h, k0, k1, fintx = geo.T
@@ -131,13 +152,14 @@ class SBend(MapElement):
         body = thick_linear_maps(length, h, k0, k1, beam, delta)
         m = exi @ body @ ent
         off = np.asarray(delta, dtype=float) != 0.0
-        if cls.madx_chromatic and np.any(off):
+        if madx_chromatic and np.any(off):
             m[off] = cls._madx_off_momentum(m[off], length[off], h[off], k0[off], k1[off],
                                             p["k2"][off], e12[off], p["hgap"][off],
                                             p["fint"][off], fintx[off], kill[off], beam,
-                                            np.asarray(delta, dtype=float)[off], p["h2"][off])
+                                            np.asarray(delta, dtype=float)[off], p["h2"][off],
+                                            _bv_signs(elems)[off])
         m = _tilted(m, tilt)
-        fix = off if cls.madx_chromatic else np.zeros(n, dtype=bool)
+        fix = off if madx_chromatic else np.zeros(n, dtype=bool)
         if orbits is not None:
             moving = np.any(orbits[:, :4] != 0.0, axis=1) & (length != 0.0)
             if np.any(moving):
@@ -155,8 +177,8 @@ class SBend(MapElement):
 
     @staticmethod
     def _madx_off_momentum(m, length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, beam,
-                           delta, h2) -> np.ndarray:
-        """Off momentum, MAD-X's TWISS model of the bend (``madx_chromatic``): its
+                           delta, h2, bv=1.0) -> np.ndarray:
+        """Off momentum, MAD-X's TWISS model of the bend (option ``madx_chromatic``): its
         transverse 4x4 (tmsect at ``k1/(1+delta)`` with the first-order ``dh`` terms;
         edges ``Delta x' = h tan(e) x`` independent of ``delta``), carried to
         ``px = (1+delta) x'``; the delta column is madcrab's and the z row follows from
@@ -177,7 +199,7 @@ class SBend(MapElement):
         ea = np.zeros((n, 4))
         ea[:, 0] = -dh * dx
         ea[:, 1] = -dh * sx
-        t_exi = fringe_te(hk_exi, k1 / p, e12[:, 1], h2, -1.0)[:, :4, :4, :4]
+        t_exi = fringe_te(bv * hk_exi, k1 / p, bv * e12[:, 1], h2, -1.0)[:, :4, :4, :4]
         es = np.einsum("nisk,ns->nik", t_exi, ea)
         a = (fx + 2.0 * es) @ body @ fe
         p = 1.0 + delta
@@ -194,7 +216,7 @@ class SBend(MapElement):
         """``2 TE . X`` of the transverse orbit ``X``: MAD-X's second-order bend map
         (fringe, tmsect body with ``k2``, fringe; tilted), as its TWISS adds it (tmtrak).
         Taken on momentum; in madcrab's coordinates."""
-        t = cls._second_order(elems, beam)
+        t = cls._shared_second_order(elems, beam)
         return 2.0 * (t[..., :4] @ orbits[:, None, :4, None])[..., 0]
 
     def _transverse_te(self, beam: Beam) -> np.ndarray:
@@ -203,9 +225,28 @@ class SBend(MapElement):
         cache = getattr(self, "_te_cache", None)
         if cache is not None and cache[0] == key:
             return cache[1]
-        t = type(self)._second_order([self], beam)[0][:4, :4, :4].copy()
+        t = type(self)._shared_second_order([self], beam)[0][:4, :4, :4].copy()
         self._te_cache = (key, t)
         return t
+
+    @classmethod
+    def _shared_second_order(cls, elems, beam) -> np.ndarray:
+        """:meth:`_second_order` of ``elems``, computed once per distinct bend (class,
+        parameters, killed fringes, beam) and shared: a ring has a few bend types but
+        hundreds of bends, and the first orbit search needs them all."""
+        bkey = (beam.mass, beam.energy, beam.charge)
+        keys = [(bkey, type(e), e._param_key(), e._kill(), float(e.bv)) for e in elems]
+        missing: dict = {}
+        for e, k in zip(elems, keys, strict=True):
+            if k not in _TE_SHARED and k not in missing:
+                missing[k] = e
+        if missing:
+            if len(_TE_SHARED) + len(missing) > 100_000:
+                _TE_SHARED.clear()
+            for k, t in zip(missing, cls._second_order(list(missing.values()), beam),
+                            strict=True):
+                _TE_SHARED[k] = t
+        return np.stack([_TE_SHARED[k] for k in keys])
 
     @classmethod
     def _second_order(cls, elems, beam) -> np.ndarray:
@@ -222,8 +263,9 @@ class SBend(MapElement):
         body = to_madx_map(thick_linear_maps(length, h, k0, k1, beam, zero), beam.beta)
         ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], p["hgap"], p["fint"])
         exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], p["hgap"], fintx)
-        t_ent = fringe_te(np.where(kill[:, 0], 0.0, k0), k1, e12[:, 0], p["h1"], 1.0)
-        t_exi = fringe_te(np.where(kill[:, 1], 0.0, k0), k1, e12[:, 1], p["h2"], -1.0)
+        bv = _bv_signs(elems)
+        t_ent = fringe_te(bv * np.where(kill[:, 0], 0.0, k0), k1, bv * e12[:, 0], p["h1"], 1.0)
+        t_exi = fringe_te(bv * np.where(kill[:, 1], 0.0, k0), k1, bv * e12[:, 1], p["h2"], -1.0)
         t_body = sector_te(length, h, k1, p["k2"], beam.beta, beam.gamma)
         r, t = compose2(ent, t_ent, body, t_body)
         r, t = compose2(r, t, exi, t_exi)
@@ -243,7 +285,7 @@ class SBend(MapElement):
         e1, e2 = self._edge_angles()
         kill_ent, kill_exi = self._kill()
         tilt = float(self.tilt)
-        x0 = coords[:4].copy() if self.second_order else None
+        x0 = coords[:4].copy()
         rotate_coords(coords, tilt)
         if not kill_ent:
             edge_track(coords, k0, e1, float(self.hgap), float(self.fint))
@@ -251,7 +293,7 @@ class SBend(MapElement):
         if not kill_exi:
             edge_track(coords, k0, e2, float(self.hgap), fintx)
         rotate_coords(coords, -tilt)
-        if x0 is not None and np.abs(x0).max() > 1e-7:
+        if np.abs(x0).max() > 1e-7:
             # MAD-X's TWISS orbit (tmtrak) has the transverse second-order terms; the
             # body above is linear in x, y (exact in delta). Without them the LHC's
             # orbit through D1/D2 (x = 6 mm) is 7e-10 m off MAD-X's per magnet; below
@@ -264,7 +306,13 @@ class SBend(MapElement):
 class RBend(SBend):
     """MAD-X RBEND, converted as MAD-X does: a sector bend with ``e1 + angle/2``,
     ``e2 + angle/2``; with ``rbarc`` (MAD-X's default ``option, rbarc``) the given ``l``
-    is the chord and the arc length is ``l * (angle/2) / sin(angle/2)``."""
+    is the chord and the arc length is ``l * (angle/2) / sin(angle/2)``.
+
+    With ``BEAM, BV = -1`` (measured in MAD-X 5.09): with ``rbarc`` the edges are
+    ``-e1 + angle/2`` while the curvature is ``-angle/l`` (MAD-X adds the half angle to
+    the sector bend it makes of the RBEND before the beam's sign is applied); without
+    ``rbarc`` the RBEND of angle ``-angle`` (edges ``-e1 - angle/2``, second-order
+    edge terms included). madcrab does the same."""
 
     keyword = "rbend"
     parameters: ClassVar[dict[str, object]] = {**_BEND_PARAMS, "rbarc": True}
@@ -280,7 +328,9 @@ class RBend(SBend):
 
     def _edge_angles(self) -> tuple[float, float]:
         a = float(self.angle)
-        return float(self.e1) + 0.5 * a, float(self.e2) + 0.5 * a
+        e1, e2 = super()._edge_angles()
+        half = 0.5 * a * (self.bv if float(self.k0) == 0.0 else 1.0)
+        return e1 + half, e2 + half
 
 
 @register
@@ -292,6 +342,7 @@ class DipEdge(MapElement):
     parameters: ClassVar[dict[str, object]] = {"h": 0.0, "e1": 0.0, "fint": 0.0,
                                                "hgap": 0.0, "tilt": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("h", "e1", "fint", "hgap", "tilt")
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
 
     @property
     def length(self) -> float:
@@ -299,10 +350,10 @@ class DipEdge(MapElement):
         return 0.0
 
     @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         p = cls._gather(elems, ("h", "e1", "fint", "hgap", "tilt"))
         m = edge_maps(p["h"], p["e1"], p["hgap"], p["fint"])
-        if SBend.madx_chromatic:
+        if madx_chromatic:
             # MAD-X: the x' kick h tan(e) x does not scale with 1/(1+delta)
             pfac = 1.0 + np.asarray(delta, dtype=float)
             m[:, 1, 0] *= pfac

@@ -46,6 +46,14 @@ class _RFBase(MapElement):
         sign, as in MAD-X)."""
         return float(self.volt) * 1e6 / beam.p0c_ev
 
+    def _apply_bv(self, bv: float) -> None:
+        """``BEAM, BV = -1``: the RF phase sees ``-z`` (MAD-X 5.09's TWISS orbit and
+        maps equal those of ``lag -> 0.5 - lag`` at the same VOLT, for RFCAVITY and
+        CRABCAVITY alike)."""
+        super()._apply_bv(bv)
+        if bv == -1.0:
+            self.lag = 0.5 - float(self.lag)
+
     def _kick_jacobian(self, beam: Beam, orbit: np.ndarray) -> np.ndarray:
         """Jacobian of the thin kick at ``orbit`` (6,)."""
         raise NotImplementedError
@@ -91,6 +99,14 @@ class RFCavity(_RFBase):
     # circumference: the frequency follows HARMON and the ring length (set by the interpreter)
     map_params: ClassVar[tuple[str, ...]] = ("volt", "lag", "freq", "harmon", "circumference")
     orbit_dependent = True
+
+    @property
+    def is_active_cavity(self) -> bool:
+        return float(self.volt) != 0.0
+
+    @property
+    def kicks_reference(self) -> bool:
+        return self.is_active_cavity and abs(math.sin(2.0 * math.pi * float(self.lag))) > 1e-9
 
     def energy_kick(self, z: np.ndarray | float, beam: Beam) -> np.ndarray | float:
         """``Delta delta`` of a particle at ``z`` [m]."""
@@ -149,6 +165,12 @@ class CrabCavity(_RFBase):
                 f"{self.name}: MAD-X ignores HARMON on a CRABCAVITY; with FREQ = 0 the "
                 "cavity gives no crab kick (only a constant kick (V/pc) sin(2 pi lag))",
                 MadcrabWarning, stacklevel=2)
+
+    is_crab_cavity = True
+
+    @property
+    def is_active_crab_cavity(self) -> bool:
+        return float(self.volt) != 0.0
 
     def freq_mhz(self, beam: Beam) -> float:
         """``freq`` [MHz]; ``harmon`` is ignored, as in MAD-X."""

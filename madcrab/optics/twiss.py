@@ -37,11 +37,13 @@ from .closed_orbit import (
     closed_orbit_4d,
     closed_orbit_6d,
     has_active_rf,
-    rf_kicks_reference,
     track_orbit,
 )
 from .maps import cumulative_maps, element_maps
 from .normal_modes import eigenmodes, normal_mode_optics, synchrotron_tune
+
+#: a 6-D closed-orbit ``delta`` below this is taken as zero (the 4-D orbit is used)
+DELTA_6D_FLOOR = 1e-10
 
 #: MAD-X's step in ``deltap`` for ``TWISS, CHROM`` (``DQ_DELTAP`` in MAD-X's source).
 CHROM_STEP = 1e-6
@@ -94,16 +96,22 @@ def edwards_teng_periodic(m: np.ndarray, deltap: float = 0.0) -> dict[str, objec
     e = a - b @ r0
     f = d + r0 @ b
     out: dict[str, object] = {"r0": r0}
-    for plane, blk, mode in (("x", e, 1), ("y", f, 2)):
+    cos_mu = {"x": 0.5 * float(e.trace()), "y": 0.5 * float(f.trace())}
+    bad = tuple(p for p, c in cos_mu.items() if not abs(c) < 1.0)
+    if bad:
+        # every unstable plane is named, as the 6-D eigen-mode solver does
+        p, q = bad[0], "y" if bad[0] == "x" else "x"
+        what = " and ".join(f"{'horizontal' if b == 'x' else 'vertical'} plane (mode "
+                            f"{1 if b == 'x' else 2})" for b in bad)
+        err = UnstableLatticeError(
+            f"{what} {'is' if len(bad) == 1 else 'are'} unstable for delta(p)/p = "
+            f"{deltap:.6g}: cos mu{p} = {cos_mu[p]:.9g} (|cos mu| must be < 1; "
+            f"cos mu{q} = {cos_mu[q]:.9g})", plane=p, value=cos_mu[p], planes=bad)
+        err.cos_mu = {b: cos_mu[b] for b in bad}
+        raise err
+    for plane, blk in (("x", e), ("y", f)):
         cosmu = 0.5 * (blk[0, 0] + blk[1, 1])
         out[f"cosmu{plane}"] = cosmu
-        if not abs(cosmu) < 1.0:
-            other = 0.5 * ((f if plane == "x" else e).trace())
-            raise UnstableLatticeError(
-                f"{'horizontal' if plane == 'x' else 'vertical'} plane (mode {mode}) is "
-                f"unstable for delta(p)/p = {deltap:.6g}: cos mu{plane} = {cosmu:.9g} "
-                f"(|cos mu| must be < 1; cos mu{'y' if plane == 'x' else 'x'} = "
-                f"{other:.9g})", plane=plane, value=float(cosmu))
         sin2 = -blk[0, 1] * blk[1, 0] - 0.25 * (blk[0, 0] - blk[1, 1]) ** 2
         if sin2 < 0.0:
             sin2 = 1e-8  # MAD-X's guard (eps)
@@ -187,8 +195,7 @@ def _ring_default(ring: bool | None, init: dict) -> bool:
 
 
 def _crab_cavities_on(lattice: Lattice) -> list[str]:
-    return [e.name for e in lattice.elements
-            if e.keyword == "crabcavity" and float(getattr(e, "volt", 0.0) or 0.0) != 0.0]
+    return [e.name for e in lattice.elements if e.is_active_crab_cavity]
 
 
 def _beta_at(lattice: Lattice, deltap: float) -> float:
@@ -218,7 +225,8 @@ def _tunes_from_maps(maps: np.ndarray, deltap: float) -> tuple[float, float]:
 
 # --------------------------------------------------------------------------- public API
 def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool = True,
-          ring: bool | None = None, **init: float) -> pd.DataFrame:
+          ring: bool | None = None, centre: bool = False, rmatrix: bool = False,
+          **init: float) -> pd.DataFrame:
     """Linear optics of a ring (periodic solution) or a line (initial conditions).
 
     Parameters
@@ -233,6 +241,12 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
         Compute ``dq1 dq2`` as MAD-X's ``TWISS, CHROM`` (one more closed orbit).
     ring : bool, optional
         Periodic solution; default: a ring unless ``betx``/``bety`` are given.
+    centre : bool
+        As MAD-X's ``TWISS, CENTRE``: the 4-D optics at the middle of each element
+        (:func:`centre_table`), ``s`` at the middle.
+    rmatrix : bool
+        Add ``re11 ... re66``, the cumulative map in MAD-X's ``(x, px, y, py, t, pt)``
+        (MAD-X's ``TWISS, RMATRIX``; 4-D only).
     **init : float
         Initial conditions of a line, MAD-X's names and units: ``betx alfx mux bety alfy
         muy`` (m, 1, 2 pi), ``dx dpx dy dpy`` (per ``PT``, as MAD-X), ``x px y py`` (m, rad).
@@ -264,7 +278,11 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
         if not is_ring:
             raise MadcrabError("twiss(method='6d') is for rings (periodic 6-D map)")
         return _twiss_6d(lattice)
-    return _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
+    table = _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
+    add_strength_columns(table, lattice)
+    if rmatrix:
+        add_re_columns(table, lattice, float(deltap))
+    return centre_table(table, lattice) if centre else table
 
 
 def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
@@ -285,22 +303,33 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     beta_p = _beta_at(lattice, deltap)
     if is_ring:
         deltas = [deltap, deltap + CHROM_STEP] if chrom else [deltap]
-        guess = None
-        if deltap == 0.0 and rf_kicks_reference(lattice):
-            # MAD-X's closed orbit is 6-D when the RF is on: the orbit moves in z to the
-            # RF zero crossing, and the 4-D optics are linearised there
-            co6 = closed_orbit_6d(lattice)
+        guess = co6 = None
+        if deltap == 0.0 and has_active_rf(lattice):
+            # MAD-X's TWISS (tmclor) finds the closed orbit in 6-D when a cavity is on:
+            # a lag moves it in z to the RF zero crossing, the path length of a
+            # transverse orbit (kickers) gives it z and delta != 0; the optics are
+            # linearised about that orbit
+            co6 = _closed_orbit_6d_checked(lattice)
             guess = np.repeat(co6.start[:, None], len(deltas), axis=1)
-        try:
-            orbits = closed_orbit_4d(
-                lattice, np.array(deltas), guess=guess,
-                check=lambda m, d: edwards_teng_periodic(symplectify_cayley(m), d))
-        except LostParticleError:
-            # an unstable ring loses the orbit particle: say why, if that is the cause
-            ref = cumulative_maps(element_maps(lattice, delta=deltap))[-1]
-            edwards_teng_periodic(symplectify_cayley(ref), deltap)
-            raise
-        co = orbits[0]
+            if abs(co6.start[5]) < DELTA_6D_FLOOR:
+                # no momentum offset beyond the 6-D search's round-off: the 4-D orbit
+                # at delta = 0 (with the 6-D z) is the same orbit, closed more precisely
+                # (FCC-ee: a 6-D delta of round-off size moves alfy by 1e-5 at alfy = 3143)
+                co6 = None
+        orbits: list = []
+        if co6 is None or chrom:
+            # the 4-D orbits at fixed momentum: the optics without RF, and the
+            # chromaticity (MAD-X's without its RF double count, see the README)
+            try:
+                orbits = closed_orbit_4d(
+                    lattice, np.array(deltas), guess=guess,
+                    check=lambda m, d: edwards_teng_periodic(symplectify_cayley(m), d))
+            except LostParticleError:
+                # an unstable ring loses the orbit particle: say why, if that is the cause
+                ref = cumulative_maps(element_maps(lattice, delta=deltap))[-1]
+                edwards_teng_periodic(symplectify_cayley(ref), deltap)
+                raise
+        co = orbits[0] if co6 is None else co6
     else:
         if "betx" not in init or "bety" not in init:
             raise MadcrabError("twiss of a line needs both betx and bety (> 0)")
@@ -381,7 +410,11 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
                 attrs["qs"] = float("nan")
         if chrom:
             q1p, q2p = _off_momentum_tunes(lattice, orbits[1], deltap + CHROM_STEP)
-            dq = _tune_difference(q1p, q1), _tune_difference(q2p, q2)
+            # about the 6-D orbit (delta != 0 there) the tunes at fixed momentum are the
+            # reference of the difference, not the optics' tunes
+            q1c, q2c = ((q1, q2) if co6 is None else
+                        _off_momentum_tunes(lattice, orbits[0], deltap))
+            dq = _tune_difference(q1p, q1c), _tune_difference(q2p, q2c)
             # MAD-X reports dQ/dPT: dPT = beta ddelta
             attrs["dq1"] = dq[0] / CHROM_STEP / beta_p
             attrs["dq2"] = dq[1] / CHROM_STEP / beta_p
@@ -397,6 +430,16 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         attrs["dq2"] = (float(op["muy"][-1]) - q2) / CHROM_STEP / beta_p
     df.attrs.update(attrs)
     return df
+
+
+def _closed_orbit_6d_checked(lattice: Lattice):
+    """The 6-D closed orbit for the twiss; an unstable ring is reported as such."""
+    try:
+        return closed_orbit_6d(lattice)
+    except (LostParticleError, UnstableLatticeError):
+        ref = cumulative_maps(element_maps(lattice))[-1]
+        edwards_teng_periodic(symplectify_cayley(ref), 0.0)
+        raise
 
 
 def _off_momentum_tunes(lattice: Lattice, co, delta: float) -> tuple[float, float]:
@@ -446,3 +489,225 @@ def _twiss_6d(lattice: Lattice) -> pd.DataFrame:
         "parametrisation": "6-D normal modes (PTC_TWISS beta_jk, v^H J v = i)",
     })
     return df
+
+
+# --------------------------------------------------------------------------- table extras
+#: MAD-X's TWISS strength columns (integrated strengths of each element)
+STRENGTH_COLUMNS = ("angle", "k0l", "k1l", "k2l", "k3l", "k1sl", "tilt")
+#: element families whose map from the entrance to a fraction of the length is the map of
+#: the same element made shorter (bends: with the angle scaled, no exit edge)
+_SLICEABLE = frozenset({"drift", "marker", "monitor", "collimator", "kicker", "quadrupole",
+                        "sextupole", "octupole", "sbend", "rbend", "solenoid"})
+
+
+def element_strengths(e) -> dict[str, float]:
+    """One element's MAD-X TWISS strength columns ``angle k0l k1l k2l k3l k1sl tilt``.
+
+    Thick magnets ``k_n l`` (SBEND/RBEND: ``k0l = k0 l``, 0 when ``k0`` is not set, as
+    MAD-X); thin MULTIPOLEs ``knl[n]``, ``ksl[1]`` (``angle``: its ANGLE attribute, not
+    ``knl[0]``); the rest 0 (``tilt`` where the element has one)."""
+    out = dict.fromkeys(STRENGTH_COLUMNS, 0.0)
+    kw = e.keyword
+    length = e.length
+
+    def f(name: str) -> float:
+        try:
+            return float(getattr(e, name, 0.0) or 0.0)
+        except (TypeError, ValueError):
+            return 0.0
+
+    out["tilt"] = f("tilt")
+    if kw in ("sbend", "rbend"):
+        out["angle"] = f("angle")
+        out["k0l"] = f("k0") * length
+        out["k1l"] = f("k1") * length
+        out["k2l"] = f("k2") * length
+        out["k3l"] = f("k3") * length
+        out["k1sl"] = f("k1s") * length
+    elif kw == "quadrupole":
+        out["k1l"], out["k1sl"] = f("k1") * length, f("k1s") * length
+    elif kw == "sextupole":
+        out["k2l"] = f("k2") * length
+    elif kw == "octupole":
+        out["k3l"] = f("k3") * length
+    elif kw == "multipole":
+        knl = [float(v) for v in (e.knl or [])] + [0.0] * 4
+        ksl = [float(v) for v in (e.ksl or [])] + [0.0] * 4
+        try:
+            out["angle"] = float(e.extra.get("angle", 0.0) or 0.0)
+        except (TypeError, ValueError):
+            out["angle"] = 0.0
+        out["k0l"], out["k1l"], out["k2l"], out["k3l"] = knl[:4]
+        out["k1sl"] = ksl[1]
+    return out
+
+
+def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
+    """Add MAD-X's strength columns (:data:`STRENGTH_COLUMNS`) to a twiss table."""
+    rows = [element_strengths(e) for e in lattice.elements]
+    for c in STRENGTH_COLUMNS:
+        table[c] = [r[c] for r in rows]
+    return table
+
+
+def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0) -> pd.DataFrame:
+    """Add ``re11 ... re66`` as MAD-X's ``TWISS, RMATRIX``, in MAD-X's
+    ``(x, px, y, py, t, pt)``, linearised about the table's ``x px y py`` orbit: for a
+    ring the one-turn map at each element's exit ``C_i M C_i^-1`` (``C_i`` the map from
+    the start), for a line the map from the start ``C_i``."""
+    from ..elements import to_madx_map
+
+    orbit = np.zeros((len(lattice.elements), 6))
+    entrance = np.zeros((len(table), 4))
+    entrance[1:] = table[["x", "px", "y", "py"]].to_numpy()[:-1]
+    if len(table):
+        entrance[0] = table[["x", "px", "y", "py"]].to_numpy()[-1]
+    orbit[:, :4] = entrance
+    orbit[:, 5] = deltap
+    cum = cumulative_maps(element_maps(lattice, orbits=orbit))
+    if table.attrs.get("ring", True):
+        cum = cum @ cum[-1] @ np.linalg.inv(cum)
+    rm = to_madx_map(cum, lattice.beam.beta)
+    for i in range(6):
+        for j in range(6):
+            table[f"re{i + 1}{j + 1}"] = rm[:, i, j]
+    return table
+
+
+def entrance_part(e, fraction: float):
+    """A copy of thick element ``e`` cut to ``fraction`` of its length, from the
+    entrance (bends: angle scaled, exit edge and fringe off; RF and crab cavities up to
+    their centre: the drift before the kick), or None when the family cannot be cut that
+    way (matrices ...: their optics are only known at the ends).
+    """
+    import copy
+
+    if e.keyword in ("rfcavity", "crabcavity") and e.length and fraction <= 0.5:
+        # madcrab's thick cavity: drift, kick at the centre, drift
+        from ..elements import Drift
+
+        return Drift(e.name, l=e.length * fraction)
+    if e.keyword not in _SLICEABLE or not e.length:
+        return None
+    part = copy.copy(e)
+    part.extra = dict(e.extra)
+    if e.keyword in ("sbend", "rbend"):
+        from ..elements import SBend
+
+        part = SBend(e.name, **{k: getattr(e, k) for k in SBend.parameters})
+        part.extra = dict(e.extra)
+        e1, _ = e._edge_angles()
+        part.l = e.length * fraction
+        part.angle = float(e.angle) * fraction
+        part.e1, part.e2 = e1, 0.0
+        part.h2 = 0.0
+        part.extra["kill_exi_fringe"] = True
+    else:
+        part.l = float(e.l) * fraction
+    return part
+
+
+def optics_inside(table: pd.DataFrame, lattice: Lattice,
+                  fractions: np.ndarray | list[float] | None = None,
+                  step: float | None = None, max_points: int = 8,
+                  s_range: tuple[float, float] | None = None) -> pd.DataFrame:
+    """4-D optics at points inside the thick elements, from a :func:`twiss` table.
+
+    The Courant-Snyder functions at the element entrance (the previous row) are carried
+    by the map of the element cut at each point (:func:`entrance_part`, on the
+    reference orbit); for a coupled lattice the planes' own 2x2 blocks are used, so the
+    values are those of the uncoupled approximation between the element ends.
+
+    Parameters
+    ----------
+    table : DataFrame
+        A 4-D twiss table of ``lattice``.
+    lattice : Lattice
+    fractions : sequence of float, optional
+        Points as fractions of each element's length (``[0.5]``: the centres).
+    step : float, optional
+        Instead of ``fractions``: points every ``step`` metres inside each element, at
+        most ``max_points`` per element.
+    max_points : int
+    s_range : (float, float), optional
+        Only the elements that overlap this range of ``s`` [m].
+
+    Returns
+    -------
+    DataFrame
+        ``name keyword s l betx alfx mux bety alfy muy dx dpx dy dpy x px y py`` at each
+        point inside (rows in ``s`` order, element ends excluded unless a fraction is 1),
+        ``index`` the element's row in ``table``, ``fraction``.
+    """
+    from ..elements import linear_maps
+
+    beam = lattice.beam
+    beta_p = beam.beta
+    cols = ("betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
+            "x", "px", "y", "py")
+    s_vals = table["s"].to_numpy()
+    # the cut elements first, so that their maps are built in one vectorised call
+    points: list[tuple[int, float]] = []
+    parts = []
+    for i, e in enumerate(lattice.elements):
+        if s_range is not None and not (s_vals[i] >= s_range[0]
+                                        and s_vals[i] - e.length <= s_range[1]):
+            continue
+        fr = fractions
+        if step is not None:
+            n = min(int(e.length // step), max_points)
+            fr = (np.arange(1, n + 1) / (n + 1)) if n else []
+        for f in (fr if fr is not None else []):
+            part = entrance_part(e, float(f))
+            if part is not None:
+                points.append((i, float(f)))
+                parts.append(part)
+    rows: list[dict] = []
+    if not parts:
+        return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
+                                           "fraction"])
+    maps = linear_maps(parts, beam, 0.0)
+    values = table[list(cols)].to_numpy(dtype=float)
+    is_ring = bool(table.attrs.get("ring", True))
+    start = values[-1].copy() if is_ring else values[0].copy()
+    start[2] = start[5] = 0.0  # phase at the start
+    for (i, f), m in zip(points, maps, strict=True):
+        e = lattice.elements[i]
+        prev = dict(zip(cols, start if i == 0 else values[i - 1], strict=True))
+        row = {"name": e.name, "keyword": getattr(e, "madx_keyword", e.keyword),
+               "s": s_vals[i] - e.length * (1.0 - f), "l": e.length,
+               "index": i, "fraction": f}
+        for p, (b, a, mu) in ((0, ("betx", "alfx", "mux")), (2, ("bety", "alfy", "muy"))):
+            b0, a0 = prev[b], prev[a]
+            m11, m12, m21, m22 = m[p, p], m[p, p + 1], m[p + 1, p], m[p + 1, p + 1]
+            row[b] = ((m11 * b0 - m12 * a0) ** 2 + m12 * m12) / b0
+            row[a] = -((m11 * b0 - m12 * a0) * (m21 * b0 - m22 * a0) + m12 * m22) / b0
+            row[mu] = prev[mu] + math.atan2(m12, m11 * b0 - m12 * a0) / (2 * math.pi)
+        d = m @ np.array([prev["dx"] * beta_p, prev["dpx"] * beta_p, prev["dy"] * beta_p,
+                          prev["dpy"] * beta_p, 0.0, 1.0])
+        row.update(dx=d[0] / beta_p, dpx=d[1] / beta_p, dy=d[2] / beta_p, dpy=d[3] / beta_p)
+        o = m[:4, :4] @ np.array([prev["x"], prev["px"], prev["y"], prev["py"]])
+        row.update(x=o[0], px=o[1], y=o[2], py=o[3])
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
+                                       "fraction"])
+
+
+def centre_table(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
+    """MAD-X's ``TWISS, CENTRE``: the optics at each element's centre instead of its
+    exit (``s`` there too); thin elements and families that cannot be cut
+    (:func:`entrance_part`) keep their exit values."""
+    mid = optics_inside(table, lattice, fractions=[0.5])
+    out = table.copy()
+    out.attrs = dict(table.attrs)
+    idx = mid["index"].to_numpy()
+    for c in ("s", "betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
+              "x", "px", "y", "py"):
+        col = out[c].to_numpy(dtype=float).copy()
+        col[idx] = mid[c].to_numpy()
+        out[c] = col
+    thick = out["l"].to_numpy() > 0
+    s_mid = table["s"].to_numpy() - 0.5 * table["l"].to_numpy()
+    out.loc[thick, "s"] = s_mid[thick]
+    out.attrs["centre"] = True
+    return out
