@@ -90,11 +90,7 @@ TARGETS: dict[str, dict] = {
         "files": ["madcrab/symplectic.py"],
         "tests": ["tests/test_symplectic.py", "tests/test_dispersion_math.py"],
     },
-    "criteria": {
-        "files": ["madcrab/criteria.py"],
-        "tests": ["tests/test_criteria.py", "tests/test_mutants_criteria.py"],
-    },
-    "ir": {  # present once madcrab/ir/ exists
+    "ir": {  # the IR check and criteria (check.py, criteria.py, formulas.py, ...)
         "files": ["madcrab/ir/*.py"],
         "tests": ["tests/test_check.py", "tests/test_criteria.py"],
     },

@@ -106,8 +106,7 @@ class WeakStrongSetup:
 
 def build(case: dict, seed: int | None = None) -> WeakStrongSetup:
     """Load the lattice with the case's variables and build the elements."""
-    import madcrab
-
+    from ..madx.interpreter import load
     from ..optics.maps import one_turn_map
     from .interaction import BeamBeam, revolution_frequency
     from .radiation import RadiationDamping, normal_mode_matrix
@@ -117,7 +116,7 @@ def build(case: dict, seed: int | None = None) -> WeakStrongSetup:
     if "file" not in lat_cfg:
         raise MadcrabError("[lattice] needs file = '...' (a MAD-X file)")
     lat_file = Path(case.get("_dir", ".")) / lat_cfg["file"]
-    lattice = madcrab.load(str(lat_file), sequence=lat_cfg.get("sequence"))
+    lattice = load(str(lat_file), sequence=lat_cfg.get("sequence"))
     for name, value in lat_cfg.get("vars", {}).items():
         lattice.vars[name] = float(value)
     ip = str(lat_cfg.get("ip", "ip")).lower()

@@ -72,7 +72,7 @@ def run_check(files, sequence, variables, params, seed) -> dict:
     """``check_ir`` on the point's lattice: the verdict, and per criterion its value,
     limit, margin and verdict (columns ``<criterion>__value`` ...)."""
     lat = point_lattice(files, sequence, variables)
-    from ..check import check_ir  # the IR layer (docs/architecture.md: not the face)
+    from ..ir import check_ir  # the IR layer (docs/architecture.md: not the face)
 
     report = check_ir(lat, **params)
     d = report.to_dict()
