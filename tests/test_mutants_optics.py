@@ -143,16 +143,19 @@ def test_normal_mode_optics_of_an_uncoupled_ring_are_its_twiss_functions():
 
 @pytest.mark.parametrize(("block", "worst"), [
     (np.diag([1.5, 1 / 1.5]), 1.5),          # symplectic, hyperbolic: the mode that grows
-    (0.5 * np.eye(2), 0.5),                   # damped (not symplectic): the one furthest in
+    (0.5 * np.eye(2), 0.5),                   # damped (not symplectic)
 ])
-def test_unstable_mode_reported_is_the_one_furthest_from_the_unit_circle(block, worst):
-    """The error names the eigenvalue furthest from ``|lambda| = 1``, with its value."""
+def test_unstable_mode_reported_is_the_unstable_one(block, worst):
+    """The error names the unstable plane (x here: y and z are stable rotations) and gives
+    the eigenvalues off the unit circle, not those of a stable mode."""
     from madcrab.errors import UnstableLatticeError
     m = sl.block_diag(block, rotation(1.0, 2.0), rotation(0.1, 30.0))
     with pytest.raises(UnstableLatticeError, match="unstable") as info:
         eigenmodes(m)
-    assert abs(info.value.value) == pytest.approx(worst, rel=1e-12)
-    assert f"{worst:.6g}" in str(info.value)
+    moduli = np.abs(np.atleast_1d(info.value.value))
+    assert worst == pytest.approx(moduli.max() if worst > 1 else moduli.min(), rel=1e-12)
+    assert np.all(np.abs(moduli - 1) > 0.1)
+    assert "horizontal" in str(info.value) and f"{worst:.6g}" in str(info.value)
 
 
 def test_line_chromaticity_is_the_derivative_of_the_line_phase_advance():
