@@ -48,7 +48,9 @@ from lark.parsers.lalr_analysis import Shift
 _SHIFT = 0
 _SETEND = 1
 # A keyword terminal of the grammar: the word not followed by a NAME character.
-_KEYWORD_PATTERN = re.compile(r"^([a-z]+)\(\?!\[a-z0-9_\.\$%\]\)$", re.IGNORECASE)
+# Optionally with a look-ahead of what must follow (the declaration qualifiers).
+_KEYWORD_PATTERN = re.compile(r"^([a-z]+)\(\?!\[a-z0-9_\.\$%\]\)(?:\(\?=(.*)\))?$",
+                              re.IGNORECASE | re.DOTALL)
 # Shapes seen this often get their replay compiled to a Python function.
 _COMPILE_AFTER = 4
 
@@ -126,10 +128,14 @@ class FastFrontEnd:
         self.ignore = set(lexer.ignore_types)
         self.terminal_names = [t.name for t in lark_parser.terminals]
         self.keywords = {}  # word -> terminal name
+        self.follows = {}  # keyword terminal -> what must follow it, else it is a NAME
         for term in scanner.terminals:
             m = _KEYWORD_PATTERN.match(term.pattern.value)
             if m and term.priority > 1:
                 self.keywords[m.group(1).lower()] = term.name
+                if m.group(2):
+                    self.follows[term.name] = re.compile(m.group(2),
+                                                         lark_parser.options.g_regex_flags)
         self.regex = self._scanner_regex(scanner, lark_parser.options.g_regex_flags)
         lalr = frontend.parser.parser
         table = lalr.parse_table
@@ -214,6 +220,7 @@ class FastFrontEnd:
         """All statements of ``text`` (a list), as ``Lark.parse`` would return them."""
         out = []
         keywords = self.keyword_cases
+        follows = self.follows
         strings = self.strings
         ignore = self.ignore
         depth = 0
@@ -249,8 +256,15 @@ class FastFrontEnd:
                 continue
             if kind == "NAME":
                 kind = keywords.get(value, kind)
+                if kind in follows and not follows[kind].match(text, m.end()):
+                    kind = "NAME"
             elif kind == "_ERROR":
                 self._lex_error(text, start, line, start - line_start + 1, toks)
+            elif kind == "DEFER" and "\n" in value:  # `:` and `=` on two lines
+                append((kind, value, start, line, start - line_start + 1))
+                line += value.count("\n")
+                line_start = start + value.rindex("\n") + 1
+                continue
             append((kind, value, start, line, start - line_start + 1))
         if toks:
             flush(toks, out)

@@ -45,34 +45,10 @@ from ..errors import (
 )
 from ..lattice import Lattice
 from . import ast as A
+from .commands import MADX_CLASSES, SKIPPED_COMMANDS
 from .evaluator import Deferred, Evaluator, free_names
 from .parse_cache import resolve as resolve_cache
 from .sequence import ELEMENT_TOLERANCE, Expander, Placement, SeqDef, gaps
-
-#: MAD-X element classes (base types).
-MADX_CLASSES = frozenset("""
-drift quadrupole sbend rbend dipedge sextupole octupole multipole hkicker vkicker kicker
-tkicker solenoid rfcavity crabcavity elseparator marker monitor hmonitor vmonitor
-instrument placeholder collimator ecollimator rcollimator beambeam matrix srotation
-yrotation xrotation translation changeref rfmultipole twcavity nllens wire hacdipole
-vacdipole blmonitor
-""".split())
-
-#: Commands that compute or write something: recognised and skipped with a warning.
-SKIPPED_COMMANDS = frozenset("""
-twiss match endmatch vary constraint weight lmdif simplex jacobian migrad global gweight
-ptc_create_universe ptc_create_layout ptc_twiss ptc_normal ptc_end ptc_track ptc_align
-ptc_setswitch ptc_select ptc_knob ptc_printframes ptc_script ptc_observe ptc_start
-ptc_track_end ptc_trackline ptc_dumpmaptable ptc_eplacement ptc_moments ptc_printparametric
-ptc_setcavities ptc_setdebuglevel ptc_setaccel_method ptc_setexactmis ptc_setfringe
-ptc_varyknob ptc_madx_interface ptc_read_errors ptc_refresh_k ptc_select_moment
-survey select deselect plot setplot resplot value print printf show makethin savebeta
-save assign esave emit track run endtrack observe start dynap aperture sodd touschek ibs
-coguess correct usemonitor usekick csave sxfread sxfwrite write readtable readmytable
-create fill setvars setvars_lin setvars_const setvars_knob fill_knob sixtrack set
-title help echo eoption efcomp ealign seterr delete dumpsequ shrink tabstring
-copyfile removefile renamefile seqedit_select lmdif_old dumpseq sequence_select
-""".split())
 
 #: Element attributes whose values are names or strings, not numbers.
 STRING_ATTRS = frozenset({"apertype", "type", "comments", "mad8_type", "model",
@@ -224,8 +200,9 @@ class Interpreter:
     def do_assign(self, st: A.Assign) -> None:
         ev = self.ev
         name = st.name
-        if name in ev.const and "const" not in st.qualifiers:
-            self.warn(f"constant {name!r} cannot be redefined", st.pos, MadxNameError)
+        if name in ev.const:  # MAD-X (enter_variable, mad_var.c): the first one stays
+            self.warn(f"ignored: attempt to redefine constant: {name}", st.pos,
+                      MadxNameError)
             return
         if st.deferred:
             ev.set_deferred(name, st.value, st.pos)
@@ -339,11 +316,13 @@ class Interpreter:
             self.define_element(st, seq, unknown=True)
             return
         if seq is not None:
-            if name in self.elements:
-                self.place(seq, self.elements[name], st)
-                return
+            # MAD-X looks in the sequence list first (``process``, mad_eval.c): a sequence
+            # takes precedence over an element of the same name
             if name in self.sequences:
                 self.place(seq, self.sequences[name], st, is_sequence=True)
+                return
+            if name in self.elements:
+                self.place(seq, self.elements[name], st)
                 return
             if name in MADX_CLASSES:
                 # MAD-X: a bare class in a sequence places an element named after it.

@@ -110,6 +110,7 @@ from .ast import (
     Var,
     While,
 )
+from .commands import is_skipped_command
 
 __all__ = ["parse", "parse_file", "grammar_path"]
 
@@ -411,6 +412,24 @@ class _ToAst(Transformer):
             return Arg(v.operand.name, False, False, None, v.operand.pos)
         return Arg(None, v, False, None, None)
 
+    # the first argument written without its comma (see the grammar): Arg.text holds the
+    # offset where the argument starts, as for arg_named (filled in by _fill_args)
+    def arg0_flag(self, c):
+        t = c[0]
+        return Arg(t[1].lower(), True, False, t[2], _pos(t))
+
+    def arg0_off(self, c):
+        t = c[0]
+        return Arg(t[1].lower(), False, False, t[2] - 1, _pos(t))
+
+    def arg0_string(self, c):
+        t = c[0]
+        return Arg(None, t[1][1:-1], False, t[2], _pos(t))
+
+    def arg0_number(self, c):
+        t = c[0]
+        return Arg(None, _to_float(t[1]), False, t[2], _pos(t))
+
     def value_colon(self, c):
         return _NOT_EXPR
 
@@ -470,6 +489,8 @@ class _ToAst(Transformer):
             quals = c[0]
             i = 1
         label = c[i]
+        if type(c[i + 1]) is not _Names and c[i + 1][0] == "COMMA":  # `label, : name`
+            i += 1
         if type(c[i + 1]) is _Names:
             quals = quals + c[i + 1]
             i += 1
@@ -484,9 +505,9 @@ class _ToAst(Transformer):
     def line_def(self, c):
         t = c[0]
         if type(c[1]) is _Names:
-            params, items = c[1], c[3:]
+            params, items = c[1], c[4:]  # name params LINE (= or :=) items
         else:
-            params, items = (), c[2:]
+            params, items = (), c[3:]
         return LineDef(t[1].lower(), tuple(params), items, _pos(t))
 
     def li_name(self, c):
@@ -664,12 +685,126 @@ def parse(text: str, filename: str = "<string>") -> list:
     return _parse(text, filename, _default_engine())
 
 
-def _parse(text: str, filename: str, engine: str) -> list:
+def _parse(text: str, filename: str, engine: str, whole_file: bool = True) -> list:
     """:func:`parse` with a chosen engine: ``"fast"`` (shape replay) or ``"lark"``
-    (plain ``Lark.parse``); both give the same statements and errors."""
+    (plain ``Lark.parse``); both give the same statements and errors.
+
+    MAD-X's reading rules that are not a grammar's (the same for both engines):
+
+    - ``whole_file``: text after the last line that completes a statement (ends with
+      ``;`` or ``}``) is dropped, as ``get_stmt`` (mad_cmd.c) drops an incomplete buffer
+      at the end of a file (``return`` without ``;`` on the last line is not read);
+    - a skipped command (:data:`~madcrab.madx.commands.SKIPPED_COMMANDS`, not a SEQEDIT
+      ``select``) whose arguments do not parse is read to its ``;`` and kept without
+      arguments: MAD-X reads what such commands take (``pattern=MB\\.``, ``title=IP1:
+      beta* = ...``, ``format=28.16g``), which madcrab never executes;
+    - physical lines are joined without a blank (``get_stmt``, ``supp_lt`` in
+      mad_str.c): where a name or number at the end of a line and one at the start of
+      the next would not parse as two tokens, they are one (``x = a`` / ``b;`` is
+      ``x = ab;``).
+    """
     if not isinstance(text, str):
         raise MadxSyntaxError(f"MAD-X text must be a str, not {type(text).__name__}",
                               filename)
+    if whole_file:
+        text = _complete_statements(text)
+    for _ in range(_MAX_RETRIES):
+        try:
+            return _parse_once(text, filename, engine)
+        except _Retry as retry:
+            text = retry.text
+    return _parse_once(text, filename, engine)
+
+
+class _Retry(Exception):
+    """A syntax error that MAD-X's reading rules resolve: parse ``text`` instead."""
+
+    def __init__(self, text: str):
+        super().__init__()
+        self.text = text
+
+
+_MAX_RETRIES = 1000
+_COMMENT_OR_STRING = r'"[^"\n]*"|\'[^\'\n]*\'|/\*[\s\S]*?\*/|//[^\n]*|![^\n]*'
+_LINE_COMMENT = re.compile(r'("[^"\n]*"|\'[^\'\n]*\')|!.*|//.*|/\*.*?\*/')
+_SEPARATOR = re.compile(_COMMENT_OR_STRING + r"|([;{}])")
+_GAP = re.compile(r"(?:\s+|!.*|//.*|/\*[\s\S]*?\*/)*")
+_HEAD = re.compile(r"(?:[a-z_$#.][a-z0-9_.$%]*\s*,?\s*:(?!\s*=)\s*)?([a-z_][a-z0-9_.$%]*)",
+                   re.IGNORECASE)
+_WORD_END = re.compile(r"[a-z0-9_.$%]$", re.IGNORECASE)
+
+
+def _complete_statements(text: str) -> str:
+    """``text`` without what follows its last complete statement line (see :func:`_parse`)."""
+    end = len(text)
+    while end > 0:
+        start = text.rfind("\n", 0, end) + 1
+        content = text[start:end]
+        if "!" in content or "/" in content:
+            content = _LINE_COMMENT.sub(lambda m: m.group(1) or "", content)
+        content = content.rstrip()
+        if content:
+            if content[-1] in ";}":
+                break
+        end = start - 1
+    end = max(end, 0)
+    if end >= len(text) or not text[end:].strip():
+        return text
+    kept = text[:end]
+    if "*/" in text[end:] and _unclosed_comment(kept) is not None:
+        return text  # the cut would fall inside a /* */ comment: keep all
+    return kept + _NOT_NEWLINE.sub(" ", text[end:])
+
+
+def _statement_start(text: str, where: int) -> int:
+    """Offset after the last ``;``, ``{`` or ``}`` before ``where`` (strings, comments
+    skipped)."""
+    start = 0
+    for m in _SEPARATOR.finditer(text, 0, where):
+        if m.group(1):
+            start = m.end()
+    return start
+
+
+def _statement_end(text: str, start: int):
+    for m in _SEPARATOR.finditer(text, start):
+        if m.group(1) == ";":
+            return m.start()
+        if m.group(1):
+            return None
+    return None
+
+
+def _recover(text: str, where: int):
+    """The text MAD-X's reading rules make of ``text`` with a syntax error at offset
+    ``where``, or None (the error stands)."""
+    start = _statement_start(text, where)
+    head_at = _GAP.match(text, start).end()
+    head = _HEAD.match(text, head_at)
+    if head is not None and head.end(1) <= where:
+        name = head.group(1).lower()
+        stop = _statement_end(text, head.end(1))
+        if is_skipped_command(name) and stop is not None and \
+                not (name == "select" and "seqedit" in text[head.end(1):stop].lower()):
+            return (text[:head.end(1)] + _NOT_NEWLINE.sub(" ", text[head.end(1):stop])
+                    + text[stop:])
+    # a line break between two names/numbers: MAD-X joins the lines
+    gap = where
+    while gap > start and text[gap - 1] in " \t\r\n":
+        gap -= 1
+    if gap < where and "\n" in text[gap:where] and gap > start:
+        line_start = text.rfind("\n", 0, gap) + 1
+        before = _LINE_COMMENT.sub(lambda m: m.group(1) or "", text[line_start:gap]).rstrip()
+        if before and len(before) == gap - line_start and _WORD_END.search(before) and \
+                re.match(r"[a-z0-9_.$%]", text[where:where + 1], re.IGNORECASE):
+            # move the newline(s) after the next token so that lines stay right
+            m = re.compile(r"[a-z0-9_.$%]+", re.IGNORECASE).match(text, where)
+            tok = m.group()
+            return text[:gap] + tok + text[gap:where] + " " * len(tok) + text[m.end():]
+    return None
+
+
+def _parse_once(text: str, filename: str, engine: str) -> list:
     # The statements are acyclic (reference counting frees them), but creating ~10^6
     # objects makes the cyclic collector run often over the growing tree: 0.3 of 1.1 s
     # on the LHC sequence. It is paused while parsing and restored after.
@@ -694,6 +829,10 @@ def _parse(text: str, filename: str, engine: str) -> list:
     except MadxSyntaxError:
         raise
     except UnexpectedInput as err:
+        where = _error_offset(err, text)
+        fixed = _recover(text, where) if where is not None else None
+        if fixed is not None and fixed != text:
+            raise _Retry(fixed) from None
         raise _syntax_error(err, text, filename) from None
     except RecursionError:
         raise MadxSyntaxError("expression nested too deeply", filename) from None
@@ -706,6 +845,16 @@ def _parse(text: str, filename: str, engine: str) -> list:
     finally:
         if gc_was_enabled:
             gc.enable()
+
+
+def _error_offset(err, text: str):
+    tok = getattr(err, "token", None)
+    if tok is not None and getattr(tok, "type", None) != "$END":
+        return tok.start_pos
+    pos = getattr(err, "pos_in_stream", None)
+    if isinstance(pos, int) and 0 <= pos < len(text):
+        return pos
+    return None
 
 
 def parse_file(path) -> list:
