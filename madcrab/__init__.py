@@ -31,8 +31,8 @@ from .lattice import Lattice
 # Public functions live in their layers; import them on first use so that
 # ``import madcrab`` stays fast.
 _LAZY = {
-    "load": "madcrab.madx.interpreter",
-    "loads": "madcrab.madx.interpreter",
+    "load": "madcrab.madx.api",
+    "loads": "madcrab.madx.api",
     "twiss": "madcrab.optics.twiss",
     "write_tfs": "madcrab.optics.tfs",
     "one_turn_map": "madcrab.optics.maps",

@@ -121,10 +121,13 @@ class Generator:
 
     def cond(self, names: list) -> list:
         rng = self.rng
+        if rng.random() < 0.1:  # not a comparison: MAD-X's logic_expr calls it invalid
+            return self.expr(names, 1)
         c = self.expr(names, 1) + [rng.choice(_CMP)] + self.expr(names, 1)
-        if rng.random() < 0.3:
-            c = c + [rng.choice(["&&", "||"])] + self.expr(names, 2) + \
-                [rng.choice(_CMP)] + self.expr(names, 2)
+        for _ in range(rng.choice([0, 0, 1, 1, 2])):  # `simple1 op rest`
+            c = c + [rng.choice(["&&", "||"])] + self.expr(names, 2)
+            if rng.random() < 0.9:
+                c = c + [rng.choice(_CMP)] + self.expr(names, 2)
         return c
 
     # ---------------------------------------------------------------- program

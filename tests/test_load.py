@@ -449,10 +449,10 @@ def _no_file_parsing(monkeypatch):
 
     real = parser.parse
 
-    def parse(text, filename="<string>"):
+    def parse(text, filename="<string>", whole_file=False):
         if filename != "<string>":
             raise AssertionError(f"{filename} was parsed, not read from the cache")
-        return real(text, filename)
+        return real(text, filename, whole_file)
 
     monkeypatch.setattr(parser, "parse", parse)
 

@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..madx.interpreter import load
+    from .. import load
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -260,7 +260,7 @@ class FastFrontEnd:
                     kind = "NAME"
             elif kind == "_ERROR":
                 self._lex_error(text, start, line, start - line_start + 1, toks)
-            elif kind == "DEFER" and "\n" in value:  # `:` and `=` on two lines
+            elif "\n" in value:  # `:` and `=`, or a number, over two lines
                 append((kind, value, start, line, start - line_start + 1))
                 line += value.count("\n")
                 line_start = start + value.rindex("\n") + 1

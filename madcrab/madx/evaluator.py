@@ -20,6 +20,8 @@ import math
 import random
 from collections.abc import Callable, Iterator
 
+import numpy as np
+
 from ..errors import MadxCycleError, MadxError, MadxNameError
 from .ast import Array, Attr, BinOp, Call, Neg, Var
 
@@ -75,12 +77,19 @@ def _log10(x: float) -> float:
 
 
 def _safe(f: Callable) -> Callable:
-    """Wrap a math function so a domain error gives nan, as C's libm does in MAD-X."""
+    """Wrap a math function so a domain error gives nan and an overflow +-inf, as C's
+    libm does in MAD-X (``exp(1000)`` is inf)."""
     def g(*args):
         try:
             return f(*args)
-        except (ValueError, OverflowError):
+        except ValueError:
             return math.nan
+        except OverflowError:
+            twin = getattr(np, f.__name__, None)
+            if twin is None:
+                return math.nan
+            with np.errstate(all="ignore"):
+                return float(twin(*args))
     return g
 
 
@@ -173,6 +182,8 @@ class Evaluator:
         self.attr_lookup = attr_lookup
         self.warned_undefined: set[str] = set()
         self._stack: list[str] = []
+        #: what is being computed (``"qf->k1"``, a variable), named in warnings
+        self.reader: str | None = None
         self._random = random.Random(123456789)
         self._warned_random = False
         self.position_context = False
@@ -244,6 +255,12 @@ class Evaluator:
         self.cache[name] = v
         return v
 
+    def reader_text(self) -> str:
+        """``"; read by NAME"``: the variable (deferred, or being assigned) or element
+        attribute whose value is being computed, for warnings; else ``""``."""
+        who = self._stack[-1] if self._stack else self.reader
+        return f"; read by {who}" if who else ""
+
     def _undefined(self, name: str, pos: tuple | None) -> float:
         if self.position_context:
             file, line, col = _where(pos)
@@ -251,8 +268,8 @@ class Evaluator:
                                 file, line, col)
         if name not in self.warned_undefined:
             self.warned_undefined.add(name)
-            self.warn(f"undefined variable {name!r} taken as 0 (as MAD-X does)", pos,
-                      MadxNameError)
+            self.warn(f"undefined variable {name!r} taken as 0 (as MAD-X does)"
+                      + self.reader_text(), pos, MadxNameError)
         return 0.0
 
     # ------------------------------------------------------------------ evaluation
@@ -372,8 +389,8 @@ class Evaluator:
                     g = self._random.gauss(0.0, 1.0)
             return g
         if name == "table":
-            self.warn("table() reads a table that madcrab does not compute; taken as 0",
-                      x.pos, MadxNameError)
+            self.warn("table() reads a table that madcrab does not compute; taken as 0"
+                      + self.reader_text(), x.pos, MadxNameError)
             return 0.0
         if name == "exist":
             return 1.0 if x.args and isinstance(x.args[0], Var) and \

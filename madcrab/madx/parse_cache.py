@@ -110,7 +110,7 @@ class ParseCache:
             self.hits += 1
             return statements
         self.misses += 1
-        statements = parse(text, filename)
+        statements = parse(text, filename, whole_file=True)
         self._write(key, statements)
         return statements
 

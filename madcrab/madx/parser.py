@@ -221,8 +221,9 @@ def _clean_text(s: str) -> str:
 def _to_float(s: str) -> float:
     try:
         return float(s)
-    except ValueError:  # Fortran exponent 1.d-3; a bare exponent letter 1.5e is ignored
-        s = s.lower().replace("d", "e")
+    except ValueError:  # Fortran exponent 1.d-3; a bare exponent letter 1.5e is ignored;
+        # an exponent over two lines (1.5e / -3)
+        s = "".join(s.split()).lower().replace("d", "e")
         return float(s[:-1] if s.endswith("e") else s)
 
 
@@ -662,7 +663,7 @@ def _default_engine() -> str:
     return "lark" if os.environ.get("MADCRAB_PURE_LARK") else "fast"
 
 
-def parse(text: str, filename: str = "<string>") -> list:
+def parse(text: str, filename: str = "<string>", whole_file: bool = False) -> list:
     """Parse MAD-X text into a flat list of statements (:mod:`madcrab.madx.ast`).
 
     Parameters
@@ -671,6 +672,9 @@ def parse(text: str, filename: str = "<string>") -> list:
         MAD-X source.
     filename : str
         Name used in positions and error messages.
+    whole_file : bool
+        The text is a whole file, read as MAD-X reads a file: an incomplete last
+        statement (no ``;`` on or after its last line) is dropped, not an error.
 
     Returns
     -------
@@ -682,10 +686,10 @@ def parse(text: str, filename: str = "<string>") -> list:
         On any syntax error, with file, line, column, the source line and what was
         expected there.
     """
-    return _parse(text, filename, _default_engine())
+    return _parse(text, filename, _default_engine(), whole_file)
 
 
-def _parse(text: str, filename: str, engine: str, whole_file: bool = True) -> list:
+def _parse(text: str, filename: str, engine: str, whole_file: bool = False) -> list:
     """:func:`parse` with a chosen engine: ``"fast"`` (shape replay) or ``"lark"``
     (plain ``Lark.parse``); both give the same statements and errors.
 
@@ -706,22 +710,35 @@ def _parse(text: str, filename: str, engine: str, whole_file: bool = True) -> li
     if not isinstance(text, str):
         raise MadxSyntaxError(f"MAD-X text must be a str, not {type(text).__name__}",
                               filename)
+    if "\x00" in text:
+        at = text.index("\x00")
+        raise MadxSyntaxError("not a text file (it holds binary data: NUL bytes)", filename,
+                              *_line_col(text, at))
     if whole_file:
         text = _complete_statements(text)
+    joined_error = None  # the error before lines were joined, reported if joining fails
     for _ in range(_MAX_RETRIES):
         try:
             return _parse_once(text, filename, engine)
         except _Retry as retry:
+            if retry.joined and joined_error is None:
+                joined_error = retry.error
             text = retry.text
+        except MadxSyntaxError:
+            if joined_error is not None:
+                raise joined_error from None
+            raise
     return _parse_once(text, filename, engine)
 
 
 class _Retry(Exception):
     """A syntax error that MAD-X's reading rules resolve: parse ``text`` instead."""
 
-    def __init__(self, text: str):
+    def __init__(self, text: str, joined: bool, error: MadxSyntaxError):
         super().__init__()
         self.text = text
+        self.joined = joined
+        self.error = error
 
 
 _MAX_RETRIES = 1000
@@ -777,7 +794,7 @@ def _statement_end(text: str, start: int):
 
 def _recover(text: str, where: int):
     """The text MAD-X's reading rules make of ``text`` with a syntax error at offset
-    ``where``, or None (the error stands)."""
+    ``where`` (or None: the error stands), and whether it joined two lines."""
     start = _statement_start(text, where)
     head_at = _GAP.match(text, start).end()
     head = _HEAD.match(text, head_at)
@@ -787,7 +804,7 @@ def _recover(text: str, where: int):
         if is_skipped_command(name) and stop is not None and \
                 not (name == "select" and "seqedit" in text[head.end(1):stop].lower()):
             return (text[:head.end(1)] + _NOT_NEWLINE.sub(" ", text[head.end(1):stop])
-                    + text[stop:])
+                    + text[stop:]), False
     # a line break between two names/numbers: MAD-X joins the lines
     gap = where
     while gap > start and text[gap - 1] in " \t\r\n":
@@ -800,8 +817,8 @@ def _recover(text: str, where: int):
             # move the newline(s) after the next token so that lines stay right
             m = re.compile(r"[a-z0-9_.$%]+", re.IGNORECASE).match(text, where)
             tok = m.group()
-            return text[:gap] + tok + text[gap:where] + " " * len(tok) + text[m.end():]
-    return None
+            return text[:gap] + tok + text[gap:where] + " " * len(tok) + text[m.end():], True
+    return None, False
 
 
 def _parse_once(text: str, filename: str, engine: str) -> list:
@@ -830,9 +847,9 @@ def _parse_once(text: str, filename: str, engine: str) -> list:
         raise
     except UnexpectedInput as err:
         where = _error_offset(err, text)
-        fixed = _recover(text, where) if where is not None else None
+        fixed, joined = _recover(text, where) if where is not None else (None, False)
         if fixed is not None and fixed != text:
-            raise _Retry(fixed) from None
+            raise _Retry(fixed, joined, _syntax_error(err, text, filename)) from None
         raise _syntax_error(err, text, filename) from None
     except RecursionError:
         raise MadxSyntaxError("expression nested too deeply", filename) from None
@@ -872,7 +889,7 @@ def parse_file(path) -> list:
             text = f.read()
     except OSError as err:
         raise MadxFileError(f"cannot read file: {err.strerror or err}", str(path)) from None
-    return parse(text, str(path))
+    return parse(text, str(path), whole_file=True)
 
 
 # ------------------------------------------------------------------------------ errors
@@ -974,7 +991,7 @@ def _syntax_error(err: UnexpectedInput, text: str, filename: str) -> MadxSyntaxE
         tok = err.token
         expected = _accepts(err)
         msg = f"found {_found(tok)} where {_readable_expected(expected)} was expected"
-        hint = _hint(tok, expected)
+        hint = _hint(tok, expected, text)
         at = tok.start_pos
         if tok.type == "NAME" and at > 0 and (text[at - 1].isdigit() or text[at - 1] == "."):
             hint = ("a number directly followed by letters; a text value such as "
@@ -1002,8 +1019,14 @@ def _syntax_error(err: UnexpectedInput, text: str, filename: str) -> MadxSyntaxE
     return MadxSyntaxError(msg, filename, line, col, source)
 
 
-def _hint(tok, expected: set) -> str:
+_NAMED_VALUE = re.compile(r"\s*:?\s*=")
+
+
+def _hint(tok, expected: set, text: str = "") -> str:
     kind = tok.type
+    if "COMMA" in expected and kind == "NAME" and \
+            _NAMED_VALUE.match(text, tok.start_pos + len(tok.value)):
+        return "missing ',' before this argument?"
     if "RPAR" in expected and kind in ("SEMICOLON", "COMMA", "RBRACE") and \
             "SEMICOLON" not in expected:
         return "unbalanced parentheses: a '(' is not closed"

@@ -1,0 +1,88 @@
+"""What the parts of the MAD-X interpreter share: element definitions, the signals of
+``return``/``exit``, argument helpers and limits."""
+
+from __future__ import annotations
+
+from ..elements import Element
+from . import ast as A
+
+#: Element attributes whose values are names or strings, not numbers.
+STRING_ATTRS = frozenset({"apertype", "type", "comments", "mad8_type", "model",
+                          "method", "from", "refpos", "particle", "sequence", "refer"})
+
+_BEAM_ENERGY_KEYS = ("energy", "pc", "gamma", "beta", "brho")
+_MAX_WHILE = 100_000
+_MAX_LINE = 5_000_000
+_MAX_DEPTH = 100
+
+
+class ElemDef:
+    """An element definition: MAD-X class (``base``), parent user class and attributes
+    (floats, lists, strings, or :class:`Deferred` expressions)."""
+
+    __slots__ = ("name", "base", "parent", "attrs", "pos", "obj")
+
+    def __init__(self, name: str, base: str, parent: str | None, attrs: dict, pos):
+        self.name = name
+        self.base = base
+        self.parent = parent
+        self.attrs = attrs
+        self.pos = pos
+        self.obj = None
+
+
+class _StopFile(Exception):
+    """``return``: stop reading the current file."""
+
+
+class _StopAll(Exception):
+    """``exit``/``stop``/``quit``: stop reading altogether."""
+
+
+def _where(pos) -> tuple:
+    if pos is None:
+        return None, None, None
+    return (tuple(pos) + (None, None, None))[:3]
+
+
+_GENERIC: dict[str, type] = {}
+
+
+def _generic_class(keyword: str) -> type:
+    """A plain :class:`Element` subclass for a keyword without its own class yet."""
+    cls = _GENERIC.get(keyword)
+    if cls is None:
+        cls = type(f"Generic_{keyword}", (Element,), {"keyword": keyword, "parameters": {}})
+        _GENERIC[keyword] = cls
+    return cls
+
+
+
+_SEQEDIT_COMMANDS = frozenset({"install", "remove", "move", "replace", "flatten", "cycle",
+                               "reflect", "extract", "endedit", "select"})
+
+
+def _name_arg(a: A.Arg) -> str | None:
+    """An argument meant as a name (``sequence=lhcb1``, ``refer=centre``)."""
+    v = a.value
+    if isinstance(v, A.Var):
+        return v.name
+    if isinstance(v, str):
+        return v.lower()
+    if a.text is not None:
+        return a.text.strip().strip("\"'").lower()
+    if isinstance(v, float):
+        return repr(v)
+    return None
+
+
+def _string_arg(a: A.Arg) -> str | None:
+    """An argument meant as a string (a file name): case kept."""
+    v = a.value
+    if isinstance(v, str):
+        return v
+    if a.text is not None:
+        return a.text.strip().strip("\"'")
+    if isinstance(v, A.Var):
+        return v.name
+    return None

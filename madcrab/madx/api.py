@@ -1,0 +1,90 @@
+"""The public reading API: :func:`load` (files) and :func:`loads` (text)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from ..errors import (
+    MadxError,
+    MadxFileError,
+)
+from ..lattice import Lattice
+from ._session import (
+    _StopAll,
+    _StopFile,
+)
+from .interpreter import Interpreter
+
+
+def _run_and_build(interp: Interpreter, runner, sequence: str | None) -> Lattice:
+    try:
+        runner()
+    except _StopAll:
+        pass
+    except _StopFile:
+        pass
+    except RecursionError:
+        raise MadxError("input nested too deeply (recursion limit)") from None
+    try:
+        return interp.lattice(sequence)
+    except RecursionError:
+        raise MadxError("an expression or sequence is nested too deeply to evaluate "
+                        "(recursion limit)") from None
+
+
+def load(path_or_paths: str | os.PathLike | Iterable, sequence: str | None = None,
+         strict: bool = False, cwd: str | os.PathLike | None = None,
+         cache: bool | str | os.PathLike | None = None) -> Lattice:
+    """Read MAD-X files and expand one sequence into a :class:`~madcrab.lattice.Lattice`.
+
+    Parameters
+    ----------
+    path_or_paths : path or list of paths
+        Files read in order, as if CALLed one after the other.
+    sequence : str, optional
+        Sequence (or line) to expand; default: the last USEd one, else the only one.
+    strict : bool
+        Turn every warning (unknown class or attribute, undefined variable, skipped
+        command, ...) into an error.
+    cwd : path, optional
+        Working directory against which ``CALL`` resolves relative names; default the
+        folder of the first file.
+    cache : bool or path, optional
+        Keep the parsed statements of each file in a cache keyed by the file's content
+        (:mod:`madcrab.madx.parse_cache`): ``True`` for ``$XDG_CACHE_HOME/madcrab`` (or
+        ``~/.cache/madcrab``), a path for that folder, ``False`` never. Default: only
+        when the environment variable ``MADCRAB_CACHE`` names a folder.
+
+    Raises
+    ------
+    MadxError
+        Or a subclass: syntax, names, cycles, files, sequence overlaps.
+    """
+    if isinstance(path_or_paths, (str, os.PathLike)):
+        paths = [path_or_paths]
+    else:
+        paths = list(path_or_paths)
+    if not paths:
+        raise MadxFileError("no file given")
+    if cwd is None:
+        cwd = Path(paths[0]).resolve().parent
+    interp = Interpreter(strict=strict, cwd=cwd, cache=cache)
+
+    def runner():
+        for p in paths:
+            # Top-level paths are the caller's (relative to the process directory).
+            interp.run_file(p, None, base=Path.cwd())
+
+    return _run_and_build(interp, runner, sequence)
+
+
+def loads(text: str, sequence: str | None = None, strict: bool = False,
+          cwd: str | os.PathLike | None = None, filename: str = "<string>",
+          cache: bool | str | os.PathLike | None = None) -> Lattice:
+    """Like :func:`load` for MAD-X text; ``CALL`` resolves against ``cwd`` (default the
+    current directory). ``cache`` applies to the CALLed files (``text`` itself is
+    always parsed)."""
+    interp = Interpreter(strict=strict, cwd=cwd, cache=cache)
+    return _run_and_build(interp, lambda: interp.run_text(text, filename), sequence)

@@ -1,0 +1,295 @@
+"""SEQEDIT (install, remove, move, replace, flatten, cycle, reflect; extract refused):
+the editing commands of :class:`~madcrab.madx.interpreter.Interpreter`, as a mixin."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..errors import (
+    MadxError,
+    MadxNameError,
+    MadxUnsupportedError,
+)
+from . import ast as A
+from ._session import (
+    ElemDef,
+    _name_arg,
+    _string_arg,
+)
+from .sequence import Placement, SeqDef
+
+
+class SeqEditCommands:
+    """SEQEDIT and its commands (``edit_*``), mixed into the interpreter."""
+
+    def cmd_seqedit(self, st: A.Command) -> None:
+        name = None
+        for a in st.args:
+            if a.name == "sequence":
+                name = _name_arg(a)
+        seq = self.sequences.get(name)
+        if seq is None:
+            raise self.error(MadxNameError, f"SEQEDIT of unknown sequence {name!r}", st.pos)
+        self.edit_seq = seq
+
+    def edit_endedit(self, st: A.Command) -> None:
+        self.edit_seq = None
+
+    def _absolute(self, seq: SeqDef) -> None:
+        """Turn every placement of ``seq`` into an absolute centre (SEQEDIT edits)."""
+        if seq.all_absolute:
+            return
+        centres, _ = self._expander().centres(seq)
+        for p, c in zip(seq.placements, centres.tolist(), strict=True):
+            p.at = c
+            p.frm = None
+            p.absolute = True
+        seq.all_absolute = True
+        seq.edited()
+
+    def _centre_of(self, seq: SeqDef, name: str, pos) -> float:
+        p = seq.first_placement(name)
+        if p is not None:
+            return p.at
+        raise self.error(MadxNameError, f"no element {name!r} in sequence {seq.name!r}",
+                         pos)
+
+    def _insert_sorted(self, seq: SeqDef, placement: Placement) -> None:
+        cs = [p.at for p in seq.placements]
+        i = int(np.searchsorted(np.asarray(cs, float), placement.at, side="right"))
+        seq.placements.insert(i, placement)
+        if seq.first is not None:
+            seq.first.setdefault(placement.name, placement)
+
+    def _edit_args(self, st: A.Command) -> dict:
+        out = {}
+        for a in st.args:
+            if a.name is None:
+                continue
+            if a.name in ("element", "class", "from", "by", "start") and \
+                    not isinstance(a.value, float):
+                out[a.name] = _name_arg(a)
+            else:
+                out[a.name] = a
+        return out
+
+    def _selected_names(self, seq: SeqDef, which: str) -> list[str]:
+        if which != "selected":
+            return [which]
+        names = []
+        for p in seq.placements:
+            if self._is_selected(p):
+                names.append(p.name)
+        return names
+
+    def _is_selected(self, p: Placement) -> bool:
+        for sel in self.selected:
+            cls = sel.get("class")
+            if cls is not None:
+                d = p.target
+                chain = {getattr(d, "base", None), getattr(d, "parent", None)}
+                if cls not in chain and not self._inherits(d, cls):
+                    continue
+            pat = sel.get("pattern")
+            if pat is not None and not pat.search(p.name):
+                continue
+            if "range_text" in sel and p.name not in self._range_names(sel):
+                continue
+            return True
+        return False
+
+    def _range_names(self, sel: dict) -> set:
+        """Names in ``range=a/b`` of a SELECT, in the sequence being edited."""
+        seq = self.edit_seq
+        key = (id(seq), len(seq.placements) if seq else 0)
+        if sel.get("range_key") != key:
+            text = sel["range_text"]
+            a_, _, b_ = text.partition("/")
+            names = [p.name for p in seq.placements] if seq is not None else []
+            try:
+                i, j = names.index(a_), names.index(b_ or a_)
+                sel["range"] = set(names[min(i, j):max(i, j) + 1])
+            except ValueError:
+                self.warn(f"select range {text!r}: element not in the sequence",
+                          sel.get("pos"), MadxNameError)
+                sel["range"] = set()
+            sel["range_key"] = key
+        return sel["range"]
+
+    def _inherits(self, d, cls: str) -> bool:
+        seen = 0
+        while d is not None and seen < 100:
+            if getattr(d, "parent", None) == cls or getattr(d, "base", None) == cls:
+                return True
+            d = self.elements.get(getattr(d, "parent", None) or "")
+            seen += 1
+        return False
+
+    def edit_select(self, st: A.Command) -> None:
+        args = {a.name: a for a in st.args if a.name}
+        flag = _name_arg(args["flag"]) if "flag" in args else None
+        if flag != "seqedit":
+            self.skip(st)
+            return
+        if "clear" in args:
+            self.selected = []
+            return
+        sel: dict = {}
+        if "class" in args:
+            sel["class"] = _name_arg(args["class"])
+        if "pattern" in args:
+            text = _string_arg(args["pattern"]) or ""
+            try:
+                sel["pattern"] = re.compile(text.lower())
+            except re.error as exc:
+                raise self.error(MadxError, f"select pattern {text!r} is not a regular "
+                                 f"expression: {exc}", st.pos) from None
+        if "range" in args:
+            sel["range_text"] = (_string_arg(args["range"]) or "").lower()
+            sel["pos"] = st.pos
+        self.selected.append(sel)
+
+    def edit_install(self, st: A.Command) -> None:
+        seq = self.edit_seq
+        args = self._edit_args(st)
+        name = args.get("element")
+        if name is None:
+            raise self.error(MadxError, "INSTALL without element=", st.pos)
+        cls = args.get("class")
+        if cls is not None:
+            if name not in self.elements or cls != self.elements[name].parent:
+                self.define_element(A.Command(name, cls, [], (), st.pos), None)
+        d = self.elements.get(name)
+        if d is None:
+            # MAD-X warns and installs nothing.
+            self.warn(f"INSTALL of undefined element {name!r} skipped (as MAD-X does)",
+                      st.pos, MadxNameError)
+            return
+        self._absolute(seq)
+        at_arg = args.get("at")
+        at = self.ev.eval_position(at_arg.value, st.pos) if at_arg is not None else 0.0
+        frm = args.get("from")
+        if frm is not None:
+            if frm == "selected":
+                for sel_name in self._selected_names(seq, "selected"):
+                    c = self._centre_of(seq, sel_name, st.pos) + at
+                    self._insert_sorted(seq, self._abs_placement(seq, d, c, st.pos))
+                return
+            at += self._centre_of(seq, frm, st.pos)
+        self._insert_sorted(seq, self._abs_placement(seq, d, at, st.pos))
+
+    def _abs_placement(self, seq: SeqDef, d: ElemDef, at: float, pos) -> Placement:
+        shift = {"entry": 0.5, "exit": -0.5}.get(seq.refer, 0.0)
+        centre = at + shift * self.length_of(d)
+        return Placement(d, centre, None, pos, False, True)
+
+    def edit_remove(self, st: A.Command) -> None:
+        seq = self.edit_seq
+        args = self._edit_args(st)
+        which = args.get("element")
+        if which is None:
+            raise self.error(MadxError, "REMOVE without element=", st.pos)
+        self._absolute(seq)
+        if which == "selected":
+            seq.placements = [p for p in seq.placements if not self._is_selected(p)]
+            seq.edited()
+        else:
+            # The name index answers "not there" without a pass over the placements
+            # (HL-LHC removes hundreds of names from 13,000 placements).
+            if seq.first_placement(which) is None:
+                self.warn(f"REMOVE: no element {which!r} in {seq.name!r}", st.pos,
+                          MadxNameError)
+                return
+            seq.placements = [p for p in seq.placements if p.target.name != which]
+            seq.first.pop(which, None)
+
+    def edit_move(self, st: A.Command) -> None:
+        seq = self.edit_seq
+        args = self._edit_args(st)
+        which = args.get("element")
+        self._absolute(seq)
+        names = self._selected_names(seq, which) if which else []
+        for name in names:
+            idx = [i for i, p in enumerate(seq.placements) if p.name == name]
+            if not idx:
+                self.warn(f"MOVE: no element {name!r} in {seq.name!r}", st.pos,
+                          MadxNameError)
+                continue
+            p = seq.placements.pop(idx[0])
+            seq.edited()
+            if "by" in args:
+                p.at += self.ev.eval_number(args["by"].value, st.pos)
+            elif "to" in args:
+                to = self.ev.eval_position(args["to"].value, st.pos)
+                if "from" in args:
+                    to += self._centre_of(seq, args["from"], st.pos)
+                shift = {"entry": 0.5, "exit": -0.5}.get(seq.refer, 0.0)
+                p.at = to + shift * self.length_of(p.target)
+            self._insert_sorted(seq, p)
+
+    def edit_replace(self, st: A.Command) -> None:
+        seq = self.edit_seq
+        args = self._edit_args(st)
+        which, by = args.get("element"), args.get("by")
+        new = self.elements.get(by or "")
+        if new is None:
+            raise self.error(MadxNameError, f"REPLACE by undefined element {by!r}", st.pos)
+        self._absolute(seq)
+        for p in seq.placements:
+            if p.name == which or (which == "selected" and self._is_selected(p)):
+                p.target = new
+        seq.edited()
+
+    def edit_flatten(self, st: A.Command) -> None:
+        seq = self.edit_seq
+        if not any(p.is_sequence for p in seq.placements):
+            return
+        nodes = self._expander().nodes(seq)
+        new = []
+        for n in nodes[1:-1]:
+            if isinstance(n.target, ElemDef):
+                new.append(Placement(n.target, n.centre, None, n.pos, False, True))
+        seq.placements = new
+        seq.edited()
+
+    def edit_cycle(self, st: A.Command) -> None:
+        seq = self.edit_seq
+        args = self._edit_args(st)
+        start = args.get("start")
+        self._absolute(seq)
+        names = [p.name for p in seq.placements]
+        if start not in names:
+            raise self.error(MadxNameError, f"CYCLE start={start!r} not in {seq.name!r}",
+                             st.pos)
+        i = names.index(start)
+        total = self.eval_length(seq)
+        # MAD-X: the start element's centre becomes s = 0, and a marker
+        # ``<sequence><start>_p_`` closes the ring at s = L (checked with cpymad).
+        origin = seq.placements[i].at
+        rotated = seq.placements[i:] + seq.placements[:i]
+        for k, p in enumerate(rotated):
+            p.at -= origin
+            if k >= len(seq.placements) - i:
+                p.at += total
+        mark_name = f"{seq.name}{start}_p_"
+        mark = self.elements.get(mark_name)
+        if mark is None:
+            mark = ElemDef(mark_name, "marker", None, {}, st.pos)
+            self.elements[mark_name] = mark
+        rotated.append(Placement(mark, total, None, st.pos, False, True))
+        seq.placements = rotated
+        seq.edited()
+
+    def edit_reflect(self, st: A.Command) -> None:
+        seq = self.edit_seq
+        self._absolute(seq)
+        total = self.eval_length(seq)
+        for p in seq.placements:
+            p.at = total - p.at
+        seq.placements.reverse()
+        seq.edited()
+
+    def edit_extract(self, st: A.Command) -> None:
+        raise self.error(MadxUnsupportedError, "SEQEDIT EXTRACT is not supported", st.pos)

@@ -1,0 +1,129 @@
+"""MAD-X's reading rules, one small file each, read by live MAD-X and by madcrab.
+
+Oracle: MAD-X 5.09 (cpymad): the variables, element attributes and expanded sequence of
+each file are compared as in ``test_madx_differential.py`` (the C function of MAD-X that
+makes the rule is named). The files are written here for the purpose. The last tests
+check madcrab's own messages (no MAD-X needed).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+from madx_programs import Program
+from test_madx_differential import MadxRunner, compare, madcrab_result
+
+import madcrab
+from madcrab.errors import MadxSyntaxError, MadxWarning
+
+pytest.importorskip("cpymad.madx")
+
+SEQ = "rs: sequence, l=10; m0: marker, at=1; endsequence;\n"
+
+#: name -> (text, variables, {element: attributes}, sequence or line to expand)
+RULES = {
+    # pre_split (mad_parse.c): the first comma before any `=` is dropped
+    "first comma optional": (
+        'qf: quadrupole l=1, k1=0.1;\nqd: quadrupole, l=1, k1=-0.1;\noption rbarc=false;\n'
+        'title "A lattice";\nrs: sequence l=10; qf at=3; xf, : qd, at=6.5; endsequence;\n',
+        [], {"qf": ["l", "k1"], "qd": ["l", "k1"], "xf": ["l", "k1"]}, "rs"),
+    # pre_split: `:` and `=` are two tokens, `: =` is `:=` (also in make_line)
+    "colon blank equal": (
+        "a : = 3;\nb = a;\na = 4;\nq1: quadrupole, l : = a/4;\nd1: drift, l=1;\n"
+        "ln : LINE : = (d1, q1);\nln2: line := (ln, d1);\n",
+        ["a", "b"], {"q1": ["l"]}, "ln2"),
+    # cmd_match (mad_cmd.c): real/int/const/shared start a declaration only
+    "qualifiers as names": (
+        "x = real + 1;\nINT : INSTRUMENT, L=0.5;\nreal const qc = 2;\ny = int;\n" + SEQ,
+        ["x", "qc", "y"], {"int": ["l"]}, "rs"),
+    # get_stmt (mad_cmd.c) and supp_lt (mad_str.c): lines are joined without a blank
+    "statement over lines, number broken": (
+        "q: quadrupole,\n   l=\n 1,\n k1 = 1.5e\n-3;\nab = 4;\nx = a\nb;\n" + SEQ,
+        ["ab", "x"], {"q": ["l", "k1"]}, "rs"),
+    # get_stmt: an incomplete last statement of a file is not read
+    "incomplete last statement": (SEQ + "x = 1;\ny = 2;\nx = 3 ! no end", ["x", "y"], {},
+                                  "rs"),
+    "incomplete return": (SEQ + "x = 1;\nreturn", ["x"], {}, "rs"),
+    # a skipped command is read to its `;`, whatever its arguments
+    "skipped command free text": (
+        "select, flag=twiss, pattern=MB\\.;\nset, format=28.16g;\n"
+        'select, flag=twiss, column=name,s,betx; /* ; */ x = 2; ! ; \n' + SEQ,
+        ["x"], {}, "rs"),
+    # process (mad_eval.c): in a sequence, a sequence name wins over an element's
+    "sequence before element": (
+        "inner: marker;\ninner: sequence, l=2; m1: marker, at=1; endsequence;\n"
+        "outer: sequence, l=10; inner, at=5; endsequence;\n", [], {}, "outer"),
+    # enter_variable (mad_var.c): a constant is defined once (names differ between the
+    # files: one MAD-X process reads them all)
+    "constant defined once": (
+        "const kc = 1;\nconst kc = 2;\nkc = 3;\nreal const kd = kc + 1;\nkd := 7;\n"
+        + SEQ, ["kc", "kd"], {}, "rs"),
+    # comparisons in conditions (mad_eval.c, polish_expr): <= is not <
+    "comparisons": (
+        "ca = 0; cb = 0; cc = 0; cd = 0;\nif (1 <= 1) { ca = 1; }\nif (2 >= 2) { cb = 1; }\n"
+        "if (1 <> 1) { cc = 1; } elseif (1 == 1 && 2 < 3 || 0) { cc = 2; }\n"
+        "cn = 0; while (cn <= 3) { cn = cn + 1; }\nif (cn > 4) { cd = 1; } else { cd = 2; }\n"
+        + SEQ, ["ca", "cb", "cc", "cd", "cn"], {}, "rs"),
+}
+
+
+@pytest.fixture(scope="module")
+def runner():
+    r = MadxRunner()
+    yield r
+    if r.m is not None:
+        r.m.quit()
+
+
+@pytest.mark.parametrize("name", list(RULES))
+def test_rule_as_madx_reads_it(name, runner, tmp_path):
+    text, variables, elements, expand = RULES[name]
+    prog = Program(text, variables, elements, expand)
+    path = tmp_path / "rule.madx"
+    path.write_text(text)
+    want = runner.run(str(path), prog)
+    assert want is not None, "MAD-X refused the file"
+    assert set(want["vars"]) == set(variables)
+    got = madcrab_result(str(path), prog, tmp_path)
+    assert compare(want, got) == []
+
+
+# --------------------------------------------------------------------- messages
+def test_missing_comma_is_not_called_a_missing_semicolon():
+    with pytest.raises(MadxSyntaxError, match="missing ','"):
+        madcrab.loads("qf: quadrupole, l=1 k1=0.1;")
+    with pytest.raises(MadxSyntaxError, match="missing ';'"):
+        madcrab.loads("x = 1;\ny = 2\nz = 3;")
+
+
+def test_binary_file_is_not_a_text_file(tmp_path):
+    p = tmp_path / "b.madx"
+    p.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(MadxSyntaxError) as info:
+        madcrab.load(p)
+    assert "not a text file" in str(info.value)
+    assert len(str(info.value)) < 200  # the binary is not echoed
+
+
+def test_empty_file_is_named(tmp_path):
+    p = tmp_path / "empty.madx"
+    p.write_text("")
+    with pytest.warns(MadxWarning, match="empty.madx is empty"), \
+            pytest.raises(madcrab.MadxError, match="empty.madx"):
+        madcrab.load(p)
+
+
+def test_no_beam_names_madx_default():
+    with pytest.warns(MadxWarning, match="positron, energy=1 GeV"):
+        madcrab.loads(SEQ)
+
+
+def test_table_value_warning_names_the_reader():
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        madcrab.loads("beam; x = table(twiss, ip1, betx); q: quadrupole, l=1, "
+                      "k1 := bsave->betx;\n" + SEQ.replace("m0: marker", "q"))
+    text = "\n".join(str(w.message) for w in rec)
+    assert "table()" in text and "read by x" in text
+    assert "bsave->betx" in text and "read by q->k1" in text
