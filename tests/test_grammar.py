@@ -145,16 +145,18 @@ PRECEDENCE = ["-2^2", "2^3^2", "10/2/5", "2-3-4", "2*3+4*5", "-(2+3)*4", "-a*b+a
 REJECTED = ["2^-1", "2+-3", "+2*-3", "a*-b", "a*-b^2", "a--b"]
 
 
-def test_values_and_precedence_agree_with_madx():
-    """Oracle: live MAD-X evaluates the same expressions (``1.5e`` followed by a line
-    break is 1.5 in MAD-X: the exponent letter without digits is ignored)."""
+def test_values_and_precedence_agree_with_madx(tmp_path):
+    """Oracle: live MAD-X evaluates the same expressions, read from a file as madcrab reads
+    files (MAD-X joins the lines of a file: ``1.5e`` / ``-3`` is 0.0015)."""
     cpymad = pytest.importorskip("cpymad.madx")
     m = cpymad.Madx(stdout=False)
     try:
         m.input("a = 3; b = 5;")
         env = {"a": 3.0, "b": 5.0}
         for i, text in enumerate(PRECEDENCE):
-            m.input(f"r{i} = {text};")
+            path = tmp_path / f"r{i}.madx"
+            path.write_text(f"r{i} = {text};\n")
+            m.call(file=str(path))
             want = m.globals[f"r{i}"]
             got = _value(expr(text), env)
             assert math.isclose(got, want, rel_tol=1e-15), (text, got, want)

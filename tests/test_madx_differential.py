@@ -30,7 +30,7 @@ DEFAULT_N = 150
 
 
 def _close(a: float, b: float, rel: float = 1e-12, abs_: float = 1e-12) -> bool:
-    if math.isnan(a) and math.isnan(b):
+    if a == b or (math.isnan(a) and math.isnan(b)):  # also inf == inf
         return True
     return abs(a - b) <= abs_ + rel * max(abs(a), abs(b))
 
@@ -151,6 +151,8 @@ def test_random_programs_agree_with_madx(tmp_path):
     print(f"{compared} programs compared, {rejected} rejected by MAD-X, "
           f"{len(failures)} disagreements")
     assert compared >= 0.8 * n, f"MAD-X rejected {rejected} of {n} programs"
+    for i, d, _ in failures:
+        print(f"program {i}: " + "; ".join(d[:3]))
     if failures:
         i, d, text = failures[0]
         pytest.fail(f"{len(failures)} of {compared} programs disagree; first: program {i}:\n"

@@ -255,9 +255,10 @@ class FastFrontEnd:
                     depth -= 1
                 continue
             if kind == "NAME":
-                kind = keywords.get(value, kind)
-                if kind in follows and not follows[kind].match(text, m.end()):
-                    kind = "NAME"
+                keyword = keywords.get(value)
+                if keyword is not None and (keyword not in follows
+                                            or follows[keyword].match(text, m.end())):
+                    kind = keyword
             elif kind == "_ERROR":
                 self._lex_error(text, start, line, start - line_start + 1, toks)
             elif "\n" in value:  # `:` and `=`, or a number, over two lines

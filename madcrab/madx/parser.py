@@ -56,11 +56,12 @@ Syntax notes (checked against MAD-X 5.09 through cpymad)
   syntax errors, as MAD-X refuses them; ``-2^2`` is -4 and ``2^3^2`` is 64 (left
   associative). ``1.d-3`` is 0.001; an exponent letter without digits is ignored
   (``1.5e`` is 1.5, which MAD-X does with a number broken across lines).
-- ``line macro exec if elseif else while const real int shared`` are reserved words.
-- Not supported (syntax errors): free text as an unquoted value
-  (``title=IP1: beta* = ...``, ``format=28.16g``, ``pattern=mb\\.``); 14 of the 193
-  macro bodies of the HL-LHC ``macro.madx`` have one (plots, ``set, format``); none of
-  the macros the HL-LHC files execute does.
+- ``line macro exec if elseif else while`` are reserved words; ``const real int shared``
+  are keywords only before a declared name (else names, as in MAD-X).
+- MAD-X's reading rules that are not the grammar's (incomplete last statement of a file,
+  skipped commands read to their ``;``, lines joined where they would not parse apart)
+  are in :func:`_parse`; the first comma, ``: =`` and an exponent over two lines are in
+  the grammar.
 
 Engines
 -------
