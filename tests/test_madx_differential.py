@@ -8,8 +8,8 @@ attribute it sets on its elements (to 1e-12 relative), and the expanded sequence
 (names without implicit drifts and ``$start``/``$end``, ``s`` at the exit and ``l`` from
 MAD-X's TWISS, to 1e-9 m). A program MAD-X rejects (the process stops) is not counted.
 
-The default run takes ``DEFAULT_N`` programs; ``MADCRAB_DIFF_N=2000`` (and optionally
-``MADCRAB_DIFF_SEED``) runs more.
+The quick subset runs ``QUICK_N`` programs; the slow test ``DEFAULT_N`` (a few hundred),
+or ``MADCRAB_DIFF_N`` of them (``MADCRAB_DIFF_N=2000``, optionally ``MADCRAB_DIFF_SEED``).
 """
 
 from __future__ import annotations
@@ -26,7 +26,8 @@ from madcrab.madx.interpreter import Interpreter
 
 cpymad = pytest.importorskip("cpymad.madx")
 
-DEFAULT_N = 150
+QUICK_N = 40
+DEFAULT_N = 300
 
 
 def _close(a: float, b: float, rel: float = 1e-12, abs_: float = 1e-12) -> bool:
@@ -144,10 +145,8 @@ def run_programs(n: int, seed: int, folder) -> tuple[int, int, list]:
     return compared, rejected, failures
 
 
-def test_random_programs_agree_with_madx(tmp_path):
-    n = int(os.environ.get("MADCRAB_DIFF_N", DEFAULT_N))
-    seed = int(os.environ.get("MADCRAB_DIFF_SEED", 2024))
-    compared, rejected, failures = run_programs(n, seed, tmp_path)
+def check_programs(n: int, seed: int, folder) -> None:
+    compared, rejected, failures = run_programs(n, seed, folder)
     print(f"{compared} programs compared, {rejected} rejected by MAD-X, "
           f"{len(failures)} disagreements")
     assert compared >= 0.8 * n, f"MAD-X rejected {rejected} of {n} programs"
@@ -157,3 +156,13 @@ def test_random_programs_agree_with_madx(tmp_path):
         i, d, text = failures[0]
         pytest.fail(f"{len(failures)} of {compared} programs disagree; first: program {i}:\n"
                     + "\n".join(d[:5]) + "\n--- program ---\n" + text)
+
+
+def test_random_programs_quick(tmp_path):
+    check_programs(QUICK_N, 7, tmp_path)
+
+
+@pytest.mark.slow
+def test_random_programs_agree_with_madx(tmp_path):
+    check_programs(int(os.environ.get("MADCRAB_DIFF_N", DEFAULT_N)),
+                   int(os.environ.get("MADCRAB_DIFF_SEED", 2024)), tmp_path)
