@@ -1,8 +1,8 @@
 """Transfer maps of a lattice: element maps, cumulative maps and one-turn maps.
 
-All maps are 6x6 in ``(x, px, y, py, z, delta)`` (see ``PHYSICS.md``) and are handled as
+All maps are 6x6 in ``(x, px, y, py, z, delta)`` (see ``docs/physics.md``) and are handled as
 ``(n, 6, 6)`` arrays: the element maps come from the element classes (batched per element
-family when :func:`madcrab.elements._core.linear_maps` is available), the cumulative
+family by :func:`madcrab.elements._core.linear_maps`), the cumulative
 products are a log-depth parallel prefix product, so a 13,000-element ring is a few
 batched matrix products rather than a Python loop.
 """
@@ -11,22 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..elements._core import linear_maps
 from ..errors import MadcrabError
 from ..lattice import Lattice
-from ..symplectic import symplectic_inverse
-
-
-def _batch_linear_maps():
-    """The element layer's batched map builder, if it offers one."""
-    try:
-        from ..elements._core import linear_maps
-    except ImportError:  # element layer without batching: one call per element
-        return None
-    return linear_maps
 
 
 def element_maps(lattice: Lattice, delta: float = 0.0,
-                 orbits: np.ndarray | None = None) -> np.ndarray:
+                 orbits: np.ndarray | None = None, **options: object) -> np.ndarray:
     """Linear map of every element, ``(n, 6, 6)``.
 
     Parameters
@@ -36,6 +27,9 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
         Momentum offset dp/p0 about which to linearise (ignored where ``orbits`` is given).
     orbits : array (n, 6), optional
         Entrance orbit of each element; ``orbits[:, 5]`` is then the ``delta`` used.
+    **options
+        Map options (:data:`madcrab.elements._core.MAP_OPTIONS`, e.g.
+        ``madx_chromatic=False``); they override ``lattice.options``.
     """
     elements = lattice.elements
     n = len(elements)
@@ -45,21 +39,20 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
         orbits = np.asarray(orbits, dtype=float)
         if orbits.shape != (n, 6):
             raise MadcrabError(f"orbits must have shape ({n}, 6), got {orbits.shape}")
-    batch = _batch_linear_maps()
-    if batch is not None:
-        return batch(elements, lattice.beam, delta, orbits)
-    out = np.empty((n, 6, 6))
-    for i, e in enumerate(elements):
-        orb = None if orbits is None else orbits[i]
-        out[i] = e.linear_map(lattice.beam, float(delta), orb)
-    return out
+    return linear_maps(elements, lattice.beam, delta, orbits,
+                       **{**getattr(lattice, "options", {}), **options})
 
 
 def cumulative_maps(maps: np.ndarray) -> np.ndarray:
     """Cumulative products ``C_i = M_i M_(i-1) ... M_0`` of a sequence of maps.
 
-    A Hillis-Steele parallel prefix: ``ceil(log2 n)`` batched matrix products over the
-    whole array instead of ``n`` small ones in Python.
+    Blocked prefix product: the ``n`` maps are cut into about ``sqrt(n)`` blocks of
+    ``b`` maps; the running products inside all blocks are ``b`` batched products (one
+    per position in the block), the block totals are chained (``n / b`` small products)
+    and each block is then carried by its predecessors' product (one batched product).
+    That is about ``2 n`` matrix products in ``2 sqrt(n)`` NumPy calls, against
+    ``n log2 n`` for a parallel (Hillis-Steele) prefix; the order of the factors is the
+    sequential one, as MAD-X's.
 
     Parameters
     ----------
@@ -70,14 +63,25 @@ def cumulative_maps(maps: np.ndarray) -> np.ndarray:
     array (n, k, k)
         ``C[i]`` maps the entrance of element 0 to the exit of element ``i``.
     """
-    c = np.array(maps, dtype=float, copy=True)
-    n = len(c)
-    step = 1
-    while step < n:
-        # right-hand side is evaluated from the old values before assignment
-        c[step:] = c[step:] @ c[:-step]
-        step *= 2
-    return c
+    m = np.asarray(maps, dtype=float)
+    n, k = len(m), m.shape[-1]
+    if n == 0:
+        return m.copy()
+    b = max(1, int(np.sqrt(n)))
+    nb = -(-n // b)
+    if nb * b != n:   # identities at the end fill the last block
+        m = np.concatenate([m, np.broadcast_to(np.eye(k), (nb * b - n, k, k))])
+    blocks = m.reshape(nb, b, k, k)
+    c = np.empty_like(blocks)
+    c[:, 0] = blocks[:, 0]
+    for j in range(1, b):
+        np.matmul(blocks[:, j], c[:, j - 1], out=c[:, j])
+    before = np.empty((nb, k, k))   # product of all the blocks before block i
+    before[0] = np.eye(k)
+    for i in range(1, nb):
+        before[i] = c[i - 1, -1] @ before[i - 1]
+    c[1:] = c[1:] @ before[1:, None]
+    return c.reshape(nb * b, k, k)[:n].copy() if nb * b != n else c.reshape(n, k, k)
 
 
 def map_product(maps: np.ndarray) -> np.ndarray:
@@ -143,9 +147,3 @@ def one_turn_map(lattice: Lattice, at: int | str | None = None, delta: float = 0
     order = np.concatenate([np.arange(i + 1, n), np.arange(0, i + 1)])
     return map_product(maps[order])
 
-
-def one_turn_maps_along(cumulative: np.ndarray) -> np.ndarray:
-    """One-turn map at the exit of every element from the cumulative maps:
-    ``M_i = C_i M C_i^-1`` with ``M = C_(n-1)``, shape ``(n, 6, 6)``."""
-    total = cumulative[-1]
-    return cumulative @ total @ symplectic_inverse(cumulative)
