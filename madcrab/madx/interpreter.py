@@ -583,3 +583,13 @@ _COMMANDS = {
 
 
 __all__ = ["Interpreter"]
+
+
+def __getattr__(name: str):
+    """``load``/``loads`` live in :mod:`madcrab.madx.api`; still importable from here
+    (imported on first use: ``api`` imports this module)."""
+    if name in ("load", "loads"):
+        from . import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
