@@ -667,13 +667,13 @@ def test_ip_dispersion_ring_fails_on_exact_and_names_cause(theta_c):
 
 @pytest.mark.parametrize("theta_c", [THETA_C, None])
 def test_unmatched_ip_dispersion_fails_on_exact_tilt(theta_c):
-    """The same IR with the arc's dispersion not closed (match = 0: one dispersion kick
+    """The same IR with the arc's dispersion not closed (match_disp = 0: one dispersion kick
     R26 = p, R51 = -p a turn): eta_x* = 0.126 m at the IP, d' at the cavities, and the
     closed-orbit tilt at the IP is -0.074 instead of -theta_c. The paper's criteria PASS
     (k_eta ~ 0), the exact tilt FAILs; the report says so and names eta_x*; the tilt is
     the eigenvector of the one-turn map at the IP (numpy)."""
     lat = load(IP_DISPERSION)
-    lat.vars["match"] = 0
+    lat.vars["match_disp"] = 0
     r = check_ir(lat, theta_c=theta_c)
     assert not r.passed
     assert all(c.passed for c in r.criteria if not c.name.startswith("exact"))
