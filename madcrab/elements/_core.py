@@ -298,20 +298,9 @@ def integral_s2(k: np.ndarray, length: np.ndarray) -> np.ndarray:
     return 2.0 * focus_functions(4.0 * np.asarray(k), length)[3]
 
 
-_BODY_CACHE: dict = {}
-
-
 def _body_coefficients(length, h, k0, k1, beam: Beam, d):
-    """Focusing coefficients of :func:`thick_linear_transfer` at momentum offsets ``d``;
-    cached for real scalar parameters (tracking the same particles again, as a
-    closed-orbit search does, reuses them)."""
-    key = None
-    if not np.iscomplexobj(d) and np.ndim(length) == 0:
-        key = (float(length), float(h), float(k0), float(k1), beam.mass, beam.energy,
-               np.asarray(d).tobytes())
-        hit = _BODY_CACHE.get(key)
-        if hit is not None:
-            return hit
+    """Focusing coefficients of :func:`thick_linear_transfer` at momentum offsets ``d``
+    (computed on every call: nothing is cached on particle data)."""
     p = 1.0 + d
     kx = (h * k0 + k1) / p
     ky = -k1 / p
@@ -321,12 +310,7 @@ def _body_coefficients(length, h, k0, k1, beam: Beam, d):
     isx = integral_s2(kx, length)
     isy = integral_s2(ky, length)
     br = beta_ratio(beam, d)
-    out = (p, kx, ky, b, cx, sx, dx, fx, cy, sy, isx, isy, br)
-    if key is not None:
-        if len(_BODY_CACHE) > 200_000:
-            _BODY_CACHE.clear()
-        _BODY_CACHE[key] = out
-    return out
+    return p, kx, ky, b, cx, sx, dx, fx, cy, sy, isx, isy, br
 
 
 def thick_linear_transfer(coords: np.ndarray, length, h, k0, k1, beam: Beam) -> np.ndarray:
@@ -402,9 +386,91 @@ def thick_linear_maps(length: np.ndarray, h: np.ndarray, k0: np.ndarray, k1: np.
         lambda c: thick_linear_transfer(c, length, h, k0, k1, beam), np.asarray(orbits))
 
 
+def _plane_kernel(kn: float, length: float):
+    """Focusing functions of one plane for ``u'' = -(kn / P) u`` as a function of
+    ``rpp = 1/P`` (arrays): returns ``f(rpp) -> (k, C, S, D, F, IS2)`` with ``D, F`` of
+    :func:`focus_functions` and ``IS2 = int_0^l S^2 ds``. The branch (trigonometric,
+    hyperbolic, or the series for ``|k l^2| < 1e-2``) is chosen once from ``kn``
+    (``P > 0`` keeps the sign of ``k``), so no ``where`` runs per particle."""
+    u0 = abs(kn) * length * length
+    if u0 < 5e-3:   # |k l^2| < 1e-2 for |delta| < 0.5: the series of focus_functions
+        def f(rpp):
+            k = kn * rpp
+            u = k * (length * length)
+            c, s, d, fx = _focus_series(u, length)
+            is2 = 2.0 * _focus_series(4.0 * u, length)[3]
+            return k, c, s, d, fx, is2
+        return f
+    sq0 = math.sqrt(abs(kn))
+    trig = kn > 0
+
+    def f(rpp):
+        k = kn * rpp
+        sq = sq0 * np.sqrt(rpp)
+        a = sq * length
+        if trig:
+            c, s = np.cos(a), np.sin(a)
+        else:
+            c, s = np.cosh(a), np.sinh(a)
+        s /= sq
+        ik = 1.0 / k
+        d = (1.0 - c) * ik
+        fx = (length - s) * ik
+        is2 = 0.5 * (length - s * c) * ik
+        return k, c, s, d, fx, is2
+    return f
+
+
+def thick_body_kernel(length: float, h: float, k0: float, k1: float, beam: Beam):
+    """:func:`thick_linear_transfer` as a kernel ``coords (6, n) -> None`` (in place)
+    with the element's constants evaluated once: the exact solution of the expanded,
+    linear-in-``x, y`` Hamiltonian of a sector body at each particle's ``delta``
+    (symplectic at any ``delta``; see :func:`thick_linear_transfer` for the model)."""
+    length, h, k0, k1 = float(length), float(h), float(k0), float(k1)
+    if length == 0.0:
+        return lambda coords: None
+    fxp = _plane_kernel(h * k0 + k1, length)
+    fyp = _plane_kernel(-k1, length)
+    b0 = beam.beta
+    ibg2 = 1.0 / (beam.beta * beam.gamma) ** 2
+    dipole = h != 0.0 or k0 != 0.0
+
+    def kernel(coords: np.ndarray) -> None:
+        x0, px0, y0, py0 = coords[0], coords[1], coords[2], coords[3]
+        rpp = 1.0 / (1.0 + coords[5])
+        kx, cx, sx, dx, fx, isx = fxp(rpp)
+        ky, cy, sy, _, _, isy = fyp(rpp)
+        xp0, yp0 = px0 * rpp, py0 * rpp
+        x1 = cx * x0 + sx * xp0
+        xp1 = cx * xp0 - kx * sx * x0
+        y1 = cy * y0 + sy * yp0
+        yp1 = cy * yp0 - ky * sy * y0
+        bx = -kx * x0
+        by = -ky * y0
+        if dipole:
+            b = h - k0 * rpp
+            x1 += b * dx
+            xp1 += b * sx
+            int_x = sx * x0 + dx * xp0 + b * fx
+            bx += b
+        int_p2 = (xp0 * xp0 * (length - kx * isx) + xp0 * bx * sx * sx + bx * bx * isx
+                  + yp0 * yp0 * (length - ky * isy) + yp0 * by * sy * sy + by * by * isy)
+        br = b0 * np.sqrt(1.0 + ibg2 * rpp * rpp)
+        dz = length * (1.0 - br) - 0.5 * int_p2
+        if dipole:
+            dz -= h * int_x
+        coords[4] += dz
+        coords[0] = x1
+        coords[1] = xp1 / rpp
+        coords[2] = y1
+        coords[3] = yp1 / rpp
+    return kernel
+
+
 def thick_linear_track(coords: np.ndarray, length: float, h: float, k0: float, k1: float,
                        beam: Beam) -> None:
-    """Track particles ``(6, n)`` in place with :func:`thick_linear_transfer`."""
+    """Track particles ``(6, n)`` in place with :func:`thick_linear_transfer` (through
+    :func:`thick_body_kernel`)."""
     if length == 0.0:
         return
-    coords[:] = thick_linear_transfer(coords, length, h, k0, k1, beam)
+    thick_body_kernel(length, h, k0, k1, beam)(coords)

@@ -7,6 +7,7 @@ It knows nothing about syntax: the interpreter builds elements from evaluated at
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
@@ -114,6 +115,21 @@ class Element:
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Advance particles in place; ``coords`` has shape ``(6, n)``."""
         raise NotImplementedError(f"{type(self).__name__} cannot be tracked yet")
+
+    def drift_length(self) -> float | None:
+        """The length [m] when this element is a field-free drift (a tracker may merge
+        consecutive drifts into one), else None."""
+        return None
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False) -> Callable[[np.ndarray], None]:
+        """The tracking map with its parameters evaluated now: a function that advances
+        particles ``(6, n)`` in place (the same map as :meth:`track`).
+
+        A tracker builds the kernels once (its plan); a change of an attribute is seen
+        by the next plan. ``crab_linear`` asks crab cavities for their linearised kick.
+        Families with a faster kernel override this; the default calls :meth:`track`.
+        """
+        return lambda coords: self.track(coords, beam)
 
 
 #: MAD-X class keyword (and aliases) -> element class. Filled by :func:`register`.

@@ -21,6 +21,7 @@ from ._core import (
     eye_maps,
     rotate_coords,
     rotation_maps,
+    thick_body_kernel,
     thick_linear_maps,
     thick_linear_track,
     to_madx_map,
@@ -258,6 +259,33 @@ class SBend(MapElement):
             # 1e-7 they are < 1e-14 |T| (skipped: most bends, for speed)
             t = self._transverse_te(beam)
             coords[:4] += np.einsum("ijk,jn,kn->in", t, x0, x0)
+
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """The symplectic part of :meth:`track`: thin linear edges and the body of the
+        expanded Hamiltonian ``H = px^2/(2P) + (h k0 + k1) x^2/2 - (P h - k0) x - k1 y^2/2
+        + ...`` (linear in ``x, y``, exact in ``delta``), solved exactly
+        (:func:`~madcrab.elements._core.thick_body_kernel`), in the tilted frame. The
+        transverse second-order terms :meth:`track` adds for MAD-X's TWISS orbit are
+        left out (they are not a symplectic map)."""
+        length, h, k0, k1, fintx = self._geometry()
+        if length == 0.0:
+            return lambda coords: None
+        e1, e2 = self._edge_angles()
+        kill_ent, kill_exi = self._kill()
+        tilt = float(self.tilt)
+        body = thick_body_kernel(length, h, k0, k1, beam)
+        hgap, fint = float(self.hgap), float(self.fint)
+
+        def kernel(coords: np.ndarray) -> None:
+            rotate_coords(coords, tilt)
+            if not kill_ent:
+                edge_track(coords, k0, e1, hgap, fint)
+            body(coords)
+            if not kill_exi:
+                edge_track(coords, k0, e2, hgap, fintx)
+            rotate_coords(coords, -tilt)
+        return kernel
 
 
 @register

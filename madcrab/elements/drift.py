@@ -45,22 +45,38 @@ def drift_maps(length: np.ndarray, beam: Beam, delta: np.ndarray,
     return m
 
 
+def drift_kernel(length: float, beam: Beam):
+    """:func:`drift_track` of ``length`` [m] with the reference constants evaluated once:
+    a function ``coords (6, n) -> None`` (in place). Expanded Hamiltonian
+    ``H = (px^2 + py^2) / (2 (1 + delta)) + f(delta)``, solved exactly."""
+    length = float(length)
+    b0 = beam.beta
+    ibg2 = 1.0 / (beam.beta * beam.gamma) ** 2
+
+    def kernel(coords: np.ndarray) -> None:
+        rpp = 1.0 / (1.0 + coords[5])
+        xp = coords[1] * rpp
+        yp = coords[3] * rpp
+        coords[0] += length * xp
+        coords[2] += length * yp
+        # z += l (1 - beta0/beta) - l (x'^2 + y'^2)/2, beta0/beta = beta0 E / P
+        br = b0 * np.sqrt(1.0 + ibg2 * rpp * rpp)
+        xp *= xp
+        yp *= yp
+        xp += yp
+        xp *= 0.5
+        xp += br
+        coords[4] += length * (1.0 - xp)
+    return kernel
+
+
 def drift_track(coords: np.ndarray, length: float, beam: Beam) -> None:
     """Expanded-Hamiltonian drift of particles ``(6, n)`` in place (the model of
     :func:`drift_maps`, exact in that model): ``x += l px/(1+delta)`` and
     ``z += l (1 - beta0/beta(delta)) - l (px^2+py^2)/(2 (1+delta)^2)``."""
     if length == 0.0:
         return
-    d = coords[5]
-    opd = 1.0 + d
-    xp = coords[1] / opd
-    yp = coords[3] / opd
-    coords[0] += length * xp
-    coords[2] += length * yp
-    bg0 = beam.beta * beam.gamma
-    e = np.sqrt(opd * opd + 1.0 / (bg0 * bg0))     # E / (p0 c)
-    beta_ratio = beam.beta * e / opd               # beta0 / beta
-    coords[4] += length * (1.0 - beta_ratio) - 0.5 * length * (xp * xp + yp * yp)
+    drift_kernel(length, beam)(coords)
 
 
 class _FieldFree(MapElement):
@@ -79,6 +95,14 @@ class _FieldFree(MapElement):
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Drift of length ``l`` (see :func:`drift_track`)."""
         drift_track(coords, float(self.l), beam)
+
+    def drift_length(self) -> float | None:
+        """``l``: a field-free element is a drift."""
+        return float(self.l)
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """:func:`drift_kernel` of length ``l``."""
+        return drift_kernel(float(self.l), beam)
 
 
 @register
@@ -109,6 +133,10 @@ class Marker(_FieldFree):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Nothing happens at a marker."""
+
+    def drift_length(self) -> float | None:
+        """A marker is a drift of length 0."""
+        return 0.0
 
 
 @register

@@ -19,12 +19,12 @@ from ._core import (
     complex_step_jacobian,
     eye_maps,
     rotate_coords,
+    thick_body_kernel,
     thick_linear_maps,
-    thick_linear_track,
     tilted,
 )
 from .base import register
-from .drift import drift_maps, drift_track
+from .drift import drift_kernel, drift_maps, drift_track
 
 
 def skew_to_tilt(k: np.ndarray, ks: np.ndarray, tilt: np.ndarray, order: int):
@@ -81,17 +81,29 @@ class Quadrupole(MapElement):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Exact linear thick quadrupole (per-particle ``delta``), in the tilted frame."""
+        self.kernel(beam)(coords)
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """Expanded Hamiltonian ``H = (px^2+py^2)/(2P) + k1 (x^2 - y^2)/2``, linear in
+        ``x, y``, solved exactly at each particle's ``delta`` (``k1/P``;
+        :func:`~madcrab.elements._core.thick_body_kernel`), in the tilted frame; a drift
+        when ``k1 = k1s = 0``."""
         k1, k1s, tilt = float(self.k1), float(self.k1s), float(self.tilt)
         if self.ktap:
             k1, k1s = k1 * (1 + self.ktap), k1s * (1 + self.ktap)
         if k1s:
             tilt, k1 = tilt - math.atan2(k1s, k1) / 2, math.hypot(k1, k1s)
         if k1 == 0.0:
-            drift_track(coords, float(self.l), beam)
-            return
-        rotate_coords(coords, tilt)
-        thick_linear_track(coords, float(self.l), 0.0, 0.0, k1, beam)
-        rotate_coords(coords, -tilt)
+            return drift_kernel(float(self.l), beam)
+        body = thick_body_kernel(float(self.l), 0.0, 0.0, k1, beam)
+        if tilt == 0.0:
+            return body
+
+        def kernel(coords: np.ndarray) -> None:
+            rotate_coords(coords, tilt)
+            body(coords)
+            rotate_coords(coords, -tilt)
+        return kernel
 
 
 class _ThickMultipole(MapElement):
@@ -135,16 +147,40 @@ class _ThickMultipole(MapElement):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """``nslice`` drift-kick-drift slices (kicks ``k_n l / nslice``)."""
+        self.kernel(beam)(coords)
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """Drift-kick-drift (second-order, symplectic) with ``nslice`` slices: the
+        expanded drift and the thin kick ``Delta px - i Delta py = -k_n l (x + iy)^n/n!``
+        (no ``1/(1+delta)`` on the kick: ``k_n`` is normalised to ``p0``)."""
         length = float(self.l)
         kc = self._kc()
         if length == 0.0 or kc == 0:
-            drift_track(coords, length, beam)
-            return
+            return drift_kernel(length, beam)
         ls = length / self.nslice
-        for _ in range(self.nslice):
-            drift_track(coords, 0.5 * ls, beam)
-            self._kick(coords, kc * ls)
-            drift_track(coords, 0.5 * ls, beam)
+        half = drift_kernel(0.5 * ls, beam)
+        full = drift_kernel(ls, beam)
+        kl = kc * ls / math.factorial(self.order)
+        order = self.order
+        re, im = kl.real, kl.imag
+        nslice = self.nslice
+
+        def kick(coords):
+            x, y = coords[0], coords[2]
+            if order == 2:   # (x + iy)^2 = x^2 - y^2 + 2ixy, no complex arrays
+                wr, wi = x * x - y * y, 2.0 * x * y
+            else:
+                w = (x + 1j * y) ** order
+                wr, wi = w.real, w.imag
+            coords[1] -= re * wr - im * wi
+            coords[3] += re * wi + im * wr
+
+        def kernel(coords: np.ndarray) -> None:
+            half(coords)
+            for i in range(nslice):
+                kick(coords)
+                (full if i < nslice - 1 else half)(coords)
+        return kernel
 
 
 @register
@@ -309,22 +345,42 @@ class Multipole(MapElement):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Thin kick (see the class docstring)."""
+        self.kernel(beam)(coords)
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """The thin kick of the class docstring (exact, a symplectic map), coefficients
+        evaluated once; Horner's rule in ``w = x + iy``."""
         c = self._coeffs()
-        x, y, d = coords[0].copy(), coords[2].copy(), coords[5]
-        w = x + 1j * y
-        f = np.zeros_like(w)
-        for k in range(len(c) - 1, 0, -1):
-            f = f * w / (k + 1) + c[k]
-        f = f * w
-        b0, a0 = c[0].real, c[0].imag
-        coords[1] += -f.real + b0 * d
-        coords[3] += f.imag - a0 * d
+        b0, a0 = float(c[0].real), float(c[0].imag)
         lrad = self._lrad()
-        if lrad > 0.0:
-            coords[1] -= b0 * b0 / lrad * x
-            coords[3] -= a0 * a0 / lrad * y
-        if b0 or a0:
-            coords[4] += -b0 * x + a0 * y
+        fx = b0 * b0 / lrad if lrad > 0.0 else 0.0
+        fy = a0 * a0 / lrad if lrad > 0.0 else 0.0
+        high = [complex(v) for v in c[1:]]
+        nmax = len(c)
+        quad_only = nmax == 2
+
+        def kernel(coords: np.ndarray) -> None:
+            x, y, d = coords[0].copy(), coords[2].copy(), coords[5]
+            if nmax > 1:
+                if quad_only:   # f = c1 w
+                    fr = high[0].real * x - high[0].imag * y
+                    fi = high[0].real * y + high[0].imag * x
+                else:
+                    w = x + 1j * y
+                    f = np.zeros_like(w) + c[nmax - 1]
+                    for k in range(nmax - 2, 0, -1):
+                        f = f * w / (k + 1) + c[k]
+                    f = f * w
+                    fr, fi = f.real, f.imag
+                coords[1] -= fr
+                coords[3] += fi
+            if b0:
+                coords[1] += b0 * d - fx * x
+                coords[4] -= b0 * x
+            if a0:
+                coords[3] += -a0 * d - fy * y
+                coords[4] += a0 * y
+        return kernel
 
 
 @register

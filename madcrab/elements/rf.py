@@ -17,7 +17,7 @@ from ..beam import CLIGHT, Beam
 from ..errors import MadcrabWarning
 from ._core import MapElement, rotate_coords
 from .base import register
-from .drift import _FieldFree, drift_maps, drift_track
+from .drift import _FieldFree, drift_kernel, drift_maps, drift_track
 
 _RF = {"volt": 0.0, "lag": 0.0, "freq": 0.0, "harmon": 0.0}
 
@@ -109,11 +109,42 @@ class RFCavity(_RFBase):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Drift(l/2), energy kick, drift(l/2)."""
-        half = 0.5 * float(self.l)
-        drift_track(coords, half, beam)
-        if float(self.volt):
-            coords[5] += self.energy_kick(coords[4], beam)
-        drift_track(coords, half, beam)
+        self.kernel(beam)(coords)
+
+    def kick_kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """The thin sinusoidal energy kick alone, ``Delta delta = V/(beta0 p0 c)
+        sin(2 pi lag - k z)`` (a symplectic map of ``(z, delta)``), or None at
+        ``volt = 0``."""
+        if not float(self.volt):
+            return None
+        a = self.amplitude(beam) / beam.beta
+        k = self.wave_number(beam)
+        ph = 2.0 * math.pi * float(self.lag)
+
+        def kick(coords: np.ndarray) -> None:
+            coords[5] += a * np.sin(ph - k * coords[4])
+        return kick
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """Drift(l/2) - thin sinusoidal energy kick - drift(l/2) (expanded drifts)."""
+        return _cavity_kernel(self, beam, crab_linear)
+
+
+def _cavity_kernel(e: _RFBase, beam: Beam, crab_linear: bool):
+    """drift(l/2), ``e.kick_kernel``, drift(l/2) as one kernel."""
+    half = 0.5 * float(e.l)
+    kick = e.kick_kernel(beam, crab_linear=crab_linear)
+    drift = drift_kernel(half, beam) if half else None
+    if kick is None:
+        return drift_kernel(2 * half, beam)
+    if drift is None:
+        return kick
+
+    def kernel(coords: np.ndarray) -> None:
+        drift(coords)
+        kick(coords)
+        drift(coords)
+    return kernel
 
 
 @register
@@ -183,28 +214,45 @@ class CrabCavity(_RFBase):
         return m
 
     def _kick(self, coords: np.ndarray, beam: Beam) -> None:
+        self.kick_kernel(beam, crab_linear=self.linear)(coords)
+
+    def kick_kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """The thin crab kick of paper Eq. pxpz (sinusoidal),
+        ``Delta px = -lambda sin(k_c z + phi_c) / k_c``,
+        ``Delta delta = -lambda cos(k_c z + phi_c) x`` (a symplectic map: the kick of
+        the potential ``-lambda x sin(k_c z + phi_c) / k_c``), in the frame turned by
+        ``tilt``; with ``crab_linear`` its linearisation about ``z = x = 0``. None at
+        ``volt = 0``."""
+        if not float(self.volt):
+            return None
         lam, k, phi = self.kick_strength(beam)
         a = self.amplitude(beam)
         t = float(self.tilt)
-        rotate_coords(coords, t)
-        x, z = coords[0], coords[4]
-        if self.linear:
-            c0, s0 = math.cos(phi), math.sin(phi)
-            # sin(kz + phi) ~ s0 + c0 k z ; cos(kz+phi) x ~ c0 x
-            coords[1] += -a * (s0 + c0 * k * z)
-            coords[5] += -lam * c0 * x
-        else:
-            coords[1] += -a * np.sin(k * z + phi)
-            coords[5] += -lam * np.cos(k * z + phi) * x
-        rotate_coords(coords, -t)
+        c0, s0 = math.cos(phi), math.sin(phi)
+
+        def kick(coords: np.ndarray) -> None:
+            rotate_coords(coords, t)
+            x, z = coords[0], coords[4]
+            if crab_linear:
+                # sin(kz + phi) ~ s0 + c0 k z ; cos(kz + phi) x ~ c0 x
+                coords[1] += -a * (s0 + c0 * k * z)
+                coords[5] += -lam * c0 * x
+            else:
+                ph = k * z + phi
+                coords[5] -= lam * np.cos(ph) * x
+                coords[1] -= a * np.sin(ph)
+            rotate_coords(coords, -t)
+        return kick
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
-        """Drift(l/2), crab kick (paper Eq. 1), drift(l/2)."""
-        half = 0.5 * float(self.l)
-        drift_track(coords, half, beam)
-        if float(self.volt):
-            self._kick(coords, beam)
-        drift_track(coords, half, beam)
+        """Drift(l/2), crab kick (paper Eq. 1), drift(l/2); linearised when
+        :attr:`linear` is set."""
+        self.kernel(beam, crab_linear=self.linear)(coords)
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """Drift(l/2) - thin crab kick (:meth:`kick_kernel`) - drift(l/2) (expanded
+        drifts); ``crab_linear`` (or :attr:`linear`) tracks the linearised kick."""
+        return _cavity_kernel(self, beam, crab_linear or self.linear)
 
 
 @register
