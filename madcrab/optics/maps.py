@@ -110,7 +110,7 @@ def transfer_maps(lattice: Lattice, delta: float = 0.0,
     if orbit is not None:
         orbit = np.asarray(orbit, dtype=float)
         if orbit.shape == (6,):
-            from .closed_orbit import track_orbit
+            from ..tracking.orbit import track_orbit
             orbit = track_orbit(lattice, orbit)[:-1]
     return element_maps(lattice, delta, orbit)
 

@@ -109,7 +109,7 @@ class Tracker:
         Objects applied after the named element each turn (see the module docstring).
     monitor_at : str, optional
         Element after which the monitor row is taken (default ``"ip"`` if the lattice
-        has one, else the end of the turn).
+        has one, else the end of the turn; ``"end"``: the end of the turn).
     aperture : float
         Radius [m] of the circular aperture checked after every step.
     crab_linear : bool
@@ -142,6 +142,8 @@ class Tracker:
                 raise MadcrabError(f"elements_at: no element {k!r} in {lattice.name!r}")
         if monitor_at is None:
             monitor_at = _default_monitor(lattice)
+        if monitor_at == "end":
+            monitor_at = None
         self.monitor_at = monitor_at
         imon = lattice.index(monitor_at) if monitor_at is not None else None
         if mode == "element":
