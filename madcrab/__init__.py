@@ -43,6 +43,9 @@ _LAZY = {
     "check_ir": "madcrab.check",
     "IRReport": "madcrab.check",
     "IRCheckError": "madcrab.check",
+    "Particles": "madcrab.tracking",
+    "Tracker": "madcrab.tracking",
+    "matched_beam": "madcrab.tracking",
 }
 
 

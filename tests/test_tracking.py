@@ -292,3 +292,20 @@ def test_resume_after_kill_is_bit_identical(tmp_path):
     b = read_monitor(part / "monitor.parquet")
     assert len(a) == 60
     assert a.equals(b)
+
+
+def test_matched_beam_is_matched():
+    """A beam from matched_beam has the BEAM emittances as eigen-emittances and its
+    second moments are unchanged by one turn of the segment model (linear: the moments
+    are invariant when matched), at the start of eic_like_ring (crab cavities on)."""
+    from madcrab import load
+    from madcrab.tracking import matched_beam
+    lat = load(ROOT / "lattices" / "eic_like_ring.seq")
+    p = matched_beam(lat, 40000, seed=4)
+    df = Tracker(lat, mode="segments", monitor_at="end").track(p.copy(), 1)
+    from madcrab.tracking.monitor import beam_moments
+    m0 = beam_moments(p.coords)
+    for k, ref in ((1, lat.beam.ex), (2, lat.beam.ey), (3, lat.beam.sigt * lat.beam.sige)):
+        assert m0[f"emit_{k}"] == pytest.approx(ref, rel=0.03)   # statistical, 1/sqrt(n)
+    for c in ("sigma_x", "sigma_px", "sigma_z", "sigma_delta", "emit_x"):
+        assert df[c].iloc[0] == pytest.approx(m0[c], rel=1e-2)

@@ -10,7 +10,7 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMANDS = ("info", "twiss", "dispersion", "check")
+SUBCOMMANDS = ("info", "twiss", "dispersion", "check", "track")
 
 
 def build_parser() -> argparse.ArgumentParser:
