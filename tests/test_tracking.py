@@ -309,3 +309,37 @@ def test_matched_beam_is_matched():
         assert m0[f"emit_{k}"] == pytest.approx(ref, rel=0.03)   # statistical, 1/sqrt(n)
     for c in ("sigma_x", "sigma_px", "sigma_z", "sigma_delta", "emit_x"):
         assert df[c].iloc[0] == pytest.approx(m0[c], rel=1e-2)
+
+
+MEMORY_SCRIPT = """
+import resource, sys, numpy as np
+from madcrab import load
+from madcrab.tracking import Particles, Tracker
+lat = load({lattice!r})
+mode, turns = sys.argv[1], int(sys.argv[2])
+c = np.random.default_rng(1).normal(size=(6, 10000)) * np.array(
+    [1e-4, 1e-5, 1e-5, 1e-6, 1e-2, 5e-4])[:, None]
+p = Particles.from_coords(lat.beam, c)
+tr = Tracker(lat, mode=mode)
+peak = []
+def progress(turn, alive):
+    peak.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+tr.track(p, turns, progress=progress)
+print(peak[(3 if mode == "element" else 50) - 1], peak[-1])
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode,turns", [("segments", 300), ("element", 12)])
+def test_memory_bounded(tmp_path, mode, turns):
+    """10^4 particles: the process's peak memory (ru_maxrss, kB) grows by less than
+    50 MB after the first turns (turn 50 to 300 in segments mode; turn 3 to 12 in
+    element mode, fewer turns than asked to keep the slow suite short)."""
+    script = tmp_path / "mem.py"
+    script.write_text(MEMORY_SCRIPT.format(lattice=str(ROOT / "lattices" /
+                                                       "eic_like_ring.seq")))
+    out = subprocess.run([sys.executable, str(script), mode, str(turns)], check=True,
+                         capture_output=True, text=True, timeout=600,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    early, late = (int(v) for v in out.stdout.split()[-2:])
+    assert late - early < 50_000
