@@ -37,19 +37,27 @@ _LAZY = {
     "write_tfs": "madcrab.optics.tfs",
     "one_turn_map": "madcrab.optics.maps",
     "transfer_maps": "madcrab.optics.maps",
-    "dispersion": "madcrab.optics.dispersion",
+    "dispersion": "madcrab.optics.lattice_dispersion",
+    "RingMaps": "madcrab.optics.ring_maps",
     "decoupling_matrix": "madcrab.optics.dispersion",
     "decoupled_map": "madcrab.optics.dispersion",
-    "check_ir": "madcrab.check",
-    "IRReport": "madcrab.check",
-    "IRCheckError": "madcrab.check",
+    "check_ir": "madcrab.ir.check",
+    "IRReport": "madcrab.ir.report",
+    "IRCheckError": "madcrab.errors",
+    "StrongBeam": "madcrab.beambeam",
+    "BeamBeam": "madcrab.beambeam",
+    "RadiationDamping": "madcrab.beambeam",
     "Particles": "madcrab.tracking",
     "Tracker": "madcrab.tracking",
     "matched_beam": "madcrab.tracking",
 }
+#: subpackages reached as attributes (``madcrab.scan(...)`` is callable: see madcrab.scan)
+_SUBPACKAGES = {"scan"}
 
 
 def __getattr__(name: str):
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f"madcrab.{name}")
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'madcrab' has no attribute {name!r}")
@@ -60,5 +68,5 @@ __all__ = [
     "Beam", "Lattice", "LostParticleError", "MadcrabError", "MadcrabWarning",
     "MadxCycleError", "MadxElementError", "MadxError", "MadxFileError", "MadxNameError",
     "MadxSyntaxError", "MadxUnsupportedError", "MadxWarning", "SequenceError",
-    "UnstableLatticeError", *_LAZY,
+    "UnstableLatticeError", *_LAZY, *_SUBPACKAGES,
 ]

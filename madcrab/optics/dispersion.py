@@ -11,7 +11,7 @@ with ``X = (x, px, y, py)``. The last two columns of ``M`` span the longitudinal
 eigen-plane; ``zeta`` is its slice at ``deltabar = 0`` and ``eta`` is derived from the
 slice ``k`` at ``z = 0`` by ``eta = k / (1 - (J zeta) . k)``.
 
-Relation to other codes (see PHYSICS.md): Xsuite's 6-D twiss ``dx_zeta`` equals ``zeta``
+Relation to other codes (see docs/physics.md): Xsuite's 6-D twiss ``dx_zeta`` equals ``zeta``
 and its ``dx`` (``dpx``, ...) equals ``k``; PTC's ``disp1..4`` equal ``k`` as well. MAD-X's
 4-D TWISS ``dx`` is a derivative with respect to ``PT`` and means little with crab
 cavities on.
@@ -27,13 +27,13 @@ closedOrbitDispersion, with Sagan & Rubin's sign of ``W``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from ..errors import MadcrabError, UnstableLatticeError
 from ..symplectic import J4, adjugate2, symplectic_inverse
+from .normal_modes import eigenmodes
 
 __all__ = [
     "ClosedOrbitDispersion",
@@ -41,7 +41,6 @@ __all__ = [
     "crab_dispersion_matrix",
     "decoupled_map",
     "decoupling_matrix",
-    "dispersion",
     "edwards_teng_closed_orbit_dispersion",
     "eigen_closed_orbit_dispersion",
     "is_cavity_like",
@@ -54,15 +53,10 @@ __all__ = [
     "propagate_through_dispersing_section",
 ]
 
-#: Columns of :func:`dispersion` after ``name keyword s``.
+#: Columns of :func:`madcrab.optics.lattice_dispersion.dispersion` after ``name keyword s``.
 DISPERSION_COLUMNS = ("zeta_x", "zeta_px", "zeta_y", "zeta_py",
                       "eta_x", "eta_px", "eta_y", "eta_py",
                       "r55_bar", "r56_bar", "r65_bar", "r66_bar")
-
-_PLANES = ("x", "y", "z")
-#: Allowed | |lambda| - 1 | of a stable mode (finite-difference maps from other codes
-#: are symplectic to ~1e-9 only).
-_STABLE_TOL = 1e-8
 
 
 # --------------------------------------------------------------------------- helpers
@@ -182,7 +176,7 @@ def propagate_dispersion(r: object, zeta1: object, eta1: object,
 
     The columns of ``R M1[:, 4:6]`` span the longitudinal plane after ``R``; written as
     ``[P; Q]``, ``K = P Q^-1``, ``zeta2 = K[:, 0]``, ``eta2 = k / (1 - (J zeta2) . k)`` with
-    ``k = K[:, 1]`` (PHYSICS.md). Exact for any 6x6 map, coupled or not; it solves
+    ``k = K[:, 1]`` (docs/physics.md). Exact for any 6x6 map, coupled or not; it solves
     Eqs. Rbar and r1-4c5-6 of the paper.
 
     Parameters
@@ -346,95 +340,12 @@ def propagate_dispersion_along(maps: object, zeta0: object, eta0: object,
 
 
 # --------------------------------------------------------------------------- eigen-modes
-@dataclass
-class EigenModes:
-    """Eigen-modes of a 6x6 one-turn map, ordered x, y, z (by symplectic norm).
-
-    ``vectors[:, k]`` is the eigenvector of mode ``k`` with positive symplectic norm,
-    normalised to ``Im(v^H J v) / 2 = 1``; ``values[k]`` its eigenvalue;
-    ``tunes[k] = arg(values[k]) / (2 pi)`` in ``[0, 1)``.
-    """
-
-    values: np.ndarray
-    vectors: np.ndarray
-    tunes: np.ndarray
-    norms: np.ndarray = field(repr=False)
-
-
-def _plane_norms(v: np.ndarray) -> np.ndarray:
-    """``Im(conj(v_2k) v_2k+1)`` for the three planes (rows) of each column of ``v``."""
-    return np.imag(np.conj(v[0::2]) * v[1::2])
-
-
-def eigen_modes(one_turn: np.ndarray, tol: float = _STABLE_TOL) -> EigenModes:
-    """Eigen-modes of a one-turn map, each assigned to the plane that carries most of its
-    symplectic norm ``|Im(conj(v_2k) v_2k+1)|`` (PHYSICS.md: robust at small synchrotron
-    tune with crab cavities, where the largest component misleads).
-
-    Raises
-    ------
-    UnstableLatticeError
-        When a mode has ``|lambda| != 1`` (to ``tol``) or a real eigenvalue (integer or
-        half-integer tune, or no RF: ``lambda = 1``); the message names the plane.
-    """
-    r = _map6(one_turn, "one-turn map")
-    if not np.all(np.isfinite(r)):
-        raise MadcrabError("the one-turn map has non-finite entries")
-    lam, vec = np.linalg.eig(r)
-    weights = np.abs(vec[0::2]) ** 2 + np.abs(vec[1::2]) ** 2  # (3, 6) plane weights
-    bad = (np.abs(np.abs(lam) - 1.0) > tol) | (np.abs(lam.imag) < tol)
-    if np.any(bad):
-        planes = sorted({_PLANES[int(np.argmax(weights[:, j]))] for j in np.flatnonzero(bad)},
-                        key=_PLANES.index)
-        # The plane of an unstable pair is the one where its eigenvectors live.
-        name = {"x": "horizontal", "y": "vertical", "z": "longitudinal"}
-        what = ", ".join(f"{name[p]} ({p})" for p in planes)
-        vals = ", ".join(f"{x:.10g}" for x in lam[bad])
-        raise UnstableLatticeError(
-            f"the one-turn map has no stable {what} mode: eigenvalues {vals} "
-            f"(|lambda| = {', '.join(f'{abs(x):.10g}' for x in lam[bad])}; a stable mode "
-            "has |lambda| = 1 and Im(lambda) != 0; a ring without RF has lambda = 1 in z)",
-            plane=planes[0], value=lam[bad])
-    norms = _plane_norms(vec)  # (3, 6)
-    total = norms.sum(axis=0)
-    pos = np.flatnonzero(total > 0)
-    if pos.size != 3:
-        raise UnstableLatticeError(
-            f"cannot pair the eigen-modes of the one-turn map (eigenvalues {lam})",
-            plane=None, value=lam)
-    v = vec[:, pos] / np.sqrt(total[pos])
-    share = np.abs(_plane_norms(v))  # (3 planes, 3 modes)
-    # Best assignment of modes to planes (3! permutations).
-    best, best_score = None, -np.inf
-    for perm in ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)):
-        score = sum(share[p, perm[p]] for p in range(3))
-        if score > best_score:
-            best, best_score = perm, score
-    order = list(best)
-    values = lam[pos][order]
-    vectors = v[:, order]
-    tunes = np.mod(np.angle(values) / (2 * np.pi), 1.0)
-    return EigenModes(values=values, vectors=vectors, tunes=tunes,
-                      norms=_plane_norms(vectors))
-
-
-def _longitudinal_mode(one_turn: np.ndarray) -> tuple[np.ndarray, EigenModes]:
-    """The longitudinal eigenvector and all modes.
-
-    :func:`eigen_modes` runs first for its stability check (its error names the unstable
-    plane); the vectors then come from the optics engine's
-    :func:`madcrab.optics.normal_modes.eigenmodes` when it is importable (same
-    symplectic-norm assignment), so that madcrab has one mode convention.
-    """
-    modes = eigen_modes(one_turn)
-    try:
-        from .normal_modes import eigenmodes
-    except ImportError:  # pragma: no cover - optics engine absent
-        return modes.vectors[:, 2], modes
-    vectors, tunes = eigenmodes(one_turn, tol=_STABLE_TOL)
-    modes = EigenModes(values=np.exp(2j * np.pi * np.asarray(tunes)), vectors=vectors,
-                       tunes=np.asarray(tunes), norms=_plane_norms(vectors))
-    return vectors[:, 2], modes
+def _longitudinal_mode(one_turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The longitudinal eigenvector and the tunes of the x, y, z modes, from madcrab's
+    one eigen-mode solver :func:`madcrab.optics.normal_modes.eigenmodes` (its error names
+    the unstable planes)."""
+    vectors, tunes = eigenmodes(one_turn)
+    return vectors[:, 2], tunes
 
 
 # --------------------------------------------------------------------------- closed orbit
@@ -507,19 +418,19 @@ def _polish_fixed_point(r: np.ndarray, zeta: np.ndarray, eta: np.ndarray,
 
 def eigen_closed_orbit_dispersion(one_turn: object) -> ClosedOrbitDispersion:
     """Closed-orbit ``zeta``, ``eta`` from the invariant subspace of the longitudinal
-    eigen-mode (PHYSICS.md "The closed-orbit form"): full 6-D, with x-y coupling.
+    eigen-mode (docs/physics.md "The closed-orbit form"): full 6-D, with x-y coupling.
 
     The real and imaginary parts of the longitudinal eigenvector form the basis
     ``[P; Q]``; ``K = P Q^-1``, ``zeta = K[:, 0]``, ``eta = k / (1 - (J zeta) . k)``,
     ``k = K[:, 1]``. This is the fixed point of Eq. closedOrbitCondition.
     """
     r = _map6(one_turn, "one-turn map")
-    v, modes = _longitudinal_mode(r)
+    v, tunes = _longitudinal_mode(r)
     basis = np.stack([v.real, v.imag], axis=-1)
     zeta, eta, _ = _dispersion_from_basis(basis)
     zeta, eta = _polish_fixed_point(r, zeta, eta)
     rbar = decoupled_map(r, zeta, eta, zeta, eta)
-    return ClosedOrbitDispersion(zeta=zeta, eta=eta, method="eigen", tunes=modes.tunes,
+    return ClosedOrbitDispersion(zeta=zeta, eta=eta, method="eigen", tunes=tunes,
                                  rbar_zz=rbar[4:6, 4:6])
 
 
@@ -532,7 +443,7 @@ def edwards_teng_closed_orbit_dispersion(one_turn: object,
     ``Delta = (tr R_xx - tr R_zz)/2`` (= ``cos mu_x - cos mu_z`` uncoupled),
     ``g^2 = 1/2 + 1/2 sqrt(Delta^2 / (Delta^2 + det H))``,
     ``W = -sgn(Delta) H / (2 g sqrt(Delta^2 + det H))`` (Sagan & Rubin's sign; the paper
-    drops the ``-sgn``, which is right only for ``cos mu_x < cos mu_z``: PHYSICS.md), and
+    drops the ``-sgn``, which is right only for ``cos mu_x < cos mu_z``: docs/physics.md), and
     ``[zeta, eta] = W diag(1/g, g)`` (Eq. closedOrbitDispersion).
 
     Raises
@@ -611,108 +522,3 @@ def closed_orbit_dispersion(one_turn_map: object,
     if method in ("edwards-teng", "edwards_teng", "et"):
         return edwards_teng_closed_orbit_dispersion(one_turn_map)
     raise MadcrabError(f"unknown method {method!r}: use 'eigen' or 'edwards-teng'")
-
-
-# --------------------------------------------------------------------------- lattice level
-def _element_maps(lattice) -> np.ndarray:
-    try:
-        from .maps import transfer_maps
-    except ImportError as exc:  # pragma: no cover - the optics engine is another module
-        raise MadcrabError("madcrab.optics.maps is not available") from exc
-    return np.asarray(transfer_maps(lattice), dtype=float)
-
-
-def dispersion(lattice, mode: str = "closed", method: str = "eigen", start: str | None = None,
-               zeta0: object = None, eta0: object = None,
-               closed_forms: bool = True) -> pd.DataFrame:
-    """Crab dispersion ``zeta`` and momentum dispersion ``eta`` along a lattice.
-
-    Definitions: paper Eq. definitionOfCrabDispersion, ``zeta = dX/dzbar``, ``eta =
-    dX/ddeltabar`` in the decoupled coordinates of ``M(zeta, eta) = M_zeta M_eta`` (Eq.
-    M-zeta-eta). Xsuite's 6-D ``dx_zeta`` is ``zeta_x``; its ``dx`` is ``k_x`` with
-    ``eta = k / (1 - (J zeta) . k)`` (PHYSICS.md).
-
-    Parameters
-    ----------
-    lattice : madcrab.Lattice
-    mode : {"closed", "open"}
-        ``"closed"``: periodic solution from the one-turn map at the entrance of
-        ``start`` (default: the first element), then propagated around the ring.
-        ``"open"``: propagate ``zeta0``, ``eta0`` given at the entrance of ``start``
-        to the end of the lattice (a transfer line, or an IR from a crab cavity on).
-    method : {"eigen", "edwards-teng"}
-        Closed-orbit method (``mode="closed"`` only).
-    start : str, optional
-        Element name (``"name:n"`` for its n-th occurrence).
-    zeta0, eta0 : arrays of 4 (or 2), optional
-        Open-mode initial values (default zero).
-    closed_forms : bool
-        Use the paper's closed forms (Eqs. propagationAlongSection,
-        propagationAlongCavity) where an element's map has that form.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per element at its exit: ``name keyword s`` [m], ``zeta_x zeta_px zeta_y
-        zeta_py`` [1, 1/m], ``eta_x eta_px eta_y eta_py`` [m, 1], ``r55_bar r56_bar
-        r65_bar r66_bar`` (the element's decoupled longitudinal map, Eq. Rbar; ``r56_bar``
-        in m, ``r65_bar`` in 1/m). ``attrs``: ``mode``, ``method``, ``start``,
-        ``zeta0``, ``eta0``; closed mode also ``q1 q2 qs`` (fractional eigen-mode tunes;
-        ``qs`` the longitudinal one's distance from an integer, ``mode3_tune`` its raw
-        value in ``[0, 1)``), and
-        ``g``, ``W`` for Edwards-Teng.
-    """
-    if mode not in ("closed", "open"):
-        raise MadcrabError(f"unknown mode {mode!r}: use 'closed' or 'open'")
-    elements = list(lattice.elements)
-    if not elements:
-        raise MadcrabError("the lattice has no elements")
-    i0 = 0
-    if start is not None:
-        try:
-            i0 = lattice.index(start)
-        except KeyError as exc:
-            raise MadcrabError(f"start element {start!r} not found in lattice "
-                               f"{getattr(lattice, 'name', '')!r}") from exc
-    maps = _element_maps(lattice)
-    n = len(elements)
-    if maps.shape != (n, 6, 6):
-        raise MadcrabError(f"expected {n} element maps, got shape {maps.shape}")
-    attrs: dict[str, object] = {"mode": mode, "method": method if mode == "closed" else "open",
-                                "start": elements[i0].name}
-    if mode == "closed":
-        order = np.r_[i0:n, 0:i0]
-        one_turn = np.eye(6)
-        for i in order:
-            one_turn = maps[i] @ one_turn
-        co = closed_orbit_dispersion(one_turn, method=method)
-        z0, e0 = co.zeta, co.eta
-        # qs as the distance of the longitudinal tune from an integer: the sense of
-        # rotation in (z, delta) follows the sign of the slip factor.
-        qz = float(np.mod(co.tunes[2], 1.0))
-        attrs.update({"q1": float(co.tunes[0]), "q2": float(co.tunes[1]),
-                      "qs": min(qz, 1.0 - qz), "mode3_tune": qz})
-        if co.g is not None:
-            attrs.update({"g": co.g, "W": co.W.tolist()})
-    else:
-        order = np.arange(i0, n)
-        z0 = _vec4(zeta0, "zeta0")
-        e0 = _vec4(eta0, "eta0")
-    attrs.update({"zeta0": np.asarray(z0).tolist(), "eta0": np.asarray(e0).tolist()})
-    zeta, eta, block, _ = propagate_dispersion_along(maps[order], z0, e0,
-                                                     closed_forms=closed_forms)
-    s = np.asarray(lattice.s, dtype=float)
-    rows = np.sort(order) if mode == "closed" else order
-    inv = np.empty(n, dtype=int)
-    inv[order] = np.arange(len(order))
-    pick = inv[rows]
-    table = pd.DataFrame({
-        "name": [elements[i].name for i in rows],
-        "keyword": [elements[i].keyword for i in rows],
-        "s": s[rows],
-    })
-    values = np.concatenate([zeta[pick], eta[pick], block[pick].reshape(-1, 4)], axis=1)
-    for j, col in enumerate(DISPERSION_COLUMNS):
-        table[col] = values[:, j]
-    table.attrs.update(attrs)
-    return table
