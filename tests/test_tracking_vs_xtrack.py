@@ -57,7 +57,7 @@ def _xt_track(xt, line, c0, turns=1):
 
 
 def _rel(a, b):
-    return max(np.abs(a[i] - b[i]).max() / np.abs(b[i]).max() for i in range(6))
+    return max(np.abs(a[i] - b[i]).max() / np.abs(b[i]).max() for i in range(len(a)))
 
 
 def test_same_model_elements_agree(xt):
