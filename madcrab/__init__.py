@@ -50,6 +50,9 @@ _LAZY = {
     "StrongBeam": "madcrab.beambeam",
     "BeamBeam": "madcrab.beambeam",
     "RadiationDamping": "madcrab.beambeam",
+    "Particles": "madcrab.tracking",
+    "Tracker": "madcrab.tracking",
+    "matched_beam": "madcrab.tracking",
 }
 #: subpackages reached as attributes (``madcrab.scan(...)`` is callable: see madcrab.scan)
 _SUBPACKAGES = {"scan"}

@@ -12,8 +12,8 @@ import sys
 
 from .._version import __version__
 
-SUBCOMMANDS = ("info", "twiss", "dispersion", "check", "survey", "scan", "plot-scan",
-               "weakstrong")
+SUBCOMMANDS = ("info", "twiss", "dispersion", "check", "survey", "track", "weakstrong",
+               "scan", "plot-scan")
 
 
 def build_parser() -> argparse.ArgumentParser:

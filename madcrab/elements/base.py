@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import functools
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
@@ -72,6 +73,8 @@ class Element:
             cls.linear_map = _map_for_beam_direction(cls.__dict__["linear_map"])
         if "track" in cls.__dict__:
             cls.track = _track_for_beam_direction(cls.__dict__["track"])
+        if "kernel" in cls.__dict__:  # a tracker's plan: parameters as the beam sees them
+            cls.kernel = _map_for_beam_direction(cls.__dict__["kernel"])
         if isinstance(cls.__dict__.get("_maps"), classmethod):
             cls._maps = classmethod(_maps_for_beam_direction(cls.__dict__["_maps"].__func__))
 
@@ -219,6 +222,21 @@ class Element:
         """Advance particles in place; ``coords`` has shape ``(6, n)``."""
         raise NotImplementedError(f"{type(self).__name__} cannot be tracked yet")
 
+    def drift_length(self) -> float | None:
+        """The length [m] when this element is a field-free drift (a tracker may merge
+        consecutive drifts into one), else None."""
+        return None
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False) -> Callable[[np.ndarray], None]:
+        """The tracking map with its parameters evaluated now: a function that advances
+        particles ``(6, n)`` in place (the same map as :meth:`track`).
+
+        A tracker builds the kernels once (its plan); a change of an attribute is seen
+        by the next plan. ``crab_linear`` asks crab cavities for their linearised kick.
+        Families with a faster kernel override this; the default calls :meth:`track`.
+        """
+        return lambda coords: self.track(coords, beam)
+
 
 def _frozen(v: object) -> object:
     """A hashable, comparable stand-in for an attribute value (lists become tuples)."""
@@ -228,7 +246,8 @@ def _frozen(v: object) -> object:
 
 
 def _map_for_beam_direction(method):
-    """Wrap ``linear_map(self, beam, ...)``: run it on ``self.seen_by(beam)``."""
+    """Wrap ``linear_map(self, beam, ...)`` (or ``kernel(self, beam, ...)``): run it on
+    ``self.seen_by(beam)``."""
     @functools.wraps(method)
     def wrapper(self, beam, *args, **kwargs):
         return method(self.seen_by(beam), beam, *args, **kwargs)

@@ -119,7 +119,7 @@ def run_track(files, sequence, variables, params, seed) -> dict:
     beam = matched_beam(lat, n, seed=seed, **p)
     mon = Tracker(lat, mode=mode).track(beam, turns)
     row = _equilibrium(mon, ("sigma_x", "sigma_y", "sigma_z", "sigma_delta"))
-    row["alive"] = int(mon["alive"].iloc[-1]) if "alive" in mon else n
+    row["alive"] = int(mon["n_alive"].iloc[-1]) if "n_alive" in mon else n
     return row
 
 
