@@ -77,7 +77,21 @@ def test_flat_and_round_field_vs_integral(x, y, ratio, scale):
     if np.hypot(*ref) == 0:
         return
     got = gaussian_field(x, y, sx, sy)
-    assert _rel_err(got, ref) < 1e-11
+    # 1e-11 away from the centre; at the edge of the linear core (r = 1e-5 sigma) the
+    # linear term's r^2/sigma^2 and Bassetti-Erskine's lost digits are both ~1e-10
+    # (hypothesis found x = 0, y = 1e-5 sigma_y: 9.6e-11), as gaussian_field documents
+    r2 = (x / sx) ** 2 + (y / sy) ** 2
+    assert _rel_err(got, ref) < (2e-10 if r2 < 1e-8 else 1e-11)
+
+
+@pytest.mark.parametrize("ratio", [0.5, 2.0])
+def test_field_at_the_edge_of_the_linear_core(ratio):
+    """The case hypothesis found: on an axis at 1e-5 sigma, where the field switches from
+    its linear term to Bassetti-Erskine."""
+    sx, sy = 1e-6, 1e-6 * ratio
+    for x, y in ((0.0, 1e-5 * sy), (1e-5 * sx, 0.0), (0.0, 1.0001e-5 * sy)):
+        ref = field_by_q_integral(x, y, sx, sy)
+        assert _rel_err(gaussian_field(x, y, sx, sy), ref) < 2e-10
 
 
 @settings(max_examples=60, deadline=None)
