@@ -84,17 +84,20 @@ def test_fig_momentum_leakage_amplitude_set_by_d_dprime_plus_r56():
     envelope oscillates with an amplitude set by ``d d' + r56`` (Eq. (47) ketaDef).
 
     Measured: ``A = sqrt(<sigma_x^2>_turns - sigma_x0^2)`` over 300 turns at
-    ``nu_x = 0.08, nu_z = 0.069``, N = 3000 particles, independent seeds.
+    ``nu_x = 0.08, nu_z = 0.069``, N = 3000 particles, independent seeds (seen: A =
+    2.73 sigma_x0 at ``d d' + r56 = 2``).
+
     - ``d' = 0`` (then ``d`` enters only at order ``lambda d ~ 1e-3``): ``(d, r56) =
-      (0, 2)`` and ``(1, 2)`` agree within the statistics: a sample second moment has
-      relative error ``sqrt(2/N) = 2.6 %``; on ``A^2 = <sigma^2> - sigma0^2`` (about
-      12 sigma0^2) that is at most 2 x 2.6 %/12 per curve, bound used: 8 % on ``A``.
-    - ``d' != 0``: ``(1, 1, 1)``, ``(2, 1, 0)``, ``(0, 0, 2)`` agree to 20 %: first order
-      only; the crab kick at a place with dispersion slope ``d'`` also changes the
-      betatron map at the IP by ``theta_c d' sqrt(beta_cc / beta*) ~ 0.2`` relative
-      (the paper's R_t2 drops it; the numpy one-turn map shows it).
-    - ``d d' + r56 = 0``: no oscillation (``A < 0.2 sigma0``); ``= 4``: ``A`` at least
-      1.6 times that of ``= 2`` (roughly twice, the first-order scaling).
+      (0, 2)`` and ``(1, 2)`` agree within the statistics. The envelope is linear in
+      the initial second moments, each with relative error ``sqrt(2/N) = 2.6 %``, so
+      ``A^2`` has at most ``2.6 % (sigma0^2 + A^2) / A^2 = 3 %``, ``A`` 1.5 %, the
+      ratio of two 2.1 %: bound 8 % (4 sigma).
+    - ``d' != 0``: ``(1, 1, 1)``, ``(2, 1, 0)`` agree with ``(0, 0, 2)`` to 30 % (seen:
+      +17 %, +19 %): first order only; a crab kick where the dispersion slope ``d'``
+      is also changes the betatron map at the IP by ``theta_c d' sqrt(beta_cc /
+      beta*) ~ 0.28`` relative (the paper's approximate R_t2 drops it).
+    - ``d d' + r56 = 0``: no oscillation (``A < 0.2 sigma0``; seen 0.09); ``= 4``:
+      ``A`` at least 1.6 times that of ``= 2`` (seen 1.96, the first-order scaling 2).
     """
     n, turns, s0 = 3000, 300, T["sigma_x"]
 
@@ -108,7 +111,7 @@ def test_fig_momentum_leakage_amplitude_set_by_d_dprime_plus_r56():
     a_111 = amp(1, 1, 1, 3)
     a_210 = amp(2, 1, 0, 4)
     for a in (a_111, a_210):
-        assert abs(a / a_0_2 - 1) < 0.20, (a_0_2, a_111, a_210)
+        assert abs(a / a_0_2 - 1) < 0.30, (a_0_2, a_111, a_210)
     assert amp(0, 0, 0, 5) < 0.2 * s0
     assert amp(0, 0, 4, 6) > 1.6 * a_0_2
 
