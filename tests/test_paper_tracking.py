@@ -182,3 +182,35 @@ def test_fig_crab_leakage_half_degree_drives_xz_envelope():
     lat0 = load_lattice("crab_ir_phase", dpsi_b=0.0, nu_x=0.07, nu_z=0.069)
     s0 = track_envelope(lat0, _beam(lat0, n, 12), turns, T["theta_c"])["sigma_xh"]
     assert np.all(np.abs(s0.to_numpy() / T["sigma_x"] - 1) < 4 / np.sqrt(2 * n))
+
+
+def test_envelope_follows_one_turn_map_covariance():
+    """Independent of the tracker: the second moments of the beam propagated by the
+    numpy one-turn map at the IP, ``Sigma_n = M^n Sigma_0 M^nT`` (``Sigma_0`` the
+    sample covariance of the very particles tracked, so no sampling error enters), give
+    the head-on ``sigma_x`` of the tracked beam turn by turn, for the momentum leakage
+    near resonance (``nu_x = 0.07``, ``d d' + r56 = 0.5``, 600 turns, N = 1000) and the
+    crab leakage (0.5 deg). The head-on frame is the boost's Jacobian at the origin
+    (complex step). What remains is the sinusoidal crab kick's curvature: relative
+    ``(k_c sigma_z)^2 / 2 ~ 0.4 %`` at 200 MHz, bound 2 %."""
+    from madcrab.beambeam.boost import boost
+
+    z = np.zeros((6, 6), complex) + 1e-30j * np.eye(6)
+    boost(z, T["theta_c"])
+    jb = z.imag / 1e-30                       # Jacobian of the boost at the origin
+    cases = [("crab_ir_dispersion", dict(d_cc=0, dp_cc=0, r56_ir=0.5, beta_cc=T["beta_cc"],
+                                         beta_star=T["beta_star"], f_cc=T["f_cc"])),
+             ("crab_ir_phase", dict(dpsi_b=np.radians(0.5)))]
+    for name, kw in cases:
+        lat = load_lattice(name, nu_x=0.07, nu_z=0.069, **kw)
+        c = _beam(lat, 1000, 13)
+        s = track_envelope(lat, c, 600, T["theta_c"])["sigma_xh"].to_numpy()
+        m = one_turn_map(lat, at="ip")
+        d = c - c.mean(axis=1, keepdims=True)
+        sig = d @ d.T / c.shape[1]
+        lin = np.empty(600)
+        for t in range(600):
+            sig = m @ sig @ m.T
+            lin[t] = np.sqrt((jb @ sig @ jb.T)[0, 0])
+        assert lin.max() > 3 * T["sigma_x"]          # the case does oscillate
+        assert np.abs(s / lin - 1).max() < 0.02, (name, np.abs(s / lin - 1).max())
