@@ -15,6 +15,16 @@ import pandas as pd
 
 from .beam import Beam
 from .elements.base import Element
+from .errors import MadcrabError
+
+
+def _cell(v: object, is_list: bool) -> object:
+    """A table cell: a tuple for a list attribute, a float (or the value) otherwise."""
+    if is_list:
+        return tuple(v) if isinstance(v, (list, tuple)) else (v,)
+    if isinstance(v, bool):
+        return float(v)
+    return v
 
 
 class Lattice:
@@ -41,6 +51,7 @@ class Lattice:
         self._vars = vars if vars is not None else {}
         self.warnings = list(warnings or [])
         self._rebuild = None  # set by the interpreter: callable returning new elements
+        self._madx_text = None  # set by the interpreter: callable giving the MAD-X text
         #: names of every SEQUENCE (and LINE) the input defined
         self.sequence_names: list[str] = []
         self.line_names: list[str] = []
@@ -64,19 +75,70 @@ class Lattice:
         """Sum of the element lengths [m] (the last ``s``, as MAD-X's TWISS table)."""
         return float(sum(e.length for e in self.elements))
 
-    def table(self) -> pd.DataFrame:
+    def table(self, strengths: bool = False) -> pd.DataFrame:
         """One row per element: ``name keyword s l`` (``s`` at the exit, m) and
         ``parent`` (the user class it inherits from, if any).
 
         ``keyword`` is the MAD-X class as written (``hkicker``, ``rcollimator``), as in
-        MAD-X's TWISS table; the element's ``keyword`` attribute names its family."""
-        return pd.DataFrame({
+        MAD-X's TWISS table; the element's ``keyword`` attribute names its family.
+
+        Parameters
+        ----------
+        strengths : bool
+            Also one column per physics attribute of any element present, as MAD-X's
+            element table lists them: MAD-X names and units (``k1`` m^-2, ``angle``
+            rad, ``volt`` MV, ``freq`` MHz, ``lag`` 2pi, ``tilt`` rad, ...), the current
+            (evaluated) values. An attribute the element's family does not have is NaN.
+            List attributes (``knl``, ``ksl`` of a MULTIPOLE) are one column holding a
+            tuple per element (``()`` where the family has none). ``l`` stays the path
+            length of :attr:`s` (an RBEND's arc), as in the table without strengths.
+        """
+        cols = {
             "name": [e.name for e in self.elements],
             "keyword": [getattr(e, "madx_keyword", e.keyword) for e in self.elements],
             "s": self.s,
             "l": [e.length for e in self.elements],
             "parent": [e.parent for e in self.elements],
-        })
+        }
+        if strengths:
+            params = [e.params() for e in self.elements]
+            names: dict[str, bool] = {}  # attribute -> holds lists
+            for p in params:
+                for k, v in p.items():
+                    if k != "l":
+                        names[k] = names.get(k, False) or isinstance(v, (list, tuple))
+            for k, is_list in names.items():
+                missing = () if is_list else np.nan
+                cols[k] = [_cell(p.get(k, missing), is_list) for p in params]
+        return pd.DataFrame(cols)
+
+    def to_madx(self, path) -> None:
+        """Write the lattice as a MAD-X file that MAD-X and madcrab read back to the same
+        lattice (see :mod:`madcrab.madx.writer` for what it holds).
+
+        The variables keep their deferred expressions (``:=``) and every element
+        attribute set with ``:=`` is written as its expression, so changing a variable
+        in the written file changes what depends on it; element positions are written as
+        numbers (``at`` of the centre, ``refer=centre``), so a position or a length that
+        depended on a variable is frozen at its current value.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            File to write (overwritten).
+
+        Raises
+        ------
+        MadcrabError
+            For a lattice not built by ``madcrab.load`` / ``loads`` (nothing to write
+            the expressions from).
+        """
+        if self._madx_text is None:
+            raise MadcrabError(f"lattice {self.name!r} was not built from MAD-X input: "
+                               "to_madx writes the variables and definitions the "
+                               "interpreter keeps (load it with madcrab.load)")
+        with open(path, "w") as f:
+            f.write(self._madx_text())
 
     # ------------------------------------------------------------------ access
     @property

@@ -26,6 +26,7 @@ from ._session import (
 from .evaluator import Deferred, free_names
 from .live import LatticeState, set_rf_circumference
 from .sequence import ELEMENT_TOLERANCE, Expander, Placement, SeqDef, gaps
+from .writer import madx_text
 
 
 class LatticeBuilder:
@@ -293,6 +294,7 @@ class LatticeBuilder:
         state = LatticeState(self, lat, name, defs)
         lat._vars = state.vars
         lat._rebuild = state.rebuild
+        lat._madx_text = lambda: madx_text(state)
         lat.sequence_names = sorted(self.sequences)
         lat.sequence_length = self.sequence_length_of(name, lat)
         lat.line_names = sorted(self.lines)

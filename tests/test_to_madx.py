@@ -1,0 +1,230 @@
+"""``Lattice.to_madx``: the written file reads back to the same lattice, in madcrab and in
+MAD-X, and its variables still drive what depends on them.
+
+Oracles: MAD-X (cpymad) reading the original input against MAD-X reading the written
+file (TWISS to 1e-9), and madcrab reading the written file against madcrab's lattice of
+the original (``table(strengths=True)``: names, ``s``, ``l`` to 1e-12 m and every
+attribute to 1e-12 relative). For (c), a variable that an element attribute reads is
+changed in both (``Lattice.vars`` and MAD-X's ``globals``): both must move the same way,
+and the test checks that the change did move something (a test that cannot fail is no
+test).
+
+The small lattices of ``lattices/`` and three small corpus lattices are in the quick
+subset; the rest of the corpus is ``slow``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from corpus import NAMES, Recipe, load, madx, recipe
+
+import madcrab
+from madcrab.errors import MadcrabError
+from madcrab.lattice import Lattice
+
+HERE = Path(__file__).resolve().parent
+LATTICES = HERE.parent / "lattices"
+SMALL = ["crab_ir_ideal.seq", "crab_ir_phase.seq", "eic_like_ring.seq", "fodo_ring.seq"]
+QUICK_CORPUS = ["xt_pimms", "xt_elena", "xt_psb_injection"]
+CASES = ([pytest.param(f, id=f) for f in SMALL]
+         + [pytest.param(n, id=n) for n in QUICK_CORPUS]
+         + [pytest.param(n, id=n, marks=pytest.mark.slow)
+            for n in NAMES if n not in QUICK_CORPUS])
+TWISS_COLUMNS = ["s", "betx", "bety", "alfx", "alfy", "mux", "muy", "dx", "dpx", "dy",
+                 "x", "y"]
+
+
+def _recipe(case: str) -> Recipe:
+    if case.endswith(".seq"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", madcrab.MadxWarning)
+            seq = madcrab.load(LATTICES / case).name
+        return Recipe(name=case, cwd=LATTICES, sequence=seq, is_line=False,
+                      text=f'call, file="{case}";\nuse, sequence={seq};\n')
+    return recipe(case)
+
+
+def _load_written(path: Path) -> Lattice:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        return madcrab.load(path)
+
+
+def _written_recipe(path: Path, seq: str, init: dict) -> Recipe:
+    return Recipe(name=path.name, cwd=path.parent, sequence=seq, is_line=bool(init),
+                  text=f'call, file="{path.name}";\nuse, sequence={seq};\n',
+                  twiss_init=init)
+
+
+def assert_same_table(a: pd.DataFrame, b: pd.DataFrame, what: str) -> None:
+    """``table(strengths=True)`` frames: same names and keywords, s and l to 1e-12 m,
+    every attribute to 1e-12 relative (lists element by element)."""
+    a = a.drop(columns="parent")
+    b = b.drop(columns="parent")
+    assert list(a["name"]) == list(b["name"]), what
+    assert list(a["keyword"]) == list(b["keyword"]), what
+    assert sorted(a.columns) == sorted(b.columns), (
+        what, set(a.columns) ^ set(b.columns))
+    for col in ("s", "l"):
+        np.testing.assert_allclose(b[col], a[col], rtol=0, atol=1e-12, err_msg=what + col)
+    for col in a.columns:
+        if col in ("name", "keyword", "s", "l"):
+            continue
+        for i, (u, v) in enumerate(zip(a[col], b[col], strict=True)):
+            if isinstance(u, tuple) or isinstance(v, tuple):
+                u, v = np.asarray(u, float), np.asarray(v, float)
+                assert u.shape == v.shape, (what, col, a["name"][i], u, v)
+            elif not isinstance(u, (float, int, np.floating)):
+                assert u == v, (what, col, a["name"][i], u, v)
+                continue
+            np.testing.assert_allclose(v, u, rtol=1e-12, atol=1e-300, equal_nan=True,
+                                       err_msg=f"{what} {col} {a['name'][i]}")
+
+
+def _twiss(m, r: Recipe) -> dict:
+    """MAD-X's TWISS of the USEd sequence, read out while the process lives."""
+    t = m.twiss(sequence=r.sequence, **r.twiss_init)
+    return {c: (list(t[c]) if c == "name" else np.array(t[c]))
+            for c in ["name"] + TWISS_COLUMNS}
+
+
+def assert_same_twiss(t0, t1, what: str) -> None:
+    """MAD-X TWISS tables: same names, the optics columns to 1e-9 (relative to each
+    column's largest value)."""
+    n0 = [n.split(":")[0] for n in t0["name"]]
+    n1 = [n.split(":")[0] for n in t1["name"]]
+    # the written sequence has no implicit drifts as elements: compare non-drifts
+    keep0 = [i for i, n in enumerate(n0) if not n.startswith("drift_")]
+    keep1 = [i for i, n in enumerate(n1) if not n.startswith("drift_")]
+    assert [n0[i] for i in keep0] == [n1[i] for i in keep1], what
+    for c in TWISS_COLUMNS:
+        a = np.asarray(t0[c])[keep0]
+        b = np.asarray(t1[c])[keep1]
+        scale = max(float(np.max(np.abs(a))), 1.0)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * scale, err_msg=f"{what} {c}")
+
+
+def driving_variable(lat: Lattice) -> str | None:
+    """A plain-value variable that some element attribute reads (directly or through
+    deferred variables): the one (c) changes."""
+    state = lat.vars._state
+    read = set(state._attr_index())
+    for name in state.interp.ev.values:
+        if name.startswith("on_") or name in ("e_beam",):
+            continue
+        if state.affected(name) & read:
+            return name
+    return None
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    """case -> (recipe, original lattice, path of the written file), built once."""
+    cache: dict = {}
+    base = tmp_path_factory.mktemp("to_madx")
+
+    def get(case: str):
+        if case not in cache:
+            r = _recipe(case)
+            lat = load(r)
+            path = base / (case.replace(".seq", "") + "_written.madx")
+            lat.to_madx(path)
+            cache[case] = (r, lat, path)
+        return cache[case]
+    return get
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_madcrab_reads_back_the_same_lattice(case, written):
+    r, lat, path = written(case)
+    back = _load_written(path)
+    assert back.name == lat.name
+    assert back.beam.particle == lat.beam.particle
+    np.testing.assert_allclose(back.beam.energy, lat.beam.energy, rtol=1e-14)
+    assert back.sequence_length == pytest.approx(lat.sequence_length, abs=1e-12)
+    assert_same_table(lat.table(strengths=True), back.table(strengths=True), case)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_madx_reads_back_the_same_twiss(case, written):
+    r, lat, path = written(case)
+    with madx(r) as m:
+        t0 = _twiss(m, r)
+    with madx(_written_recipe(path, r.sequence, r.twiss_init)) as m:
+        t1 = _twiss(m, r)
+    assert_same_twiss(t0, t1, case)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_a_changed_variable_changes_the_same(case, written):
+    r, lat, path = written(case)
+    name = driving_variable(lat)
+    if name is None:
+        pytest.skip(f"{case}: no element attribute reads a variable")
+    back = _load_written(path)
+    v0 = lat.vars[name]
+    v1 = v0 * (1 + 1e-4) if v0 != 0 else 1e-6
+    before = lat.table(strengths=True)
+    lat.vars[name] = v1
+    back.vars[name] = v1
+    try:
+        after = lat.table(strengths=True)
+        moved = [c for c in before.columns if c not in ("name", "keyword", "parent")
+                 and not before[c].equals(after[c])]
+        assert moved, f"{case}: changing {name} changed nothing"
+        assert_same_table(after, back.table(strengths=True), f"{case} {name}")
+    finally:
+        lat.vars[name] = v0  # the module fixture is shared
+    # MAD-X: the same change in the original input and in the written file
+    text = f"{name} = {v1!r};\n"
+    with madx(r) as m:
+        m.input(text)
+        t0 = _twiss(m, r)
+    with madx(_written_recipe(path, r.sequence, r.twiss_init)) as m:
+        m.input(text)
+        t1 = _twiss(m, r)
+    assert_same_twiss(t0, t1, f"{case} {name}")
+
+
+def test_the_written_expressions_are_deferred(written):
+    """The variable-change property rests on ``:=``: the crab cavity voltage of the
+    crab IR is written as its expression, not as a number."""
+    _, lat, path = written("crab_ir_phase.seq")
+    text = path.read_text()
+    assert "ccb: crabcavity" in text
+    line = next(ln for ln in text.splitlines() if ln.startswith("ccb:"))
+    assert "volt:=v_ccb" in line
+    assert "v_ccb := " in text
+
+
+def test_table_strengths_lists_every_attribute():
+    """One column per physics attribute (MAD-X names), NaN where a family lacks it;
+    the values are the elements' own."""
+    lat = madcrab.load(LATTICES / "fodo_ring.seq")
+    t = lat.table(strengths=True)
+    assert len(t) == len(lat)
+    for e, (_, row) in zip(lat.elements, t.iterrows(), strict=True):
+        for k, v in e.params().items():
+            if k == "l":
+                continue
+            if isinstance(v, list):
+                assert row[k] == tuple(v)
+            else:
+                assert row[k] == v
+        for k in t.columns:
+            if k not in e.params() and k not in ("name", "keyword", "s", "l", "parent"):
+                assert row[k] == () or np.isnan(row[k])
+    assert "k1" in t.columns
+    assert list(lat.table().columns) == ["name", "keyword", "s", "l", "parent"]
+
+
+def test_to_madx_needs_a_lattice_from_madx_input(tmp_path):
+    lat = Lattice([], name="by_hand")
+    with pytest.raises(MadcrabError, match="not built from MAD-X input"):
+        lat.to_madx(tmp_path / "x.madx")
+
