@@ -30,7 +30,7 @@ from madcrab.lattice import Lattice
 HERE = Path(__file__).resolve().parent
 LATTICES = HERE.parent / "lattices"
 SMALL = ["crab_ir_ideal.seq", "crab_ir_phase.seq", "eic_like_ring.seq", "fodo_ring.seq"]
-QUICK_CORPUS = ["xt_pimms", "xt_elena", "xt_psb_injection"]
+QUICK_CORPUS = ["xt_pimms", "xt_elena"]
 CASES = ([pytest.param(f, id=f) for f in SMALL]
          + [pytest.param(n, id=n) for n in QUICK_CORPUS]
          + [pytest.param(n, id=n, marks=pytest.mark.slow)
@@ -75,15 +75,21 @@ def assert_same_table(a: pd.DataFrame, b: pd.DataFrame, what: str) -> None:
     for col in a.columns:
         if col in ("name", "keyword", "s", "l"):
             continue
-        for i, (u, v) in enumerate(zip(a[col], b[col], strict=True)):
-            if isinstance(u, tuple) or isinstance(v, tuple):
-                u, v = np.asarray(u, float), np.asarray(v, float)
-                assert u.shape == v.shape, (what, col, a["name"][i], u, v)
-            elif not isinstance(u, (float, int, np.floating)):
-                assert u == v, (what, col, a["name"][i], u, v)
-                continue
-            np.testing.assert_allclose(v, u, rtol=1e-12, atol=1e-300, equal_nan=True,
-                                       err_msg=f"{what} {col} {a['name'][i]}")
+        u, v = a[col].to_numpy(), b[col].to_numpy()
+        try:  # a column of numbers: at once
+            u, v = u.astype(float), v.astype(float)
+        except (TypeError, ValueError):  # lists (tuples) or strings: cell by cell
+            for i, (x, y) in enumerate(zip(u, v, strict=True)):
+                if isinstance(x, str) or isinstance(y, str):
+                    assert x == y, (what, col, a["name"][i], x, y)
+                    continue
+                x, y = np.asarray(x, float), np.asarray(y, float)
+                assert x.shape == y.shape, (what, col, a["name"][i], x, y)
+                np.testing.assert_allclose(y, x, rtol=1e-12, atol=1e-300,
+                                           err_msg=f"{what} {col} {a['name'][i]}")
+            continue
+        np.testing.assert_allclose(v, u, rtol=1e-12, atol=1e-300, equal_nan=True,
+                                   err_msg=f"{what} {col}")
 
 
 def _twiss(m, r: Recipe) -> dict:
@@ -107,6 +113,11 @@ def assert_same_twiss(t0, t1, what: str) -> None:
         b = np.asarray(t1[c])[keep1]
         scale = max(float(np.max(np.abs(a))), 1.0)
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * scale, err_msg=f"{what} {c}")
+
+
+def _changed(v: float) -> float:
+    """The changed value of a variable in (c): 1e-4 relative (1e-6 from zero)."""
+    return v * (1 + 1e-4) if v != 0 else 1e-6
 
 
 def driving_variable(lat: Lattice) -> str | None:
@@ -152,23 +163,39 @@ def test_madcrab_reads_back_the_same_lattice(case, written):
 
 @pytest.mark.parametrize("case", CASES)
 def test_madx_reads_back_the_same_twiss(case, written):
+    """MAD-X on the original and on the written file: the same TWISS, and again after
+    the same change of a variable an element attribute reads (one session each)."""
     r, lat, path = written(case)
-    with madx(r) as m:
-        t0 = _twiss(m, r)
-    with madx(_written_recipe(path, r.sequence, r.twiss_init)) as m:
-        t1 = _twiss(m, r)
+    name = driving_variable(lat)
+    change = f"{name} = {_changed(lat.vars[name])!r};\n" if name else ""
+    tables = []
+    for rr in (r, _written_recipe(path, r.sequence, r.twiss_init)):
+        with madx(rr) as m:
+            before = _twiss(m, r)
+            if change:
+                m.input(change)
+                tables.append((before, _twiss(m, r)))
+            else:
+                tables.append((before, None))
+    (t0, c0), (t1, c1) = tables
     assert_same_twiss(t0, t1, case)
+    if change:
+        assert not np.array_equal(c0["betx"], t0["betx"]) or not np.array_equal(
+            c0["mux"], t0["mux"]), f"{case}: changing {name} changed nothing in MAD-X"
+        assert_same_twiss(c0, c1, f"{case} after {change.strip()}")
 
 
 @pytest.mark.parametrize("case", CASES)
 def test_a_changed_variable_changes_the_same(case, written):
+    """madcrab: ``Lattice.vars[name] = ...`` on the original and on the lattice read
+    from the written file give the same attributes."""
     r, lat, path = written(case)
     name = driving_variable(lat)
     if name is None:
         pytest.skip(f"{case}: no element attribute reads a variable")
     back = _load_written(path)
     v0 = lat.vars[name]
-    v1 = v0 * (1 + 1e-4) if v0 != 0 else 1e-6
+    v1 = _changed(v0)
     before = lat.table(strengths=True)
     lat.vars[name] = v1
     back.vars[name] = v1
@@ -180,15 +207,6 @@ def test_a_changed_variable_changes_the_same(case, written):
         assert_same_table(after, back.table(strengths=True), f"{case} {name}")
     finally:
         lat.vars[name] = v0  # the module fixture is shared
-    # MAD-X: the same change in the original input and in the written file
-    text = f"{name} = {v1!r};\n"
-    with madx(r) as m:
-        m.input(text)
-        t0 = _twiss(m, r)
-    with madx(_written_recipe(path, r.sequence, r.twiss_init)) as m:
-        m.input(text)
-        t1 = _twiss(m, r)
-    assert_same_twiss(t0, t1, f"{case} {name}")
 
 
 def test_the_written_expressions_are_deferred(written):

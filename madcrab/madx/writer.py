@@ -12,9 +12,10 @@ The file holds, in this order:
    its expression, so changing a variable in the written file changes it;
 4. one ``SEQUENCE`` with ``refer=centre``, the declared ``l`` and each element placed at
    its centre ``at`` [m] as the expansion computed it (nested sequences flattened; a
-   LINE becomes a sequence of its elements end to end) (numbers: positions that were expressions of variables are
-   frozen at their current values); implicit drifts are not written (the positions imply
-   them), nor the sequence's own ``$start``/``$end`` markers (MAD-X adds them);
+   LINE becomes a sequence of its elements end to end), as numbers: positions that
+   were expressions of variables are frozen at their current values; implicit drifts
+   are not written (the positions imply them), nor the sequence's own
+   ``$start``/``$end`` markers (MAD-X adds them);
 5. the ``BEAM`` command, with the attributes the source gave it (expressions kept).
 
 Numbers are written with ``repr`` (17 significant digits): reading the file back gives
