@@ -120,17 +120,57 @@ def _changed(v: float) -> float:
     return v * (1 + 1e-4) if v != 0 else 1e-6
 
 
-def driving_variable(lat: Lattice) -> str | None:
-    """A plain-value variable that some element attribute reads (directly or through
-    deferred variables): the one (c) changes."""
+#: attributes whose change moves the 4-D optics MAD-X's TWISS prints
+STRENGTHS = frozenset({"k0", "k1", "k1s", "k2", "k3", "knl", "ksl", "angle", "kick",
+                       "hkick", "vkick", "k0l", "k1l"})
+
+
+def driving_variable(lat: Lattice, tries: int = 5) -> str | None:
+    """A plain-value variable that a magnet strength reads (directly or through deferred
+    variables) and whose change moves no element (positions are written as numbers):
+    the one (c) changes."""
     state = lat.vars._state
-    read = set(state._attr_index())
-    for name in state.interp.ev.values:
-        if name.startswith("on_") or name in ("e_beam",):
-            continue
-        if state.affected(name) & read:
-            return name
+    index = state._attr_index()
+    strength_readers = {n for n, items in index.items()
+                        if any(attr in STRENGTHS for _, attr, _ in items)}
+    s0 = lat.s.copy()
+    readers = {n for n in index if n != "->"}
+    values = list(state.interp.ev.values)
+    # magnet strengths first (they move MAD-X's TWISS), then any other attribute
+    for pool in (strength_readers, readers - strength_readers):
+        left = tries
+        for name in values:
+            if not state.affected(name) & pool:
+                continue
+            left -= 1
+            if left < 0:
+                break
+            v0 = lat.vars[name]
+            lat.vars[name] = _changed(v0)
+            try:
+                still = len(lat.s) == len(s0) and np.array_equal(lat.s, s0)
+            finally:
+                lat.vars[name] = v0
+            if still:
+                return name
     return None
+
+
+def dependent_attributes(lat: Lattice, name: str) -> list[tuple[str, str]]:
+    """``(element, attribute)`` pairs whose expressions read variable ``name``."""
+    state = lat.vars._state
+    index = state._attr_index()
+    out = {(d.name, attr) for n in state.affected(name) for d, attr, _ in index.get(n, ())}
+    return sorted(out)[:50]
+
+
+def _madx_attributes(m, pairs) -> list[float]:
+    """MAD-X's current values of ``(element, attribute)`` pairs (lists flattened)."""
+    out = []
+    for el, attr in pairs:
+        v = m.elements[el][attr]
+        out.extend(np.atleast_1d(np.asarray(v, float)).tolist())
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -168,20 +208,25 @@ def test_madx_reads_back_the_same_twiss(case, written):
     r, lat, path = written(case)
     name = driving_variable(lat)
     change = f"{name} = {_changed(lat.vars[name])!r};\n" if name else ""
+    pairs = dependent_attributes(lat, name) if name else []
     tables = []
     for rr in (r, _written_recipe(path, r.sequence, r.twiss_init)):
         with madx(rr) as m:
             before = _twiss(m, r)
             if change:
+                a0 = _madx_attributes(m, pairs)
                 m.input(change)
-                tables.append((before, _twiss(m, r)))
+                tables.append((before, _twiss(m, r), a0, _madx_attributes(m, pairs)))
             else:
-                tables.append((before, None))
-    (t0, c0), (t1, c1) = tables
+                tables.append((before, None, None, None))
+    (t0, c0, a0, b0), (t1, c1, a1, b1) = tables
     assert_same_twiss(t0, t1, case)
     if change:
-        assert not np.array_equal(c0["betx"], t0["betx"]) or not np.array_equal(
-            c0["mux"], t0["mux"]), f"{case}: changing {name} changed nothing in MAD-X"
+        # MAD-X's own values of the attributes that read the variable: the change moved
+        # them, and the same way in the written file
+        assert a0 != b0, f"{case}: changing {name} changed none of {pairs} in MAD-X"
+        np.testing.assert_allclose(a1, a0, rtol=1e-12, atol=1e-300, err_msg=case)
+        np.testing.assert_allclose(b1, b0, rtol=1e-12, atol=1e-300, err_msg=case)
         assert_same_twiss(c0, c1, f"{case} after {change.strip()}")
 
 
