@@ -4,10 +4,11 @@ MAD-X, and its variables still drive what depends on them.
 Oracles: MAD-X (cpymad) reading the original input against MAD-X reading the written
 file (TWISS to 1e-9), and madcrab reading the written file against madcrab's lattice of
 the original (``table(strengths=True)``: names, ``s``, ``l`` to 1e-12 m and every
-attribute to 1e-12 relative). For (c), a variable that an element attribute reads is
-changed in both (``Lattice.vars`` and MAD-X's ``globals``): both must move the same way,
-and the test checks that the change did move something (a test that cannot fail is no
-test).
+attribute to 1e-12 relative). For (c), a variable that a magnet strength (else any
+element attribute) reads, and whose change moves no element, is changed by 1e-4 in both
+(``Lattice.vars``; ``name = value;`` in MAD-X): the attributes that read it (madcrab's
+table, MAD-X's element values) and MAD-X's TWISS must move the same way, and the test
+checks that the change did move them (a test that cannot fail is no test).
 
 The small lattices of ``lattices/`` and three small corpus lattices are in the quick
 subset; the rest of the corpus is ``slow``.
@@ -173,27 +174,39 @@ def _madx_attributes(m, pairs) -> list[float]:
     return out
 
 
-@pytest.fixture(scope="module")
-def written(tmp_path_factory):
-    """case -> (recipe, original lattice, path of the written file), built once."""
-    cache: dict = {}
-    base = tmp_path_factory.mktemp("to_madx")
+class _Written:
+    """case -> (recipe, original lattice, path of the written file), built once; and the
+    lattice madcrab reads from that file (:meth:`back`), read once."""
 
-    def get(case: str):
-        if case not in cache:
+    def __init__(self, base: Path):
+        self.base = base
+        self.cache: dict = {}
+        self.backs: dict = {}
+
+    def __call__(self, case: str):
+        if case not in self.cache:
             r = _recipe(case)
             lat = load(r)
-            path = base / (case.replace(".seq", "") + "_written.madx")
+            path = self.base / (case.replace(".seq", "") + "_written.madx")
             lat.to_madx(path)
-            cache[case] = (r, lat, path)
-        return cache[case]
-    return get
+            self.cache[case] = (r, lat, path)
+        return self.cache[case]
+
+    def back(self, case: str) -> Lattice:
+        if case not in self.backs:
+            self.backs[case] = _load_written(self(case)[2])
+        return self.backs[case]
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory) -> _Written:
+    return _Written(tmp_path_factory.mktemp("to_madx"))
 
 
 @pytest.mark.parametrize("case", CASES)
 def test_madcrab_reads_back_the_same_lattice(case, written):
     r, lat, path = written(case)
-    back = _load_written(path)
+    back = written.back(case)
     assert back.name == lat.name
     assert back.beam.particle == lat.beam.particle
     np.testing.assert_allclose(back.beam.energy, lat.beam.energy, rtol=1e-14)
@@ -237,8 +250,9 @@ def test_a_changed_variable_changes_the_same(case, written):
     r, lat, path = written(case)
     name = driving_variable(lat)
     if name is None:
-        pytest.skip(f"{case}: no element attribute reads a variable")
-    back = _load_written(path)
+        pytest.skip(f"{case}: no variable an attribute reads changes without moving an "
+                    "element (positions are written as numbers)")
+    back = written.back(case)
     v0 = lat.vars[name]
     v1 = _changed(v0)
     before = lat.table(strengths=True)
@@ -252,6 +266,7 @@ def test_a_changed_variable_changes_the_same(case, written):
         assert_same_table(after, back.table(strengths=True), f"{case} {name}")
     finally:
         lat.vars[name] = v0  # the module fixture is shared
+        back.vars[name] = v0
 
 
 def test_the_written_expressions_are_deferred(written):
