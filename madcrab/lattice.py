@@ -8,6 +8,7 @@ position) that depends on it.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator, MutableMapping
 
 import numpy as np
@@ -112,7 +113,7 @@ class Lattice:
                 cols[k] = [_cell(p.get(k, missing), is_list) for p in params]
         return pd.DataFrame(cols)
 
-    def to_madx(self, path) -> None:
+    def to_madx(self, path: str | os.PathLike) -> None:
         """Write the lattice as a MAD-X file that MAD-X and madcrab read back to the same
         lattice (see :mod:`madcrab.madx.writer` for what it holds).
 
