@@ -250,8 +250,8 @@ def test_a_changed_variable_changes_the_same(case, written):
     r, lat, path = written(case)
     name = driving_variable(lat)
     if name is None:
-        pytest.skip(f"{case}: no variable an attribute reads changes without moving an "
-                    "element (positions are written as numbers)")
+        pytest.skip(f"{case}: no element attribute reads a variable, or none that "
+                    "changes without moving an element (positions are numbers)")
     back = written.back(case)
     v0 = lat.vars[name]
     v1 = _changed(v0)
