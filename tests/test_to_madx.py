@@ -306,3 +306,22 @@ def test_to_madx_needs_a_lattice_from_madx_input(tmp_path):
     with pytest.raises(MadcrabError, match="not built from MAD-X input"):
         lat.to_madx(tmp_path / "x.madx")
 
+
+
+def test_a_copied_or_pickled_lattice_writes_its_own_variables(tmp_path):
+    """Scans deep-copy lattices and Dask pickles them: each copy writes its own state
+    (read back by MAD-X's reader, madcrab.load, as the oracle of what was written)."""
+    import copy
+    import pickle
+
+    src = Path(__file__).resolve().parent.parent / "lattices" / "crab_ir_phase.seq"
+    lat = madcrab.load(src)
+    for i, other in enumerate((copy.deepcopy(lat), pickle.loads(pickle.dumps(lat)))):
+        other.vars["dpsi_b"] = 0.01 * (i + 1)
+        path = tmp_path / f"copy{i}.madx"
+        other.to_madx(path)
+        back = madcrab.load(path)
+        assert back.vars["dpsi_b"] == 0.01 * (i + 1)
+        assert back["ccb"].volt == pytest.approx(other["ccb"].volt, rel=1e-12)
+    lat.to_madx(tmp_path / "orig.madx")
+    assert madcrab.load(tmp_path / "orig.madx").vars["dpsi_b"] == lat.vars["dpsi_b"]

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -294,7 +295,9 @@ class LatticeBuilder:
         state = LatticeState(self, lat, name, defs)
         lat._vars = state.vars
         lat._rebuild = state.rebuild
-        lat._madx_text = lambda: madx_text(state)
+        # a partial, not a lambda: the lattice pickles (Dask) and deep-copies (scans)
+        # with its own state
+        lat._madx_text = functools.partial(madx_text, state)
         lat.sequence_names = sorted(self.sequences)
         lat.sequence_length = self.sequence_length_of(name, lat)
         lat.line_names = sorted(self.lines)
