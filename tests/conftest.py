@@ -31,3 +31,18 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         raise pytest.UsageError(
             f"the test oracles {missing} are not installed (pip install '.[test]'); set "
             "MADCRAB_ALLOW_MISSING_ORACLES=1 to run without them and skip their tests")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """``xtrack_build`` tests compile an xtrack tracking kernel for their line (xtrack
+    0.118 has none prebuilt for these element sets: 2-13 min of C compile each on 2
+    cores), which does not fit the suite's 10 minutes: they run with
+    ``MADCRAB_XTRACK_PEER=1`` (the README names the command) and are skipped, with that
+    reason printed, otherwise."""
+    if os.environ.get("MADCRAB_XTRACK_PEER"):
+        return
+    skip = pytest.mark.skip(reason="builds an xtrack kernel (minutes of compile); "
+                            "MADCRAB_XTRACK_PEER=1 runs it")
+    for item in items:
+        if "xtrack_build" in item.keywords:
+            item.add_marker(skip)

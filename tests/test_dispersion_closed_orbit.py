@@ -223,6 +223,7 @@ def xtrack_twiss_orbit(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.xtrack_build
 def test_crab_on_vs_xtrack_twiss_6d(xtrack_twiss_orbit):
     """Crab cavities on: zeta and eta at the IP, the cavities, the RF and in the arcs
     equal xtrack's 6-D twiss about its closed orbit to 1e-6 relative."""

@@ -73,6 +73,7 @@ def _beta_deviation(lat) -> float:
 
 
 @pytest.mark.slow
+@pytest.mark.xtrack_build
 @pytest.mark.parametrize("name", ["eic_like_ring", *CORPUS_FIVE])
 def test_4d_beta_vs_xtrack(name):
     import warnings
@@ -86,6 +87,7 @@ def test_4d_beta_vs_xtrack(name):
 
 
 @pytest.mark.slow
+@pytest.mark.xtrack_build
 def test_6d_dx_zeta_vs_xtrack():
     from madcrab.export import build_tracker
 

@@ -25,7 +25,7 @@ from madcrab.beam import Beam
 from madcrab.elements.base import element_class
 from madcrab.tracking import Particles, Tracker
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.xtrack_build]
 ROOT = Path(__file__).resolve().parents[1]
 BEAM = Beam.from_madx({"particle": "electron", "energy": 10.0})
 
