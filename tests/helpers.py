@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg as sl
+from scipy.integrate import quad
 
 from madcrab.symplectic import symplectic_form
 
@@ -40,3 +41,21 @@ def rotation(mu: float, beta: float, alpha: float = 0.0) -> np.ndarray:
     """The 2x2 Twiss rotation by phase ``mu`` [rad] at ``beta`` [m] and ``alpha``."""
     c, s = np.cos(mu), np.sin(mu)
     return np.array([[c + alpha * s, beta * s], [-(1 + alpha ** 2) / beta * s, c - alpha * s]])
+
+
+def field_by_q_integral(x, y, sx, sy):
+    """Ex = x int_0^inf exp(-x^2/(2sx^2+q) - y^2/(2sy^2+q)) / ((2sx^2+q)^1.5 (2sy^2+q)^.5).
+
+    Evaluated in units of s = max(sx, sy) (E scales as 1/s) so that quad sees O(1) numbers.
+    """
+    s = max(sx, sy)
+    x, y, sx, sy = x / s, y / s, sx / s, sy / s
+
+    def integrand(q, first):
+        a, b = 2 * sx * sx + q, 2 * sy * sy + q
+        e = np.exp(-x * x / a - y * y / b)
+        return e / (a**1.5 * b**0.5) if first else e / (a**0.5 * b**1.5)
+
+    ex = x * quad(integrand, 0, np.inf, args=(True,), epsabs=0, epsrel=1e-13, limit=500)[0]
+    ey = y * quad(integrand, 0, np.inf, args=(False,), epsabs=0, epsrel=1e-13, limit=500)[0]
+    return np.array([ex, ey]) / s

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import field_by_q_integral
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.integrate import quad
 
 import madcrab
 from madcrab.beam import EMASS, Beam
@@ -48,22 +48,6 @@ def eic_protons(**kw) -> StrongBeam:
                 emit_x=11.3e-9, emit_y=1.0e-9, crab="harmonic2", crab_frequency=200e6)
     args.update(kw)
     return StrongBeam(**args)
-
-
-def field_by_q_integral(x, y, sx, sy):
-    """Ex = x int_0^inf exp(-x^2/(2sx^2+q) - y^2/(2sy^2+q)) / ((2sx^2+q)^1.5 (2sy^2+q)^.5)
-    in units of s = max(sx, sy)."""
-    s = max(sx, sy)
-    x, y, sx, sy = x / s, y / s, sx / s, sy / s
-
-    def f(q, first):
-        a, b = 2 * sx * sx + q, 2 * sy * sy + q
-        e = np.exp(-x * x / a - y * y / b)
-        return e / (a**1.5 * b**0.5) if first else e / (a**0.5 * b**1.5)
-
-    o = dict(epsabs=0, epsrel=1e-13, limit=500)
-    return np.array([x * quad(f, 0, np.inf, args=(True,), **o)[0],
-                     y * quad(f, 0, np.inf, args=(False,), **o)[0]]) / s
 
 
 # ----------------------------------------------------------------------------- one slice

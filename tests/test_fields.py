@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import field_by_q_integral
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
@@ -18,24 +19,6 @@ from scipy.special import erfc, erfcx
 
 from madcrab.errors import MadcrabError
 from madcrab.fields import ROUND_THRESHOLD, gaussian_field, gaussian_field_and_size_derivatives
-
-
-def field_by_q_integral(x, y, sx, sy):
-    """Ex = x int_0^inf exp(-x^2/(2sx^2+q) - y^2/(2sy^2+q)) / ((2sx^2+q)^1.5 (2sy^2+q)^.5).
-
-    Evaluated in units of s = max(sx, sy) (E scales as 1/s) so that quad sees O(1) numbers.
-    """
-    s = max(sx, sy)
-    x, y, sx, sy = x / s, y / s, sx / s, sy / s
-
-    def integrand(q, first):
-        a, b = 2 * sx * sx + q, 2 * sy * sy + q
-        e = np.exp(-x * x / a - y * y / b)
-        return e / (a**1.5 * b**0.5) if first else e / (a**0.5 * b**1.5)
-
-    ex = x * quad(integrand, 0, np.inf, args=(True,), epsabs=0, epsrel=1e-13, limit=500)[0]
-    ey = y * quad(integrand, 0, np.inf, args=(False,), epsabs=0, epsrel=1e-13, limit=500)[0]
-    return np.array([ex, ey]) / s
 
 
 def field_by_coulomb_sum(x, y, sx, sy):
