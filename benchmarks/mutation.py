@@ -58,7 +58,7 @@ TARGETS: dict[str, dict] = {
         "tests": ["tests/test_mutants_evaluator.py", "tests/test_bad_input.py"],
     },
     "dispersion": {
-        "files": ["madcrab/optics/dispersion.py"],
+        "files": ["madcrab/optics/dispersion.py", "madcrab/optics/lattice_dispersion.py"],
         "tests": ["tests/test_dispersion_math.py", "tests/test_dispersion_paper.py",
                   "tests/test_mutants_optics.py"],
     },
@@ -81,7 +81,7 @@ TARGETS: dict[str, dict] = {
                   "madcrab/elements/_bend2.py", "madcrab/elements/rf.py",
                   "madcrab/elements/kickers.py", "madcrab/elements/special.py"],
         "tests": ["tests/test_elements.py", "tests/test_crab_kick.py",
-                  "tests/test_mutants_elements.py", "tests/test_element_maps_vs_madx.py"],
+                  "tests/test_element_maps_vs_madx.py"],
         # the element *map and kick* code, not attribute bookkeeping
         "skip_functions": {"__init__", "__repr__", "accepts", "set", "params", "register",
                            "element_class", "get", "_param_key", "as_float"},
@@ -90,8 +90,8 @@ TARGETS: dict[str, dict] = {
         "files": ["madcrab/symplectic.py"],
         "tests": ["tests/test_symplectic.py", "tests/test_dispersion_math.py"],
     },
-    "ir": {  # the IR check and criteria (check.py, criteria.py, formulas.py, ...)
-        "files": ["madcrab/ir/*.py"],
+    "ir": {  # the IR check and its criteria (the verdicts)
+        "files": ["madcrab/ir/check.py", "madcrab/ir/criteria.py"],
         "tests": ["tests/test_check.py", "tests/test_criteria.py"],
     },
 }

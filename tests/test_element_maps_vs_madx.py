@@ -459,3 +459,25 @@ def test_bend_orbit_tracking_matches_madx(keyword, params):
     el.track(c, b)
     scale = np.abs(orb[:4]).max()
     assert np.abs(c[:4, 0] - orb[:4]).max() < 1e-13 * scale + 1e-18
+
+
+@pytest.mark.parametrize("deltap", [2e-3, -4e-3])
+@pytest.mark.parametrize("beam", ["p2", "e0.01"])
+def test_separator_tracking_off_momentum_matches_madx(deltap, beam):
+    """ELSEPARATOR tracks each particle through tmsep at its own ``delta``: the exit
+    orbit of MAD-X's ``twiss, deltap=`` (in ``x' = px / (1 + deltap)``, from orbit 0)
+    against ``track`` of a particle with that ``delta`` (oracle: MAD-X 5.09). The kick
+    ``E q l / (p0 c (1 + delta) beta(delta))`` moves by ``-delta (1 + 1/gamma0^2)``
+    relative, which an on-momentum kick would miss by far more than the tolerance."""
+    params = ({"l": 2.0, "ex": 40.0, "ey": 20.0} if beam == "p2"
+              else {"l": 2.0, "ex": 1.0, "ey": 3.0, "tilt": 0.3})
+    _, orb, _, _ = madx_element_map("elseparator", params, beam, deltap=deltap)
+    el, b = ours("elseparator", params, beam)
+    c = np.zeros((6, 2))
+    c[5, 0] = deltap
+    el.track(c, b)
+    p = 1.0 + deltap
+    expected = orb[:4] * np.array([1.0, p, 1.0, p])
+    scale = np.abs(expected).max()
+    assert np.abs(c[:4, 0] - expected).max() < 1e-12 * scale
+    assert np.abs(c[:4, 1] - expected).max() > 1e3 * 1e-12 * scale   # delta is seen

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from madcrab.beam import Beam
 from madcrab.elements import ELEMENT_TYPES, element_class, linear_maps
+from madcrab.elements._core import beta_ratio
 from madcrab.errors import MadcrabWarning
 
 J = np.kron(np.eye(3), np.array([[0.0, 1.0], [-1.0, 0.0]]))
@@ -193,9 +194,6 @@ def test_map_is_jacobian_of_track(keyword, delta):
     """Independent check of map against kick: the finite-difference Jacobian of
     ``track`` about the (off-momentum) reference orbit equals ``linear_map`` (bends off
     momentum: with madcrab's exact model, which is what they track)."""
-    if keyword == "elseparator" and delta:
-        pytest.skip("ELSEPARATOR's map off momentum is MAD-X's tmsep at deltap; its "
-                    "tracking is MAD-X's affine map at deltap = 0")
     rng = np.random.default_rng(zlib.crc32(f"{keyword}:{delta!r}".encode()))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MadcrabWarning)
@@ -208,6 +206,17 @@ def test_map_is_jacobian_of_track(keyword, delta):
                 x0[4] = rng.uniform(-0.05, 0.05)   # off-crest
             jac = jacobian_of_track(el, beam, x0)
             m = el.linear_map(beam, orbit=x0, madx_chromatic=False)
+            if keyword == "elseparator" and delta:
+                # tmsep at deltap converts MAD-X's pt with beta0 (as every MAD-X map
+                # here); the derivative of the tracked orbit has dpt = beta(delta)
+                # ddelta: the delta column differs by exactly beta(delta)/beta0 (its z
+                # entry to first order in the field's own term: 1e-6 relative, + 1e-9
+                # of finite-difference rounding)
+                ratio = 1.0 / float(beta_ratio(beam, np.array(delta)))
+                scale = max(1.0, np.abs(m).max())
+                assert np.abs(jac[:4, 5] - ratio * m[:4, 5]).max() < 1e-7 * scale
+                assert abs(jac[4, 5] - ratio * m[4, 5]) < 1e-6 * abs(m[4, 5]) + 1e-9
+                jac[:, 5] = m[:, 5]
             err = np.abs(jac - m).max() / max(1.0, np.abs(m).max())
             assert err < 1e-7, (keyword, el, jac - m)
 

@@ -20,6 +20,7 @@ from ..symplectic import J6
 from ._core import (
     MapElement,
     beta_ratio,
+    drift_factor,
     eye_maps,
     from_madx_map,
     rotate_coords,
@@ -77,6 +78,15 @@ class ElSeparator(_AffineMadx):
                                                "ex_l": 0.0, "ey_l": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
 
+    @staticmethod
+    def _conformal(delta: np.ndarray) -> np.ndarray:
+        """``T = diag(1, 1/P, 1, 1/P, 1, 1/P)``, ``P = 1 + delta``, shape ``(n, 6)``:
+        MAD-X's tmsep at ``deltap`` is a map in ``x' = px / P``."""
+        p = 1.0 + np.asarray(delta, dtype=float).reshape(-1)
+        t = np.ones((p.size, 6))
+        t[:, 1::2] = 1.0 / p[:, None]
+        return t
+
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
         """MAD-X's tmsep at ``deltap``: kick ``E / (p0 c (1 + delta))`` and a map in
@@ -86,11 +96,10 @@ class ElSeparator(_AffineMadx):
         +0.8 from MAD-X."""
         out = np.empty((len(elems), 6, 6))
         for i, e in enumerate(elems):
-            d = float(delta[i])
-            _, r = e.madx_map(beam, d)
-            p = 1.0 + d
-            t = np.array([1.0, 1.0 / p, 1.0, 1.0 / p, 1.0, 1.0 / p])
-            out[i] = from_madx_map(r, beam.beta) * t[None, :] / t[:, None]
+            d = np.array([float(delta[i])])
+            _, r = e._tmsep(beam, d)
+            t = cls._conformal(d)[0]
+            out[i] = from_madx_map(r[0], beam.beta) * t[None, :] / t[:, None]
         return out
 
     def _field(self) -> tuple[float, float]:
@@ -100,48 +109,85 @@ class ElSeparator(_AffineMadx):
             tilt = tilt - math.atan2(ex, ey)
         return math.hypot(ex, ey), tilt
 
-    def madx_map(self, beam: Beam, delta: float = 0.0):
+    def _tmsep(self, beam: Beam, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """MAD-X's tmsep at each ``delta`` (shape ``(n,)``): ``(kick (n, 6), R (n, 6,
+        6))`` in MAD-X's ``(x, x', y, y', t, pt)`` of the off-momentum particle. The
+        kick ``E q / (p0 c (1 + delta) beta(delta))`` and the energy change across the
+        field use the velocity ``beta(delta)`` of that particle, as tmsep at deltap."""
+        delta = np.asarray(delta, dtype=float).reshape(-1)
+        n = delta.size
         el = float(self.l)
-        ek = np.zeros(6)
-        r = np.eye(6)
+        ek = np.zeros((n, 6))
+        r = eye_maps(n)
         if el == 0.0:
             return ek, r
         efield, tilt = self._field()
-        # MAD-X's tmsep at deltap uses the velocity of the off-momentum particle
-        beta = beam.beta / float(beta_ratio(beam, np.array(delta))) if delta else beam.beta
+        beta = beam.beta / beta_ratio(beam, delta)
         ekick = efield * 1e-3 * beam.charge / (beam.pc * (1.0 + delta))
         ekl = ekick * el
         # series below |ekl| = 0.05 (MAD-X switches at 1e-4, where (cosh - 1)/ekick^2
         # has already lost ~8 digits)
-        if abs(ekl) > 0.05:
-            ch, sh = math.cosh(ekl), math.sinh(ekl)
-            sy = sh / ekick
-            dy = (ch - 1.0) / ekick**2
-        else:
-            u = ekl * ekl
-            ch = 1.0 + u / 2 * (1 + u / 12 * (1 + u / 30 * (1 + u / 56)))
-            sy = el * (1.0 + u / 6 * (1 + u / 20 * (1 + u / 42 * (1 + u / 72))))
-            sh = sy * ekick
-            dy = el * el / 2 * (1.0 + u / 12 * (1 + u / 30 * (1 + u / 56 * (1 + u / 90))))
-        ek[2] = dy * ekick / beta
-        ek[3] = sy * ekick / beta
-        r[0, 1] = el
-        r[2, 2] = ch - ekl * sh / beta**2
-        r[2, 3] = sy
-        r[2, 5] = (dy - el * sy / beta**2) * ekick
-        r[3, 2] = (sh - ekl * ch / beta**2) * ekick
-        r[3, 3] = ch
-        r[3, 5] = sh - ekl * ch / beta**2
-        r[4, 2] = -r[3, 5]
-        r[4, 3] = -dy * ekick
-        r[4, 5] = -(sy - el * ch / beta**2)
+        u = ekl * ekl
+        big = np.abs(ekl) > 0.05
+        safe = np.where(big, ekick, 1.0)
+        ch = np.where(big, np.cosh(ekl),
+                      1.0 + u / 2 * (1 + u / 12 * (1 + u / 30 * (1 + u / 56))))
+        sy = np.where(big, np.sinh(ekl) / safe,
+                      el * (1.0 + u / 6 * (1 + u / 20 * (1 + u / 42 * (1 + u / 72)))))
+        sh = sy * ekick
+        dy = np.where(big, (ch - 1.0) / safe**2,
+                      el * el / 2 * (1.0 + u / 12 * (1 + u / 30 * (1 + u / 56 * (1 + u / 90)))))
+        ek[:, 2] = dy * ekick / beta
+        ek[:, 3] = sy * ekick / beta
+        r[:, 0, 1] = el
+        r[:, 2, 2] = ch - ekl * sh / beta**2
+        r[:, 2, 3] = sy
+        r[:, 2, 5] = (dy - el * sy / beta**2) * ekick
+        r[:, 3, 2] = (sh - ekl * ch / beta**2) * ekick
+        r[:, 3, 3] = ch
+        r[:, 3, 5] = sh - ekl * ch / beta**2
+        r[:, 4, 2] = -r[:, 3, 5]
+        r[:, 4, 3] = -dy * ekick
+        r[:, 4, 5] = -(sy - el * ch / beta**2)
         if tilt:
             rot = rotation_maps(np.array([tilt]))[0]
             rinv = rotation_maps(np.array([-tilt]))[0]
             r = rinv @ r @ rot
-            ek = rinv @ ek
+            ek = ek @ rinv.T
         return ek, r
 
+    def madx_map(self, beam: Beam, delta: float = 0.0):
+        """MAD-X's tmsep at ``deltap = delta``: ``(kick (6,), R (6, 6))``."""
+        ek, r = self._tmsep(beam, np.array([float(delta)]))
+        return ek[0], r[0]
+
+    def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Each particle through tmsep at its own ``delta``: the affine map of
+        :meth:`linear_map` at that ``delta`` about the off-momentum reference orbit
+        ``(0, 0, 0, 0, 0, delta)``, plus that orbit's own exit: the kick
+        ``T^-1 S k(delta)`` (``E q L / (p0 c (1 + delta) beta(delta))`` in ``py``) and the
+        path-length slip of a drift ``z += l (1 - beta0/beta(delta))`` (with the field's
+        own z-delta term of the map at ``delta = 0``, to first order). So the Jacobian
+        of ``track`` at ``delta`` is ``linear_map(beam, delta)`` in its first five
+        columns, and its ``delta`` column is the exact derivative of the exit orbit
+        (the map's converts MAD-X's ``pt`` with ``beta0``, as every MAD-X map here:
+        the two differ by ``delta / gamma0^2`` relative)."""
+        el = float(self.l)
+        if el == 0.0:
+            return
+        d = coords[5].copy()
+        ek, r = self._tmsep(beam, d)
+        st = _scales(beam)[None, :] / self._conformal(d)        # (n, 6): S T^-1
+        dev = coords.T.copy()
+        dev[:, 5] = 0.0
+        out = st * (ek + np.einsum("nij,nj->ni", r, dev / st))
+        # the reference's slip: a drift's (exact in delta) plus the field's own term of
+        # the map's z-delta entry at delta = 0 (second order in E l), to first order
+        _, r0 = self._tmsep(beam, np.zeros(1))
+        field_r56 = r0[0, 4, 5] * beam.beta**2 - el * float(drift_factor(beam, 0.0))
+        out[:, 4] += el * (1.0 - beta_ratio(beam, d)) + field_r56 * d
+        out[:, 5] = d
+        coords[:] = out.T
 
 
 def matrix_symplecticity(r: np.ndarray) -> float:
