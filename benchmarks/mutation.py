@@ -68,7 +68,11 @@ TARGETS: dict[str, dict] = {
                   # MAD-X on the model rings (the corpus ones take minutes)
                   "tests/test_twiss_vs_madx.py::test_tunes_and_chromaticity_vs_live_madx"
                   "[fodo_ring]",
-                  "tests/test_twiss_vs_madx.py::test_coupled_ring_edwards_teng_vs_live_madx"],
+                  "tests/test_twiss_vs_madx.py::test_coupled_ring_edwards_teng_vs_live_madx",
+                  "tests/test_twiss_vs_madx.py::"
+                  "test_low_energy_asymmetric_ring_tunes_chromaticity_vs_live_madx",
+                  # strength columns, centre=True, rmatrix against MAD-X (PSB; quick)
+                  "tests/test_tfs_columns_vs_madx.py"],
     },
     "normal_modes": {
         "files": ["madcrab/optics/normal_modes.py"],
@@ -98,8 +102,7 @@ TARGETS: dict[str, dict] = {
 
 #: The planted mistakes of the mutation-testing issue that these tests must catch:
 #: ``(name, file, exact text, replacement, tests)``. ``--planted`` plants each in the
-#: scratch copy and runs the tests (the IR check's two and the evaluator's ``<=`` are
-#: listed too: their tests come with the IR and parser work).
+#: scratch copy and runs the tests (``pytest -x -q -m "not slow"``).
 PLANTED = [
     ("det(E) dropped from coupled betx", "madcrab/optics/twiss.py",
      "out[f\"bet{plane}\"] = (tb * tb + blk[:, 0, 1] ** 2) / (dete * bet0)",
@@ -116,6 +119,24 @@ PLANTED = [
      "return 2.0 * math.pi * self.freq_mhz(beam) * 1e6 / (beam.beta * CLIGHT)",
      "return 2.0 * math.pi * self.freq_mhz(beam) * 1e6 / CLIGHT",
      ["tests/test_crab_kick.py", "tests/test_elements.py"]),
+    ("closure takes min instead of max over the two sides", "madcrab/ir/check.py",
+     "max(abs(abs(zb_x) - x.theta), abs(after_sign * za_x - x.theta))",
+     "min(abs(abs(zb_x) - x.theta), abs(after_sign * za_x - x.theta))",
+     ["tests/test_check.py"]),
+    ("leakage product order fold_b @ fold_a", "madcrab/ir/check.py",
+     "lz, le = propagate_dispersion(fold_a @ fold_b, zero, zero)",
+     "lz, le = propagate_dispersion(fold_b @ fold_a, zero, zero)",
+     ["tests/test_check.py"]),
+    ("sin(mu_bar) in the beam-beam bound of Eq. (80)", "madcrab/ir/criteria.py",
+     "return factor * sigma_x * abs(math.cos(mu_num) - math.cos(mu_z)) / (beta_star * sigma_z * s)",
+     "return factor * sigma_x * abs(math.cos(mu_num) - math.cos(mu_z)) / (beta_star * sigma_z"
+     " * abs(math.sin(mu_num)))",
+     ["tests/test_criteria.py", "tests/test_check.py"]),
+    ("sin(mu_bar) in the allowed phase error (Eq. (80) numerical form)",
+     "madcrab/ir/criteria.py",
+     "/ (sigma_z * abs(theta_c) * s))",
+     "/ (sigma_z * abs(theta_c) * abs(math.sin(mu_num))))",
+     ["tests/test_criteria.py", "tests/test_check.py"]),
     ("<= evaluated as < in MAD-X expressions", "madcrab/madx/evaluator.py",
      "\"<=\": lambda a, b: a <= b", "\"<=\": lambda a, b: a < b",
      ["tests/test_mutants_evaluator.py", "tests/test_grammar.py", "tests/test_load.py"]),
@@ -309,10 +330,16 @@ def preload() -> None:
     assert not any(m == "madcrab" or m.startswith("madcrab.") for m in sys.modules)
 
 
+#: the test ids that failed in the last forked run (the test that caught the mutant)
+FAILED: list[str] = []
+
+
 def run_tests_forked(repo: Path, tests: list[str], timeout: float) -> tuple[str, float]:
     """As :func:`run_tests`, in a child forked from this (preloaded) process: the child
     imports the mutated madcrab from ``repo`` and runs pytest in-process."""
     t0 = time.perf_counter()
+    failed_file = repo / ".failed-tests"
+    failed_file.unlink(missing_ok=True)
     pid = os.fork()
     if pid == 0:  # the child: never returns
         try:
@@ -322,7 +349,14 @@ def run_tests_forked(repo: Path, tests: list[str], timeout: float) -> tuple[str,
             os.dup2(devnull, 1)
             os.dup2(devnull, 2)
             import pytest
-            rc = int(pytest.main(_pytest_args(tests)))
+
+            class _Failed:
+                def pytest_runtest_logreport(self, report):
+                    if report.failed:
+                        with open(failed_file, "a") as fh:
+                            fh.write(report.nodeid + "\n")
+
+            rc = int(pytest.main(_pytest_args(tests), plugins=[_Failed()]))
         except BaseException:
             rc = 99
         os._exit(rc)
@@ -330,6 +364,7 @@ def run_tests_forked(repo: Path, tests: list[str], timeout: float) -> tuple[str,
         done, status = os.waitpid(pid, os.WNOHANG)
         if done:
             rc = os.waitstatus_to_exitcode(status)
+            FAILED[:] = (failed_file.read_text().split() if failed_file.exists() else [])
             return ("pass" if rc == 0 else "fail"), time.perf_counter() - t0
         if time.perf_counter() - t0 > timeout:
             os.kill(pid, 9)
@@ -356,8 +391,10 @@ def run_planted(runner) -> int:
             finally:
                 target.write_text(original)
             caught += status != "pass"
+            by = f"caught by {FAILED[0]}" if status == "fail" and FAILED else status
             print(f"   {'caught' if status != 'pass' else 'MISSED':8s} {dt:6.1f} s  {name}  "
-                  f"({path}; tests: {' '.join(tests)})", flush=True)
+                  f"({path}; {by if status != 'pass' else 'tests: ' + ' '.join(tests)})",
+                  flush=True)
     finally:
         shutil.rmtree(repo, ignore_errors=True)
     print(f"planted mistakes caught: {caught} / {len(PLANTED)}")

@@ -191,8 +191,11 @@ def test_crab_constraint_flips_where_exact_zeta_co_reaches_bound():
     zeta_report = report(flip).zeta_co_x.value
     print(f"crab-constraint flip at nu_x = {flip:.5f}; exact |zeta_co,x| = bound at "
           f"nu_x = {exact:.5f}; report zeta_co_x there = {zeta_report:.4g}, bound {bound:.4g}")
-    assert abs(flip - exact) < 2e-3
-    assert abs(zeta_report) == pytest.approx(bound, rel=0.05)
+    # measured (this lattice, bisection to 1e-10): flip 0.10610, exact 0.10628, a gap of
+    # 1.8e-4 (the paper's first-order k_eta against the exact closed orbit), and the
+    # report's |zeta_co,x| 0.57% above the bound there; tolerances 1.7x those
+    assert abs(flip - exact) < 3e-4
+    assert abs(zeta_report) == pytest.approx(bound, rel=0.01)
 
 
 # ---------------------------------------------------------------------- phase error
@@ -888,3 +891,96 @@ def test_cli_one_input_set_strict_version_each(tmp_path, capsys):
         main(["--version"])
     assert exc.value.code == 0
     assert madcrab.__version__ in capsys.readouterr().out
+
+
+# ------------------------------------------------------------- one side wrong (asymmetric)
+@pytest.mark.parametrize("wrong", ["ccb", "cca"])
+def test_one_group_with_the_wrong_sign_fails_closure(wrong):
+    """One group's VOLT with the wrong sign, the other right: both groups tilt the IP
+    the same way (zeta_b,x = zeta_a,x = -theta_c from the paper's Eqs.
+    dispersionBeforeCollision / AfterCollision with d = 0), so the bump does not close:
+    Eq. headOnCollisionCondition fails by 2 theta_c, the report says which sign is
+    wrong, and the exact closed-orbit criteria fail too. (Magnitudes alone would pass:
+    |zeta_b,x| = |zeta_a,x| = theta_c.)"""
+    lat = load(IDEAL)
+    lat[wrong].volt = -lat[wrong].volt
+    r = check_ir(lat, theta_c=THETA_C)
+    c = r.criterion("closure")
+    assert c.verdict == "FAIL"
+    assert c.value == pytest.approx(2 * THETA_C, rel=1e-5)
+    assert abs(r.zeta_b.value[0]) == pytest.approx(THETA_C, rel=1e-6)
+    assert r.zeta_b.value[0] * r.zeta_a.value[0] > 0
+    assert any("same sign" in n and "wrong sign of VOLT" in n for n in r.notes)
+    assert not r.passed
+    assert r.criterion("exact leak outside bump zeta").verdict == "FAIL"
+
+
+def test_orbit_from_the_crab_cavities_alone_makes_no_dispersion():
+    """Both cavities off their zero crossing (LAG = 0.02): the crabs on make a closed
+    orbit, the crabs off none. Exact: the crab-off maps are then linearised about the
+    design orbit, so the orbit-made dispersion the report gives is zero on both sides
+    (and is given: the orbit with the crabs on is not the design one)."""
+    lat = load(IDEAL)
+    lat["ccb"].lag = lat["cca"].lag = 0.02
+    r = check_ir(lat, theta_c=THETA_C)
+    assert np.abs(r.orbit_max.value).max() > 1e-6
+    assert not np.any(r.orbit_ip_off.value)
+    for side in ("b", "a"):
+        assert getattr(r, f"d_orbit_{side}").value == 0.0
+        assert getattr(r, f"dd_r56_orbit_{side}").value == 0.0
+    assert not any(k.startswith("d_orbit") for k in check_ir(load(IDEAL),
+                                                             theta_c=THETA_C).quantities)
+
+
+def test_phase_note_gives_each_side_its_own_error():
+    """Psi_b = pi/2 + dpsi_b, Psi_a = pi/2 + dpsi_a set through the file's variables
+    (different on the two sides): the note gives Delta Psi = pi/2 - Psi of each side."""
+    import re
+    lat = load(PHASE)
+    lat.vars["dpsi_b"], lat.vars["dpsi_a"] = 0.004, -0.007
+    r = check_ir(lat, theta_c=THETA_C)
+    note = r.criterion("zetaConstraint").note
+    got = {k: float(v) for k, v in re.findall(r"Delta Psi_([ab]) = ([-0-9.e]+) deg", note)}
+    assert got["b"] == pytest.approx(math.degrees(-0.004), abs=1e-4)
+    assert got["a"] == pytest.approx(math.degrees(0.007), abs=1e-4)
+
+
+class _Shear(madcrab.elements.Element):
+    keyword = "matrix"
+
+    def __init__(self, name, pairs):
+        super().__init__(name)
+        self.m = np.eye(6)
+        for i, j, k in pairs:
+            self.m[i, j] = k
+
+    def linear_map(self, beam, delta=0.0, orbit=None):
+        return self.m.copy()
+
+
+@pytest.mark.parametrize("pairs", [
+    [(1, 2, 1e-3), (3, 0, 1e-3)],       # thin skew quadrupole: px += k y, py += k x
+    [(0, 3, 1e-3), (2, 1, 1e-3)],       # the symplectic shear x += k py, y += k px
+])
+def test_coupling_note_is_the_x_y_blocks_of_the_one_turn_map(pairs):
+    """A coupling element just before the IP of the asymmetric IR: the note gives max
+    |R_xy| / max |R| of the crab-off one-turn map at the IP, multiplied out here with
+    numpy from the element maps (crab cavities off, no dispersion at the IP: the
+    decoupled map is the map). The two cases put the largest x-y entry in different
+    rows and columns."""
+    import re
+    lat = asymmetric_ir(0, 0, 0, 0, 0, 0)
+    lat = madcrab.Lattice(list(lat.elements) + [_Shear("sk", pairs)], lat.beam, name="c")
+    r = check_ir(lat, theta_c=THETA_C)
+    for e in lat.elements:
+        if e.keyword == "crabcavity":
+            e.volt = 0.0
+    m = np.eye(6)
+    for x in madcrab.transfer_maps(lat):
+        m = x @ m
+    expected = max(np.abs(m[0:2, 2:4]).max(), np.abs(m[2:4, 0:2]).max()) / np.abs(m).max()
+    note = next(n for n in r.notes if "couples x and y" in n)
+    got = float(re.search(r"max \|R_xy\| = ([0-9.e+-]+)", note).group(1))
+    assert got == pytest.approx(expected, rel=5e-3)
+    assert not any("couples x and y" in n
+                   for n in check_ir(asymmetric_ir(0, 0, 0, 0, 0, 0), theta_c=THETA_C).notes)

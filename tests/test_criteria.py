@@ -244,3 +244,21 @@ def test_momentum_constraint_and_allowed_product():
     assert allowed == pytest.approx(1.3818, rel=1e-4)
     assert crab.limit / THETA_C == pytest.approx(2.985, rel=2e-3)
     assert mom.limit == pytest.approx(0.1 * SIGMA_X / SIGMA_D)
+
+
+def test_bounds_at_sin_mu_zero_are_their_limits():
+    """At sin mu = 0 exactly (integer tune) each bound is its limit: +inf (the
+    numerator stays > 0 away from mu_x = mu_z), and the allowed phase error pi/2 (atan
+    of +inf); just off it the formula is already beyond any k."""
+    mu_z, mu_x = TWO_PI * NU_Z, TWO_PI * 0.1
+    for bar in (None, TWO_PI * 0.09):
+        assert c.crab_leakage_constraint_bound(SIGMA_X, SIGMA_Z, 0.45, 0.0, mu_z,
+                                               mu_x_bar=bar) == math.inf
+        assert c.crab_leakage_constraint_bound(SIGMA_X, SIGMA_Z, 0.45, 1e-12, mu_z,
+                                               mu_x_bar=bar) > 1e6
+        assert c.allowed_phase_error(SIGMA_X, SIGMA_Z, THETA_C, 0.0, mu_z,
+                                     mu_x_bar=bar) == math.pi / 2
+    assert c.crab_constraint_bound(SIGMA_X, SIGMA_D, mu_x, 0.0) == math.inf
+    assert c.crab_constraint_bound(SIGMA_X, SIGMA_D, mu_x, 1e-12) > 1e6
+    assert c.allowed_phase_error(SIGMA_X, SIGMA_Z, 0.0, mu_x, mu_z) == math.pi / 2
+    assert c.allowed_dispersion_product(SIGMA_X, SIGMA_D, 0.0, mu_x, mu_z) == math.inf

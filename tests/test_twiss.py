@@ -229,3 +229,23 @@ def test_6d_optics_vs_xtrack(ring, tmp_path, monkeypatch):
     assert tw["beta11"].iloc[ip] == pytest.approx(tw_x.betx[ip_x], rel=1e-3)
     assert tw["beta22"].iloc[ip] == pytest.approx(tw_x.bety[ip_x], rel=1e-3)
     assert tw.attrs["q1"] % 1 == pytest.approx(tw_x.qx % 1, abs=1e-4)
+
+
+def test_coupled_flag_and_6d_tunes_exact(ring, ring_twiss):
+    """Exact properties: the fodo ring has no skew, tilted or solenoid element, so the
+    x-y blocks of its one-turn map are zero and ``coupled`` is False (a tilted
+    quadrupole makes it True: test_twiss_vs_madx); the 6-D twiss's ``q1``, ``q2``, ``qs``
+    are the eigen-tunes of the 6-D one-turn map (numpy's eigenvalues), integer part
+    from the 4-D twiss."""
+    assert ring_twiss.attrs["coupled"] is False
+    tw6 = twiss(ring, method="6d")
+    m = one_turn_map(ring)
+    frac = np.abs(np.angle(np.linalg.eigvals(m))) / (2 * np.pi)   # each mode twice
+    for key, q4 in (("q1", ring_twiss.attrs["q1"]), ("q2", ring_twiss.attrs["q2"]),
+                    ("qs", None)):
+        q = tw6.attrs[key]
+        f = q % 1.0
+        gap = np.min(np.minimum(np.abs(frac - f), np.abs(frac - (1.0 - f))))
+        assert gap < 1e-9, (key, q, frac)
+        if q4 is not None:
+            assert math.floor(q) == math.floor(q4)

@@ -19,6 +19,7 @@ cavities' VOLT set to 0: with a cavity on, MAD-X counts DELTAP twice (see ``run_
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from pathlib import Path
@@ -254,3 +255,43 @@ def test_coupled_ring_edwards_teng_vs_live_madx():
         np.testing.assert_allclose(tw[c], mx[c], atol=1e-9, rtol=0)
     assert abs(tw.attrs["q1"] - summ["q1"]) <= TUNE_TOL
     assert abs(tw.attrs["q2"] - summ["q2"]) <= TUNE_TOL
+
+
+
+def test_low_energy_asymmetric_ring_tunes_chromaticity_vs_live_madx():
+    """A proton ring at pc = 1 GeV (beta0 = 0.73) with sextupoles that make dq1 != dq2,
+    RF off. Two oracles:
+
+    - exact: the lattice is magnetic, so dQ/ddelta does not depend on beta0: madcrab's
+      dq (MAD-X's dQ/dPT = dQ/ddelta / beta0) times beta0 is the same as for the ring's
+      3 GeV positrons;
+    - MAD-X's TWISS without CHROM (its chromatic functions): q1, q2, dq1, dq2, alfa,
+      gammatr.
+
+    MAD-X 5.09's TWISS, CHROM (a finite difference in DELTAP) is not the oracle here: at
+    beta0 = 0.73 it gives dq1 = -31.84 against -14.47 from its own chromatic functions
+    and from madcrab (at beta0 = 1 all three agree to 3e-4), i.e. it breaks the exact
+    property above. The fodo ring alone has beta0 = 1 and dq1 = dq2 = +1 by design,
+    which tells neither dQ/dPT from dQ/ddelta nor dq1 from dq2."""
+    extra = "ksf := 0.3;\nv_rf := 0;\n"
+    r = fodo_recipe(extra + "beam, particle=proton, pc=1.0;\n")
+    with madx_in(r.cwd, r.text, r.mkdirs) as m:
+        m.twiss(chrom=False, tolerance=ORBIT_TOL)
+        summ = {k: float(m.table.summ[k][0]) for k in ("q1", "q2", "dq1", "dq2", "alfa",
+                                                       "gammatr")}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        lat = madcrab.loads(r.text, cwd=r.cwd)
+        ref = madcrab.loads(fodo_recipe(extra).text, cwd=r.cwd)
+    assert lat.beam.beta == pytest.approx(1 / math.hypot(1, 0.93827 / 1.0), rel=1e-5)
+    a, b = madcrab.twiss(lat).attrs, madcrab.twiss(ref).attrs
+    for k in ("dq1", "dq2"):
+        assert a[k] * lat.beam.beta == pytest.approx(b[k] * ref.beam.beta, rel=1e-6), k
+    assert abs(summ["dq1"] - summ["dq2"]) > 1.0              # the planes differ
+    assert abs(summ["dq1"]) * (1 / lat.beam.beta - 1) > 10 * CHROM_TOL   # beta0 is seen
+    for k in ("q1", "q2"):
+        assert abs(a[k] - summ[k]) <= TUNE_TOL, (k, a[k], summ[k])
+    for k in ("dq1", "dq2"):
+        assert abs(a[k] - summ[k]) <= CHROM_TOL, (k, a[k], summ[k])
+    assert a["alfa"] == pytest.approx(summ["alfa"], rel=1e-6)
+    assert a["gammatr"] == pytest.approx(summ["gammatr"], rel=1e-6)

@@ -485,11 +485,16 @@ def _closure_criterion(bump: Bump, x: Crossing, beam: BeamSizes, factor: float,
         notes.append("zeta_b,x has the sign of theta_c (the head-on condition is zeta* = "
                      "-theta_c): the crab cavities tilt the other way than theta_c's sign "
                      "says; magnitudes compared")
+    # the before side is compared in magnitude (theta_c's sign is a convention); the after
+    # side must undo it: zeta_a,x against +theta_c in the sign the before side set, so a
+    # group with the wrong sign of VOLT or LAG fails by 2 theta_c, not passes
+    after_sign = -1.0 if zb_x > 0 else 1.0
     return cr.upper_bound(
         "closure |zeta_b,x|, |zeta_a,x| vs theta_c",
-        max(abs(abs(zb_x) - x.theta), abs(abs(za_x) - x.theta)), bound,
+        max(abs(abs(zb_x) - x.theta), abs(after_sign * za_x - x.theta)), bound,
         "Eq. headOnCollisionCondition", "1",
-        note="crab tilt at the IP from each side against theta_c, the worse side; limit "
+        note="crab tilt at the IP from each side against theta_c, the worse side (the "
+             "after side with the opposite sign of the before side's); limit "
              "factor*sigma_x/sigma_z (tilt error times sigma_z within factor*sigma_x)",
         inputs=dict(zeta_b_x=zb_x, zeta_a_x=za_x, theta_c=x.theta_c, factor=factor))
 
