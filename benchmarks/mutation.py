@@ -142,6 +142,28 @@ PLANTED = [
      ["tests/test_mutants_evaluator.py", "tests/test_grammar.py", "tests/test_load.py"]),
 ]
 
+#: Mutants named *equivalent* (they compute the same numbers and verdicts for every
+#: input that can reach them): ``(file, text of the mutant's source, why)``. The
+#: script still runs them; a survivor that matches is reported as equivalent and left
+#: out of the second score it prints.
+EQUIVALENT = [
+    ("madcrab/optics/dispersion.py", "rbar[4:7, 4:6]",
+     "a slice stop past the end of a 6x6 array: numpy clips 4:7 to 4:6"),
+    ("madcrab/optics/dispersion.py", "rbar[4:6, 4:7]",
+     "a slice stop past the end of a 6x6 array: numpy clips 4:7 to 4:6"),
+    ("madcrab/ir/check.py", "alfa: float = 1.0",
+     "a dataclass default never used: every Cavity is built with all its fields"),
+    ("madcrab/ir/check.py", "abs(c.d) >= 1e-06",
+     "differs only at |d| = 1e-6 exactly, and only in the text of a note"),
+    ("madcrab/ir/check.py", "abs(c.dp) >= 1e-06",
+     "differs only at |d'| = 1e-6 exactly, and only in the text of a note"),
+    ("madcrab/optics/twiss.py", "np.any(cum[-1][0:2, 3:4])",
+     "for a symplectic map one zero x-y block forces the other to zero (A^T J B = 0 with "
+     "A invertible), so 'coupled' = any(B) or any(C) = any(B[:, 1]) or any(C)"),
+    ("madcrab/optics/twiss.py", "np.any(cum[-1][3:4, 0:2])",
+     "as above with the blocks exchanged: any(B) or any(C[1]) = any(B) or any(C)"),
+]
+
 _CMP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt,
         ast.Eq: ast.NotEq, ast.NotEq: ast.Eq, ast.Is: ast.IsNot, ast.IsNot: ast.Is,
         ast.In: ast.NotIn, ast.NotIn: ast.In}
@@ -283,6 +305,17 @@ def mutant_source(site: Site, skip: set[str] = frozenset()) -> str:
     tree = Swap().visit(tree)
     ast.fix_missing_locations(tree)
     return ast.unparse(tree)
+
+
+def _equivalent(site: Site, skip: set[str] = frozenset()) -> str:
+    """The reason ``site`` is a named equivalent mutant, or ``""``."""
+    src = None
+    for path, text, why in EQUIVALENT:
+        if site.path == path:
+            src = src if src is not None else mutant_source(site, skip)
+            if text in src:
+                return why
+    return ""
 
 
 def _scratch_repo() -> Path:
@@ -490,9 +523,20 @@ def main(argv: list[str] | None = None) -> int:
         total_k = sum(s[1] for s in summary)
         total_n = sum(s[2] for s in summary)
         print(f"{'all':15s} {total_k:6d} / {total_n:<7d}  {100 * total_k / total_n:5.1f} %")
+        why_eq = {(name, s): _equivalent(s, TARGETS[name].get("skip_functions", set()))
+                  for name, *_, survivors in summary for s in survivors}
+        equivalent = {name: [s for s in survivors if why_eq[name, s]]
+                      for name, *_, survivors in summary}
+        print("\nwithout the named equivalent mutants (EQUIVALENT):")
+        for name, killed, n, _, _ in summary:
+            m = n - len(equivalent[name])
+            print(f"{name:15s} {killed:6d} / {m:<7d}  "
+                  f"{100 * killed / m if m else float('nan'):5.1f} %")
         for name, *_, survivors in summary:
             for s in survivors:
-                print(f"survivor [{name}] {s.label()}")
+                why = why_eq[name, s]
+                print(f"survivor [{name}] {s.label()}"
+                      + (f"   (equivalent: {why})" if why else ""))
     return 0
 
 

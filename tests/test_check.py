@@ -984,3 +984,15 @@ def test_coupling_note_is_the_x_y_blocks_of_the_one_turn_map(pairs):
     assert got == pytest.approx(expected, rel=5e-3)
     assert not any("couples x and y" in n
                    for n in check_ir(asymmetric_ir(0, 0, 0, 0, 0, 0), theta_c=THETA_C).notes)
+
+
+@pytest.mark.parametrize("off", ["ccb", "cca"])
+def test_named_cavity_that_is_off_is_refused_by_name(off):
+    """The two groups named explicitly, one cavity off (VOLT = 0), the other on: the
+    check refuses it and names the cavity that is off (not the other one)."""
+    lat = load(IDEAL)
+    lat[off].volt = 0.0
+    with pytest.raises(IRCheckError, match=f"crab cavity {off} is off") as info:
+        check_ir(lat, theta_c=THETA_C, crab_before=["ccb"], crab_after=["cca"])
+    other = "cca" if off == "ccb" else "ccb"
+    assert f"crab cavity {other} is off" not in str(info.value)

@@ -231,6 +231,10 @@ def test_eigen_and_edwards_teng_agree_on_both_sides_of_nu_z(nu_x):
     assert np.allclose(b.tunes, [nu_x, 0.17, 0.069], atol=1e-12)
     assert 0.0 < b.g <= 1.0 + 1e-15 or b.g >= 1.0  # g is real
     assert np.isclose(b.g**2 + np.linalg.det(b.W), 1.0)  # Eq. gWRelation
+    # the decoupled map is the constructed U: its longitudinal block is known
+    for d in (a, b):
+        assert d.rbar_zz.shape == (2, 2)
+        assert np.allclose(d.rbar_zz, rotation(2 * np.pi * 0.069, 36.4), rtol=0, atol=1e-9)
 
 
 def test_papers_W_sign_fails_below_the_resonance_as_physics_md_says():
