@@ -249,3 +249,28 @@ def test_coupled_flag_and_6d_tunes_exact(ring, ring_twiss):
         assert gap < 1e-9, (key, q, frac)
         if q4 is not None:
             assert math.floor(q) == math.floor(q4)
+
+
+def test_chromaticity_about_the_6d_orbit_is_the_fixed_momentum_one():
+    """RF on, LAG 0.45 and a kicker orbit: the 6-D closed orbit has delta0 = -2.0e-5,
+    and twiss takes its optics about it; its chromaticity is, by definition (MAD-X's
+    without its RF double count, see the README), dQ/dPT at fixed momentum about the
+    4-D orbits at delta = 0 and delta = CHROM_STEP. Oracle: the same ring with the RF
+    off (the 4-D path only). Measured: dq1 differs by 2.7e-4 (the cavity's
+    synchro-betatron terms in the 4-D block of the 6-D map), dq2 by 1e-8; tolerance
+    1e-3. dq1 and dq2 differ by 3e-3 here, so a swapped plane is seen too."""
+    src = (LATTICES / "fodo_ring.seq").read_text()
+    assert "bpm: monitor;" in src
+    src = src.replace("bpm: monitor;", "bpm: kicker, hkick=1e-5, vkick=-1e-5;")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", MadcrabWarning)
+        lat = madcrab.loads(src + "\nlag_rf = 0.45;\nuse, sequence=fodo_ring;\n")
+        from madcrab.optics.closed_orbit import closed_orbit_6d
+        assert abs(closed_orbit_6d(lat).start[5]) > 1e-5     # the 6-D path is taken
+        on = twiss(lat).attrs
+        lat.vars["v_rf"] = 0.0
+        off = twiss(lat).attrs
+    assert abs(off["dq1"] - off["dq2"]) > 2e-3
+    for k in ("dq1", "dq2"):
+        assert on[k] == pytest.approx(off[k], abs=1e-3), k
