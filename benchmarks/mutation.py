@@ -151,7 +151,15 @@ EQUIVALENT = [
      "a slice stop past the end of a 6x6 array: numpy clips 4:7 to 4:6"),
     ("madcrab/optics/dispersion.py", "rbar[4:6, 4:7]",
      "a slice stop past the end of a 6x6 array: numpy clips 4:7 to 4:6"),
+    ("madcrab/ir/check.py", "beta: float = 1.0",
+     "a dataclass default never used: every Cavity is built with all its fields"),
     ("madcrab/ir/check.py", "alfa: float = 1.0",
+     "a dataclass default never used: every Cavity is built with all its fields"),
+    ("madcrab/ir/check.py", "psi: float = 1.0",
+     "a dataclass default never used: every Cavity is built with all its fields"),
+    ("madcrab/ir/check.py", "d: float = 1.0",
+     "a dataclass default never used: every Cavity is built with all its fields"),
+    ("madcrab/ir/check.py", "dp: float = 1.0",
      "a dataclass default never used: every Cavity is built with all its fields"),
     ("madcrab/ir/check.py", "abs(c.d) >= 1e-06",
      "differs only at |d| = 1e-6 exactly, and only in the text of a note"),
@@ -475,10 +483,17 @@ def main(argv: list[str] | None = None) -> int:
             skip = spec.get("skip_functions", set())
             pool = [s for f in files for s in sites(f, skip)]
             if args.recheck:
-                seen = {line.split("s  ", 1)[1].strip()
-                        for line in Path(args.recheck).read_text().splitlines()
-                        if line.strip().startswith("SURVIVED")}
-                pool = [s for s in pool if s.label() in seen]
+                # "SURVIVED  12.3 s  path:line  what  [#index.variant]" (older logs have
+                # no [#...]: then every site with that label is run again)
+                seen = set()
+                for line in Path(args.recheck).read_text().splitlines():
+                    if line.strip().startswith("SURVIVED"):
+                        text = line.split("s  ", 1)[1].strip()
+                        label, _, tag = text.partition("  [#")
+                        seen.add((label.strip(), tag.rstrip("]") or None))
+                pool = [s for s in pool
+                        if (s.label(), f"{s.index}.{s.variant}") in seen
+                        or (s.label(), None) in seen]
             chosen = (pool if not args.max_per_module or args.max_per_module >= len(pool)
                       else rng.sample(pool, args.max_per_module))
             chosen.sort(key=lambda s: (s.path, s.line, s.index, s.variant))
@@ -509,7 +524,7 @@ def main(argv: list[str] | None = None) -> int:
                 else:
                     killed += 1
                 print(f"   {'SURVIVED' if status == 'pass' else status:8s} {dt:6.1f} s  "
-                      f"{s.label()}", flush=True)
+                      f"{s.label()}  [#{s.index}.{s.variant}]", flush=True)
             score = killed / len(chosen) if chosen else float("nan")
             summary.append((name, killed, len(chosen), score, survivors))
     finally:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import warnings
 import zlib
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -438,3 +439,46 @@ def test_map_options_travel_with_the_call_and_the_lattice():
         np.testing.assert_array_equal(e.linear_map(BEAMS[1], 2e-3, madx_chromatic=False), m)
     with pytest.raises(MadcrabError, match="unknown map option"):
         map_options(madx_chromatc=False)
+
+
+# ------------------------------------------------------------------ series (exact oracle)
+def _taylor(u: Fraction, first: int, terms: int = 25) -> Fraction:
+    """``sum_n u^n / (2n + first)!`` in exact rational arithmetic."""
+    return sum((u**n / math.factorial(2 * n + first) for n in range(terms)), Fraction(0))
+
+
+def test_focus_series_is_the_taylor_series():
+    """The series of ``focus_functions`` below ``|k l^2| = 1e-2`` against the Taylor
+    series of cos, sin, (1 - cos), (x - sin) to 25 terms in exact rational arithmetic
+    (``u = k l^2``; ``C = sum (-u)^n/(2n)!``, ``S = l sum (-u)^n/(2n+1)!``, ``D = l^2 sum
+    (-u)^n/(2n+2)!``, ``F = l^3 sum (-u)^n/(2n+3)!``), near the switch where every term
+    of madcrab's series counts (the u^4 term of F is 1e-11 of it there)."""
+    from madcrab.elements._core import focus_functions
+    length = 1.7
+    for u in (-9.9e-3, -5e-3, -1e-3, 1e-4, 2e-3, 7e-3, 9.9e-3):
+        k = u / length**2
+        got = focus_functions(np.array([k]), np.array([length]))
+        uq, lq = Fraction(k) * Fraction(length) ** 2, Fraction(length)
+        want = [_taylor(-uq, 0), lq * _taylor(-uq, 1), lq**2 * _taylor(-uq, 2),
+                lq**3 * _taylor(-uq, 3)]
+        for g, w in zip(got, want, strict=True):
+            assert abs(float(g[0]) - float(w)) <= 4e-16 * abs(float(w)), (u, g, float(w))
+
+
+def test_elseparator_series_is_the_taylor_series():
+    """Below ``|E l| = 0.05`` (E the kick per metre) ELSEPARATOR's tmsep uses series of
+    cosh, sinh/E, (cosh - 1)/E^2: against their Taylor series to 25 terms in exact
+    rational arithmetic, just below the switch where their last terms count."""
+    beam = BEAMS[0]
+    length = 2.0
+    for ekl in (0.049, 0.03, 0.01):
+        field = ekl / length * beam.pc / (1e-3 * beam.charge)   # MV/m
+        el = make("elseparator", {"l": length, "ey": field})
+        ek, r = el.madx_map(beam, 0.0)
+        ekick = ekl / length
+        u = Fraction(ekl) ** 2
+        lq = Fraction(length)
+        ch, sy, dy = _taylor(u, 0), lq * _taylor(u, 1), lq**2 * _taylor(u, 2)
+        assert r[3, 3] == pytest.approx(float(ch), rel=4e-16, abs=0)
+        assert r[2, 3] == pytest.approx(float(sy), rel=4e-16, abs=0)
+        assert ek[2] * beam.beta / ekick == pytest.approx(float(dy), rel=1e-15, abs=0)
