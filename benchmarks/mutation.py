@@ -28,8 +28,14 @@ shared: sample the mutants and run it with ``nice``::
     nice python benchmarks/mutation.py --only symplectic --list   # the sites, no run
 
 A mutant that survives is either a gap in the tests or *equivalent* (it computes the same
-thing, e.g. ``x < 0`` -> ``x <= 0`` where ``x == 0`` gives the same result both ways);
-the closing notes of the mutation-testing issue name the equivalent ones.
+thing, e.g. ``x < 0`` -> ``x <= 0`` where ``x == 0`` gives the same result both ways).
+The equivalent ones are named, with the reason, in :data:`EQUIVALENT`; the script prints
+a second score without them. Each mutant's line ends with ``[#index.variant]``, so that
+``--recheck LOG`` (after new tests) runs exactly the mutants that survived in LOG::
+
+    nice python benchmarks/mutation.py --only ir --max-per-module 25 --seed 1 > run.log
+    nice python benchmarks/mutation.py --only ir --recheck run.log
+    nice python benchmarks/mutation.py --planted     # the issue's planted mistakes
 """
 
 from __future__ import annotations

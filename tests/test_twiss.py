@@ -274,3 +274,26 @@ def test_chromaticity_about_the_6d_orbit_is_the_fixed_momentum_one():
     assert abs(off["dq1"] - off["dq2"]) > 2e-3
     for k in ("dq1", "dq2"):
         assert on[k] == pytest.approx(off[k], abs=1e-3), k
+
+
+def test_optics_inside_ends_and_positions(ring, ring_twiss):
+    """Exact properties of ``optics_inside``: a point at fraction f of an element sits at
+    ``s_exit - (1 - f) l``; at f = 1 the optics carried through the whole element are
+    the table's own exit values (another computation: the table propagates the periodic
+    solution along the ring); ``add_re_columns`` returns the table it extends."""
+    from madcrab.optics.twiss import add_re_columns, optics_inside
+    ins = optics_inside(ring_twiss, ring, fractions=[0.3, 1.0])
+    assert len(ins) > 10
+    idx = ins["index"].to_numpy()
+    f = ins["fraction"].to_numpy()
+    s_exit = ring_twiss["s"].to_numpy()[idx]
+    length = ring_twiss["l"].to_numpy()[idx]
+    np.testing.assert_allclose(ins["s"], s_exit - (1 - f) * length, rtol=0, atol=1e-12)
+    end = f == 1.0
+    assert end.any() and (~end).any()
+    for c in ("betx", "alfx", "mux", "bety", "alfy", "muy"):
+        np.testing.assert_allclose(ins[c].to_numpy()[end],
+                                   ring_twiss[c].to_numpy()[idx[end]], rtol=1e-9, atol=1e-9,
+                                   err_msg=c)
+    t = ring_twiss.copy()
+    assert add_re_columns(t, ring) is t and "re56" in t
