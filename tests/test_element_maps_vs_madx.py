@@ -481,3 +481,19 @@ def test_separator_tracking_off_momentum_matches_madx(deltap, beam):
     scale = np.abs(expected).max()
     assert np.abs(c[:4, 0] - expected).max() < 1e-12 * scale
     assert np.abs(c[:4, 1] - expected).max() > 1e3 * 1e-12 * scale   # delta is seen
+
+
+@pytest.mark.parametrize("beam", ["p2", "e18"])
+@pytest.mark.parametrize("params", [
+    {"l": 2.0, "angle": 0.2, "k1": 0.05},
+    {"l": 2.0, "angle": 0.2, "k1": 0.05, "e1": 0.1, "e2": -0.05, "k2": 0.5},
+])
+def test_bend_map_about_a_transverse_orbit_matches_madx(params, beam):
+    """About a transverse orbit MAD-X's TWISS takes a bend's map with its second-order
+    terms (tmtrak: ``R + 2 T . X``), the z row included (``T5jk``, the path length);
+    madcrab's whole 6x6 map about the same orbit agrees to 1e-12 (measured 3e-14)."""
+    start = {"x": 1e-3, "px": 2e-4, "y": -5e-4, "py": 1e-4}
+    re, _, beta0, _ = madx_element_map("sbend", params, beam, orbit=start)
+    el, b = ours("sbend", params, beam)
+    got = el.linear_map(b, orbit=np.array([1e-3, 2e-4, -5e-4, 1e-4, 0.0, 0.0]))
+    assert relerr(got, from_madx_map(re, beta0)) < 1e-12
