@@ -135,16 +135,24 @@ def test_allowed_phase_error_physics_md_numbers():
         assert piece in text
 
 
-def test_allowed_phase_error_is_where_kzeta_meets_its_bound():
+@pytest.mark.parametrize("xi_x", [None, 0.09])
+def test_allowed_phase_error_is_where_kzeta_meets_its_bound(xi_x):
     """At Psi_a = Psi_b = pi/2 - allowed, the paper's k_zeta (Eq. kzetaDef, typed here)
-    sits exactly on the bound of Eq. zetaConstraintFromCrabLeakage."""
+    sits exactly on the bound of Eq. zetaConstraintFromCrabLeakage, and with beam-beam
+    (mu_x_bar from Eq. dynamicalTuneAndBeta) on that of Eq.
+    zetaConstraintFromCrabLeakageBB: both keep the bare sin mu_x in the denominator
+    (paper Eq. (80)), so a sin(mu_x_bar) in either one breaks the equality (|sin mu_x|
+    = 0.588, |sin mu_x_bar| = 0.879 here)."""
     beta_star, mu_x, mu_z = 0.45, TWO_PI * 0.1, TWO_PI * NU_Z
-    dpsi = c.allowed_phase_error(SIGMA_X, SIGMA_Z, THETA_C, mu_x, mu_z, 0.1)
+    bar = None if xi_x is None else c.dynamical_tune_and_beta(mu_x, beta_star, xi_x)[0]
+    if bar is not None:
+        assert abs(abs(math.sin(bar)) - abs(math.sin(mu_x))) > 0.1
+    dpsi = c.allowed_phase_error(SIGMA_X, SIGMA_Z, THETA_C, mu_x, mu_z, 0.1, bar)
     for sign in (1, -1):
         psi = math.pi / 2 - sign * dpsi
         k_zeta = -THETA_C * (2 / math.tan(psi)) / beta_star
         crit = c.zeta_constraint_from_crab_leakage(k_zeta, SIGMA_X, SIGMA_Z, beta_star,
-                                                   mu_x, mu_z, 0.1)
+                                                   mu_x, mu_z, 0.1, bar)
         assert crit.value == pytest.approx(crit.limit, rel=1e-12)
 
 
