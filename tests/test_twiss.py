@@ -291,7 +291,8 @@ def test_optics_inside_ends_and_positions(ring, ring_twiss):
     np.testing.assert_allclose(ins["s"], s_exit - (1 - f) * length, rtol=0, atol=1e-12)
     end = f == 1.0
     assert end.any() and (~end).any()
-    for c in ("betx", "alfx", "mux", "bety", "alfy", "muy"):
+    for c in ("betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy", "x",
+              "px", "y", "py"):
         np.testing.assert_allclose(ins[c].to_numpy()[end],
                                    ring_twiss[c].to_numpy()[idx[end]], rtol=1e-9, atol=1e-9,
                                    err_msg=c)
