@@ -171,6 +171,9 @@ EQUIVALENT = [
      "differs only at |d| = 1e-6 exactly, and only in the text of a note"),
     ("madcrab/ir/check.py", "abs(c.dp) >= 1e-06",
      "differs only at |d'| = 1e-6 exactly, and only in the text of a note"),
+    ("madcrab/elements/special.py", "(1 - u / 72)",
+     "the u^4 term of ELSEPARATOR's sinh(E l)/E series: below the switch |E l| = 0.05 it "
+     "moves the sum by at most 2 u^4/362880 = 2e-16 relative, under double precision"),
     ("madcrab/optics/twiss.py", "np.any(cum[-1][0:2, 3:4])",
      "for a symplectic map one zero x-y block forces the other to zero (A^T J B = 0 with "
      "A invertible), so 'coupled' = any(B) or any(C) = any(B[:, 1]) or any(C)"),
