@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import atexit
 import os
 import random
 import shutil
@@ -53,6 +54,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+#: where the unmutated sources are read: a snapshot taken when the run starts, so that
+#: editing the worktree during a run cannot shift the mutants (``--list``: the worktree)
+SOURCE = [ROOT]
+
+
+def _snapshot() -> None:
+    snap = Path(tempfile.mkdtemp(prefix="madcrab-mutants-src-"))
+    shutil.copytree(ROOT / "madcrab", snap / "madcrab",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    atexit.register(shutil.rmtree, snap, True)
+    SOURCE[0] = snap
 
 #: Modules under test and the fast tests that guard them (paths relative to the repo).
 #: ``functions``: if set, only code inside functions whose name is listed is mutated.
@@ -301,7 +313,7 @@ def _candidates(tree: ast.AST, skip: set[str]) -> list[ast.AST]:
 
 
 def sites(path: str, skip: set[str] = frozenset()) -> list[Site]:
-    tree = ast.parse((ROOT / path).read_text())
+    tree = ast.parse((SOURCE[0] / path).read_text())
     out = []
     for index, node in enumerate(_candidates(tree, skip)):
         for variant, what in enumerate(_variants(node)):
@@ -310,7 +322,7 @@ def sites(path: str, skip: set[str] = frozenset()) -> list[Site]:
 
 
 def mutant_source(site: Site, skip: set[str] = frozenset()) -> str:
-    tree = ast.parse((ROOT / site.path).read_text())
+    tree = ast.parse((SOURCE[0] / site.path).read_text())
     node = _candidates(tree, skip)[site.index]
 
     class Swap(ast.NodeTransformer):
@@ -476,6 +488,8 @@ def main(argv: list[str] | None = None) -> int:
         if runner is run_tests_forked:
             preload()
         return run_planted(runner)
+    if not args.list:
+        _snapshot()
     rng = random.Random(args.seed)
     names = args.only or list(TARGETS)
     repo = None if args.list else _scratch_repo()
