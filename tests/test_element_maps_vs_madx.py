@@ -497,3 +497,18 @@ def test_bend_map_about_a_transverse_orbit_matches_madx(params, beam):
     el, b = ours("sbend", params, beam)
     got = el.linear_map(b, orbit=np.array([1e-3, 2e-4, -5e-4, 1e-4, 0.0, 0.0]))
     assert relerr(got, from_madx_map(re, beta0)) < 1e-12
+
+
+@pytest.mark.xfail(strict=True, reason="open: MAD-X's KTAP also scales the bend's dipole "
+                   "field (the element makes an orbit: x = -83 mm at the exit here); "
+                   "madcrab scales only K1")
+def test_sbend_ktap_matches_madx():
+    """KTAP (tapering) against MAD-X 5.09's TWISS: found by the mutation run (the sign
+    of ``1 + KTAP`` in madcrab's bend was not seen by any test)."""
+    params = {"l": 2.5, "angle": 0.21, "k1": -0.12, "ktap": 0.3}
+    re, orb, beta0, _ = madx_element_map("sbend", params, "p2")
+    el, b = ours("sbend", params, "p2")
+    c = np.zeros((6, 1))
+    el.track(c, b)
+    assert np.abs(c[:4, 0] - orb[:4]).max() < 1e-12
+    assert relerr(el.linear_map(b), from_madx_map(re, beta0)) < 1e-12
