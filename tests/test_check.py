@@ -996,3 +996,16 @@ def test_named_cavity_that_is_off_is_refused_by_name(off):
         check_ir(lat, theta_c=THETA_C, crab_before=["ccb"], crab_after=["cca"])
     other = "cca" if off == "ccb" else "ccb"
     assert f"crab cavity {other} is off" not in str(info.value)
+
+
+def test_default_emittance_is_said():
+    """BEAM without EX has MAD-X's default ex = 1 m: the beam size taken from it is
+    meaningless, and the report says so (with the file's emittance it does not)."""
+    text = _ideal_text()
+    assert "ex = ex_beam, " in text
+    lat = madcrab.loads(text.replace("ex = ex_beam, ", ""))
+    assert lat.beam.ex == 1.0
+    r = check_ir(lat, theta_c=THETA_C)
+    assert any("ex = 1 m is MAD-X's default" in n for n in r.notes)
+    assert not any("MAD-X's default" in n for n in check_ir(load(IDEAL),
+                                                            theta_c=THETA_C).notes)

@@ -270,3 +270,40 @@ def test_bounds_at_sin_mu_zero_are_their_limits():
     assert c.crab_constraint_bound(SIGMA_X, SIGMA_D, mu_x, 1e-12) > 1e6
     assert c.allowed_phase_error(SIGMA_X, SIGMA_Z, 0.0, mu_x, mu_z) == math.pi / 2
     assert c.allowed_dispersion_product(SIGMA_X, SIGMA_D, 0.0, mu_x, mu_z) == math.inf
+
+
+def test_tune_phase_and_beam_beam_focal_length_helpers():
+    """``mu = 2 pi nu`` and back (fractional), and the beam-beam focal length of Eq.
+    (71) linearBB, ``f_x = beta* / (4 pi xi_x)``, with its limit +inf (no kick) at
+    ``xi_x = 0``, where ``a_x`` is 0."""
+    assert c.phase_from_tune(0.25) == pytest.approx(math.pi / 2, rel=1e-15)
+    for nu in (0.069, 0.31, 0.92):
+        assert c.tune_from_phase(c.phase_from_tune(nu + 3)) == pytest.approx(nu, abs=1e-12)
+    assert c.focal_length_beam_beam(0.09, 0.45) == pytest.approx(0.45 / (4 * math.pi * 0.09))
+    assert c.focal_length_beam_beam(0.0, 0.45) == math.inf
+    assert c.a_x(15.0, THETA_C, 0.3, math.inf) == 0.0
+
+
+def test_default_factor_is_the_papers_one_tenth():
+    """Every bound and criterion defaults to the paper's 0.1 (a tenth of the beam size
+    in Eqs. (56), (57), (69), (80))."""
+    mu_x, mu_z, bar = TWO_PI * 0.1, TWO_PI * NU_Z, TWO_PI * 0.12
+    pairs = [
+        (lambda **k: c.crab_constraint_bound(SIGMA_X, SIGMA_D, mu_x, mu_z, **k)),
+        (lambda **k: c.momentum_constraint_bound(SIGMA_X, SIGMA_D, **k)),
+        (lambda **k: c.crab_leakage_constraint_bound(SIGMA_X, SIGMA_Z, 0.45, mu_x, mu_z,
+                                                     **k)),
+        (lambda **k: c.constraint_given_by_crab(1e-3, SIGMA_X, SIGMA_D, mu_x, mu_z,
+                                                **k).limit),
+        (lambda **k: c.constraint_given_by_momentum(1e-3, SIGMA_X, SIGMA_D, **k).limit),
+        (lambda **k: c.zeta_constraint_from_crab_leakage(1e-3, SIGMA_X, SIGMA_Z, 0.45,
+                                                         mu_x, mu_z, **k).limit),
+        (lambda **k: c.allowed_phase_error(SIGMA_X, SIGMA_Z, THETA_C, mu_x, mu_z, **k)),
+        (lambda **k: c.allowed_dispersion_product(SIGMA_X, SIGMA_D, THETA_C, mu_x, mu_z,
+                                                  **k)),
+    ]
+    for f in pairs:
+        assert f() == f(factor=0.1)
+        assert f() != f(factor=0.2)
+    assert "factor = 0.1" in c.allowed_phase_error_formula(SIGMA_X, SIGMA_Z, THETA_C,
+                                                           mu_x, mu_z, mu_x_bar=bar)

@@ -298,3 +298,27 @@ def test_optics_inside_ends_and_positions(ring, ring_twiss):
                                    err_msg=c)
     t = ring_twiss.copy()
     assert add_re_columns(t, ring) is t and "re56" in t
+
+
+
+def test_6d_tunes_about_a_6d_orbit_are_the_eigen_tunes_of_its_one_turn_map():
+    """RF on with LAG 0.45 and a kicker orbit (6-D orbit with z0, delta0 != 0): the 6-D
+    twiss's ``q1, q2, qs`` (normal-mode phases accumulated element by element) are the
+    eigen-tunes (numpy) of the one-turn map about that orbit, assembled by another path
+    (``RingMaps``, the IR check's maps about the closed orbit)."""
+    from madcrab.optics.ring_maps import RingMaps
+    src = (LATTICES / "fodo_ring.seq").read_text()
+    src = src.replace("bpm: monitor;", "bpm: kicker, hkick=1e-5, vkick=-1e-5;")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", MadcrabWarning)
+        lat = madcrab.loads(src + "\nlag_rf = 0.45;\nuse, sequence=fodo_ring;\n")
+        tw6 = twiss(lat, method="6d")
+        ring = RingMaps(lat, orbit="closed")
+    x0 = ring.orbit(True).at(0)
+    assert abs(x0[4]) > 1e-3 and abs(x0[5]) > 1e-6
+    frac = np.abs(np.angle(np.linalg.eigvals(ring.one_turn(0, True)))) / (2 * np.pi)
+    for key in ("q1", "q2", "qs"):
+        f = tw6.attrs[key] % 1.0
+        gap = np.min(np.minimum(np.abs(frac - f), np.abs(frac - (1.0 - f))))
+        assert gap < 1e-9, (key, tw6.attrs[key], frac)
