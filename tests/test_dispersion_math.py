@@ -288,6 +288,8 @@ def test_unstable_one_turn_maps_raise_naming_the_mode():
     with pytest.raises(UnstableLatticeError, match="longitudinal") as info:
         closed_orbit_dispersion(r)
     assert info.value.plane == "z"
+    with pytest.raises(UnstableLatticeError, match="longitudinal"):
+        closed_orbit_dispersion(r, "edwards-teng")
     # Horizontal: hyperbolic x block (|lambda| != 1).
     hyper = np.array([[np.cosh(0.3), np.sinh(0.3)], [np.sinh(0.3), np.cosh(0.3)]])
     r = sl.block_diag(hyper, rotation(2.0, 2.0), rotation(0.4, 30.0))
