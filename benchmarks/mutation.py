@@ -161,7 +161,8 @@ PLANTED = [
 ]
 
 #: Mutants named *equivalent* (they compute the same numbers and verdicts for every
-#: input that can reach them): ``(file, text of the mutant's source, why)``. The
+#: input that can reach them): ``(file, text of the mutant's source, why)`` (``"line:
+#: text"``: every mutant of the source line holding ``text``). The
 #: script still runs them; a survivor that matches is reported as equivalent and left
 #: out of the second score it prints.
 EQUIVALENT = [
@@ -186,6 +187,11 @@ EQUIVALENT = [
     ("madcrab/elements/special.py", "(1 - u / 72)",
      "the u^4 term of ELSEPARATOR's sinh(E l)/E series: below the switch |E l| = 0.05 it "
      "moves the sum by at most 2 u^4/362880 = 2e-16 relative, under double precision"),
+    ("madcrab/elements/_bend2.py", "line:h_b = ",
+     "tmsect's hx enters only T566 (z, delta, delta), which no map or kick of madcrab "
+     "uses: the feed-down takes T[i, j, k] with k < 4, the off-momentum map t116..t226"),
+    ("madcrab/elements/_bend2.py", "line:h_s = ",
+     "the series of tmsect's hx: as above, only T566, unused"),
     ("madcrab/optics/twiss.py", "np.any(cum[-1][0:2, 3:4])",
      "for a symplectic map one zero x-y block forces the other to zero (A^T J B = 0 with "
      "A invertible), so 'coupled' = any(B) or any(C) = any(B[:, 1]) or any(C)"),
@@ -339,11 +345,17 @@ def mutant_source(site: Site, skip: set[str] = frozenset()) -> str:
 def _equivalent(site: Site, skip: set[str] = frozenset()) -> str:
     """The reason ``site`` is a named equivalent mutant, or ``""``."""
     src = None
+    line = (SOURCE[0] / site.path).read_text().splitlines()[site.line - 1]
     for path, text, why in EQUIVALENT:
-        if site.path == path:
-            src = src if src is not None else mutant_source(site, skip)
-            if text in src:
+        if site.path != path:
+            continue
+        if text.startswith("line:"):      # any mutant on a source line with this text
+            if text[5:] in line:
                 return why
+            continue
+        src = src if src is not None else mutant_source(site, skip)
+        if text in src:
+            return why
     return ""
 
 

@@ -512,3 +512,21 @@ def test_sbend_ktap_matches_madx():
     el.track(c, b)
     assert np.abs(c[:4, 0] - orb[:4]).max() < 1e-12
     assert relerr(el.linear_map(b), from_madx_map(re, beta0)) < 1e-12
+
+
+@pytest.mark.parametrize(("keyword", "params"), [
+    ("xrotation", {}), ("yrotation", {}), ("srotation", {}), ("translation", {}),
+    ("elseparator", {"l": 1.0}), ("kicker", {}), ("hkicker", {"l": 0.5}), ("vkicker", {}),
+    ("multipole", {}), ("matrix", {}), ("crabcavity", {"l": 0.0}), ("rfcavity", {"l": 0.4}),
+    ("sextupole", {"l": 0.3}), ("solenoid", {"l": 1.0}),
+])
+def test_default_attributes_match_madx(keyword, params):
+    """An element given without its strengths: madcrab's defaults are MAD-X's (an
+    XROTATION without ANGLE does nothing, a TRANSLATION without DX does not shift, ...):
+    the map and the exit orbit from orbit 0 against MAD-X's TWISS."""
+    re, orb, beta0, _ = madx_element_map(keyword, params, "p2")
+    el, b = ours(keyword, params, "p2")
+    c = np.zeros((6, 1))
+    el.track(c, b)
+    assert np.abs(c[:, 0] - orb * np.array([1, 1, 1, 1, beta0, 1 / beta0])).max() < 1e-15
+    assert relerr(el.linear_map(b), from_madx_map(re, beta0)) < 1e-12

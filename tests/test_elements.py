@@ -223,7 +223,7 @@ def test_map_is_jacobian_of_track(keyword, delta):
 
 
 @pytest.mark.parametrize("keyword", ["multipole", "quadrupole", "kicker", "drift",
-                                     "crabcavity", "dipedge", "solenoid"])
+                                     "crabcavity", "dipedge", "solenoid", "rfmultipole"])
 def test_map_is_jacobian_of_track_about_an_orbit(keyword):
     """About a transverse orbit (transverse rows for the thick bodies). Bends are left
     out on purpose: about an orbit their map carries MAD-X's second-order feed-down
