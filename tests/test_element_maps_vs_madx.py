@@ -523,9 +523,10 @@ def test_sbend_ktap_matches_madx():
 def test_default_attributes_match_madx(keyword, params):
     """An element given without its strengths: madcrab's defaults are MAD-X's (an
     XROTATION without ANGLE does nothing, a TRANSLATION without DX does not shift, ...):
-    the map and the exit orbit from orbit 0 against MAD-X's TWISS."""
-    re, orb, beta0, _ = madx_element_map(keyword, params, "p2")
+    the length, the map and the exit orbit from orbit 0 against MAD-X's."""
+    re, orb, beta0, m = madx_element_map(keyword, params, "p2")
     el, b = ours(keyword, params, "p2")
+    assert el.length == float(m.elements[m.elements_name].l)   # thin ones are thin
     c = np.zeros((6, 1))
     el.track(c, b)
     assert np.abs(c[:, 0] - orb * np.array([1, 1, 1, 1, beta0, 1 / beta0])).max() < 1e-15

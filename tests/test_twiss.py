@@ -305,7 +305,8 @@ def test_6d_tunes_about_a_6d_orbit_are_the_eigen_tunes_of_its_one_turn_map():
     """RF on with LAG 0.45 and a kicker orbit (6-D orbit with z0, delta0 != 0): the 6-D
     twiss's ``q1, q2, qs`` (normal-mode phases accumulated element by element) are the
     eigen-tunes (numpy) of the one-turn map about that orbit, assembled by another path
-    (``RingMaps``, the IR check's maps about the closed orbit)."""
+    (``RingMaps``, the IR check's maps about the closed orbit). The ring ends with a
+    quadrupole here, so a map product that misses the last element is seen."""
     from madcrab.optics.ring_maps import RingMaps
     src = (LATTICES / "fodo_ring.seq").read_text()
     src = src.replace("bpm: monitor;", "bpm: kicker, hkick=1e-5, vkick=-1e-5;")
@@ -313,6 +314,11 @@ def test_6d_tunes_about_a_6d_orbit_are_the_eigen_tunes_of_its_one_turn_map():
         warnings.simplefilter("ignore", madcrab.MadxWarning)
         warnings.simplefilter("ignore", MadcrabWarning)
         lat = madcrab.loads(src + "\nlag_rf = 0.45;\nuse, sequence=fodo_ring;\n")
+        # without the $end marker: the last element is a quadrupole (its map is not 1)
+        assert lat.elements[-1].keyword == "marker"
+        lat = madcrab.Lattice(list(lat.elements[:-1]), lat.beam, name="no_end",
+                              vars=lat.vars)
+        assert lat.elements[-1].keyword == "quadrupole"
         tw6 = twiss(lat, method="6d")
         ring = RingMaps(lat, orbit="closed")
     x0 = ring.orbit(True).at(0)
