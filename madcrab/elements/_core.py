@@ -13,13 +13,13 @@ A map ``R`` written in MAD-X's coordinates becomes ``S R S^-1`` with
 
 from __future__ import annotations
 
-import math
 import operator
 from typing import ClassVar
 
 import numpy as np
 
 from ..beam import Beam
+from ._steps import BODY, body_parameters, focus_series, ops_kernel, rotation_op
 from .base import Element
 
 _EYE6 = np.eye(6)
@@ -75,12 +75,7 @@ def rotate_coords(coords: np.ndarray, angle: float) -> None:
     :func:`rotation_maps`)."""
     if angle == 0.0:
         return
-    c, s = math.cos(angle), math.sin(angle)
-    x, px, y, py = coords[0].copy(), coords[1].copy(), coords[2].copy(), coords[3].copy()
-    coords[0] = c * x + s * y
-    coords[2] = -s * x + c * y
-    coords[1] = c * px + s * py
-    coords[3] = -s * px + c * py
+    ops_kernel(rotation_op(angle))(coords)
 
 
 def as_float(value: object, name: str = "value") -> float:
@@ -331,13 +326,7 @@ def focus_functions(k: np.ndarray, length: np.ndarray):
             np.where(small, d_s, d_b), np.where(small, f_s, f_b))
 
 
-def _focus_series(u, length):
-    """Series of :func:`focus_functions` in ``u = k l^2`` (to ``u^5``)."""
-    c = 1 - u / 2 * (1 - u / 12 * (1 - u / 30 * (1 - u / 56 * (1 - u / 90))))
-    s = length * (1 - u / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72 * (1 - u / 110)))))
-    d = length**2 / 2 * (1 - u / 12 * (1 - u / 30 * (1 - u / 56 * (1 - u / 90))))
-    f = length**3 / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72 * (1 - u / 110))))
-    return c, s, d, f
+_focus_series = focus_series
 
 
 def integral_s2(k: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -433,85 +422,16 @@ def thick_linear_maps(length: np.ndarray, h: np.ndarray, k0: np.ndarray, k1: np.
         lambda c: thick_linear_transfer(c, length, h, k0, k1, beam), np.asarray(orbits))
 
 
-def _plane_kernel(kn: float, length: float):
-    """Focusing functions of one plane for ``u'' = -(kn / P) u`` as a function of
-    ``rpp = 1/P`` (arrays): returns ``f(rpp) -> (k, C, S, D, F, IS2)`` with ``D, F`` of
-    :func:`focus_functions` and ``IS2 = int_0^l S^2 ds``. The branch (trigonometric,
-    hyperbolic, or the series for ``|k l^2| < 1e-2``) is chosen once from ``kn``
-    (``P > 0`` keeps the sign of ``k``), so no ``where`` runs per particle."""
-    u0 = abs(kn) * length * length
-    if u0 < 5e-3:   # |k l^2| < 1e-2 for |delta| < 0.5: the series of focus_functions
-        def f(rpp):
-            k = kn * rpp
-            u = k * (length * length)
-            c, s, d, fx = _focus_series(u, length)
-            is2 = 2.0 * _focus_series(4.0 * u, length)[3]
-            return k, c, s, d, fx, is2
-        return f
-    sq0 = math.sqrt(abs(kn))
-    trig = kn > 0
-
-    def f(rpp):
-        k = kn * rpp
-        sq = sq0 * np.sqrt(rpp)
-        a = sq * length
-        if trig:
-            c, s = np.cos(a), np.sin(a)
-        else:
-            c, s = np.cosh(a), np.sinh(a)
-        s /= sq
-        ik = 1.0 / k
-        d = (1.0 - c) * ik
-        fx = (length - s) * ik
-        is2 = 0.5 * (length - s * c) * ik
-        return k, c, s, d, fx, is2
-    return f
-
-
 def thick_body_kernel(length: float, h: float, k0: float, k1: float, beam: Beam):
     """:func:`thick_linear_transfer` as a kernel ``coords (6, n) -> None`` (in place)
     with the element's constants evaluated once: the exact solution of the expanded,
     linear-in-``x, y`` Hamiltonian of a sector body at each particle's ``delta``
-    (symplectic at any ``delta``; see :func:`thick_linear_transfer` for the model)."""
+    (symplectic at any ``delta``; see :func:`thick_linear_transfer` for the model;
+    the step is :func:`madcrab.elements._steps.body_step`)."""
     length, h, k0, k1 = float(length), float(h), float(k0), float(k1)
     if length == 0.0:
-        return lambda coords: None
-    fxp = _plane_kernel(h * k0 + k1, length)
-    fyp = _plane_kernel(-k1, length)
-    b0 = beam.beta
-    ibg2 = 1.0 / (beam.beta * beam.gamma) ** 2
-    dipole = h != 0.0 or k0 != 0.0
-
-    def kernel(coords: np.ndarray) -> None:
-        x0, px0, y0, py0 = coords[0], coords[1], coords[2], coords[3]
-        rpp = 1.0 / (1.0 + coords[5])
-        kx, cx, sx, dx, fx, isx = fxp(rpp)
-        ky, cy, sy, _, _, isy = fyp(rpp)
-        xp0, yp0 = px0 * rpp, py0 * rpp
-        x1 = cx * x0 + sx * xp0
-        xp1 = cx * xp0 - kx * sx * x0
-        y1 = cy * y0 + sy * yp0
-        yp1 = cy * yp0 - ky * sy * y0
-        bx = -kx * x0
-        by = -ky * y0
-        if dipole:
-            b = h - k0 * rpp
-            x1 += b * dx
-            xp1 += b * sx
-            int_x = sx * x0 + dx * xp0 + b * fx
-            bx += b
-        int_p2 = (xp0 * xp0 * (length - kx * isx) + xp0 * bx * sx * sx + bx * bx * isx
-                  + yp0 * yp0 * (length - ky * isy) + yp0 * by * sy * sy + by * by * isy)
-        br = b0 * np.sqrt(1.0 + ibg2 * rpp * rpp)
-        dz = length * (1.0 - br) - 0.5 * int_p2
-        if dipole:
-            dz -= h * int_x
-        coords[4] += dz
-        coords[0] = x1
-        coords[1] = xp1 / rpp
-        coords[2] = y1
-        coords[3] = yp1 / rpp
-    return kernel
+        return ops_kernel()
+    return ops_kernel((BODY, body_parameters(length, h, k0, k1, beam)))
 
 
 def thick_linear_track(coords: np.ndarray, length: float, h: float, k0: float, k1: float,

@@ -27,6 +27,7 @@ from ._core import (
     to_madx_map,
 )
 from ._core import tilted as _tilted
+from ._steps import EDGE, ops_kernel, rotation_op
 from .base import register
 
 _BEND_PARAMS: dict[str, object] = {
@@ -52,14 +53,21 @@ def edge_maps(h_k, e, hgap, fint) -> np.ndarray:
     return m
 
 
-def edge_track(coords: np.ndarray, h_k: float, e: float, hgap: float, fint: float) -> None:
-    """Thin edge kick (linear, independent of ``delta`` since ``px`` is normalised to
-    ``p0``)."""
+def edge_ops(h_k: float, e: float, hgap: float, fint: float) -> list:
+    """The thin edge kick as operations (:func:`madcrab.elements._steps.edge_step`):
+    ``px += h tan(e) x``, ``py -= h tan(psi) y`` (linear, independent of ``delta``
+    since ``px`` is normalised to ``p0``); none when ``h_k = 0``."""
     if h_k == 0.0:
-        return
+        return []
     psi = float(edge_angle_psi(h_k, e, hgap, fint))
-    coords[1] += h_k * math.tan(e) * coords[0]
-    coords[3] -= h_k * math.tan(psi) * coords[2]
+    return [(EDGE, (h_k * math.tan(e), h_k * math.tan(psi)))]
+
+
+def edge_track(coords: np.ndarray, h_k: float, e: float, hgap: float, fint: float) -> None:
+    """Thin edge kick of particles ``(6, n)`` in place (:func:`edge_ops`)."""
+    ops = edge_ops(h_k, e, hgap, fint)
+    if ops:
+        ops_kernel(*ops)(coords)
 
 
 #: MAD-X's second-order bend maps by (beam, class, parameters, killed fringes): a memo
@@ -318,16 +326,15 @@ class SBend(MapElement):
         tilt = float(self.tilt)
         body = thick_body_kernel(length, h, k0, k1, beam)
         hgap, fint = float(self.hgap), float(self.fint)
-
-        def kernel(coords: np.ndarray) -> None:
-            rotate_coords(coords, tilt)
-            if not kill_ent:
-                edge_track(coords, k0, e1, hgap, fint)
-            body(coords)
-            if not kill_exi:
-                edge_track(coords, k0, e2, hgap, fintx)
-            rotate_coords(coords, -tilt)
-        return kernel
+        ops = [rotation_op(tilt)] if tilt else []
+        if not kill_ent:
+            ops += edge_ops(k0, e1, hgap, fint)
+        ops += body.ops
+        if not kill_exi:
+            ops += edge_ops(k0, e2, hgap, fintx)
+        if tilt:
+            ops.append(rotation_op(-tilt))
+        return ops_kernel(*ops)
 
 
 @register

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..beam import Beam
 from ._core import MapElement, drift_factor, eye_maps
+from ._steps import DRIFT, ops_kernel
 from .base import register
 
 
@@ -48,26 +49,10 @@ def drift_maps(length: np.ndarray, beam: Beam, delta: np.ndarray,
 def drift_kernel(length: float, beam: Beam):
     """:func:`drift_track` of ``length`` [m] with the reference constants evaluated once:
     a function ``coords (6, n) -> None`` (in place). Expanded Hamiltonian
-    ``H = (px^2 + py^2) / (2 (1 + delta)) + f(delta)``, solved exactly."""
-    length = float(length)
-    b0 = beam.beta
-    ibg2 = 1.0 / (beam.beta * beam.gamma) ** 2
-
-    def kernel(coords: np.ndarray) -> None:
-        rpp = 1.0 / (1.0 + coords[5])
-        xp = coords[1] * rpp
-        yp = coords[3] * rpp
-        coords[0] += length * xp
-        coords[2] += length * yp
-        # z += l (1 - beta0/beta) - l (x'^2 + y'^2)/2, beta0/beta = beta0 E / P
-        br = b0 * np.sqrt(1.0 + ibg2 * rpp * rpp)
-        xp *= xp
-        yp *= yp
-        xp += yp
-        xp *= 0.5
-        xp += br
-        coords[4] += length * (1.0 - xp)
-    return kernel
+    ``H = (px^2 + py^2) / (2 (1 + delta)) + f(delta)``, solved exactly
+    (:func:`madcrab.elements._steps.drift_step`)."""
+    return ops_kernel((DRIFT, (float(length), beam.beta,
+                               1.0 / (beam.beta * beam.gamma) ** 2)))
 
 
 def drift_track(coords: np.ndarray, length: float, beam: Beam) -> None:

@@ -17,8 +17,9 @@ import numpy as np
 
 from ..beam import Beam
 from ._core import MapElement
+from ._steps import KICK, ops_kernel
 from .base import register
-from .drift import drift_maps, drift_track
+from .drift import drift_kernel, drift_maps
 
 
 @register
@@ -62,9 +63,11 @@ class Kicker(MapElement):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Half kick, drift, half kick."""
+        self.kernel(beam)(coords)
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
+        """Half kick, expanded drift (:func:`~madcrab.elements.drift.drift_kernel`),
+        half kick."""
         xk, yk = self.kicks()
-        coords[1] += 0.5 * xk
-        coords[3] += 0.5 * yk
-        drift_track(coords, float(self.l), beam)
-        coords[1] += 0.5 * xk
-        coords[3] += 0.5 * yk
+        half = ops_kernel((KICK, (0.5 * xk, 0.5 * yk)))
+        return half + drift_kernel(float(self.l), beam) + half

@@ -18,11 +18,11 @@ from ._core import (
     beta_ratio,
     complex_step_jacobian,
     eye_maps,
-    rotate_coords,
     thick_body_kernel,
     thick_linear_maps,
     tilted,
 )
+from ._steps import MKICK, MULTIPOLE, ops_kernel, rotation_op
 from .base import register
 from .drift import drift_kernel, drift_maps, drift_track
 
@@ -99,12 +99,7 @@ class Quadrupole(MapElement):
         body = thick_body_kernel(float(self.l), 0.0, 0.0, k1, beam)
         if tilt == 0.0:
             return body
-
-        def kernel(coords: np.ndarray) -> None:
-            rotate_coords(coords, tilt)
-            body(coords)
-            rotate_coords(coords, -tilt)
-        return kernel
+        return ops_kernel(rotation_op(tilt)) + body + ops_kernel(rotation_op(-tilt))
 
 
 class _ThickMultipole(MapElement):
@@ -159,29 +154,14 @@ class _ThickMultipole(MapElement):
         if length == 0.0 or kc == 0:
             return drift_kernel(length, beam)
         ls = length / self.nslice
-        half = drift_kernel(0.5 * ls, beam)
-        full = drift_kernel(ls, beam)
+        half = drift_kernel(0.5 * ls, beam).ops
+        full = drift_kernel(ls, beam).ops
         kl = kc * ls / math.factorial(self.order)
-        order = self.order
-        re, im = kl.real, kl.imag
-        nslice = self.nslice
-
-        def kick(coords):
-            x, y = coords[0], coords[2]
-            if order == 2:   # (x + iy)^2 = x^2 - y^2 + 2ixy, no complex arrays
-                wr, wi = x * x - y * y, 2.0 * x * y
-            else:
-                w = (x + 1j * y) ** order
-                wr, wi = w.real, w.imag
-            coords[1] -= re * wr - im * wi
-            coords[3] += re * wi + im * wr
-
-        def kernel(coords: np.ndarray) -> None:
-            half(coords)
-            for i in range(nslice):
-                kick(coords)
-                (full if i < nslice - 1 else half)(coords)
-        return kernel
+        kick = [(MKICK, (float(self.order), kl.real, kl.imag))]
+        ops = list(half)
+        for i in range(self.nslice):
+            ops += kick + (full if i < self.nslice - 1 else half)
+        return ops_kernel(*ops)
 
 
 @register
@@ -359,32 +339,10 @@ class Multipole(MapElement):
         lrad = self._lrad()
         fx = b0 * b0 / lrad if lrad > 0.0 else 0.0
         fy = a0 * a0 / lrad if lrad > 0.0 else 0.0
-        high = [complex(v) for v in c[1:]]
-        nmax = len(c)
-        quad_only = nmax == 2
-
-        def kernel(coords: np.ndarray) -> None:
-            x, y, d = coords[0].copy(), coords[2].copy(), coords[5]
-            if nmax > 1:
-                if quad_only:   # f = c1 w
-                    fr = high[0].real * x - high[0].imag * y
-                    fi = high[0].real * y + high[0].imag * x
-                else:
-                    w = x + 1j * y
-                    f = np.zeros_like(w) + c[nmax - 1]
-                    for k in range(nmax - 2, 0, -1):
-                        f = f * w / (k + 1) + c[k]
-                    f = f * w
-                    fr, fi = f.real, f.imag
-                coords[1] -= fr
-                coords[3] += fi
-            if b0:
-                coords[1] += b0 * d - fx * x
-                coords[4] -= b0 * x
-            if a0:
-                coords[3] += -a0 * d - fy * y
-                coords[4] += a0 * y
-        return kernel
+        p = [float(len(c)), b0, a0, fx, fy]
+        for v in c[1:]:
+            p += [float(v.real), float(v.imag)]
+        return ops_kernel((MULTIPOLE, p))
 
 
 @register

@@ -15,7 +15,8 @@ import numpy as np
 
 from ..beam import CLIGHT, Beam
 from ..errors import MadcrabWarning
-from ._core import MapElement, rotate_coords
+from ._core import MapElement
+from ._steps import CRABKICK, RFKICK, ops_kernel, rotation_op
 from .base import register
 from .drift import _FieldFree, drift_kernel, drift_maps, drift_track
 
@@ -136,10 +137,7 @@ class RFCavity(_RFBase):
         a = self.amplitude(beam) / beam.beta
         k = self.wave_number(beam)
         ph = 2.0 * math.pi * float(self.lag)
-
-        def kick(coords: np.ndarray) -> None:
-            coords[5] += a * np.sin(ph - k * coords[4])
-        return kick
+        return ops_kernel((RFKICK, (a, ph, k)))
 
     def kernel(self, beam: Beam, *, crab_linear: bool = False):
         """Drift(l/2) - thin sinusoidal energy kick - drift(l/2) (expanded drifts)."""
@@ -150,17 +148,12 @@ def _cavity_kernel(e: _RFBase, beam: Beam, crab_linear: bool):
     """drift(l/2), ``e.kick_kernel``, drift(l/2) as one kernel."""
     half = 0.5 * float(e.l)
     kick = e.kick_kernel(beam, crab_linear=crab_linear)
-    drift = drift_kernel(half, beam) if half else None
     if kick is None:
         return drift_kernel(2 * half, beam)
-    if drift is None:
+    if not half:
         return kick
-
-    def kernel(coords: np.ndarray) -> None:
-        drift(coords)
-        kick(coords)
-        drift(coords)
-    return kernel
+    drift = drift_kernel(half, beam)
+    return drift + kick + drift
 
 
 @register
@@ -251,20 +244,10 @@ class CrabCavity(_RFBase):
         a = self.amplitude(beam)
         t = float(self.tilt)
         c0, s0 = math.cos(phi), math.sin(phi)
-
-        def kick(coords: np.ndarray) -> None:
-            rotate_coords(coords, t)
-            x, z = coords[0], coords[4]
-            if crab_linear:
-                # sin(kz + phi) ~ s0 + c0 k z ; cos(kz + phi) x ~ c0 x
-                coords[1] += -a * (s0 + c0 * k * z)
-                coords[5] += -lam * c0 * x
-            else:
-                ph = k * z + phi
-                coords[5] -= lam * np.cos(ph) * x
-                coords[1] -= a * np.sin(ph)
-            rotate_coords(coords, -t)
-        return kick
+        kick = ops_kernel((CRABKICK, (lam, k, phi, a, 1.0 if crab_linear else 0.0, c0, s0)))
+        if not t:
+            return kick
+        return ops_kernel(rotation_op(t)) + kick + ops_kernel(rotation_op(-t))
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Drift(l/2), crab kick (paper Eq. 1), drift(l/2); linearised when

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..elements._steps import MATRIX, ops_kernel
 from ..elements.drift import drift_maps
 from ..lattice import Lattice
 from ..optics.maps import element_maps, map_product
@@ -26,9 +27,7 @@ KICK_KEYWORDS = ("crabcavity", "rfcavity")
 def matrix_kernel(m: np.ndarray):
     """A kernel applying the 6x6 map ``m`` to particles ``(6, n)`` in place."""
     m = np.array(m, dtype=float)
-
-    def kernel(coords: np.ndarray) -> None:
-        coords[:] = m @ coords
+    kernel = ops_kernel((MATRIX, m.ravel()))
     kernel.matrix = m
     return kernel
 

@@ -1,0 +1,260 @@
+"""Tracking steps: the maps the element kernels are made of, written once for two engines.
+
+Every step is a pure function ``step(x, px, y, py, z, delta, p) -> (x, px, y, py, z,
+delta)`` of the six coordinates and a parameter vector ``p`` (float64, evaluated once
+when the kernel is built). Only arithmetic and ``np.sqrt / np.sin / np.cos / np.cosh /
+np.sinh`` are used, with branches on parameters only, so the same code runs
+
+- on whole arrays (NumPy, complex arrays for complex-step Jacobians, CuPy): an element's
+  :meth:`~madcrab.elements.base.Element.kernel` is an :func:`ops_kernel`, and
+- on one particle at a time, compiled by numba: :mod:`madcrab.tracking._jit` runs a whole
+  sequence of elements per particle with the six coordinates in registers.
+
+An element's kernel is a list of ``(code, p)`` operations (:attr:`OpsKernel.ops`); the
+tracker concatenates the operations of consecutive elements into one program.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: operation codes (indices into :data:`STEPS`)
+DRIFT, BODY, ROTATE, EDGE, MKICK, MULTIPOLE, RFKICK, CRABKICK, MATRIX, KICK = range(10)
+
+
+def focus_series(u, length):
+    """Series of the focusing functions ``C, S, D, F`` in ``u = k l^2`` (to ``u^5``;
+    :func:`madcrab.elements._core.focus_functions` for ``|u| < 1e-2``)."""
+    c = 1 - u / 2 * (1 - u / 12 * (1 - u / 30 * (1 - u / 56 * (1 - u / 90))))
+    s = length * (1 - u / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72 * (1 - u / 110)))))
+    d = length**2 / 2 * (1 - u / 12 * (1 - u / 30 * (1 - u / 56 * (1 - u / 90))))
+    f = length**3 / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72 * (1 - u / 110))))
+    return c, s, d, f
+
+
+def plane_functions(kn, mode, sq0, length, rpp):
+    """Focusing functions of one plane of a body, ``u'' = -(kn / P) u`` at ``rpp = 1/P``:
+    ``(k, C, S, D, F, IS2)`` with ``IS2 = int_0^l S^2 ds``. ``mode`` (chosen once from
+    ``kn``, see :func:`body_parameters`): 0 the series (``|k l^2| < 1e-2``),
+    1 trigonometric (``kn > 0``), 2 hyperbolic; ``sq0 = sqrt(|kn|)``."""
+    k = kn * rpp
+    if mode == 0.0:
+        u = k * (length * length)
+        c, s, d, f = focus_series(u, length)
+        is2 = 2.0 * focus_series(4.0 * u, length)[3]
+        return k, c, s, d, f, is2
+    sq = sq0 * np.sqrt(rpp)
+    a = sq * length
+    if mode == 1.0:
+        c = np.cos(a)
+        s = np.sin(a) / sq
+    else:
+        c = np.cosh(a)
+        s = np.sinh(a) / sq
+    ik = 1.0 / k
+    d = (1.0 - c) * ik
+    f = (length - s) * ik
+    is2 = 0.5 * (length - s * c) * ik
+    return k, c, s, d, f, is2
+
+
+def drift_step(x, px, y, py, z, d, p):
+    """Expanded drift, solved exactly: ``p = (l, beta0, 1/(beta0 gamma0)^2)``;
+    ``x += l px/P``, ``z += l (1 - beta0/beta) - l (x'^2 + y'^2)/2``,
+    ``beta0/beta = beta0 sqrt(1 + 1/(beta0 gamma0 P)^2)``."""
+    length = p[0]
+    rpp = 1.0 / (1.0 + d)
+    xp = px * rpp
+    yp = py * rpp
+    br = p[1] * np.sqrt(1.0 + p[2] * rpp * rpp)
+    return (x + length * xp, px, y + length * yp, py,
+            z + length * (1.0 - ((xp * xp + yp * yp) * 0.5 + br)), d)
+
+
+def body_step(x, px, y, py, z, d, p):
+    """Sector body of the expanded Hamiltonian, linear in ``x, y`` and exact in
+    ``delta`` (:func:`madcrab.elements._core.thick_linear_transfer` is the model):
+    ``p = (l, h, k0, k1, beta0, 1/(beta0 gamma0)^2, kx, mode_x, sqrt|kx|, ky, mode_y,
+    sqrt|ky|, dipole)`` with ``kx = h k0 + k1``, ``ky = -k1``."""
+    length, h, k0 = p[0], p[1], p[2]
+    rpp = 1.0 / (1.0 + d)
+    kx, cx, sx, dx, fx, isx = plane_functions(p[6], p[7], p[8], length, rpp)
+    ky, cy, sy, _, _, isy = plane_functions(p[9], p[10], p[11], length, rpp)
+    xp0 = px * rpp
+    yp0 = py * rpp
+    x1 = cx * x + sx * xp0
+    xp1 = cx * xp0 - kx * sx * x
+    y1 = cy * y + sy * yp0
+    yp1 = cy * yp0 - ky * sy * y
+    bx = -kx * x
+    by = -ky * y
+    int_x = 0.0
+    if p[12] != 0.0:
+        b = h - k0 * rpp
+        x1 = x1 + b * dx
+        xp1 = xp1 + b * sx
+        int_x = sx * x + dx * xp0 + b * fx
+        bx = bx + b
+    int_p2 = (xp0 * xp0 * (length - kx * isx) + xp0 * bx * sx * sx + bx * bx * isx
+              + yp0 * yp0 * (length - ky * isy) + yp0 * by * sy * sy + by * by * isy)
+    br = p[4] * np.sqrt(1.0 + p[5] * rpp * rpp)
+    dz = length * (1.0 - br) - 0.5 * int_p2
+    if p[12] != 0.0:
+        dz = dz - h * int_x
+    return x1, xp1 / rpp, y1, yp1 / rpp, z + dz, d
+
+
+def rotate_step(x, px, y, py, z, d, p):
+    """Rotation of the transverse frame, ``p = (cos a, sin a)``: ``x' = x cos + y sin``,
+    ``y' = -x sin + y cos`` (MAD-X's SROTATION; a tilted element is
+    ``R(-tilt) M R(tilt)``)."""
+    c, s = p[0], p[1]
+    return c * x + s * y, c * px + s * py, -s * x + c * y, -s * px + c * py, z, d
+
+
+def edge_step(x, px, y, py, z, d, p):
+    """Thin linear dipole edge, ``p = (h tan e, h tan psi)``: ``px += h tan(e) x``,
+    ``py -= h tan(psi) y``."""
+    return x, px + p[0] * x, y, py - p[1] * y, z, d
+
+
+def mkick_step(x, px, y, py, z, d, p):
+    """Thin kick of one multipole order ``n = p[0]``, complex integrated strength
+    ``p[1] + i p[2]`` (including ``1/n!``): ``Delta px - i Delta py = -kl (x + iy)^n``."""
+    n = int(p[0])
+    if n == 2:   # (x + iy)^2, no loop
+        wr = x * x - y * y
+        wi = 2.0 * x * y
+    else:
+        wr = x
+        wi = y
+        for _ in range(n - 1):
+            wr, wi = wr * x - wi * y, wr * y + wi * x
+    re, im = p[1], p[2]
+    return x, px - (re * wr - im * wi), y, py + (re * wi + im * wr), z, d
+
+
+def multipole_step(x, px, y, py, z, d, p):
+    """Thin MULTIPOLE (:class:`madcrab.elements.magnets.Multipole`):
+    ``p = (nmax, b0, a0, b0^2/lrad, a0^2/lrad, Re c1, Im c1, ..., Re c_{nmax-1}, ...)``;
+    ``Delta px - i Delta py = -sum_{k>=1} c_k w^k / k!`` (Horner's rule in
+    ``w = x + iy``), plus the dipole terms ``b0 delta``, ``-b0 x`` in ``z`` and the weak
+    focusing ``b0^2/lrad``."""
+    nmax = int(p[0])
+    b0, a0 = p[1], p[2]
+    if nmax > 1:
+        if nmax == 2:   # f = c1 w
+            fr = p[5] * x - p[6] * y
+            fi = p[5] * y + p[6] * x
+        else:
+            fr = p[5 + 2 * (nmax - 2)]
+            fi = p[6 + 2 * (nmax - 2)]
+            for k in range(nmax - 2, 0, -1):
+                tr = (fr * x - fi * y) / (k + 1)
+                ti = (fr * y + fi * x) / (k + 1)
+                fr = tr + p[5 + 2 * (k - 1)]
+                fi = ti + p[6 + 2 * (k - 1)]
+            fr, fi = fr * x - fi * y, fr * y + fi * x
+        px = px - fr
+        py = py + fi
+    if b0 != 0.0:
+        px = px + (b0 * d - p[3] * x)
+        z = z - b0 * x
+    if a0 != 0.0:
+        py = py + (-a0 * d - p[4] * y)
+        z = z + a0 * y
+    return x, px, y, py, z, d
+
+
+def rfkick_step(x, px, y, py, z, d, p):
+    """RF cavity energy kick, ``p = (a, phase, k)``: ``delta += a sin(phase - k z)``."""
+    return x, px, y, py, z, d + p[0] * np.sin(p[1] - p[2] * z)
+
+
+def crabkick_step(x, px, y, py, z, d, p):
+    """Crab kick of paper Eq. pxpz, ``p = (lambda, k_c, phi_c, V/(p0 c), linear, cos phi_c,
+    sin phi_c)``: ``Delta px = -(V/p0c) sin(k_c z + phi_c)``, ``Delta delta = -lambda
+    cos(k_c z + phi_c) x``; ``linear != 0``: linearised about ``z = x = 0``."""
+    lam, k, a = p[0], p[1], p[3]
+    if p[4] != 0.0:
+        return x, px - a * (p[6] + p[5] * k * z), y, py, z, d - lam * p[5] * x
+    ph = k * z + p[2]
+    return x, px - a * np.sin(ph), y, py, z, d - lam * np.cos(ph) * x
+
+
+def matrix_step(x, px, y, py, z, d, p):
+    """Linear map, ``p`` the 36 entries of a 6x6 matrix (row major)."""
+    v = (x, px, y, py, z, d)
+    o0 = p[0] * v[0] + p[1] * v[1] + p[2] * v[2] + p[3] * v[3] + p[4] * v[4] + p[5] * v[5]
+    o1 = p[6] * v[0] + p[7] * v[1] + p[8] * v[2] + p[9] * v[3] + p[10] * v[4] + p[11] * v[5]
+    o2 = (p[12] * v[0] + p[13] * v[1] + p[14] * v[2] + p[15] * v[3] + p[16] * v[4]
+          + p[17] * v[5])
+    o3 = (p[18] * v[0] + p[19] * v[1] + p[20] * v[2] + p[21] * v[3] + p[22] * v[4]
+          + p[23] * v[5])
+    o4 = (p[24] * v[0] + p[25] * v[1] + p[26] * v[2] + p[27] * v[3] + p[28] * v[4]
+          + p[29] * v[5])
+    o5 = (p[30] * v[0] + p[31] * v[1] + p[32] * v[2] + p[33] * v[3] + p[34] * v[4]
+          + p[35] * v[5])
+    return o0, o1, o2, o3, o4, o5
+
+
+def kick_step(x, px, y, py, z, d, p):
+    """Orbit-corrector kick, ``p = (Delta px, Delta py)``."""
+    return x, px + p[0], y, py + p[1], z, d
+
+
+#: the step of each operation code
+STEPS = (drift_step, body_step, rotate_step, edge_step, mkick_step, multipole_step,
+         rfkick_step, crabkick_step, matrix_step, kick_step)
+#: helpers the steps call (compiled first by :mod:`madcrab.tracking._jit`)
+HELPERS = (focus_series, plane_functions)
+
+
+class OpsKernel:
+    """A kernel ``coords (6, n) -> None`` (in place) made of operations ``(code, p)``:
+    the steps of :data:`STEPS` applied in order on the coordinate arrays. ``ops`` is
+    what a tracker compiles (:mod:`madcrab.tracking._jit`)."""
+
+    def __init__(self, ops):
+        self.ops = [(int(c), np.asarray(p, dtype=np.float64)) for c, p in ops]
+
+    def __call__(self, coords) -> None:
+        rows = tuple(coords[i] for i in range(6))
+        for code, p in self.ops:
+            out = STEPS[code](*rows, p)
+            for i in range(6):
+                if out[i] is not rows[i]:
+                    coords[i] = out[i]
+
+    def __add__(self, other: OpsKernel) -> OpsKernel:
+        return OpsKernel(self.ops + other.ops)
+
+    def __repr__(self) -> str:
+        return f"OpsKernel({[STEPS[c].__name__ for c, _ in self.ops]})"
+
+
+def ops_kernel(*ops) -> OpsKernel:
+    """An :class:`OpsKernel` of the operations ``(code, p)``, in order."""
+    return OpsKernel(ops)
+
+
+def body_parameters(length: float, h: float, k0: float, k1: float, beam) -> list[float]:
+    """The parameter vector of :func:`body_step`: each plane's branch (series for
+    ``|kn l^2| < 5e-3``, i.e. ``|k l^2| < 1e-2`` for ``|delta| < 0.5``; trigonometric;
+    hyperbolic) is chosen once from its strength ``kn``."""
+    p = [length, h, k0, k1, beam.beta, 1.0 / (beam.beta * beam.gamma) ** 2]
+    for kn in (h * k0 + k1, -k1):
+        if abs(kn) * length * length < 5e-3:
+            mode = 0.0
+        else:
+            mode = 1.0 if kn > 0 else 2.0
+        p += [kn, mode, float(np.sqrt(abs(kn)))]
+    p.append(1.0 if (h != 0.0 or k0 != 0.0) else 0.0)
+    return p
+
+
+def rotation_op(angle: float):
+    """The :data:`ROTATE` operation of a frame rotation by ``angle`` [rad]."""
+    return (ROTATE, (math.cos(angle), math.sin(angle)))
