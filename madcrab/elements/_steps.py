@@ -26,11 +26,16 @@ DRIFT, BODY, ROTATE, EDGE, MKICK, MULTIPOLE, RFKICK, CRABKICK, MATRIX, KICK = ra
 
 def focus_series(u, length):
     """Series of the focusing functions ``C, S, D, F`` in ``u = k l^2`` (to ``u^5``;
-    :func:`madcrab.elements._core.focus_functions` for ``|u| < 1e-2``)."""
-    c = 1 - u / 2 * (1 - u / 12 * (1 - u / 30 * (1 - u / 56 * (1 - u / 90))))
-    s = length * (1 - u / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72 * (1 - u / 110)))))
-    d = length**2 / 2 * (1 - u / 12 * (1 - u / 30 * (1 - u / 56 * (1 - u / 90))))
-    f = length**3 / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72 * (1 - u / 110))))
+    :func:`madcrab.elements._core.focus_functions` for ``|u| < 1e-2``). Horner's rule
+    with the reciprocals of the coefficients (multiplications, no division)."""
+    c = 1 - u * (1 / 2) * (1 - u * (1 / 12) * (1 - u * (1 / 30) * (
+        1 - u * (1 / 56) * (1 - u * (1 / 90)))))
+    s = length * (1 - u * (1 / 6) * (1 - u * (1 / 20) * (1 - u * (1 / 42) * (
+        1 - u * (1 / 72) * (1 - u * (1 / 110))))))
+    d = length * length * (1 / 2) * (1 - u * (1 / 12) * (1 - u * (1 / 30) * (
+        1 - u * (1 / 56) * (1 - u * (1 / 90)))))
+    f = length * length * length * (1 / 6) * (1 - u * (1 / 20) * (1 - u * (1 / 42) * (
+        1 - u * (1 / 72) * (1 - u * (1 / 110)))))
     return c, s, d, f
 
 
@@ -50,9 +55,11 @@ def plane_functions(kn, mode, sq0, length, rpp):
     if mode == 1.0:
         c = np.cos(a)
         s = np.sin(a) / sq
-    else:
-        c = np.cosh(a)
-        s = np.sinh(a) / sq
+    else:   # cosh, sinh from one expm1 (no cancellation at small a)
+        em1 = np.expm1(a)
+        r = em1 / (em1 + 1.0)
+        c = 1.0 + 0.5 * em1 * r
+        s = 0.5 * (em1 + r) / sq
     ik = 1.0 / k
     d = (1.0 - c) * ik
     f = (length - s) * ik
@@ -77,11 +84,24 @@ def body_step(x, px, y, py, z, d, p):
     """Sector body of the expanded Hamiltonian, linear in ``x, y`` and exact in
     ``delta`` (:func:`madcrab.elements._core.thick_linear_transfer` is the model):
     ``p = (l, h, k0, k1, beta0, 1/(beta0 gamma0)^2, kx, mode_x, sqrt|kx|, ky, mode_y,
-    sqrt|ky|, dipole)`` with ``kx = h k0 + k1``, ``ky = -k1``."""
-    length, h, k0 = p[0], p[1], p[2]
+    sqrt|ky|, dipole)`` with ``kx = h k0 + k1``, ``ky = -k1``: each plane's
+    :func:`plane_functions` at the particle's ``delta``, then :func:`body_transfer`."""
     rpp = 1.0 / (1.0 + d)
-    kx, cx, sx, dx, fx, isx = plane_functions(p[6], p[7], p[8], length, rpp)
-    ky, cy, sy, _, _, isy = plane_functions(p[9], p[10], p[11], length, rpp)
+    return body_transfer(x, px, y, py, z, d, p,
+                         plane_functions(p[6], p[7], p[8], p[0], rpp),
+                         plane_functions(p[9], p[10], p[11], p[0], rpp))
+
+
+def body_transfer(x, px, y, py, z, d, p, fpx, fpy):
+    """The body of :func:`body_step` given the planes' :func:`plane_functions`
+    ``fpx``, ``fpy`` at the particle's ``delta`` (a compiled program computes them
+    once per particle for every body of the same strength and length, until a kick
+    changes ``delta``)."""
+    length, h, k0 = p[0], p[1], p[2]
+    pp = 1.0 + d
+    rpp = 1.0 / pp
+    kx, cx, sx, dx, fx, isx = fpx
+    ky, cy, sy, isy = fpy[0], fpy[1], fpy[2], fpy[5]
     xp0 = px * rpp
     yp0 = py * rpp
     x1 = cx * x + sx * xp0
@@ -103,7 +123,7 @@ def body_step(x, px, y, py, z, d, p):
     dz = length * (1.0 - br) - 0.5 * int_p2
     if p[12] != 0.0:
         dz = dz - h * int_x
-    return x1, xp1 / rpp, y1, yp1 / rpp, z + dz, d
+    return x1, xp1 * pp, y1, yp1 * pp, z + dz, d
 
 
 def rotate_step(x, px, y, py, z, d, p):
@@ -205,11 +225,13 @@ def kick_step(x, px, y, py, z, d, p):
     return x, px + p[0], y, py + p[1], z, d
 
 
+#: operations that change ``delta`` (after them a program recomputes what depends on it)
+CHANGES_DELTA = frozenset({RFKICK, CRABKICK, MATRIX})
 #: the step of each operation code
 STEPS = (drift_step, body_step, rotate_step, edge_step, mkick_step, multipole_step,
          rfkick_step, crabkick_step, matrix_step, kick_step)
 #: helpers the steps call (compiled first by :mod:`madcrab.tracking._jit`)
-HELPERS = (focus_series, plane_functions)
+HELPERS = (focus_series, plane_functions, body_transfer)
 
 
 class OpsKernel:

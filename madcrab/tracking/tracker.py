@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import MadcrabError
 from ..lattice import Lattice
+from . import _jit
 from .monitor import ParquetStream, beam_moments, read_monitor
 from .particles import Particles
 
@@ -82,6 +83,26 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
     return steps
 
 
+def _fuse(steps: list[Step]) -> list:
+    """Consecutive steps whose kernels are operations (and that carry no hook and no
+    monitor) as one compiled program each; the others as they are."""
+    out: list = []
+    run: list[Step] = []
+
+    def flush():
+        if run:
+            out.append(_jit.Program([(s.kernel, s.element) for s in run]))
+            run.clear()
+    for s in steps:
+        if s.kernel is not None and getattr(s.kernel, "ops", None) is not None:
+            run.append(s)
+        else:
+            flush()
+            out.append(s)
+    flush()
+    return out
+
+
 def _default_monitor(lattice: Lattice) -> str | None:
     names = {e.name for e in lattice.elements}
     for cand in ("ip", "ip1", "ip6", "ip8"):
@@ -116,6 +137,12 @@ class Tracker:
         Track the crab kicks linearised about ``z = x = 0`` (default: sinusoidal).
     seed : int, optional
         Seed of :attr:`rng`, the tracker's random generator (saved in checkpoints).
+    engine : {"auto", "numba", "numpy"}
+        ``numba``: runs of consecutive elements are compiled programs, each particle
+        taken through a whole run with its coordinates in registers
+        (:mod:`madcrab.tracking._jit`, the same step functions as the NumPy kernels);
+        ``numpy``: every kernel on whole arrays (also what runs for non-NumPy arrays,
+        e.g. CuPy); ``auto``: numba when it is installed.
 
     The plan (every element's parameters) is evaluated here: after changing
     ``lattice.vars``, build a new tracker.
@@ -124,9 +151,15 @@ class Tracker:
     def __init__(self, lattice: Lattice, mode: str = "element", markers=None,
                  elements_at: dict | None = None, monitor_at: str | None = None,
                  aperture: float = DEFAULT_APERTURE, crab_linear: bool = False,
-                 seed: int | None = None):
+                 seed: int | None = None, engine: str = "auto"):
         if mode not in ("element", "segments"):
             raise MadcrabError(f"Tracker mode must be 'element' or 'segments', got {mode!r}")
+        if engine not in ("auto", "numba", "numpy"):
+            raise MadcrabError(f"Tracker engine must be 'auto', 'numba' or 'numpy', got "
+                               f"{engine!r}")
+        if engine == "numba" and not _jit.AVAILABLE:
+            raise MadcrabError("Tracker engine 'numba' asked for, but numba is not installed "
+                               "(pip install numba, or engine='numpy')")
         if not aperture > 0:
             raise MadcrabError(f"aperture must be > 0 m, got {aperture!r}")
         self.lattice = lattice
@@ -156,6 +189,10 @@ class Tracker:
             if s.kernel is None:
                 s.hooks = self.elements_at.get(s.name, [])
         self._has_monitor = any(s.monitor for s in self.steps)
+        #: the plan as the compiled engine runs it: consecutive steps made of operations
+        #: fused into one :class:`~madcrab.tracking._jit.Program`, other steps as they are
+        self.engine = "numba" if engine != "numpy" and _jit.AVAILABLE else "numpy"
+        self.runs = _fuse(self.steps) if self.engine == "numba" else list(self.steps)
 
     # ------------------------------------------------------------------ tracking
     def track(self, particles: Particles, turns: int, monitor: bool = True,
@@ -219,7 +256,14 @@ class Tracker:
                 while particles.turn < target:
                     turn = particles.turn + 1
                     row = None
-                    for step in self.steps:
+                    plan = self.runs if _jit.can_run(w) else self.steps
+                    for step in plan:
+                        if isinstance(step, _jit.Program):
+                            lost = step.run(w, a2)
+                            ok = lost < 0
+                            if not ok.all():
+                                w, ids = self._lose(particles, w, ids, ok, turn, lost[~ok])
+                            continue
                         if step.kernel is not None:
                             step.kernel(w)
                         else:
@@ -270,7 +314,7 @@ class Tracker:
         return row
 
     @staticmethod
-    def _lose(particles: Particles, w, ids, ok, turn: int, element: int):
+    def _lose(particles: Particles, w, ids, ok, turn: int, element):
         bad = ~ok
         lost = ids[bad]
         particles.coords[:, lost] = w[:, bad]

@@ -1,0 +1,276 @@
+"""The compiled engine: a run of kernels' operations, one particle at a time (numba).
+
+:func:`compile_program` turns consecutive :class:`~madcrab.elements._steps.OpsKernel`
+kernels into a program (operation codes, a parameter table, and after which operation
+the aperture is checked and which element a loss is charged to); :func:`run_program`
+takes every particle through the whole program with its six coordinates in registers,
+calling the same step functions as the NumPy kernels (:mod:`madcrab.elements._steps`,
+compiled here by numba). A particle beyond the aperture (or with a non-finite ``x`` or
+``y``) stops there: its coordinates are those after the step that lost it, as in the
+NumPy path.
+
+numba is optional: without it (or for arrays that are not NumPy float64, e.g. CuPy)
+the tracker applies the kernels on whole arrays instead (:data:`AVAILABLE` is False).
+"""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+
+from ..elements import _steps
+
+try:  # pragma: no cover - depends on the environment
+    import numba
+except ImportError:  # pragma: no cover
+    numba = None
+
+#: True when the compiled engine can run
+AVAILABLE = numba is not None
+#: particles per block of :func:`_run` (6 x 256 float64 = 12 kB, in the L1 cache)
+BLOCK = 256
+
+
+def _cache_dir() -> str | None:
+    """A numba cache directory keyed on the sources compiled here (this module and
+    :mod:`madcrab.elements._steps`) and the numba version: numba checks only the stamp
+    of a function's own file, so a cached engine must not outlive a change of the steps
+    it inlines. None (no caching) where the package's directory is not writable."""
+    import hashlib
+    import os
+    from pathlib import Path
+    h = hashlib.sha1(numba.__version__.encode())
+    for mod in (_steps.__file__, __file__):
+        h.update(Path(mod).read_bytes())
+    d = Path(__file__).parent / "__pycache__" / f"numba-{h.hexdigest()[:16]}"
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        for old in d.parent.glob("numba-*"):   # caches of earlier sources
+            if old != d:
+                import shutil
+                shutil.rmtree(old, ignore_errors=True)
+    except OSError:
+        return None
+    return str(d) if os.access(d, os.W_OK) else None
+
+
+def _compiled():
+    """numba versions of the steps and of the engine below: each step is rebuilt over a
+    namespace in which the helpers it calls are the compiled ones."""
+    cache = _cache_dir()
+    saved = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = cache or saved
+    try:
+        jit = numba.njit(cache=cache is not None, error_model="numpy")
+        ns = {"np": np}
+        for f in (*_steps.HELPERS, *_steps.STEPS):
+            g = types.FunctionType(f.__code__, ns, f.__name__, f.__defaults__,
+                                   f.__closure__)
+            g.__module__ = f.__module__
+            g.__qualname__ = f.__qualname__
+            ns[f.__name__] = jit(g)
+        glob = globals()
+        for f in (*_steps.HELPERS, *_steps.STEPS):
+            glob[f"_{f.__name__}"] = ns[f.__name__]
+        for f in _steps.STEPS:   # the loop of each step, compiled on its own
+            name = f"_apply_{f.__name__}"
+            g = types.FunctionType(_apply.__code__, {"step": ns[f.__name__]}, name)
+            g.__module__ = __name__
+            g.__qualname__ = name
+            glob[name] = jit(g)
+        for name in ("_body_block", "_refresh", "_run"):
+            glob[name] = jit(glob[name])
+    finally:
+        numba.config.CACHE_DIR = saved
+
+
+#: the compiled steps and helpers (set by :func:`_compiled`; the engine below calls them)
+_focus_series = _plane_functions = _body_transfer = None
+_drift_step = _body_step = _rotate_step = _edge_step = _mkick_step = None
+_multipole_step = _rfkick_step = _crabkick_step = _matrix_step = _kick_step = None
+_apply_drift_step = _apply_body_step = _apply_rotate_step = _apply_edge_step = None
+_apply_mkick_step = _apply_multipole_step = _apply_rfkick_step = None
+_apply_crabkick_step = _apply_matrix_step = _apply_kick_step = None
+
+DRIFT, BODY, ROTATE, EDGE = _steps.DRIFT, _steps.BODY, _steps.ROTATE, _steps.EDGE
+MKICK, MULTIPOLE, RFKICK = _steps.MKICK, _steps.MULTIPOLE, _steps.RFKICK
+CRABKICK, MATRIX, KICK = _steps.CRABKICK, _steps.MATRIX, _steps.KICK
+
+
+def _apply(coords, p, j0, j1, lost, e, a2):  # pragma: no cover - compiled
+    """Template: ``step`` (bound to one compiled step of
+    :data:`madcrab.elements._steps.STEPS` by :func:`_compiled`, one function per step)
+    on the particles ``j0 .. j1-1`` still alive, then (``e >= 0``) the aperture check
+    that charges a loss to element ``e``."""
+    for j in range(j0, j1):
+        if lost[j] >= 0:
+            continue
+        x, px, y, py, z, d = step(coords[0, j], coords[1, j], coords[2, j],  # noqa: F821
+                                  coords[3, j], coords[4, j], coords[5, j], p)
+        coords[0, j] = x
+        coords[1, j] = px
+        coords[2, j] = y
+        coords[3, j] = py
+        coords[4, j] = z
+        coords[5, j] = d
+        if e >= 0:
+            r = x * x
+            r += y * y
+            if not r <= a2:
+                lost[j] = e
+
+
+def _refresh(coords, slots, s, j0, j1, tab):  # pragma: no cover - compiled
+    """``tab[s, :, j - j0]``: the plane functions of slot ``s`` (strength, branch,
+    sqrt|k|, length in ``slots[s]``) at the ``delta`` of particles ``j0 .. j1-1``."""
+    for j in range(j0, j1):
+        rpp = 1.0 / (1.0 + coords[5, j])
+        f = _plane_functions(slots[s, 0], slots[s, 1], slots[s, 2], slots[s, 3], rpp)
+        i = j - j0
+        for m in range(6):
+            tab[s, m, i] = f[m]
+
+
+def _body_block(coords, p, j0, j1, lost, e, a2, tab):  # pragma: no cover - compiled
+    """:func:`~madcrab.elements._steps.body_step` on particles ``j0 .. j1-1`` with the
+    planes' functions from ``tab`` (slots ``p[13]``, ``p[14]``), then the aperture."""
+    sx = int(p[13])
+    sy = int(p[14])
+    for j in range(j0, j1):
+        if lost[j] >= 0:
+            continue
+        i = j - j0
+        fpx = (tab[sx, 0, i], tab[sx, 1, i], tab[sx, 2, i], tab[sx, 3, i],
+               tab[sx, 4, i], tab[sx, 5, i])
+        fpy = (tab[sy, 0, i], tab[sy, 1, i], tab[sy, 2, i], tab[sy, 3, i],
+               tab[sy, 4, i], tab[sy, 5, i])
+        x, px, y, py, z, d = _body_transfer(coords[0, j], coords[1, j], coords[2, j],
+                                            coords[3, j], coords[4, j], coords[5, j],
+                                            p, fpx, fpy)
+        coords[0, j] = x
+        coords[1, j] = px
+        coords[2, j] = y
+        coords[3, j] = py
+        coords[4, j] = z
+        coords[5, j] = d
+        if e >= 0:
+            r = x * x
+            r += y * y
+            if not r <= a2:
+                lost[j] = e
+
+
+def _run(coords, codes, params, check, a2, lost, block, slots, ref_ptr,
+         ref_slots):  # pragma: no cover - compiled
+    """The program on blocks of ``block`` particles: within a block, operation after
+    operation over its particles (independent particles keep the processor's pipelines
+    full; the block stays in the L1 cache), each followed by the aperture check where
+    ``check[k] >= 0`` (a loss charged to element ``check[k]``; the particle stops
+    there). Before operation ``k`` the plane functions of the slots
+    ``ref_slots[ref_ptr[k]:ref_ptr[k+1]]`` are computed for the block's particles."""
+    n = coords.shape[1]
+    nops = codes.shape[0]
+    tab = np.empty((max(slots.shape[0], 1), 6, block))
+    for j0 in range(0, n, block):
+        j1 = min(j0 + block, n)
+        for k in range(nops):
+            for q in range(ref_ptr[k], ref_ptr[k + 1]):
+                _refresh(coords, slots, ref_slots[q], j0, j1, tab)
+            c = codes[k]
+            p = params[k]
+            e = check[k]
+            if c == BODY:
+                _body_block(coords, p, j0, j1, lost, e, a2, tab)
+            elif c == DRIFT:
+                _apply_drift_step(coords, p, j0, j1, lost, e, a2)
+            elif c == ROTATE:
+                _apply_rotate_step(coords, p, j0, j1, lost, e, a2)
+            elif c == EDGE:
+                _apply_edge_step(coords, p, j0, j1, lost, e, a2)
+            elif c == MKICK:
+                _apply_mkick_step(coords, p, j0, j1, lost, e, a2)
+            elif c == MULTIPOLE:
+                _apply_multipole_step(coords, p, j0, j1, lost, e, a2)
+            elif c == RFKICK:
+                _apply_rfkick_step(coords, p, j0, j1, lost, e, a2)
+            elif c == CRABKICK:
+                _apply_crabkick_step(coords, p, j0, j1, lost, e, a2)
+            elif c == MATRIX:
+                _apply_matrix_step(coords, p, j0, j1, lost, e, a2)
+            elif c == KICK:
+                _apply_kick_step(coords, p, j0, j1, lost, e, a2)
+
+
+if AVAILABLE:
+    _compiled()
+
+
+class Program:
+    """Operations of consecutive kernels, checked against the aperture after each
+    kernel (the loss charged to that kernel's element).
+
+    The plane functions of the bodies (:func:`~madcrab.elements._steps.plane_functions`,
+    functions of ``delta`` alone) are computed once per particle for every distinct
+    (strength, length) of the run, and again only after an operation that changes
+    ``delta`` (:data:`~madcrab.elements._steps.CHANGES_DELTA`): the same numbers as
+    computing them in every body, at a fraction of the cost in a ring of identical
+    quadrupoles and bends."""
+
+    def __init__(self, kernels_elements):
+        codes, params, check = [], [], []
+        for kernel, element in kernels_elements:
+            ops = kernel.ops
+            if not ops:   # an empty kernel (a zero-length body): still checked
+                ops = [(_steps.KICK, np.zeros(2))]
+            for i, (c, p) in enumerate(ops):
+                codes.append(c)
+                params.append(np.asarray(p, dtype=np.float64))
+                check.append(element if i == len(ops) - 1 else -1)
+        # plane-function slots of the bodies, refreshed where delta has changed
+        slot_of: dict[tuple, int] = {}
+        refresh: list[list[int]] = [[] for _ in codes]
+        fresh: set[int] = set()
+        since = 0           # first operation after the last change of delta
+        for k, (c, p) in enumerate(zip(codes, params, strict=True)):
+            if c == _steps.BODY:
+                ids = []
+                for key in ((p[6], p[7], p[8], p[0]), (p[9], p[10], p[11], p[0])):
+                    key = tuple(float(v) for v in key)
+                    s = slot_of.setdefault(key, len(slot_of))
+                    if s not in fresh:
+                        refresh[since].append(s)
+                        fresh.add(s)
+                    ids.append(s)
+                params[k] = np.concatenate([p[:13], np.array(ids, dtype=float)])
+            if c in _steps.CHANGES_DELTA:
+                fresh.clear()
+                since = k + 1
+        width = max((len(p) for p in params), default=1)
+        self.codes = np.array(codes, dtype=np.int64)
+        self.params = np.zeros((len(params), max(width, 1)))
+        for i, p in enumerate(params):
+            self.params[i, :len(p)] = p
+        self.check = np.array(check, dtype=np.int64)
+        self.slots = np.array(list(slot_of), dtype=float).reshape(len(slot_of), 4)
+        self.ref_ptr = np.zeros(len(codes) + 1, dtype=np.int64)
+        self.ref_ptr[1:] = np.cumsum([len(r) for r in refresh])
+        self.ref_slots = np.array([s for r in refresh for s in r],
+                                  dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.codes)
+
+    def run(self, coords: np.ndarray, a2: float) -> np.ndarray:
+        """Track ``coords`` ``(6, n)`` (C-contiguous float64) in place; returns the
+        element index at which each particle was lost (-1: alive)."""
+        lost = np.full(coords.shape[1], -1, dtype=np.int64)
+        _run(coords, self.codes, self.params, self.check, float(a2), lost, BLOCK,
+             self.slots, self.ref_ptr, self.ref_slots)
+        return lost
+
+
+def can_run(coords) -> bool:
+    """True when the compiled engine can take ``coords`` (NumPy float64, C order)."""
+    return (AVAILABLE and isinstance(coords, np.ndarray) and coords.dtype == np.float64
+            and coords.flags.c_contiguous)
