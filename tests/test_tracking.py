@@ -330,11 +330,11 @@ print(peak[(3 if mode == "element" else 50) - 1], peak[-1])
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode,turns", [("segments", 300), ("element", 12)])
+@pytest.mark.parametrize("mode,turns", [("segments", 300), ("element", 30)])
 def test_memory_bounded(tmp_path, mode, turns):
     """10^4 particles: the process's peak memory (ru_maxrss, kB) grows by less than
-    50 MB after the first turns (turn 50 to 300 in segments mode; turn 3 to 12 in
-    element mode, fewer turns than asked to keep the slow suite short)."""
+    50 MB after the first turns (turn 50 to 300 in segments mode; turn 3 to 30 in
+    element mode)."""
     script = tmp_path / "mem.py"
     script.write_text(MEMORY_SCRIPT.format(lattice=str(ROOT / "lattices" /
                                                        "eic_like_ring.seq")))

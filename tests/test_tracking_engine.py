@@ -29,13 +29,14 @@ beam, particle = electron, energy = 10;
 kqf = 0.25; kqd = -0.25;
 qf: quadrupole, l = 0.5, k1 := kqf;
 qd: quadrupole, l = 0.5, k1 := kqd;
-qt: quadrupole, l = 0.3, k1 = 0.4, tilt = 0.1;
+qt: quadrupole, l = 0.3, k1 = 0.4, tilt = 0.1, apertype = ellipse, aperture = {0.02, 0.01};
 qs: quadrupole, l = 0.2, k1 = 1e-4;
 sf: sextupole, l = 0.2, k2 = 8.0;
 oc: octupole, l = 0.2, k3 = 50.0;
 mp: multipole, knl = {0.0, 0.01, 0.5, 3.0}, ksl = {0.0, 0.002};
 b: sbend, l = 2.0, angle = 0.1, e1 = 0.02, e2 = 0.03, k1 = 0.01, hgap = 0.02, fint = 0.5;
-bt: sbend, l = 1.0, angle = 0.02, tilt = 0.05;
+bt: sbend, l = 1.0, angle = 0.02, tilt = 0.05, apertype = rectellipse,
+    aperture = {0.02, 0.015, 0.025, 0.02};
 rb: rbend, l = 1.0, angle = 0.03;
 hk: hkicker, l = 0.2, kick = 1e-5;
 sol: solenoid, l = 0.5, ks = 0.05;

@@ -20,6 +20,7 @@ import types
 import numpy as np
 
 from ..elements import _steps
+from . import aperture as _aperture
 
 try:  # pragma: no cover - depends on the environment
     import numba
@@ -41,7 +42,7 @@ def _cache_dir() -> str | None:
     import os
     from pathlib import Path
     h = hashlib.sha1(numba.__version__.encode())
-    for mod in (_steps.__file__, __file__):
+    for mod in (_steps.__file__, _aperture.__file__, __file__):
         h.update(Path(mod).read_bytes())
     d = Path(__file__).parent / "__pycache__" / f"numba-{h.hexdigest()[:16]}"
     try:
@@ -73,9 +74,11 @@ def _compiled():
         glob = globals()
         for f in (*_steps.HELPERS, *_steps.STEPS):
             glob[f"_{f.__name__}"] = ns[f.__name__]
+        glob["_inside"] = inside = jit(_aperture.inside)
         for f in _steps.STEPS:   # the loop of each step, compiled on its own
             name = f"_apply_{f.__name__}"
-            g = types.FunctionType(_apply.__code__, {"step": ns[f.__name__]}, name)
+            g = types.FunctionType(_apply.__code__,
+                                   {"step": ns[f.__name__], "_inside": inside}, name)
             g.__module__ = __name__
             g.__qualname__ = name
             glob[name] = jit(g)
@@ -86,7 +89,7 @@ def _compiled():
 
 
 #: the compiled steps and helpers (set by :func:`_compiled`; the engine below calls them)
-_focus_series = _plane_functions = _body_transfer = None
+_focus_series = _plane_functions = _body_transfer = _inside = None
 _drift_step = _body_step = _rotate_step = _edge_step = _mkick_step = None
 _multipole_step = _rfkick_step = _crabkick_step = _matrix_step = _kick_step = None
 _apply_drift_step = _apply_body_step = _apply_rotate_step = _apply_edge_step = None
@@ -98,11 +101,12 @@ MKICK, MULTIPOLE, RFKICK = _steps.MKICK, _steps.MULTIPOLE, _steps.RFKICK
 CRABKICK, MATRIX, KICK = _steps.CRABKICK, _steps.MATRIX, _steps.KICK
 
 
-def _apply(coords, p, j0, j1, lost, e, a2):  # pragma: no cover - compiled
+def _apply(coords, p, j0, j1, lost, e, a2, ap):  # pragma: no cover - compiled
     """Template: ``step`` (bound to one compiled step of
     :data:`madcrab.elements._steps.STEPS` by :func:`_compiled`, one function per step)
     on the particles ``j0 .. j1-1`` still alive, then (``e >= 0``) the aperture check
-    that charges a loss to element ``e``."""
+    (:func:`madcrab.tracking.aperture.inside`, element row ``ap``) that charges a loss
+    to element ``e``."""
     for j in range(j0, j1):
         if lost[j] >= 0:
             continue
@@ -114,11 +118,8 @@ def _apply(coords, p, j0, j1, lost, e, a2):  # pragma: no cover - compiled
         coords[3, j] = py
         coords[4, j] = z
         coords[5, j] = d
-        if e >= 0:
-            r = x * x
-            r += y * y
-            if not r <= a2:
-                lost[j] = e
+        if e >= 0 and not _inside(x, y, a2, ap):
+            lost[j] = e
 
 
 def _refresh(coords, slots, s, j0, j1, tab):  # pragma: no cover - compiled
@@ -132,7 +133,7 @@ def _refresh(coords, slots, s, j0, j1, tab):  # pragma: no cover - compiled
             tab[s, m, i] = f[m]
 
 
-def _body_block(coords, p, j0, j1, lost, e, a2, tab):  # pragma: no cover - compiled
+def _body_block(coords, p, j0, j1, lost, e, a2, ap, tab):  # pragma: no cover - compiled
     """:func:`~madcrab.elements._steps.body_step` on particles ``j0 .. j1-1`` with the
     planes' functions from ``tab`` (slots ``p[13]``, ``p[14]``), then the aperture."""
     sx = int(p[13])
@@ -154,21 +155,19 @@ def _body_block(coords, p, j0, j1, lost, e, a2, tab):  # pragma: no cover - comp
         coords[3, j] = py
         coords[4, j] = z
         coords[5, j] = d
-        if e >= 0:
-            r = x * x
-            r += y * y
-            if not r <= a2:
-                lost[j] = e
+        if e >= 0 and not _inside(x, y, a2, ap):
+            lost[j] = e
 
 
-def _run(coords, codes, params, check, a2, lost, block, slots, ref_ptr,
+def _run(coords, codes, params, check, apers, a2, lost, block, slots, ref_ptr,
          ref_slots):  # pragma: no cover - compiled
     """The program on blocks of ``block`` particles: within a block, operation after
     operation over its particles (independent particles keep the processor's pipelines
     full; the block stays in the L1 cache), each followed by the aperture check where
-    ``check[k] >= 0`` (a loss charged to element ``check[k]``; the particle stops
-    there). Before operation ``k`` the plane functions of the slots
-    ``ref_slots[ref_ptr[k]:ref_ptr[k+1]]`` are computed for the block's particles."""
+    ``check[k] >= 0`` (the circle ``a2`` and the element's row ``apers[k]``; a loss
+    charged to element ``check[k]``; the particle stops there). Before operation ``k``
+    the plane functions of the slots ``ref_slots[ref_ptr[k]:ref_ptr[k+1]]`` are
+    computed for the block's particles."""
     n = coords.shape[1]
     nops = codes.shape[0]
     tab = np.empty((max(slots.shape[0], 1), 6, block))
@@ -180,26 +179,27 @@ def _run(coords, codes, params, check, a2, lost, block, slots, ref_ptr,
             c = codes[k]
             p = params[k]
             e = check[k]
+            ap = apers[k]
             if c == BODY:
-                _body_block(coords, p, j0, j1, lost, e, a2, tab)
+                _body_block(coords, p, j0, j1, lost, e, a2, ap, tab)
             elif c == DRIFT:
-                _apply_drift_step(coords, p, j0, j1, lost, e, a2)
+                _apply_drift_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == ROTATE:
-                _apply_rotate_step(coords, p, j0, j1, lost, e, a2)
+                _apply_rotate_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == EDGE:
-                _apply_edge_step(coords, p, j0, j1, lost, e, a2)
+                _apply_edge_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == MKICK:
-                _apply_mkick_step(coords, p, j0, j1, lost, e, a2)
+                _apply_mkick_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == MULTIPOLE:
-                _apply_multipole_step(coords, p, j0, j1, lost, e, a2)
+                _apply_multipole_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == RFKICK:
-                _apply_rfkick_step(coords, p, j0, j1, lost, e, a2)
+                _apply_rfkick_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == CRABKICK:
-                _apply_crabkick_step(coords, p, j0, j1, lost, e, a2)
+                _apply_crabkick_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == MATRIX:
-                _apply_matrix_step(coords, p, j0, j1, lost, e, a2)
+                _apply_matrix_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == KICK:
-                _apply_kick_step(coords, p, j0, j1, lost, e, a2)
+                _apply_kick_step(coords, p, j0, j1, lost, e, a2, ap)
 
 
 if AVAILABLE:
@@ -207,8 +207,9 @@ if AVAILABLE:
 
 
 class Program:
-    """Operations of consecutive kernels, checked against the aperture after each
-    kernel (the loss charged to that kernel's element).
+    """Operations of consecutive kernels ``(kernel, element index[, aperture row])``,
+    checked against the aperture after each kernel (the loss charged to that kernel's
+    element).
 
     The plane functions of the bodies (:func:`~madcrab.elements._steps.plane_functions`,
     functions of ``delta`` alone) are computed once per particle for every distinct
@@ -219,7 +220,10 @@ class Program:
 
     def __init__(self, kernels_elements):
         codes, params, check = [], [], []
-        for kernel, element in kernels_elements:
+        apers = []
+        for item in kernels_elements:
+            kernel, element = item[0], item[1]
+            aperture = item[2] if len(item) > 2 else _aperture.NO_APERTURE
             ops = kernel.ops
             if not ops:   # an empty kernel (a zero-length body): still checked
                 ops = [(_steps.KICK, np.zeros(2))]
@@ -227,6 +231,7 @@ class Program:
                 codes.append(c)
                 params.append(np.asarray(p, dtype=np.float64))
                 check.append(element if i == len(ops) - 1 else -1)
+                apers.append(aperture if i == len(ops) - 1 else _aperture.NO_APERTURE)
         # plane-function slots of the bodies, refreshed where delta has changed
         slot_of: dict[tuple, int] = {}
         refresh: list[list[int]] = [[] for _ in codes]
@@ -252,6 +257,7 @@ class Program:
         for i, p in enumerate(params):
             self.params[i, :len(p)] = p
         self.check = np.array(check, dtype=np.int64)
+        self.apers = np.array(apers, dtype=np.float64).reshape(len(apers), 7)
         self.slots = np.array(list(slot_of), dtype=float).reshape(len(slot_of), 4)
         self.ref_ptr = np.zeros(len(codes) + 1, dtype=np.int64)
         self.ref_ptr[1:] = np.cumsum([len(r) for r in refresh])
@@ -265,7 +271,7 @@ class Program:
         """Track ``coords`` ``(6, n)`` (C-contiguous float64) in place; returns the
         element index at which each particle was lost (-1: alive)."""
         lost = np.full(coords.shape[1], -1, dtype=np.int64)
-        _run(coords, self.codes, self.params, self.check, float(a2), lost, BLOCK,
+        _run(coords, self.codes, self.params, self.check, self.apers, float(a2), lost, BLOCK,
              self.slots, self.ref_ptr, self.ref_slots)
         return lost
 

@@ -30,6 +30,7 @@ import numpy as np
 from ..errors import MadcrabError
 from ..lattice import Lattice
 from . import _jit
+from .aperture import NO_APERTURE, element_aperture, inside
 from .monitor import ParquetStream, beam_moments, read_monitor
 from .particles import Particles
 
@@ -49,12 +50,15 @@ class Step:
     name: str = ""
     hooks: list = field(default_factory=list)
     monitor: bool = False
+    #: the element's own aperture row (:mod:`madcrab.tracking.aperture`)
+    aperture: np.ndarray = field(default_factory=lambda: NO_APERTURE)
 
 
 def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
                  crab_linear: bool = False) -> list[Step]:
     """The element-mode plan: every element's kernel, with consecutive drifts (and
-    markers) merged into one drift, except where a hook or the monitor sits."""
+    markers) merged into one drift, except where a hook, the monitor or an element's
+    own aperture (APERTYPE, checked at its exit) sits."""
     from ..elements.drift import drift_kernel
     beam = lattice.beam
     steps: list[Step] = []
@@ -62,17 +66,22 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
     last = -1
     for i, e in enumerate(lattice.elements):
         stop = e.name in hook_names or i == monitor_at
+        ap = element_aperture(e)
         dl = e.drift_length()
         if dl is not None:
             pending += dl
             last = i
+            if ap is not NO_APERTURE:
+                steps.append(Step(drift_kernel(pending, beam), i, "drift", aperture=ap))
+                pending = 0.0
             if not stop:
                 continue
         else:
             if pending:
                 steps.append(Step(drift_kernel(pending, beam), last, "drift"))
             pending = 0.0
-            steps.append(Step(e.kernel(beam, crab_linear=crab_linear), i, e.name))
+            steps.append(Step(e.kernel(beam, crab_linear=crab_linear), i, e.name,
+                              aperture=ap))
         if stop:
             if pending:
                 steps.append(Step(drift_kernel(pending, beam), last, "drift"))
@@ -91,7 +100,7 @@ def _fuse(steps: list[Step]) -> list:
 
     def flush():
         if run:
-            out.append(_jit.Program([(s.kernel, s.element) for s in run]))
+            out.append(_jit.Program([(s.kernel, s.element, s.aperture) for s in run]))
             run.clear()
     for s in steps:
         if s.kernel is not None and getattr(s.kernel, "ops", None) is not None:
@@ -132,7 +141,10 @@ class Tracker:
         Element after which the monitor row is taken (default ``"ip"`` if the lattice
         has one, else the end of the turn; ``"end"``: the end of the turn).
     aperture : float
-        Radius [m] of the circular aperture checked after every step.
+        Radius [m] of the circular aperture checked after every step; in element mode
+        an element's own MAD-X ``APERTYPE``/``APERTURE`` is checked at its exit too
+        (:mod:`madcrab.tracking.aperture`). :meth:`losses` reports where particles
+        were lost (element, ``s``, turn).
     crab_linear : bool
         Track the crab kicks linearised about ``z = x = 0`` (default: sinusoidal).
     seed : int, optional
@@ -269,9 +281,7 @@ class Tracker:
                         else:
                             for h in step.hooks:
                                 h.track(w, beam, None)
-                        r = w[0] * w[0]
-                        r += w[2] * w[2]
-                        ok = r <= a2
+                        ok = inside(w[0], w[2], a2, step.aperture)
                         if not ok.all():
                             w, ids = self._lose(particles, w, ids, ok, turn, step.element)
                         if step.monitor and monitor:
@@ -301,6 +311,26 @@ class Tracker:
             return None
         if stream is not None:
             return read_monitor(outdir / MONITOR_DIR)
+        return pd.DataFrame(rows)
+
+    def losses(self, particles: Particles):
+        """The lost particles: a DataFrame with one row per lost particle, columns
+        ``particle`` (index), ``turn``, ``element`` (index in ``lattice.elements``),
+        ``name``, ``s`` [m] (at the exit of that element, where it was found outside
+        its aperture), ``apertype`` (the element's own, or ``"circle"``: the tracker's
+        radius) and the coordinates ``x ... delta`` there."""
+        import pandas as pd
+        idx = np.flatnonzero(~particles.alive)
+        el = particles.lost_element[idx]
+        elems = self.lattice.elements
+        s = np.asarray(self.lattice.s)
+        rows = {"particle": idx, "turn": particles.lost_turn[idx], "element": el,
+                "name": [elems[i].name for i in el], "s": s[el],
+                "apertype": [str(elems[i].extra.get("apertype", "circle"))
+                             if element_aperture(elems[i]) is not NO_APERTURE else "circle"
+                             for i in el]}
+        for k, c in enumerate(("x", "px", "y", "py", "z", "delta")):
+            rows[c] = particles.coords[k, idx]
         return pd.DataFrame(rows)
 
     def _row(self, w: np.ndarray, turn: int) -> dict:
