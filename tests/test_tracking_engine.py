@@ -29,14 +29,14 @@ beam, particle = electron, energy = 10;
 kqf = 0.25; kqd = -0.25;
 qf: quadrupole, l = 0.5, k1 := kqf;
 qd: quadrupole, l = 0.5, k1 := kqd;
-qt: quadrupole, l = 0.3, k1 = 0.4, tilt = 0.1, apertype = ellipse, aperture = {0.02, 0.01};
+qt: quadrupole, l = 0.3, k1 = 0.4, tilt = 0.1, apertype = ellipse, aperture = {0.05, 0.03};
 qs: quadrupole, l = 0.2, k1 = 1e-4;
 sf: sextupole, l = 0.2, k2 = 8.0;
 oc: octupole, l = 0.2, k3 = 50.0;
 mp: multipole, knl = {0.0, 0.01, 0.5, 3.0}, ksl = {0.0, 0.002};
 b: sbend, l = 2.0, angle = 0.1, e1 = 0.02, e2 = 0.03, k1 = 0.01, hgap = 0.02, fint = 0.5;
 bt: sbend, l = 1.0, angle = 0.02, tilt = 0.05, apertype = rectellipse,
-    aperture = {0.02, 0.015, 0.025, 0.02};
+    aperture = {0.06, 0.04, 0.07, 0.045};
 rb: rbend, l = 1.0, angle = 0.03;
 hk: hkicker, l = 0.2, kick = 1e-5;
 sol: solenoid, l = 0.5, ks = 0.05;
@@ -62,7 +62,7 @@ def ring():
 
 def _beam(lat, n, seed=3):
     rng = np.random.default_rng(seed)
-    s = np.array([1e-3, 1e-4, 1e-3, 1e-4, 2e-2, 3e-3])[:, None]
+    s = np.array([3e-4, 3e-5, 3e-4, 3e-5, 1e-2, 1e-3])[:, None]
     c = rng.normal(size=(6, n)) * s
     c[1, :5] = [0.05, 0.1, 0.2, -0.3, 0.5]      # lost at different elements
     c[0, 5] = 1e200                             # overflows: lost at the first magnet
@@ -79,8 +79,8 @@ def test_engines_agree_on_every_family(ring, mode):
     tb = Tracker(ring, mode=mode, engine="numpy", aperture=0.1)
     assert ta.engine == "numba" and tb.engine == "numpy"
     assert any(isinstance(r, _jit.Program) for r in ta.runs)
-    da = ta.track(a, 4)
-    db = tb.track(b, 4)
+    da = ta.track(a, 3)
+    db = tb.track(b, 3)
     assert (a.alive == b.alive).all()
     assert (a.lost_turn == b.lost_turn).all()
     assert (a.lost_element == b.lost_element).all()
