@@ -32,7 +32,7 @@ from ..lattice import Lattice
 from . import _jit
 from .aperture import NO_APERTURE, element_aperture, inside
 from .monitor import ParquetStream, beam_moments, read_monitor
-from .particles import Particles
+from .particles import Particles, array_module
 
 #: default aperture radius [m]
 DEFAULT_APERTURE = 1.0
@@ -260,7 +260,9 @@ class Tracker:
                     ck.unlink()
         rows: list[dict] = []
         ids = np.flatnonzero(particles.alive)
-        w = particles.coords if len(ids) == particles.n else particles.coords[:, ids]
+        # the alive particles, C-contiguous (what the compiled engine takes)
+        w = (particles.coords if len(ids) == particles.n
+             else array_module(particles.coords).ascontiguousarray(particles.coords[:, ids]))
         a2 = self.aperture ** 2
         beam = self.beam
         try:
@@ -351,7 +353,7 @@ class Tracker:
         particles.alive[lost] = False
         particles.lost_turn[lost] = turn
         particles.lost_element[lost] = element
-        return w[:, ok], ids[ok]
+        return array_module(w).ascontiguousarray(w[:, ok]), ids[ok]
 
     # ------------------------------------------------------------------ checkpoints
     def _generators(self) -> list[np.random.Generator]:
