@@ -305,7 +305,7 @@ def focus_functions(k: np.ndarray, length: np.ndarray):
     u = k * length * length
     small = np.abs(u) < 1e-2
     if np.all(small):
-        return _focus_series(u, length)
+        return focus_series(u, length)
     with np.errstate(all="ignore"):
         if np.iscomplexobj(k):
             sq = np.sqrt(k)
@@ -321,12 +321,10 @@ def focus_functions(k: np.ndarray, length: np.ndarray):
         f_b = (length - s_b) / k
     if not np.any(small):
         return c_b, s_b, d_b, f_b
-    c_s, s_s, d_s, f_s = _focus_series(u, length)
+    c_s, s_s, d_s, f_s = focus_series(u, length)
     return (np.where(small, c_s, c_b), np.where(small, s_s, s_b),
             np.where(small, d_s, d_b), np.where(small, f_s, f_b))
 
-
-_focus_series = focus_series
 
 
 def integral_s2(k: np.ndarray, length: np.ndarray) -> np.ndarray:
