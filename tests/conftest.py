@@ -46,3 +46,22 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "xtrack_build" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(scope="module")
+def xtrack_compiling(tmp_path_factory):
+    """xtrack with kernel compilation allowed and the working directory in a scratch
+    folder while the module's tests run: xobjects builds its kernels with setuptools in
+    the working directory, which fails inside this repository (several top-level
+    packages). The one home of that set-up for every xtrack / xfields peer test."""
+    os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
+    # the variable is read when xobjects is imported (maybe already, by a fast test)
+    xo = pytest.importorskip("xobjects")
+    xo.settings.allow_kernel_compilation = True
+    xtrack = pytest.importorskip("xtrack")
+    here = os.getcwd()
+    os.chdir(tmp_path_factory.mktemp("xsuite_build"))
+    try:
+        yield xtrack
+    finally:
+        os.chdir(here)

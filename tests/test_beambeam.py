@@ -284,20 +284,16 @@ def test_uncrabbed_crossing_loses_the_piwinski_factor():
 @pytest.mark.skipif(not os.environ.get("MADCRAB_XFIELDS_PEER"),
                     reason="xfields compiles its kernel here (3-10 min on 2 shared cores, "
                     "over the slow-test budget): set MADCRAB_XFIELDS_PEER=1")
-def test_kicks_agree_with_xfields(tmp_path, monkeypatch):
+def test_kicks_agree_with_xfields(xtrack_compiling):
     """Same weak particles, same strong slices (passed to xfields in the accelerator
     frame, boosted by xfields itself) and the same half angle: after one crossing every
     coordinate's change agrees with xfields' BeamBeamBiGaussian3D to 1e-9 relative per
     particle (absolute floor 1e-15: xfields' pzeta <-> delta conversion). xfields' older
     e and eps0 (CODATA 2014) are corrected with its scale_strength."""
-    os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
-    xo = pytest.importorskip("xobjects")
-    xo.settings.allow_kernel_compilation = True
     xf = pytest.importorskip("xfields")
     xp = pytest.importorskip("xpart")
     from madcrab.beam import EPSILON0, QELECT
 
-    monkeypatch.chdir(tmp_path)  # xobjects builds its kernel in the working directory
     beam = electrons()
     sb = eic_protons(n_slices=11)
     rng = np.random.default_rng(1)

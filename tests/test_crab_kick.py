@@ -13,7 +13,6 @@ madcrab's at second order, which the tolerances below state.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 import pytest
@@ -146,12 +145,10 @@ def test_thick_crab_is_drift_kick_drift():
 
 # ----------------------------------------------------------------------------- xtrack
 xt = pytest.importorskip("xtrack")
-xo = pytest.importorskip("xobjects")
-xo.context_default.allow_kernel_compilation = True   # no prebuilt kernels here
 
 
 @pytest.fixture(scope="module")
-def xtrack_line(tmp_path_factory):
+def xtrack_line(xtrack_compiling):
     """One xtrack line (thin crab then thin RF cavity) made by xtrack's MAD-X importer;
     built once because xtrack compiles its kernels here (~30 s)."""
     m = cpymad.Madx(stdout=False)
@@ -163,13 +160,8 @@ def xtrack_line(tmp_path_factory):
         use, sequence=seq;
     """)
     line = xt.Line.from_madx_sequence(m.sequence.seq)
-    old = os.getcwd()
-    os.chdir(tmp_path_factory.mktemp("xtrack"))   # it compiles in the working directory
-    try:
-        line.build_tracker()
-        line.track(xt.Particles(p0c=1e9))
-    finally:
-        os.chdir(old)
+    line.build_tracker()
+    line.track(xt.Particles(p0c=1e9))
     return line
 
 

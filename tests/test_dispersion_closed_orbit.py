@@ -28,7 +28,6 @@ Oracles:
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
@@ -195,31 +194,23 @@ def test_crab_off_vs_madx_full_rf():
 
 
 @pytest.fixture(scope="module")
-def xtrack_twiss_orbit(tmp_path_factory):
-    os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
-    xo = pytest.importorskip("xobjects")
-    xo.settings.allow_kernel_compilation = True
-    xt = pytest.importorskip("xtrack")
+def xtrack_twiss_orbit(xtrack_compiling):
+    xt = xtrack_compiling
     madx_mod = pytest.importorskip("cpymad.madx")
-    here = os.getcwd()
-    os.chdir(tmp_path_factory.mktemp("xsuite_build"))
-    try:
-        m = madx_mod.Madx(stdout=False)
-        m.call(str(RING))
-        m.use("ring")
-        line = xt.Line.from_madx_sequence(m.sequence["ring"], deferred_expressions=False)
-        line.particle_ref = xt.Particles(mass0=xt.ELECTRON_MASS_EV, q0=-1,
-                                         energy0=m.sequence["ring"].beam.energy * 1e9)
-        line.build_tracker()
-        for name in line.element_names:
-            if isinstance(line[name], xt.Bend):
-                line[name].model = "bend-kick-bend"
-        tw = line.twiss(method="6d", R_matrix=_one_turn_matrix_richardson(line),
-                        step_W_sigma=0.1)
-        m.exit()
-        yield tw
-    finally:
-        os.chdir(here)
+    m = madx_mod.Madx(stdout=False)
+    m.call(str(RING))
+    m.use("ring")
+    line = xt.Line.from_madx_sequence(m.sequence["ring"], deferred_expressions=False)
+    line.particle_ref = xt.Particles(mass0=xt.ELECTRON_MASS_EV, q0=-1,
+                                     energy0=m.sequence["ring"].beam.energy * 1e9)
+    line.build_tracker()
+    for name in line.element_names:
+        if isinstance(line[name], xt.Bend):
+            line[name].model = "bend-kick-bend"
+    tw = line.twiss(method="6d", R_matrix=_one_turn_matrix_richardson(line),
+                    step_W_sigma=0.1)
+    m.exit()
+    return tw
 
 
 @pytest.mark.slow

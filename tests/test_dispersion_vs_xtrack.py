@@ -44,7 +44,6 @@ linear approximation xtrack's ``(zeta, pzeta)`` are madcrab's ``(z, delta)``.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -96,19 +95,8 @@ def test_definitions_match_xtrack_normal_form(qs):
 
 
 @pytest.fixture(scope="module")
-def xtrack_twiss(tmp_path_factory):
-    os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
-    # the variable is read when xobjects is imported (maybe already, by the fast test)
-    xo = pytest.importorskip("xobjects")
-    xo.settings.allow_kernel_compilation = True
-    # xobjects builds its kernels with setuptools in the working directory, which fails
-    # inside this repository (several top-level packages): build elsewhere.
-    here = os.getcwd()
-    os.chdir(tmp_path_factory.mktemp("xsuite_build"))
-    try:
-        yield _twiss(qs=0.03)
-    finally:
-        os.chdir(here)
+def xtrack_twiss(xtrack_compiling):
+    return _twiss(qs=0.03)
 
 
 def _twiss(qs: float):
@@ -155,6 +143,7 @@ def _reference_zeta_slip(line) -> float:
 
 
 @pytest.mark.slow
+@pytest.mark.xtrack_build
 def test_xtrack_twiss_6d(xtrack_twiss):
     tw, q1, q2, slip_default, slip_exact = xtrack_twiss
     lat, table = madcrab_table(0.03)

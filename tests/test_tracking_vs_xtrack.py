@@ -31,17 +31,8 @@ BEAM = Beam.from_madx({"particle": "electron", "energy": 10.0})
 
 
 @pytest.fixture(scope="module")
-def xt(tmp_path_factory):
-    os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
-    xo = pytest.importorskip("xobjects")
-    xo.settings.allow_kernel_compilation = True
-    xtrack = pytest.importorskip("xtrack")
-    here = os.getcwd()
-    os.chdir(tmp_path_factory.mktemp("xsuite_build"))   # xobjects compiles here
-    try:
-        yield xtrack
-    finally:
-        os.chdir(here)
+def xt(xtrack_compiling):
+    return xtrack_compiling
 
 
 def _start(n=20, seed=3, a=1e-3):

@@ -9,7 +9,6 @@ optics, and ``tfs.read`` for the TFS files.
 from __future__ import annotations
 
 import math
-import os
 import warnings
 from pathlib import Path
 
@@ -203,14 +202,13 @@ def test_cli_twiss_prints_and_writes(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_6d_optics_vs_xtrack(ring, tmp_path, monkeypatch):
+@pytest.mark.xtrack_build
+def test_6d_optics_vs_xtrack(ring, xtrack_compiling):
     """Normal-mode betas and Qs of the fodo ring with RF against xtrack's 6-D twiss.
 
     xtrack's element models differ from MAD-X's (exact drifts and bends), so the
     comparison is to 1e-3 relative."""
-    os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
-    monkeypatch.chdir(tmp_path)  # xobjects compiles kernels in the working directory
-    xt = pytest.importorskip("xtrack")
+    xt = xtrack_compiling
     from cpymad.madx import Madx
     from xtrack.mad_loader import MadLoader
 

@@ -62,6 +62,22 @@ def _bend_rotation(angle: float, tilt: float) -> np.ndarray:
     return w
 
 
+#: the frame axis (x, y, s) about which MAD-X's rotation elements turn the survey frame
+_ROTATION_AXIS = {"xrotation": 0, "yrotation": 1, "srotation": 2}
+
+
+def axis_rotation(axis: int, angle: float) -> np.ndarray:
+    """Right-handed rotation by ``angle`` [rad] about frame axis ``axis`` (0 x, 1 y, 2 s).
+
+    The ``w_e`` of MAD-X's XROTATION, YROTATION and SROTATION in ``suelem``."""
+    i, j = ((1, 2), (2, 0), (0, 1))[axis]
+    c, s = math.cos(angle), math.sin(angle)
+    w = np.eye(3)
+    w[i, i] = w[j, j] = c
+    w[j, i], w[i, j] = s, -s
+    return w
+
+
 def _float(value) -> float:
     try:
         return float(value or 0.0)
@@ -92,24 +108,9 @@ def element_displacement(e) -> tuple[np.ndarray, np.ndarray | None, float, float
         a = _float(e.extra.get("angle", 0.0)) or _float(knl[0])
         shown = math.hypot(_float(knl[0]), _float(ksl[0]))
         return v, _bend_rotation(a, tilt), shown, tilt
-    if kw == "xrotation":
-        d = _float(e.angle)
-        w = np.eye(3)
-        w[1, 1], w[2, 1], w[1, 2], w[2, 2] = math.cos(d), math.sin(d), -math.sin(d), \
-            math.cos(d)
-        return v, w, 0.0, tilt
-    if kw == "yrotation":
-        d = _float(e.angle)
-        w = np.eye(3)
-        w[0, 0], w[2, 0], w[0, 2], w[2, 2] = math.cos(d), -math.sin(d), math.sin(d), \
-            math.cos(d)
-        return v, w, 0.0, tilt
-    if kw == "srotation":
-        t = _float(e.angle)
-        w = np.eye(3)
-        w[0, 0], w[1, 0], w[0, 1], w[1, 1] = math.cos(t), math.sin(t), -math.sin(t), \
-            math.cos(t)
-        return v, w, 0.0, t
+    if kw in _ROTATION_AXIS:
+        a = _float(e.angle)
+        return v, axis_rotation(_ROTATION_AXIS[kw], a), 0.0, a if kw == "srotation" else tilt
     if kw == "translation":
         return np.array([_float(e.dx), _float(e.dy), _float(e.ds)]), None, 0.0, tilt
     return v, None, 0.0, tilt
