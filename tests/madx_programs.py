@@ -13,8 +13,11 @@ case, ``real``/``int`` used as names, skipped commands with free text, and an in
 last statement. Every name a program defines carries its own prefix (``p17...``), so one
 MAD-X process can run many programs one after the other.
 
-Not generated (madcrab does not read them as MAD-X does, see the README): a line break
-between two names or numbers that also parse as two tokens (MAD-X joins the lines).
+Also, rarely (MAD-X then skips a statement, or the program is rejected and not counted):
+a line break between two words (MAD-X joins them), MAD-X's comment quirks (a ``!`` or
+``//`` after a ``/* */`` on the same line, a second ``/* */``), ``a -> b`` with blanks
+(in expressions and as a statement), comparisons in parentheses inside conditions, a
+missing ``;`` that fuses two assignments ("NOT updated"), and an unclosed quote.
 """
 
 from __future__ import annotations
@@ -62,7 +65,7 @@ class Generator:
             return " "
         if r < 0.72:
             return " /* c; x=1; */ "
-        if word_both_sides:  # a line break would join the two words (MAD-X)
+        if word_both_sides and self.rng.random() < 0.97:  # a line break joins two words
             return "  "
         if r < 0.82:
             return "\n   "
@@ -70,20 +73,23 @@ class Generator:
             return " ! note; y=2\n"
         return " // note\n  "
 
-    def join(self, tokens: list) -> str:
+    def join(self, tokens: list, quirks: bool = False) -> str:
+        """The tokens with random gaps; ``quirks``: MAD-X's comment quirks may occur
+        (in assignments only: elsewhere MAD-X reads the marks into the command, the
+        LINE or the condition, which madcrab does not follow)."""
         out = [tokens[0]]
         block_on_line = False
         for a, b in zip(tokens, tokens[1:], strict=False):
             words = (a[-1:].isalnum() or a[-1:] in "_.") and (b[:1].isalnum() or b[:1] in "_.")
-            if a == "->" or b == "->":
-                # MAD-X reads `a->b` as one token: `a -> b` is another statement
-                out.append(b)
+            if a in ("->", " -> ", "-> ", " ->") or b in ("->", " -> ", "-> ", " ->"):
+                out.append(b)  # the blanks around `->` are the token's own
                 continue
             g = self.gap(words)
             # MAD-X (get_stmt): a `!` or `//` after a `/* */` on the same line is not a
             # comment (and the statement is then fatal); such programs are not written,
             # nor a second `/* */` on one line (only the first is removed)
-            while block_on_line and ("!" in g or "//" in g or "/*" in g):
+            while block_on_line and ("!" in g or "//" in g or "/*" in g) and \
+                    (not quirks or self.rng.random() < 0.95):  # rarely: the quirk
                 g = self.gap(words)
             if "/*" in g:
                 block_on_line = True
@@ -124,10 +130,16 @@ class Generator:
         if rng.random() < 0.1:  # not a comparison: MAD-X's logic_expr calls it invalid
             return self.expr(names, 1)
         c = self.expr(names, 1) + [rng.choice(_CMP)] + self.expr(names, 1)
+        if rng.random() < 0.15:  # a comparison in its own parentheses: invalid for MAD-X
+            c = ["("] + c + [")"]
         for _ in range(rng.choice([0, 0, 1, 1, 2])):  # `simple1 op rest`
             c = c + [rng.choice(["&&", "||"])] + self.expr(names, 2)
             if rng.random() < 0.9:
                 c = c + [rng.choice(_CMP)] + self.expr(names, 2)
+                if rng.random() < 0.1:
+                    c = c[:-1] + ["("] + c[-1:] + [")"]
+        if rng.random() < 0.05:
+            c = ["("] + c + [")"]
         return c
 
     # ---------------------------------------------------------------- program
@@ -138,14 +150,14 @@ class Generator:
         stmts: list[str] = []
         names: list[str] = []
 
-        def stmt(tokens):
-            stmts.append(self.join(tokens) + ";")
+        def stmt(tokens, quirks=False):
+            stmts.append(self.join(tokens, quirks) + ";")
 
         # variables
         for i in range(rng.randint(2, 6)):
             v = f"{p}v{i}"
             eq = rng.choice(["=", ":=", ":=", ": ="])
-            stmt([self.case(v), eq] + self.expr(names))
+            stmt([self.case(v), eq] + self.expr(names), quirks=True)
             names.append(v)
             prog.variables.append(v)
         if rng.random() < 0.5:  # reassignment
@@ -160,6 +172,15 @@ class Generator:
                 stmts.append(f"{v} = 1\n5 + 1;")
             else:
                 stmts.append(f"{v} = {names[0][:-1]}\n{names[0][-1]} * 2;")
+            prog.variables.append(v)
+        if rng.random() < 0.1:  # a missing `;` fuses two assignments: "NOT updated"
+            v, w = f"{p}u", f"{p}t"
+            stmts.append(self.join([self.case(v), "="] + self.expr(names)))
+            stmt([self.case(w), "="] + self.expr(names))
+            prog.variables += [v, w]
+        if rng.random() < 0.05:  # an unclosed quote drops the input to the next `;` line
+            v = f"{p}q"
+            stmts.append(f'{v} = 1\ntitle, "open;')
             prog.variables.append(v)
         if rng.random() < 0.4:  # a constant, and an attempt to redefine it
             c = f"{p}c"
@@ -235,9 +256,17 @@ class Generator:
             if strength and rng.random() < 0.4:
                 if rng.random() < 0.5:
                     stmt([self.case(e), ",", strength, "="] + self.expr(names))
-                else:
-                    stmt([self.case(e), "->", strength, rng.choice(["=", ":="])]
+                else:  # `a -> b = ...` with blanks: not recognised by MAD-X (rarely)
+                    arrow = "->" if rng.random() < 0.9 else rng.choice([" -> ", " ->",
+                                                                        "-> "])
+                    stmt([self.case(e), arrow, strength, rng.choice(["=", ":="])]
                          + self.expr(names))
+        if rng.random() < 0.3:  # `e->l` in an expression, with blanks rarely
+            e = rng.choice(elems)[0]
+            v = f"{p}a"
+            arrow = "->" if rng.random() < 0.6 else rng.choice([" -> ", "-> "])
+            stmt([self.case(v), "=", self.case(e), arrow, "l", "+", "1"])
+            prog.variables.append(v)
         if rng.random() < 0.2:  # an element named like a qualifier
             stmt([self.case("int"), ":", self.case("instrument"), ",", "l", "=", "0.5"])
             prog.elements["int"] = ["l"]

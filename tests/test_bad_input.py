@@ -23,7 +23,9 @@ from madcrab import (
 
 CASES = {
     "unbalanced parentheses": ("x = (1 + 2;\ny = 3;\n", MadxSyntaxError, 1),
-    "missing semicolon": ("x = 1\ny = 2;\n", MadxSyntaxError, 2),
+    # MAD-X reads the fused `x = 1y = 2` as an illegal expression, "NOT updated"
+    # (a warning; strict=True makes it an error at the statement's first line)
+    "missing semicolon": ("x = 1\ny = 2;\n", MadxSyntaxError, 1),
     "unknown element class": (
         "a = 1;\nq: quadrupol, l=1;\ns: sequence, l=5;\nq, at=2;\nendsequence;\n",
         MadxElementError, 2),

@@ -26,6 +26,7 @@ from madcrab.madx.ast import (
     Call,
     Command,
     If,
+    Ignored,
     LineDef,
     LineItem,
     MacroCall,
@@ -111,7 +112,9 @@ def test_ampersand_continuation_is_accepted():
 
 def test_single_and_double_quoted_strings():
     assert one("system, 'ls -l';") == Command(None, "system", [A(None, "ls -l", text="ls -l")])
-    assert expr('"A b"') == "A b"
+    assert expr('f("A b")') == Call("f", ["A b"])
+    # a string is not an expression MAD-X assigns (enter_variable): "NOT updated"
+    assert "NOT updated" in one('x = "A b";').message
 
 
 # -------------------------------------------------------------------------- numbers
@@ -163,8 +166,11 @@ def test_values_and_precedence_agree_with_madx(tmp_path):
         for i, text in enumerate(REJECTED):
             m.input(f"bad{i} = {text};")
             assert f"bad{i}" not in m.globals, text
+            # MAD-X: "illegal expression, expression NOT updated" (enter_variable)
+            (st,) = parse(f"bad{i} = {text};")
+            assert isinstance(st, Ignored) and "NOT updated" in st.message, text
             with pytest.raises(MadxSyntaxError):
-                parse(f"bad{i} = {text};")
+                parse(f"q: marker, at = {text};")
     finally:
         m.quit()
 
@@ -296,7 +302,8 @@ def test_if_elseif_else_and_while():
 def test_macro_definitions_keep_the_exact_body():
     body = "\n  use, sequence=lhcBIM; { nested; } ! }\n  twiss, file=\"{x}\";\n"
     st = one(f"select(NIR, BIM): macro = {{{body}}};")
-    assert st == MacroDef("select", ("nir", "bim"), body)
+    # MAD-X stores the body as get_stmt read it: without its comments
+    assert st == MacroDef("select", ("nir", "bim"), body.replace("! }", "   "))
     assert one("m: MACRO { a = 1; }") == MacroDef("m", (), " a = 1; ")
 
 
@@ -335,20 +342,19 @@ def test_positions_of_statements_and_names():
 # ------------------------------------------------------------------------------ errors
 BAD = [
     # (text, line, column, words in the message)
-    ("a = 1;\nb = (2 + 3;\n", 2, 11, ["')'", "unbalanced"]),
-    ("a = (2 + 3));\n", 1, 12, ["')'", "no matching"]),
+    # (an assignment whose value is no expression is MAD-X's "NOT updated", a warning:
+    # test_madx_rules.py; an unclosed comment or quote drops input: ditto)
+    ("a = 1;\nq: marker, at = (2 + 3;\n", 2, 23, ["')'", "unbalanced"]),
+    ("q: marker, at = (2 + 3));\n", 1, 24, ["')'", "no matching"]),
     ("q1: quadrupole, l=1 q2: quadrupole, l=2;\n", 1, 21, ["'q2'", "missing ';'"]),
-    ("a = 1\nb = 2;\n", 2, 1, ["'b'", "missing ';'"]),
-    ("a = 1;\n  /* not closed\nb = 2;\n", 2, 3, ["unclosed comment"]),
-    ('call, file="abc;\nx = 1;\n', 1, 12, ["unclosed string"]),
-    ("x = 'abc;\n", 1, 5, ["unclosed string"]),
-    ("a = 1 @ 2;\n", 1, 7, ["unexpected character '@'"]),
+    ('call, file="abc\nd";\n', 1, 12, ["unclosed string"]),
+    ("q: marker, at = 1 @ 2;\n", 1, 19, ["unexpected character '@'"]),
     ("if (a > 1) {\n b = 2;\n", 1, 12, ["unclosed '{'"]),
     ("m: macro = {\n b = 2;\n", 1, 12, ["unclosed '{'", "macro"]),
     ("a = 1", 1, 5, ["missing ';'"]),
     ("s: sequence, l=10;\n q1: quadrupole, at=;\n", 2, 21, ["';'", "expression"]),
     ("l: line = (a, b;\n", 1, 16, ["';'", "')'"]),
-    ("x = 2 ** 3;\n", 1, 8, ["'*'", "expression"]),
+    ("q: marker, at = 2 ** 3;\n", 1, 20, ["'*'", "expression"]),
 ]
 
 
@@ -436,7 +442,10 @@ def test_grammar_file_is_found():
 
 def test_empty_and_comment_only_texts():
     assert parse("") == []
-    assert parse("  ! nothing\n/* at all */ // here\n;;") == []
+    assert parse("  ! nothing\n/* at all */\n// here\n;;") == []
+    # MAD-X (get_stmt) keeps a `//` after a `/* */` on the same line as text
+    (st,) = parse("/* at all */ // here\n;;")
+    assert isinstance(st, Ignored) and "not recognised" in st.message
 
 
 def test_windows_line_endings():
@@ -445,7 +454,7 @@ def test_windows_line_endings():
 
 
 def test_garbage_characters_give_syntax_errors():
-    for text in ["a = 1;\x00", "q: quadrupole, l=1 € 2;", "\\", "a = 1.2.3;", "`"]:
+    for text in ["a = 1;\x00", "q: quadrupole, l=1 € 2;", "\\", "q: marker, at=1.2.3;", "`"]:
         with pytest.raises(MadxSyntaxError):
             parse(text)
 
@@ -456,7 +465,7 @@ def test_collector_state_is_restored():
     parse("a = 1;")
     assert gc.isenabled()
     with pytest.raises(MadxSyntaxError):
-        parse("a = ;")
+        parse("q: marker, at = ;")
     assert gc.isenabled()
 
 

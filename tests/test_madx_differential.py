@@ -95,7 +95,10 @@ def compare(want: dict, got: dict) -> list[str]:
     diff = []
     for v, x in want["vars"].items():
         if v not in got["vars"]:
-            diff.append(f"variable {v}: MAD-X {x}, madcrab undefined")
+            # MAD-X enters every name an expression reads into its variables at 0;
+            # madcrab reads such a name as 0 without defining it
+            if x != 0.0:
+                diff.append(f"variable {v}: MAD-X {x}, madcrab undefined")
         elif not _close(float(got["vars"][v]), float(x)):
             diff.append(f"variable {v}: MAD-X {x}, madcrab {got['vars'][v]}")
     for v in got["vars"]:

@@ -21,7 +21,8 @@ pytest.importorskip("cpymad.madx")
 
 SEQ = "rs: sequence, l=10; m0: marker, at=1; endsequence;\n"
 
-#: name -> (text, variables, {element: attributes}, sequence or line to expand)
+#: name -> (text, variables, {element: attributes}, sequence or line to expand
+#: [, variables that neither MAD-X nor madcrab may define])
 RULES = {
     # pre_split (mad_parse.c): the first comma before any `=` is dropped
     "first comma optional": (
@@ -59,6 +60,49 @@ RULES = {
     "constant defined once": (
         "const kc = 1;\nconst kc = 2;\nkc = 3;\nreal const kd = kc + 1;\nkd := 7;\n"
         + SEQ, ["kc", "kd"], {}, "rs"),
+    # enter_variable (mad_var.c): a value that is no expression is "NOT updated" (also
+    # two statements fused by a missing `;`, the lines joined by get_stmt)
+    "illegal expression not updated": (
+        'fa = 1;\nfa = 2\nfb = 3;\nfc = 4;\nfd = 2 ** 3;\nfe = "text";\nff = (1 + 2));\n'
+        "fg = 5;\n" + SEQ, ["fa", "fc", "fg"], {}, "rs", ["fb", "fd", "fe", "ff"]),
+    # pro_input (mad_eval.c): no ';' outside quotes in the rest of the input buffer (it
+    # ends with the first line ending in ';'): the rest is dropped
+    "unclosed quote drops the buffer": (
+        'ua = 1;\nub = 2\ntitle, "open;\nuc = 3;\nud = 4; title, "x"; ue = 5;\n' + SEQ,
+        ["ua", "uc", "ud", "ue"], {}, "rs", ["ub"]),
+    # get_stmt / supp_lt: lines are joined without a blank, also between two words that
+    # would be two tokens apart (`const` / `jk = 1` defines `constjk`)
+    "line break joins two words": (
+        "const\njk = 1;\nja = 1\n5 + 1;\njm = 2; jn = jm\n* 3;\njp = j\nm;\n" + SEQ,
+        ["constjk", "ja", "jm", "jn", "jp"], {}, "rs", ["jk"]),
+    # pre_split (mad_parse.c): `a->b` is one token only without blanks; `a -> b` is the
+    # token `->`, a minus in an expression, "statement not recognised" as a statement
+    "arrow with blanks": (
+        "aq: quadrupole, l=1, k1=0.1;\naq -> k1 = 0.2;\nax = aq -> k1;\nay = aq->k1;\n"
+        "az = 1 + aq -> l;\naw = aq-> k1;\nav = aq->l + 2;\n"
+        + SEQ.replace("m0: marker", "aq"),
+        ["ax", "ay", "az", "av"], {"aq": ["k1", "l"]}, "rs", ["aw"]),
+    # get_stmt: MAD-X's comment rules after a `/* */` (a `!` or `//` then is text, only
+    # the first `/* */` of a line is removed, `/*` and `*/` found regardless of quotes,
+    # a `/*` never closed drops the input buffer at the end of the file)
+    "comments after a closed comment": (
+        "ca = 1; /* c */ cb = 2; ! c\ncc = 3;\ncd = 4; /* c */ ce = 5; /* d */ cf = 6;\n"
+        "cg = 7; /* c\n more */ ch = 8; /* e */ ci = 9;\nck = 10; ! x\n"
+        'title, "a/*b"; cl = 11; /* z */ cm = 12;\ncn = 13; /* a ! b */ co = 14;\n'
+        "cp = 15; /* a // b */ cq = 16;\n" + SEQ + "cr = 17;\ncs = 18; /* a ! // b */ ct = 19;",
+        ["ca", "cb", "cd", "ce", "cg", "ch", "ck", "cn", "co", "cp", "cq", "cr"], {}, "rs",
+        ["cc", "cf", "ci", "cl", "cm", "cs", "ct"]),
+    # logic_expr, simple_logic_expr (mad_eval.c): a comparison inside its own parentheses
+    # is no simple logical expression (invalid: false); `&&`/`||` split first
+    "parenthesised conditions": (
+        "pa = 0; pb = 0; pc = 0; pd = 0; pe = 0;\nif ((1 < 2)) { pa = 1; } else { pa = 2; }\n"
+        "if ((1 < 2) && 2 < 3) { pb = 1; } else { pb = 2; }\n"
+        "if (1 < 2 && (2 < 3)) { pc = 1; } else { pc = 2; }\n"
+        "if (((1 < 2) || (2 > 3))) { pd = 1; } else { pd = 2; }\n"
+        "if ((1+1) < 3) { pe = 1; } else { pe = 2; }\n"
+        "pn = 0; while ((pn < 3)) { pn = pn + 1; }\n"
+        "pm = 0; while (pm < 3 && (1 < 2)) { pm = pm + 1; }\n" + SEQ,
+        ["pa", "pb", "pc", "pd", "pe", "pn", "pm"], {}, "rs"),
     # comparisons in conditions (mad_eval.c, polish_expr): <= is not <
     "comparisons": (
         "ca = 0; cb = 0; cc = 0; cd = 0;\nif (1 <= 1) { ca = 1; }\nif (2 >= 2) { cb = 1; }\n"
@@ -78,13 +122,14 @@ def runner():
 
 @pytest.mark.parametrize("name", list(RULES))
 def test_rule_as_madx_reads_it(name, runner, tmp_path):
-    text, variables, elements, expand = RULES[name]
-    prog = Program(text, variables, elements, expand)
+    text, variables, elements, expand, *absent = RULES[name]
+    absent = absent[0] if absent else []
+    prog = Program(text, variables + absent, elements, expand)
     path = tmp_path / "rule.madx"
     path.write_text(text)
     want = runner.run(str(path), prog)
     assert want is not None, "MAD-X refused the file"
-    assert set(want["vars"]) == set(variables)
+    assert set(want["vars"]) == set(variables)  # the absent ones too: compare() checks
     got = madcrab_result(str(path), prog, tmp_path)
     assert compare(want, got) == []
 
@@ -94,7 +139,7 @@ def test_missing_comma_is_not_called_a_missing_semicolon():
     with pytest.raises(MadxSyntaxError, match="missing ','"):
         madcrab.loads("qf: quadrupole, l=1 k1=0.1;")
     with pytest.raises(MadxSyntaxError, match="missing ';'"):
-        madcrab.loads("x = 1;\ny = 2\nz = 3;")
+        madcrab.loads("q1: quadrupole, l=1 q2: quadrupole, l=2;")
 
 
 def test_binary_file_is_not_a_text_file(tmp_path):

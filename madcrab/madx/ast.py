@@ -52,6 +52,9 @@ class BinOp:
     op: str
     left: object
     right: object
+    #: a comparison or ``&&``/``||`` written inside its own parentheses (``(a < b)``):
+    #: MAD-X's conditions (``logic_expr``) read those differently
+    paren: bool = False
 
 
 @dataclass(slots=True)
@@ -184,4 +187,13 @@ class MacroCall:
     pos: Pos | None = None
 
 
-Statement = Assign | AttrAssign | Command | LineDef | If | While | MacroDef | MacroCall
+@dataclass(slots=True)
+class Ignored:
+    """A statement that MAD-X reads and does not execute, with the warning MAD-X gives
+    (an illegal expression "NOT updated", an unclosed quote, a comment mark MAD-X reads
+    as text, ``a -> b = 1`` with blanks): the interpreter warns with ``message``."""
+    message: str
+    pos: Pos | None = None
+
+
+Statement = Ignored | Assign | AttrAssign | Command | LineDef | If | While | MacroDef | MacroCall

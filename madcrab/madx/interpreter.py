@@ -163,6 +163,8 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
                     self.macros[st.name] = st
                 elif t is A.MacroCall:
                     self.do_exec(st)
+                elif t is A.Ignored:  # MAD-X reads it and does not execute it
+                    self.warn(st.message, st.pos, MadxSyntaxError)
                 else:
                     raise MadxError(f"unknown statement {st!r}")
         finally:
@@ -229,32 +231,52 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
     def _truth(self, cond) -> bool:
         """A condition of ``if``/``while``, as MAD-X's ``logic_expr`` (mad_eval.c) reads it.
 
-        MAD-X reads ``simple1 op rest`` with ``op`` the first ``&&`` or ``||``; a simple
-        expression is one comparison (``== <> < > <= >=``), anything else is invalid
-        (so ``if (1)`` is false). ``||``: true if ``simple1`` is not false (an invalid one
-        counts as true), else ``rest``; ``&&``: false if ``simple1`` is false, else
-        ``rest``. ``rest`` must itself be one comparison (a second ``&&``/``||`` makes it
-        invalid, i.e. false).
+        MAD-X reads the condition's tokens as ``simple1 op rest`` with ``op`` the first
+        ``&&`` or ``||`` (inside parentheses too); a simple expression is one comparison
+        (``== <> < > <= >=``) outside parentheses between two expressions, anything else
+        is invalid (so ``if (1)`` and ``if ((a < b))`` are false). ``||``: true if
+        ``simple1`` is not false (an invalid one counts as true), else ``rest``; ``&&``:
+        false if ``simple1`` is false, else ``rest``. ``rest`` must itself be one
+        comparison (a second ``&&``/``||`` makes it invalid, i.e. false).
         """
-        chain: list = []
-        _flatten_logic(cond, chain)
-        first = self._simple_logic(chain[0])
-        if len(chain) == 1:
-            return first == 1
-        op = chain[1]
-        rest = chain[2] if len(chain) == 3 else None
-        if op == "||":
+        toks: list = []
+        _logic_tokens(cond, toks)
+        i = next((k for k, t in enumerate(toks) if type(t) is str and t in ("&&", "||")),
+                 None)
+        if i is None:
+            return self._simple_logic(toks) == 1
+        tok = toks[i]
+        first = self._simple_logic(toks[:i])
+        rest = toks[i + 1:]
+        if tok == "||":
             if first != 0:
                 return True
         elif first == 0:
             return False
-        return rest is not None and self._simple_logic(rest) == 1
+        return self._simple_logic(rest) == 1
 
-    def _simple_logic(self, x) -> int:
-        """1, 0, or -1 (not one comparison), as MAD-X's ``simple_logic_expr``."""
-        if type(x) is not A.BinOp or x.op not in _COMPARISONS:
+    def _simple_logic(self, toks: list) -> int:
+        """1, 0, or -1 (not one comparison outside parentheses between two expressions),
+        as MAD-X's ``simple_logic_expr``."""
+        depth = 0
+        i = None
+        for k, tok in enumerate(toks):
+            if type(tok) is not str:
+                continue
+            if tok == "(":
+                depth += 1
+            elif tok == ")":
+                depth -= 1
+            elif depth == 0 and tok in _COMPARISONS:
+                i = k
+                break
+        if i is None:
             return -1
-        v = self.ev.eval(x)
+        left, right = toks[:i], toks[i + 1:]
+        if len(left) != 1 or len(right) != 1 or type(left[0]) is not tuple \
+                or type(right[0]) is not tuple:
+            return -1
+        v = self.ev.eval(A.BinOp(tok, left[0][0], right[0][0]))
         if isinstance(v, list):
             raise MadxError(f"an array {v!r} is not a condition")
         return 1 if v else 0
@@ -555,14 +577,20 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
 _COMPARISONS = frozenset({"==", "<>", "<", ">", "<=", ">="})
 
 
-def _flatten_logic(x, out: list) -> None:
-    """``a && b || c`` -> ``[a, "&&", b, "||", c]`` in source order."""
-    if type(x) is A.BinOp and x.op in ("&&", "||"):
-        _flatten_logic(x.left, out)
+def _logic_tokens(x, out: list) -> None:
+    """The tokens of a condition as MAD-X's ``logic_expr`` sees them: ``&&``, ``||``,
+    comparisons, the parentheses written around them (``BinOp.paren``), and operands
+    as 1-tuples ``(expression,)``, in source order."""
+    if type(x) is A.BinOp and (x.op in _COMPARISONS or x.op in ("&&", "||")):
+        if x.paren:
+            out.append("(")
+        _logic_tokens(x.left, out)
         out.append(x.op)
-        _flatten_logic(x.right, out)
+        _logic_tokens(x.right, out)
+        if x.paren:
+            out.append(")")
     else:
-        out.append(x)
+        out.append((x,))
 
 
 _COMMANDS = {

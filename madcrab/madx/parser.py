@@ -82,6 +82,7 @@ Deviations from ast.py: none.
 
 from __future__ import annotations
 
+import bisect
 import gc
 import os
 import re
@@ -103,6 +104,7 @@ from .ast import (
     Call,
     Command,
     If,
+    Ignored,
     LineDef,
     LineItem,
     MacroCall,
@@ -272,6 +274,44 @@ def _neg(x):
     return Neg(x)
 
 
+class _IllegalExpression(Exception):
+    """An expression MAD-X reads as illegal (raised by a callback at ``offset``)."""
+
+    def __init__(self, offset: int, message: str):
+        super().__init__(message)
+        self.offset = offset
+
+
+def _glued(a, b) -> bool:
+    """Token ``b`` follows token ``a`` without a blank."""
+    return a[2] + len(a[1]) == b[2]
+
+
+def _attr(name, arrow, attr):
+    """``name->attr``. MAD-X (pre_split, mad_parse.c) keeps ``name->attr`` one token only
+    without blanks; ``name -> attr`` is the token ``->``, read as a minus (checked with
+    cpymad: ``x = q1 -> k1`` is ``q1 - k1``); with a blank on one side only the
+    expression is illegal (``q1-> k1`` is two operands in a row)."""
+    before = _glued(name, arrow)
+    after = _glued(arrow, attr)
+    if before and after:
+        return Attr(name[1].lower(), attr[1].lower(), (_Current.file, name[3], name[4]))
+    if not before and not after:
+        return BinOp("-", Var(name[1].lower(), (_Current.file, name[3], name[4])),
+                     Var(attr[1].lower(), (_Current.file, attr[3], attr[4])))
+    raise _IllegalExpression(arrow[2], "'->' with a blank on one side only")
+
+
+_LOGIC_OPS = frozenset({"<", ">", "<=", ">=", "==", "<>", "&&", "||"})
+
+
+def _paren(x):
+    """``( x )``: a comparison or ``&&``/``||`` is marked as written in parentheses."""
+    if type(x) is BinOp and x.op in _LOGIC_OPS:
+        return BinOp(x.op, x.left, x.right, True)
+    return x
+
+
 # Callbacks that are one expression of their children ``{0}``, ``{1}``, ...: the fast
 # front end inlines them in its compiled replays; the methods below are made from the
 # same text, so both engines run the same code.
@@ -279,7 +319,8 @@ _TEMPLATES = {
     "number": "_to_float({0}[1])",
     "string": "{0}[1][1:-1]",
     "var": "Var({0}[1].lower(), (_Current.file, {0}[3], {0}[4]))",
-    "attr": "Attr({0}[1].lower(), {1}[1].lower(), (_Current.file, {0}[3], {0}[4]))",
+    "attr": "_attr({0}, {1}, {2})",
+    "paren": "_paren({0})",
     "neg": "_neg({0})",
     "op_add": "BinOp('+', {0}, {1})",
     "op_sub": "BinOp('-', {0}, {1})",
@@ -299,7 +340,8 @@ _TEMPLATES = {
 
 def _template_namespace() -> dict:
     return {"_to_float": _to_float, "_Current": _Current, "_neg": _neg, "Var": Var, "Attr": Attr,
-            "BinOp": BinOp, "Arg": Arg, "_expr_or_none": _expr_or_none}
+            "BinOp": BinOp, "Arg": Arg, "_expr_or_none": _expr_or_none, "_attr": _attr,
+            "_paren": _paren}
 
 
 def _template_methods(cls):
@@ -389,11 +431,18 @@ class _ToAst(Transformer):
         else:
             quals = ()
             t, eq, value = c
+        if type(value) is str:  # MAD-X (enter_variable, mad_var.c): a string is illegal
+            return Ignored(_not_updated(self.src[t[2]:self.end]), _pos(t))
         return Assign(t[1].lower(), value, eq[0] == "DEFER", tuple(quals), _pos(t))
 
     def attr_assign(self, c):
-        t = c[0]
-        return AttrAssign(t[1].lower(), c[1][1].lower(), c[3], c[2][0] == "DEFER",
+        t, arrow, attr = c[0], c[1], c[2]
+        if not (_glued(t, arrow) and _glued(arrow, attr)):
+            # MAD-X: `q1 -> k1 = 1` is not `q1->k1` (pre_split): "statement not recognised"
+            return Ignored("statement not recognised: "
+                           f"{' '.join(self.src[t[2]:self.end].split())} (MAD-X reads "
+                           "'->' as one name only without blanks)", _pos(t))
+        return AttrAssign(t[1].lower(), attr[1].lower(), c[4], c[3][0] == "DEFER",
                           _pos(t))
 
     def arglist(self, c):
@@ -626,6 +675,7 @@ def _build() -> tuple:
         _engines["grammar"] = grammar
         _engines["transformer"] = transformer
         _engines["fast"] = FastFrontEnd(lark_parser, transformer.on_end_token, transformer)
+        _name_anonymous_terminals(lark_parser.terminals)
     return _engines["transformer"], _engines["fast"]
 
 
@@ -696,17 +746,24 @@ def _parse(text: str, filename: str, engine: str, whole_file: bool = False) -> l
 
     MAD-X's reading rules that are not a grammar's (the same for both engines):
 
+    - lines are read as ``get_stmt`` (mad_cmd.c) reads them, see :func:`_read_as_madx`:
+      its comment rules (quirks included), physical lines joined without a blank, an
+      unclosed quote dropping the input to the end of the line that ends the input
+      buffer;
     - ``whole_file``: text after the last line that completes a statement (ends with
-      ``;`` or ``}``) is dropped, as ``get_stmt`` (mad_cmd.c) drops an incomplete buffer
-      at the end of a file (``return`` without ``;`` on the last line is not read);
+      ``;`` or ``}``) is dropped, as ``get_stmt`` drops an incomplete buffer at the end
+      of a file (``return`` without ``;`` on the last line is not read);
     - a skipped command (:data:`~madcrab.madx.commands.SKIPPED_COMMANDS`, not a SEQEDIT
       ``select``) whose arguments do not parse is read to its ``;`` and kept without
       arguments: MAD-X reads what such commands take (``pattern=MB\\.``, ``title=IP1:
       beta* = ...``, ``format=28.16g``), which madcrab never executes;
-    - physical lines are joined without a blank (``get_stmt``, ``supp_lt`` in
-      mad_str.c): where a name or number at the end of a line and one at the start of
-      the next would not parse as two tokens, they are one (``x = a`` / ``b;`` is
-      ``x = ab;``).
+    - an assignment whose value is not an expression (``x = 1 y = 2;``, two statements
+      fused by a missing ``;``; ``x = 2 ** 3;``; ``x = "abc";``) is not executed: MAD-X
+      warns "illegal expression, expression NOT updated" (``enter_variable``,
+      mad_var.c) and goes on; the statement becomes an :class:`~madcrab.madx.ast.Ignored`.
+
+    What MAD-X reads and does not execute is kept as ``Ignored`` statements (the
+    interpreter gives MAD-X's warning); at the top level they stand in source order.
     """
     if not isinstance(text, str):
         raise MadxSyntaxError(f"MAD-X text must be a str, not {type(text).__name__}",
@@ -715,31 +772,278 @@ def _parse(text: str, filename: str, engine: str, whole_file: bool = False) -> l
         at = text.index("\x00")
         raise MadxSyntaxError("not a text file (it holds binary data: NUL bytes)", filename,
                               *_line_col(text, at))
+    original = text
+    text, ignored = _read_as_madx(text, filename)
     if whole_file:
         text = _complete_statements(text)
-    joined_error = None  # the error before lines were joined, reported if joining fails
     for _ in range(_MAX_RETRIES):
         try:
-            return _parse_once(text, filename, engine)
+            statements = _parse_once(text, filename, engine, original)
+            break
         except _Retry as retry:
-            if retry.joined and joined_error is None:
-                joined_error = retry.error
             text = retry.text
-        except MadxSyntaxError:
-            if joined_error is not None:
-                raise joined_error from None
-            raise
-    return _parse_once(text, filename, engine)
+            if retry.ignored is not None:
+                ignored.append(retry.ignored)
+    else:
+        statements = _parse_once(text, filename, engine, original)
+    if ignored:
+        statements = _merge_ignored(statements, ignored)
+    return statements
 
 
 class _Retry(Exception):
-    """A syntax error that MAD-X's reading rules resolve: parse ``text`` instead."""
+    """A syntax error that MAD-X's reading rules resolve: parse ``text`` instead (and
+    keep the ``Ignored`` statement, if any)."""
 
-    def __init__(self, text: str, joined: bool, error: MadxSyntaxError):
+    def __init__(self, text: str, ignored=None):
         super().__init__()
         self.text = text
-        self.joined = joined
-        self.error = error
+        self.ignored = ignored
+
+
+def _merge_ignored(statements: list, ignored: list) -> list:
+    """``statements`` with the ``Ignored`` ones put in source order (by line, column)."""
+    def key(st):
+        pos = getattr(st, "pos", None)
+        return (pos[1] or 0, pos[2] or 0) if pos else (0, 0)
+
+    ignored = sorted(ignored, key=key)
+    out = []
+    k = 0
+    for st in statements:
+        here = key(st)
+        while k < len(ignored) and key(ignored[k]) < here:
+            out.append(ignored[k])
+            k += 1
+        out.append(st)
+    out.extend(ignored[k:])
+    return out
+
+
+def _not_updated(statement: str) -> str:
+    return ("illegal expression, expression NOT updated for the following : "
+            + " ".join(statement.split()))
+
+
+# ------------------------------------------------------------------ reading like get_stmt
+_WORD_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_.$%")
+_QUOTE = r'"[^"]*(?:"|$)|\'[^\']*(?:\'|$)'
+_OUTSIDE_QUOTES = {mark: re.compile(_QUOTE + "|(" + re.escape(mark) + ")")
+                   for mark in ("//", "!", "/*", "*/")}
+_MARKS = re.compile(_QUOTE + r"|(//|!|/\*|\*/)")
+_ANY_QUOTE = re.compile("[\"']")
+_LEADING_WORD = re.compile(r"[ \t]*([a-z0-9_.$%]+)", re.IGNORECASE)
+
+
+def _find(line: str, mark: str) -> int:
+    """MAD-X's ``mystrstr``/``mystrchr`` (mad_str.c): ``mark`` outside quotes, or -1."""
+    if '"' not in line and "'" not in line:
+        return line.find(mark)
+    for m in _OUTSIDE_QUOTES[mark].finditer(line):
+        if m.group(1):
+            return m.start(1)
+    return -1
+
+
+def _strip_comments(line: str, in_comment: bool) -> tuple[str, bool]:
+    """One physical line as ``get_stmt`` (mad_cmd.c) keeps it: comments blanked (same
+    length), and whether a ``/*`` comment is still open after it.
+
+    MAD-X's rules, quirks included: the first ``//`` or ``!`` cuts the line if both are
+    there (wherever a ``/*`` is), else the one before any ``/*``; only the first
+    ``/* */`` of a line is removed, and the ``/*`` and ``*/`` are then found without
+    regard to quotes (``remove_range``); closing a comment does not look for another
+    ``/*`` on that line.
+    """
+    n = len(line)
+    cc, ex, st = _find(line, "//"), _find(line, "!"), _find(line, "/*")
+    if cc >= 0 and ex >= 0:
+        line = line[:min(cc, ex)]
+    elif cc >= 0 and (st < 0 or cc < st):
+        line = line[:cc]
+    elif ex >= 0 and (st < 0 or ex < st):
+        line = line[:ex]
+    if in_comment:
+        if _find(line, "*/") < 0:
+            return " " * n, True
+        k = line.find("*/") + 2
+        line = " " * k + line[k:]
+        in_comment = False
+    elif _find(line, "/*") >= 0:
+        if _find(line, "*/") < 0:
+            line = line[:_find(line, "/*")]
+            in_comment = True
+        else:
+            a, b = line.find("/*"), line.find("*/")
+            if 0 <= a < b:
+                line = line[:a] + " " * (b + 2 - a) + line[b + 2:]
+    return line.ljust(n), in_comment
+
+
+def _scan_quotes(line: str, carry: str | None) -> tuple[str | None, int]:
+    """The quote character a line leaves open (``carry``: the one open before it, MAD-X
+    joins the lines), and the column where it opened on this line (-1: before)."""
+    i = 0
+    if carry:
+        k = line.find(carry)
+        if k < 0:
+            return carry, -1
+        i = k + 1
+    while True:
+        m = _ANY_QUOTE.search(line, i)
+        if m is None:
+            return None, -1
+        k = line.find(m.group(), m.end())
+        if k < 0:
+            return m.group(), m.start()
+        i = k + 1
+
+
+def _read_as_madx(text: str, filename: str) -> tuple[str, list]:
+    """``text`` as MAD-X's ``get_stmt`` and ``pro_input`` (mad_cmd.c, mad_eval.c) read it,
+    in text of the same lines and columns for the grammar, and the ``Ignored``
+    statements that this makes:
+
+    - comments are blanked by MAD-X's rules (:func:`_strip_comments`); a comment mark
+      that MAD-X then reads as text (a ``!`` or ``//`` after a ``/* */`` on the same
+      line, a second ``/* */``) makes its statement (to the next ``;``) one MAD-X does not
+      execute ("statement not recognised" or an illegal expression): it is blanked and
+      warned about; a ``/*`` never closed makes the rest of the text a comment (warned);
+    - a quote left open on a line: MAD-X finds no ``;`` outside quotes in the rest of
+      the input buffer, which ends with the first line that ends with ``;``, and drops
+      it from the start of that statement (``pro_input``); so does madcrab, with a
+      warning (a string continued on the next line is not read: an error as before);
+    - physical lines are joined without a blank (``supp_lt``, mad_str.c): where a line
+      ends with a name or number character and the next non-blank line starts with one,
+      they are one token (``real`` / ``const x = 1`` is ``realconst x = 1``; ``x = a`` /
+      ``b`` is ``x = ab``); the joined piece is moved to the end of the first line.
+    """
+    ignored: list = []
+    if "!" not in text and "/" not in text and '"' not in text and "'" not in text:
+        lines = None
+    else:
+        lines = text.split("\n")
+        in_comment = False
+        opened_at = None
+        marks = []  # (line index, column) of comment marks MAD-X reads as text
+        quotes = []  # (line, column) of a quote left open, line ending the buffer
+        carry = None  # the quote character left open by the lines before
+        carry_at = None
+        for i, line in enumerate(lines):
+            if in_comment or "!" in line or "/" in line:
+                was_open = in_comment
+                kept, in_comment = _strip_comments(line, in_comment)
+                if in_comment and not was_open:
+                    opened_at = (i, _find(line, "/*"))
+                if "!" in kept or "/" in kept:
+                    for m in _MARKS.finditer(kept):
+                        if m.group(1):
+                            marks.append((i, m.start(1), m.group(1)))
+                lines[i] = kept
+                line = kept
+            if carry or '"' in line or "'" in line:
+                carry, col = _scan_quotes(line, carry)
+                if col >= 0:
+                    carry_at = (i, col)
+            if carry and line.rstrip().endswith(";"):  # the input buffer ends here
+                quotes.append((carry_at[0], carry_at[1], i))
+                carry = None
+        if in_comment and opened_at is not None:
+            # get_stmt reaches the end of the file inside the comment: the input buffer
+            # (from the line after the last one that ended with ';') is never processed
+            j = opened_at[0]
+            k = j - 1
+            while k >= 0 and not lines[k].rstrip().endswith(";"):
+                k -= 1
+            dropped = any(lines[m].strip() for m in range(k + 1, j + 1))
+            for m in range(k + 1, j + 1):
+                lines[m] = " " * len(lines[m])
+            ignored.append(Ignored(
+                "unclosed comment: '/*' without '*/'; MAD-X reads the rest as a comment"
+                + (f" and drops the statements from line {k + 2} on" if dropped else ""),
+                (filename, opened_at[0] + 1, opened_at[1] + 1)))
+        if marks or quotes:
+            _drop_statements(lines, marks, quotes, ignored, filename)
+    if lines is None:
+        if "\n" not in text:
+            return text, ignored
+        lines = text.split("\n")
+    _join_lines(lines)
+    return "\n".join(lines), ignored
+
+
+_CONDITION_HEAD = re.compile(r"(?:if|elseif|else|while)(?![a-z0-9_.$%])", re.IGNORECASE)
+_SEPARATORS_Q = re.compile(r'"[^"\n]*"|\'[^\'\n]*\'|([;{}])')
+
+
+def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
+                     filename: str) -> None:
+    """Blank the statements that a comment mark read as text or an open quote makes
+    MAD-X skip (see :func:`_read_as_madx`), and warn."""
+    text = "\n".join(lines)
+    starts = [0]
+    for line in lines[:-1]:
+        starts.append(starts[-1] + len(line) + 1)
+    seps = [m.start(1) for m in _SEPARATORS_Q.finditer(text) if m.group(1)]
+
+    def statement_start(at: int) -> int:
+        k = bisect.bisect_left(seps, at)
+        return seps[k - 1] + 1 if k else 0
+
+    regions = []
+    for i, col, mark in marks:
+        at = starts[i] + col
+        k = bisect.bisect_right(seps, at)
+        end = seps[k] if k < len(seps) and text[seps[k]] == ";" else None
+        begin = statement_start(at)
+        begin += len(text[begin:at]) - len(text[begin:at].lstrip())
+        if end is None or _CONDITION_HEAD.match(text, begin):
+            # to the end of the text (the incomplete last statement), or inside the
+            # condition of an if/while (MAD-X reads the mark there as part of it; not
+            # followed: read as a comment)
+            continue
+        regions.append((begin, end, f"'{mark}' after a '/* */' on line {i + 1} is not a "
+                        "comment for MAD-X (get_stmt): statement not recognised, "
+                        "skipped: " + " ".join(text[begin:end].split())))
+    for i, col, j in quotes:
+        at = starts[i] + col
+        end = starts[j] + len(lines[j].rstrip())
+        begin = statement_start(at)
+        begin += len(text[begin:at]) - len(text[begin:at].lstrip())
+        regions.append((begin, end, f"unclosed quote on line {i + 1}: MAD-X drops the "
+                        f"input from this statement to the end of line {j + 1}"))
+    regions.sort()
+    chars = list(text)
+    done = -1
+    for begin, end, message in regions:
+        if begin < done:
+            continue
+        for k in range(begin, end):
+            if chars[k] != "\n":
+                chars[k] = " "
+        done = end
+        line, col = _line_col(text, begin)
+        ignored.append(Ignored(message, (filename, line, col)))
+    lines[:] = "".join(chars).split("\n")
+
+
+def _join_lines(lines: list) -> None:
+    """MAD-X joins physical lines without a blank (``supp_lt``): a name or number at the
+    end of a line continues on the next non-blank line; that piece is moved up."""
+    prev = None  # the last line with content, if it ends with a name or number character
+    for i, line in enumerate(lines):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if prev is not None and stripped[0] in _WORD_CHARS:
+            m = _LEADING_WORD.match(line)
+            word = m.group(1)
+            lines[prev] = lines[prev].rstrip() + word
+            line = lines[i] = line[:m.start(1)] + " " * len(word) + line[m.end(1):]
+            stripped = line.strip()
+            if not stripped:
+                continue  # the whole line moved up: the previous line goes on
+        prev = i if stripped[-1] in _WORD_CHARS else None
 
 
 _MAX_RETRIES = 1000
@@ -749,7 +1053,6 @@ _SEPARATOR = re.compile(_COMMENT_OR_STRING + r"|([;{}])")
 _GAP = re.compile(r"(?:\s+|!.*|//.*|/\*[\s\S]*?\*/)*")
 _HEAD = re.compile(r"(?:[a-z_$#.][a-z0-9_.$%]*\s*,?\s*:(?!\s*=)\s*)?([a-z_][a-z0-9_.$%]*)",
                    re.IGNORECASE)
-_WORD_END = re.compile(r"[a-z0-9_.$%]$", re.IGNORECASE)
 
 
 def _complete_statements(text: str) -> str:
@@ -793,9 +1096,13 @@ def _statement_end(text: str, start: int):
     return None
 
 
-def _recover(text: str, where: int):
+_ASSIGN_HEAD = re.compile(r"(?:(?:const|real|int|shared)\s+)*[a-z_$][a-z0-9_.$%]*"
+                          r"(?:->[a-z_][a-z0-9_.$%]*)?\s*(?::\s*)?=(?!=)", re.IGNORECASE)
+
+
+def _recover(text: str, where: int, filename: str):
     """The text MAD-X's reading rules make of ``text`` with a syntax error at offset
-    ``where`` (or None: the error stands), and whether it joined two lines."""
+    ``where`` (or None: the error stands), and the ``Ignored`` statement it makes."""
     start = _statement_start(text, where)
     head_at = _GAP.match(text, start).end()
     head = _HEAD.match(text, head_at)
@@ -805,24 +1112,19 @@ def _recover(text: str, where: int):
         if is_skipped_command(name) and stop is not None and \
                 not (name == "select" and "seqedit" in text[head.end(1):stop].lower()):
             return (text[:head.end(1)] + _NOT_NEWLINE.sub(" ", text[head.end(1):stop])
-                    + text[stop:]), False
-    # a line break between two names/numbers: MAD-X joins the lines
-    gap = where
-    while gap > start and text[gap - 1] in " \t\r\n":
-        gap -= 1
-    if gap < where and "\n" in text[gap:where] and gap > start:
-        line_start = text.rfind("\n", 0, gap) + 1
-        before = _LINE_COMMENT.sub(lambda m: m.group(1) or "", text[line_start:gap]).rstrip()
-        if before and len(before) == gap - line_start and _WORD_END.search(before) and \
-                re.match(r"[a-z0-9_.$%]", text[where:where + 1], re.IGNORECASE):
-            # move the newline(s) after the next token so that lines stay right
-            m = re.compile(r"[a-z0-9_.$%]+", re.IGNORECASE).match(text, where)
-            tok = m.group()
-            return text[:gap] + tok + text[gap:where] + " " * len(tok) + text[m.end():], True
-    return None, False
+                    + text[stop:]), None
+    # an assignment whose value is not an expression: MAD-X's "NOT updated"
+    assign = _ASSIGN_HEAD.match(text, head_at)
+    if assign is not None and assign.end() <= where:
+        stop = _statement_end(text, assign.end())
+        if stop is not None and stop >= where:
+            line, col = _line_col(text, head_at)
+            return (text[:head_at] + _NOT_NEWLINE.sub(" ", text[head_at:stop]) + text[stop:],
+                    Ignored(_not_updated(text[head_at:stop]), (filename, line, col)))
+    return None, None
 
 
-def _parse_once(text: str, filename: str, engine: str) -> list:
+def _parse_once(text: str, filename: str, engine: str, original: str | None = None) -> list:
     # The statements are acyclic (reference counting frees them), but creating ~10^6
     # objects makes the cyclic collector run often over the growing tree: 0.3 of 1.1 s
     # on the LHC sequence. It is paused while parsing and restored after.
@@ -848,10 +1150,17 @@ def _parse_once(text: str, filename: str, engine: str) -> list:
         raise
     except UnexpectedInput as err:
         where = _error_offset(err, text)
-        fixed, joined = _recover(text, where) if where is not None else (None, False)
+        fixed, ignored = _recover(text, where, filename) if where is not None else (None, None)
         if fixed is not None and fixed != text:
-            raise _Retry(fixed, joined, _syntax_error(err, text, filename)) from None
-        raise _syntax_error(err, text, filename) from None
+            raise _Retry(fixed, ignored) from None
+        raise _syntax_error(err, text, filename, original) from None
+    except _IllegalExpression as err:
+        fixed, ignored = _recover(text, err.offset, filename)
+        if fixed is not None and fixed != text:
+            raise _Retry(fixed, ignored) from None
+        line, col = _line_col(text, err.offset)
+        raise MadxSyntaxError(f"illegal expression: {err}", filename, line, col,
+                              _source_line(original or text, line)) from None
     except RecursionError:
         raise MadxSyntaxError("expression nested too deeply", filename) from None
     except Exception as err:  # never let a lark or internal error escape
@@ -898,14 +1207,22 @@ _READABLE = {
     "SEMICOLON": "';'", "COMMA": "','", "COLON": "':'", "SET": "'='", "DEFER": "':='",
     "LPAR": "'('", "RPAR": "')'", "LBRACE": "'{'", "RBRACE": "'}'", "MINUS": "'-'",
     "PLUS": "'+'", "STAR": "'*'", "SLASH": "'/'", "CIRCUMFLEX": "'^'",
-    "__ANON_0": "'->'", "__ANON_1": "'||'", "__ANON_2": "'&&'", "CMP": "a comparison",
+    "ARROW": "'->'", "CMP": "a comparison",
     "NAME": "a name", "NUMBER": "a number", "STRING": "a string",
     "CONST": "'const'", "REAL": "'real'", "INT": "'int'", "SHARED": "'shared'",
     "LINE": "'line'", "MACRO": "'macro'", "EXEC": "'exec'", "IF": "'if'",
     "ELSEIF": "'elseif'", "ELSE": "'else'", "WHILE": "'while'",
     "$END": "the end of the input",
 }
-_OPERATORS = {"PLUS", "MINUS", "STAR", "SLASH", "CIRCUMFLEX", "CMP", "__ANON_1", "__ANON_2"}
+_OPERATORS = {"PLUS", "MINUS", "STAR", "SLASH", "CIRCUMFLEX", "CMP"}
+
+
+def _name_anonymous_terminals(terminals) -> None:
+    """lark names ``||`` and ``&&`` ``__ANON_n``: say what they are in messages."""
+    for t in terminals:
+        if t.name.startswith("__ANON") and t.pattern.value in ("||", "&&"):
+            _READABLE[t.name] = f"'{t.pattern.value}'"
+            _OPERATORS.add(t.name)
 _EXPR_START = {"NAME", "NUMBER", "STRING", "LPAR", "LBRACE", "MINUS", "PLUS"}
 
 
@@ -968,8 +1285,10 @@ def _unclosed_comment(text: str):
     return None
 
 
-def _syntax_error(err: UnexpectedInput, text: str, filename: str) -> MadxSyntaxError:
-    """Translate a lark error into MAD-X user terms."""
+def _syntax_error(err: UnexpectedInput, text: str, filename: str,
+                  original: str | None = None) -> MadxSyntaxError:
+    """Translate a lark error into MAD-X user terms (``original``: the text as written,
+    for the source line shown)."""
     line = getattr(err, "line", None)
     col = getattr(err, "column", None)
     is_end = isinstance(err, UnexpectedEOF) or (
@@ -1016,7 +1335,7 @@ def _syntax_error(err: UnexpectedInput, text: str, filename: str) -> MadxSyntaxE
             msg = f"unexpected end of the input, expected {_readable_expected(expected)}"
     if not isinstance(line, int) or line < 1:
         line, col = None, None
-    source = _source_line(text, line) if line else None
+    source = _source_line(original or text, line) if line else None
     return MadxSyntaxError(msg, filename, line, col, source)
 
 
