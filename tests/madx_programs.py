@@ -73,10 +73,8 @@ class Generator:
             return " ! note; y=2\n"
         return " // note\n  "
 
-    def join(self, tokens: list, quirks: bool = False) -> str:
-        """The tokens with random gaps; ``quirks``: MAD-X's comment quirks may occur
-        (in assignments only: elsewhere MAD-X reads the marks into the command, the
-        LINE or the condition, which madcrab does not follow)."""
+    def join(self, tokens: list) -> str:
+        """The tokens with random gaps (comments, blanks, line breaks)."""
         out = [tokens[0]]
         block_on_line = False
         for a, b in zip(tokens, tokens[1:], strict=False):
@@ -88,8 +86,7 @@ class Generator:
             # MAD-X (get_stmt): a `!` or `//` after a `/* */` on the same line is not a
             # comment (and the statement is then fatal); such programs are not written,
             # nor a second `/* */` on one line (only the first is removed)
-            while block_on_line and ("!" in g or "//" in g or "/*" in g) and \
-                    (not quirks or self.rng.random() < 0.95):  # rarely: the quirk
+            while block_on_line and ("!" in g or "//" in g or "/*" in g):
                 g = self.gap(words)
             if "/*" in g:
                 block_on_line = True
@@ -133,11 +130,12 @@ class Generator:
         if rng.random() < 0.15:  # a comparison in its own parentheses: invalid for MAD-X
             c = ["("] + c + [")"]
         for _ in range(rng.choice([0, 0, 1, 1, 2])):  # `simple1 op rest`
-            c = c + [rng.choice(["&&", "||"])] + self.expr(names, 2)
+            rest = self.expr(names, 2)
             if rng.random() < 0.9:
-                c = c + [rng.choice(_CMP)] + self.expr(names, 2)
+                rest = rest + [rng.choice(_CMP)] + self.expr(names, 2)
                 if rng.random() < 0.1:
-                    c = c[:-1] + ["("] + c[-1:] + [")"]
+                    rest = ["("] + rest + [")"]
+            c = c + [rng.choice(["&&", "||"])] + rest
         if rng.random() < 0.05:
             c = ["("] + c + [")"]
         return c
@@ -150,14 +148,14 @@ class Generator:
         stmts: list[str] = []
         names: list[str] = []
 
-        def stmt(tokens, quirks=False):
-            stmts.append(self.join(tokens, quirks) + ";")
+        def stmt(tokens):
+            stmts.append(self.join(tokens) + ";")
 
         # variables
         for i in range(rng.randint(2, 6)):
             v = f"{p}v{i}"
             eq = rng.choice(["=", ":=", ":=", ": ="])
-            stmt([self.case(v), eq] + self.expr(names), quirks=True)
+            stmt([self.case(v), eq] + self.expr(names))
             names.append(v)
             prog.variables.append(v)
         if rng.random() < 0.5:  # reassignment
@@ -178,6 +176,15 @@ class Generator:
             stmts.append(self.join([self.case(v), "="] + self.expr(names)))
             stmt([self.case(w), "="] + self.expr(names))
             prog.variables += [v, w]
+        if rng.random() < 0.08:  # MAD-X's comment quirks: the marks are read as text
+            v, w, u = f"{p}k0", f"{p}k1", f"{p}k2"
+            stmts.append(rng.choice([
+                f"{v} = 1; /* c */ {w} = 2; ! note\n{u} = 3;",
+                f"{v} = 1; /* c */ {w} = 2; // note\n{u} = 3;",
+                f"{v} = 1; /* c */ {w} = 2; /* d */ {u} = 3;",
+                f"{v} = 1; /* c\n */ {w} = 2; /* d */ {u} = 3;",
+                f'{v} = 1; title, "a/*b"; {w} = 2; /* e */ {u} = 3;\n']))
+            prog.variables += [v, w, u]
         if rng.random() < 0.05:  # an unclosed quote drops the input to the next `;` line
             v = f"{p}q"
             stmts.append(f'{v} = 1\ntitle, "open;')

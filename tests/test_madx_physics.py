@@ -159,9 +159,13 @@ def ring_bv_minus(draw) -> str:
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "open (issue 8): on the merged main hypothesis finds rings where madcrab and MAD-X "
-    "differ beyond the bounds: dq1 by 2.1e-3 with an 8 cm bend-made orbit, and the y "
-    "orbit by 1.2e-9 m against the 1e-9 bound; not yet explained"))
+    "open (issue 8): in 229 random rings (random search, not the 8 derandomized ones) "
+    "the orbit disagreements (up to 9e-9 m at 5-9 mm orbits, also at BV = +1) were the "
+    "thick sextupole's orbit, fixed (test_thick_sextupole_orbit_vs_madx); what remains "
+    "is the chromaticity at mm-cm orbits: dq1/dq2 off by 1e-3..4e-3 at 5-7 mm, 0.13 at "
+    "3.7 cm (about 100 orbit^2 [m]), with k2 in bends or sextupoles, and one ring "
+    "(1.5 cm orbit, sextupole + gradient bends) with dx off by 3.6e-6; the same rings "
+    "at BV = +1 (smaller orbits) give dq off by ~1e-4: not shown to be BV's"))
 @settings(max_examples=8, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(ring_bv_minus())
@@ -172,6 +176,30 @@ def test_bv_minus_one_twiss_vs_madx_generated(text):
     assume(dev is not None)
     assert dev["orbit_size"] > 1e-6  # the orbit is real
     assert_agrees(dev, text)
+
+
+SEXTUPOLE_RING = """qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+sx: sextupole, l=0.3, k2=2.0, k2s=0.5, tilt=0.1;
+kk: kicker, hkick={kick}, vkick={kick};
+ring: sequence, l=40, refer=entry;
+qf, at=0; sx, at=6; qd, at=10; qf, at=20; kk, at=23; qd, at=30;
+endsequence;
+beam, particle=proton, pc=10, bv={bv};
+use, sequence=ring;
+"""
+
+
+@pytest.mark.parametrize("bv", [1, -1])
+def test_thick_sextupole_orbit_vs_madx(bv):
+    """MAD-X's TWISS moves the closed orbit through a thick sextupole with its
+    second-order map (``sxbody``, ``tmtrak``); madcrab's :meth:`Sextupole.orbit_step`
+    does the same. With drift-kick-drift the orbit was off by 2e-7 m at this 25 mm
+    orbit (third order in the orbit); measured now: 2.3e-11 m, betas 5.4e-11."""
+    dev = compare(SEXTUPOLE_RING.format(kick=8e-4, bv=bv))
+    assert dev["orbit_size"] > 0.02
+    assert max(dev["x"], dev["y"], dev["px"], dev["py"]) < 1e-10  # 4x the measured
+    assert max(dev["betx"], dev["bety"]) < 1e-9
 
 
 FIXED = """{option}

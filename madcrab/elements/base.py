@@ -55,8 +55,9 @@ class Element:
     --------------
     MAD-X applies ``BEAM, BV`` inside each element routine of TWISS and TRACK (the
     node's ``other_bv``, set from the beam for every node by ``set_node_bv``). madcrab
-    does it in one place: every ``linear_map``, ``_maps`` and ``track`` a family defines
-    is wrapped (``__init_subclass__``) so that, for a beam with ``bv = -1``, it runs on
+    does it in one place: every ``linear_map``, ``_maps``, ``track`` and ``orbit_step`` a
+    family defines is wrapped (``__init_subclass__``) so that, for a beam with
+    ``bv = -1``, it runs on
     :meth:`seen_by`, the element as that beam sees it. Families never read ``beam.bv``.
     """
 
@@ -73,6 +74,8 @@ class Element:
             cls.linear_map = _map_for_beam_direction(cls.__dict__["linear_map"])
         if "track" in cls.__dict__:
             cls.track = _track_for_beam_direction(cls.__dict__["track"])
+        if "orbit_step" in cls.__dict__:
+            cls.orbit_step = _track_for_beam_direction(cls.__dict__["orbit_step"])
         if "kernel" in cls.__dict__:  # a tracker's plan: parameters as the beam sees them
             cls.kernel = _map_for_beam_direction(cls.__dict__["kernel"])
         if isinstance(cls.__dict__.get("_maps"), classmethod):
@@ -221,6 +224,13 @@ class Element:
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Advance particles in place; ``coords`` has shape ``(6, n)``."""
         raise NotImplementedError(f"{type(self).__name__} cannot be tracked yet")
+
+    def orbit_step(self, coords: np.ndarray, beam: Beam) -> None:
+        """Advance orbits ``(6, n)`` in place as MAD-X's TWISS moves its closed orbit
+        through the element (the closed-orbit searches use it). The default is
+        :meth:`track`; a family whose TWISS orbit MAD-X takes from a second-order map
+        (``tmtrak``, twiss.f90) overrides it."""
+        self.track(coords, beam)
 
     def drift_length(self) -> float | None:
         """The length [m] when this element is a field-free drift (a tracker may merge

@@ -195,6 +195,33 @@ class Sextupole(_ThickMultipole):
     map_params: ClassVar[tuple[str, ...]] = ("k2", "k2s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k2", "k2s")
 
+    def orbit_step(self, coords: np.ndarray, beam: Beam) -> None:
+        """MAD-X TWISS's orbit through a thick sextupole (``sxbody``, then ``tmtrak``,
+        twiss.f90): the drift and the body's second-order terms contracted with the
+        entrance orbit, ``z -> R z + T z z``, with the coefficients of :meth:`_maps`
+        (``s1..s4``). The drift-kick-drift of :meth:`track` differs from it at third
+        order in the orbit (2e-7 m in the orbit of a ring with a 25 mm orbit)."""
+        length = float(self.l)
+        kl = self._kc() * length
+        if length == 0.0 or kl == 0:
+            self.track(coords, beam)
+            return
+        w = coords[0] + 1j * coords[2]
+        p = coords[1] + 1j * coords[3]
+        s1 = kl / 2
+        s2 = s1 * length / 2
+        s3 = s2 * length / 3
+        s4 = s3 * length / 4
+        # T z z = (1/2) (2 T z) z, 2 T z the terms that _maps adds: in x - i y and
+        # px - i py
+        dq = -((s2 * w + s3 * p) * w + (s3 * w + 2 * s4 * p) * p)
+        dp = -((s1 * w + s2 * p) * w + (s2 * w + 2 * s3 * p) * p)
+        drift_track(coords, length, beam)
+        coords[0] += dq.real
+        coords[2] -= dq.imag
+        coords[1] += dp.real
+        coords[3] -= dp.imag
+
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
         length = np.array([float(e.l) for e in elems])

@@ -1,4 +1,5 @@
-"""``track_orbit``: a few particles through the elements' own ``track``, keeping the
+"""``track_orbit``: a few particles through the elements' ``orbit_step`` (MAD-X TWISS's
+orbit: their ``track``, or the second-order map where MAD-X uses one), keeping the
 orbit at every element entrance (the closed-orbit searches of :mod:`madcrab.optics`
 use it; it sits in the tracking core, below optics)."""
 
@@ -56,7 +57,7 @@ def track_orbit(lattice: Lattice, start: np.ndarray, fixed_momentum: bool = Fals
             out[i] = coords
             j = lookup.get(i)
             if j is None:
-                e.track(coords, beam)
+                e.orbit_step(coords, beam)
             else:
                 for c in range(kcols):
                     coords[:, c] = fmaps[c, j] @ coords[:, c]
