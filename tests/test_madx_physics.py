@@ -221,6 +221,12 @@ use, sequence=ring;
     ("rbend, l=2, angle=0.05, e1=0.01, k1=0.01, k2=0.1", ""),
     ("rbend, l=2, angle=0.05, e1=0.01, k1=0.01, k2=0.1", "option, rbarc=false;"),
     ("rbend, l=2, angle=0.05, k0=0.025, e1=0.01, k1=0.01", "option, rbarc=false;"),
+    # MAD-X turns XROTATION / YROTATION the other way at BV = -1 (unflipped: the orbit
+    # was off by 3e-3 m)
+    ("xrotation, angle=1e-4", ""),
+    ("yrotation, angle=-1e-4", ""),
+    ("sbend, l=2, angle=0.05, k1=0.01, e1=0.02, e2=0.01, h1=0.3, h2=-0.2, fint=0.5, "
+     "hgap=0.03", ""),
 ])
 def test_bv_minus_one_element_rules_vs_madx(element, option):
     """The edge rules of MAD-X 5.09's bends at BV = -1 (with and without K0, RBEND with
@@ -229,6 +235,21 @@ def test_bv_minus_one_element_rules_vs_madx(element, option):
     dev = compare(text)
     assert dev is not None
     assert_agrees(dev, text)
+
+
+@pytest.mark.parametrize("element", [
+    "srotation, angle=0.02",
+    "matrix, l=0.5, rm11=1, rm12=0.5, rm22=1, rm33=1, rm34=0.5, rm44=1, rm55=1, rm66=1, "
+    "kick1=1e-4, kick2=-2e-5, kick3=-1e-4, kick4=3e-5",
+])
+def test_bv_minus_one_orbit_through_srotation_and_matrix(element):
+    """MAD-X does not turn SROTATION or a MATRIX's kicks at BV = -1, nor does madcrab:
+    the orbit through them agrees (measured 4e-18 m). (Their optics differ from MAD-X's
+    at BV = +1 as well -- coupled-ring Twiss of SROTATION, MATRIX off momentum -- and
+    are not compared here.)"""
+    dev = compare(FIXED.format(element=element, option=""))
+    assert dev is not None and dev["orbit_size"] > 1e-4
+    assert max(dev["x"], dev["px"], dev["y"], dev["py"]) < 1e-12
 
 
 def test_bv_is_plus_or_minus_one():

@@ -213,6 +213,9 @@ class _AxisRotation(_AffineMadx):
 
     parameters: ClassVar[dict[str, object]] = {"angle": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("angle",)
+    #: at ``BV = -1`` MAD-X 5.09 turns the rotation the other way (measured with cpymad:
+    #: a 1e-4 rotation left the orbit off by 3e-3 m unflipped; tests/test_madx_physics.py)
+    bv_attributes: ClassVar[tuple[str, ...]] = ("angle",)
     _plane: ClassVar[int] = 2
     _sign: ClassVar[float] = 1.0
 

@@ -58,10 +58,17 @@ Syntax notes (checked against MAD-X 5.09 through cpymad)
   (``1.5e`` is 1.5, which MAD-X does with a number broken across lines).
 - ``line macro exec if elseif else while`` are reserved words; ``const real int shared``
   are keywords only before a declared name (else names, as in MAD-X).
-- MAD-X's reading rules that are not the grammar's (incomplete last statement of a file,
-  skipped commands read to their ``;``, lines joined where they would not parse apart)
-  are in :func:`_parse`; the first comma, ``: =`` and an exponent over two lines are in
-  the grammar.
+- MAD-X's reading rules that are not the grammar's are in :func:`_parse`: lines read as
+  ``get_stmt`` reads them (its comment rules, lines joined without a blank, an unclosed
+  quote dropping input; :func:`_read_as_madx`), the incomplete last statement of a file,
+  skipped commands read to their ``;``, an assignment whose value is not an expression
+  ("NOT updated"). What MAD-X reads and does not execute becomes an
+  :class:`~madcrab.madx.ast.Ignored` statement with MAD-X's warning. The first comma,
+  ``: =`` and an exponent over two lines are in the grammar.
+- ``a->b`` is an attribute only without blanks (MAD-X's ``pre_split``): ``a -> b`` in an
+  expression is ``a - b``, ``a-> b`` an illegal expression; ``a -> b = 1;`` is ignored.
+- ``BinOp.paren`` marks a comparison or ``&&``/``||`` written in its own parentheses
+  (MAD-X's conditions read those as invalid).
 
 Engines
 -------
