@@ -1,12 +1,13 @@
 """MAD-X apertures in element-mode tracking (APERTYPE circle, ellipse, rectangle,
 rectellipse, with APER_OFFSET): a particle is lost exactly when it is outside the shape
-at the element's exit, with the element, its ``s`` and the turn reported
-(``Tracker.losses``), in both engines; bad APERTURE values raise MadcrabError, an
-unmodelled APERTYPE warns.
+at the element's entrance, with the element, its ``s`` and the turn reported
+(``Tracker.losses``), in both engines; the same particles, elements and ``s`` as MAD-X
+TRACK (``aperture, recloss``: its TRACKLOSS table); bad APERTURE values raise
+MadcrabError, an unmodelled APERTYPE warns.
 
-Oracle: the shapes' definitions (MAD-X user guide, "Aperture"), evaluated here on the
-exit coordinates of a field-free line (``x + l px / (1 + delta)``), independently of
-the tracker.
+Oracles: the shapes' definitions (MAD-X user guide, "Aperture"), evaluated here on the
+entrance coordinates of a field-free line (``x + l px / (1 + delta)``), independently
+of the tracker; and MAD-X 5.09 (cpymad) TRACK on the same line.
 """
 
 from __future__ import annotations
@@ -65,10 +66,10 @@ def test_particle_lost_iff_outside_the_shape(kind, vals, dx, dy, seed, engine):
     tr = Tracker(lat, engine=engine, monitor_at="end")
     tr.track(p, 2, monitor=False)
     i_d1 = lat.index("d1")
-    # exit of d1 (refer = entry: d1 spans s = 3 .. 5 m of the 10 m line), turns 1 and 2,
-    # expanded-Hamiltonian drift
+    # entrance of d1 (refer = entry: d1 spans s = 3 .. 5 m of the 10 m line), turns 1
+    # and 2, expanded-Hamiltonian drift
     out, near = [], np.zeros(n, dtype=bool)
-    for dist in (5.0, 15.0):
+    for dist in (3.0, 13.0):
         u = x + dist * px / (1 + delta) - dx
         v = y + dist * py / (1 + delta) - dy
         out.append(outside(kind, vals, u, v))
@@ -84,7 +85,7 @@ def test_particle_lost_iff_outside_the_shape(kind, vals, dx, dy, seed, engine):
     sel = lost.index[ok[lost.index]]
     assert (lost.loc[sel, "element"] == i_d1).all()
     assert (lost.loc[sel, "turn"] == np.where(out[0][sel], 1, 2)).all()
-    assert np.allclose(lost.loc[sel, "s"], 5.0)
+    assert np.allclose(lost.loc[sel, "s"], 3.0)
     assert (lost.loc[sel, "name"] == "d1").all()
     assert (lost.loc[sel, "apertype"] == kind).all()
 
@@ -106,3 +107,52 @@ def test_unmodelled_apertype_warns_and_zero_aperture_is_none():
     p = Particles(lat.beam, x=0.5)
     Tracker(lat).track(p, 1, monitor=False)
     assert p.alive.all()          # APERTURE = 0: no aperture of its own (MAD-X)
+
+
+MADX_LINE = """
+beam, particle = proton, energy = 7000;
+c1: collimator, l = 2.0, apertype = {kind}, aperture = {{{vals}}}, aper_offset = {{{dx}, {dy}}};
+m1: marker;
+ring: sequence, l = 10, refer = entry;
+m1, at = 1; c1, at = 3; m1, at = 7;
+endsequence;
+"""
+
+
+@pytest.mark.parametrize("kind,vals", [("circle", [0.02]), ("ellipse", [0.025, 0.012]),
+                                       ("rectangle", [0.02, 0.01]),
+                                       ("rectellipse", [0.02, 0.015, 0.025, 0.018])])
+def test_losses_as_madx_track(kind, vals):
+    """Lost particles, their element and ``s``: madcrab against MAD-X TRACK (one turn,
+    ``onepass, aperture, recloss``), particles with angles so that the entrance and
+    exit of the 2 m collimator differ; particles within 1e-6 of the boundary skipped."""
+    cpymad = pytest.importorskip("cpymad.madx")
+    text = MADX_LINE.format(kind=kind, vals=", ".join(map(repr, vals)), dx=0.003, dy=-0.002)
+    rng = np.random.default_rng(7)
+    n = 120
+    x, y = rng.uniform(-0.03, 0.03, (2, n))
+    px, py = rng.uniform(-4e-3, 4e-3, (2, n))
+    m = cpymad.Madx(stdout=False)
+    try:
+        m.input(text + "use, sequence = ring;\ntrack, onepass, aperture, recloss;\n")
+        for i in range(n):
+            m.input(f"start, x = {float(x[i])!r}, px = {float(px[i])!r}, "
+                    f"y = {float(y[i])!r}, py = {float(py[i])!r};")
+        m.input("run, turns = 1;\nendtrack;")
+        t = m.table.trackloss
+        mad = {int(k) - 1: (str(e).split(":")[0], float(s_))
+               for k, e, s_ in zip(t.number, t.element, t.s, strict=True)}
+    finally:
+        m.quit()
+    lat = loads(text)
+    p = Particles(lat.beam, x=x, px=px, y=y, py=py)
+    tr = Tracker(lat, monitor_at="end")
+    tr.track(p, 1, monitor=False)
+    lost = tr.losses(p).set_index("particle")
+    u, v = x + 3.0 * px - 0.003, y + 3.0 * py + 0.002
+    near = (outside(kind, [w * (1 + 1e-6) for w in vals], u, v)
+            != outside(kind, [w * (1 - 1e-6) for w in vals], u, v))
+    ours = {int(i): (r["name"], float(r["s"])) for i, r in lost.iterrows()}
+    keep = [i for i in range(n) if not near[i]]
+    assert {i: mad[i] for i in keep if i in mad} == {i: ours[i] for i in keep if i in ours}
+    assert 10 < len(mad) < n - 10

@@ -14,7 +14,9 @@ with ``u = x - dx``, ``v = y - dy``. Each is stored as one row
 ellipse semi-axes; ``inf`` and 0 where unused) and tested by the single formula of
 :func:`inside`, the same function on arrays (NumPy path) and, compiled, per particle.
 As in MAD-X, an ``APERTURE`` of zeros means no aperture of the element's own. Checked
-at the element's exit, in element mode (segment mode has the circle only). Other MAD-X
+at the element's entrance, as MAD-X 5.09's TRACK does (measured: a particle inside at
+the entrance of a 2 m collimator and outside at its exit is not lost there), in element
+mode (segment mode has the circle only). Other MAD-X
 types (``racetrack``, ``octagon``, ...) are not modelled: a :class:`MadcrabWarning` says
 so and the element keeps the circle.
 """

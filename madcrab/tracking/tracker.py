@@ -58,7 +58,10 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
                  crab_linear: bool = False) -> list[Step]:
     """The element-mode plan: every element's kernel, with consecutive drifts (and
     markers) merged into one drift, except where a hook, the monitor or an element's
-    own aperture (APERTYPE, checked at its exit) sits."""
+    own aperture sits: MAD-X TRACK checks APERTYPE at the element's entrance (measured
+    with MAD-X 5.09), so such an element is preceded by an empty step carrying its
+    aperture, the loss charged to it."""
+    from ..elements._steps import ops_kernel
     from ..elements.drift import drift_kernel
     beam = lattice.beam
     steps: list[Step] = []
@@ -67,21 +70,22 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
     for i, e in enumerate(lattice.elements):
         stop = e.name in hook_names or i == monitor_at
         ap = element_aperture(e)
+        if ap is not NO_APERTURE:
+            if pending:
+                steps.append(Step(drift_kernel(pending, beam), last, "drift"))
+                pending = 0.0
+            steps.append(Step(ops_kernel(), i, e.name, aperture=ap))
         dl = e.drift_length()
         if dl is not None:
             pending += dl
             last = i
-            if ap is not NO_APERTURE:
-                steps.append(Step(drift_kernel(pending, beam), i, "drift", aperture=ap))
-                pending = 0.0
             if not stop:
                 continue
         else:
             if pending:
                 steps.append(Step(drift_kernel(pending, beam), last, "drift"))
             pending = 0.0
-            steps.append(Step(e.kernel(beam, crab_linear=crab_linear), i, e.name,
-                              aperture=ap))
+            steps.append(Step(e.kernel(beam, crab_linear=crab_linear), i, e.name))
         if stop:
             if pending:
                 steps.append(Step(drift_kernel(pending, beam), last, "drift"))
@@ -142,7 +146,8 @@ class Tracker:
         has one, else the end of the turn; ``"end"``: the end of the turn).
     aperture : float
         Radius [m] of the circular aperture checked after every step; in element mode
-        an element's own MAD-X ``APERTYPE``/``APERTURE`` is checked at its exit too
+        an element's own MAD-X ``APERTYPE``/``APERTURE`` is checked at its entrance too,
+        as MAD-X TRACK does
         (:mod:`madcrab.tracking.aperture`). :meth:`losses` reports where particles
         were lost (element, ``s``, turn).
     crab_linear : bool
@@ -318,19 +323,28 @@ class Tracker:
     def losses(self, particles: Particles):
         """The lost particles: a DataFrame with one row per lost particle, columns
         ``particle`` (index), ``turn``, ``element`` (index in ``lattice.elements``),
-        ``name``, ``s`` [m] (at the exit of that element, where it was found outside
-        its aperture), ``apertype`` (the element's own, or ``"circle"``: the tracker's
-        radius) and the coordinates ``x ... delta`` there."""
+        ``name``, ``s`` [m], ``apertype`` and the coordinates ``x ... delta`` there.
+
+        A particle stopped by an element's own APERTYPE was stopped at its entrance
+        (``s`` of the entrance, ``apertype`` the element's); one beyond the tracker's
+        circle (``apertype = "circle"``) was found there after the element (``s`` of its
+        exit). The two are told apart by the stored coordinates: at an element's
+        entrance a particle is still inside the circle (it was checked at the previous
+        exit)."""
         import pandas as pd
         idx = np.flatnonzero(~particles.alive)
         el = particles.lost_element[idx]
         elems = self.lattice.elements
-        s = np.asarray(self.lattice.s)
+        s = np.asarray(self.lattice.s, dtype=float)[el]
+        c = particles.coords[:, idx]
+        in_circle = c[0] * c[0] + c[2] * c[2] <= self.aperture ** 2
+        own = np.array([element_aperture(elems[i]) is not NO_APERTURE for i in el],
+                       dtype=bool) & in_circle & (self.mode == "element")
+        s = s - np.where(own, [elems[i].length for i in el], 0.0)
         rows = {"particle": idx, "turn": particles.lost_turn[idx], "element": el,
-                "name": [elems[i].name for i in el], "s": s[el],
-                "apertype": [str(elems[i].extra.get("apertype", "circle"))
-                             if element_aperture(elems[i]) is not NO_APERTURE else "circle"
-                             for i in el]}
+                "name": [elems[i].name for i in el], "s": s,
+                "apertype": [str(elems[i].extra["apertype"]).strip('"').lower() if o
+                             else "circle" for i, o in zip(el, own, strict=True)]}
         for k, c in enumerate(("x", "px", "y", "py", "z", "delta")):
             rows[c] = particles.coords[k, idx]
         return pd.DataFrame(rows)
