@@ -10,12 +10,12 @@ Oracle: the symplectic condition itself, ``M^T J M = J`` to 1e-12 relative to
 
 from __future__ import annotations
 
-import csv
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+from corpus import CORPUS, MANIFEST, params
 
 import madcrab
 from madcrab.optics.closed_orbit import closed_orbit_4d, track_orbit
@@ -23,9 +23,6 @@ from madcrab.optics.maps import cumulative_maps, element_maps
 from madcrab.symplectic import symplecticity_error
 
 HERE = Path(__file__).parent
-CORPUS = HERE / "data" / "madx-corpus"
-MANIFEST = {r["name"]: r for r in csv.DictReader(open(CORPUS / "manifest.csv"))}
-BIG = {"xt_lhc_2024", "xt_hllhc15_crab", "xt_fccee_z_cw", "xt_lep", "xt_clic_dr"}
 TOL = 1e-12
 
 
@@ -87,8 +84,7 @@ def recipe(name: str) -> tuple[str, Path]:
     return text, CORPUS / "files" / name
 
 
-NAMES = [pytest.param(n, marks=pytest.mark.slow) if n in BIG else n
-         for n in sorted(MANIFEST)] + ["fodo_ring"]
+NAMES = params(sorted(MANIFEST)) + ["fodo_ring"]
 
 
 @pytest.mark.parametrize("name", NAMES)

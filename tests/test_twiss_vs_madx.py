@@ -26,13 +26,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from corpus import CORPUS, MANIFEST, NAMES, Recipe, madx_in, recipe
+from corpus import CORPUS, MANIFEST, NAMES, SLOW, Recipe, madx_in, recipe
 
 import madcrab
 
 HERE = Path(__file__).parent
 LATTICES = HERE.parent / "lattices"
-BIG = {"xt_lhc_2024", "xt_hllhc15_crab", "xt_fccee_z_cw", "xt_lep", "xt_clic_dr"}
 
 REL_COLUMNS = ("betx", "bety")
 ABS_COLUMNS = ("alfx", "alfy", "dx", "dpx", "dy", "dpy", "mux", "muy")
@@ -188,7 +187,7 @@ STORED_WITH_OPEN_ORBIT = {"xt_fccee_z_cw"}
 
 def _param(n: str, stored: bool = False):
     marks = []
-    if n in BIG:
+    if n in SLOW:
         marks.append(pytest.mark.slow)
     if stored and n in STORED_WITH_RADIATION:
         marks.append(pytest.mark.xfail(reason="stored MAD-X table made with radiation: "
