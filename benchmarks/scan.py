@@ -5,7 +5,10 @@
 
 The points are ``check_ir`` runs on ``lattices/eic_like_ring.seq`` (1199 elements,
 crab cavities, RF), each with its own crab-cavity frequency, heavy enough (about 0.3 s)
-that the cluster's per-point cost shows as the difference between the two. The overhead
+that the cluster's per-point cost shows as the difference between the two. The serial
+process and every worker first run one untimed point (:func:`_warm_up`). With
+``--run track`` each point tracks a matched beam of 2000 particles for 200 turns on the
+same ring (segment mode), one seed per point. The overhead
 per point is measured separately on trivial points (``crab_ir_ideal.seq``), as
 (cluster wall time - serial wall time / workers) / points. Goal: speed-up above 1.8 on
 2 cores.
@@ -39,28 +42,43 @@ def _timed(base, grid, client, params=None, run="check") -> tuple[float, object]
         shutil.rmtree(out, ignore_errors=True)
 
 
+def _warm_up(run: str, params) -> None:
+    """One untimed point of each kind, in the calling process: imports, the lattices'
+    first loads and caches, and numba's compile (or its cache) are paid here, so that
+    both timings measure the steady state of a long scan (thousands of points)."""
+    warm = {"f_cc": [401.234]} if run == "check" else {"seed": [10_000]}
+    _timed(HEAVY, warm, "serial", params, run)
+    _timed(LIGHT, {"nu_x": [0.0801234]}, "serial")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=16)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--run", choices=("check", "track"), default="check")
     args = ap.parse_args()
     from dask.distributed import Client, LocalCluster
 
-    grid = {"f_cc": list(np.linspace(380.0, 420.0, args.points))}
+    if args.run == "check":
+        grid, params = {"f_cc": list(np.linspace(380.0, 420.0, args.points))}, None
+    else:
+        grid = {"seed": list(range(args.points))}
+        params = {"particles": 2000, "turns": 200, "mode": "segments"}
     light = {"nu_x": list(np.linspace(0.075, 0.085, args.points))}
-    t_serial, f_serial = _timed(HEAVY, grid, "serial")
+    _warm_up(args.run, params)
+    t_serial, f_serial = _timed(HEAVY, grid, "serial", params, args.run)
     t_light_serial, _ = _timed(LIGHT, light, "serial")
     t_start = time.perf_counter()
     with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
         t_cluster_start = time.perf_counter() - t_start
-        _timed(LIGHT, {"nu_x": [0.08, 0.081]}, client)  # workers import madcrab once
-        t_cluster, f_cluster = _timed(HEAVY, grid, client)
+        client.run(_warm_up, args.run, params)  # every worker, as this process above
+        t_cluster, f_cluster = _timed(HEAVY, grid, client, params, args.run)
         t_light_cluster, _ = _timed(LIGHT, light, client)
     assert (f_serial["status"] == "ok").all() and (f_cluster["status"] == "ok").all()
     per_point = f_serial["wall_time"].mean()
     overhead = (t_light_cluster - t_light_serial / args.workers) / args.points
-    print(f"scan of {args.points} check_ir points on {HEAVY.name} "
+    print(f"scan of {args.points} {args.run} points on {HEAVY.name} "
           f"({per_point:.3f} s of work per point)")
     print(f"  serial (this process):          {t_serial:8.2f} s")
     print(f"  LocalCluster, {args.workers} workers:       {t_cluster:8.2f} s   "

@@ -131,12 +131,18 @@ class ResultStore:
         return {p.stem for p in self.points.glob("*.parquet")}
 
     def write(self, row: Mapping[str, object]) -> None:
-        """Write one row atomically (temporary file, then rename)."""
-        frame = pd.DataFrame([dict(row)])
+        """Write one row atomically (temporary file, then rename).
+
+        pyarrow directly, not through a pandas frame: a third of the time per row, which
+        the client of a Dask scan spends on the cores its workers compute on."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.Table.from_pylist([dict(row)])
         fd, tmp = tempfile.mkstemp(dir=self.points, suffix=".tmp")
         os.close(fd)
         try:
-            frame.to_parquet(tmp, index=False)
+            pq.write_table(table, tmp)
             os.replace(tmp, self.points / f"{row['point']}.parquet")
         finally:
             if os.path.exists(tmp):
@@ -150,7 +156,14 @@ class ResultStore:
             files = [f for f in files if f.stem in wanted]
         if not files:
             return pd.DataFrame(columns=list(META_COLUMNS))
-        frame = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        # rows differ in their columns' types where a value is None in one (null type)
+        # and a number in another, or an int in one and a float in another: promoted
+        table = pa.concat_tables([pq.read_table(f) for f in files],
+                                 promote_options="permissive")
+        frame = table.to_pandas()
         return frame.sort_values("index", kind="stable").reset_index(drop=True)
 
     def write_spec(self, spec: ScanSpec, grid: list[dict]) -> None:
