@@ -18,11 +18,11 @@ from ._core import (
     beta_ratio,
     complex_step_jacobian,
     eye_maps,
-    rotate_coords,
     thick_body_kernel,
     thick_linear_maps,
     tilted,
 )
+from ._steps import MKICK, MULTIPOLE, ops_kernel, rotation_op
 from .base import register
 from .drift import drift_kernel, drift_maps, drift_track
 
@@ -99,12 +99,7 @@ class Quadrupole(MapElement):
         body = thick_body_kernel(float(self.l), 0.0, 0.0, k1, beam)
         if tilt == 0.0:
             return body
-
-        def kernel(coords: np.ndarray) -> None:
-            rotate_coords(coords, tilt)
-            body(coords)
-            rotate_coords(coords, -tilt)
-        return kernel
+        return ops_kernel(rotation_op(tilt)) + body + ops_kernel(rotation_op(-tilt))
 
 
 class _ThickMultipole(MapElement):
@@ -159,29 +154,14 @@ class _ThickMultipole(MapElement):
         if length == 0.0 or kc == 0:
             return drift_kernel(length, beam)
         ls = length / self.nslice
-        half = drift_kernel(0.5 * ls, beam)
-        full = drift_kernel(ls, beam)
+        half = drift_kernel(0.5 * ls, beam).ops
+        full = drift_kernel(ls, beam).ops
         kl = kc * ls / math.factorial(self.order)
-        order = self.order
-        re, im = kl.real, kl.imag
-        nslice = self.nslice
-
-        def kick(coords):
-            x, y = coords[0], coords[2]
-            if order == 2:   # (x + iy)^2 = x^2 - y^2 + 2ixy, no complex arrays
-                wr, wi = x * x - y * y, 2.0 * x * y
-            else:
-                w = (x + 1j * y) ** order
-                wr, wi = w.real, w.imag
-            coords[1] -= re * wr - im * wi
-            coords[3] += re * wi + im * wr
-
-        def kernel(coords: np.ndarray) -> None:
-            half(coords)
-            for i in range(nslice):
-                kick(coords)
-                (full if i < nslice - 1 else half)(coords)
-        return kernel
+        kick = [(MKICK, (float(self.order), kl.real, kl.imag))]
+        ops = list(half)
+        for i in range(self.nslice):
+            ops += kick + (full if i < self.nslice - 1 else half)
+        return ops_kernel(*ops)
 
 
 @register
@@ -194,6 +174,33 @@ class Sextupole(_ThickMultipole):
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k2", "k2s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k2", "k2s")
+
+    def orbit_step(self, coords: np.ndarray, beam: Beam) -> None:
+        """MAD-X TWISS's orbit through a thick sextupole (``sxbody``, then ``tmtrak``,
+        twiss.f90): the drift and the body's second-order terms contracted with the
+        entrance orbit, ``z -> R z + T z z``, with the coefficients of :meth:`_maps`
+        (``s1..s4``). The drift-kick-drift of :meth:`track` differs from it at third
+        order in the orbit (2e-7 m in the orbit of a ring with a 25 mm orbit)."""
+        length = float(self.l)
+        kl = self._kc() * length
+        if length == 0.0 or kl == 0:
+            self.track(coords, beam)
+            return
+        w = coords[0] + 1j * coords[2]
+        p = coords[1] + 1j * coords[3]
+        s1 = kl / 2
+        s2 = s1 * length / 2
+        s3 = s2 * length / 3
+        s4 = s3 * length / 4
+        # T z z = (1/2) (2 T z) z, 2 T z the terms that _maps adds: in x - i y and
+        # px - i py
+        dq = -((s2 * w + s3 * p) * w + (s3 * w + 2 * s4 * p) * p)
+        dp = -((s1 * w + s2 * p) * w + (s2 * w + 2 * s3 * p) * p)
+        drift_track(coords, length, beam)
+        coords[0] += dq.real
+        coords[2] -= dq.imag
+        coords[1] += dp.real
+        coords[3] -= dp.imag
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -359,32 +366,10 @@ class Multipole(MapElement):
         lrad = self._lrad()
         fx = b0 * b0 / lrad if lrad > 0.0 else 0.0
         fy = a0 * a0 / lrad if lrad > 0.0 else 0.0
-        high = [complex(v) for v in c[1:]]
-        nmax = len(c)
-        quad_only = nmax == 2
-
-        def kernel(coords: np.ndarray) -> None:
-            x, y, d = coords[0].copy(), coords[2].copy(), coords[5]
-            if nmax > 1:
-                if quad_only:   # f = c1 w
-                    fr = high[0].real * x - high[0].imag * y
-                    fi = high[0].real * y + high[0].imag * x
-                else:
-                    w = x + 1j * y
-                    f = np.zeros_like(w) + c[nmax - 1]
-                    for k in range(nmax - 2, 0, -1):
-                        f = f * w / (k + 1) + c[k]
-                    f = f * w
-                    fr, fi = f.real, f.imag
-                coords[1] -= fr
-                coords[3] += fi
-            if b0:
-                coords[1] += b0 * d - fx * x
-                coords[4] -= b0 * x
-            if a0:
-                coords[3] += -a0 * d - fy * y
-                coords[4] += a0 * y
-        return kernel
+        p = [float(len(c)), b0, a0, fx, fy]
+        for v in c[1:]:
+            p += [float(v.real), float(v.imag)]
+        return ops_kernel((MULTIPOLE, p))
 
 
 @register
