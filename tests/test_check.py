@@ -945,19 +945,6 @@ def test_phase_note_gives_each_side_its_own_error():
     assert got["a"] == pytest.approx(math.degrees(0.007), abs=1e-4)
 
 
-class _Shear(madcrab.elements.Element):
-    keyword = "matrix"
-
-    def __init__(self, name, pairs):
-        super().__init__(name)
-        self.m = np.eye(6)
-        for i, j, k in pairs:
-            self.m[i, j] = k
-
-    def linear_map(self, beam, delta=0.0, orbit=None):
-        return self.m.copy()
-
-
 @pytest.mark.parametrize("pairs", [
     [(1, 2, 1e-3), (3, 0, 1e-3)],       # thin skew quadrupole: px += k y, py += k x
     [(0, 3, 1e-3), (2, 1, 1e-3)],       # the symplectic shear x += k py, y += k px
@@ -970,7 +957,10 @@ def test_coupling_note_is_the_x_y_blocks_of_the_one_turn_map(pairs):
     rows and columns."""
     import re
     lat = asymmetric_ir(0, 0, 0, 0, 0, 0)
-    lat = madcrab.Lattice(list(lat.elements) + [_Shear("sk", pairs)], lat.beam, name="c")
+    shear = np.eye(6)
+    for i, j, k in pairs:
+        shear[i, j] = k
+    lat = madcrab.Lattice(list(lat.elements) + [_Mat("sk", shear)], lat.beam, name="c")
     r = check_ir(lat, theta_c=THETA_C)
     for e in lat.elements:
         if e.keyword == "crabcavity":
