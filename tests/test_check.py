@@ -943,6 +943,14 @@ def test_phase_note_gives_each_side_its_own_error():
     got = {k: float(v) for k, v in re.findall(r"Delta Psi_([ab]) = ([-0-9.e]+) deg", note)}
     assert got["b"] == pytest.approx(math.degrees(-0.004), abs=1e-4)
     assert got["a"] == pytest.approx(math.degrees(0.007), abs=1e-4)
+    assert r.delta_psi_b.value == pytest.approx(-0.004, abs=1e-9)
+    assert r.delta_psi_a.value == pytest.approx(0.007, abs=1e-9)
+    # the beam size at a cavity (orbit notes) is sqrt(ex beta + (d sigma_delta)^2)
+    from madcrab.ir.check import BeamSizes
+    sx, ex = 95e-6, 2e-8
+    sizes = BeamSizes(sx, 0.02, 5.5e-4, ex)
+    assert sizes.sigma_x_at(np.array(200.0), np.array(-0.3)) == pytest.approx(
+        math.sqrt(ex * 200.0 + (0.3 * 5.5e-4) ** 2), rel=1e-14)
 
 
 @pytest.mark.parametrize("pairs", [

@@ -307,3 +307,19 @@ def test_default_factor_is_the_papers_one_tenth():
         assert f() != f(factor=0.2)
     assert "factor = 0.1" in c.allowed_phase_error_formula(SIGMA_X, SIGMA_Z, THETA_C,
                                                            mu_x, mu_z, mu_x_bar=bar)
+
+
+def test_dispersion_criteria_do_not_depend_on_the_sign_of_k_eta():
+    """k_eta of either sign beyond the bounds of Eqs. (56), (57) fails, within passes
+    (the criteria bound |k_eta / 2|)."""
+    mu_x, mu_z = TWO_PI * 0.1, TWO_PI * NU_Z
+    bound = c.crab_constraint_bound(SIGMA_X, SIGMA_D, mu_x, mu_z)
+    for sign in (1, -1):
+        assert not c.constraint_given_by_crab(sign * 2.2 * bound, SIGMA_X, SIGMA_D, mu_x,
+                                              mu_z).passed
+        assert c.constraint_given_by_crab(sign * 1.8 * bound, SIGMA_X, SIGMA_D, mu_x,
+                                          mu_z).passed
+    bound = c.momentum_constraint_bound(SIGMA_X, SIGMA_D)
+    for sign in (1, -1):
+        assert not c.constraint_given_by_momentum(sign * 2.2 * bound, SIGMA_X, SIGMA_D).passed
+        assert c.constraint_given_by_momentum(sign * 1.8 * bound, SIGMA_X, SIGMA_D).passed

@@ -296,6 +296,12 @@ def test_optics_inside_ends_and_positions(ring, ring_twiss):
                                    err_msg=c)
     t = ring_twiss.copy()
     assert add_re_columns(t, ring) is t and "re56" in t
+    part = optics_inside(ring_twiss, ring, fractions=[0.5], s_range=(20.0, 40.0))
+    s_all = ring_twiss["s"].to_numpy()
+    lo, hi = s_all[part["index"]] - ring_twiss["l"].to_numpy()[part["index"]], s_all[
+        part["index"]]
+    assert len(part) > 0 and np.all(hi >= 20.0) and np.all(lo <= 40.0)
+    assert len(part) < len(optics_inside(ring_twiss, ring, fractions=[0.5]))
 
 
 
@@ -326,3 +332,37 @@ def test_6d_tunes_about_a_6d_orbit_are_the_eigen_tunes_of_its_one_turn_map():
         f = tw6.attrs[key] % 1.0
         gap = np.min(np.minimum(np.abs(frac - f), np.abs(frac - (1.0 - f))))
         assert gap < 1e-9, (key, tw6.attrs[key], frac)
+
+
+def test_equal_tunes_uncoupled_and_unstable_cos_mu():
+    """Exact cases of the Edwards-Teng solution: a one-turn MATRIX with the same rotation
+    (nu = 0.23, beta = 3 m) in x and y makes det|C + B^+| + ((trA - trD)/2)^2 exactly 0,
+    the degenerate but stable case (R = 0): q1 = q2 = the eigen-tune, betx = bety; and an
+    unstable ring reports cos mu = trace / 2 of its own one-turn block (numpy)."""
+    mu, b = 2 * math.pi * 0.23, 3.0
+    rot = {"11": math.cos(mu), "12": b * math.sin(mu), "21": -math.sin(mu) / b,
+           "22": math.cos(mu)}
+    attrs = ", ".join([f"rm{i}{j}={v!r}" for (i, j), v in
+                       ((tuple(k), v) for k, v in rot.items())]
+                      + [f"rm{int(k[0]) + 2}{int(k[1]) + 2}={v!r}" for k, v in rot.items()])
+    text = (f"beam, particle=positron, energy=3;\nm: matrix, {attrs};\n"
+            "r: sequence, l=1, refer=entry;\nm, at=0;\nendsequence;\nuse, sequence=r;\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", MadcrabWarning)
+        ring = madcrab.loads(text)
+        tw = twiss(ring)
+    m = one_turn_map(ring)        # the matrix and the 1 m drift after it: x and y alike
+    assert np.array_equal(m[0:2, 0:2], m[2:4, 2:4])
+    cos_mu = 0.5 * np.trace(m[0:2, 0:2])
+    assert tw.attrs["q1"] % 1 == pytest.approx(math.acos(cos_mu) / (2 * math.pi), abs=1e-12)
+    assert tw.attrs["q2"] == tw.attrs["q1"]
+    assert tw["betx"].iloc[-1] == tw["bety"].iloc[-1] > 0
+    lat = fodo_ring()
+    lat.vars["kqd"] = -2.0
+    m = one_turn_map(lat)
+    with pytest.raises(UnstableLatticeError) as info:
+        twiss(lat)
+    half = {"x": 0.5 * np.trace(m[0:2, 0:2]), "y": 0.5 * np.trace(m[2:4, 2:4])}
+    assert info.value.plane in half
+    assert info.value.value == pytest.approx(half[info.value.plane], rel=1e-9)
