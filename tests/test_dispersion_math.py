@@ -157,6 +157,14 @@ def test_structure_detection_excludes_general_maps():
     stack = np.stack([random_section(rng), random_cavity(rng), r])
     assert list(is_dispersing_section(stack)) == [True, False, False]
     assert list(is_cavity_like(stack)) == [False, True, False]
+    # round-off in the entries that must vanish (a product of maps leaves 1e-17's) is
+    # still the structure; a real entry (1e-10) is not
+    sec = random_section(rng)
+    for eps, want in ((3e-17, True), (1e-10, False)):
+        noisy = sec.copy()
+        noisy[0, 4] += eps
+        noisy[5, 1] -= eps
+        assert bool(is_dispersing_section(noisy)) is want, eps
 
 
 def test_propagated_map_is_block_diagonal():
