@@ -358,11 +358,32 @@ def test_equal_tunes_uncoupled_and_unstable_cos_mu():
     assert tw.attrs["q1"] % 1 == pytest.approx(math.acos(cos_mu) / (2 * math.pi), abs=1e-12)
     assert tw.attrs["q2"] == tw.attrs["q1"]
     assert tw["betx"].iloc[-1] == tw["bety"].iloc[-1] > 0
-    lat = fodo_ring()
-    lat.vars["kqd"] = -2.0
-    m = one_turn_map(lat)
-    with pytest.raises(UnstableLatticeError) as info:
-        twiss(lat)
-    half = {"x": 0.5 * np.trace(m[0:2, 0:2]), "y": 0.5 * np.trace(m[2:4, 2:4])}
-    assert info.value.plane in half
-    assert info.value.value == pytest.approx(half[info.value.plane], rel=1e-9)
+    for var, value, plane in (("kqd", -2.0, "x"), ("kqf", 2.0, "y")):
+        lat = fodo_ring()
+        lat.vars[var] = value
+        # twiss works on the symplectified one-turn map (as MAD-X's twcpin); for maps this
+        # unstable (cos mu ~ 4e5, 4e7) that moves the trace by 2e-6 (x), 3.2% (y): 5%
+        m = one_turn_map(lat)
+        with pytest.raises(UnstableLatticeError) as info:
+            twiss(lat)
+        half = {"x": 0.5 * np.trace(m[0:2, 0:2]), "y": 0.5 * np.trace(m[2:4, 2:4])}
+        assert info.value.plane == plane
+        assert info.value.value == pytest.approx(half[plane], rel=0.05)
+
+
+def test_optics_inside_a_coupled_ring_ends_on_the_table():
+    """With a tilted doublet quadrupole (vertical dispersion): at f = 1 ``optics_inside``
+    gives the table's dx, dpx, dy, dpy (exact: the same map, cut at its end)."""
+    from madcrab.optics.twiss import optics_inside
+    text = ((LATTICES / "fodo_ring.seq").read_text()
+            + "\nqx2, tilt=0.03;\nuse, sequence=fodo_ring;\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        lat = madcrab.loads(text, cwd=LATTICES)
+    tw = twiss(lat)
+    assert np.abs(tw["dy"]).max() > 1e-3
+    ins = optics_inside(tw, lat, fractions=[1.0])
+    idx = ins["index"].to_numpy()
+    for c in ("dx", "dpx", "dy", "dpy"):
+        np.testing.assert_allclose(ins[c], tw[c].to_numpy()[idx], rtol=1e-9, atol=1e-12,
+                                   err_msg=c)
