@@ -192,6 +192,8 @@ EQUIVALENT = [
      "uses: the feed-down takes T[i, j, k] with k < 4, the off-momentum map t116..t226"),
     ("madcrab/elements/_bend2.py", "line:h_s = ",
      "the series of tmsect's hx: as above, only T566, unused"),
+    ("madcrab/optics/lattice_dispersion.py", "np.mod(co.tunes[2], 2.0)",
+     "the closed-orbit tunes are fractional, in [0, 1): mod 2 is mod 1 there"),
     ("madcrab/optics/twiss.py", "np.any(cum[-1][0:2, 3:4])",
      "for a symplectic map one zero x-y block forces the other to zero (A^T J B = 0 with "
      "A invertible), so 'coupled' = any(B) or any(C) = any(B[:, 1]) or any(C)"),
