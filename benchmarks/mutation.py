@@ -194,6 +194,11 @@ EQUIVALENT = [
      "the series of tmsect's hx: as above, only T566, unused"),
     ("madcrab/optics/lattice_dispersion.py", "np.mod(co.tunes[2], 2.0)",
      "the closed-orbit tunes are fractional, in [0, 1): mod 2 is mod 1 there"),
+    ("madcrab/optics/dispersion.py", "if blk[0, 1] <= 0:",
+     "a stable symplectic 2x2 block has b12 != 0 (b12 = 0 gives b11 b22 = 1, so |trace/2| "
+     ">= 1); the x and z blocks are checked stable just above"),
+    ("madcrab/elements/magnets.py", "line:ones = np.ones_like(P * 1.0) * np.ones(n)",
+     "a product or quotient with arrays of ones (only the broadcast shape is wanted)"),
     ("madcrab/optics/twiss.py", "np.any(cum[-1][0:2, 3:4])",
      "for a symplectic map one zero x-y block forces the other to zero (A^T J B = 0 with "
      "A invertible), so 'coupled' = any(B) or any(C) = any(B[:, 1]) or any(C)"),
