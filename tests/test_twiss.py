@@ -296,12 +296,14 @@ def test_optics_inside_ends_and_positions(ring, ring_twiss):
                                    err_msg=c)
     t = ring_twiss.copy()
     assert add_re_columns(t, ring) is t and "re56" in t
+    # s_range keeps exactly the elements that overlap it
     part = optics_inside(ring_twiss, ring, fractions=[0.5], s_range=(20.0, 40.0))
-    s_all = ring_twiss["s"].to_numpy()
-    lo, hi = s_all[part["index"]] - ring_twiss["l"].to_numpy()[part["index"]], s_all[
-        part["index"]]
-    assert len(part) > 0 and np.all(hi >= 20.0) and np.all(lo <= 40.0)
-    assert len(part) < len(optics_inside(ring_twiss, ring, fractions=[0.5]))
+    full = optics_inside(ring_twiss, ring, fractions=[0.5])
+    hi = ring_twiss["s"].to_numpy()[full["index"]]
+    lo = hi - ring_twiss["l"].to_numpy()[full["index"]]
+    want = full["index"].to_numpy()[(hi >= 20.0) & (lo <= 40.0)]
+    assert 0 < len(want) < len(full)
+    assert list(part["index"]) == list(want)
 
 
 
