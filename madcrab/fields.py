@@ -42,7 +42,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import gammainc
 
 from madcrab.errors import MadcrabError
 
@@ -79,6 +78,38 @@ def _weideman_coefficients(n: int) -> tuple[np.ndarray, float]:
 
 _W_N = 40
 _W_A, _W_L = _weideman_coefficients(_W_N)
+#: ``_W_A`` as four interleaved polynomials in ``Z^4``: ``p(Z) = (q0 + Z q1) + Z^2 (q2 +
+#: Z q3)``, ``q_r(W) = sum_t c_(4t+r) W^t`` (``c_k`` the coefficient of ``Z^k``); row
+#: ``i`` of ``_W_Q`` holds the coefficients of ``W^(9-i)``. Four independent Horner
+#: chains of 10 terms instead of one of 40: a compiled per-point evaluation is bound by
+#: the latency of the chain, so this is ~3x faster there, and equal to the single
+#: chain to rounding (|Z| <= 1 in the upper half plane).
+_W_Q = np.ascontiguousarray(_W_A[::-1].reshape(_W_N // 4, 4)[::-1])
+
+
+def _weideman(z):
+    """Weideman's rational approximation of ``w(z)`` (``Im z >= 0``): a pure function of
+    arithmetic only, applied to arrays by :func:`faddeeva_w` and compiled per point
+    (numba) by :mod:`madcrab.beambeam._jit`."""
+    inv = 1.0 / (_W_L - 1j * z)
+    big_z = (_W_L + 1j * z) * inv
+    z2 = big_z * big_z
+    z4 = z2 * z2
+    q0 = z4 * 0.0 + _W_Q[0, 0]
+    q1 = z4 * 0.0 + _W_Q[0, 1]
+    q2 = z4 * 0.0 + _W_Q[0, 2]
+    q3 = z4 * 0.0 + _W_Q[0, 3]
+    for i in range(1, _W_N // 4):  # Horner in Z^4, four chains (in place on arrays)
+        q0 *= z4
+        q0 += _W_Q[i, 0]
+        q1 *= z4
+        q1 += _W_Q[i, 1]
+        q2 *= z4
+        q2 += _W_Q[i, 2]
+        q3 *= z4
+        q3 += _W_Q[i, 3]
+    p = q0 + big_z * q1 + z2 * (q2 + big_z * q3)
+    return (2.0 * p) * (inv * inv) + (1.0 / _SQRT_PI) * inv
 
 
 def faddeeva_w(z) -> np.ndarray:
@@ -86,7 +117,8 @@ def faddeeva_w(z) -> np.ndarray:
 
     Weideman's rational approximation of order 40,
     ``w(z) = 2 p(Z) / (L - i z)^2 + 1 / (sqrt(pi) (L - i z))``, ``Z = (L + i z) / (L - i z)``,
-    ``p`` a polynomial of degree 39 (Horner, in place). Measured against
+    ``p`` a polynomial of degree 39 (Horner in ``Z^4`` on four interleaved chains, in
+    place). Measured against
     :func:`scipy.special.wofz`: below 3e-14 relative over the upper half plane (tests
     sample it), 2.5x faster on numpy arrays.
 
@@ -100,35 +132,47 @@ def faddeeva_w(z) -> np.ndarray:
     if np.any(z.imag < 0):
         raise MadcrabError("faddeeva_w is for Im z >= 0; got Im z = "
                            f"{float(z.imag.min()):g}")
-    lm = _W_L - 1j * z
-    big_z = (_W_L + 1j * z) / lm
-    p = np.full(z.shape, _W_A[0], dtype=complex)
-    for c in _W_A[1:]:
-        p *= big_z
-        p += c
-    return 2.0 * p / (lm * lm) + (1.0 / _SQRT_PI) / lm
+    return _weideman(z)
 
 
-def _g(k: int, s: np.ndarray) -> np.ndarray:
+# The functions below up to _fields are pure: arithmetic, np.sqrt/exp/abs/copysign and
+# the helpers _where and _g, so that the same source runs on arrays (here) and, compiled
+# by numba with scalar helpers, per particle (madcrab.beambeam._jit).
+
+def _where(cond, a, b):
+    """``a`` where ``cond`` else ``b`` (arrays; the compiled twin is a scalar ``if``)."""
+    return np.where(cond, a, b)
+
+
+def _g(k: int, s):
     """``g_k(s) = int_0^1 v^k exp(-s v) dv = gamma(k+1, s) / s^(k+1)`` for ``s >= 0``.
 
-    Power series for ``s < 1`` (no cancellation, exact at ``s = 0``), the regularised
-    incomplete gamma function otherwise.
+    Power series for ``s < 1`` (no cancellation, exact at ``s = 0``); otherwise the
+    closed form of the integer-order incomplete gamma function,
+    ``k! / s^(k+1) (1 - exp(-s) sum_{j<=k} s^j / j!)`` (it loses at most 3 digits, at
+    ``s = 1`` for ``k = 5``; ``g_k`` with ``k >= 1`` enters multiplied by the
+    asymmetry ``d / Sigma <= 1e-3``).
     """
-    s = np.asarray(s, dtype=float)
-    out = np.empty_like(s)
-    small = s < 1.0
-    ss = s[small]
-    acc = np.zeros_like(ss)
+    acc = s * 0.0
     for n in range(_N_SERIES - 1, -1, -1):  # Horner in (-s)
-        acc = acc * (-ss) + 1.0 / (_FACT[n] * (n + k + 1))
-    out[small] = acc
-    sl = s[~small]
-    out[~small] = gammainc(k + 1, sl) * _FACT[k] / sl ** (k + 1)
-    return out
+        acc = acc * (-s) + 1.0 / (_FACT[n] * (n + k + 1))
+    big = s >= 1.0
+    sl = _where(big, s, 1.0)
+    term = sl * 0.0 + 1.0
+    tail = term
+    for j in range(1, k + 1):
+        term = term * sl / j
+        tail = tail + term
+    closed = _FACT[k] / sl ** (k + 1) * (1.0 - np.exp(-sl) * tail)
+    return _where(big, closed, acc)
 
 
-def _field_nearly_round(x, y, sx2, sy2, with_g=False):
+def _is_round(sx2, sy2):
+    """The nearly-round regime: ``|sx^2 - sy^2| <= ROUND_THRESHOLD (sx^2 + sy^2)``."""
+    return np.abs(sx2 - sy2) <= ROUND_THRESHOLD * (sx2 + sy2)
+
+
+def _field_nearly_round(x, y, sx2, sy2):
     """Round field of ``Sigma`` plus the first two orders in ``d``.
 
     Writing ``2 sx^2 = 2 Sigma + 2d``, ``2 sy^2 = 2 Sigma - 2d`` in the integral
@@ -146,8 +190,8 @@ def _field_nearly_round(x, y, sx2, sy2, with_g=False):
     The neglected third order is ``O((d / Sigma)^3)``: a few 1e-10 relative for
     ``|d| / Sigma <= ROUND_THRESHOLD`` (measured: 3e-10 at the threshold).
 
-    With ``with_g`` also ``Gx = (P + x dP/dx) / 2``, ``Gy = (Q + y dQ/dy) / 2`` (see
-    :func:`gaussian_field_and_size_derivatives`), using ``dg_k/ds = -g_(k+1)``:
+    Returns ``Ex, Ey, Gx, Gy`` with ``Gx = (P + x dP/dx) / 2``, ``Gy = (Q + y dQ/dy) / 2``
+    (see :func:`gaussian_field_and_size_derivatives`), using ``dg_k/ds = -g_(k+1)``:
     ``dP/dx = 2x [-U^2 g1 + d (4 U^3 g2 - A U^4 g3)
                   + d^2/2 ((8A + 8 r^2) U^5 g4 - A^2 U^6 g5 - 28 U^4 g3)]``,
     ``dQ/dy = 2y [-U^2 g1 + d (-4 U^3 g2 - A U^4 g3)
@@ -158,7 +202,12 @@ def _field_nearly_round(x, y, sx2, sy2, with_g=False):
     u = 0.5 / sig
     r2 = x * x + y * y
     s = r2 * u
-    g0, g1, g2, g3, g4 = (_g(k, s) for k in range(5))
+    g0 = _g(0, s)
+    g1 = _g(1, s)
+    g2 = _g(2, s)
+    g3 = _g(3, s)
+    g4 = _g(4, s)
+    g5 = _g(5, s)
     a = 2.0 * (x * x - y * y)
     u2 = u * u
     u3 = u2 * u
@@ -172,9 +221,6 @@ def _field_nearly_round(x, y, sx2, sy2, with_g=False):
     half_d2 = 0.5 * d * d
     p = base + d * (first_a - first_i) + half_d2 * (second_c - second_a - second_r)
     q = base + d * (first_a + first_i) + half_d2 * (second_c + second_a - second_r)
-    if not with_g:
-        return x * p, y * q
-    g5 = _g(5, s)
     common = -u2 * g1
     c2 = -a * a * u4 * u2 * g5 - 28.0 * u4 * g3
     dp = 2.0 * (common + d * (4.0 * u3 * g2 - a * u4 * g3)
@@ -194,15 +240,57 @@ def _field_bassetti_erskine(x, y, sx, sy):
     """
     ax = np.abs(x)
     ay = np.abs(y)
-    big_s = np.sqrt(2.0 * (sx * sx - sy * sy))
-    w1 = faddeeva_w((ax + 1j * ay) / big_s)
-    w2 = faddeeva_w((ax * (sy / sx) + 1j * ay * (sx / sy)) / big_s)
+    inv_s = 1.0 / np.sqrt(2.0 * (sx * sx - sy * sy))
+    r = sy / sx
+    w1 = _weideman((ax + 1j * ay) * inv_s)
+    w2 = _weideman((ax * r + 1j * (ay / r)) * inv_s)
     expo = np.exp(-0.5 * (ax * ax / (sx * sx) + ay * ay / (sy * sy)))
-    val = (_SQRT_PI / big_s) * (w1 - expo * w2)
+    val = (_SQRT_PI * inv_s) * (w1 - expo * w2)
     return np.copysign(val.imag, x), np.copysign(val.real, y), expo
 
 
+def _flat_fields(x, y, sx, sy, sx2, sy2):
+    """Fields for ``sx > sy``: Bassetti-Erskine, the linear field in the core, and the
+    size derivatives from the field (exact identities, no expansion); also the Gaussian
+    factor (for the density)."""
+    ex, ey, expo = _field_bassetti_erskine(x, y, sx, sy)
+    # Very close to the centre Bassetti-Erskine is a difference of two numbers near
+    # sqrt(pi)/S: use the linear field there (its cubic correction is ~ r^2/sigma^2).
+    core = (x * x / sx2 + y * y / sy2) < _CORE_R2
+    ssum = sx + sy
+    ex = _where(core, x / (sx * ssum), ex)
+    ey = _where(core, y / (sy * ssum), ey)
+    # Gx = -(x Ex + y Ey + (sy/sx) e - 1) / (2 (sx^2 - sy^2)),
+    # Gy = +(x Ex + y Ey + (sx/sy) e - 1) / (2 (sx^2 - sy^2))
+    inv = 0.5 / (sx2 - sy2)
+    xe = x * ex + y * ey - 1.0
+    gx = -(xe + (sy / sx) * expo) * inv
+    gy = (xe + (sx / sy) * expo) * inv
+    return ex, ey, gx, gy, expo
+
+
+def _density(expo, sx, sy):
+    """The normalised density ``exp(...) / (2 pi sx sy)`` from the Gaussian factor."""
+    return expo / (2.0 * np.pi * sx * sy)
+
+
+def _field_point(x, y, sx, sy):
+    """``Ex, Ey, Gx, Gy, rho`` at one point (scalars; compiled by numba for the
+    per-particle beam-beam kernel): the regime of :func:`_fields` chosen by ``if``."""
+    sx2 = sx * sx
+    sy2 = sy * sy
+    if _is_round(sx2, sy2):
+        ex, ey, gx, gy = _field_nearly_round(x, y, sx2, sy2)
+        expo = np.exp(-0.5 * (x * x / sx2 + y * y / sy2))
+    elif sx > sy:
+        ex, ey, gx, gy, expo = _flat_fields(x, y, sx, sy, sx2, sy2)
+    else:
+        ey, ex, gy, gx, expo = _flat_fields(y, x, sy, sx, sy2, sx2)
+    return ex, ey, gx, gy, _density(expo, sx, sy)
+
+
 def _fields(x, y, sigma_x, sigma_y, with_g: bool, with_density: bool = False):
+    """The regimes on arrays (masks); the per-point twin is :func:`_field_point`."""
     x, y, sx, sy = np.broadcast_arrays(*(np.asarray(a, dtype=float)
                                          for a in (x, y, sigma_x, sigma_y)))
     if not (np.all(sx > 0) and np.all(sy > 0)):
@@ -213,58 +301,35 @@ def _fields(x, y, sigma_x, sigma_y, with_g: bool, with_density: bool = False):
     x, y, sx, sy = (a.ravel() for a in (x, y, sx, sy))
     sx2 = sx * sx
     sy2 = sy * sy
-    round_ = np.abs(sx2 - sy2) <= ROUND_THRESHOLD * (sx2 + sy2)
+    round_ = _is_round(sx2, sy2)
     flat_x = ~round_ & (sx > sy)
     flat_y = ~round_ & ~flat_x
-    nout = 4 if with_g else 2
     if flat_x.all():  # the common case of a flat strong beam: no masking
-        out = list(_flat_fields(x, y, sx, sy, sx2, sy2, with_g, with_density))
-        if with_density:
-            return tuple(o.reshape(shape) for o in out)
+        out = list(_flat_fields(x, y, sx, sy, sx2, sy2))
     else:
-        out = [np.empty(x.shape) for _ in range(nout)]
-        if round_.any():
-            m = round_
-            res = _field_nearly_round(x[m], y[m], sx2[m], sy2[m], with_g)
-            for o, r in zip(out, res, strict=True):
-                o[m] = r
+        out = [np.empty(x.shape) for _ in range(5)]
+        with np.errstate(all="ignore"):
+            if round_.any():
+                m = round_
+                res = _field_nearly_round(x[m], y[m], sx2[m], sy2[m])
+                res = res + (np.exp(-0.5 * (x[m] * x[m] / sx2[m] + y[m] * y[m] / sy2[m])),)
+                for o, r in zip(out, res, strict=True):
+                    o[m] = r
         for m, swap in ((flat_x, False), (flat_y, True)):
             if not m.any():
                 continue
             if swap:
-                res = _flat_fields(y[m], x[m], sy[m], sx[m], sy2[m], sx2[m], with_g)
-                res = (res[1], res[0]) + ((res[3], res[2]) if with_g else ())
+                res = _flat_fields(y[m], x[m], sy[m], sx[m], sy2[m], sx2[m])
+                res = (res[1], res[0], res[3], res[2], res[4])
             else:
-                res = _flat_fields(x[m], y[m], sx[m], sy[m], sx2[m], sy2[m], with_g)
+                res = _flat_fields(x[m], y[m], sx[m], sy[m], sx2[m], sy2[m])
             for o, r in zip(out, res, strict=True):
                 o[m] = r
-        if with_density:
-            out.append(np.exp(-0.5 * (x * x / sx2 + y * y / sy2)) / (2.0 * np.pi * sx * sy))
+    expo = out[4]
+    out = out[:4] if with_g else out[:2]
+    if with_density:
+        out = out + [_density(expo, sx, sy)]
     return tuple(o.reshape(shape) for o in out)
-
-
-def _flat_fields(x, y, sx, sy, sx2, sy2, with_g, with_density=False):
-    """Fields for ``sx > sy``: Bassetti-Erskine, the linear field in the core, and the
-    size derivatives from the field (exact identities, no expansion); with
-    ``with_density`` also the normalised density (from the same Gaussian factor)."""
-    ex, ey, expo = _field_bassetti_erskine(x, y, sx, sy)
-    # Very close to the centre Bassetti-Erskine is a difference of two numbers near
-    # sqrt(pi)/S: use the linear field there (its cubic correction is ~ r^2/sigma^2).
-    core = (x * x / sx2 + y * y / sy2) < _CORE_R2
-    if core.any():
-        ssum = sx + sy
-        ex = np.where(core, x / (sx * ssum), ex)
-        ey = np.where(core, y / (sy * ssum), ey)
-    dens = (expo / (2.0 * np.pi * sx * sy),) if with_density else ()
-    if not with_g:
-        return (ex, ey) + dens
-    # Gx = -(x Ex + y Ey + (sy/sx) e - 1) / (2 (sx^2 - sy^2)),
-    # Gy = +(x Ex + y Ey + (sx/sy) e - 1) / (2 (sx^2 - sy^2))
-    inv = 0.5 / (sx2 - sy2)
-    xe = x * ex + y * ey - 1.0
-    gx = -(xe + (sy / sx) * expo) * inv
-    gy = (xe + (sx / sy) * expo) * inv
-    return (ex, ey, gx, gy) + dens
 
 
 def gaussian_field(x, y, sigma_x, sigma_y) -> tuple[np.ndarray, np.ndarray]:

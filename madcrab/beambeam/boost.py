@@ -17,11 +17,22 @@ import math
 import numpy as np
 
 
+def angles(phi: float, alpha: float) -> tuple[float, float, float, float, float]:
+    """``(sin phi, cos phi, tan phi, sin alpha, cos alpha)``, the constants of the maps."""
+    return math.sin(phi), math.cos(phi), math.tan(phi), math.sin(alpha), math.cos(alpha)
+
+
 def boost(coords: np.ndarray, phi: float, alpha: float = 0.0) -> None:
     """Accelerator frame -> head-on frame, in place on ``coords`` (6, n)."""
-    sphi, cphi, tphi = math.sin(phi), math.cos(phi), math.tan(phi)
-    salpha, calpha = math.sin(alpha), math.cos(alpha)
-    x, px, y, py, z, d = coords
+    out = boost_point(*coords, *angles(phi, alpha))
+    for k in range(6):
+        coords[k] = out[k]
+
+
+def boost_point(x, px, y, py, z, d, sphi, cphi, tphi, salpha, calpha):
+    """:func:`boost` of the coordinates ``x .. d`` (arrays or scalars: a pure function,
+    also compiled per particle by :mod:`madcrab.beambeam._jit`); returns the six
+    boosted coordinates."""
     h = d + 1.0 - np.sqrt((1.0 + d) ** 2 - px * px - py * py)
     px_st = px / cphi - h * (calpha * tphi / cphi)
     py_st = py / cphi - h * (salpha * tphi / cphi)
@@ -33,15 +44,19 @@ def boost(coords: np.ndarray, phi: float, alpha: float = 0.0) -> None:
     x_st = (1.0 + hx * (calpha * sphi)) * x + (hx * (salpha * sphi)) * y + (calpha * tphi) * z
     y_st = (hy * (calpha * sphi)) * x + (1.0 + hy * (salpha * sphi)) * y + (salpha * tphi) * z
     z_st = (hs * (calpha * sphi)) * x + (hs * (salpha * sphi)) * y + z / cphi
-    coords[0], coords[1], coords[2] = x_st, px_st, y_st
-    coords[3], coords[4], coords[5] = py_st, z_st, d_st
+    return x_st, px_st, y_st, py_st, z_st, d_st
 
 
 def inverse_boost(coords: np.ndarray, phi: float, alpha: float = 0.0) -> None:
     """Head-on frame -> accelerator frame, in place (exact inverse of :func:`boost`)."""
-    sphi, cphi, tphi = math.sin(phi), math.cos(phi), math.tan(phi)
-    salpha, calpha = math.sin(alpha), math.cos(alpha)
-    x, px, y, py, z, d = coords
+    out = inverse_boost_point(*coords, *angles(phi, alpha))
+    for k in range(6):
+        coords[k] = out[k]
+
+
+def inverse_boost_point(x, px, y, py, z, d, sphi, cphi, tphi, salpha, calpha):
+    """:func:`inverse_boost` of ``x .. d`` (pure, arrays or scalars, like
+    :func:`boost_point`)."""
     pz = np.sqrt((1.0 + d) ** 2 - px * px - py * py)
     hx = px / pz
     hy = py / pz
@@ -63,5 +78,4 @@ def inverse_boost(coords: np.ndarray, phi: float, alpha: float = 0.0) -> None:
     px_i = px * cphi + h * calpha * tphi
     py_i = py * cphi + h * salpha * tphi
     d_i = d + px_i * calpha * tphi + py_i * salpha * tphi - h * tphi * tphi
-    coords[0], coords[1], coords[2] = x_i, px_i, y_i
-    coords[3], coords[4], coords[5] = py_i, z_i, d_i
+    return x_i, px_i, y_i, py_i, z_i, d_i

@@ -22,7 +22,10 @@ element
 
 This is the map of xfields' ``BeamBeamBiGaussian3D`` for an uncoupled strong beam
 (``Sigma_13 = Sigma_14 = Sigma_23 = Sigma_24 = 0``), written independently in numpy;
-tests compare the two particle by particle.
+tests compare the two particle by particle. Step 2 is the pure function
+:func:`slice_kick`: the NumPy path applies it to arrays, the compiled engine
+(:mod:`madcrab.beambeam._jit`, numba, the default when installed) to one particle at a
+time over threads.
 
 Luminosity: while kicking, the element sums the overlap ``N_i rho_i(x_bar, y_bar)`` of
 every weak particle with every slice at its collision point (the soft-Gaussian
@@ -42,8 +45,10 @@ from ..fields import gaussian_field_and_size_derivatives
 from .boost import boost, inverse_boost
 from .strong_beam import StrongBeam
 
-#: Particles per block (bounds the temporaries of the slice loop; measured: no speed
-#: difference between 4096 and one block of 1e5 particles).
+ENGINES = ("auto", "numba", "numpy")
+
+#: Particles per block of the NumPy path (bounds the temporaries of the slice loop;
+#: measured: no speed difference between 4096 and one block of 1e5 particles).
 _CHUNK = 16384
 
 
@@ -76,6 +81,15 @@ class BeamBeam:
     kicks : bool
         If False the particles are not changed: a pure luminosity monitor of the
         geometry (crossing, crabbing, hourglass).
+    engine : {"auto", "numba", "numpy"}
+        ``"numba"``: the compiled per-particle kernel (:mod:`madcrab.beambeam._jit`, the
+        same pure functions as the NumPy path, equal to it to ~1e-15 relative);
+        ``"numpy"``: whole-array operations (the reference); ``"auto"`` (default): numba
+        when it is installed and the coordinates are NumPy arrays.
+    threads : int, optional
+        Threads of the compiled kernel (particles are split between them; the result
+        does not depend on the number). Default: numba's setting (``NUMBA_NUM_THREADS``,
+        the number of cores).
 
     Notes
     -----
@@ -86,7 +100,8 @@ class BeamBeam:
     def __init__(self, strong_beam: StrongBeam, theta_c: float, alpha: float = 0.0,
                  n_slices: int | None = None, revolution_frequency: float | None = None,
                  weak_population: float | None = None, n_bunches: int | None = None,
-                 luminosity: bool = True, kicks: bool = True):
+                 luminosity: bool = True, kicks: bool = True, engine: str = "auto",
+                 threads: int | None = None):
         if not isinstance(strong_beam, StrongBeam):
             raise MadcrabError("BeamBeam needs a madcrab.beambeam.StrongBeam, "
                                f"got {type(strong_beam).__name__}")
@@ -97,6 +112,12 @@ class BeamBeam:
             from dataclasses import replace
             strong_beam = replace(strong_beam, n_slices=int(n_slices), sigma_x=None,
                                   sigma_y=None)  # the emittances carry the sizes
+        if engine not in ENGINES:
+            raise MadcrabError(f"BeamBeam: engine must be one of {ENGINES}, got {engine!r}")
+        if threads is not None and not (int(threads) == threads and threads >= 1):
+            raise MadcrabError(f"BeamBeam: threads must be a positive integer, got {threads!r}")
+        self.engine = engine
+        self.threads = None if threads is None else int(threads)
         self.strong_beam = strong_beam
         self.theta_c = float(theta_c)
         self.alpha = float(alpha)
@@ -135,6 +156,13 @@ class BeamBeam:
         self.sig11, self.sig33 = sig["Sigma_11"], sig["Sigma_33"]
         self.sig12, self.sig34 = sig["Sigma_12"] / c, sig["Sigma_34"] / c
         self.sig22, self.sig44 = sig["Sigma_22"] / c**2, sig["Sigma_44"] / c**2
+        ones = np.ones(len(z))
+        # one row per slice: the arguments of slice_kick after the particle's coordinates
+        # (the strength k without k_unit) and the population (the compiled kernel's input)
+        self._table = np.ascontiguousarray(np.column_stack([
+            self.slice_x_star * ones, self.slice_y_star * ones, self.slice_z_star * ones,
+            self.sig11 * ones, self.sig12 * ones, self.sig22 * ones, self.sig33 * ones,
+            self.sig34 * ones, self.sig44 * ones, np.asarray(self.slice_n, float) * ones]))
 
     def strength(self, beam: Beam) -> float:
         """``q_s q_w e / (2 pi eps0 p0c)`` [m]: multiply by a slice's population and the
@@ -165,8 +193,17 @@ class BeamBeam:
         overlap = 0.0
         self._moments = np.zeros(5)
         n = part.shape[1]
-        for a in range(0, n, _CHUNK):
-            overlap += self._kick(part[:, a:a + _CHUNK], k_unit)
+        if self._use_compiled(part):
+            from . import _jit
+            if not part.flags.c_contiguous:
+                part = np.ascontiguousarray(part)
+                if alive is None:
+                    raise MadcrabError("internal: BeamBeam needs C-contiguous coordinates")
+            overlap = _jit.crossing(part, self.theta_c, self.alpha, self._table, k_unit,
+                                    self._moments, self.threads)
+        else:
+            for a in range(0, n, _CHUNK):
+                overlap += self._kick(part[:, a:a + _CHUNK], k_unit)
         m = self._moments
         self._sizes_star = tuple(float(np.sqrt(max(m[j + 1] / m[0] - (m[j] / m[0]) ** 2, 0.0)))
                                  for j in (1, 3))
@@ -176,6 +213,17 @@ class BeamBeam:
         self._last_overlap = overlap
         self._last_weight = (npart / n_total) if npart else 1.0 / n_total
         self._last_bunches = self.n_bunches if self.n_bunches is not None else beam.kbunch
+
+    def _use_compiled(self, part) -> bool:
+        if self.engine == "numpy" or not self.kicks:
+            return False
+        from . import _jit
+        ok = (_jit.AVAILABLE and isinstance(part, np.ndarray) and part.dtype == np.float64)
+        if self.engine == "numba" and not ok:
+            raise MadcrabError("BeamBeam(engine='numba') needs numba and float64 NumPy "
+                               f"coordinates (numba available: {_jit.AVAILABLE}, "
+                               f"coordinates: {type(part).__name__} {part.dtype})")
+        return ok
 
     def _kick(self, part: np.ndarray, k_unit: float) -> float:
         """Boost, synchro-beam kicks of all slices, inverse boost; returns
@@ -188,34 +236,23 @@ class BeamBeam:
             n_i = self.slice_n[i]
             if n_i == 0:
                 continue
-            s = 0.5 * (z - self.slice_z_star[i])
-            sig11 = self.sig11 + s * (2.0 * self.sig12 + self.sig22 * s)
-            sig33 = self.sig33 + s * (2.0 * self.sig34 + self.sig44 * s)
-            ds_sig11 = 2.0 * (self.sig12 + self.sig22 * s)
-            ds_sig33 = 2.0 * (self.sig34 + self.sig44 * s)
-            xb = x + px * s - self.slice_x_star[i]
-            yb = y + py * s - self.slice_y_star[i]
-            sx = np.sqrt(sig11)
-            sy = np.sqrt(sig33)
             if not self.kicks:
+                s = 0.5 * (z - self.slice_z_star[i])
+                sig11 = self.sig11 + s * (2.0 * self.sig12 + self.sig22 * s)
+                sig33 = self.sig33 + s * (2.0 * self.sig34 + self.sig44 * s)
+                xb = x + px * s - self.slice_x_star[i]
+                yb = y + py * s - self.slice_y_star[i]
+                sx = np.sqrt(sig11)
+                sy = np.sqrt(sig33)
                 lumi += n_i * float(np.sum(np.exp(-0.5 * (xb * xb / sig11 + yb * yb / sig33))
                                            / (2.0 * math.pi * sx * sy)))
                 continue
-            res = gaussian_field_and_size_derivatives(xb, yb, sx, sy,
-                                                      with_density=self.luminosity)
-            ex, ey, gx, gy = res[:4]
+            t = self._table[i]
+            out = slice_kick(x, px, y, py, z, delta, t[0], t[1], t[2], t[3], t[4], t[5],
+                             t[6], t[7], t[8], k_unit * n_i)
+            x[:], px[:], y[:], py[:], delta[:] = out[:5]
             if self.luminosity:
-                lumi += n_i * float(res[4].sum())
-            k = k_unit * n_i
-            fx = k * ex
-            fy = k * ey
-            dd = 0.5 * k * (gx * ds_sig11 + gy * ds_sig33) + 0.5 * (
-                fx * (px + 0.5 * fx) + fy * (py + 0.5 * fy))
-            delta += dd
-            x -= s * fx
-            px += fx
-            y -= s * fy
-            py += fy
+                lumi += n_i * float(out[5].sum())
         inverse_boost(part, self.theta_c, self.alpha)
         return lumi
 
@@ -240,6 +277,36 @@ class BeamBeam:
                 lum *= self.revolution_frequency * max(int(self._last_bunches or 1), 1)
             out["luminosity"] = lum
         return out
+
+
+def _field_g_rho(x, y, sx, sy):
+    """``Ex, Ey, Gx, Gy, rho`` of :mod:`madcrab.fields` on arrays (the compiled kernel
+    binds this name to the per-point :func:`madcrab.fields._field_point`)."""
+    return gaussian_field_and_size_derivatives(x, y, sx, sy, with_density=True)
+
+
+def slice_kick(x, px, y, py, z, delta, xs, ys, zs, s11, s12, s22, s33, s34, s44, k):
+    """One slice of the synchro-beam map (module docstring, step 2), a pure function of
+    arrays or scalars (the NumPy path and the compiled kernel run this source).
+
+    ``xs, ys, zs``: the slice's centroid in the head-on frame; ``s11 .. s44``: its
+    second moments at the IP (``Sigma_11, 12, 22, 33, 34, 44``); ``k = K N_i`` [m].
+    Returns the new ``x, px, y, py, delta`` and the slice's normalised density at the
+    collision point ``rho`` [m^-2] (``z`` does not change).
+    """
+    s = 0.5 * (z - zs)
+    sig11 = s11 + s * (2.0 * s12 + s22 * s)
+    sig33 = s33 + s * (2.0 * s34 + s44 * s)
+    ds_sig11 = 2.0 * (s12 + s22 * s)
+    ds_sig33 = 2.0 * (s34 + s44 * s)
+    xb = x + px * s - xs
+    yb = y + py * s - ys
+    ex, ey, gx, gy, rho = _field_g_rho(xb, yb, np.sqrt(sig11), np.sqrt(sig33))
+    fx = k * ex
+    fy = k * ey
+    dd = 0.5 * k * (gx * ds_sig11 + gy * ds_sig33) + 0.5 * (
+        fx * (px + 0.5 * fx) + fy * (py + 0.5 * fy))
+    return x - s * fx, px + fx, y - s * fy, py + fy, delta + dd, rho
 
 
 def revolution_frequency(circumference: float, beam: Beam) -> float:
