@@ -29,8 +29,10 @@ import numpy as np
 
 from ..errors import MadcrabError
 from ..lattice import Lattice
+from . import _jit
+from .aperture import NO_APERTURE, element_aperture, inside
 from .monitor import ParquetStream, beam_moments, read_monitor
-from .particles import Particles
+from .particles import Particles, array_module
 
 #: default aperture radius [m]
 DEFAULT_APERTURE = 1.0
@@ -48,12 +50,18 @@ class Step:
     name: str = ""
     hooks: list = field(default_factory=list)
     monitor: bool = False
+    #: the element's own aperture row (:mod:`madcrab.tracking.aperture`)
+    aperture: np.ndarray = field(default_factory=lambda: NO_APERTURE)
 
 
 def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
                  crab_linear: bool = False) -> list[Step]:
     """The element-mode plan: every element's kernel, with consecutive drifts (and
-    markers) merged into one drift, except where a hook or the monitor sits."""
+    markers) merged into one drift, except where a hook, the monitor or an element's
+    own aperture sits: MAD-X TRACK checks APERTYPE at the element's entrance (measured
+    with MAD-X 5.09), so such an element is preceded by an empty step carrying its
+    aperture, the loss charged to it."""
+    from ..elements._steps import ops_kernel
     from ..elements.drift import drift_kernel
     beam = lattice.beam
     steps: list[Step] = []
@@ -61,6 +69,12 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
     last = -1
     for i, e in enumerate(lattice.elements):
         stop = e.name in hook_names or i == monitor_at
+        ap = element_aperture(e)
+        if ap is not NO_APERTURE:
+            if pending:
+                steps.append(Step(drift_kernel(pending, beam), last, "drift"))
+                pending = 0.0
+            steps.append(Step(ops_kernel(), i, e.name, aperture=ap))
         dl = e.drift_length()
         if dl is not None:
             pending += dl
@@ -80,6 +94,26 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
     if pending:
         steps.append(Step(drift_kernel(pending, beam), last, "drift"))
     return steps
+
+
+def _fuse(steps: list[Step]) -> list:
+    """Consecutive steps whose kernels are operations (and that carry no hook and no
+    monitor) as one compiled program each; the others as they are."""
+    out: list = []
+    run: list[Step] = []
+
+    def flush():
+        if run:
+            out.append(_jit.Program([(s.kernel, s.element, s.aperture) for s in run]))
+            run.clear()
+    for s in steps:
+        if s.kernel is not None and getattr(s.kernel, "ops", None) is not None:
+            run.append(s)
+        else:
+            flush()
+            out.append(s)
+    flush()
+    return out
 
 
 def _default_monitor(lattice: Lattice) -> str | None:
@@ -111,11 +145,21 @@ class Tracker:
         Element after which the monitor row is taken (default ``"ip"`` if the lattice
         has one, else the end of the turn; ``"end"``: the end of the turn).
     aperture : float
-        Radius [m] of the circular aperture checked after every step.
+        Radius [m] of the circular aperture checked after every step; in element mode
+        an element's own MAD-X ``APERTYPE``/``APERTURE`` is checked at its entrance too,
+        as MAD-X TRACK does
+        (:mod:`madcrab.tracking.aperture`). :meth:`losses` reports where particles
+        were lost (element, ``s``, turn).
     crab_linear : bool
         Track the crab kicks linearised about ``z = x = 0`` (default: sinusoidal).
     seed : int, optional
         Seed of :attr:`rng`, the tracker's random generator (saved in checkpoints).
+    engine : {"auto", "numba", "numpy"}
+        ``numba``: runs of consecutive elements are compiled programs, each particle
+        taken through a whole run with its coordinates in registers
+        (:mod:`madcrab.tracking._jit`, the same step functions as the NumPy kernels);
+        ``numpy``: every kernel on whole arrays (also what runs for non-NumPy arrays,
+        e.g. CuPy); ``auto``: numba when it is installed.
 
     The plan (every element's parameters) is evaluated here: after changing
     ``lattice.vars``, build a new tracker.
@@ -124,9 +168,15 @@ class Tracker:
     def __init__(self, lattice: Lattice, mode: str = "element", markers=None,
                  elements_at: dict | None = None, monitor_at: str | None = None,
                  aperture: float = DEFAULT_APERTURE, crab_linear: bool = False,
-                 seed: int | None = None):
+                 seed: int | None = None, engine: str = "auto"):
         if mode not in ("element", "segments"):
             raise MadcrabError(f"Tracker mode must be 'element' or 'segments', got {mode!r}")
+        if engine not in ("auto", "numba", "numpy"):
+            raise MadcrabError(f"Tracker engine must be 'auto', 'numba' or 'numpy', got "
+                               f"{engine!r}")
+        if engine == "numba" and not _jit.AVAILABLE:
+            raise MadcrabError("Tracker engine 'numba' asked for, but numba is not installed "
+                               "(pip install numba, or engine='numpy')")
         if not aperture > 0:
             raise MadcrabError(f"aperture must be > 0 m, got {aperture!r}")
         self.lattice = lattice
@@ -156,6 +206,10 @@ class Tracker:
             if s.kernel is None:
                 s.hooks = self.elements_at.get(s.name, [])
         self._has_monitor = any(s.monitor for s in self.steps)
+        #: the plan as the compiled engine runs it: consecutive steps made of operations
+        #: fused into one :class:`~madcrab.tracking._jit.Program`, other steps as they are
+        self.engine = "numba" if engine != "numpy" and _jit.AVAILABLE else "numpy"
+        self.runs = _fuse(self.steps) if self.engine == "numba" else list(self.steps)
 
     # ------------------------------------------------------------------ tracking
     def track(self, particles: Particles, turns: int, monitor: bool = True,
@@ -211,7 +265,9 @@ class Tracker:
                     ck.unlink()
         rows: list[dict] = []
         ids = np.flatnonzero(particles.alive)
-        w = particles.coords if len(ids) == particles.n else particles.coords[:, ids]
+        # the alive particles, C-contiguous (what the compiled engine takes)
+        w = (particles.coords if len(ids) == particles.n
+             else array_module(particles.coords).ascontiguousarray(particles.coords[:, ids]))
         a2 = self.aperture ** 2
         beam = self.beam
         try:
@@ -219,15 +275,20 @@ class Tracker:
                 while particles.turn < target:
                     turn = particles.turn + 1
                     row = None
-                    for step in self.steps:
+                    plan = self.runs if _jit.can_run(w) else self.steps
+                    for step in plan:
+                        if isinstance(step, _jit.Program):
+                            lost = step.run(w, a2)
+                            ok = lost < 0
+                            if not ok.all():
+                                w, ids = self._lose(particles, w, ids, ok, turn, lost[~ok])
+                            continue
                         if step.kernel is not None:
                             step.kernel(w)
                         else:
                             for h in step.hooks:
                                 h.track(w, beam, None)
-                        r = w[0] * w[0]
-                        r += w[2] * w[2]
-                        ok = r <= a2
+                        ok = inside(w[0], w[2], a2, step.aperture)
                         if not ok.all():
                             w, ids = self._lose(particles, w, ids, ok, turn, step.element)
                         if step.monitor and monitor:
@@ -259,6 +320,35 @@ class Tracker:
             return read_monitor(outdir / MONITOR_DIR)
         return pd.DataFrame(rows)
 
+    def losses(self, particles: Particles):
+        """The lost particles: a DataFrame with one row per lost particle, columns
+        ``particle`` (index), ``turn``, ``element`` (index in ``lattice.elements``),
+        ``name``, ``s`` [m], ``apertype`` and the coordinates ``x ... delta`` there.
+
+        A particle stopped by an element's own APERTYPE was stopped at its entrance
+        (``s`` of the entrance, ``apertype`` the element's); one beyond the tracker's
+        circle (``apertype = "circle"``) was found there after the element (``s`` of its
+        exit). The two are told apart by the stored coordinates: at an element's
+        entrance a particle is still inside the circle (it was checked at the previous
+        exit)."""
+        import pandas as pd
+        idx = np.flatnonzero(~particles.alive)
+        el = particles.lost_element[idx]
+        elems = self.lattice.elements
+        s = np.asarray(self.lattice.s, dtype=float)[el]
+        c = particles.coords[:, idx]
+        in_circle = c[0] * c[0] + c[2] * c[2] <= self.aperture ** 2
+        own = np.array([element_aperture(elems[i]) is not NO_APERTURE for i in el],
+                       dtype=bool) & in_circle & (self.mode == "element")
+        s = s - np.where(own, [elems[i].length for i in el], 0.0)
+        rows = {"particle": idx, "turn": particles.lost_turn[idx], "element": el,
+                "name": [elems[i].name for i in el], "s": s,
+                "apertype": [str(elems[i].extra["apertype"]).strip('"').lower() if o
+                             else "circle" for i, o in zip(el, own, strict=True)]}
+        for k, c in enumerate(("x", "px", "y", "py", "z", "delta")):
+            rows[c] = particles.coords[k, idx]
+        return pd.DataFrame(rows)
+
     def _row(self, w: np.ndarray, turn: int) -> dict:
         row = {"turn": turn, **beam_moments(w)}
         row["n_alive"] = int(w.shape[1])
@@ -270,14 +360,14 @@ class Tracker:
         return row
 
     @staticmethod
-    def _lose(particles: Particles, w, ids, ok, turn: int, element: int):
+    def _lose(particles: Particles, w, ids, ok, turn: int, element):
         bad = ~ok
         lost = ids[bad]
         particles.coords[:, lost] = w[:, bad]
         particles.alive[lost] = False
         particles.lost_turn[lost] = turn
         particles.lost_element[lost] = element
-        return w[:, ok], ids[ok]
+        return array_module(w).ascontiguousarray(w[:, ok]), ids[ok]
 
     # ------------------------------------------------------------------ checkpoints
     def _generators(self) -> list[np.random.Generator]:
