@@ -5,12 +5,18 @@ the 275 GeV proton bunch in 11 equal-charge slices with the second-harmonic crab
 hourglass, half crossing angle 12.5 mrad. One "turn" is the 6-D linear one-turn map at
 the IP (a 6x6 product, the same numpy code for both) plus one crossing:
 madcrab's ``BeamBeam.track`` or xfields' ``BeamBeamBiGaussian3D.track`` (serial CPU
-context; its kernel is compiled before timing). Reported: particle-turns per second
-(best of ``--repeat``) and the ratio madcrab / xfields. One thread each (numpy's BLAS is
-limited to one thread by the environment variables set below).
+context; its kernel is compiled before timing). madcrab is timed three ways: its NumPy
+path (``engine="numpy"``, the reference), and its compiled kernel (numba,
+``engine="numba"``, compiled or loaded from numba's cache before timing) on one and on
+two threads. Reported: particle-turns per second (best of ``--repeat``; the codes take turns
+within each repeat), the ratio of
+each to xfields' serial build on one thread, and for the two-thread row the CPU time
+over the wall time (about 2 when a second core was free; under load it is nearer 1 and
+the two-thread figure says little). numpy's BLAS is limited to one thread by the
+environment variables set below.
 
 Usage: ``python benchmarks/weakstrong.py [--particles 10000 100000] [--turns 5]
-[--repeat 3]``.
+[--repeat 3] [--no-xfields]``.
 """
 
 from __future__ import annotations
@@ -41,15 +47,17 @@ def setup():
         return build(read_case(CASE), seed=1)
 
 
-def time_madcrab(s, coords, turns):
+def time_madcrab(s, coords, turns, engine, threads):
+    """Wall and CPU seconds of ``turns`` turns."""
     c = coords.copy()
     m = s.one_turn_map
     bb = s.beambeam
-    t0 = time.perf_counter()
+    bb.engine, bb.threads = engine, threads
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(turns):
         c[:] = m @ c
         bb.track(c, s.beam)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def xfields_element(s):
@@ -113,18 +121,33 @@ def main() -> None:
                 print(f"xfields kernel compilation: {time.perf_counter() - t0:.1f} s (not timed)")
             finally:
                 os.chdir(here)
-    print(f"{'particles':>10} {'madcrab [p-turn/s]':>20} {'xfields [p-turn/s]':>20} "
-          f"{'ratio':>7}  (11 slices, one thread)")
+    t0 = time.perf_counter()
+    time_madcrab(s, matched_gaussian(s.w, s.emittances, 10, rng=0), 1, "numba", 1)
+    print(f"madcrab kernel compilation or cache load: {time.perf_counter() - t0:.1f} s "
+          "(not timed)")
+    runs = (("numpy", 1, "madcrab NumPy"), ("numba", 1, "madcrab compiled"),
+            ("numba", 2, "madcrab compiled"))
+    print("particle-turns per second, 11 slices; ratio = / xfields (serial, 1 thread)")
+    print(f"{'particles':>10} {'code':<18} {'threads':>7} {'p-turn/s':>10} {'ratio':>7} "
+          f"{'cpu/wall':>8}")
     for n in args.particles:
         coords = matched_gaussian(s.w, s.emittances, n, rng=2)
-        tm = min(time_madcrab(s, coords, args.turns) for _ in range(args.repeat))
-        rm = n * args.turns / tm
-        if el is not None:
-            tx = min(time_xfields(s, el, coords, args.turns) for _ in range(args.repeat))
-            rx = n * args.turns / tx
-            print(f"{n:>10d} {rm:>20.4g} {rx:>20.4g} {rm / rx:>7.3f}")
-        else:
-            print(f"{n:>10d} {rm:>20.4g} {'-':>20} {'-':>7}")
+        # the codes take turns within each repeat (the load of a shared machine drifts)
+        best_x = np.inf
+        best = [(np.inf, np.inf)] * len(runs)
+        for _ in range(args.repeat):
+            if el is not None:
+                best_x = min(best_x, time_xfields(s, el, coords, args.turns))
+            for k, (engine, threads, _label) in enumerate(runs):
+                best[k] = min(best[k], time_madcrab(s, coords, args.turns, engine, threads))
+        rx = n * args.turns / best_x if el is not None else None
+        if rx:
+            print(f"{n:>10d} {'xfields':<18} {1:>7d} {rx:>10.4g} {1.0:>7.3f} {'':>8}")
+        for (_engine, threads, label), (wall, cpu) in zip(runs, best, strict=True):
+            rm = n * args.turns / wall
+            ratio = f"{rm / rx:>7.3f}" if rx else f"{'-':>7}"
+            print(f"{n:>10d} {label:<18} {threads:>7d} {rm:>10.4g} {ratio} "
+                  f"{cpu / wall:>8.2f}")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ Three regimes are used (all vectorised, all inputs broadcast against each other)
 
 * ``sigma_x > sigma_y`` (flat): the Bassetti-Erskine formula with the Faddeeva function
   ``w(z) = exp(-z^2) erfc(-i z)`` (:func:`faddeeva_w`: Weideman's rational approximation,
-  2.5x faster than :func:`scipy.special.wofz` and equal to it to 3e-14 relative); M.
+  equal to :func:`scipy.special.wofz` to 3e-14 relative, and compilable per point); M.
   Bassetti and G. A. Erskine, CERN-ISR-TH/80-06 (1980);
 * ``sigma_y > sigma_x``: the same formula with the axes swapped;
 * nearly round, ``|sigma_x^2 - sigma_y^2| <= ROUND_THRESHOLD * (sigma_x^2 + sigma_y^2)``:
@@ -82,17 +82,20 @@ _W_A, _W_L = _weideman_coefficients(_W_N)
 #: Z q3)``, ``q_r(W) = sum_t c_(4t+r) W^t`` (``c_k`` the coefficient of ``Z^k``); row
 #: ``i`` of ``_W_Q`` holds the coefficients of ``W^(9-i)``. Four independent Horner
 #: chains of 10 terms instead of one of 40: a compiled per-point evaluation is bound by
-#: the latency of the chain, so this is ~3x faster there, and equal to the single
+#: the latency of the chain, so this is ~2.5x faster there, and equal to the single
 #: chain to rounding (|Z| <= 1 in the upper half plane).
 _W_Q = np.ascontiguousarray(_W_A[::-1].reshape(_W_N // 4, 4)[::-1])
 
 
-def _weideman(z):
-    """Weideman's rational approximation of ``w(z)`` (``Im z >= 0``): a pure function of
-    arithmetic only, applied to arrays by :func:`faddeeva_w` and compiled per point
-    (numba) by :mod:`madcrab.beambeam._jit`."""
-    inv = 1.0 / (_W_L - 1j * z)
-    big_z = (_W_L + 1j * z) * inv
+def _weideman(u, v):
+    """Weideman's rational approximation of ``w(u + i v)`` (``v >= 0``): a pure function
+    of arithmetic only, applied to arrays by :func:`faddeeva_w` and compiled per point
+    (numba) by :mod:`madcrab.beambeam._jit`. With ``a = L + v``,
+    ``1 / (L - i z) = (a + i u) / (a^2 + u^2)`` (one real division instead of a complex
+    one) and ``Z = (L - v + i u) / (L - i z)``."""
+    a = _W_L + v
+    inv = (a + 1j * u) * (1.0 / (a * a + u * u))
+    big_z = ((_W_L - v) + 1j * u) * inv
     z2 = big_z * big_z
     z4 = z2 * z2
     q0 = z4 * 0.0 + _W_Q[0, 0]
@@ -120,7 +123,8 @@ def faddeeva_w(z) -> np.ndarray:
     ``p`` a polynomial of degree 39 (Horner in ``Z^4`` on four interleaved chains, in
     place). Measured against
     :func:`scipy.special.wofz`: below 3e-14 relative over the upper half plane (tests
-    sample it), 2.5x faster on numpy arrays.
+    sample it); on numpy arrays as fast as ``wofz`` (measured ~190 ns per point for
+    both), compiled per point by numba 55 ns.
 
     Raises
     ------
@@ -132,7 +136,7 @@ def faddeeva_w(z) -> np.ndarray:
     if np.any(z.imag < 0):
         raise MadcrabError("faddeeva_w is for Im z >= 0; got Im z = "
                            f"{float(z.imag.min()):g}")
-    return _weideman(z)
+    return _weideman(z.real, z.imag)
 
 
 # The functions below up to _fields are pure: arithmetic, np.sqrt/exp/abs/copysign and
@@ -242,8 +246,8 @@ def _field_bassetti_erskine(x, y, sx, sy):
     ay = np.abs(y)
     inv_s = 1.0 / np.sqrt(2.0 * (sx * sx - sy * sy))
     r = sy / sx
-    w1 = _weideman((ax + 1j * ay) * inv_s)
-    w2 = _weideman((ax * r + 1j * (ay / r)) * inv_s)
+    w1 = _weideman(ax * inv_s, ay * inv_s)
+    w2 = _weideman((ax * r) * inv_s, (ay / r) * inv_s)
     expo = np.exp(-0.5 * (ax * ax / (sx * sx) + ay * ay / (sy * sy)))
     val = (_SQRT_PI * inv_s) * (w1 - expo * w2)
     return np.copysign(val.imag, x), np.copysign(val.real, y), expo
