@@ -326,8 +326,9 @@ def test_kicks_agree_with_xfields(xtrack_compiling):
 
 
 def test_blocks_do_not_change_the_result(monkeypatch):
-    """The element works on blocks of particles (cache); any block size gives the same
-    coordinates bit for bit and the same luminosity and head-on-frame sizes."""
+    """The element's NumPy path works on blocks of particles (cache); any block size
+    gives the same coordinates bit for bit and the same luminosity and head-on-frame
+    sizes. (The compiled path has no blocks: tests/test_beambeam_jit.py.)"""
     import madcrab.beambeam.interaction as inter
 
     beam = electrons()
@@ -335,7 +336,8 @@ def test_blocks_do_not_change_the_result(monkeypatch):
     out = []
     for chunk in (inter._CHUNK, 7):
         monkeypatch.setattr(inter, "_CHUNK", chunk)
-        bb = BeamBeam(eic_protons(), theta_c=THETA_C, revolution_frequency=1.0)
+        bb = BeamBeam(eic_protons(), theta_c=THETA_C, revolution_frequency=1.0,
+                      engine="numpy")
         c = c0.copy()
         bb.track(c, beam)
         out.append((c, bb.monitor_values()))
