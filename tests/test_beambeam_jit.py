@@ -128,5 +128,21 @@ def test_engine_is_checked():
     sx, sy = GEOMETRIES["flat"]
     with pytest.raises(MadcrabError, match="engine"):
         _element(sx, sy, 0.0, False, "fast")
-    with pytest.raises(MadcrabError, match="threads"):
-        _element(sx, sy, 0.0, False, "numba", threads=0)
+    for bad in (0, 1.5, "2", True):
+        with pytest.raises(MadcrabError, match="threads"):
+            _element(sx, sy, 0.0, False, "numba", threads=bad)
+
+
+def test_case_file_sets_the_threads():
+    """``[tracking] threads`` of a case file (or ``--set tracking.threads=N``) reaches the
+    element."""
+    import warnings
+    from pathlib import Path
+
+    from madcrab.beambeam.case import apply_settings, build, read_case
+
+    case = read_case(Path(__file__).resolve().parent.parent / "lattices" / "eic_ws_cdr.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        setup = build(apply_settings(case, ["tracking.threads=2"]), seed=1)
+    assert setup.beambeam.threads == 2

@@ -17,7 +17,8 @@ A case file (see ``lattices/eic_ws_cdr.toml``) has the tables
 - ``[radiation]``: ``damping_turns = [tau_x, tau_y, tau_z]`` (amplitude damping times in
   turns), ``enabled``;
 - ``[tracking]``: ``mode`` (``"element"``/``"segments"`` for madcrab's tracker,
-  ``"linear"`` for the 6-D one-turn map at the IP), ``beambeam`` (on/off).
+  ``"linear"`` for the 6-D one-turn map at the IP), ``beambeam`` (on/off), ``threads``
+  (of the compiled beam-beam kernel; default: numba's, the number of cores).
 
 ``--set NAME=VALUE`` overrides a lattice variable; ``--set table.key=VALUE`` a case entry.
 """
@@ -150,7 +151,8 @@ def build(case: dict, seed: int | None = None) -> WeakStrongSetup:
             kw["crab_frequency"] = float(s["crab_frequency_mhz"]) * 1e6
         strong = StrongBeam(**kw)
         bb = BeamBeam(strong, theta_c=float(theta),
-                      revolution_frequency=revolution_frequency(lattice.length, beam))
+                      revolution_frequency=revolution_frequency(lattice.length, beam),
+                      threads=tracking.get("threads"))
     rad = None
     rcfg = case.get("radiation", {})
     if rcfg.get("enabled", True) and "damping_turns" in rcfg:

@@ -114,7 +114,8 @@ class BeamBeam:
                                   sigma_y=None)  # the emittances carry the sizes
         if engine not in ENGINES:
             raise MadcrabError(f"BeamBeam: engine must be one of {ENGINES}, got {engine!r}")
-        if threads is not None and not (int(threads) == threads and threads >= 1):
+        if threads is not None and not (isinstance(threads, (int, np.integer))
+                                        and not isinstance(threads, bool) and threads >= 1):
             raise MadcrabError(f"BeamBeam: threads must be a positive integer, got {threads!r}")
         self.engine = engine
         self.threads = None if threads is None else int(threads)
