@@ -100,6 +100,28 @@ def test_threads_do_not_change_the_result():
     assert res[0][1] == res[1][1]
 
 
+def test_any_memory_layout_and_alive_mask():
+    """Fortran-ordered coordinates and an alive mask give what the NumPy path gives (the
+    kernel runs on a C-contiguous copy and writes back)."""
+    sx, sy = GEOMETRIES["flat"]
+    c0 = _particles(sx, sy, 300, seed=5)
+    alive = np.arange(300) % 3 != 0
+    out = []
+    for engine, order in (("numpy", "C"), ("numba", "F")):
+        el = _element(sx, sy, 12.5e-3, True, engine)
+        c = np.array(c0, order=order)
+        el.track(c, BEAM, alive)
+        out.append(c)
+    assert np.array_equal(out[1][:, ~alive], c0[:, ~alive])
+    assert np.allclose(out[1], out[0], rtol=1e-12, atol=1e-18)
+    el = _element(sx, sy, 12.5e-3, True, "numba")
+    c = np.array(c0, order="F")
+    el.track(c, BEAM)
+    ref = c0.copy()
+    _element(sx, sy, 12.5e-3, True, "numpy").track(ref, BEAM)
+    assert np.allclose(c, ref, rtol=1e-12, atol=1e-18)
+
+
 def test_compiled_field_point_equals_arrays():
     """The per-point field (all regimes chosen by ``if``) against the array version
     (chosen by masks), random points and sizes across the regimes, and the origin: to

@@ -196,12 +196,11 @@ class BeamBeam:
         n = part.shape[1]
         if self._use_compiled(part):
             from . import _jit
-            if not part.flags.c_contiguous:
-                part = np.ascontiguousarray(part)
-                if alive is None:
-                    raise MadcrabError("internal: BeamBeam needs C-contiguous coordinates")
-            overlap = _jit.crossing(part, self.theta_c, self.alpha, self._table, k_unit,
+            work = part if part.flags.c_contiguous else np.ascontiguousarray(part)
+            overlap = _jit.crossing(work, self.theta_c, self.alpha, self._table, k_unit,
                                     self._moments, self.threads)
+            if work is not part:
+                part[...] = work
         else:
             for a in range(0, n, _CHUNK):
                 overlap += self._kick(part[:, a:a + _CHUNK], k_unit)
