@@ -140,6 +140,10 @@ def run_weakstrong(files, sequence, variables, params, seed) -> dict:
         raise MadcrabError("a weakstrong scan needs a 'case' (a case TOML file)")
     p.pop("seed", None)
     case = read_case(path)
+    # one core per point: a scan runs one single-threaded point per worker (the compiled
+    # crossing would start a thread per core in every worker); ``tracking.threads`` as
+    # an input overrides it. The results do not depend on the thread count.
+    case.setdefault("tracking", {}).setdefault("threads", 1)
     for key, value in variables.items():
         table, dot, sub = key.partition(".")
         if dot:  # a case-file setting, e.g. lattice.file = "crab_ir_phase.seq"

@@ -34,26 +34,14 @@ BLOCK = 256
 
 
 def _cache_dir() -> str | None:
-    """A numba cache directory keyed on the sources compiled here (this module and
-    :mod:`madcrab.elements._steps`) and the numba version: numba checks only the stamp
-    of a function's own file, so a cached engine must not outlive a change of the steps
-    it inlines. None (no caching) where the package's directory is not writable."""
-    import hashlib
-    import os
+    """numba's cache folder for the sources compiled here (see
+    :func:`madcrab._jit_cache.numba_cache_dir`)."""
     from pathlib import Path
-    h = hashlib.sha1(numba.__version__.encode())
-    for mod in (_steps.__file__, _aperture.__file__, __file__):
-        h.update(Path(mod).read_bytes())
-    d = Path(__file__).parent / "__pycache__" / f"numba-{h.hexdigest()[:16]}"
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        for old in d.parent.glob("numba-*"):   # caches of earlier sources
-            if old != d:
-                import shutil
-                shutil.rmtree(old, ignore_errors=True)
-    except OSError:
-        return None
-    return str(d) if os.access(d, os.W_OK) else None
+
+    from .._jit_cache import numba_cache_dir
+
+    sources = (_steps.__file__, _aperture.__file__, __file__)
+    return numba_cache_dir(Path(__file__).parent, sources, numba.__version__)
 
 
 def _compiled():

@@ -1,0 +1,43 @@
+"""Where numba caches a compiled kernel (ground floor; no physics).
+
+numba checks only the stamp of a function's own file, so a kernel rebuilt from pure
+functions of other modules (``elements/_steps.py``, ``fields.py``, ...) must not outlive
+a change of those sources: the cache folder is keyed on their bytes and numba's version,
+and the folders of earlier sources are removed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+from collections.abc import Iterable
+from pathlib import Path
+
+
+def numba_cache_dir(home: str | os.PathLike, sources: Iterable[str | os.PathLike],
+                    numba_version: str) -> str | None:
+    """The cache folder ``<home>/__pycache__/numba-<hash of sources>`` (created), or
+    None (no caching) where it cannot be written.
+
+    Parameters
+    ----------
+    home : path
+        The folder of the compiling module.
+    sources : paths
+        Every source file whose functions the kernel inlines (its own module too).
+    numba_version : str
+        ``numba.__version__``: a new numba does not read an old cache.
+    """
+    h = hashlib.sha1(numba_version.encode())
+    for mod in sources:
+        h.update(Path(mod).read_bytes())
+    d = Path(home) / "__pycache__" / f"numba-{h.hexdigest()[:16]}"
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        for old in d.parent.glob("numba-*"):   # caches of earlier sources
+            if old != d:
+                shutil.rmtree(old, ignore_errors=True)
+    except OSError:
+        return None
+    return str(d) if os.access(d, os.W_OK) else None
