@@ -6,8 +6,11 @@ each ``delta``; thin multipole kick): agreement to 1e-12 relative, element by el
 Different model: xtrack's ``Bend`` keeps the exact curvature terms of the bend
 Hamiltonian (``(1 + h x)`` times the square root), madcrab's body is the expanded
 Hamiltonian linear in ``x`` (MAD-X's TRANSPORT map, exact in ``delta``); the difference
-is measured for one bend and for the ring (``lattices/eic_like_ring.seq``, RF and crab
-off), where it must stay of the size the bend model explains. The crab kick against
+is measured for one bend. xtrack's ``model="expanded"`` bend is madcrab's body (1e-13
+for one bend), so the rings are tracked with it, 1000 turns: ``lattices/eic_like_ring.seq``
+(RF and crab off) and the corpus PIMMS ring (six sextupoles, protons at
+``beta0 = 0.43``) agree to 1e-9 relative turn by turn, except PIMMS' ``zeta`` where the
+bends' path length at low energy differs (named and measured below). The crab kick against
 xtrack's ``CrabCavity`` at amplitudes where the sine matters is in
 ``tests/test_crab_kick.py::test_kicks_vs_xtrack``.
 """
@@ -83,10 +86,41 @@ def test_bend_model_difference_measured(xt):
     assert 1e-7 < d < 1e-4
 
 
+def _expanded_bends(xt, line):
+    """xtrack's ``model="expanded"`` for every bend: madcrab's body (1e-13 for one bend,
+    against ~1e-5 for xtrack's default exact bend, :func:`test_bend_model_difference_measured`)."""
+    for name in line.element_names:
+        if isinstance(line[name], xt.Bend):
+            line[name].model = "expanded"
+
+
+def _turn_by_turn(xt, line, lat, turns: int, every: int = 100) -> np.ndarray:
+    """Largest relative difference of each coordinate (to the coordinate's largest
+    value in xtrack) over checkpoints every ``every`` turns: array (6,)."""
+    line.build_tracker()
+    c0 = _start(a=1e-4)
+    c0[4:] *= 0.1   # zeta 1 mm, delta 1e-4
+    px = line.build_particles(x=c0[0], px=c0[1], y=c0[2], py=c0[3], zeta=c0[4], delta=c0[5])
+    pm = Particles.from_coords(lat.beam, c0.copy())
+    tracker = Tracker(lat)
+    worst = np.zeros(6)
+    for _ in range(turns // every):
+        line.track(px, num_turns=every)
+        tracker.track(pm, every, monitor=False)
+        assert (px.state > 0).all() and pm.coords.shape[1] == 20   # nothing lost
+        x = np.stack([px.x, px.px, px.y, px.py, px.zeta, px.delta])
+        worst = np.maximum(worst, [np.abs(pm.coords[i] - x[i]).max() / np.abs(x[i]).max()
+                                   for i in range(6)])
+    return worst
+
+
+TURNS = int(os.environ.get("MADCRAB_XTRACK_TURNS", "1000"))
+
+
 def test_ring_vs_xtrack_turn_by_turn(xt):
-    """eic_like_ring (RF and crab off), 20 particles, turn by turn: the difference grows
-    from the bend model alone (the drifts and quadrupoles agree to 1e-12 above); after
-    one turn it is ~1e-3 of the amplitude and stays bounded over the turns tracked."""
+    """eic_like_ring (RF and crab off), 20 particles, 1000 turns with xtrack's expanded
+    bend: every coordinate to 1e-9 relative at every 100th turn (measured: x..py 2.6e-10,
+    zeta 7.4e-10, delta 5e-13 -- xtrack's delta is recomputed from its ptau)."""
     madx = pytest.importorskip("cpymad.madx")
     f = ROOT / "lattices" / "eic_like_ring.seq"
     m = madx.Madx(stdout=False)
@@ -96,15 +130,40 @@ def test_ring_vs_xtrack_turn_by_turn(xt):
     m.use("ring")
     line = xt.Line.from_madx_sequence(m.sequence["ring"], deferred_expressions=False)
     line.particle_ref = xt.Particles(mass0=xt.ELECTRON_MASS_EV, q0=-1, energy0=10e9)
+    m.exit()
+    _expanded_bends(xt, line)
     lat = load(f)
     lat.vars["on_rf"] = 0
     lat.vars["on_crab"] = 0
-    c0 = _start(a=1e-4)
-    turns = int(os.environ.get("MADCRAB_XTRACK_TURNS", "5"))
-    x = _xt_track(xt, line, c0, turns)
-    p = Particles.from_coords(lat.beam, c0)
-    Tracker(lat).track(p, turns, monitor=False)
-    d = _rel(p.coords[:4], x[:4])
-    assert d < 5e-3 * turns
-    # delta is untouched by both codes without RF: identical
-    assert np.abs(p.delta - x[5]).max() < 1e-15
+    d = _turn_by_turn(xt, line, lat, TURNS)
+    print("eic_like_ring: max relative difference per coordinate", d)
+    assert (d < 1e-9).all()
+
+
+def test_corpus_sextupole_ring_vs_xtrack_turn_by_turn(xt):
+    """The corpus PIMMS ring (96 elements, six sextupoles, 16 bends, 0.44 GeV/c
+    protons, ``beta0 = 0.43``; no RF), 20 particles, 1000 turns, expanded bends:
+    ``x, px, y, py`` to 1e-9 relative (measured 5.5e-11) and ``delta`` to 1e-11
+    (2.9e-12). ``zeta`` differs by the bends' path length at this low energy: madcrab's
+    body and xtrack's expanded bend differ by 2.8e-5 of the ``zeta`` change through one
+    3 m, 0.2 rad bend at 0.44 GeV/c (drift, quadrupole and sextupole by < 1e-9); over
+    the ring that is 9.6e-5 of the largest ``zeta`` (constant from turn 100 on: the
+    same relative slip every turn); asserted between 1e-5 and 3e-4."""
+    from corpus import load as corpus_load
+    from corpus import madx as corpus_madx
+    from corpus import recipe
+
+    r = recipe("xt_pimms")
+    with corpus_madx(r) as m:
+        seq = m.sequence[r.sequence]
+        b = seq.beam
+        line = xt.Line.from_madx_sequence(seq, deferred_expressions=False)
+        line.particle_ref = xt.Particles(mass0=b.mass * 1e9, q0=b.charge, p0c=b.pc * 1e9)
+    _expanded_bends(xt, line)
+    lat = corpus_load(r)
+    assert lat.beam.beta == pytest.approx(0.428, abs=1e-3)
+    d = _turn_by_turn(xt, line, lat, TURNS)
+    print("PIMMS: max relative difference per coordinate", d)
+    assert (d[:4] < 1e-9).all()
+    assert d[5] < 1e-11
+    assert 1e-5 < d[4] < 3e-4
