@@ -43,6 +43,20 @@ def eye_maps(n: int) -> np.ndarray:
     return np.broadcast_to(_EYE6, (n, 6, 6)).copy()
 
 
+class ThinIdentity:
+    """Mixin of the zero-length elements whose linear map is the identity (MARKER,
+    TRANSLATION): MAD-X ignores an ``l`` given to them."""
+
+    @property
+    def length(self) -> float:
+        """Zero: these elements are thin whatever ``l`` the file gives."""
+        return 0.0
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        return eye_maps(len(elems))
+
+
 def rotation_maps(angle: np.ndarray) -> np.ndarray:
     """Maps of a rotation of the transverse frame by ``angle`` [rad] about ``s``:
     ``x' = x cos + y sin``, ``y' = -x sin + y cos`` (same for the momenta).

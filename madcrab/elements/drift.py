@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..beam import Beam
-from ._core import MapElement, drift_factor, eye_maps
+from ._core import MapElement, ThinIdentity, drift_factor, eye_maps
 from ._steps import DRIFT, ops_kernel
 from .base import register
 
@@ -99,20 +99,11 @@ class Drift(_FieldFree):
 
 
 @register
-class Marker(_FieldFree):
+class Marker(ThinIdentity, _FieldFree):
     """MAD-X MARKER: zero length, identity map."""
 
     keyword = "marker"
     parameters: ClassVar[dict[str, object]] = {}
-
-    @property
-    def length(self) -> float:
-        """Markers have zero length (MAD-X ignores ``l`` on them)."""
-        return 0.0
-
-    @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
-        return eye_maps(len(elems))
 
     orbit_dependent = False
 

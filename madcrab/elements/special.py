@@ -19,6 +19,7 @@ from ..errors import MadcrabWarning
 from ..symplectic import J6
 from ._core import (
     MapElement,
+    ThinIdentity,
     beta_ratio,
     eye_maps,
     from_madx_map,
@@ -258,22 +259,13 @@ class YRotation(_AxisRotation):
 
 
 @register
-class Translation(MapElement):
+class Translation(ThinIdentity, MapElement):
     """MAD-X TRANSLATION: shifts the frame by ``dx``, ``dy``, ``ds`` [m] (tmtrans:
     ``x -= dx``, ``y -= dy``, ``z -= ds``); identity map."""
 
     keyword = "translation"
     parameters: ClassVar[dict[str, object]] = {"dx": 0.0, "dy": 0.0, "ds": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ()
-
-    @property
-    def length(self) -> float:
-        """Thin."""
-        return 0.0
-
-    @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
-        return eye_maps(len(elems))
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Shift the coordinates."""
