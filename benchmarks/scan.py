@@ -16,15 +16,24 @@ per point is measured separately on trivial points (``crab_ir_ideal.seq``), as
 
 from __future__ import annotations
 
-import argparse
-import shutil
-import tempfile
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+# One BLAS thread in this process, as Dask gives its workers (distributed's
+# pre-spawn-environ sets OMP_NUM_THREADS=1 ...): otherwise the "serial" run borrows the
+# second core for its matrix work (0.36 s per point against 0.41 s on one thread,
+# measured) and the comparison is not one core against two.
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
 
-from madcrab.scan import scan
+import argparse  # noqa: E402
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from madcrab.scan import scan  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ROOT / "lattices" / "eic_like_ring.seq"
@@ -56,8 +65,12 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=16)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--run", choices=("check", "track"), default="check")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="serial and cluster scans alternate this many times; best of each")
     args = ap.parse_args()
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
+
+    from madcrab.scan.engine import local_cluster
 
     if args.run == "check":
         grid, params = {"f_cc": list(np.linspace(380.0, 420.0, args.points))}, None
@@ -66,24 +79,35 @@ def main() -> None:
         params = {"particles": 2000, "turns": 200, "mode": "segments"}
     light = {"nu_x": list(np.linspace(0.075, 0.085, args.points))}
     _warm_up(args.run, params)
-    t_serial, f_serial = _timed(HEAVY, grid, "serial", params, args.run)
-    t_light_serial, _ = _timed(LIGHT, light, "serial")
     t_start = time.perf_counter()
-    with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+    serial, cluster_t, light_s, light_c, work_s, work_c = [], [], [], [], [], []
+    with local_cluster(args.workers) as cluster, Client(cluster) as client:
         t_cluster_start = time.perf_counter() - t_start
         client.run(_warm_up, args.run, params)  # every worker, as this process above
-        t_cluster, f_cluster = _timed(HEAVY, grid, client, params, args.run)
-        t_light_cluster, _ = _timed(LIGHT, light, client)
-    assert (f_serial["status"] == "ok").all() and (f_cluster["status"] == "ok").all()
-    per_point = f_serial["wall_time"].mean()
-    overhead = (t_light_cluster - t_light_serial / args.workers) / args.points
-    print(f"scan of {args.points} {args.run} points on {HEAVY.name} "
-          f"({per_point:.3f} s of work per point)")
-    print(f"  serial (this process):          {t_serial:8.2f} s")
-    print(f"  LocalCluster, {args.workers} workers:       {t_cluster:8.2f} s   "
-          f"(cluster start {t_cluster_start:.1f} s, not counted)")
-    print(f"  speed-up:                       {t_serial / t_cluster:8.2f}x   (goal > 1.8)")
+        # alternated, so that a drift of the machine's speed (seen here: 0.41 to 0.61 s
+        # for the same point within minutes) falls on both alike
+        for _ in range(args.repeat):
+            t, f = _timed(HEAVY, grid, "serial", params, args.run)
+            serial.append(t)
+            work_s.append(f["wall_time"].mean())
+            assert (f["status"] == "ok").all()
+            t, f = _timed(HEAVY, grid, client, params, args.run)
+            cluster_t.append(t)
+            work_c.append(f["wall_time"].mean())
+            assert (f["status"] == "ok").all()
+            light_s.append(_timed(LIGHT, light, "serial")[0])
+            light_c.append(_timed(LIGHT, light, client)[0])
+    overhead = (min(light_c) - min(light_s) / args.workers) / args.points
+    print(f"scan of {args.points} {args.run} points on {HEAVY.name}, best of {args.repeat} "
+          "alternated runs")
+    print(f"  serial (this process):          {min(serial):8.2f} s   "
+          f"({min(work_s):.3f} s of work per point)")
+    print(f"  LocalCluster, {args.workers} workers:       {min(cluster_t):8.2f} s   "
+          f"({min(work_c):.3f} s per point on the workers; cluster start "
+          f"{t_cluster_start:.1f} s, not counted)")
+    print(f"  speed-up:                       {min(serial) / min(cluster_t):8.2f}x   "
+          f"(goal > 1.8; per repeat: "
+          f"{', '.join(f'{a / b:.2f}' for a, b in zip(serial, cluster_t, strict=True))})")
     print(f"  scheduling overhead per point:  {overhead * 1e3:8.1f} ms   "
           f"(trivial points on {LIGHT.name})")
 

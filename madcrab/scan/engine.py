@@ -260,18 +260,34 @@ def scan(base, grid, run: str = "check", client=None, out: str | os.PathLike | N
     return frame
 
 
+def local_cluster(n_workers: int | None = None):
+    """The embedded default cluster: a ``dask.distributed.LocalCluster`` of
+    single-threaded worker processes, one per core (``n_workers``), with Dask's
+    statistical profiler off.
+
+    The profiler samples every worker thread every 10 ms. That cost 15-20 % of the
+    wall time of ``check_ir`` points (mostly Python), measured here: 0.60-0.64 s per
+    point against 0.76 s with it on. On a cluster of your own, set
+    ``distributed.worker.profile.enabled: false`` in its Dask configuration for the
+    same gain."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        return LocalCluster(n_workers=n_workers or os.cpu_count() or 1,
+                            threads_per_worker=1, processes=True, dashboard_address=None)
+
+
 def _run_dask(spec: ScanSpec, todo, store: ResultStore, client, n_workers, bar) -> list[dict]:
     """Run ``todo`` on Dask; returns the rows of points whose task was lost."""
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - dask is a dependency
         raise MadcrabError("scans need dask.distributed (pip install 'dask[distributed]'),"
                            " or client='serial'") from exc
     own = []
     if client is None:
-        cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1,
-                               threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = local_cluster(n_workers)
         own.append(cluster)
         client = Client(cluster)
         own.insert(0, client)
