@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
 
 import madcrab
@@ -165,9 +165,14 @@ def ring_bv_minus(draw) -> str:
     "is the chromaticity at mm-cm orbits: dq1/dq2 off by 1e-3..4e-3 at 5-7 mm, 0.13 at "
     "3.7 cm (about 100 orbit^2 [m]), with k2 in bends or sextupoles, and one ring "
     "(1.5 cm orbit, sextupole + gradient bends) with dx off by 3.6e-6; the same rings "
-    "at BV = +1 (smaller orbits) give dq off by ~1e-4: not shown to be BV's"))
+    "at BV = +1 (smaller orbits) give dq off by ~1e-4: not shown to be BV's; in the "
+    "whole suite under xdist the drawn rings include an 8 cm bend-made orbit (edges, "
+    "k0 = angle) with dq1 off by 2.1e-3"))
+# no shrinking: an open xfail gains nothing from it in the suite (a failure shrank for
+# 80 s); the failing ring is printed as drawn
 @settings(max_examples=8, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
+          suppress_health_check=[HealthCheck.too_slow],
+          phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @given(ring_bv_minus())
 def test_bv_minus_one_twiss_vs_madx_generated(text):
     """Random rings with an orbit through bends, kickers, multipoles, sextupoles, ...:
