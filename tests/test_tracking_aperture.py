@@ -23,14 +23,17 @@ from madcrab.tracking import Particles, Tracker, _jit
 
 ENGINES = ["numpy"] + (["numba"] if _jit.AVAILABLE else [])
 
-LINE = """
+#: one 2 m element with an aperture between two markers (``{keyword}``: its class; a
+#: drift for madcrab's own checks, a collimator for the MAD-X TRACK comparison)
+_LINE = """
 beam, particle = proton, energy = 7000;
-d1: drift, l = 2.0, apertype = {kind}, aperture = {{{vals}}}, aper_offset = {{{dx}, {dy}}};
+d1: {keyword}, l = 2.0, apertype = {kind}, aperture = {{{vals}}}, aper_offset = {{{dx}, {dy}}};
 m1: marker;
 ring: sequence, l = 10, refer = entry;
 m1, at = 1; d1, at = 3; m1, at = 7;
 endsequence;
 """
+LINE = _LINE.replace("{keyword}", "drift")
 
 
 def outside(kind: str, vals, u, v):
@@ -109,14 +112,7 @@ def test_unmodelled_apertype_warns_and_zero_aperture_is_none():
     assert p.alive.all()          # APERTURE = 0: no aperture of its own (MAD-X)
 
 
-MADX_LINE = """
-beam, particle = proton, energy = 7000;
-c1: collimator, l = 2.0, apertype = {kind}, aperture = {{{vals}}}, aper_offset = {{{dx}, {dy}}};
-m1: marker;
-ring: sequence, l = 10, refer = entry;
-m1, at = 1; c1, at = 3; m1, at = 7;
-endsequence;
-"""
+MADX_LINE = _LINE.replace("{keyword}", "collimator")
 
 
 @pytest.mark.parametrize("kind,vals", [("circle", [0.02]), ("ellipse", [0.025, 0.012]),
