@@ -1,4 +1,5 @@
-"""Where numba caches a compiled kernel (ground floor; no physics).
+"""numba's plumbing shared by the compiled engines (ground floor; no physics): where a
+kernel is cached, and pure functions rebound to a namespace of compiled ones.
 
 numba checks only the stamp of a function's own file, so a kernel rebuilt from pure
 functions of other modules (``elements/_steps.py``, ``fields.py``, ...) must not outlive
@@ -11,7 +12,8 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
-from collections.abc import Iterable
+import types
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 
@@ -41,3 +43,15 @@ def numba_cache_dir(home: str | os.PathLike, sources: Iterable[str | os.PathLike
     except OSError:
         return None
     return str(d) if os.access(d, os.W_OK) else None
+
+
+def rebound(f: Callable, namespace: dict, name: str | None = None) -> Callable:
+    """``f``'s code with ``namespace`` as its globals, so that the functions it calls are
+    the namespace's (the compiled ones): how a pure function of the NumPy path is
+    compiled for numba without a second copy. ``name`` renames it (its ``__qualname__``
+    too); ``f``'s defaults, closure and module are kept."""
+    g = types.FunctionType(f.__code__, namespace, name or f.__name__, f.__defaults__,
+                           f.__closure__)
+    g.__module__ = f.__module__
+    g.__qualname__ = name or f.__qualname__
+    return g

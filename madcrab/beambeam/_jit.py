@@ -20,11 +20,11 @@ path.
 from __future__ import annotations
 
 import importlib
-import types
 
 import numpy as np
 
 from .. import fields as _fields
+from .._jit_cache import numba_cache_dir, rebound
 
 # the modules (the package exports a function named boost)
 _boost = importlib.import_module("madcrab.beambeam.boost")
@@ -47,8 +47,6 @@ def _cache_dir() -> str | None:
     """numba's cache folder for the sources compiled here (see
     :func:`madcrab._jit_cache.numba_cache_dir`)."""
     from pathlib import Path
-
-    from .._jit_cache import numba_cache_dir
 
     sources = (_fields.__file__, _boost.__file__, _interaction.__file__, __file__)
     return numba_cache_dir(Path(__file__).parent, sources, numba.__version__)
@@ -108,12 +106,8 @@ def _compile():
                      "ROUND_THRESHOLD"):
             ns[name] = getattr(_fields, name)
 
-        def rebuild(f, name=None):
-            g = types.FunctionType(f.__code__, ns, f.__name__, f.__defaults__,
-                                   f.__closure__)
-            g.__module__ = f.__module__
-            g.__qualname__ = f.__qualname__
-            ns[name or f.__name__] = jit(g)
+        def rebuild(f, key=None):
+            ns[key or f.__name__] = jit(rebound(f, ns))
 
         rebuild(_where)
         for f in (_fields._weideman, _fields._g, _fields._is_round,
@@ -123,11 +117,8 @@ def _compile():
         rebuild(_fields._field_point, "_field_g_rho")
         for f in (_boost.boost_point, _boost.inverse_boost_point, _interaction.slice_kick):
             rebuild(f)
-        g = types.FunctionType(_crossing.__code__, ns, "_crossing")
-        g.__module__ = __name__
-        g.__qualname__ = "_crossing"
         _kernel = numba.njit(cache=cache is not None, error_model="numpy",
-                             parallel=True)(g)
+                             parallel=True)(rebound(_crossing, ns))
         _ns.update(ns)
     finally:
         numba.config.CACHE_DIR = saved

@@ -15,10 +15,9 @@ the tracker applies the kernels on whole arrays instead (:data:`AVAILABLE` is Fa
 
 from __future__ import annotations
 
-import types
-
 import numpy as np
 
+from .._jit_cache import numba_cache_dir, rebound
 from ..elements import _steps
 from . import aperture as _aperture
 
@@ -38,8 +37,6 @@ def _cache_dir() -> str | None:
     :func:`madcrab._jit_cache.numba_cache_dir`)."""
     from pathlib import Path
 
-    from .._jit_cache import numba_cache_dir
-
     sources = (_steps.__file__, _aperture.__file__, __file__)
     return numba_cache_dir(Path(__file__).parent, sources, numba.__version__)
 
@@ -54,22 +51,15 @@ def _compiled():
         jit = numba.njit(cache=cache is not None, error_model="numpy")
         ns = {"np": np}
         for f in (*_steps.HELPERS, *_steps.STEPS):
-            g = types.FunctionType(f.__code__, ns, f.__name__, f.__defaults__,
-                                   f.__closure__)
-            g.__module__ = f.__module__
-            g.__qualname__ = f.__qualname__
-            ns[f.__name__] = jit(g)
+            ns[f.__name__] = jit(rebound(f, ns))
         glob = globals()
         for f in (*_steps.HELPERS, *_steps.STEPS):
             glob[f"_{f.__name__}"] = ns[f.__name__]
         glob["_inside"] = inside = jit(_aperture.inside)
         for f in _steps.STEPS:   # the loop of each step, compiled on its own
             name = f"_apply_{f.__name__}"
-            g = types.FunctionType(_apply.__code__,
-                                   {"step": ns[f.__name__], "_inside": inside}, name)
-            g.__module__ = __name__
-            g.__qualname__ = name
-            glob[name] = jit(g)
+            glob[name] = jit(rebound(_apply, {"step": ns[f.__name__], "_inside": inside},
+                                     name))
         for name in ("_body_block", "_refresh", "_run"):
             glob[name] = jit(glob[name])
     finally:
