@@ -15,19 +15,20 @@ the tracker applies the kernels on whole arrays instead (:data:`AVAILABLE` is Fa
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 
 from .._jit_cache import numba_cache_dir, rebound
 from ..elements import _steps
 from . import aperture as _aperture
 
-try:  # pragma: no cover - depends on the environment
-    import numba
-except ImportError:  # pragma: no cover
-    numba = None
-
-#: True when the compiled engine can run
-AVAILABLE = numba is not None
+#: True when the compiled engine can run. numba itself is imported, and the engine
+#: built, on first use (:func:`_ensure_compiled`): the optics import this package for
+#: ``track_orbit`` and need not pay numba's import (0.35 s) for it.
+AVAILABLE = importlib.util.find_spec("numba") is not None
+numba = None
+_built = False
 #: particles per block of :func:`_run` (6 x 256 float64 = 12 kB, in the L1 cache)
 BLOCK = 256
 
@@ -180,8 +181,15 @@ def _run(coords, codes, params, check, apers, a2, lost, block, slots, ref_ptr,
                 _apply_kick_step(coords, p, j0, j1, lost, e, a2, ap)
 
 
-if AVAILABLE:
-    _compiled()
+def _ensure_compiled() -> None:
+    """Import numba and build the compiled steps and engine, once per process."""
+    global numba, _built
+    if not _built:
+        import numba as _numba
+
+        numba = _numba
+        _compiled()
+        _built = True
 
 
 class Program:
@@ -248,6 +256,7 @@ class Program:
     def run(self, coords: np.ndarray, a2: float) -> np.ndarray:
         """Track ``coords`` ``(6, n)`` (C-contiguous float64) in place; returns the
         element index at which each particle was lost (-1: alive)."""
+        _ensure_compiled()
         lost = np.full(coords.shape[1], -1, dtype=np.int64)
         _run(coords, self.codes, self.params, self.check, self.apers, float(a2), lost, BLOCK,
              self.slots, self.ref_ptr, self.ref_slots)
