@@ -22,6 +22,8 @@ import numpy as np
 
 #: operation codes (indices into :data:`STEPS`)
 DRIFT, BODY, ROTATE, EDGE, MKICK, MULTIPOLE, RFKICK, CRABKICK, MATRIX, KICK = range(10)
+#: MAD-X TWISS's orbit map of a thick sextupole (closed-orbit searches only, not tracking)
+SXORBIT = 10
 
 
 def focus_series(u, length):
@@ -225,11 +227,38 @@ def kick_step(x, px, y, py, z, d, p):
     return x, px + p[0], y, py + p[1], z, d
 
 
+def sextupole_orbit_step(x, px, y, py, z, d, p):
+    """MAD-X TWISS's orbit through a thick sextupole (``sxbody``, then ``tmtrak``,
+    twiss.f90): the expanded drift (``p[0:3]`` as :func:`drift_step`) plus the body's
+    second-order terms contracted with the entrance orbit, ``z -> R z + T z z``. In
+    ``w = x + iy``, ``q = px + i py`` and the complex strengths ``s1..s4 = (k2 l / 2)
+    (1, l/2, l^2/6, l^3/24)`` (``p[3:11]``: real and imaginary parts, the tilted and
+    skew strength included): ``(x - iy) += -((s2 w + s3 q) w + (s3 w + 2 s4 q) q)``,
+    ``(px - i py) += -((s1 w + s2 q) w + (s2 w + 2 s3 q) q)``, all at the entrance."""
+    s1r, s1i, s2r, s2i, s3r, s3i, s4r, s4i = p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10]
+    # a = s2 w + s3 q, b = s3 w + 2 s4 q, c = s1 w + s2 q, e = s2 w + 2 s3 q
+    ar = s2r * x - s2i * y + s3r * px - s3i * py
+    ai = s2r * y + s2i * x + s3r * py + s3i * px
+    br = s3r * x - s3i * y + 2.0 * (s4r * px - s4i * py)
+    bi = s3r * y + s3i * x + 2.0 * (s4r * py + s4i * px)
+    cr = s1r * x - s1i * y + s2r * px - s2i * py
+    ci = s1r * y + s1i * x + s2r * py + s2i * px
+    er = s2r * x - s2i * y + 2.0 * (s3r * px - s3i * py)
+    ei = s2r * y + s2i * x + 2.0 * (s3r * py + s3i * px)
+    # dq = -(a w + b q), dp = -(c w + e q)
+    dqr = -((ar * x - ai * y) + (br * px - bi * py))
+    dqi = -((ar * y + ai * x) + (br * py + bi * px))
+    dpr = -((cr * x - ci * y) + (er * px - ei * py))
+    dpi = -((cr * y + ci * x) + (er * py + ei * px))
+    x1, px1, y1, py1, z1, d1 = drift_step(x, px, y, py, z, d, p)
+    return x1 + dqr, px1 + dpr, y1 - dqi, py1 - dpi, z1, d1
+
+
 #: operations that change ``delta`` (after them a program recomputes what depends on it)
 CHANGES_DELTA = frozenset({RFKICK, CRABKICK, MATRIX})
 #: the step of each operation code
 STEPS = (drift_step, body_step, rotate_step, edge_step, mkick_step, multipole_step,
-         rfkick_step, crabkick_step, matrix_step, kick_step)
+         rfkick_step, crabkick_step, matrix_step, kick_step, sextupole_orbit_step)
 #: helpers the steps call (compiled first by :mod:`madcrab.tracking._jit`)
 HELPERS = (focus_series, plane_functions, body_transfer)
 

@@ -67,6 +67,9 @@ class Element:
     bv_attributes: ClassVar[tuple[str, ...]] = ()
     #: the beam direction this object represents (``-1``: a :meth:`seen_by` view)
     bv: float = 1.0
+    #: True when the family's :meth:`track` is its :meth:`kernel` (so the operations of
+    #: the kernel are also its :meth:`orbit_step`, see :meth:`orbit_ops`)
+    track_is_kernel: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)
@@ -76,8 +79,9 @@ class Element:
             cls.track = _track_for_beam_direction(cls.__dict__["track"])
         if "orbit_step" in cls.__dict__:
             cls.orbit_step = _track_for_beam_direction(cls.__dict__["orbit_step"])
-        if "kernel" in cls.__dict__:  # a tracker's plan: parameters as the beam sees them
-            cls.kernel = _map_for_beam_direction(cls.__dict__["kernel"])
+        for name in ("kernel", "orbit_ops"):  # plans: parameters as the beam sees them
+            if name in cls.__dict__:
+                setattr(cls, name, _map_for_beam_direction(cls.__dict__[name]))
         if isinstance(cls.__dict__.get("_maps"), classmethod):
             cls._maps = classmethod(_maps_for_beam_direction(cls.__dict__["_maps"].__func__))
 
@@ -231,6 +235,21 @@ class Element:
         :meth:`track`; a family whose TWISS orbit MAD-X takes from a second-order map
         (``tmtrak``, twiss.f90) overrides it."""
         self.track(coords, beam)
+
+    def orbit_ops(self, beam: Beam) -> tuple[list, np.ndarray | None] | None:
+        """:meth:`orbit_step` as a compiled closed-orbit search runs it
+        (:func:`madcrab.tracking.orbit.track_orbit`): ``(ops, T)``, the operations
+        ``(code, p)`` of :mod:`madcrab.elements._steps` and, or None, the transverse
+        second-order terms ``T[i, j, k]`` (4x4x4) added after them as ``T x0 x0`` about
+        the entrance orbit ``x0`` (MAD-X's ``tmtrak``, where ``max |x0| > 1e-7``).
+
+        None when the family's orbit step is not made of operations (the search then
+        calls :meth:`orbit_step`). The default: the kernel's operations for a family
+        whose :meth:`track` is its kernel (:attr:`track_is_kernel`)."""
+        if not self.track_is_kernel:
+            return None
+        ops = getattr(self.kernel(beam), "ops", None)
+        return None if ops is None else (ops, None)
 
     def drift_length(self) -> float | None:
         """The length [m] when this element is a field-free drift (a tracker may merge

@@ -311,6 +311,14 @@ class SBend(MapElement):
             coords[:4] += np.einsum("ijk,jn,kn->in", t, x0, x0)
 
 
+    def orbit_ops(self, beam: Beam) -> tuple[list, np.ndarray | None]:
+        """:meth:`track` as a compiled orbit search runs it: the operations of
+        :meth:`kernel` and the transverse second-order terms (:meth:`_transverse_te`)."""
+        ops = getattr(self.kernel(beam), "ops", [])
+        if self._geometry()[0] == 0.0:
+            return ops, None
+        return ops, self._transverse_te(beam)
+
     def kernel(self, beam: Beam, *, crab_linear: bool = False):
         """The symplectic part of :meth:`track`: thin linear edges and the body of the
         expanded Hamiltonian ``H = px^2/(2P) + (h k0 + k1) x^2/2 - (P h - k0) x - k1 y^2/2

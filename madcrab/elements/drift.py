@@ -51,8 +51,13 @@ def drift_kernel(length: float, beam: Beam):
     a function ``coords (6, n) -> None`` (in place). Expanded Hamiltonian
     ``H = (px^2 + py^2) / (2 (1 + delta)) + f(delta)``, solved exactly
     (:func:`madcrab.elements._steps.drift_step`)."""
-    return ops_kernel((DRIFT, (float(length), beam.beta,
-                               1.0 / (beam.beta * beam.gamma) ** 2)))
+    return ops_kernel((DRIFT, drift_parameters(length, beam)))
+
+
+def drift_parameters(length: float, beam: Beam) -> tuple[float, float, float]:
+    """The parameters of :func:`madcrab.elements._steps.drift_step`:
+    ``(l, beta0, 1/(beta0 gamma0)^2)``."""
+    return float(length), beam.beta, 1.0 / (beam.beta * beam.gamma) ** 2
 
 
 def drift_track(coords: np.ndarray, length: float, beam: Beam) -> None:
@@ -69,6 +74,7 @@ class _FieldFree(MapElement):
 
     map_params: ClassVar[tuple[str, ...]] = ()
     orbit_dependent = True
+    track_is_kernel = True
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -109,6 +115,10 @@ class Marker(ThinIdentity, _FieldFree):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Nothing happens at a marker."""
+
+    def orbit_ops(self, beam: Beam) -> tuple[list, None]:
+        """No operation."""
+        return [], None
 
     def drift_length(self) -> float | None:
         """A marker is a drift of length 0."""

@@ -34,6 +34,7 @@ class Kicker(MapElement):
     map_params: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick", "tilt")
     bv_attributes: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick")
     orbit_dependent = True
+    track_is_kernel = True
 
     def kicks(self) -> tuple[float, float]:
         """``(Delta px, Delta py)`` of the whole corrector [rad], tilt applied."""

@@ -22,9 +22,9 @@ from ._core import (
     thick_linear_maps,
     tilted,
 )
-from ._steps import MKICK, MULTIPOLE, ops_kernel, rotation_op
+from ._steps import MKICK, MULTIPOLE, SXORBIT, ops_kernel, rotation_op
 from .base import register
-from .drift import drift_kernel, drift_maps, drift_track
+from .drift import drift_kernel, drift_maps, drift_parameters, drift_track
 
 
 def skew_to_tilt(k: np.ndarray, ks: np.ndarray, tilt: np.ndarray, order: int):
@@ -69,6 +69,7 @@ class Quadrupole(MapElement):
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k1", "k1s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k1", "k1s")
+    track_is_kernel = True
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -113,6 +114,7 @@ class _ThickMultipole(MapElement):
     order: ClassVar[int] = 2
     nslice: ClassVar[int] = 2
     orbit_dependent = True
+    track_is_kernel = True
 
     def _strengths(self):
         k = getattr(self, f"k{self.order}") * (1 + getattr(self, "ktap", 0.0))
@@ -179,28 +181,26 @@ class Sextupole(_ThickMultipole):
         """MAD-X TWISS's orbit through a thick sextupole (``sxbody``, then ``tmtrak``,
         twiss.f90): the drift and the body's second-order terms contracted with the
         entrance orbit, ``z -> R z + T z z``, with the coefficients of :meth:`_maps`
-        (``s1..s4``). The drift-kick-drift of :meth:`track` differs from it at third
-        order in the orbit (2e-7 m in the orbit of a ring with a 25 mm orbit)."""
+        (``s1..s4``; :func:`~madcrab.elements._steps.sextupole_orbit_step`). The
+        drift-kick-drift of :meth:`track` differs from it at third order in the orbit
+        (2e-7 m in the orbit of a ring with a 25 mm orbit)."""
+        ops_kernel(*self.orbit_ops(beam)[0])(coords)
+
+    def orbit_ops(self, beam: Beam) -> tuple[list, None]:
+        """:meth:`orbit_step` as one :data:`~madcrab.elements._steps.SXORBIT` operation
+        (the drift, and :meth:`track` where ``l`` or the strength is 0)."""
         length = float(self.l)
         kl = self._kc() * length
         if length == 0.0 or kl == 0:
-            self.track(coords, beam)
-            return
-        w = coords[0] + 1j * coords[2]
-        p = coords[1] + 1j * coords[3]
+            return self.kernel(beam).ops, None
         s1 = kl / 2
         s2 = s1 * length / 2
         s3 = s2 * length / 3
         s4 = s3 * length / 4
-        # T z z = (1/2) (2 T z) z, 2 T z the terms that _maps adds: in x - i y and
-        # px - i py
-        dq = -((s2 * w + s3 * p) * w + (s3 * w + 2 * s4 * p) * p)
-        dp = -((s1 * w + s2 * p) * w + (s2 * w + 2 * s3 * p) * p)
-        drift_track(coords, length, beam)
-        coords[0] += dq.real
-        coords[2] -= dq.imag
-        coords[1] += dp.real
-        coords[3] -= dp.imag
+        p = [*drift_parameters(length, beam)]
+        for c in (s1, s2, s3, s4):
+            p += [c.real, c.imag]
+        return [(SXORBIT, p)], None
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -269,6 +269,18 @@ class Octupole(_ThickMultipole):
             out[i] = k2 @ d @ k1
         return out
 
+    track_is_kernel = False   # its track is tmoct's, not the kernel's slices
+
+    def orbit_ops(self, beam: Beam) -> tuple[list, None]:
+        """:meth:`track` as operations: half kick, drift, half kick."""
+        kl = self._kc() * float(self.l)
+        drift = drift_kernel(float(self.l), beam).ops
+        if not kl:
+            return drift, None
+        half = kl / 2 / math.factorial(self.order)
+        kick = (MKICK, (float(self.order), half.real, half.imag))
+        return [kick, *drift, kick], None
+
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Half kick, drift, half kick (MAD-X's tmoct)."""
         kl = self._kc() * float(self.l)
@@ -306,6 +318,8 @@ class Multipole(MapElement):
     ``thin_foc``, on by default).
     Higher orders kick as ``Delta px - i Delta py = -sum (knl + i ksl)(x + i y)^n / n!``.
     """
+
+    track_is_kernel = True
 
     keyword = "multipole"
     parameters: ClassVar[dict[str, object]] = {"knl": [0.0], "ksl": [0.0], "tilt": 0.0,

@@ -94,6 +94,7 @@ class RFCavity(_RFBase):
     is the stable phase above transition (no radiation)."""
 
     keyword = "rfcavity"
+    track_is_kernel = True
     parameters: ClassVar[dict[str, object]] = {
         **_RF, "n_bessel": 0.0, "no_cavity_totalpath": False, "noise": 0.0,
         "shunt": 0.0, "tfill": 0.0, "betrf": 0.0, "pg": 0.0, "ktap": 0.0}
@@ -173,6 +174,7 @@ class CrabCavity(_RFBase):
     """
 
     keyword = "crabcavity"
+    track_is_kernel = True
     parameters: ClassVar[dict[str, object]] = {
         **_RF, "tilt": 0.0, "rv1": 0.0, "rv2": 0.0, "rv3": 0.0, "rv4": 0.0, "rph1": 0.0,
         "rph2": 0.0, "lagf": 0.0, "n_bessel": 0.0, "no_cavity_totalpath": False}

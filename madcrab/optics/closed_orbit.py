@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import MadcrabError, UnstableLatticeError
 from ..lattice import Lattice
-from ..tracking.orbit import ORBIT_LIMIT, track_orbit  # noqa: F401 (re-exported)
+from ..tracking.orbit import ORBIT_LIMIT, orbit_plan, track_orbit  # noqa: F401
 from .maps import cumulative_maps, element_maps
 
 
@@ -163,7 +163,9 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
     results: list[ClosedOrbit | None] = [None] * k
     residual = np.full(k, np.inf)
     previous = np.full(k, np.inf)
-    fidx, fmaps = fast_maps(lattice, deltas)
+    plan = orbit_plan(lattice)
+    # the NumPy engine applies the linear elements as matrices (the compiled one needs not)
+    fidx, fmaps = fast_maps(lattice, deltas) if plan is None else (None, None)
     # The Jacobian (one-turn map about the orbit) is computed once and reused by all
     # momentum offsets and steps while the residual keeps falling (the maps of a
     # 13,000-element ring are the expensive part); it is recomputed when a step stalls.
@@ -171,8 +173,8 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
     jac_cum = np.zeros((0, 6, 6))
     for it in range(max_iter + 1):
         active = np.flatnonzero(~done)
-        orb = track_orbit(lattice, x[:, active], fixed_momentum=True,
-                          fast=(fidx, fmaps[active]))
+        orb = track_orbit(lattice, x[:, active], fixed_momentum=True, plan=plan,
+                          fast=None if plan is not None else (fidx, fmaps[active]))
         for j, col in enumerate(active):
             f = orb[-1, :4, j] - x[:4, col]
             previous[col], residual[col] = residual[col], float(np.abs(f).max())
@@ -243,8 +245,9 @@ def closed_orbit_6d(lattice: Lattice, guess: np.ndarray | None = None,
     x = np.zeros(6) if guess is None else np.asarray(guess, dtype=float).reshape(6).copy()
     residual = previous = np.inf
     jac = jac_cum = None
+    plan = orbit_plan(lattice)
     for it in range(max_iter + 1):
-        orb = track_orbit(lattice, x)
+        orb = track_orbit(lattice, x, plan=plan)
         f = orb[-1] - x
         previous, residual = residual, float(np.abs(f).max())
         if _converged(residual, previous, x, tol):

@@ -28,7 +28,9 @@ from . import aperture as _aperture
 #: ``track_orbit`` and need not pay numba's import (0.35 s) for it.
 AVAILABLE = importlib.util.find_spec("numba") is not None
 numba = None
-_built = False
+_built = False          # the tracking engine (_run and its per-step loops)
+_steps_built = False    # the compiled steps and helpers alone
+_orbit_built = False    # the orbit engine (_run_orbit)
 #: particles per block of :func:`_run` (6 x 256 float64 = 12 kB, in the L1 cache)
 BLOCK = 256
 
@@ -42,27 +44,32 @@ def _cache_dir() -> str | None:
     return numba_cache_dir(Path(__file__).parent, sources, numba.__version__)
 
 
-def _compiled():
-    """numba versions of the steps and of the engine below: each step is rebuilt over a
-    namespace in which the helpers it calls are the compiled ones."""
+def _compiled(what: str) -> None:
+    """numba versions of the steps (``what == "steps"``: each step is rebuilt over a
+    namespace in which the helpers it calls are the compiled ones), of the tracking
+    engine below (``"tracking"``) or of the orbit engine (``"orbit"``)."""
     cache = _cache_dir()
     saved = numba.config.CACHE_DIR
     numba.config.CACHE_DIR = cache or saved
+    glob = globals()
     try:
         jit = numba.njit(cache=cache is not None, error_model="numpy")
-        ns = {"np": np}
-        for f in (*_steps.HELPERS, *_steps.STEPS):
-            ns[f.__name__] = jit(rebound(f, ns))
-        glob = globals()
-        for f in (*_steps.HELPERS, *_steps.STEPS):
-            glob[f"_{f.__name__}"] = ns[f.__name__]
-        glob["_inside"] = inside = jit(_aperture.inside)
-        for f in _steps.STEPS:   # the loop of each step, compiled on its own
-            name = f"_apply_{f.__name__}"
-            glob[name] = jit(rebound(_apply, {"step": ns[f.__name__], "_inside": inside},
-                                     name))
-        for name in ("_body_block", "_refresh", "_run"):
-            glob[name] = jit(glob[name])
+        if what == "steps":
+            ns = {"np": np}
+            for f in (*_steps.HELPERS, *_steps.STEPS):
+                ns[f.__name__] = jit(rebound(f, ns))
+            for f in (*_steps.HELPERS, *_steps.STEPS):
+                glob[f"_{f.__name__}"] = ns[f.__name__]
+            glob["_inside"] = jit(_aperture.inside)
+        elif what == "tracking":
+            for f in _steps.STEPS:   # the loop of each step, compiled on its own
+                name = f"_apply_{f.__name__}"
+                glob[name] = jit(rebound(_apply, {"step": glob[f"_{f.__name__}"],
+                                                  "_inside": glob["_inside"]}, name))
+            for name in ("_body_block", "_refresh", "_run"):
+                glob[name] = jit(glob[name])
+        else:
+            glob["_run_orbit"] = jit(glob["_run_orbit"])
     finally:
         numba.config.CACHE_DIR = saved
 
@@ -71,6 +78,7 @@ def _compiled():
 _focus_series = _plane_functions = _body_transfer = _inside = None
 _drift_step = _body_step = _rotate_step = _edge_step = _mkick_step = None
 _multipole_step = _rfkick_step = _crabkick_step = _matrix_step = _kick_step = None
+_sextupole_orbit_step = None
 _apply_drift_step = _apply_body_step = _apply_rotate_step = _apply_edge_step = None
 _apply_mkick_step = _apply_multipole_step = _apply_rfkick_step = None
 _apply_crabkick_step = _apply_matrix_step = _apply_kick_step = None
@@ -78,6 +86,7 @@ _apply_crabkick_step = _apply_matrix_step = _apply_kick_step = None
 DRIFT, BODY, ROTATE, EDGE = _steps.DRIFT, _steps.BODY, _steps.ROTATE, _steps.EDGE
 MKICK, MULTIPOLE, RFKICK = _steps.MKICK, _steps.MULTIPOLE, _steps.RFKICK
 CRABKICK, MATRIX, KICK = _steps.CRABKICK, _steps.MATRIX, _steps.KICK
+SXORBIT = _steps.SXORBIT
 
 
 def _apply(coords, p, j0, j1, lost, e, a2, ap):  # pragma: no cover - compiled
@@ -181,15 +190,118 @@ def _run(coords, codes, params, check, apers, a2, lost, block, slots, ref_ptr,
                 _apply_kick_step(coords, p, j0, j1, lost, e, a2, ap)
 
 
-def _ensure_compiled() -> None:
-    """Import numba and build the compiled steps and engine, once per process."""
-    global numba, _built
-    if not _built:
+def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te,
+               fixed, zd, out):  # pragma: no cover - compiled
+    """The orbit engine (:func:`madcrab.tracking.orbit.track_orbit`): the program on
+    each particle (column of ``coords``) in turn, as the tracking engine but with no
+    aperture and
+
+    - after the last operation of element ``e = ends[k] >= 0``: the element's
+      second-order terms ``te[te_of[e]]`` (when ``te_of[e] >= 0``) contracted with its
+      entrance orbit ``out[e]`` where ``max |x0| > 1e-7`` (as
+      :meth:`~madcrab.elements.bends.SBend.track`), then with ``fixed`` the particle's
+      ``z, delta`` restored to ``zd``, then its coordinates stored in ``out[e + 1]``
+      (the entrance of the next element);
+    - the plane functions of slots ``ref_slots[ref_ptr[k]:ref_ptr[k+1]]`` computed
+      before operation ``k`` at the particle's ``delta``."""
+    nops = codes.shape[0]
+    tab = np.empty((max(slots.shape[0], 1), 6))
+    for j in range(coords.shape[1]):
+        x = coords[0, j]
+        px = coords[1, j]
+        y = coords[2, j]
+        py = coords[3, j]
+        z = coords[4, j]
+        d = coords[5, j]
+        for k in range(nops):
+            for q in range(ref_ptr[k], ref_ptr[k + 1]):
+                s = ref_slots[q]
+                f = _plane_functions(slots[s, 0], slots[s, 1], slots[s, 2], slots[s, 3],
+                                     1.0 / (1.0 + d))
+                for m in range(6):
+                    tab[s, m] = f[m]
+            c = codes[k]
+            p = params[k]
+            if c == BODY:
+                sx = int(p[13])
+                sy = int(p[14])
+                fpx = (tab[sx, 0], tab[sx, 1], tab[sx, 2], tab[sx, 3], tab[sx, 4],
+                       tab[sx, 5])
+                fpy = (tab[sy, 0], tab[sy, 1], tab[sy, 2], tab[sy, 3], tab[sy, 4],
+                       tab[sy, 5])
+                x, px, y, py, z, d = _body_transfer(x, px, y, py, z, d, p, fpx, fpy)
+            elif c == DRIFT:
+                x, px, y, py, z, d = _drift_step(x, px, y, py, z, d, p)
+            elif c == ROTATE:
+                x, px, y, py, z, d = _rotate_step(x, px, y, py, z, d, p)
+            elif c == EDGE:
+                x, px, y, py, z, d = _edge_step(x, px, y, py, z, d, p)
+            elif c == MKICK:
+                x, px, y, py, z, d = _mkick_step(x, px, y, py, z, d, p)
+            elif c == MULTIPOLE:
+                x, px, y, py, z, d = _multipole_step(x, px, y, py, z, d, p)
+            elif c == RFKICK:
+                x, px, y, py, z, d = _rfkick_step(x, px, y, py, z, d, p)
+            elif c == CRABKICK:
+                x, px, y, py, z, d = _crabkick_step(x, px, y, py, z, d, p)
+            elif c == MATRIX:
+                x, px, y, py, z, d = _matrix_step(x, px, y, py, z, d, p)
+            elif c == KICK:
+                x, px, y, py, z, d = _kick_step(x, px, y, py, z, d, p)
+            elif c == SXORBIT:
+                x, px, y, py, z, d = _sextupole_orbit_step(x, px, y, py, z, d, p)
+            e = ends[k]
+            if e < 0:
+                continue
+            t = te_of[e]
+            if t >= 0:
+                x0 = out[e, 0:4, j]
+                if max(abs(x0[0]), abs(x0[1]), abs(x0[2]), abs(x0[3])) > 1e-7:
+                    dv = np.zeros(4)
+                    for a in range(4):
+                        acc = 0.0
+                        for b in range(4):
+                            for g in range(4):
+                                acc += te[t, a, b, g] * x0[b] * x0[g]
+                        dv[a] = acc
+                    x += dv[0]
+                    px += dv[1]
+                    y += dv[2]
+                    py += dv[3]
+            if fixed:
+                z = zd[0, j]
+                d = zd[1, j]
+            out[e + 1, 0, j] = x
+            out[e + 1, 1, j] = px
+            out[e + 1, 2, j] = y
+            out[e + 1, 3, j] = py
+            out[e + 1, 4, j] = z
+            out[e + 1, 5, j] = d
+        coords[0, j] = x
+        coords[1, j] = px
+        coords[2, j] = y
+        coords[3, j] = py
+        coords[4, j] = z
+        coords[5, j] = d
+
+
+def _ensure_compiled(what: str = "tracking") -> None:
+    """Import numba and build the compiled steps and the engine ``what``
+    (``"tracking"``: :func:`_run`; ``"orbit"``: :func:`_run_orbit`), once per
+    process."""
+    global numba, _built, _steps_built, _orbit_built
+    if not _steps_built:
         import numba as _numba
 
         numba = _numba
-        _compiled()
+        _compiled("steps")
+        _steps_built = True
+    if what == "tracking" and not _built:
+        _compiled("tracking")
         _built = True
+    elif what == "orbit" and not _orbit_built:
+        _compiled("orbit")
+        _orbit_built = True
 
 
 class Program:
@@ -202,9 +314,11 @@ class Program:
     (strength, length) of the run, and again only after an operation that changes
     ``delta`` (:data:`~madcrab.elements._steps.CHANGES_DELTA`): the same numbers as
     computing them in every body, at a fraction of the cost in a ring of identical
-    quadrupoles and bends."""
+    quadrupoles and bends. ``restore_delta``: a program for :func:`_run_orbit` at fixed
+    momentum (``delta`` restored after every element), where they are computed again
+    after the element too."""
 
-    def __init__(self, kernels_elements):
+    def __init__(self, kernels_elements, restore_delta: bool = False):
         codes, params, check = [], [], []
         apers = []
         for item in kernels_elements:
@@ -223,6 +337,7 @@ class Program:
         refresh: list[list[int]] = [[] for _ in codes]
         fresh: set[int] = set()
         since = 0           # first operation after the last change of delta
+        changed = False     # delta changed inside the current element
         for k, (c, p) in enumerate(zip(codes, params, strict=True)):
             if c == _steps.BODY:
                 ids = []
@@ -237,6 +352,12 @@ class Program:
             if c in _steps.CHANGES_DELTA:
                 fresh.clear()
                 since = k + 1
+                changed = True
+            if restore_delta and changed and check[k] >= 0:
+                # the orbit engine restores delta at the end of the element
+                fresh.clear()
+                since = k + 1
+                changed = False
         width = max((len(p) for p in params), default=1)
         self.codes = np.array(codes, dtype=np.int64)
         self.params = np.zeros((len(params), max(width, 1)))

@@ -1,21 +1,138 @@
 """``track_orbit``: a few particles through the elements' ``orbit_step`` (MAD-X TWISS's
 orbit: their ``track``, or the second-order map where MAD-X uses one), keeping the
 orbit at every element entrance (the closed-orbit searches of :mod:`madcrab.optics`
-use it; it sits in the tracking core, below optics)."""
+use it; it sits in the tracking core, below optics).
+
+Two engines compute the same orbit: the elements' own ``orbit_step`` one after the other
+(NumPy), and for a lattice of :data:`COMPILED_MIN_ELEMENTS` elements or more, when numba
+is installed, a compiled plan (:class:`OrbitPlan`: each element's
+:meth:`~madcrab.elements.base.Element.orbit_ops` run by
+:func:`madcrab.tracking._jit._run_orbit`, the elements without operations by their
+``orbit_step``). Below that size importing numba costs more than it saves.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import LostParticleError
+from ..elements._steps import ops_kernel
+from ..errors import LostParticleError, MadcrabError
 from ..lattice import Lattice
+from . import _jit
 
 #: Orbits larger than this [m or rad] count as lost (MAD-X's orbit limit is 1e1).
 ORBIT_LIMIT = 1.0
+#: lattices with at least this many elements take the compiled orbit (``engine="auto"``)
+COMPILED_MIN_ELEMENTS = 1500
+
+
+class OrbitPlan:
+    """The compiled orbit of a lattice: runs of consecutive elements with operations as
+    :class:`~madcrab.tracking._jit.Program` (built for 6-D and for fixed momentum when
+    first asked), the others called one by one.
+
+    Parameters
+    ----------
+    lattice : Lattice
+        Its element parameters are read now; :func:`orbit_plan` rebuilds the plan when
+        one of them has changed.
+    """
+
+    def __init__(self, lattice: Lattice):
+        beam = lattice.beam
+        n = len(lattice.elements)
+        self.te_of = np.full(n, -1, dtype=np.int64)
+        tes: list[np.ndarray] = []
+        #: ``("ops", [(kernel, i), ...])`` or ``("call", i)``, in order
+        self.parts: list[tuple] = []
+        run: list = []
+        for i, e in enumerate(lattice.elements):
+            got = e.orbit_ops(beam)
+            if got is None:
+                if run:
+                    self.parts.append(("ops", run))
+                    run = []
+                self.parts.append(("call", i))
+                continue
+            ops, te = got
+            if te is not None:
+                self.te_of[i] = len(tes)
+                tes.append(np.asarray(te, dtype=float))
+            run.append((ops_kernel(*ops), i))
+        if run:
+            self.parts.append(("ops", run))
+        self.te = np.ascontiguousarray(np.array(tes).reshape(len(tes), 4, 4, 4))
+        self._programs: dict[bool, list] = {}
+
+    def programs(self, fixed: bool) -> list:
+        """The parts with their runs as programs (``fixed``: for fixed momentum)."""
+        got = self._programs.get(fixed)
+        if got is None:
+            got = [(kind, _jit.Program(item, restore_delta=fixed) if kind == "ops"
+                    else item) for kind, item in self.parts]
+            self._programs[fixed] = got
+        return got
+
+    def run(self, lattice: Lattice, coords: np.ndarray, out: np.ndarray,
+            fixed: bool) -> None:
+        """Track ``coords`` (6, k) in place, the entrance orbits into ``out``."""
+        _jit._ensure_compiled("orbit")
+        zd = coords[4:6].copy()
+        beam = lattice.beam
+        for kind, item in self.programs(fixed):
+            if kind == "call":
+                lattice.elements[item].orbit_step(coords, beam)
+                if fixed:
+                    coords[4:6] = zd
+                out[item + 1] = coords
+            else:
+                _jit._run_orbit(coords, item.codes, item.params, item.check, item.slots,
+                                item.ref_ptr, item.ref_slots, self.te_of, self.te, fixed,
+                                zd, out)
+
+
+def _plan_key(lattice: Lattice) -> tuple:
+    """What the plan is made of: the beam, the elements, their parameters (the key of
+    the map caches) and extra attributes (fringe switches ...)."""
+    b = lattice.beam
+    return ((b.mass, b.energy, b.charge, float(getattr(b, "bv", 1.0))),
+            tuple(id(e) for e in lattice.elements),
+            tuple((e._param_key() if hasattr(e, "_param_key") else e._bv_key(),
+                   tuple(e.extra.values())) for e in lattice.elements))
+
+
+def orbit_plan(lattice: Lattice, engine: str = "auto") -> OrbitPlan | None:
+    """The lattice's :class:`OrbitPlan` for ``engine`` (see :func:`track_orbit`), or
+    None when the NumPy engine is to be used. The plan is kept on the lattice and
+    rebuilt when an element, an element parameter or the beam has changed (a search
+    that tracks many times asks for it once and passes it to :func:`track_orbit`).
+
+    Raises
+    ------
+    MadcrabError
+        An unknown ``engine``, or ``"numba"`` without numba.
+    """
+    if engine not in ("auto", "numba", "numpy"):
+        raise MadcrabError(f"track_orbit: engine must be 'auto', 'numba' or 'numpy', got "
+                           f"{engine!r}")
+    if engine == "numba" and not _jit.AVAILABLE:
+        raise MadcrabError("track_orbit: engine 'numba' asked for, but numba is not "
+                           "installed (pip install numba, or engine='numpy')")
+    if engine == "numpy" or (engine == "auto" and not (
+            _jit.AVAILABLE and len(lattice.elements) >= COMPILED_MIN_ELEMENTS)):
+        return None
+    key = _plan_key(lattice)
+    cached = lattice.__dict__.get("_orbit_plan")
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    plan = OrbitPlan(lattice)
+    lattice._orbit_plan = (key, plan)
+    return plan
 
 
 def track_orbit(lattice: Lattice, start: np.ndarray, fixed_momentum: bool = False,
-                fast: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                fast: tuple[np.ndarray, np.ndarray] | None = None,
+                engine: str = "auto", plan: OrbitPlan | None = None) -> np.ndarray:
     """Track particles through the lattice and keep the orbit at every element entrance.
 
     Parameters
@@ -27,8 +144,15 @@ def track_orbit(lattice: Lattice, start: np.ndarray, fixed_momentum: bool = Fals
         4-D mode: ``z`` and ``delta`` are restored after every element, so RF cavities
         do not change the momentum (MAD-X's 4-D TWISS holds ``deltap`` fixed).
     fast : (indices, maps), optional
-        From :func:`fast_maps` (4-D mode only): these elements are applied as their
-        linear maps (one map set per particle column).
+        From :func:`madcrab.optics.closed_orbit.fast_maps` (4-D mode, NumPy engine
+        only): these elements are applied as their linear maps (one map set per
+        particle column).
+    engine : {"auto", "numba", "numpy"}
+        ``numba``: the compiled :class:`OrbitPlan`; ``numpy``: every element's
+        ``orbit_step``; ``auto``: numba for a lattice of :data:`COMPILED_MIN_ELEMENTS`
+        elements or more when it is installed.
+    plan : OrbitPlan, optional
+        From :func:`orbit_plan` (then ``engine`` is not looked at).
 
     Returns
     -------
@@ -39,31 +163,22 @@ def track_orbit(lattice: Lattice, start: np.ndarray, fixed_momentum: bool = Fals
     ------
     LostParticleError
         When the orbit exceeds :data:`ORBIT_LIMIT` or becomes NaN (naming the element).
+    MadcrabError
+        An unknown ``engine``, or ``"numba"`` without numba.
     """
+    if plan is None:
+        plan = orbit_plan(lattice, engine)
     start = np.asarray(start, dtype=float)
     single = start.ndim == 1
-    coords = start.reshape(6, -1).copy()
+    coords = np.ascontiguousarray(start.reshape(6, -1), dtype=float).copy()
     n = len(lattice.elements)
     out = np.empty((n + 1, 6, coords.shape[1]))
-    beam = lattice.beam
-    zd = coords[4:6].copy()
-    lookup: dict[int, int] = {}
-    if fast is not None and fixed_momentum:
-        lookup = {int(i): j for j, i in enumerate(fast[0])}
-        fmaps = fast[1]
-        kcols = coords.shape[1]
+    out[0] = coords
     with np.errstate(over="ignore", invalid="ignore"):
-        for i, e in enumerate(lattice.elements):
-            out[i] = coords
-            j = lookup.get(i)
-            if j is None:
-                e.orbit_step(coords, beam)
-            else:
-                for c in range(kcols):
-                    coords[:, c] = fmaps[c, j] @ coords[:, c]
-            if fixed_momentum:
-                coords[4:6] = zd
-    out[n] = coords
+        if plan is not None:
+            plan.run(lattice, coords, out, fixed_momentum)
+        else:
+            _track_numpy(lattice, coords, out, fixed_momentum, fast)
     bad = ~np.isfinite(out) | (np.abs(out[:, :4]).max(axis=1, keepdims=True) > ORBIT_LIMIT)
     if bad.any():
         i = int(np.argwhere(bad.any(axis=(1, 2)))[0, 0])
@@ -72,3 +187,26 @@ def track_orbit(lattice: Lattice, start: np.ndarray, fixed_momentum: bool = Fals
             f"orbit search: the particle is lost at element {i} ({name!r}): "
             f"orbit {out[i, :, 0]} beyond {ORBIT_LIMIT:g} (no closed orbit?)")
     return out[:, :, 0] if single else out
+
+
+def _track_numpy(lattice: Lattice, coords: np.ndarray, out: np.ndarray, fixed: bool,
+                 fast: tuple[np.ndarray, np.ndarray] | None) -> None:
+    """The NumPy engine of :func:`track_orbit`: ``orbit_step`` element by element (the
+    ``fast`` elements by their linear maps)."""
+    beam = lattice.beam
+    zd = coords[4:6].copy()
+    lookup: dict[int, int] = {}
+    if fast is not None and fixed:
+        lookup = {int(i): j for j, i in enumerate(fast[0])}
+        fmaps = fast[1]
+        kcols = coords.shape[1]
+    for i, e in enumerate(lattice.elements):
+        j = lookup.get(i)
+        if j is None:
+            e.orbit_step(coords, beam)
+        else:
+            for c in range(kcols):
+                coords[:, c] = fmaps[c, j] @ coords[:, c]
+        if fixed:
+            coords[4:6] = zd
+        out[i + 1] = coords

@@ -1,0 +1,149 @@
+"""The compiled closed-orbit engine (:class:`madcrab.tracking.orbit.OrbitPlan`, numba)
+against the elements' own ``orbit_step`` called one by one (``engine="numpy"``).
+
+The oracle is the NumPy path, which the MAD-X TWISS tests check (the thick sextupole's
+second-order orbit map, the bends' second-order terms, RF in 6-D and at fixed
+momentum); this test shows that running each element's
+:meth:`~madcrab.elements.base.Element.orbit_ops` compiled changes nothing: on a ring
+with every family (solenoid and MATRIX have no operations: they are called in between),
+over generated start orbits (below and above the 1e-7 threshold of the bends'
+second-order terms), in 6-D and at fixed momentum, and in the whole ``twiss``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import madcrab
+from madcrab import loads
+from madcrab.errors import MadcrabError
+from madcrab.tracking import _jit, orbit
+from madcrab.tracking.orbit import orbit_plan, track_orbit
+
+pytestmark = pytest.mark.skipif(not _jit.AVAILABLE, reason="numba is not installed")
+
+# the tracking engine's ring of every family (solenoid and MATRIX cut the compiled runs),
+# with a thick sextupole and an octupole that kick, and a skew tilted sextupole
+RING = """
+beam, particle = electron, energy = 10;
+qf: quadrupole, l = 0.5, k1 = 0.25;
+qd: quadrupole, l = 0.5, k1 = -0.25;
+qt: quadrupole, l = 0.3, k1 = 0.4, tilt = 0.1;
+sf: sextupole, l = 0.2, k2 = 8.0;
+sk: sextupole, l = 0.3, k2 = 2.0, k2s = 0.5, tilt = 0.1;
+oc: octupole, l = 0.2, k3 = 50.0;
+mp: multipole, knl = {0.0, 0.01, 0.5, 3.0}, ksl = {0.0, 0.002};
+b: sbend, l = 2.0, angle = 0.1, e1 = 0.02, e2 = 0.03, k1 = 0.01, hgap = 0.02, fint = 0.5;
+bt: sbend, l = 1.0, angle = 0.02, tilt = 0.05, k2 = 0.3;
+rb: rbend, l = 1.0, angle = 0.03;
+hk: hkicker, l = 0.2, kick = 1e-4;
+vk: vkicker, kick = -2e-4;
+sol: solenoid, l = 0.5, ks = 0.05;
+mx: matrix, rm11 = 1, rm22 = 1, rm33 = 1, rm44 = 1, rm55 = 1, rm66 = 1, rm12 = 0.1;
+cc: crabcavity, freq = 400, volt = 2.0, tilt = 0.02;
+rf: rfcavity, freq = 500, volt = 10.0, lag = 0.45, l = 0.4;
+ip: marker;
+ring: sequence, l = 50, refer = entry;
+ip, at = 0;
+qf, at = 2; sf, at = 3; b, at = 4; qd, at = 10; b, at = 12; qt, at = 15;
+cc, at = 16; oc, at = 17; mp, at = 18;
+qf, at = 20; sk, at = 21; b, at = 22; qd, at = 28; b, at = 30; hk, at = 33;
+rf, at = 34; qf, at = 35; qd, at = 36; vk, at = 37; bt, at = 38; rb, at = 40;
+sol, at = 42; mx, at = 43; qf, at = 44; cc, at = 47;
+endsequence;
+"""
+
+# a stable ring of the same families (the one above is for tracking, not periodic
+# optics) with a 1-2 cm orbit from the kicker
+TWISS_RING = """
+beam, particle = electron, energy = 10;
+qf: quadrupole, l = 0.5, k1 = 0.2;
+qd: quadrupole, l = 0.5, k1 = -0.2;
+qt: quadrupole, l = 0.3, k1 = 0.01, tilt = 0.1;
+sx: sextupole, l = 0.3, k2 = 2.0, k2s = 0.5, tilt = 0.1;
+oc: octupole, l = 0.2, k3 = 50.0;
+mp: multipole, knl = {0.0, 0.001, 0.5, 3.0}, ksl = {0.0, 0.0002};
+b: sbend, l = 1.0, angle = 0.02, e1 = 0.01, e2 = 0.005, k1 = 0.001, k2 = 0.1, hgap = 0.02,
+   fint = 0.5;
+rb: rbend, l = 1.0, angle = 0.01, tilt = 0.05;
+kk: kicker, hkick = 8e-4, vkick = 8e-4;
+sol: solenoid, l = 0.5, ks = 0.01;
+mx: matrix, rm11 = 1, rm22 = 1, rm33 = 1, rm44 = 1, rm55 = 1, rm66 = 1, rm12 = 0.1,
+    rm34 = 0.1;
+rf: rfcavity, freq = 500, volt = 10.0, lag = 0.45, l = 0.4;
+ring: sequence, l = 40, refer = entry;
+qf, at = 0; b, at = 2; sx, at = 6; oc, at = 7; mp, at = 8; qd, at = 10; qt, at = 12;
+rb, at = 14; sol, at = 16; qf, at = 20; kk, at = 23; mx, at = 25; rf, at = 27;
+qd, at = 30; b, at = 33;
+endsequence;
+"""
+
+
+@pytest.fixture(scope="module")
+def ring():
+    return loads(RING)
+
+
+def test_plan_calls_the_families_without_operations(ring):
+    plan = orbit_plan(ring, "numba")
+    called = {ring.elements[i].keyword for kind, i in plan.parts if kind == "call"}
+    assert called == {"solenoid", "matrix"}
+    assert (plan.te_of >= 0).sum() == sum(e.keyword in ("sbend", "rbend") for e in ring)
+    assert orbit_plan(ring, "numpy") is None
+    with pytest.raises(MadcrabError, match="engine"):
+        orbit_plan(ring, "fortran")
+
+
+@settings(max_examples=40, deadline=None)
+@given(scale=st.sampled_from([1e-9, 1e-5, 3e-3]), fixed=st.booleans(),
+       seed=st.integers(0, 2**32 - 1))
+def test_compiled_orbit_equals_orbit_steps(ring, scale, fixed, seed):
+    """Entrance orbits at every element: compiled = NumPy to 1e-13 of each
+    coordinate's scale (three particles, momenta up to 1e-3)."""
+    rng = np.random.default_rng(seed)
+    start = rng.normal(size=(6, 3)) * np.array([1, 0.1, 1, 0.1, 10, 0.3])[:, None] * scale
+    a = track_orbit(ring, start, fixed_momentum=fixed, engine="numba")
+    b = track_orbit(ring, start, fixed_momentum=fixed, engine="numpy")
+    assert a.shape == b.shape == (len(ring) + 1, 6, 3)
+    tol = 1e-13 * np.abs(b).max(axis=(0, 2))[None, :, None] + 1e-300
+    assert (np.abs(a - b) <= tol).all(), np.abs(a - b).max(axis=(0, 2))
+    if fixed:
+        assert (a[:, 4:6] == start[None, 4:6]).all()
+
+
+def test_plan_follows_parameter_changes(ring):
+    """A changed strength (or a rebuilt plan for the same elements) is seen."""
+    lat = loads(RING)
+    start = np.array([1e-3, 0.0, -1e-3, 0.0, 0.0, 0.0])
+    before = track_orbit(lat, start, engine="numba")
+    assert orbit_plan(lat, "numba") is orbit_plan(lat, "numba")  # kept
+    lat["hk"].kick = 3e-4
+    after = track_orbit(lat, start, engine="numba")
+    assert np.abs(after - before).max() > 1e-5
+    assert np.allclose(after, track_orbit(lat, start, engine="numpy"), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("method", ["4d", "6d"])
+def test_twiss_with_compiled_orbit_equals_numpy(method, monkeypatch):
+    """The whole twiss (closed orbits, chromaticity, 6-D optics) with the compiled
+    orbit engine and with the NumPy one."""
+    import warnings
+
+    ring = loads(TWISS_RING)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        monkeypatch.setattr(orbit, "COMPILED_MIN_ELEMENTS", 10**9)
+        a = madcrab.twiss(ring, method=method)
+        monkeypatch.setattr(orbit, "COMPILED_MIN_ELEMENTS", 0)
+        b = madcrab.twiss(ring, method=method)
+    num = [c for c in a.columns if a[c].dtype.kind == "f"]
+    assert len(num) > 10
+    for c in num:
+        x, y = a[c].to_numpy(), b[c].to_numpy()
+        assert np.allclose(x, y, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(x).max())), c
+    for k in ("q1", "q2", "dq1", "dq2", "qs"):
+        if k in a.attrs:
+            assert a.attrs[k] == pytest.approx(b.attrs[k], rel=1e-9, abs=1e-12), k
