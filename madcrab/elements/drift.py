@@ -51,13 +51,13 @@ def drift_kernel(length: float, beam: Beam):
     a function ``coords (6, n) -> None`` (in place). Expanded Hamiltonian
     ``H = (px^2 + py^2) / (2 (1 + delta)) + f(delta)``, solved exactly
     (:func:`madcrab.elements._steps.drift_step`)."""
-    return ops_kernel((DRIFT, drift_parameters(length, beam)))
+    return ops_kernel((DRIFT, drift_parameters(float(length), beam)))
 
 
-def drift_parameters(length: float, beam: Beam) -> tuple[float, float, float]:
+def drift_parameters(length, beam: Beam) -> tuple:
     """The parameters of :func:`madcrab.elements._steps.drift_step`:
-    ``(l, beta0, 1/(beta0 gamma0)^2)``."""
-    return float(length), beam.beta, 1.0 / (beam.beta * beam.gamma) ** 2
+    ``(l, beta0, 1/(beta0 gamma0)^2)`` (``length`` a float or an array)."""
+    return length, beam.beta, 1.0 / (beam.beta * beam.gamma) ** 2
 
 
 def drift_track(coords: np.ndarray, length: float, beam: Beam) -> None:

@@ -22,7 +22,7 @@ from ._core import (
     thick_linear_maps,
     tilted,
 )
-from ._steps import MKICK, MULTIPOLE, SXORBIT, ops_kernel, rotation_op
+from ._steps import MKICK, MULTIPOLE, SXORBIT, drift_step, ops_kernel, rotation_op
 from .base import register
 from .drift import drift_kernel, drift_maps, drift_parameters, drift_track
 
@@ -134,13 +134,15 @@ class _ThickMultipole(MapElement):
         coords[3] += f.imag
 
     @staticmethod
-    def _kick_jacobian(kl: complex, w: complex, order: int) -> np.ndarray:
+    def _kick_jacobians(kl: np.ndarray, w: np.ndarray, order: int) -> np.ndarray:
+        """Jacobians ``(n, 6, 6)`` of thin kicks of integrated complex strengths ``kl``
+        (lab frame) at ``w = x + iy``."""
         g = kl * w ** (order - 1) / math.factorial(order - 1)
-        m = np.eye(6)
-        m[1, 0] = -g.real
-        m[1, 2] = g.imag
-        m[3, 0] = g.imag
-        m[3, 2] = g.real
+        m = eye_maps(len(kl))
+        m[:, 1, 0] = -g.real
+        m[:, 1, 2] = g.imag
+        m[:, 3, 0] = g.imag
+        m[:, 3, 2] = g.real
         return m
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
@@ -253,21 +255,21 @@ class Octupole(_ThickMultipole):
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
-        n = len(elems)
         length = np.array([float(e.l) for e in elems])
         if orbits is None:
             return drift_maps(length, beam, delta)
-        out = np.empty((n, 6, 6))
-        for i, e in enumerate(elems):
-            kl = e._kc() * length[i]
-            c = np.array(orbits[i], dtype=float)[:, None].copy()
-            k1 = cls._kick_jacobian(kl / 2, complex(c[0, 0], c[2, 0]), 3)
-            e._kick(c, kl / 2)
-            d = drift_maps(length[i:i + 1], beam, c[5], c[1], c[3])[0]
-            drift_track(c, float(length[i]), beam)
-            k2 = cls._kick_jacobian(kl / 2, complex(c[0, 0], c[2, 0]), 3)
-            out[i] = k2 @ d @ k1
-        return out
+        # tmoct about the orbit, all elements at once: kick(kl/2) drift kick(kl/2), the
+        # Jacobian of each part at the orbit where it acts
+        half = np.array([e._kc() for e in elems]) * length / 2
+        x, px, y, py, z, d = (np.array(orbits[:, i], dtype=float) for i in range(6))
+        k1 = cls._kick_jacobians(half, x + 1j * y, 3)
+        f = half * (x + 1j * y) ** 3 / 6
+        px = px - f.real
+        py = py + f.imag
+        dm = drift_maps(length, beam, d, px, py)
+        x, px, y, py, z, d = drift_step(x, px, y, py, z, d, drift_parameters(length, beam))
+        k2 = cls._kick_jacobians(half, x + 1j * y, 3)
+        return k2 @ dm @ k1
 
     track_is_kernel = False   # its track is tmoct's, not the kernel's slices
 
