@@ -1,14 +1,27 @@
-"""Benchmark: madcrab's ``twiss`` next to MAD-X's ``TWISS, CHROM`` and xtrack's
-``twiss(method='4d')`` on the largest corpus lattices, measured in the same run.
+"""Benchmark: madcrab's ``twiss`` next to MAD-X's ``TWISS, CHROM`` on the big corpus
+rings, and madcrab's 6-D optics next to xtrack's ``twiss(method="6d")``, measured in the
+same run.
 
 Usage::
 
-    python3 benchmarks/twiss.py [NAME ...] [--repeat N] [--no-xtrack]
+    python benchmarks/twiss.py [NAME ...] [--repeat N] [--six-d NAME ...] [--no-xtrack]
 
-Each code computes the same lattice (the corpus recipe); the time is the best of
-``--repeat`` runs of the Twiss itself (loading is not included; madcrab's includes the
-closed orbit at ``deltap`` and ``deltap + 1e-6`` for the chromaticity, as MAD-X's
-``CHROM`` does). xtrack needs its kernels compiled once: that warm-up is not timed.
+Part 1 (rings ``NAME``, default the five of :data:`DEFAULT`): each code computes the
+corpus recipe's lattice; madcrab's ``twiss`` (with the chromaticity: the closed orbits
+at ``deltap`` and ``deltap + 1e-6``, as MAD-X's ``CHROM``) and MAD-X's ``twiss,
+chrom`` through cpymad take turns, the time is the best of ``--repeat`` turns (loading
+not included). ``1st`` is madcrab's first ``twiss`` in the process (numba imported and
+the per-lattice orbit plan built there), ``1st/later`` its ratio to the best later one.
+
+Part 2 (rings ``--six-d``, default FCC-ee Z and LHC 2024): ``madcrab.twiss(method="6d")``,
+``madcrab.dispersion`` and xtrack's ``line.twiss(method="6d")`` of the same sequence
+(xtrack's line from cpymad's sequence, ``MadLoader(allow_thick=True)``). xtrack compiles
+its kernels in the first call: that warm-up is not timed (it takes minutes). The LHC
+corpus recipe has its RF off: the eight 400 MHz cavities get ``volt = 1`` MV,
+``lag = 0.5`` in both codes (:data:`RF_ON`).
+
+The load average (``/proc/loadavg``) is printed with each ring: on a shared machine the
+timings are only comparable within a row.
 """
 
 from __future__ import annotations
@@ -29,86 +42,139 @@ from corpus import madx, recipe  # noqa: E402
 
 import madcrab  # noqa: E402
 
-DEFAULT = ("xt_lhc_2024", "xt_hllhc15_crab", "xt_fccee_z_cw")
+DEFAULT = ("xt_lhc_2024", "xt_hllhc15_crab", "xt_fccee_z_cw", "xt_lep", "xt_sps_thick")
+SIX_D = ("xt_fccee_z_cw", "xt_lhc_2024")
+#: cavities switched on for the 6-D comparison where the recipe has them off:
+#: ``{lattice: ([cavity names], volt [MV], lag [2 pi])}``
+RF_ON = {"xt_lhc_2024": ([f"acsca.{c}{n}.b1" for c in "abcd" for n in ("5l4", "5r4")],
+                         1.0, 0.5)}
 
 
-def best_of(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+def load_average() -> str:
+    try:
+        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:  # pragma: no cover - not Linux
+        return "?"
 
 
-def bench(name: str, repeat: int, with_xtrack: bool) -> dict:
+def timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def bench_4d(name: str, repeat: int) -> dict:
+    """madcrab's twiss and MAD-X's twiss, chrom of ring ``name``, taking turns."""
     r = recipe(name)
     out: dict = {"name": name}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        try:
-            lat = madcrab.loads(r.text, cwd=r.cwd)
-        except madcrab.MadcrabError as exc:
-            out["madcrab"] = f"refused: {str(exc)[:80]}"
-            lat = None
-        if lat is not None:
-            out["n"] = len(lat)
-            # the first twiss in the process fills the element caches: timed apart
-            out["first"] = best_of(lambda: madcrab.twiss(lat), 1)
-            out["madcrab"] = best_of(lambda: madcrab.twiss(lat), repeat)
-
-    with madx(r) as m:
-        _madx_and_xtrack(m, r, out, repeat, with_xtrack)
+        lat = madcrab.loads(r.text, cwd=r.cwd)
+        out["n"] = len(lat)
+        out["first"] = timed(lambda: madcrab.twiss(lat))
+        mc, mx = [], []
+        with madx(r) as m:
+            m.twiss(chrom=True, **r.twiss_init)  # MAD-X's own first call, not timed
+            for _ in range(repeat):
+                mc.append(timed(lambda: madcrab.twiss(lat)))
+                mx.append(timed(lambda: m.twiss(chrom=True, **r.twiss_init)))
+    out["madcrab"], out["madx"] = min(mc), min(mx)
+    out["load"] = load_average()
     return out
 
 
-def _madx_and_xtrack(m, r, out: dict, repeat: int, with_xtrack: bool) -> None:
-    """MAD-X's TWISS, CHROM (and xtrack's 4-D twiss of the same sequence) in ``m``."""
-    out["madx"] = best_of(lambda: m.twiss(chrom=True, **r.twiss_init), repeat)
-    if with_xtrack:
-        try:
-            os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
-            import xtrack as xt
-            from xtrack.mad_loader import MadLoader
+def bench_6d(name: str, repeat: int, with_xtrack: bool) -> dict:
+    """madcrab's 6-D twiss and dispersion, xtrack's 6-D twiss, of ring ``name``."""
+    r = recipe(name)
+    out: dict = {"name": name}
+    cavities, volt, lag = RF_ON.get(name, ([], 0.0, 0.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lat = madcrab.loads(r.text, cwd=r.cwd)
+        for c in cavities:
+            lat[c].volt, lat[c].lag = volt, lag
+        madcrab.twiss(lat, method="6d")   # the first call, not timed (see part 1)
+        line = None
+        if with_xtrack:
+            line = _xtrack_line(r, cavities, volt, lag, out)
+        t6, td, tx = [], [], []
+        for _ in range(repeat):
+            t6.append(timed(lambda: madcrab.twiss(lat, method="6d")))
+            td.append(timed(lambda: madcrab.dispersion(lat)))
+            if line is not None:
+                tx.append(timed(lambda: line.twiss(method="6d")))
+    out["6d"], out["dispersion"] = min(t6), min(td)
+    if tx:
+        out["xtrack"] = min(tx)
+    out["load"] = load_average()
+    return out
+
+
+def _xtrack_line(r, cavities, volt: float, lag: float, out: dict):
+    """xtrack's line of the recipe's sequence, its kernels compiled (untimed), or None."""
+    try:
+        os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
+        import xtrack as xt
+        from xtrack.mad_loader import MadLoader
+        with madx(r) as m:
+            for c in cavities:
+                m.input(f"{c}, volt = {volt}, lag = {lag};")
             seq = m.sequence[r.sequence]
             here = os.getcwd()
-            with tempfile.TemporaryDirectory() as tmp:
-                os.chdir(tmp)  # xobjects compiles its kernels in the working directory
-                try:
-                    line = MadLoader(seq, allow_thick=True).make_line()
-                    b = seq.beam
-                    line.particle_ref = xt.Particles(mass0=b.mass * 1e9, q0=b.charge,
-                                                     p0c=b.pc * 1e9)
-                    line.twiss(method="4d")  # compiles the kernels: not timed
-                    out["xtrack"] = best_of(lambda: line.twiss(method="4d"), repeat)
-                finally:
-                    os.chdir(here)
-        except Exception as exc:  # xtrack is optional here
-            out["xtrack"] = f"failed: {type(exc).__name__}"
+            tmp = tempfile.mkdtemp()
+            os.chdir(tmp)  # xobjects compiles its kernels in the working directory
+            try:
+                line = MadLoader(seq, allow_thick=True).make_line()
+                b = seq.beam
+                line.particle_ref = xt.Particles(mass0=b.mass * 1e9, q0=b.charge,
+                                                 p0c=b.pc * 1e9)
+                t0 = time.perf_counter()
+                line.twiss(method="6d")  # compiles the kernels: not timed
+                out["xtrack_warmup"] = time.perf_counter() - t0
+            finally:
+                os.chdir(here)
+        return line
+    except Exception as exc:  # xtrack is optional here
+        out["xtrack"] = f"failed: {type(exc).__name__}: {str(exc)[:60]}"
+        return None
 
 
-def fmt(v) -> str:
-    return f"{v:8.3f}" if isinstance(v, float) else f"{str(v)[:20]:>8s}"
+def _f(v) -> str:
+    return f"{v:8.3f}" if isinstance(v, float) else f"{str(v):>8s}"
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("names", nargs="*", default=list(DEFAULT))
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--six-d", nargs="*", default=list(SIX_D),
+                   help="rings of part 2 (none: skip it)")
     p.add_argument("--no-xtrack", action="store_true")
     args = p.parse_args(argv)
-    print(f"{'lattice':18s} {'elements':>8s} {'1st call':>8s} {'madcrab':>8s} {'MAD-X':>8s}"
-          f" {'xtrack':>8s} {'mc/MAD-X':>9s} {'mc/xt':>7s}   [s, best of {args.repeat} "
-          "after the first call]")
-    for name in args.names:
-        r = bench(name, args.repeat, not args.no_xtrack)
-        mc, mx, xt_ = r.get("madcrab"), r.get("madx"), r.get("xtrack", "-")
-        ratio_mx = f"{mc / mx:9.2f}" if isinstance(mc, float) else f"{'-':>9s}"
-        ratio_xt = (f"{mc / xt_:7.2f}" if isinstance(mc, float) and isinstance(xt_, float)
-                    else f"{'-':>7s}")
-        print(f"{name:18s} {r.get('n', '-'):>8} {fmt(r.get('first', '-'))} {fmt(mc)} "
-              f"{fmt(mx)} {fmt(xt_)} "
-              f"{ratio_mx} {ratio_xt}", flush=True)
+    print(f"{os.cpu_count()} cores; wall-clock seconds, best of {args.repeat}")
+    if args.names:
+        print("\nPart 1: madcrab.twiss (4-D, chromaticity) vs MAD-X TWISS, CHROM")
+        print(f"{'ring':16s} {'elements':>8s} {'madcrab':>8s} {'MAD-X':>8s} {'mc/MAD-X':>8s}"
+              f" {'1st':>8s} {'1st/later':>9s}   load average")
+        for name in args.names:
+            r = bench_4d(name, args.repeat)
+            print(f"{name:16s} {r['n']:>8d} {_f(r['madcrab'])} {_f(r['madx'])} "
+                  f"{r['madcrab'] / r['madx']:8.2f} {_f(r['first'])} "
+                  f"{r['first'] / r['madcrab']:9.2f}   {r['load']}", flush=True)
+    if args.six_d:
+        print("\nPart 2: madcrab twiss(method='6d') and dispersion vs xtrack "
+              "twiss(method='6d')")
+        print(f"{'ring':16s} {'mc 6d':>8s} {'mc disp':>8s} {'xtrack':>8s} {'6d/xt':>7s} "
+              f"{'disp/xt':>7s}   xtrack warm-up, load average")
+        for name in args.six_d:
+            r = bench_6d(name, args.repeat, not args.no_xtrack)
+            xt_ = r.get("xtrack", "-")
+            ok = isinstance(xt_, float)
+            print(f"{name:16s} {_f(r['6d'])} {_f(r['dispersion'])} {_f(xt_) if ok else '-':>8s} "
+                  f"{r['6d'] / xt_ if ok else float('nan'):7.2f} "
+                  f"{r['dispersion'] / xt_ if ok else float('nan'):7.2f}   "
+                  f"{r.get('xtrack_warmup', float('nan')):.0f} s, {r['load']}"
+                  + ("" if ok else f"   ({xt_})"), flush=True)
     return 0
 
 

@@ -82,8 +82,10 @@ class Element:
         for name in ("kernel", "orbit_ops"):  # plans: parameters as the beam sees them
             if name in cls.__dict__:
                 setattr(cls, name, _map_for_beam_direction(cls.__dict__[name]))
-        if isinstance(cls.__dict__.get("_maps"), classmethod):
-            cls._maps = classmethod(_maps_for_beam_direction(cls.__dict__["_maps"].__func__))
+        for name in ("_maps", "_orbit_prepare"):  # batches: as the beam sees them
+            if isinstance(cls.__dict__.get(name), classmethod):
+                setattr(cls, name, classmethod(
+                    _maps_for_beam_direction(cls.__dict__[name].__func__)))
 
     def __init__(self, name: str, keyword: str | None = None, parent: str | None = None,
                  **params: object):

@@ -311,6 +311,12 @@ class SBend(MapElement):
             coords[:4] += np.einsum("ijk,jn,kn->in", t, x0, x0)
 
 
+    @classmethod
+    def _orbit_prepare(cls, elems, beam) -> None:
+        """Before the :meth:`orbit_ops` of many bends (an orbit plan): their second-order
+        terms computed in one batch (each distinct bend once)."""
+        cls._shared_second_order([e for e in elems if e._geometry()[0] != 0.0], beam)
+
     def orbit_ops(self, beam: Beam) -> tuple[list, np.ndarray | None]:
         """:meth:`track` as a compiled orbit search runs it: the operations of
         :meth:`kernel` and the transverse second-order terms (:meth:`_transverse_te`)."""

@@ -334,7 +334,7 @@ class Program:
                 apers.append(aperture if i == len(ops) - 1 else _aperture.NO_APERTURE)
         # plane-function slots of the bodies, refreshed where delta has changed
         slot_of: dict[tuple, int] = {}
-        refresh: list[list[int]] = [[] for _ in codes]
+        refresh: dict[int, list[int]] = {}   # operation -> slots computed before it
         fresh: set[int] = set()
         since = 0           # first operation after the last change of delta
         changed = False     # delta changed inside the current element
@@ -345,7 +345,7 @@ class Program:
                     key = tuple(float(v) for v in key)
                     s = slot_of.setdefault(key, len(slot_of))
                     if s not in fresh:
-                        refresh[since].append(s)
+                        refresh.setdefault(since, []).append(s)
                         fresh.add(s)
                     ids.append(s)
                 params[k] = np.concatenate([p[:13], np.array(ids, dtype=float)])
@@ -366,9 +366,11 @@ class Program:
         self.check = np.array(check, dtype=np.int64)
         self.apers = np.array(apers, dtype=np.float64).reshape(len(apers), 7)
         self.slots = np.array(list(slot_of), dtype=float).reshape(len(slot_of), 4)
-        self.ref_ptr = np.zeros(len(codes) + 1, dtype=np.int64)
-        self.ref_ptr[1:] = np.cumsum([len(r) for r in refresh])
-        self.ref_slots = np.array([s for r in refresh for s in r],
+        counts = np.zeros(len(codes) + 1, dtype=np.int64)
+        for k, r in refresh.items():
+            counts[k + 1] = len(r)
+        self.ref_ptr = np.cumsum(counts)
+        self.ref_slots = np.array([s for k in sorted(refresh) for s in refresh[k]],
                                   dtype=np.int64)
 
     def __len__(self) -> int:

@@ -13,6 +13,9 @@ is installed, a compiled plan (:class:`OrbitPlan`: each element's
 
 from __future__ import annotations
 
+import gc
+from collections.abc import Callable
+
 import numpy as np
 
 from ..elements._steps import ops_kernel
@@ -46,6 +49,13 @@ class OrbitPlan:
         #: ``("ops", [(kernel, i), ...])`` or ``("call", i)``, in order
         self.parts: list[tuple] = []
         run: list = []
+        families: dict[type, list] = {}
+        for e in lattice.elements:
+            families.setdefault(type(e), []).append(e)
+        for cls, elems in families.items():  # what a family's orbit_ops share, at once
+            prepare = getattr(cls, "_orbit_prepare", None)
+            if prepare is not None:
+                prepare(elems, beam)
         for i, e in enumerate(lattice.elements):
             got = e.orbit_ops(beam)
             if got is None:
@@ -68,8 +78,9 @@ class OrbitPlan:
         """The parts with their runs as programs (``fixed``: for fixed momentum)."""
         got = self._programs.get(fixed)
         if got is None:
-            got = [(kind, _jit.Program(item, restore_delta=fixed) if kind == "ops"
-                    else item) for kind, item in self.parts]
+            got = _without_gc(lambda: [
+                (kind, _jit.Program(item, restore_delta=fixed) if kind == "ops" else item)
+                for kind, item in self.parts])
             self._programs[fixed] = got
         return got
 
@@ -125,9 +136,22 @@ def orbit_plan(lattice: Lattice, engine: str = "auto") -> OrbitPlan | None:
     cached = lattice.__dict__.get("_orbit_plan")
     if cached is not None and cached[0] == key:
         return cached[1]
-    plan = OrbitPlan(lattice)
+    plan = _without_gc(lambda: OrbitPlan(lattice))
     lattice._orbit_plan = (key, plan)
     return plan
+
+
+def _without_gc(build: Callable):
+    """``build()`` with Python's cycle collector paused: a plan allocates tens of
+    thousands of small objects (no cycles), which would start collections over all the
+    lattice's objects (measured: 0.83 against 0.49 s for the LHC's plan)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return build()
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def track_orbit(lattice: Lattice, start: np.ndarray, fixed_momentum: bool = False,
