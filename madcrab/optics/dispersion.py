@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import MadcrabError, UnstableLatticeError
 from ..symplectic import J4, adjugate2, symplectic_inverse
+from .maps import cumulative_maps
 from .normal_modes import eigenmodes
 
 __all__ = [
@@ -200,6 +201,10 @@ def propagate_dispersion(r: object, zeta1: object, eta1: object,
     return zeta2, eta2
 
 
+#: elements per block of :func:`propagate_dispersion_along`
+BLOCK = 64
+
+
 # --------------------------------------------------------------------------- closed forms
 def is_dispersing_section(r: object, tol: float = 1e-14) -> np.ndarray:
     """True where a map has the form of paper Eq. RwithoutCavities (no cavity):
@@ -303,6 +308,12 @@ def propagate_dispersion_along(maps: object, zeta0: object, eta0: object,
     map has that form (to ``tol``), and the general invariant-subspace rule
     (:func:`propagate_dispersion`) otherwise, or always with ``closed_forms=False``.
 
+    The rules run on many elements at once: in blocks of :data:`BLOCK` elements, the
+    entrance values of every element of a block come from the invariant-subspace rule
+    on the products of the maps from the block's entrance (the plane after them is the
+    one the element-by-element rules carry), then each element's rule gives its exit
+    values and its ``Rbar`` block; the last exit starts the next block.
+
     Parameters
     ----------
     maps : (n, 6, 6) array
@@ -333,9 +344,20 @@ def propagate_dispersion_along(maps: object, zeta0: object, eta0: object,
     e = _vec4(eta0, "eta0").copy()
     rule = {"section": propagate_through_dispersing_section,
             "cavity": propagate_through_cavity, "general": propagate_dispersion}
-    for i in range(n):
-        z, e, b = rule[kind[i]](maps[i], z, e, return_block=True)
-        zeta[i], eta[i], block[i] = z, e, b
+    for a in range(0, n, BLOCK):
+        b = min(a + BLOCK, n)
+        part = maps[a:b]
+        # the entrance of every element of the block from the maps' products
+        plane = cumulative_maps(part[:-1]) @ decoupling_matrix(z, e)[:, 4:6]
+        zp, ep, _ = _dispersion_from_basis(plane)
+        z_in = np.concatenate([z[None], zp])
+        k_in = np.concatenate([e[None], ep])
+        for name, f in rule.items():
+            sel = np.flatnonzero(kind[a:b] == name)
+            if len(sel):
+                zeta[a + sel], eta[a + sel], block[a + sel] = f(
+                    part[sel], z_in[sel], k_in[sel], return_block=True)
+        z, e = zeta[b - 1].copy(), eta[b - 1].copy()
     return zeta, eta, block, kind
 
 
