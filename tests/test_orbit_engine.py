@@ -147,3 +147,41 @@ def test_twiss_with_compiled_orbit_equals_numpy(method, monkeypatch):
     for k in ("q1", "q2", "dq1", "dq2", "qs"):
         if k in a.attrs:
             assert a.attrs[k] == pytest.approx(b.attrs[k], rel=1e-9, abs=1e-12), k
+
+
+def test_parameter_memo_lives_for_one_computation():
+    """Within ``fixed_parameters`` the maps about two orbits are those computed without
+    it (bit for bit); a strength changed between two twiss calls is seen by the second
+    (the memo does not outlive the call), as by a lattice loaded with it."""
+    import warnings
+
+    from madcrab.elements._core import fixed_parameters
+    from madcrab.optics.maps import element_maps
+
+    lat = loads(TWISS_RING)
+    rng = np.random.default_rng(1)
+    orbits = [rng.normal(size=(len(lat), 6)) * 1e-3 for _ in range(2)]
+    plain = [element_maps(lat, orbits=o) for o in orbits]
+    with fixed_parameters():
+        memo = [element_maps(lat, orbits=o) for o in orbits]
+    for a, b in zip(plain, memo, strict=True):
+        assert np.array_equal(a, b)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        before = madcrab.twiss(lat)
+        for e in lat.elements:
+            if e.name in ("qf", "b", "mp"):
+                if e.name == "qf":
+                    e.k1 = 0.21
+                elif e.name == "b":
+                    e.k1 = 0.003
+                else:
+                    e.knl = [0.0, 0.002, 0.5, 3.0]
+        after = madcrab.twiss(lat)
+        fresh = madcrab.twiss(loads(TWISS_RING.replace("k1 = 0.2;", "k1 = 0.21;")
+                                    .replace("k1 = 0.001", "k1 = 0.003")
+                                    .replace("knl = {0.0, 0.001", "knl = {0.0, 0.002")))
+    assert abs(after.attrs["q1"] - before.attrs["q1"]) > 1e-3
+    for k in ("q1", "q2", "dq1", "dq2"):
+        assert after.attrs[k] == pytest.approx(fresh.attrs[k], rel=1e-12), k
+    assert np.allclose(after["betx"], fresh["betx"], rtol=1e-12)

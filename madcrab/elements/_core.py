@@ -14,6 +14,9 @@ A map ``R`` written in MAD-X's coordinates becomes ``S R S^-1`` with
 from __future__ import annotations
 
 import operator
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import ClassVar
 
 import numpy as np
@@ -23,6 +26,38 @@ from ._steps import BODY, body_parameters, focus_series, ops_kernel, rotation_op
 from .base import Element
 
 _EYE6 = np.eye(6)
+
+#: the memo of :func:`fixed_parameters` (None outside one)
+_FIXED: ContextVar[dict | None] = ContextVar("madcrab_fixed_parameters", default=None)
+
+
+@contextmanager
+def fixed_parameters() -> Iterator[None]:
+    """Within: the element parameters do not change (one optics computation, e.g. a
+    ``twiss``): what :func:`batch_memo` computes from them alone, for a batch of
+    elements, is computed once and reused by the element maps about every orbit and
+    momentum the computation asks for. Nested uses share the outer memo; it is dropped
+    at the end of the outermost one."""
+    token = _FIXED.set({}) if _FIXED.get() is None else None
+    try:
+        yield
+    finally:
+        if token is not None:
+            _FIXED.reset(token)
+
+
+def batch_memo(what: object, elems: list, compute: Callable[[], object]) -> object:
+    """``compute()`` for the batch ``elems`` (its result must depend only on their
+    parameters and not be changed by the caller), remembered under ``what`` within
+    :func:`fixed_parameters`; outside one it is simply computed."""
+    memo = _FIXED.get()
+    if memo is None:
+        return compute()
+    key = (what, tuple(map(id, elems)))
+    got = memo.get(key)
+    if got is None:
+        got = memo[key] = compute()
+    return got
 
 
 def from_madx_map(r: np.ndarray, beta0: float) -> np.ndarray:
@@ -267,12 +302,8 @@ def linear_maps(elements: list[Element], beam: Beam, delta: float | np.ndarray =
         deltas = orbits[:, 5].copy()
     else:
         deltas = np.broadcast_to(np.asarray(delta, dtype=float), (n,)).copy()
-    groups: dict[type, list[int]] = {}
-    for i, e in enumerate(elements):
-        groups.setdefault(type(e), []).append(i)
-    for cls, idx in groups.items():
-        elems = [elements[i] for i in idx]
-        ia = np.array(idx)
+    for cls, (elems, ia) in batch_memo("families", elements,
+                                       lambda: _families(elements)).items():
         if issubclass(cls, MapElement):
             sub = None if orbits is None else orbits[ia]
             out[ia] = cls._maps(elems, beam, deltas[ia], sub,
@@ -282,6 +313,14 @@ def linear_maps(elements: list[Element], beam: Beam, delta: float | np.ndarray =
                 orb = None if orbits is None else orbits[j]
                 out[j] = e.linear_map(beam, float(deltas[j]), orb)
     return out
+
+
+def _families(elements: list[Element]) -> dict[type, tuple[list[Element], np.ndarray]]:
+    """The elements of each class and their indices."""
+    groups: dict[type, list[int]] = {}
+    for i, e in enumerate(elements):
+        groups.setdefault(type(e), []).append(i)
+    return {cls: ([elements[i] for i in idx], np.array(idx)) for cls, idx in groups.items()}
 
 
 # --------------------------------------------------------------------------- thick bodies

@@ -18,6 +18,7 @@ from ..errors import MadcrabWarning
 from ..symplectic import J6, symplectify_first_order
 from ._core import (
     MapElement,
+    batch_memo,
     eye_maps,
     rotate_coords,
     rotation_maps,
@@ -148,13 +149,23 @@ class SBend(MapElement):
         return length, h, k0, k1, fintx
 
     @classmethod
+    def _parameters(cls, elems) -> tuple:
+        """``(geometry (n, 5), edge angles (n, 2), attributes, killed fringes (n, 2), BV
+        signs)`` of a batch (remembered within
+        :func:`~madcrab.elements._core.fixed_parameters`)."""
+        def compute():
+            n = len(elems)
+            return (np.array([e._geometry() for e in elems]).reshape(n, 5),
+                    np.array([e._edge_angles() for e in elems]).reshape(n, 2),
+                    cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h2")),
+                    np.array([e._kill() for e in elems]).reshape(n, 2), _bv_signs(elems))
+        return batch_memo((cls, "parameters"), elems, compute)
+
+    @classmethod
     def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         n = len(elems)
-        geo = np.array([e._geometry() for e in elems]).reshape(n, 5)
+        geo, e12, p, kill, bv = cls._parameters(elems)
         length, h, k0, k1, fintx = geo.T
-        e12 = np.array([e._edge_angles() for e in elems]).reshape(n, 2)
-        p = cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h2"))
-        kill = np.array([e._kill() for e in elems]).reshape(n, 2)
         tilt = p["tilt"]
         ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], p["hgap"], p["fint"])
         exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], p["hgap"], fintx)
@@ -166,7 +177,7 @@ class SBend(MapElement):
                                             p["k2"][off], e12[off], p["hgap"][off],
                                             p["fint"][off], fintx[off], kill[off], beam,
                                             np.asarray(delta, dtype=float)[off], p["h2"][off],
-                                            _bv_signs(elems)[off])
+                                            bv[off])
         m = _tilted(m, tilt)
         fix = off if madx_chromatic else np.zeros(n, dtype=bool)
         if orbits is not None:
@@ -244,7 +255,8 @@ class SBend(MapElement):
         parameters, killed fringes, beam) and shared: a ring has a few bend types but
         hundreds of bends, and the first orbit search needs them all."""
         bkey = (beam.mass, beam.energy, beam.charge)
-        keys = [(bkey, type(e), e._param_key(), e._kill(), float(e.bv)) for e in elems]
+        keys = batch_memo((cls, "second-order keys", bkey), elems, lambda: [
+            (bkey, type(e), e._param_key(), e._kill(), float(e.bv)) for e in elems])
         missing: dict = {}
         for e, k in zip(elems, keys, strict=True):
             if k not in _TE_SHARED and k not in missing:

@@ -15,6 +15,7 @@ from ..beam import Beam
 from ..symplectic import symplectify_first_order
 from ._core import (
     MapElement,
+    batch_memo,
     beta_ratio,
     complex_step_jacobian,
     eye_maps,
@@ -73,12 +74,14 @@ class Quadrupole(MapElement):
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
-        p = cls._gather(elems, ("l", "k1", "k1s", "tilt", "ktap"))
-        k1, tilt = skew_to_tilt(p["k1"] * (1 + p["ktap"]), p["k1s"] * (1 + p["ktap"]),
-                                p["tilt"], 1)
+        def compute():
+            p = cls._gather(elems, ("l", "k1", "k1s", "tilt", "ktap"))
+            return (p["l"], *skew_to_tilt(p["k1"] * (1 + p["ktap"]),
+                                          p["k1s"] * (1 + p["ktap"]), p["tilt"], 1))
+        length, k1, tilt = batch_memo((cls, "parameters"), elems, compute)
         zero = np.zeros_like(k1)
         orb = None if orbits is None else orbit_in_frame(orbits, tilt, len(elems))
-        m = thick_linear_maps(p["l"], zero, zero, k1, beam, delta, orb)
+        m = thick_linear_maps(length, zero, zero, k1, beam, delta, orb)
         return tilted(m, tilt)
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
@@ -206,14 +209,15 @@ class Sextupole(_ThickMultipole):
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
-        length = np.array([float(e.l) for e in elems])
+        length, kl = batch_memo((cls, "parameters"), elems, lambda: (
+            np.array([float(e.l) for e in elems]),
+            np.array([e._kc() * float(e.l) for e in elems])))
         if orbits is None:
             return drift_maps(length, beam, delta)
         m = drift_maps(length, beam, delta, orbits[:, 1], orbits[:, 3])
         # sxbody's second-order terms contracted with the orbit (MAD-X's tmtrak), in
         # complex form: w = x + i y, p = px + i py, s1..s4 = (k2 l / 2) (1, l/2, l^2/6,
         # l^3/24) with the complex (tilted, skew) strength
-        kl = np.array([e._kc() for e in elems]) * length
         w = orbits[:, 0] + 1j * orbits[:, 2]
         p = orbits[:, 1] + 1j * orbits[:, 3]
         el = length
@@ -341,14 +345,22 @@ class Multipole(MapElement):
             return 0.0
 
     @classmethod
+    def _parameters(cls, elems) -> tuple[np.ndarray, np.ndarray]:
+        """Coefficients ``(n, nmax)`` (:meth:`_coeffs`) and ``lrad`` of a batch
+        (remembered within :func:`~madcrab.elements._core.fixed_parameters`)."""
+        def compute():
+            coeffs = [e._coeffs() for e in elems]
+            c = np.zeros((len(elems), max(len(c) for c in coeffs)), dtype=complex)
+            for i, ci in enumerate(coeffs):
+                c[i, :len(ci)] = ci
+            return c, np.array([e._lrad() for e in elems])
+        return batch_memo((cls, "parameters"), elems, compute)
+
+    @classmethod
     def _maps(cls, elems, beam, delta, orbits):
         n = len(elems)
-        coeffs = [e._coeffs() for e in elems]
-        nmax = max(len(c) for c in coeffs)
-        c = np.zeros((n, nmax), dtype=complex)
-        for i, ci in enumerate(coeffs):
-            c[i, :len(ci)] = ci
-        lrad = np.array([e._lrad() for e in elems])
+        c, lrad = cls._parameters(elems)
+        nmax = c.shape[1]
         delta = np.asarray(delta, dtype=float)
         w = np.zeros(n, dtype=complex) if orbits is None else orbits[:, 0] + 1j * orbits[:, 2]
         # gradient of the kick: d(Delta px - i Delta py)/dw = -sum_{k>=1} c_k w^(k-1)/(k-1)!

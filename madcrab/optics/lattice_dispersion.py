@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..elements._core import fixed_parameters
 from ..errors import MadcrabError
 from .dispersion import (
     DISPERSION_COLUMNS,
@@ -71,6 +72,13 @@ def dispersion(lattice, mode: str = "closed", method: str = "eigen", start: str 
         longitudinal one's distance from an integer, ``mode3_tune`` its raw value in
         ``[0, 1)``), and ``g``, ``W`` for Edwards-Teng.
     """
+    # the element parameters are fixed meanwhile (see madcrab.optics.twiss.twiss)
+    with fixed_parameters():
+        return _dispersion(lattice, mode, method, start, zeta0, eta0, closed_forms, orbit)
+
+
+def _dispersion(lattice, mode: str, method: str, start: str | None, zeta0: object,
+                eta0: object, closed_forms: bool, orbit: str) -> pd.DataFrame:
     if mode not in ("closed", "open"):
         raise MadcrabError(f"unknown mode {mode!r}: use 'closed' or 'open'")
     if orbit not in ("closed", "design"):

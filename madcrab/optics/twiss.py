@@ -30,6 +30,7 @@ import warnings
 import numpy as np
 import pandas as pd
 
+from ..elements._core import fixed_parameters
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
 from ..symplectic import adjugate2, det2, symplectify_cayley
@@ -274,15 +275,18 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
     if method not in ("4d", "6d"):
         raise MadcrabError(f"twiss: method must be '4d' or '6d', not {method!r}")
     is_ring = _ring_default(ring, init)
-    if method == "6d":
-        if not is_ring:
-            raise MadcrabError("twiss(method='6d') is for rings (periodic 6-D map)")
-        return _twiss_6d(lattice)
-    table = _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
-    add_strength_columns(table, lattice)
-    if rmatrix:
-        add_re_columns(table, lattice, float(deltap))
-    return centre_table(table, lattice) if centre else table
+    if method == "6d" and not is_ring:
+        raise MadcrabError("twiss(method='6d') is for rings (periodic 6-D map)")
+    # the element parameters are fixed during one twiss: what the element maps compute
+    # from them alone is shared by the maps about every orbit and momentum
+    with fixed_parameters():
+        if method == "6d":
+            return _twiss_6d(lattice)
+        table = _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
+        add_strength_columns(table, lattice)
+        if rmatrix:
+            add_re_columns(table, lattice, float(deltap))
+        return centre_table(table, lattice) if centre else table
 
 
 def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,

@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..elements._core import batch_memo
 from ..elements._steps import ops_kernel
 from ..errors import LostParticleError, MadcrabError
 from ..lattice import Lattice
@@ -132,7 +133,8 @@ def orbit_plan(lattice: Lattice, engine: str = "auto") -> OrbitPlan | None:
     if engine == "numpy" or (engine == "auto" and not (
             _jit.AVAILABLE and len(lattice.elements) >= COMPILED_MIN_ELEMENTS)):
         return None
-    key = _plan_key(lattice)
+    # within one optics computation (fixed_parameters) the key is made once
+    key = batch_memo("orbit plan key", [lattice], lambda: _plan_key(lattice))
     cached = lattice.__dict__.get("_orbit_plan")
     if cached is not None and cached[0] == key:
         return cached[1]
