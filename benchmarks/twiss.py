@@ -10,8 +10,10 @@ Part 1 (rings ``NAME``, default the five of :data:`DEFAULT`): each code computes
 corpus recipe's lattice; madcrab's ``twiss`` (with the chromaticity: the closed orbits
 at ``deltap`` and ``deltap + 1e-6``, as MAD-X's ``CHROM``) and MAD-X's ``twiss,
 chrom`` through cpymad take turns, the time is the best of ``--repeat`` turns (loading
-not included). ``1st`` is madcrab's first ``twiss`` in the process (numba imported and
-the per-lattice orbit plan built there), ``1st/later`` its ratio to the best later one.
+not included). ``1st`` is madcrab's first ``twiss`` of the lattice (for the first ring:
+the first in the process, numba imported there; numba's compile, once per
+installation and cached on disk, is done before in another process), ``1st/later``
+its ratio to the best later one.
 
 Part 2 (rings ``--six-d``, default FCC-ee Z and LHC 2024): ``madcrab.twiss(method="6d")``,
 ``madcrab.dispersion`` and xtrack's ``line.twiss(method="6d")`` of the same sequence
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -48,6 +51,17 @@ SIX_D = ("xt_fccee_z_cw", "xt_lhc_2024")
 #: ``{lattice: ([cavity names], volt [MV], lag [2 pi])}``
 RF_ON = {"xt_lhc_2024": ([f"acsca.{c}{n}.b1" for c in "abcd" for n in ("5l4", "5r4")],
                          1.0, 0.5)}
+
+
+_WARM_NUMBA = """
+import numpy as np
+import madcrab
+from madcrab.tracking.orbit import track_orbit
+lat = madcrab.loads("q: quadrupole, l=1, k1=0.1; b: sbend, l=1, angle=0.01; "
+                    "s: sextupole, l=0.2, k2=1; r: sequence, l=10; q, at=1; b, at=4; "
+                    "s, at=7; endsequence; beam; use, sequence=r;")
+track_orbit(lat, np.zeros(6), engine="numba")
+"""
 
 
 def load_average() -> str:
@@ -114,6 +128,7 @@ def _xtrack_line(r, cavities, volt: float, lag: float, out: dict):
     """xtrack's line of the recipe's sequence, its kernels compiled (untimed), or None."""
     try:
         os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
+        os.environ.setdefault("TQDM_DISABLE", "1")   # MadLoader's progress bar
         import xtrack as xt
         from xtrack.mad_loader import MadLoader
         with madx(r) as m:
@@ -151,6 +166,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="rings of part 2 (none: skip it)")
     p.add_argument("--no-xtrack", action="store_true")
     args = p.parse_args(argv)
+    # numba's compile of the orbit engine (once, cached on disk) is not a twiss's time
+    subprocess.run([sys.executable, "-c", _WARM_NUMBA], check=False,
+                   env=dict(os.environ, PYTHONPATH=str(ROOT)))
     print(f"{os.cpu_count()} cores; wall-clock seconds, best of {args.repeat}")
     if args.names:
         print("\nPart 1: madcrab.twiss (4-D, chromaticity) vs MAD-X TWISS, CHROM")

@@ -239,9 +239,12 @@ class SBend(MapElement):
         t = cls._shared_second_order(elems, beam)
         return 2.0 * (t[..., :4] @ orbits[:, None, :4, None])[..., 0]
 
+    def _te_key(self, beam: Beam) -> tuple:
+        return (beam.mass, beam.energy, beam.charge, self._param_key())
+
     def _transverse_te(self, beam: Beam) -> np.ndarray:
         """MAD-X's second-order terms ``T[i, j, k]``, ``i, j, k < 4`` (cached)."""
-        key = (beam.mass, beam.energy, beam.charge, self._param_key())
+        key = self._te_key(beam)
         cache = getattr(self, "_te_cache", None)
         if cache is not None and cache[0] == key:
             return cache[1]
@@ -326,8 +329,10 @@ class SBend(MapElement):
     @classmethod
     def _orbit_prepare(cls, elems, beam) -> None:
         """Before the :meth:`orbit_ops` of many bends (an orbit plan): their second-order
-        terms computed in one batch (each distinct bend once)."""
-        cls._shared_second_order([e for e in elems if e._geometry()[0] != 0.0], beam)
+        terms (:meth:`_transverse_te`) computed in one batch (each distinct bend once)."""
+        bends = [e for e in elems if e._geometry()[0] != 0.0]
+        for e, t in zip(bends, cls._shared_second_order(bends, beam), strict=True):
+            e._te_cache = (e._te_key(beam), t[:4, :4, :4].copy())
 
     def orbit_ops(self, beam: Beam) -> tuple[list, np.ndarray | None]:
         """:meth:`track` as a compiled orbit search runs it: the operations of

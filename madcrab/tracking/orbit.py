@@ -19,7 +19,6 @@ from collections.abc import Callable
 import numpy as np
 
 from ..elements._core import batch_memo
-from ..elements._steps import ops_kernel
 from ..errors import LostParticleError, MadcrabError
 from ..lattice import Lattice
 from . import _jit
@@ -69,7 +68,7 @@ class OrbitPlan:
             if te is not None:
                 self.te_of[i] = len(tes)
                 tes.append(np.asarray(te, dtype=float))
-            run.append((ops_kernel(*ops), i))
+            run.append((_Ops(ops), i))
         if run:
             self.parts.append(("ops", run))
         self.te = np.ascontiguousarray(np.array(tes).reshape(len(tes), 4, 4, 4))
@@ -101,6 +100,16 @@ class OrbitPlan:
                 _jit._run_orbit(coords, item.codes, item.params, item.check, item.slots,
                                 item.ref_ptr, item.ref_slots, self.te_of, self.te, fixed,
                                 zd, out)
+
+
+class _Ops:
+    """The operations of one element, as :class:`~madcrab.tracking._jit.Program` reads
+    them (``.ops``)."""
+
+    __slots__ = ("ops",)
+
+    def __init__(self, ops: list):
+        self.ops = ops
 
 
 def _plan_key(lattice: Lattice) -> tuple:
