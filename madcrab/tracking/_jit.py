@@ -21,6 +21,7 @@ import numpy as np
 
 from .._jit_cache import numba_cache_dir, rebound
 from ..elements import _steps
+from ..errors import MadcrabError
 from . import aperture as _aperture
 
 #: True when the compiled engine can run. numba itself is imported, and the engine
@@ -384,6 +385,23 @@ class Program:
         _run(coords, self.codes, self.params, self.check, self.apers, float(a2), lost, BLOCK,
              self.slots, self.ref_ptr, self.ref_slots)
         return lost
+
+
+def check_engine(engine: str, who: str) -> None:
+    """``engine`` as ``who`` (``"Tracker"``, ``"track_orbit"``) takes it: ``"auto"``,
+    ``"numba"`` or ``"numpy"``.
+
+    Raises
+    ------
+    MadcrabError
+        Another name, or ``"numba"`` when numba is not installed.
+    """
+    if engine not in ("auto", "numba", "numpy"):
+        raise MadcrabError(f"{who} engine must be 'auto', 'numba' or 'numpy', got "
+                           f"{engine!r}")
+    if engine == "numba" and not AVAILABLE:
+        raise MadcrabError(f"{who} engine 'numba' asked for, but numba is not installed "
+                           "(pip install numba, or engine='numpy')")
 
 
 def can_run(coords) -> bool:

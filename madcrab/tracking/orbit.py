@@ -19,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..elements._core import batch_memo
-from ..errors import LostParticleError, MadcrabError
+from ..errors import LostParticleError
 from ..lattice import Lattice
 from . import _jit
 
@@ -133,12 +133,7 @@ def orbit_plan(lattice: Lattice, engine: str = "auto") -> OrbitPlan | None:
     MadcrabError
         An unknown ``engine``, or ``"numba"`` without numba.
     """
-    if engine not in ("auto", "numba", "numpy"):
-        raise MadcrabError(f"track_orbit: engine must be 'auto', 'numba' or 'numpy', got "
-                           f"{engine!r}")
-    if engine == "numba" and not _jit.AVAILABLE:
-        raise MadcrabError("track_orbit: engine 'numba' asked for, but numba is not "
-                           "installed (pip install numba, or engine='numpy')")
+    _jit.check_engine(engine, "track_orbit")
     if engine == "numpy" or (engine == "auto" and not (
             _jit.AVAILABLE and len(lattice.elements) >= COMPILED_MIN_ELEMENTS)):
         return None

@@ -171,12 +171,7 @@ class Tracker:
                  seed: int | None = None, engine: str = "auto"):
         if mode not in ("element", "segments"):
             raise MadcrabError(f"Tracker mode must be 'element' or 'segments', got {mode!r}")
-        if engine not in ("auto", "numba", "numpy"):
-            raise MadcrabError(f"Tracker engine must be 'auto', 'numba' or 'numpy', got "
-                               f"{engine!r}")
-        if engine == "numba" and not _jit.AVAILABLE:
-            raise MadcrabError("Tracker engine 'numba' asked for, but numba is not installed "
-                               "(pip install numba, or engine='numpy')")
+        _jit.check_engine(engine, "Tracker")
         if not aperture > 0:
             raise MadcrabError(f"aperture must be > 0 m, got {aperture!r}")
         self.lattice = lattice
