@@ -7,7 +7,8 @@ momentum); this test shows that running each element's
 :meth:`~madcrab.elements.base.Element.orbit_ops` compiled changes nothing: on a ring
 with every family (solenoid and MATRIX have no operations: they are called in between),
 over generated start orbits (below and above the 1e-7 threshold of the bends'
-second-order terms), in 6-D and at fixed momentum, and in the whole ``twiss``.
+second-order terms), in 6-D and at fixed momentum, and in the whole ``twiss``. The big
+corpus rings of the Twiss-against-MAD-X tests (slow) take the compiled engine too.
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ from madcrab.errors import MadcrabError
 from madcrab.tracking import _jit, orbit
 from madcrab.tracking.orbit import orbit_plan, track_orbit
 
-pytestmark = pytest.mark.skipif(not _jit.AVAILABLE, reason="numba is not installed")
+# slow: the first use of the orbit engine in a fresh installation compiles it (15-20 s)
+pytestmark = [pytest.mark.skipif(not _jit.AVAILABLE, reason="numba is not installed"),
+              pytest.mark.slow]
 
 # the tracking engine's ring of every family (solenoid and MATRIX cut the compiled runs),
 # with a thick sextupole and an octupole that kick, and a skew tilted sextupole
