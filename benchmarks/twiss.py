@@ -109,14 +109,15 @@ def bench_6d(name: str, repeat: int, with_xtrack: bool) -> dict:
             lat[c].volt, lat[c].lag = volt, lag
         madcrab.twiss(lat, method="6d")   # the first call, not timed (see part 1)
         line = None
-        if with_xtrack:
-            line = _xtrack_line(r, cavities, volt, lag, out)
-        t6, td, tx = [], [], []
-        for _ in range(repeat):
-            t6.append(timed(lambda: madcrab.twiss(lat, method="6d")))
-            td.append(timed(lambda: madcrab.dispersion(lat)))
-            if line is not None:
-                tx.append(timed(lambda: line.twiss(method="6d")))
+        with tempfile.TemporaryDirectory() as tmp:  # xobjects compiles its kernels there
+            if with_xtrack:
+                line = _xtrack_line(r, cavities, volt, lag, out, tmp)
+            t6, td, tx = [], [], []
+            for _ in range(repeat):
+                t6.append(timed(lambda: madcrab.twiss(lat, method="6d")))
+                td.append(timed(lambda: madcrab.dispersion(lat)))
+                if line is not None:
+                    tx.append(timed(lambda: line.twiss(method="6d")))
     out["6d"], out["dispersion"] = min(t6), min(td)
     if tx:
         out["xtrack"] = min(tx)
@@ -124,7 +125,7 @@ def bench_6d(name: str, repeat: int, with_xtrack: bool) -> dict:
     return out
 
 
-def _xtrack_line(r, cavities, volt: float, lag: float, out: dict):
+def _xtrack_line(r, cavities, volt: float, lag: float, out: dict, tmp: str):
     """xtrack's line of the recipe's sequence, its kernels compiled (untimed), or None."""
     try:
         os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
@@ -136,7 +137,6 @@ def _xtrack_line(r, cavities, volt: float, lag: float, out: dict):
                 m.input(f"{c}, volt = {volt}, lag = {lag};")
             seq = m.sequence[r.sequence]
             here = os.getcwd()
-            tmp = tempfile.mkdtemp()
             os.chdir(tmp)  # xobjects compiles its kernels in the working directory
             try:
                 line = MadLoader(seq, allow_thick=True).make_line()
