@@ -9,12 +9,13 @@ position) that depends on it.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator, MutableMapping
+from collections.abc import Callable, Iterator, MutableMapping
 
 import numpy as np
 import pandas as pd
 
 from .beam import Beam
+from .elements._core import batch_memo
 from .elements.base import Element
 from .errors import MadcrabError
 
@@ -64,6 +65,33 @@ class Lattice:
         #: ``madcrab.elements._core.MAP_OPTIONS``: ``{"madx_chromatic": False}`` for
         #: madcrab's exact off-momentum bends); they travel with the lattice
         self.options: dict[str, object] = {}
+
+    # ------------------------------------------------------------------ derived data
+    def parameters_key(self) -> tuple:
+        """What everything derived from the lattice depends on: the beam, the elements
+        and their parameters (the key of the element map caches) and extra attributes
+        (fringe switches ...). Made once within
+        :func:`~madcrab.elements._core.fixed_parameters` (one optics computation)."""
+        def compute():
+            b = self.beam
+            return ((b.mass, b.energy, b.charge, float(getattr(b, "bv", 1.0))),
+                    tuple(id(e) for e in self.elements),
+                    tuple((e._param_key() if hasattr(e, "_param_key") else e._bv_key(),
+                           tuple(e.extra.values())) for e in self.elements))
+        return batch_memo("parameters key", [self], compute)
+
+    def derived(self, what: str, compute: Callable[[], object]) -> object:
+        """``compute()``, kept on the lattice under ``what`` until
+        :meth:`parameters_key` changes (an orbit plan, the strength columns of a
+        table ...); the caller must not change what it returns."""
+        store = self.__dict__.setdefault("_derived", {})
+        key = self.parameters_key()
+        got = store.get(what)
+        if got is not None and got[0] == key:
+            return got[1]
+        value = compute()
+        store[what] = (key, value)
+        return value
 
     # ------------------------------------------------------------------ geometry
     @property

@@ -207,13 +207,12 @@ def _beta_at(lattice: Lattice, deltap: float) -> float:
 
 
 def _base_frame(lattice: Lattice) -> pd.DataFrame:
-    elems = lattice.elements
-    return pd.DataFrame({
-        "name": [e.name for e in elems],
-        "keyword": [getattr(e, "madx_keyword", e.keyword) for e in elems],
-        "s": lattice.s,
-        "l": [e.length for e in elems],
-    })
+    def compute():
+        elems = lattice.elements
+        return {"name": [e.name for e in elems],
+                "keyword": [getattr(e, "madx_keyword", e.keyword) for e in elems],
+                "s": lattice.s, "l": np.array([e.length for e in elems], dtype=float)}
+    return pd.DataFrame(lattice.derived("twiss base columns", compute))
 
 
 def _tunes_from_maps(maps: np.ndarray, deltap: float) -> tuple[float, float]:
@@ -548,9 +547,11 @@ def element_strengths(e) -> dict[str, float]:
 
 def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
     """Add MAD-X's strength columns (:data:`STRENGTH_COLUMNS`) to a twiss table."""
-    rows = [element_strengths(e) for e in lattice.elements]
-    for c in STRENGTH_COLUMNS:
-        table[c] = [r[c] for r in rows]
+    def compute():
+        rows = [element_strengths(e) for e in lattice.elements]
+        return {c: np.array([r[c] for r in rows], dtype=float) for c in STRENGTH_COLUMNS}
+    for c, v in lattice.derived("twiss strength columns", compute).items():
+        table[c] = v.copy()
     return table
 
 

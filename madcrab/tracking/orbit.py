@@ -18,7 +18,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..elements._core import batch_memo
 from ..errors import LostParticleError
 from ..lattice import Lattice
 from . import _jit
@@ -112,16 +111,6 @@ class _Ops:
         self.ops = ops
 
 
-def _plan_key(lattice: Lattice) -> tuple:
-    """What the plan is made of: the beam, the elements, their parameters (the key of
-    the map caches) and extra attributes (fringe switches ...)."""
-    b = lattice.beam
-    return ((b.mass, b.energy, b.charge, float(getattr(b, "bv", 1.0))),
-            tuple(id(e) for e in lattice.elements),
-            tuple((e._param_key() if hasattr(e, "_param_key") else e._bv_key(),
-                   tuple(e.extra.values())) for e in lattice.elements))
-
-
 def orbit_plan(lattice: Lattice, engine: str = "auto") -> OrbitPlan | None:
     """The lattice's :class:`OrbitPlan` for ``engine`` (see :func:`track_orbit`), or
     None when the NumPy engine is to be used. The plan is kept on the lattice and
@@ -137,14 +126,7 @@ def orbit_plan(lattice: Lattice, engine: str = "auto") -> OrbitPlan | None:
     if engine == "numpy" or (engine == "auto" and not (
             _jit.AVAILABLE and len(lattice.elements) >= COMPILED_MIN_ELEMENTS)):
         return None
-    # within one optics computation (fixed_parameters) the key is made once
-    key = batch_memo("orbit plan key", [lattice], lambda: _plan_key(lattice))
-    cached = lattice.__dict__.get("_orbit_plan")
-    if cached is not None and cached[0] == key:
-        return cached[1]
-    plan = _without_gc(lambda: OrbitPlan(lattice))
-    lattice._orbit_plan = (key, plan)
-    return plan
+    return lattice.derived("orbit plan", lambda: _without_gc(lambda: OrbitPlan(lattice)))
 
 
 def _without_gc(build: Callable):
