@@ -1,8 +1,10 @@
 """Equilibrium sizes of the ideal EIC case with madcrab's BeamBeam and with xfields'
 BeamBeamBiGaussian3D as the beam-beam element, everything else identical (the 6-D
 one-turn map at the IP, madcrab's RadiationDamping with the same seed, the same initial
-particles). The two equilibria should agree within their statistical errors (the
-standard error of the mean over the last 1000 turns, from the spread of 10 blocks).
+particles). The two equilibria should agree within their statistical errors: the mean
+over the last half of the run, with the standard error from blocks of 2000 turns (the
+emittance damping time of Table EIC-CDR, so that the blocks are nearly independent;
+blocks of a few hundred turns are correlated and understate the error).
 
 Environment: ``MADCRAB_WS_PARTICLES`` (default 2000), ``MADCRAB_WS_TURNS`` (default
 20000), ``MADCRAB_WS_CASE`` (default eic_ws_cdr.toml). xfields compiles its kernel in a
@@ -53,10 +55,13 @@ def track(setup, kick, seed=1):
     return hist
 
 
-def equilibrium(hist):
-    last = hist[-1000:]
-    blocks = last.reshape(10, -1, 2).mean(axis=1)
-    return last.mean(axis=0), blocks.std(axis=0, ddof=1) / np.sqrt(10)
+def equilibrium(hist, block=2000):
+    """Mean of the last half of ``hist`` and its standard error from blocks of ``block``
+    turns (at least two blocks)."""
+    last = hist[len(hist) // 2:]
+    nb = max(2, len(last) // block)
+    blocks = last[len(last) - nb * (len(last) // nb):].reshape(nb, -1, 2).mean(axis=1)
+    return last.mean(axis=0), blocks.std(axis=0, ddof=1) / np.sqrt(nb)
 
 
 def main() -> None:
