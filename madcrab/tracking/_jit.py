@@ -19,7 +19,7 @@ import importlib.util
 
 import numpy as np
 
-from .._jit_cache import numba_cache_dir, rebound
+from .._jit_cache import numba_cache_dir, paused_gc, rebound
 from ..elements import _steps
 from ..errors import MadcrabError
 from . import aperture as _aperture
@@ -291,18 +291,32 @@ def _ensure_compiled(what: str = "tracking") -> None:
     (``"tracking"``: :func:`_run`; ``"orbit"``: :func:`_run_orbit`), once per
     process."""
     global numba, _built, _steps_built, _orbit_built
-    if not _steps_built:
-        import numba as _numba
+    if _steps_built and (_built if what == "tracking" else _orbit_built):
+        return
+    with paused_gc():
+        if not _steps_built:
+            import numba as _numba
 
-        numba = _numba
-        _compiled("steps")
-        _steps_built = True
-    if what == "tracking" and not _built:
-        _compiled("tracking")
-        _built = True
-    elif what == "orbit" and not _orbit_built:
-        _compiled("orbit")
-        _orbit_built = True
+            numba = _numba
+            _compiled("steps")
+            _steps_built = True
+        if what == "tracking" and not _built:
+            _compiled("tracking")
+            _built = True
+        elif what == "orbit" and not _orbit_built:
+            _compiled("orbit")
+            _load_orbit()
+            _orbit_built = True
+
+
+def _load_orbit() -> None:
+    """:func:`_run_orbit` called once on one drift, so that numba loads (or compiles)
+    its code now, with the types of every later call."""
+    program = Program([(_steps.ops_kernel((DRIFT, (1.0, 1.0, 0.0))), 0)])
+    coords = np.zeros((6, 1))
+    _run_orbit(coords, program.codes, program.params, program.check, program.slots,
+               program.ref_ptr, program.ref_slots, np.full(1, -1, dtype=np.int64),
+               np.zeros((0, 4, 4, 4)), True, coords[4:6].copy(), np.zeros((2, 6, 1)))
 
 
 class Program:

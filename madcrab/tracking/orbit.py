@@ -13,11 +13,9 @@ is installed, a compiled plan (:class:`OrbitPlan`: each element's
 
 from __future__ import annotations
 
-import gc
-from collections.abc import Callable
-
 import numpy as np
 
+from .._jit_cache import paused_gc
 from ..errors import LostParticleError
 from ..lattice import Lattice
 from . import _jit
@@ -77,9 +75,9 @@ class OrbitPlan:
         """The parts with their runs as programs (``fixed``: for fixed momentum)."""
         got = self._programs.get(fixed)
         if got is None:
-            got = _without_gc(lambda: [
-                (kind, _jit.Program(item, restore_delta=fixed) if kind == "ops" else item)
-                for kind, item in self.parts])
+            with paused_gc():
+                got = [(kind, _jit.Program(item, restore_delta=fixed) if kind == "ops"
+                        else item) for kind, item in self.parts]
             self._programs[fixed] = got
         return got
 
@@ -126,20 +124,10 @@ def orbit_plan(lattice: Lattice, engine: str = "auto") -> OrbitPlan | None:
     if engine == "numpy" or (engine == "auto" and not (
             _jit.AVAILABLE and len(lattice.elements) >= COMPILED_MIN_ELEMENTS)):
         return None
-    return lattice.derived("orbit plan", lambda: _without_gc(lambda: OrbitPlan(lattice)))
-
-
-def _without_gc(build: Callable):
-    """``build()`` with Python's cycle collector paused: a plan allocates tens of
-    thousands of small objects (no cycles), which would start collections over all the
-    lattice's objects (measured: 0.83 against 0.49 s for the LHC's plan)."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        return build()
-    finally:
-        if enabled:
-            gc.enable()
+    def build() -> OrbitPlan:
+        with paused_gc():
+            return OrbitPlan(lattice)
+    return lattice.derived("orbit plan", build)
 
 
 def track_orbit(lattice: Lattice, start: np.ndarray, fixed_momentum: bool = False,
