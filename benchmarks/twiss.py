@@ -5,6 +5,7 @@ same run.
 Usage::
 
     python benchmarks/twiss.py [NAME ...] [--repeat N] [--six-d NAME ...] [--no-xtrack]
+                               [--no-4d]
 
 Part 1 (rings ``NAME``, default the five of :data:`DEFAULT`): each code computes the
 corpus recipe's lattice; madcrab's ``twiss`` (with the chromaticity: the closed orbits
@@ -165,7 +166,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--six-d", nargs="*", default=list(SIX_D),
                    help="rings of part 2 (none: skip it)")
     p.add_argument("--no-xtrack", action="store_true")
+    p.add_argument("--no-4d", action="store_true", help="skip part 1")
     args = p.parse_args(argv)
+    if args.no_4d:
+        args.names = []
     # numba's compile of the orbit engine (once, cached on disk) is not a twiss's time
     subprocess.run([sys.executable, "-c", _WARM_NUMBA], check=False,
                    env=dict(os.environ, PYTHONPATH=str(ROOT)))
