@@ -188,29 +188,12 @@ class SBend(MapElement):
     def _madx_off_momentum(m, length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, beam,
                            delta, h2, bv=1.0) -> np.ndarray:
         """Off momentum, MAD-X's TWISS model of the bend (option ``madx_chromatic``): its
-        transverse 4x4 (tmsect at ``k1/(1+delta)`` with the first-order ``dh`` terms;
-        edges ``Delta x' = h tan(e) x`` independent of ``delta``), carried to
-        ``px = (1+delta) x'``; the delta column is madcrab's and the z row follows from
-        symplecticity in ``(z, delta)``."""
-        from ._bend2 import fringe_te, madx_offmomentum_transverse
-        from ._core import focus_functions
+        transverse 4x4 (:meth:`_madx_transverse`), carried to ``px = (1+delta) x'``; the
+        delta column is madcrab's and the z row follows from symplecticity in
+        ``(z, delta)``."""
+        _, a = SBend._madx_transverse(length, h, k0, k1, k2, e12, hgap, fint, fintx, kill,
+                                      delta, h2, bv)
         n = len(length)
-        body = madx_offmomentum_transverse(length, h, k0, k1, k2, delta)
-        hk_ent = np.where(kill[:, 0], 0.0, k0)
-        hk_exi = np.where(kill[:, 1], 0.0, k0)
-        fe = edge_maps(hk_ent, e12[:, 0], hgap, fint)[:, :4, :4]
-        fx = edge_maps(hk_exi, e12[:, 1], hgap, fintx)[:, :4, :4]
-        # MAD-X (tmcat1) feeds the body's off-momentum exit orbit (x, x') = -dh (D, S)
-        # into the exit fringe's second-order terms (even for e2 = 0: its curvature term)
-        p = 1.0 + delta
-        dh = (k0 - h - h * delta) / p
-        _, sx, dx, _ = focus_functions(h * h + k1 / p, length)
-        ea = np.zeros((n, 4))
-        ea[:, 0] = -dh * dx
-        ea[:, 1] = -dh * sx
-        t_exi = fringe_te(bv * hk_exi, k1 / p, bv * e12[:, 1], h2, -1.0)[:, :4, :4, :4]
-        es = np.einsum("nisk,ns->nik", t_exi, ea)
-        a = (fx + 2.0 * es) @ body @ fe
         p = 1.0 + delta
         t = np.stack([np.ones(n), 1 / p, np.ones(n), 1 / p], axis=1)
         a = a * t[:, None, :] / t[:, :, None]          # T^-1 A T
@@ -220,31 +203,67 @@ class SBend(MapElement):
         out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, J6[:4, :4], a)
         return out
 
+    @staticmethod
+    def _madx_transverse(length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, delta, h2,
+                         bv=1.0) -> tuple[np.ndarray, np.ndarray]:
+        """MAD-X's TWISS bend at ``deltap = delta`` (tmbend), transverse part, untilted,
+        in MAD-X's ``x' = px/(1+delta)``: the zero-order orbit ``E`` ``(n, 4)`` and the
+        4x4 ``A`` of entrance edge, body (tmsect at ``k1/(1+delta)`` with the
+        first-order "effect of dipole error" ``dh = (k0 - h - h delta)/(1+delta)``),
+        exit edge (edges ``Delta x' = h tan(e) x`` independent of ``delta``). MAD-X
+        (tmcat1) feeds the body's off-momentum exit orbit ``-dh (D, S)`` into the exit
+        fringe's second-order terms (even for ``e2 = 0``: its curvature term)."""
+        from ._bend2 import fringe_te, madx_offmomentum_transverse, sector_te
+        body = madx_offmomentum_transverse(length, h, k0, k1, k2, delta)
+        hk_ent = np.where(kill[:, 0], 0.0, k0)
+        hk_exi = np.where(kill[:, 1], 0.0, k0)
+        fe = edge_maps(hk_ent, e12[:, 0], hgap, fint)[:, :4, :4]
+        fx = edge_maps(hk_exi, e12[:, 1], hgap, fintx)[:, :4, :4]
+        p = 1.0 + delta
+        dh = (k0 - h - h * delta) / p
+        tc = sector_te(length, h, k1 / p, k2 / p, 1.0, 1.0, return_coeffs=True)
+        ea = np.zeros((len(length), 4))
+        ea[:, 0] = -dh * tc["dx"] - dh**2 * tc["t166"]
+        ea[:, 1] = -dh * tc["sx"] - dh**2 * tc["t266"]
+        t_exi = fringe_te(bv * hk_exi, k1 / p, bv * e12[:, 1], h2, -1.0)[:, :4, :4, :4]
+        es = np.einsum("nisk,ns->nik", t_exi, ea)
+        a = (fx + 2.0 * es) @ body @ fe
+        e = np.einsum("nij,nj->ni", fx + es, ea)
+        return e, a
+
     @classmethod
     def _orbit_feed_down(cls, elems, beam, orbits) -> np.ndarray:
         """``2 TE . X`` of the transverse orbit ``X``: MAD-X's second-order bend map
-        (fringe, tmsect body with ``k2``, fringe; tilted), as its TWISS adds it (tmtrak).
-        Taken on momentum; in madcrab's coordinates."""
-        t = cls._shared_second_order(elems, beam)
+        (fringe, tmsect body with ``k2``, fringe; tilted), as its TWISS adds it (tmtrak),
+        at the orbit's momentum ``delta = orbits[:, 5]`` (MAD-X's TE at ``deltap``);
+        in madcrab's coordinates."""
+        t = cls._shared_second_order(elems, beam, orbits[:, 5])
         return 2.0 * (t[..., :4] @ orbits[:, None, :4, None])[..., 0]
 
-    def _transverse_te(self, beam: Beam) -> np.ndarray:
-        """MAD-X's second-order terms ``T[i, j, k]``, ``i, j, k < 4`` (cached)."""
-        key = (beam.mass, beam.energy, beam.charge, self._param_key())
+    def _transverse_te(self, beam: Beam, delta: float = 0.0) -> np.ndarray:
+        """MAD-X's second-order terms ``T[i, j, k]``, ``i, j, k < 4``, at momentum
+        offset ``delta`` (cached)."""
+        key = (beam.mass, beam.energy, beam.charge, float(delta), self._param_key())
         cache = getattr(self, "_te_cache", None)
         if cache is not None and cache[0] == key:
             return cache[1]
-        t = type(self)._shared_second_order([self], beam)[0][:4, :4, :4].copy()
+        t = type(self)._shared_second_order([self], beam, np.array([float(delta)]))
+        t = t[0][:4, :4, :4].copy()
         self._te_cache = (key, t)
         return t
 
     @classmethod
-    def _shared_second_order(cls, elems, beam) -> np.ndarray:
-        """:meth:`_second_order` of ``elems``, computed once per distinct bend (class,
-        parameters, killed fringes, beam) and shared: a ring has a few bend types but
-        hundreds of bends, and the first orbit search needs them all."""
+    def _shared_second_order(cls, elems, beam, delta=None) -> np.ndarray:
+        """:meth:`_second_order` of ``elems`` (at momentum offsets ``delta``, default
+        0), computed once per distinct bend (class, parameters, killed fringes, beam,
+        ``delta``) and shared: a ring has a few bend types but hundreds of bends, and
+        the first orbit search needs them all."""
+        n = len(elems)
+        delta = np.zeros(n) if delta is None else np.broadcast_to(
+            np.asarray(delta, dtype=float), (n,))
         bkey = (beam.mass, beam.energy, beam.charge)
-        keys = [(bkey, type(e), e._param_key(), e._kill(), float(e.bv)) for e in elems]
+        keys = [(bkey, type(e), e._param_key(), e._kill(), float(e.bv), float(d))
+                for e, d in zip(elems, delta, strict=True)]
         missing: dict = {}
         for e, k in zip(elems, keys, strict=True):
             if k not in _TE_SHARED and k not in missing:
@@ -252,38 +271,53 @@ class SBend(MapElement):
         if missing:
             if len(_TE_SHARED) + len(missing) > 100_000:
                 _TE_SHARED.clear()
-            for k, t in zip(missing, cls._second_order(list(missing.values()), beam),
-                            strict=True):
+            new = cls._second_order(list(missing.values()), beam,
+                                    np.array([k[-1] for k in missing]))
+            for k, t in zip(missing, new, strict=True):
                 _TE_SHARED[k] = t
         return np.stack([_TE_SHARED[k] for k in keys])
 
     @classmethod
-    def _second_order(cls, elems, beam) -> np.ndarray:
+    def _second_order(cls, elems, beam, delta=None) -> np.ndarray:
         """MAD-X's second-order bend map ``TE`` ``(n, 6, 6, 6)`` in madcrab's
-        coordinates (on momentum)."""
+        coordinates, at momentum offsets ``delta`` (default 0) as MAD-X's TWISS at
+        ``deltap`` takes it (tmbend): gradients ``k1/(1+delta)``, ``k2/(1+delta)`` in
+        the body (tmsect) and the fringes (tmfrng), edges and curvature unchanged, in
+        MAD-X's ``x' = px/(1+delta)``; carried to ``px``."""
         from ._bend2 import compose2, fringe_te, rotate_te, sector_te
         n = len(elems)
+        delta = np.zeros(n) if delta is None else np.asarray(delta, dtype=float)
+        p = 1.0 + delta
         geo = np.array([e._geometry() for e in elems]).reshape(n, 5)
         length, h, k0, k1, fintx = geo.T
         e12 = np.array([e._edge_angles() for e in elems]).reshape(n, 2)
-        p = cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h1", "h2"))
+        g = cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h1", "h2"))
         kill = np.array([e._kill() for e in elems]).reshape(n, 2)
-        zero = np.zeros(n)
-        body = to_madx_map(thick_linear_maps(length, h, k0, k1, beam, zero), beam.beta)
-        ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], p["hgap"], p["fint"])
-        exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], p["hgap"], fintx)
+        # momenta per the particle's own momentum: S^-1 M S, S = diag(1, p, 1, p, 1, 1)
+        sp = np.ones((n, 6))
+        sp[:, 1] = sp[:, 3] = p
+        body = thick_linear_maps(length, h, k0, k1, beam, delta)
+        body = to_madx_map(body * sp[:, None, :] / sp[:, :, None], beam.beta)
+        ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], g["hgap"], g["fint"])
+        exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], g["hgap"], fintx)
         bv = _bv_signs(elems)
-        t_ent = fringe_te(bv * np.where(kill[:, 0], 0.0, k0), k1, bv * e12[:, 0], p["h1"], 1.0)
-        t_exi = fringe_te(bv * np.where(kill[:, 1], 0.0, k0), k1, bv * e12[:, 1], p["h2"], -1.0)
-        t_body = sector_te(length, h, k1, p["k2"], beam.beta, beam.gamma)
+        sk1 = k1 / p
+        t_ent = fringe_te(bv * np.where(kill[:, 0], 0.0, k0), sk1, bv * e12[:, 0], g["h1"],
+                          1.0)
+        t_exi = fringe_te(bv * np.where(kill[:, 1], 0.0, k0), sk1, bv * e12[:, 1], g["h2"],
+                          -1.0)
+        t_body = sector_te(length, h, sk1, g["k2"] / p, beam.beta, beam.gamma)
         r, t = compose2(ent, t_ent, body, t_body)
         r, t = compose2(r, t, exi, t_exi)
-        tilted = p["tilt"] != 0.0        # most bends: skip the rotation
+        tilted = g["tilt"] != 0.0        # most bends: skip the rotation
         if np.any(tilted):
-            tt = p["tilt"][tilted]
+            tt = g["tilt"][tilted]
             t[tilted] = rotate_te(t[tilted], rotation_maps(tt), rotation_maps(-tt))
-        sc = np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
-        return t * sc[None, :, None, None] / sc[None, None, :, None] / sc[None, None, None, :]
+        sc = np.empty((n, 6))
+        sc[:] = [1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta]
+        sc[:, 1] = sc[:, 3] = p
+        return (t * sc[:, :, None, None] / sc[:, None, :, None]
+                / sc[:, None, None, :])
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Edges (thin, linear) and the exact linear body at each particle's ``delta``,
@@ -310,6 +344,53 @@ class SBend(MapElement):
             t = self._transverse_te(beam)
             coords[:4] += np.einsum("ijk,jn,kn->in", t, x0, x0)
 
+
+    def orbit_step(self, coords: np.ndarray, beam: Beam) -> None:
+        """MAD-X TWISS's orbit through the bend at ``deltap = delta`` (tmbend, then
+        tmtrak): ``X -> E + A X + T X X`` with the off-momentum zero-order orbit ``E``
+        and 4x4 ``A`` of :meth:`_madx_transverse` and the second-order ``T`` at that
+        ``delta``, so that the orbit moves with ``delta`` as the maps of :meth:`_maps`
+        say (the exact linear body of :meth:`track` leaves out the cross terms of
+        ``k2`` and the orbit with the body's off-momentum orbit). On momentum, and for
+        ``z`` and ``delta``, it is :meth:`track`."""
+        deltas = coords[5]
+        if self.length == 0.0 or not np.any(deltas != 0.0):
+            self.track(coords, beam)
+            return
+        x0 = coords[:4].copy()
+        self.track(coords, beam)        # z, delta and the on-momentum columns
+        for d in np.unique(deltas[deltas != 0.0]):
+            cols = deltas == d
+            e, a, t = self._madx_orbit_map(beam, float(d))
+            x = x0[:, cols]
+            coords[:4, cols] = e[:, None] + a @ x + np.einsum("ijk,jn,kn->in", t, x, x)
+
+    def _madx_orbit_map(self, beam: Beam, delta: float):
+        """``(E, A, T)`` of :meth:`orbit_step` at ``delta``, in madcrab's coordinates
+        and the lab frame (cached per ``delta``)."""
+        key = (beam.mass, beam.energy, beam.charge, delta, self._param_key())
+        cache = getattr(self, "_orbit_map_cache", None)
+        if cache is not None and cache[0] == key:
+            return cache[1]
+        length, h, k0, k1, fintx = self._geometry()
+        e12 = np.array([self._edge_angles()])
+        kill = np.array([self._kill()])
+        one = np.ones(1)
+        e, a = SBend._madx_transverse(
+            length * one, h * one, k0 * one, k1 * one, float(self.k2) * one, e12,
+            float(self.hgap) * one, float(self.fint) * one, fintx * one, kill,
+            delta * one, float(self.h2) * one, _bv_signs([self]))
+        s = np.array([1.0, 1.0 + delta, 1.0, 1.0 + delta])
+        e = e[0] * s
+        a = a[0] * s[:, None] / s[None, :]
+        tilt = float(self.tilt)
+        if tilt:
+            r = rotation_maps(np.array([tilt]))[0, :4, :4]
+            a = r.T @ a @ r
+            e = r.T @ e
+        t = self._transverse_te(beam, delta)
+        self._orbit_map_cache = (key, (e, a, t))
+        return e, a, t
 
     def kernel(self, beam: Beam, *, crab_linear: bool = False):
         """The symplectic part of :meth:`track`: thin linear edges and the body of the

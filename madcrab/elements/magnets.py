@@ -188,10 +188,11 @@ class Sextupole(_ThickMultipole):
             return
         w = coords[0] + 1j * coords[2]
         p = coords[1] + 1j * coords[3]
+        el = length / (1.0 + coords[5])
         s1 = kl / 2
-        s2 = s1 * length / 2
-        s3 = s2 * length / 3
-        s4 = s3 * length / 4
+        s2 = s1 * el / 2
+        s3 = s2 * el / 3
+        s4 = s3 * el / 4
         # T z z = (1/2) (2 T z) z, 2 T z the terms that _maps adds: in x - i y and
         # px - i py
         dq = -((s2 * w + s3 * p) * w + (s3 * w + 2 * s4 * p) * p)
@@ -214,7 +215,7 @@ class Sextupole(_ThickMultipole):
         kl = np.array([e._kc() for e in elems]) * length
         w = orbits[:, 0] + 1j * orbits[:, 2]
         p = orbits[:, 1] + 1j * orbits[:, 3]
-        el = length
+        el = length / (1.0 + orbits[:, 5])
         s1 = kl / 2
         s2 = s1 * el / 2
         s3 = s2 * el / 3
