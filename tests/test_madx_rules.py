@@ -82,6 +82,18 @@ RULES = {
         "az = 1 + aq -> l;\naw = aq-> k1;\nav = aq->l + 2;\n"
         + SEQ.replace("m0: marker", "aq"),
         ["ax", "ay", "az", "av"], {"aq": ["k1", "l"]}, "rs", ["aw"]),
+    # pre_split / polish_expr / polish_value (mad_parse.c, mad_eval.c): `a ->b` (a blank
+    # before `->` only) is a minus with no right operand, evaluated on MAD-X's stack (an
+    # operator short of operands takes 0): `x = a ->b` is `-a`; followed by an operator
+    # or operand, or by a comma in a function's arguments, it is illegal ("NOT updated")
+    "arrow with a blank before only": (
+        "da = 3; db = 2; dq: quadrupole, l=1, k1 = da ->db;\ndx1 = da ->db;\n"
+        "dx2 = 10 + 2*da ->db;\ndx3 = 1 + (da ->db);\ndx4 = (da ->db) * 2;\n"
+        "dx5 = 5 - (da ->db);\ndx6 = -da ->db ;\ndx7 := da ->dq;\ndx8 = 1 ->db;\n"
+        "dx9 = max(da ->db, 1);\ndy1 = da ->db * 2;\ndy2 = da ->db + 1;\nda = 4;\n"
+        + SEQ.replace("m0: marker", "dq"),
+        ["da", "db", "dx1", "dx2", "dx3", "dx4", "dx5", "dx6", "dx7", "dx8"],
+        {"dq": ["k1"]}, "rs", ["dx9", "dy1", "dy2"]),
     # get_stmt: MAD-X's comment rules after a `/* */` (a `!` or `//` then is text, only
     # the first `/* */` of a line is removed, `/*` and `*/` found regardless of quotes,
     # a `/*` never closed drops the input buffer at the end of the file)
@@ -132,6 +144,31 @@ def test_rule_as_madx_reads_it(name, runner, tmp_path):
     assert set(want["vars"]) == set(variables)  # the absent ones too: compare() checks
     got = madcrab_result(str(path), prog, tmp_path)
     assert compare(want, got) == []
+
+
+STRING_OVER_LINES = ('sq: quadrupole, l=1, apertype="rect\nangle", k1 = 0.2;\n'
+                     'sm: marker, apertype="circ   \n\n   le", mech_sep = 3;\n'
+                     'sx = 1; title, "a long\n  title"; sy = 2;\n'
+                     "rs: sequence, l=10; sq, at=2; sm, at=5; endsequence;\n")
+
+
+def test_string_continued_on_the_next_line(runner, tmp_path):
+    """get_stmt / supp_lt (mad_cmd.c, mad_str.c): a string left open at the end of a
+    line goes on on the next, the lines joined without their end blanks (``"rect`` /
+    ``angle"`` is ``"rectangle"``); the statements around it are read."""
+    prog = Program(STRING_OVER_LINES, ["sx", "sy"], {"sq": ["k1", "l"], "sm": ["mech_sep"]},
+                   "rs")
+    path = tmp_path / "strings.madx"
+    path.write_text(STRING_OVER_LINES)
+    want = runner.run(str(path), prog)
+    assert want is not None, "MAD-X refused the file"
+    got = madcrab_result(str(path), prog, tmp_path)
+    assert compare(want, got) == []
+    apertypes = {e: runner.m.elements[e].apertype for e in ("sq", "sm")}
+    assert apertypes == {"sq": "rectangle", "sm": "circle"}
+    lat = madcrab.load(path)
+    assert {e.name: e.extra.get("apertype", getattr(e, "apertype", None))
+            for e in lat.elements if e.name in apertypes} == apertypes
 
 
 # --------------------------------------------------------------------- messages

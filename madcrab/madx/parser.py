@@ -793,6 +793,8 @@ def _parse(text: str, filename: str, engine: str, whole_file: bool = False) -> l
                 ignored.append(retry.ignored)
     else:
         statements = _parse_once(text, filename, engine, original)
+    if "-#" in text and _DANGLING_HOLE.search(text):
+        statements = [_fill_holes(st) for st in statements]
     if ignored:
         statements = _merge_ignored(statements, ignored)
     return statements
@@ -936,6 +938,7 @@ def _read_as_madx(text: str, filename: str) -> tuple[str, list]:
         quotes = []  # (line, column) of a quote left open, line ending the buffer
         carry = None  # the quote character left open by the lines before
         carry_at = None
+        joins = []  # (line opening a string, line closing it, column of the close)
         for i, line in enumerate(lines):
             if in_comment or "!" in line or "/" in line:
                 was_open = in_comment
@@ -949,7 +952,11 @@ def _read_as_madx(text: str, filename: str) -> tuple[str, list]:
                 lines[i] = kept
                 line = kept
             if carry or '"' in line or "'" in line:
+                before = carry
                 carry, col = _scan_quotes(line, carry)
+                if before and not (carry == before and col < 0):
+                    # the string open since line carry_at closes on this line
+                    joins.append((carry_at[0], i, line.find(before)))
                 if col >= 0:
                     carry_at = (i, col)
             if carry and line.rstrip().endswith(";"):  # the input buffer ends here
@@ -971,6 +978,8 @@ def _read_as_madx(text: str, filename: str) -> tuple[str, list]:
                 (filename, opened_at[0] + 1, opened_at[1] + 1)))
         if marks or quotes:
             _drop_statements(lines, marks, quotes, ignored, filename)
+        for i, j, close in joins:
+            _join_string(lines, i, j, close)
     if lines is None:
         if "\n" not in text:
             return text, ignored
@@ -1032,6 +1041,19 @@ def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
         line, col = _line_col(text, begin)
         ignored.append(Ignored(message, (filename, line, col)))
     lines[:] = "".join(chars).split("\n")
+
+
+def _join_string(lines: list, i: int, j: int, close: int) -> None:
+    """A string opened on line ``i`` and closed at column ``close`` of line ``j``: MAD-X
+    joins the lines without the blanks at their ends (``get_stmt``, ``supp_lt``:
+    ``"rect`` / ``angle"`` is ``"rectangle"``); the continuation is moved to line ``i``
+    and blanked where it was (the rest of line ``j`` keeps its columns)."""
+    pieces = [lines[k].strip() for k in range(i + 1, j)]
+    pieces.append(lines[j][:close + 1].lstrip())
+    for k in range(i + 1, j):
+        lines[k] = " " * len(lines[k])
+    lines[j] = " " * (close + 1) + lines[j][close + 1:]
+    lines[i] = lines[i].rstrip() + "".join(pieces)
 
 
 def _join_lines(lines: list) -> None:
@@ -1107,6 +1129,102 @@ _ASSIGN_HEAD = re.compile(r"(?:(?:const|real|int|shared)\s+)*[a-z_$][a-z0-9_.$%]
                           r"(?:->[a-z_][a-z0-9_.$%]*)?\s*(?::\s*)?=(?!=)", re.IGNORECASE)
 
 
+#: ``->name`` after a blank, glued to the name, then the end of an operand list
+_DANGLING = re.compile(r"(?<=[ \t])->(?=[a-z_][a-z0-9_.$%]*\s*(?:[;)]|$))",
+                       re.IGNORECASE)
+#: the hole a dangling ``->`` leaves in the text (``-#name``, same length)
+_DANGLING_HOLE = re.compile(r"(?<=[ \t])-#[a-z_][a-z0-9_.$%]*", re.IGNORECASE)
+
+
+def _dangling_arrow(text: str, where: int) -> str | None:
+    """``x = a ->b;`` (a blank before ``->`` only): MAD-X's pre_split makes ``->b`` a
+    token that its expression reader (polish_expr, mad_eval.c) takes as a binary minus
+    with no right operand; its stack evaluation (polish_value) then gives ``-a`` (an
+    operator that finds one operand takes 0 as the other: ``10 + a ->b`` is
+    ``-(10 + a)``, ``1 + (a ->b)`` is ``0 + (1 - a)``; checked with MAD-X 5.09). Where
+    such an arrow stands at ``where`` and ends its operand list, the text with the hole
+    ``-#b`` (same length) in its place, which :func:`_fill_holes` evaluates as MAD-X
+    does; else None (followed by an operator or operand, MAD-X's expression is illegal:
+    "NOT updated")."""
+    if text.startswith("->", where) and _DANGLING.match(text, where):
+        return text[:where] + "-#" + text[where + 2:]
+    return None
+
+
+def _is_hole(x) -> bool:
+    return type(x) is Var and x.name.startswith("#")
+
+
+def _has_hole(x) -> bool:
+    if _is_hole(x):
+        return True
+    if type(x) is BinOp:
+        return _has_hole(x.left) or _has_hole(x.right)
+    if type(x) is Neg:
+        return _has_hole(x.operand)
+    if type(x) is Call:
+        return any(_has_hole(a) for a in x.args)
+    return False
+
+
+def _holes_evaluated(x):
+    """An expression with holes (:func:`_dangling_arrow`) as MAD-X's polish_value
+    evaluates it: its operators in reverse Polish order on a stack, a hole pushing
+    nothing and an operator that finds fewer operands than it takes using 0."""
+    ops: list = []
+
+    def post(node):
+        if type(node) is BinOp:
+            post(node.left)
+            post(node.right)
+            ops.append(node)
+        elif type(node) is Neg:
+            post(node.operand)
+            ops.append(node)
+        elif type(node) is Call:
+            for a in node.args:
+                post(a)
+            ops.append(node)
+        elif not _is_hole(node):
+            ops.append(("value", node))
+
+    post(x)
+    stack: list = []
+
+    def pop():
+        return stack.pop() if stack else 0.0
+
+    for op in ops:
+        if type(op) is tuple:
+            stack.append(op[1])
+        elif type(op) is BinOp:
+            right = pop()
+            stack.append(BinOp(op.op, pop(), right))
+        elif type(op) is Neg:
+            stack.append(Neg(pop()))
+        else:
+            args = [pop() for _ in op.args][::-1]
+            stack.append(Call(op.func, args, op.pos))
+    return pop()
+
+
+def _fill_holes(node):
+    """``node`` (a statement or expression) with every expression that holds a hole of
+    :func:`_dangling_arrow` replaced by its MAD-X evaluation (:func:`_holes_evaluated`)."""
+    if type(node) in (BinOp, Neg, Call, Var):
+        return _holes_evaluated(node) if _has_hole(node) else node
+    if isinstance(node, list):
+        return [_fill_holes(v) for v in node]
+    if isinstance(node, tuple):
+        return tuple(_fill_holes(v) for v in node)
+    if hasattr(node, "__dataclass_fields__"):
+        for f in node.__dataclass_fields__:
+            v = getattr(node, f)
+            if isinstance(v, (list, tuple)) or hasattr(v, "__dataclass_fields__"):
+                setattr(node, f, _fill_holes(v))
+    return node
+
+
 def _recover(text: str, where: int, filename: str):
     """The text MAD-X's reading rules make of ``text`` with a syntax error at offset
     ``where`` (or None: the error stands), and the ``Ignored`` statement it makes."""
@@ -1157,11 +1275,15 @@ def _parse_once(text: str, filename: str, engine: str, original: str | None = No
         raise
     except UnexpectedInput as err:
         where = _error_offset(err, text)
+        if where is not None and (hole := _dangling_arrow(text, where)) is not None:
+            raise _Retry(hole) from None
         fixed, ignored = _recover(text, where, filename) if where is not None else (None, None)
         if fixed is not None and fixed != text:
             raise _Retry(fixed, ignored) from None
         raise _syntax_error(err, text, filename, original) from None
     except _IllegalExpression as err:
+        if (hole := _dangling_arrow(text, err.offset)) is not None:
+            raise _Retry(hole) from None
         fixed, ignored = _recover(text, err.offset, filename)
         if fixed is not None and fixed != text:
             raise _Retry(fixed, ignored) from None

@@ -188,9 +188,15 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
                 continue
             if it == max_iter:
                 continue
-            finish = residual[col] <= linear_finish
-            if residual[col] > 0.5 * previous[col]:
-                jac = None  # stalled: the reused Jacobian is too far off
+            # the linear finish errs by about the convergence rate times the residual:
+            # only in the quadratic regime (a Jacobian about a near orbit)
+            finish = (residual[col] <= linear_finish
+                      and residual[col] <= 1e-3 * previous[col])
+            if residual[col] > 0.1 * previous[col]:
+                # slow: the reused Jacobian is too far off (one taken on axis for a
+                # ring with a cm orbit converged at a rate of 0.43, and its linear
+                # finish left the orbit off by 2e-9 m)
+                jac = None
             if jac is None:
                 jac_cum = cumulative_maps(_orbit_maps(lattice, entrance))
                 if check is not None:
