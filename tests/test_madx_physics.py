@@ -158,25 +158,20 @@ def ring_bv_minus(draw) -> str:
             "endsequence;\nbeam, particle=proton, pc=10, bv=-1;\nuse, sequence=ring;\n")
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "open (issue 8): in 229 random rings (random search, not the 8 derandomized ones) "
-    "the orbit disagreements (up to 9e-9 m at 5-9 mm orbits, also at BV = +1) were the "
-    "thick sextupole's orbit, fixed (test_thick_sextupole_orbit_vs_madx); what remains "
-    "is the chromaticity at mm-cm orbits: dq1/dq2 off by 1e-3..4e-3 at 5-7 mm, 0.13 at "
-    "3.7 cm (about 100 orbit^2 [m]), with k2 in bends or sextupoles, and one ring "
-    "(1.5 cm orbit, sextupole + gradient bends) with dx off by 3.6e-6; the same rings "
-    "at BV = +1 (smaller orbits) give dq off by ~1e-4: not shown to be BV's; in the "
-    "whole suite under xdist the drawn rings include an 8 cm bend-made orbit (edges, "
-    "k0 = angle) with dq1 off by 2.1e-3"))
-# no shrinking: an open xfail gains nothing from it in the suite (a failure shrank for
-# 80 s); the failing ring is printed as drawn
+# no shrinking (a failure shrank for 80 s in CI): the failing ring is printed as drawn.
+# Measured on 100 random (not derandomized) rings at BV = -1 and the 8 fixed ones:
+# dq1/dq2 within 3e-6 (was 1e-3..0.13 at mm-cm orbits before MAD-X's TE at deltap for
+# sextupoles and bends and the bend's off-momentum orbit), orbit 9e-12 m, dx 1.5e-9
+# (a 12 cm orbit; the 4-D orbit search no longer stops short on a stale Jacobian)
 @settings(max_examples=8, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow],
           phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @given(ring_bv_minus())
 def test_bv_minus_one_twiss_vs_madx_generated(text):
     """Random rings with an orbit through bends, kickers, multipoles, sextupoles, ...:
-    madcrab's TWISS at ``BEAM, BV = -1`` is MAD-X's."""
+    madcrab's TWISS at ``BEAM, BV = -1`` is MAD-X's, chromaticity about the orbit
+    included (MAD-X's ``TWISS, CHROM``: the closed orbit and the second-order maps at
+    ``deltap + 1e-6``)."""
     dev = compare(text)
     assume(dev is not None)
     assert dev["orbit_size"] > 1e-6  # the orbit is real
@@ -205,6 +200,37 @@ def test_thick_sextupole_orbit_vs_madx(bv):
     assert dev["orbit_size"] > 0.02
     assert max(dev["x"], dev["y"], dev["px"], dev["py"]) < 1e-10  # 4x the measured
     assert max(dev["betx"], dev["bety"]) < 1e-9
+
+
+CHROM_RING = """qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+x: {element};
+kk: kicker, hkick=8e-4, vkick=8e-4;
+ring: sequence, l=40, refer=entry;
+qf, at=0; x, at=6; qd, at=10; qf, at=20; kk, at=23; qd, at=30;
+endsequence;
+beam, particle=proton, pc=10, bv={bv};
+use, sequence=ring;
+"""
+
+
+@pytest.mark.parametrize("bv", [1, -1])
+@pytest.mark.parametrize("element,tol", [
+    ("sextupole, l=0.3, k2=2.0, k2s=0.5, tilt=0.1", 1e-8),
+    ("sbend, l=2, angle=0.05, k2=0.3", 5e-5),
+    ("sbend, l=2, angle=0.05, k1=0.01, k2=0.3, e1=0.02, e2=0.03", 5e-5),
+    ("rbend, l=2, angle=0.05, k2=0.3, tilt=0.1", 5e-5),
+])
+def test_chromaticity_about_an_orbit_vs_madx(element, tol, bv):
+    """MAD-X's ``TWISS, CHROM`` about a 25 mm closed orbit: the tunes at ``deltap +
+    1e-6`` come from the second-order maps at that ``deltap`` (tmsext, tmbend: ``k2 /
+    (1+deltap)`` in ``x' = px/(1+deltap)``) about the orbit there, which moves through
+    the bend by MAD-X's off-momentum map (``E + A X + T X X``). Measured: sextupole
+    1e-9, bends <= 1.1e-5 (before: 2e-5 and 3e-4..1.8e-3)."""
+    dev = compare(CHROM_RING.format(element=element, bv=bv))
+    assert dev is not None and dev["orbit_size"] > 0.02
+    assert max(dev["dq1"], dev["dq2"]) < tol
+    assert max(dev["x"], dev["y"]) < 1e-10
 
 
 FIXED = """{option}

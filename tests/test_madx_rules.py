@@ -104,6 +104,23 @@ RULES = {
         "cp = 15; /* a // b */ cq = 16;\n" + SEQ + "cr = 17;\ncs = 18; /* a ! // b */ ct = 19;",
         ["ca", "cb", "cd", "ce", "cg", "ch", "ck", "cn", "co", "cp", "cq", "cr"], {}, "rs",
         ["cc", "cf", "ci", "cl", "cm", "cs", "ct"]),
+    # get_stmt + logic_expr: a `!` or `//` after a `/* */` is text; in a condition it
+    # makes its comparison illegal ("illegal if construct set false"), after the `)`
+    # it is nothing
+    "comment mark as text in a condition": (
+        "gx = 2; gq = 0; gw = 0;\n/* c */ if (gx > 1 ! y) { ga = 1; } else { ga = 2; }\n"
+        "/* c */ while (gw < 3 // y) { gw = gw + 1; }\n"
+        "/* c */ if (gq < 1 || gq > 5 ! y) { gb = 1; } else { gb = 2; }\n"
+        "/* c */ if (gx < 1 || gx > 5 ! y) { gc = 1; } else { gc = 2; }\n"
+        "/* c */ if (gx > 1 ! y && gq < 1) { gd = 1; } else { gd = 2; }\n"
+        "/* c */ if (gx > 1) ! y\n{ ge = 1; } else { ge = 2; }\n" + SEQ,
+        ["gx", "gq", "gw", "ga", "gb", "gc", "gd", "ge"], {}, "rs"),
+    # get_stmt + make_line: in a LINE's list the mark separates two members; after the
+    # list it is "statement not recognised" and the names after it are members too
+    "comment mark as text in a line": (
+        "la: marker; lb: marker; lc: drift, l=1;\n/* c */ l1: line=(la, lc, lb ! la, lc);\n"
+        "/* c */ l2: line=(la, lc, lb) ! la, lb;\n/* c */ l3: line=(l1, lc // l2);\n",
+        [], {}, "l3"),
     # logic_expr, simple_logic_expr (mad_eval.c): a comparison inside its own parentheses
     # is no simple logical expression (invalid: false); `&&`/`||` split first
     "parenthesised conditions": (

@@ -1007,17 +1007,45 @@ def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
         return seps[k - 1] + 1 if k else 0
 
     regions = []
+    edits = []  # (start, end, same-length replacement)
     for i, col, mark in marks:
         at = starts[i] + col
         k = bisect.bisect_right(seps, at)
         end = seps[k] if k < len(seps) and text[seps[k]] == ";" else None
         begin = statement_start(at)
         begin += len(text[begin:at]) - len(text[begin:at].lstrip())
-        if end is None or _CONDITION_HEAD.match(text, begin):
-            # to the end of the text (the incomplete last statement), or inside the
-            # condition of an if/while (MAD-X reads the mark there as part of it; not
-            # followed: read as a comment)
+        if _CONDITION_HEAD.match(text, begin):
+            edit = _mark_in_condition(text, begin, at, len(mark))
+            if edit is not None:
+                edits.append(edit)
+                line, col = _line_col(text, begin)
+                ignored.append(Ignored(
+                    f"'{mark}' after a '/* */' on line {i + 1} is not a comment for MAD-X "
+                    "(get_stmt): in the condition, its comparison is illegal (MAD-X: "
+                    "\"illegal if construct set false\")", (filename, line, col)))
+            # after the condition's ')' MAD-X reads the text as nothing: a comment
             continue
+        line_def = _LINE_HEAD.match(text, begin)
+        if line_def is not None and end is not None:
+            close = _matching_paren(text, line_def.end() - 1)
+            if close is not None and at < close:
+                # inside a LINE's list, make_line reads the mark as a separator
+                edits.append((at, at + len(mark), "," + " " * (len(mark) - 1)))
+            elif close is not None:
+                # after the list: MAD-X warns "statement not recognised: !" and reads the
+                # names after it as more members of the LINE: the ')' moves to the end
+                rest = text[close + 1:at] + text[at + len(mark):end]
+                new_text = ("," + rest.rstrip() + ")").ljust(end - close)
+                edits.append((close, end, new_text))
+                line, col = _line_col(text, at)
+                ignored.append(Ignored(f"statement not recognised: {mark} ('{mark}' after "
+                                       f"a '/* */' on line {i + 1} is not a comment for "
+                                       "MAD-X, get_stmt; the names after it are members "
+                                       "of the LINE, as MAD-X's make_line reads them)",
+                                       (filename, line, col)))
+            continue
+        if end is None:
+            continue  # to the end of the text: the incomplete last statement
         regions.append((begin, end, f"'{mark}' after a '/* */' on line {i + 1} is not a "
                         "comment for MAD-X (get_stmt): statement not recognised, "
                         "skipped: " + " ".join(text[begin:end].split())))
@@ -1030,6 +1058,8 @@ def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
                         f"input from this statement to the end of line {j + 1}"))
     regions.sort()
     chars = list(text)
+    for a, b, repl in edits:
+        chars[a:b] = list(repl)
     done = -1
     for begin, end, message in regions:
         if begin < done:
@@ -1041,6 +1071,65 @@ def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
         line, col = _line_col(text, begin)
         ignored.append(Ignored(message, (filename, line, col)))
     lines[:] = "".join(chars).split("\n")
+
+
+_LINE_HEAD = re.compile(r"[a-z_.$][a-z0-9_.$%]*\s*(?:\([^()]*\)\s*)?:\s*line\s*:?\s*=\s*\(",
+                        re.IGNORECASE)
+_LOGIC_SPLIT = re.compile(r"&&|\|\|")
+_COMPARISON = re.compile(r"==|<>|<=|>=|<|(?<!-)>")
+
+
+def _matching_paren(text: str, open_at: int) -> int | None:
+    """Offset of the ``)`` closing the ``(`` at ``open_at`` (strings skipped), or None."""
+    depth = 0
+    quote = None
+    for k in range(open_at, len(text)):
+        c = text[k]
+        if quote:
+            if c == quote:
+                quote = None
+        elif c in "\"'":
+            quote = c
+        elif c == "(":
+            depth += 1
+        elif c == ")":
+            depth -= 1
+            if depth == 0:
+                return k
+    return None
+
+
+def _mark_in_condition(text: str, begin: int, at: int, width: int):
+    """A comment mark MAD-X reads as text at ``at`` inside the condition of the
+    ``if``/``while`` at ``begin``: its tokens make the simple expression they stand in
+    illegal (``logic_expr``: "illegal if construct set false"). The same-length edit
+    ``(start, end, text)`` that makes madcrab read it so (the comparison becomes a
+    ``+``, the text from the mark to the next ``&&``, ``||`` or the closing ``)`` is
+    blanked: an expression without a comparison, invalid), or None when the mark is
+    not inside the condition's parentheses."""
+    open_at = text.find("(", begin)
+    close = _matching_paren(text, open_at) if open_at >= 0 else None
+    if close is None or not open_at < at < close:
+        return None
+    seg_start = open_at + 1
+    for m in _LOGIC_SPLIT.finditer(text, open_at + 1, at):
+        seg_start = m.end()
+    nxt = _LOGIC_SPLIT.search(text, at, close)
+    seg_end = nxt.start() if nxt else close
+    piece = list(text[seg_start:seg_end])
+    for k in range(at - seg_start, len(piece)):
+        if piece[k] != "\n":
+            piece[k] = " "
+    head = text[seg_start:at]
+    depth = 0
+    for k, c in enumerate(head):
+        depth += (c == "(") - (c == ")")
+        if depth == 0:
+            m = _COMPARISON.match(head, k)
+            if m:
+                piece[k:m.end()] = list("+" + " " * (m.end() - k - 1))
+                break
+    return seg_start, seg_end, "".join(piece)
 
 
 def _join_string(lines: list, i: int, j: int, close: int) -> None:
