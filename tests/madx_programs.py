@@ -17,7 +17,9 @@ Also, rarely (MAD-X then skips a statement, or the program is rejected and not c
 a line break between two words (MAD-X joins them), MAD-X's comment quirks (a ``!`` or
 ``//`` after a ``/* */`` on the same line, a second ``/* */``), ``a -> b`` with blanks
 (in expressions and as a statement), comparisons in parentheses inside conditions, a
-missing ``;`` that fuses two assignments ("NOT updated"), and an unclosed quote.
+missing ``;`` that fuses two assignments ("NOT updated"), an unclosed quote, ``x = a
+->b`` (a blank before the arrow only), a string continued on the next line and a
+comment mark read as text in a condition.
 """
 
 from __future__ import annotations
@@ -185,6 +187,25 @@ class Generator:
                 f"{v} = 1; /* c\n */ {w} = 2; /* d */ {u} = 3;",
                 f'{v} = 1; title, "a/*b"; {w} = 2; /* e */ {u} = 3;\n']))
             prog.variables += [v, w, u]
+        if rng.random() < 0.06:  # `x = a ->b`: a minus without its right operand
+            v = f"{p}n"
+            value = rng.choice([self.expr(names), ["1", "+", "("] + self.expr(names)])
+            close = ")" if value[0] == "1" else ""
+            stmts.append(" ".join([self.case(v), "="] + value) + rng.choice([" ->", "  ->"])
+                         + rng.choice(names) + close + ";")
+            prog.variables.append(v)
+        if rng.random() < 0.05:  # a string continued on the next line
+            v, w = f"{p}g0", f"{p}g1"
+            stmts.append(f'{v} = 1; title, "two  \n  lines"; {w} = 2;')
+            prog.variables += [v, w]
+        if rng.random() < 0.05:  # a comment mark read as text in a condition
+            v = f"{p}h"
+            c = " ".join(self.cond(names))
+            stmts.append(rng.choice([
+                f"/* c */ if ({c} ! x) {{ {v} = 1; }} else {{ {v} = 2; }}",
+                f"/* c */ if ({c} // x || {c}) {{ {v} = 1; }} else {{ {v} = 2; }}",
+                f"/* c */ if ({c}) ! x\n{{ {v} = 1; }} else {{ {v} = 2; }}"]))
+            prog.variables.append(v)
         if rng.random() < 0.05:  # an unclosed quote drops the input to the next `;` line
             v = f"{p}q"
             stmts.append(f'{v} = 1\ntitle, "open;')

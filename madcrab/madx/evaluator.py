@@ -56,6 +56,14 @@ def _frac(x: float) -> float:
     return math.fmod(x, 1.0)
 
 
+def _integral(f: Callable) -> Callable[[float], float]:
+    """``floor``, ``ceil``, ``round``, ``trunc`` as C's: an infinity or nan is returned
+    as it is (Python's raise)."""
+    def g(x: float) -> float:
+        return float(f(x)) if math.isfinite(x) else float(x)
+    return g
+
+
 def _sinc(x: float) -> float:
     return math.sin(x) / x if x != 0 else 1.0
 
@@ -101,9 +109,9 @@ FUNCTIONS: dict[str, Callable[..., float]] = {
     "sinh": _safe(math.sinh), "cosh": _safe(math.cosh), "tanh": math.tanh,
     "asinh": math.asinh, "acosh": _safe(math.acosh), "atanh": _safe(math.atanh),
     "sinc": _sinc, "abs": abs, "erf": math.erf, "erfc": math.erfc,
-    "floor": lambda x: float(math.floor(x)), "ceil": lambda x: float(math.ceil(x)),
-    "round": lambda x: float(round(x)), "frac": _frac,
-    "int": lambda x: float(math.trunc(x)), "trunc": lambda x: float(math.trunc(x)),
+    "floor": _integral(math.floor), "ceil": _integral(math.ceil),
+    "round": _integral(round), "frac": _frac,
+    "int": _integral(math.trunc), "trunc": _integral(math.trunc),
     "atan2": math.atan2, "max": max, "min": min, "mod": _safe(math.fmod),
 }
 
