@@ -275,9 +275,10 @@ def test_bv_minus_one_element_rules_vs_madx(element, option):
 ])
 def test_bv_minus_one_orbit_through_srotation_and_matrix(element):
     """MAD-X does not turn SROTATION or a MATRIX's kicks at BV = -1, nor does madcrab:
-    the orbit through them agrees (measured 4e-18 m). (Their optics differ from MAD-X's
-    at BV = +1 as well -- coupled-ring Twiss of SROTATION, MATRIX off momentum -- and
-    are not compared here.)"""
+    the orbit through them agrees (measured 4e-18 m). (The optics are not compared on
+    this ring: its quadrupoles make trA = trD of the one-turn map, where the sign that
+    picks MAD-X's Edwards-Teng branch (twcpin) is round-off, see
+    test_srotation_coupled_optics_vs_madx; a MATRIX differs off momentum.)"""
     dev = compare(FIXED.format(element=element, option=""))
     assert dev is not None and dev["orbit_size"] > 1e-4
     assert max(dev["x"], dev["px"], dev["y"], dev["py"]) < 1e-12
@@ -402,3 +403,63 @@ def test_twiss_with_active_rf_about_the_6d_orbit_vs_madx(tmp_path, monkeypatch):
         assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < 1e-4, c
     assert abs(tw.attrs["q1"] - summ["q1"]) < TUNE_TOL
     assert abs(tw.attrs["q2"] - summ["q2"]) < TUNE_TOL
+
+
+SROT_RING = """qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.23;
+x: srotation, angle={angle};
+k: kicker, hkick=2e-4, vkick=1e-4;
+ring: sequence, l=40, refer=entry;
+qf, at=0; qd, at=10; x, at=17; qf, at=20; k, at=25; qd, at=30;
+endsequence;
+beam, particle=proton, pc=10, bv={bv};
+use, sequence=ring;
+"""
+
+
+@pytest.mark.parametrize("bv", [1, -1])
+@pytest.mark.parametrize("angle", [0.02, 0.3])
+def test_srotation_coupled_optics_vs_madx(angle, bv):
+    """Coupled-ring TWISS through an SROTATION is MAD-X's (Edwards-Teng, twcpin and
+    twcptk), with an orbit, at both BV signs. The 2.5e-3 in beta measured before on a
+    ring with qf = -qd came from that ring's trA = trD: the sign of (trA - trD)/2 that
+    picks the branch of twcpin's coupling matrix is then round-off in MAD-X as in
+    madcrab (both branches are valid; the tunes come out exchanged). Measured here:
+    betas 1e-13, tunes 1e-15."""
+    dev = compare(SROT_RING.format(angle=angle, bv=bv))
+    assert dev is not None and dev["orbit_size"] > 1e-4
+    assert max(dev["betx"], dev["bety"], dev["alfx"], dev["alfy"]) < 1e-9
+    assert max(dev["q1"], dev["q2"]) < 1e-10
+    assert max(dev["x"], dev["y"]) < 1e-12
+
+
+RFMULT_RING = """qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+b: sbend, l=2, angle=0.1;
+x: rfmultipole, volt=1, freq=400, lag=0, knl={{0.0, 0.01, 0.5}}, ksl={{0.0, 0.005}},
+   pnl={{0.0, 0.1}};
+ring: sequence, l=40, refer=entry;
+qf, at=0; b, at=3; x, at=6; qd, at=10; qf, at=20; b, at=25; qd, at=30;
+endsequence;
+beam, particle=proton, pc=10, bv={bv};
+use, sequence=ring;
+"""
+
+
+@pytest.mark.parametrize("bv", [1, -1])
+def test_rfmultipole_with_volt_vs_madx(bv):
+    """An RFMULTIPOLE with VOLT (lag 0: no kick on the reference) in a ring: TWISS is
+    MAD-X's at both BV signs (measured 2e-15 in beta). At BV = -1 MAD-X's tmrfmult
+    conjugates the map of the reversed fields with P = diag(-1, 1, 1, -1, -1, 1): a
+    normal quadrupole keeps its sign (flipped like a magnet's, beta was off by 2e-4,
+    the 0.18 of an earlier ring), see RFMultipole._apply_bv. Not compared: with a lag
+    that kicks the reference, or with a transverse orbit (its path length moves the
+    phase), MAD-X 5.09's 4-D TWISS is no closed orbit (x from 0 to 4.9 mm over the
+    turn, pt = 5.9e-5 after the element) or fails; nor the chromaticity: MAD-X's two
+    give dq1 = 13.49 (``TWISS, CHROM``) and 0.888 (its chromatic functions) on this
+    ring, madcrab 0.823 (with the quadrupole alone: -4.85, -0.3608 and -0.3607)."""
+    text = RFMULT_RING.format(bv=bv)
+    dev = compare(text)
+    assert dev is not None
+    assert max(dev["betx"], dev["bety"], dev["alfx"], dev["alfy"]) < 1e-12
+    assert max(dev["q1"], dev["q2"]) < 1e-12

@@ -17,7 +17,7 @@ from ..beam import CLIGHT, Beam
 from ..errors import MadcrabWarning
 from ._core import MapElement
 from ._steps import CRABKICK, RFKICK, ops_kernel, rotation_op
-from .base import register
+from .base import Element, register
 from .drift import _FieldFree, drift_kernel, drift_maps, drift_track
 
 _RF = {"volt": 0.0, "lag": 0.0, "freq": 0.0, "harmon": 0.0}
@@ -271,6 +271,20 @@ class RFMultipole(_RFBase):
     map_params: ClassVar[tuple[str, ...]] = ("volt", "lag", "freq", "tilt", "knl", "ksl",
                                              "pnl", "psl")
     orbit_dependent = True
+
+    def _apply_bv(self, bv: float) -> None:
+        """``BEAM, BV = -1`` as MAD-X 5.09's tmrfmult: the map of ``-VOLT``, ``-KNL``,
+        ``-KSL`` seen through ``P = diag(-1, 1, 1, -1, -1, 1)`` (``x, py, z`` reversed).
+        That is the element with ``knl[n] -> (-1)^(n+1) knl[n]`` (a normal quadrupole
+        keeps its sign, unlike a magnet's), ``ksl[n] -> (-1)^n ksl[n]``, ``pnl, psl,
+        lag -> -pnl, -psl, -lag`` and the same VOLT (not the cavities' ``0.5 - lag``)."""
+        Element._apply_bv(self, bv)
+        if bv == -1.0:
+            self.knl = [(-1.0) ** (n + 1) * float(v) for n, v in enumerate(self.knl or [])]
+            self.ksl = [(-1.0) ** n * float(v) for n, v in enumerate(self.ksl or [])]
+            self.pnl = [-float(v) for v in (self.pnl or [])]
+            self.psl = [-float(v) for v in (self.psl or [])]
+            self.lag = -float(self.lag)
 
     def _fields(self, k: float, z: float):
         """Complex cos- and sin-fields ``(fc, fs)`` per order at ``z``, tilted."""
