@@ -192,10 +192,11 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
             # only in the quadratic regime (a Jacobian about a near orbit)
             finish = (residual[col] <= linear_finish
                       and residual[col] <= 1e-3 * previous[col])
-            if residual[col] > 0.1 * previous[col]:
-                # slow: the reused Jacobian is too far off (one taken on axis for a
-                # ring with a cm orbit converged at a rate of 0.43, and its linear
-                # finish left the orbit off by 2e-9 m)
+            if residual[col] > 1e-3 * previous[col]:
+                # not quadratic: the reused Jacobian is too far off (one taken on axis
+                # for a ring with a cm orbit converged at a rate of 0.43, and its
+                # linear finish left the orbit off by 2e-9 m; the LHC's crossing
+                # bumps at 0.03). New maps cost a tenth of a tracking pass there.
                 jac = None
             if jac is None:
                 jac_cum = cumulative_maps(_orbit_maps(lattice, entrance))
