@@ -347,7 +347,8 @@ BAD = [
     ("a = 1;\nq: marker, at = (2 + 3;\n", 2, 23, ["')'", "unbalanced"]),
     ("q: marker, at = (2 + 3));\n", 1, 24, ["')'", "no matching"]),
     ("q1: quadrupole, l=1 q2: quadrupole, l=2;\n", 1, 21, ["'q2'", "missing ';'"]),
-    ('call, file="abc\nd";\n', 1, 12, ["unclosed string"]),
+    # (a string closed on a later line is one string, as MAD-X reads it)
+    ('call, file="abc\nd\n', 1, 12, ["unclosed string"]),
     ("q: marker, at = 1 @ 2;\n", 1, 19, ["unexpected character '@'"]),
     ("if (a > 1) {\n b = 2;\n", 1, 12, ["unclosed '{'"]),
     ("m: macro = {\n b = 2;\n", 1, 12, ["unclosed '{'", "macro"]),

@@ -1522,7 +1522,7 @@ def _syntax_error(err: UnexpectedInput, text: str, filename: str,
         pos = err.pos_in_stream
         ch = text[pos] if 0 <= pos < len(text) else ""
         if ch in "\"'":
-            msg = f"unclosed string: {ch} without a closing {ch} on the same line"
+            msg = f"unclosed string: {ch} without a closing {ch}"
         else:
             msg = f"unexpected character {ch!r}"
     elif not is_end:
