@@ -188,6 +188,27 @@ def test_string_continued_on_the_next_line(runner, tmp_path):
             for e in lat.elements if e.name in apertypes} == apertypes
 
 
+@pytest.mark.parametrize("statement", [
+    "/* c */ q2: quadrupole, l=1 ! x, k1=0.1;",
+    "/* c */ q3: quadrupole, l=1, k1=0.3 // x;",
+    "qa: quadrupole, l=1;\n/* c */ qa, k1 = 0.2 ! x;",
+    "qb: quadrupole, l=1;\n/* c */ q5: qb, k1 = 0.2 ! x;",
+    "qc: quadrupole, l=1;\nrs: sequence, l=10;\n/* c */ qc, at=2 ! x;\nendsequence;",
+    "/* c */ option, echo ! x;",
+])
+def test_comment_mark_as_text_in_an_element_statement_stops_madx(statement, runner,
+                                                                 tmp_path):
+    """get_stmt + decode_par: a `!` or `//` read as text inside an element's
+    definition, update or placement (or an OPTION) lands in a parameter's value: MAD-X
+    5.09 stops ("illegal format near: k1"); madcrab raises MadxSyntaxError there."""
+    text = statement + "\nzz = 1;\n" + SEQ
+    path = tmp_path / "mark.madx"
+    path.write_text(text)
+    assert runner.run(str(path), Program(text, ["zz"], {}, "rs")) is None
+    with pytest.raises(MadxSyntaxError, match="where MAD-X 5.09 stops"):
+        madcrab.load(path)
+
+
 # --------------------------------------------------------------------- messages
 def test_missing_comma_is_not_called_a_missing_semicolon():
     with pytest.raises(MadxSyntaxError, match="missing ','"):

@@ -1046,6 +1046,14 @@ def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
             continue
         if end is None:
             continue  # to the end of the text: the incomplete last statement
+        if _stops_madx(text, begin, at):
+            line, col = _line_col(text, at)
+            raise MadxSyntaxError(
+                f"'{mark}' after a '/* */' on this line is not a comment for MAD-X "
+                "(get_stmt): it is read into the arguments of this statement (an "
+                "element's or OPTION), where MAD-X 5.09 stops (\"illegal format\", "
+                "\"illegal keyword\")", filename,
+                line, col, lines[line - 1] if line - 1 < len(lines) else None)
         regions.append((begin, end, f"'{mark}' after a '/* */' on line {i + 1} is not a "
                         "comment for MAD-X (get_stmt): statement not recognised, "
                         "skipped: " + " ".join(text[begin:end].split())))
@@ -1097,6 +1105,35 @@ def _matching_paren(text: str, open_at: int) -> int | None:
             if depth == 0:
                 return k
     return None
+
+
+#: MAD-X commands that are not elements (for :func:`_stops_madx`)
+_COMMAND_WORDS = frozenset("""
+call return exit stop quit use beam resbeam sequence endsequence seqedit endedit system
+flatten cycle reflect install remove move replace extract exec macro if elseif else while
+""".split())
+_STATEMENT_HEAD = re.compile(
+    r"(?:([a-z_.$][a-z0-9_.$%]*)\s*,?\s*:(?!\s*=)\s*)?([a-z_.$][a-z0-9_.$%]*)",
+    re.IGNORECASE)
+
+
+def _stops_madx(text: str, begin: int, at: int) -> bool:
+    """A comment mark MAD-X reads as text at ``at`` in the statement at ``begin`` makes
+    MAD-X 5.09 stop when the statement is an element's (a definition ``q:
+    quadrupole, ... ! x``, an update ``q, k1 = 1 ! x``, a placement ``q, at = 2 ! x``
+    in a sequence) or an OPTION: the text lands in a parameter's value ("illegal format
+    near: k1", measured with cpymad). Not for assignments (MAD-X: "NOT updated") and
+    other commands (a BEAM reads ``particle=proton ! x`` as the name ``proton!x``)."""
+    if _ASSIGN_HEAD.match(text, begin):
+        return False
+    m = _STATEMENT_HEAD.match(text, begin)
+    if m is None or m.end() > at:
+        return False
+    label, word = m.group(1), m.group(2).lower()
+    if word in ("line", "macro") or (label is None and (word in _COMMAND_WORDS
+                                                        or is_skipped_command(word))):
+        return False
+    return True
 
 
 def _mark_in_condition(text: str, begin: int, at: int, width: int):
