@@ -374,5 +374,10 @@ def test_twiss_with_active_rf_about_the_6d_orbit_vs_madx(tmp_path, monkeypatch):
         assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < 2e-8, c
     for c in ("dx", "dpx", "dy", "dpy"):
         assert np.max(np.abs(tw[c].to_numpy() - df[c].to_numpy())) < 1e-4, c
+    # the 6-D orbit's t (3.2e-4 m of path length and RF slip along the ring) and pt
+    # (changed by the cavities) along the ring: measured 2.6e-9 m and 1.7e-10
+    assert np.ptp(df["t"].to_numpy()) > 1e-4 and np.ptp(df["pt"].to_numpy()) > 1e-7
+    assert np.max(np.abs(tw["t"].to_numpy() - df["t"].to_numpy())) < 1e-8
+    assert np.max(np.abs(tw["pt"].to_numpy() - df["pt"].to_numpy())) < 1e-9
     assert abs(tw.attrs["q1"] - summ["q1"]) < TUNE_TOL
     assert abs(tw.attrs["q2"] - summ["q2"]) < TUNE_TOL

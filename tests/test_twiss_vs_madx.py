@@ -221,6 +221,18 @@ def test_tunes_and_chromaticity_vs_live_madx(name):
         assert a["alfa"] == pytest.approx(s["alfa"], rel=1e-5)
 
 
+@pytest.mark.parametrize("name", PARAMS + ["fodo_ring"])
+def test_t_pt_vs_live_madx(name):
+    """MAD-X's ``t``, ``pt`` of the orbit (the stored tables do not have them): LHC's
+    crossing-angle orbit gives ``t`` up to 1.2e-5 m, madcrab's agrees to 1.6e-11 m
+    (measured); most corpus rings have no orbit (``t = pt = 0`` in both codes)."""
+    out = result(name)
+    mc, mx = out["madcrab"], out["madx"]
+    for c in ("t", "pt"):
+        dev = float(np.max(np.abs(mc[c].to_numpy() - mx[c].to_numpy())))
+        assert dev <= 1e-9, f"{name}: {c} off MAD-X's by {dev:.3e}"
+
+
 @pytest.mark.parametrize("name", [_param(n, stored=True) for n in NAMES])
 def test_columns_vs_stored_table(name):
     out = result(name)

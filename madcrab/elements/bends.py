@@ -238,6 +238,14 @@ class SBend(MapElement):
         self._te_cache = (key, t)
         return t
 
+    def path_second_order(self, beam: Beam) -> np.ndarray:
+        """MAD-X's second-order terms of the path length, ``T[4, j, k]`` (``j, k < 4``,
+        madcrab's coordinates: ``z`` and ``(x, px, y, py)``, on momentum): the ``z`` the
+        TWISS orbit gets beyond the linear body of :meth:`track` (for instance the
+        curvature times the second-order ``x`` that the edges' and the body's own
+        second-order terms make inside the magnet). Used for MAD-X's ``t`` column."""
+        return type(self)._shared_second_order([self], beam)[0][4, :4, :4]
+
     @classmethod
     def _shared_second_order(cls, elems, beam) -> np.ndarray:
         """:meth:`_second_order` of ``elems``, computed once per distinct bend (class,

@@ -11,6 +11,10 @@ lattice, at its exit, with MAD-X's column names and units:
 - ``dx dpx dy dpy``: MAD-X's dispersion, derivatives with respect to ``PT``
   (= the derivative with respect to ``delta`` divided by ``beta0``).
 - ``x px y py``: the closed orbit (4-D: at fixed ``delta = deltap``).
+- ``t pt``: MAD-X's longitudinal orbit coordinates, ``t = -c dt`` [m] (path length and
+  time of flight relative to MAD-X's probe particle at ``deltap``, with its ``l
+  dtbyds``) and ``pt = dE/(p0 c)`` (0 in 4-D; about a 6-D orbit with RF, ``t = z/beta0``
+  and ``pt`` the orbit's energy offset); see :func:`orbit_t_pt`.
 
 ``DataFrame.attrs`` holds the summary: ``q1 q2 dq1 dq2 alfa gammatr length deltap``
 (``dq1 dq2`` as MAD-X's ``TWISS, CHROM``: ``dQ/dPT`` by a forward difference of the tunes
@@ -49,7 +53,7 @@ DELTA_6D_FLOOR = 1e-10
 CHROM_STEP = 1e-6
 
 COLUMNS_4D = ("name", "keyword", "s", "l", "betx", "alfx", "mux", "bety", "alfy", "muy",
-              "dx", "dpx", "dy", "dpy", "x", "px", "y", "py")
+              "dx", "dpx", "dy", "dpy", "x", "px", "y", "py", "t", "pt")
 COLUMNS_6D = ("name", "keyword", "s", "l", "beta11", "beta22", "beta33", "alfa11",
               "alfa22", "alfa33", "mu1", "mu2", "mu3", "x", "px", "y", "py", "z", "delta")
 
@@ -205,6 +209,154 @@ def _beta_at(lattice: Lattice, deltap: float) -> float:
     return bg / math.sqrt(1.0 + bg * bg)
 
 
+def madx_dtbyds(lattice: Lattice, deltap: float, ring: bool = True) -> float:
+    """MAD-X's ``DTBYDS`` of its probe particle at ``deltap`` (``adjust_probe``): the
+    ``t`` per metre [1] that every thick element's map adds as ``ek(5) = l dtbyds``.
+
+    ``dtbyds = deltap tmp / beta_s`` with ``tmp = -beta_s^2 ds / C``, ``ds = R56 + R5j
+    D_j`` of the one-turn map about the axis at ``deltap`` (MAD-X's ``tmrefe``: no
+    orbit, no kicks) with its periodic dispersion, ``beta_s`` the velocity at
+    ``deltap``. In madcrab's coordinates ``tmp = -1/gamma_s^2 - (1 + deltap) P / C``,
+    ``P = M56 + M5j D_j`` without the velocity slip ``C (1 - beta0/beta_s)`` (per
+    ``delta``, transverse momenta normalised to ``p0``). Zero on momentum. For a line
+    (``ring=False``) MAD-X takes ``D = 0`` there (measured, MAD-X 5.09: the initial
+    ``dx`` of the TWISS command is not used).
+    """
+    if deltap == 0.0:
+        return 0.0
+    from ..elements._core import drift_factor
+
+    beta_s = _beta_at(lattice, deltap)
+    circ = lattice.length
+    m = cumulative_maps(element_maps(lattice, delta=deltap))[-1]
+    d = periodic_dispersion(m) if ring else np.zeros(4)
+    path = m[4, 5] - circ * float(drift_factor(lattice.beam, deltap)) + m[4, :4] @ d
+    tmp = -(1.0 - beta_s * beta_s) - (1.0 + deltap) * path / circ
+    return deltap * tmp / beta_s
+
+
+#: families without the drift's velocity slip ``l (1 - beta0/beta)`` and without MAD-X's
+#: ``l dtbyds`` (an affine map given by the user: MAD-X's tmarb)
+_NO_SLIP = frozenset({"matrix"})
+
+
+def _no_path_on_axis(e) -> bool:
+    """True when a particle on the axis at ``delta = 0`` stays there through ``e``
+    (no dipole field off the reference curvature, no misalignment), so that its
+    path length is the reference's (a shortcut of :func:`orbit_t_pt`)."""
+    from .closed_orbit import _MISALIGNMENTS
+
+    extra = getattr(e, "extra", {}) or {}
+    if any(float(extra.get(k, 0.0) or 0.0) for k in _MISALIGNMENTS):
+        return False
+    if e.keyword in ("quadrupole", "sextupole", "octupole", "solenoid"):
+        return True
+    if e.keyword == "multipole":
+        return all(not v or not float(v[0]) for v in (e.knl, e.ksl))
+    if e.keyword in ("sbend", "rbend"):
+        # k0 = 0 means the field of the curvature angle / l
+        return float(e.k0) == 0.0
+    return False
+
+
+def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
+               t0: float = 0.0, ring: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """MAD-X's ``t`` and ``pt`` of the TWISS orbit at each element's exit.
+
+    MAD-X moves its orbit vector ``(x, px, y, py, t, pt)`` through each element with the
+    element's second-order map (``tmtrak``: ``ek + RE X + TE X X``), about its probe
+    particle at ``deltap``: in 4-D its ``pt`` stays 0 (the momentum offset is in the
+    probe, not in the orbit) and ``t`` collects the orbit's path length,
+    ``t = -c dt`` [m] relative to the probe (which moves on the design orbit at its
+    velocity ``beta_s``), plus ``l dtbyds`` per thick element (:func:`madx_dtbyds`).
+    Here each element's own :meth:`orbit_step` moves the orbit (with ``z``), so that
+    ``Delta t = l dtbyds + (Delta z - l (1 - beta0/beta_s)) / beta_s`` (``z`` is conjugate
+    to ``delta``: its path-length terms have no ``beta0/beta`` factor), and bends add
+    MAD-X's second-order path terms beyond their linear body
+    (:meth:`~madcrab.elements.SBend.path_second_order`).
+
+    About a 6-D orbit (``deltap = 0``, ``delta`` changed by the RF) ``t = z / beta0``
+    and ``pt = E / (p0 c) - 1 / beta0`` of the orbit's ``delta``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    entrance : array (n + 1, 6)
+        The orbit ``(x, px, y, py, z, delta)`` at each element's entrance (last row: the
+        end), ``px, py`` normalised to ``p0``.
+    deltap : float
+        The probe's momentum offset (4-D ``deltap``; 0 about a 6-D orbit).
+    t0 : float
+        ``t`` at the start [m].
+    ring : bool
+        A ring (``dtbyds`` with the periodic dispersion) or a line.
+
+    Returns
+    -------
+    (t, pt) : arrays (n,)
+        ``t`` [m] (MAD-X's sign: ``t > 0`` ahead of the probe) and ``pt = dE / (p0 c)``.
+    """
+    from ..elements._core import beta_ratio
+    from .closed_orbit import _is_linear_on_axis
+
+    beam = lattice.beam
+    elems = lattice.elements
+    beta_s = _beta_at(lattice, deltap)
+    dtbyds = madx_dtbyds(lattice, deltap, ring)
+    slip = 1.0 - beam.beta / beta_s
+    dt = np.zeros(len(elems))
+    # drifts (most elements of a ring) at once: drift_track's z, whose transverse path
+    # -l (px^2 + py^2) / (2 P^2) is MAD-X's TE(5, 2, 2) ... exactly
+    drift_len = [e.drift_length() if _is_linear_on_axis(e) else None for e in elems]
+    is_drift = np.array([v is not None for v in drift_len], dtype=bool)
+    if np.any(is_drift):
+        o = entrance[:-1][is_drift]
+        length = np.array([v for v in drift_len if v is not None])
+        p = 1.0 + o[:, 5]
+        dz = (length * (1.0 - beta_ratio(beam, o[:, 5]))
+              - length * (o[:, 1] ** 2 + o[:, 3] ** 2) / (2.0 * p * p))
+        dt[is_drift] = length * dtbyds + (dz - length * slip) / beta_s
+    col = np.empty((6, 3))
+    for i, e in enumerate(elems):
+        if is_drift[i]:
+            continue
+        x0 = entrance[i]
+        if e.keyword == "multipole" and e.length == 0.0 and e._coeffs()[0] == 0:
+            continue                    # a thin kick without knl[0], ksl[0]: no path
+        if not np.any(x0[:4]) and x0[5] == 0.0 and deltap == 0.0 and _no_path_on_axis(e):
+            continue                    # on the axis at p0, no kick: no path length
+        length = e.length
+        bend = e.keyword in ("sbend", "rbend") and length != 0.0 and np.any(x0[:4])
+        # the orbit, and (bends) the orbit mirrored and on the axis: the quadratic part
+        # of the linear body's z, which MAD-X's second-order map replaces by its own
+        ncol = 3 if bend else 1
+        c = col[:, :ncol]
+        c[:] = x0[:, None]
+        if bend:
+            c[:4, 1] = -x0[:4]
+            c[:4, 2] = 0.0
+        e.orbit_step(c, beam)
+        dz = c[4, 0] - x0[4]
+        if bend:
+            quad = 0.5 * (c[4, 0] + c[4, 1]) - c[4, 2]
+            dz += x0[:4] @ e.path_second_order(beam) @ x0[:4] - quad
+        if e.keyword in _NO_SLIP:
+            dt[i] = dz / beta_s
+        else:
+            dt[i] = length * dtbyds + (dz - length * slip) / beta_s
+    t = t0 + np.cumsum(dt)
+    # pt = (E(delta) - E(deltap)) / (p0 c), relative to the probe (0 at fixed momentum),
+    # written without the cancellation of E - E0
+    d = entrance[1:, 5]
+    bg0 = beam.beta * beam.gamma
+
+    def energy(v):
+        return np.sqrt((1.0 + v) ** 2 + 1.0 / (bg0 * bg0))
+
+    pt = (d - deltap) * (2.0 + d + deltap) / (energy(d) + energy(deltap))
+    return t, pt
+
+
 def _base_frame(lattice: Lattice) -> pd.DataFrame:
     elems = lattice.elements
     return pd.DataFrame({
@@ -249,7 +401,8 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
         (MAD-X's ``TWISS, RMATRIX``; 4-D only).
     **init : float
         Initial conditions of a line, MAD-X's names and units: ``betx alfx mux bety alfy
-        muy`` (m, 1, 2 pi), ``dx dpx dy dpy`` (per ``PT``, as MAD-X), ``x px y py`` (m, rad).
+        muy`` (m, 1, 2 pi), ``dx dpx dy dpy`` (per ``PT``, as MAD-X), ``x px y py`` (m, rad),
+        ``t`` (m, MAD-X's ``t`` of the orbit at the start).
 
     Returns
     -------
@@ -265,7 +418,7 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
         Bad arguments.
     """
     known = {"betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
-             "x", "px", "y", "py"}
+             "x", "px", "y", "py", "t"}
     unknown = set(init) - known
     if unknown:
         raise MadcrabError(f"twiss: unknown initial condition(s) {sorted(unknown)}; "
@@ -334,7 +487,8 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         if "betx" not in init or "bety" not in init:
             raise MadcrabError("twiss of a line needs both betx and bety (> 0)")
         start = np.array([init.get("x", 0.0), init.get("px", 0.0), init.get("y", 0.0),
-                          init.get("py", 0.0), 0.0, deltap])
+                          init.get("py", 0.0), lattice.beam.beta * init.get("t", 0.0),
+                          deltap])
         from .closed_orbit import ClosedOrbit
         co = ClosedOrbit(start, track_orbit(lattice, start, fixed_momentum=True), 0.0, 0)
     maps = co.maps if co.maps is not None else element_maps(lattice,
@@ -373,6 +527,9 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     scale = [1.0, 1.0 / (1.0 + deltap), 1.0, 1.0 / (1.0 + deltap)]
     for i, col in enumerate(("x", "px", "y", "py")):
         df[col] = exit_orbit[:, i] * scale[i]
+    # MAD-X's t, pt of the orbit (4-D: pt = 0 about the probe at deltap)
+    df["t"], df["pt"] = orbit_t_pt(lattice, co.entrance, deltap,
+                                   t0=float(co.start[4]) / lattice.beam.beta, ring=is_ring)
     for col in ("r11", "r12", "r21", "r22"):
         df[col] = opt[col]
 
