@@ -28,7 +28,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
 from test_madx_physics import _num, _signed, bend
 
@@ -41,9 +41,8 @@ cpymad = pytest.importorskip("cpymad.madx")
 def madx_table(text: str, tmp_path=None, **twiss):
     """MAD-X's twiss table (a DataFrame) after ``text`` with ``TWISS`` of ``twiss``
     (``deltap`` as a string), and (with ``tmp_path``) the ``dtbyds`` of its probe that
-    MAD-X's debug output prints; None when TWISS fails or a tune is within 0.01 of a
-    half integer (MAD-X and madcrab may then disagree on stability, which is not what
-    is tested here)."""
+    MAD-X's debug output prints, and whether a tune is within 0.01 of a half integer;
+    None when TWISS fails."""
     out = None if tmp_path is None else open(tmp_path / "madx.out", "w")
     m = cpymad.Madx(stdout=out if out is not None else False)
     try:
@@ -60,13 +59,12 @@ def madx_table(text: str, tmp_path=None, **twiss):
         m.quit()
         if out is not None:
             out.close()
-    if any(abs(2 * q - round(2 * q)) < 0.02 for q in tunes):
-        return None     # within 0.01 of a half-integer tune: stability is a coin toss
+    near_half = any(abs(2 * q - round(2 * q)) < 0.02 for q in tunes)
     if out is None:
         return df
     lines = (tmp_path / "madx.out").read_text().splitlines()
     dtbyds = [float(ln.split("dtbyds=")[1]) for ln in lines if "dtbyds=" in ln]
-    return df, dtbyds[-1]
+    return df, dtbyds[-1], near_half
 
 
 def madcrab_table(text: str, **kwargs):
@@ -77,16 +75,21 @@ def madcrab_table(text: str, **kwargs):
         return lat, madcrab.twiss(lat, **kwargs)
 
 
-def check_t_pt(text: str, deltap: float, chrom: bool, has_bends: bool, tmp_path) -> None:
+def check_t_pt(text: str, deltap: float, chrom: bool, has_bends: bool, tmp_path) -> bool:
     """``t``, ``pt`` along the ring against MAD-X's. ``t`` is split in MAD-X's
-    ``s dtbyds`` (the probe's slip, compared on its own) and the orbit's path part."""
+    ``s dtbyds`` (the probe's slip, compared on its own) and the orbit's path part.
+    False (not counted) when MAD-X finds no orbit, or when madcrab finds the ring
+    unstable within 0.01 of a half-integer tune (the two codes' stability verdicts may
+    then differ; not what is tested here)."""
     res = madx_table(text, tmp_path, deltap=repr(deltap), chrom=chrom)
     if res is None:
-        return                                 # MAD-X finds no orbit: not counted
-    mx, dtbyds_mx = res
+        return False
+    mx, dtbyds_mx, near_half = res
     try:
         lat, tw = madcrab_table(text, deltap=deltap, chrom=chrom)
     except madcrab.UnstableLatticeError:
+        if near_half:
+            return False
         pytest.fail(f"madcrab finds the ring unstable, MAD-X does not:\n{text}")
     assert len(tw) == len(mx)
     # 4-D: the orbit's pt is 0 in both codes (the offset is MAD-X's probe's)
@@ -113,6 +116,7 @@ def check_t_pt(text: str, deltap: float, chrom: bool, has_bends: bool, tmp_path)
                         f"{np.abs(t_mx).max():.3e}) at deltap = {deltap}:\n{text}")
     if not has_bends:
         assert np.abs(tw["t"].to_numpy() - t_mx).max() <= 1e-9
+    return True
 
 
 #: relative agreement of ``dtbyds`` with bends of up to 0.08 rad off momentum (measured up
@@ -175,7 +179,7 @@ def test_t_pt_generated_rings_vs_madx(case, chrom, tmp_path_factory):
     """Random rings with bends, an orbit through everything, on and off momentum, at
     low and high energy: ``t`` and ``pt`` along the ring are MAD-X's."""
     text, deltap = case
-    check_t_pt(text, deltap, chrom, True, tmp_path_factory.mktemp("madx"))
+    assume(check_t_pt(text, deltap, chrom, True, tmp_path_factory.mktemp("madx")))
 
 
 @pytest.mark.slow
@@ -185,11 +189,11 @@ def test_t_pt_off_momentum_without_bends_vs_madx(case, tmp_path_factory):
     """Without bends the orbits agree off momentum too, and so does ``t`` (to 1e-9 m):
     MAD-X's ``dtbyds`` (its probe's slip) and the second-order path terms."""
     text, deltap = case
-    check_t_pt(text, deltap if deltap else 1e-3, False, False, tmp_path_factory.mktemp("madx"))
+    assume(check_t_pt(text, deltap or 1e-3, False, False, tmp_path_factory.mktemp("madx")))
 
 
-FIXED_RING = """qf: quadrupole, l=0.5, k1=0.25;
-qd: quadrupole, l=0.5, k1=-0.25;
+FIXED_RING = """qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
 b1: sbend, l=2.0, angle=0.05, e1=0.02, e2=0.01, k1=0.01;
 b2: rbend, l=1.5, angle=0.05;
 sx: sextupole, l=0.3, k2=1.5;
@@ -206,9 +210,10 @@ use, sequence=ring;
 @pytest.mark.parametrize("deltap", [0.0, 1e-3])
 def test_t_pt_fixed_ring_vs_madx(deltap, tmp_path):
     """A four-bend proton ring at beta0 = 0.47 with a kicker orbit: ``t`` is MAD-X's
-    (on momentum to 1e-13 m, measured; off momentum -6.6e-2 m over the ring, to the
-    orbit's difference, 1.5e-8 m measured), ``pt`` is 0."""
-    check_t_pt(FIXED_RING, deltap, False, True, tmp_path)
+    (on momentum to 1e-13 m, measured; off momentum, -6.7e-2 m over the ring, to the
+    orbit's difference: 3.0e-8 m measured, the x orbits differ by 1.0e-7 m), ``pt``
+    is 0."""
+    assert check_t_pt(FIXED_RING, deltap, False, True, tmp_path)
 
 
 def test_t_of_a_line_vs_madx():
@@ -219,4 +224,17 @@ def test_t_of_a_line_vs_madx():
     _, tw = madcrab_table(FIXED_RING, **init)
     assert abs(tw["t"].iloc[0] - mx["t"].iloc[0]) < 1e-12
     assert np.abs(tw["t"].to_numpy() - mx["t"].to_numpy()).max() < 1e-9
+    assert np.all(tw["pt"].to_numpy() == 0.0)
+
+
+def test_t_at_element_centres_vs_madx():
+    """``twiss(centre=True)``: ``t`` at the centre of each thick element (the first
+    half of a kicker: half kick, drift) is MAD-X's ``TWISS, CENTRE`` (1e-13 m
+    measured)."""
+    mx = madx_table(FIXED_RING, centre=True)
+    _, tw = madcrab_table(FIXED_RING, centre=True)
+    assert np.abs(tw["s"].to_numpy() - mx["s"].to_numpy()).max() < 1e-9
+    t_mx = mx["t"].to_numpy()
+    assert np.abs(t_mx).max() > 1e-5
+    assert np.abs(tw["t"].to_numpy() - t_mx).max() < 1e-12
     assert np.all(tw["pt"].to_numpy() == 0.0)

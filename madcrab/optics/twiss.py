@@ -259,6 +259,76 @@ def _no_path_on_axis(e) -> bool:
     return False
 
 
+def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
+                  dtbyds: float) -> np.ndarray:
+    """MAD-X's ``t`` gained by the orbit in each element (see :func:`orbit_t_pt`).
+
+    Parameters
+    ----------
+    lattice : Lattice
+        The elements (a ring, or pieces of one: their order does not matter).
+    entrance : array (n, 6)
+        The orbit at each element's entrance, ``px, py`` normalised to ``p0``.
+    deltap : float
+        The probe's momentum offset.
+    dtbyds : float
+        MAD-X's ``dtbyds`` (:func:`madx_dtbyds`).
+
+    Returns
+    -------
+    array (n,)
+        ``Delta t`` [m] per element.
+    """
+    from ..elements._core import beta_ratio
+    from .closed_orbit import _is_linear_on_axis
+
+    beam = lattice.beam
+    elems = lattice.elements
+    beta_s = _beta_at(lattice, deltap)
+    slip = 1.0 - beam.beta / beta_s
+    dt = np.zeros(len(elems))
+    # drifts (most elements of a ring) at once: drift_track's z, whose transverse path
+    # -l (px^2 + py^2) / (2 P^2) is MAD-X's TE(5, 2, 2) ... exactly
+    drift_len = [e.drift_length() if _is_linear_on_axis(e) else None for e in elems]
+    is_drift = np.array([v is not None for v in drift_len], dtype=bool)
+    if np.any(is_drift):
+        o = entrance[is_drift]
+        length = np.array([v for v in drift_len if v is not None])
+        p = 1.0 + o[:, 5]
+        dz = (length * (1.0 - beta_ratio(beam, o[:, 5]))
+              - length * (o[:, 1] ** 2 + o[:, 3] ** 2) / (2.0 * p * p))
+        dt[is_drift] = length * dtbyds + (dz - length * slip) / beta_s
+    col = np.empty((6, 3))
+    for i, e in enumerate(elems):
+        if is_drift[i]:
+            continue
+        x0 = entrance[i]
+        if e.keyword == "multipole" and e.length == 0.0 and e._coeffs()[0] == 0:
+            continue                    # a thin kick without knl[0], ksl[0]: no path
+        if not np.any(x0[:4]) and x0[5] == 0.0 and deltap == 0.0 and _no_path_on_axis(e):
+            continue                    # on the axis at p0, no kick: no path length
+        length = e.length
+        bend = e.keyword in ("sbend", "rbend") and length != 0.0 and np.any(x0[:4])
+        # the orbit, and (bends) the orbit mirrored and on the axis: the quadratic part
+        # of the linear body's z, which MAD-X's second-order map replaces by its own
+        ncol = 3 if bend else 1
+        c = col[:, :ncol]
+        c[:] = x0[:, None]
+        if bend:
+            c[:4, 1] = -x0[:4]
+            c[:4, 2] = 0.0
+        e.orbit_step(c, beam)
+        dz = c[4, 0] - x0[4]
+        if bend:
+            quad = 0.5 * (c[4, 0] + c[4, 1]) - c[4, 2]
+            dz += x0[:4] @ e.path_second_order(beam) @ x0[:4] - quad
+        if e.keyword in _NO_SLIP:
+            dt[i] = dz / beta_s
+        else:
+            dt[i] = length * dtbyds + (dz - length * slip) / beta_s
+    return dt
+
+
 def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
                t0: float = 0.0, ring: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """MAD-X's ``t`` and ``pt`` of the TWISS orbit at each element's exit.
@@ -296,54 +366,8 @@ def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
     (t, pt) : arrays (n,)
         ``t`` [m] (MAD-X's sign: ``t > 0`` ahead of the probe) and ``pt = dE / (p0 c)``.
     """
-    from ..elements._core import beta_ratio
-    from .closed_orbit import _is_linear_on_axis
-
     beam = lattice.beam
-    elems = lattice.elements
-    beta_s = _beta_at(lattice, deltap)
-    dtbyds = madx_dtbyds(lattice, deltap, ring)
-    slip = 1.0 - beam.beta / beta_s
-    dt = np.zeros(len(elems))
-    # drifts (most elements of a ring) at once: drift_track's z, whose transverse path
-    # -l (px^2 + py^2) / (2 P^2) is MAD-X's TE(5, 2, 2) ... exactly
-    drift_len = [e.drift_length() if _is_linear_on_axis(e) else None for e in elems]
-    is_drift = np.array([v is not None for v in drift_len], dtype=bool)
-    if np.any(is_drift):
-        o = entrance[:-1][is_drift]
-        length = np.array([v for v in drift_len if v is not None])
-        p = 1.0 + o[:, 5]
-        dz = (length * (1.0 - beta_ratio(beam, o[:, 5]))
-              - length * (o[:, 1] ** 2 + o[:, 3] ** 2) / (2.0 * p * p))
-        dt[is_drift] = length * dtbyds + (dz - length * slip) / beta_s
-    col = np.empty((6, 3))
-    for i, e in enumerate(elems):
-        if is_drift[i]:
-            continue
-        x0 = entrance[i]
-        if e.keyword == "multipole" and e.length == 0.0 and e._coeffs()[0] == 0:
-            continue                    # a thin kick without knl[0], ksl[0]: no path
-        if not np.any(x0[:4]) and x0[5] == 0.0 and deltap == 0.0 and _no_path_on_axis(e):
-            continue                    # on the axis at p0, no kick: no path length
-        length = e.length
-        bend = e.keyword in ("sbend", "rbend") and length != 0.0 and np.any(x0[:4])
-        # the orbit, and (bends) the orbit mirrored and on the axis: the quadratic part
-        # of the linear body's z, which MAD-X's second-order map replaces by its own
-        ncol = 3 if bend else 1
-        c = col[:, :ncol]
-        c[:] = x0[:, None]
-        if bend:
-            c[:4, 1] = -x0[:4]
-            c[:4, 2] = 0.0
-        e.orbit_step(c, beam)
-        dz = c[4, 0] - x0[4]
-        if bend:
-            quad = 0.5 * (c[4, 0] + c[4, 1]) - c[4, 2]
-            dz += x0[:4] @ e.path_second_order(beam) @ x0[:4] - quad
-        if e.keyword in _NO_SLIP:
-            dt[i] = dz / beta_s
-        else:
-            dt[i] = length * dtbyds + (dz - length * slip) / beta_s
+    dt = orbit_t_steps(lattice, entrance[:-1], deltap, madx_dtbyds(lattice, deltap, ring))
     t = t0 + np.cumsum(dt)
     # pt = (E(delta) - E(deltap)) / (p0 c), relative to the probe (0 at fixed momentum),
     # written without the cancellation of E - E0
@@ -850,6 +874,36 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
                                        "fraction"])
 
 
+def _centre_t_pt(table: pd.DataFrame, lattice: Lattice,
+                 idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``t pt`` columns of :func:`centre_table`: at the centre of the elements ``idx``
+    (the ``t`` of their first half, :func:`entrance_part`, on the orbit at their
+    entrance), at the exit elsewhere."""
+    beam = lattice.beam
+    deltap = float(table.attrs.get("deltap", 0.0))
+    is_ring = bool(table.attrs.get("ring", True))
+    p = 1.0 + deltap
+    orb = table[["x", "px", "y", "py", "t", "pt"]].to_numpy(dtype=float)
+    prev = np.where(idx > 0, idx - 1, len(table) - 1 if is_ring else 0)
+    ent = np.zeros((len(idx), 6))
+    ent[:, :4] = orb[prev, :4] * np.array([1.0, p, 1.0, p])
+    # delta from the orbit's pt (0 in 4-D: the probe's deltap)
+    bg0 = beam.beta * beam.gamma
+    e_s = math.sqrt(p * p + 1.0 / (bg0 * bg0))
+    pt = orb[prev, 5]
+    ent[:, 5] = np.where(pt == 0.0, deltap,
+                         np.sqrt((pt + e_s) ** 2 - 1.0 / (bg0 * bg0)) - 1.0)
+    dtbyds = madx_dtbyds(lattice, deltap, is_ring)
+    whole = Lattice([lattice.elements[i] for i in idx], beam)
+    halves = Lattice([entrance_part(lattice.elements[i], 0.5) for i in idx], beam)
+    t = table["t"].to_numpy(dtype=float).copy()
+    t[idx] += (orbit_t_steps(halves, ent, deltap, dtbyds)
+               - orbit_t_steps(whole, ent, deltap, dtbyds))
+    pt_out = table["pt"].to_numpy(dtype=float).copy()
+    pt_out[idx] = pt          # before the centre kick of a cavity, unchanged elsewhere
+    return t, pt_out
+
+
 def centre_table(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
     """MAD-X's ``TWISS, CENTRE``: the optics at each element's centre instead of its
     exit (``s`` there too); thin elements and families that cannot be cut
@@ -863,6 +917,8 @@ def centre_table(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
         col = out[c].to_numpy(dtype=float).copy()
         col[idx] = mid[c].to_numpy()
         out[c] = col
+    if "t" in table and len(idx):
+        out["t"], out["pt"] = _centre_t_pt(table, lattice, idx)
     thick = out["l"].to_numpy() > 0
     s_mid = table["s"].to_numpy() - 0.5 * table["l"].to_numpy()
     out.loc[thick, "s"] = s_mid[thick]
