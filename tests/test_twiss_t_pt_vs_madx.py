@@ -136,8 +136,9 @@ def insert(draw, name: str) -> str:
         body = (f"kicker, l={draw(_num(0.1, 0.5))}, hkick={draw(_signed(0, 2e-4))}, "
                 f"vkick={draw(_signed(0, 2e-4))}")
     elif kind == "multipole":
-        body = (f"multipole, knl={{0, {draw(_signed(0, 0.02))}, {draw(_signed(0, 0.5))}}}, "
-                f"ksl={{0, {draw(_signed(0, 0.01))}}}")
+        # knl[0] bends the reference (path -knl[0] x; off momentum a kick knl[0] delta)
+        body = (f"multipole, knl={{{draw(_signed(0, 2e-4))}, {draw(_signed(0, 0.02))}, "
+                f"{draw(_signed(0, 0.5))}}}, ksl={{0, {draw(_signed(0, 0.01))}}}")
     elif kind == "sextupole":
         body = f"sextupole, l=0.3, k2={draw(_signed(0, 2.0))}, k2s={draw(_signed(0, 1.0))}"
     else:

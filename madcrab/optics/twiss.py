@@ -240,6 +240,12 @@ def madx_dtbyds(lattice: Lattice, deltap: float, ring: bool = True) -> float:
 _NO_SLIP = frozenset({"matrix"})
 
 
+def _no_reference_bend(multipole) -> bool:
+    """A MULTIPOLE without ``knl[0]``, ``ksl[0]``: its thin kick has no path-length
+    terms (``Delta z = -knl[0] x + ksl[0] y``)."""
+    return all(not v or not float(v[0]) for v in (multipole.knl, multipole.ksl))
+
+
 def _no_path_on_axis(e) -> bool:
     """True when a particle on the axis at ``delta = 0`` stays there through ``e``
     (no dipole field off the reference curvature, no misalignment), so that its
@@ -252,7 +258,7 @@ def _no_path_on_axis(e) -> bool:
     if e.keyword in ("quadrupole", "sextupole", "octupole", "solenoid"):
         return True
     if e.keyword == "multipole":
-        return all(not v or not float(v[0]) for v in (e.knl, e.ksl))
+        return _no_reference_bend(e)
     if e.keyword in ("sbend", "rbend"):
         # k0 = 0 means the field of the curvature angle / l
         return float(e.k0) == 0.0
@@ -303,7 +309,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         if is_drift[i]:
             continue
         x0 = entrance[i]
-        if e.keyword == "multipole" and e.length == 0.0 and e._coeffs()[0] == 0:
+        if e.keyword == "multipole" and e.length == 0.0 and _no_reference_bend(e):
             continue                    # a thin kick without knl[0], ksl[0]: no path
         if not np.any(x0[:4]) and x0[5] == 0.0 and deltap == 0.0 and _no_path_on_axis(e):
             continue                    # on the axis at p0, no kick: no path length
