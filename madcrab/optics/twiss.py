@@ -217,8 +217,10 @@ def madx_dtbyds(lattice: Lattice, deltap: float, ring: bool = True) -> float:
     D_j`` of the one-turn map about the axis at ``deltap`` (MAD-X's ``tmrefe``: no
     orbit, no kicks) with its periodic dispersion, ``beta_s`` the velocity at
     ``deltap``. In madcrab's coordinates ``tmp = -1/gamma_s^2 - (1 + deltap) P / C``,
-    ``P = M56 + M5j D_j`` without the velocity slip ``C (1 - beta0/beta_s)`` (per
-    ``delta``, transverse momenta normalised to ``p0``). Zero on momentum. For a line
+    with ``P = M56 + M5j D_j`` the path-length part (per ``delta``, transverse momenta
+    normalised to ``p0``): ``M56`` without the velocity slip's slope ``C d(1 -
+    beta0/beta)/d delta``, whose share of ``ds`` is the ``-1/gamma_s^2``. Zero on
+    momentum. For a line
     (``ring=False``) MAD-X takes ``D = 0`` there (measured, MAD-X 5.09: the initial
     ``dx`` of the TWISS command is not used).
     """
