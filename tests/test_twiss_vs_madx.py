@@ -224,8 +224,9 @@ def test_tunes_and_chromaticity_vs_live_madx(name):
 @pytest.mark.parametrize("name", PARAMS + ["fodo_ring"])
 def test_t_pt_vs_live_madx(name):
     """MAD-X's ``t``, ``pt`` of the orbit (the stored tables do not have them): LHC's
-    crossing-angle orbit gives ``t`` up to 1.2e-5 m, madcrab's agrees to 1.6e-11 m
-    (measured); most corpus rings have no orbit (``t = pt = 0`` in both codes)."""
+    crossing-angle orbit gives ``t`` up to 1.2e-5 m, madcrab's agrees to 1.6e-11 m (beam
+    2 at ``BV = -1``: 1.3e-11 m); FCC-ee's 6-D orbit (RF lag) has ``t`` = 7.5e-2 m, to
+    4e-12 m (measured); most corpus rings have no orbit (``t = pt = 0``)."""
     out = result(name)
     mc, mx = out["madcrab"], out["madx"]
     for c in ("t", "pt"):
