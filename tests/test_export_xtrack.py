@@ -118,3 +118,43 @@ def test_missing_xtrack_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", fake)
     with pytest.raises(MadcrabError, match=r"madcrab\[xsuite\]"):
         madcrab.to_xtrack(madcrab.load(LATTICE))
+
+
+RF_MULTIPOLE = """beam, particle=proton, pc=10;
+rm: rfmultipole, volt=0.5, lag=0.1, freq=400, knl={1e-3, 0.02, 0.3},
+    ksl={5e-4, 0.01, 0.1}, pnl={0.1, 0.2, 0.05}, psl={0.3, 0.4, 0.15}, tilt=0.1;
+seq: sequence, l=2; rm, at=1; endsequence;
+use, sequence=seq;
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.xtrack_build
+def test_rf_multipole_kick_vs_xtrack():
+    """An RFMULTIPOLE (normal and skew, dipole to sextupole, phases, tilt, RF voltage)
+    exported to ``xt.RFMultipole``: xtrack's tracking of a few particles equals the
+    element's own ``track`` (madcrab's kick adds ``delta`` to first order in the energy
+    kick, xtrack the energy itself: the difference is second order, 4.8e-11 here;
+    measured: a flipped tilt, phase_n or phase sign moves the kicks by 4e-6 ... 5e-4)."""
+    from madcrab.export import build_tracker
+
+    lat = madcrab.loads(RF_MULTIPOLE)
+    e = next(el for el in lat.elements if el.keyword == "rfmultipole")
+    line = madcrab.to_xtrack(lat)
+    build_tracker(line)
+    rng = np.random.default_rng(7)
+    n = 8
+    coords = np.zeros((6, n))
+    coords[0], coords[2] = rng.normal(0, 2e-3, n), rng.normal(0, 2e-3, n)
+    coords[1], coords[3] = rng.normal(0, 1e-4, n), rng.normal(0, 1e-4, n)
+    coords[4], coords[5] = rng.normal(0, 0.05, n), rng.normal(0, 1e-4, n)
+    p = line.build_particles(x=coords[0], px=coords[1], y=coords[2], py=coords[3],
+                             zeta=coords[4], delta=coords[5])
+    line.track(p, ele_start=line.element_names.index("rm"),
+               ele_stop=line.element_names.index("rm") + 1)
+    mine = coords.copy()
+    e.track(mine, lat.beam)
+    got = np.array([p.x, p.px, p.y, p.py, p.zeta, p.delta])
+    kick = np.abs(mine - coords).max(axis=1)
+    assert kick[1] > 1e-6 and kick[3] > 1e-6 and kick[5] > 1e-6   # the kicks are real
+    assert np.abs(got - mine).max() < 1e-10, np.abs(got - mine).max(axis=1)

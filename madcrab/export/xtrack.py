@@ -21,6 +21,8 @@ MULTIPOLE       ``Multipole`` (``knl ksl``, ``hxl = knl[0]``: MAD-X's ``knl[0]``
 KICKER ...      ``Multipole`` with ``knl = [-hkick]``, ``ksl = [vkick]`` (thick: ``isthick``).
 RFCAVITY        ``Cavity``: ``voltage = VOLT 1e6 / |q|`` [V], ``frequency`` [Hz] (madcrab's
                 ``freq_mhz``: ``harmon`` resolved as MAD-X), ``phase = 2 pi LAG``.
+RFMULTIPOLE     ``RFMultipole`` (thin): ``phase phase_n phase_s = 2 pi (LAG, PNL,
+                PSL)``, voltage and frequency as RFCAVITY's.
 CRABCAVITY      ``CrabCavity``: ``crab_voltage = VOLT 1e6 / |q|`` [V], ``frequency =
                 FREQ 1e6`` [Hz], ``phase = 2 pi LAG``, ``tilt`` -> ``rot_s_rad``: with
                 the reference particle below, the kick of paper Eq. 1 with
@@ -100,6 +102,29 @@ def _bend(xt, e, edges: tuple[float, float]):
     return _tilted(xt.Bend(**kw), _f(e.tilt))
 
 
+def _rf_multipole(xt, e, beam, charge: float):
+    """An RFMULTIPOLE as ``xt.RFMultipole`` (xtrack's MAD-X loader does not convert it):
+    ``voltage = VOLT 1e6 / |q|`` [V], ``frequency`` [Hz], ``phase = 2 pi LAG``,
+    ``phase_n = 2 pi PNL``, ``phase_s = 2 pi PSL`` [rad], ``knl ksl`` as given, ``tilt``
+    -> ``rot_s_rad``;
+    xtrack's kick is madcrab's (``Delta px - i Delta py = -sum (knl cos(2 pi pnl - k z)
+    + i ksl cos(2 pi psl - k z)) (x + iy)^n / n!``, the energy kick its potential's
+    ``z`` derivative plus ``V sin(2 pi LAG - k z)``, ``k = 2 pi f / (beta0 c)``)."""
+    if e.length:
+        raise MadcrabError(f"to_xtrack: {e.name}: a thick RFMULTIPOLE (l = {e.length}) "
+                           "has no xtrack counterpart")
+    lists = [[float(v) for v in (getattr(e, a) or [0.0])] for a in ("knl", "ksl", "pnl",
+                                                                    "psl")]
+    n = max(len(v) for v in lists)
+    knl, ksl, pnl, psl = (v + [0.0] * (n - len(v)) for v in lists)
+    two_pi = 2.0 * math.pi
+    el = xt.RFMultipole(voltage=_f(e.volt) * 1e6 / charge, frequency=e.freq_mhz(beam) * 1e6,
+                        phase=two_pi * _f(e.lag), knl=knl, ksl=ksl,
+                        phase_n=[two_pi * v for v in pnl], phase_s=[two_pi * v for v in psl],
+                        order=n - 1)
+    return _tilted(el, _f(e.tilt))
+
+
 def _element(xt, e, beam):
     """The xtrack element of madcrab element ``e``."""
     kw = e.keyword
@@ -146,6 +171,8 @@ def _element(xt, e, beam):
         return xt.Cavity(length=length, voltage=_f(e.volt) * 1e6 / charge,
                          frequency=e.freq_mhz(beam) * 1e6,
                          phase=2.0 * math.pi * _f(e.lag))
+    if kw == "rfmultipole":
+        return _rf_multipole(xt, e, beam, charge)
     if kw == "crabcavity":
         return _tilted(xt.CrabCavity(length=length, crab_voltage=_f(e.volt) * 1e6 / charge,
                                      frequency=e.freq_mhz(beam) * 1e6,
