@@ -158,3 +158,50 @@ def test_rf_multipole_kick_vs_xtrack():
     kick = np.abs(mine - coords).max(axis=1)
     assert kick[1] > 1e-6 and kick[3] > 1e-6 and kick[5] > 1e-6   # the kicks are real
     assert np.abs(got - mine).max() < 1e-10, np.abs(got - mine).max(axis=1)
+
+
+LENS_LINE = """beam, particle=proton, pc=10;
+tw: twcavity, l=0.5, volt=0, freq=3000;
+cr: changeref;
+nl: nllens, knll=1e-4, cnll=0.01;
+seq: sequence, l=3; tw, at=0.5; cr, at=1.2; nl, at=2; endsequence;
+use, sequence=seq;
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.xtrack_build
+def test_nllens_twcavity_changeref_vs_xtrack():
+    """NLLENS exported as ``xt.NonLinearLens``: at small amplitude (x, y ~ 1e-5 cnll)
+    its kick is madcrab's linear thin lens (``k1 = 2 knll/cnll^2``) to 1e-9 relative
+    (measured 9.5e-11, the lens's own ``(x/cnll)^2``), at 0.2 cnll it is the elliptic
+    lens (3.8 % off the linear kick, measured); the TWCAVITY (a drift) and CHANGEREF
+    (identity) track as madcrab's."""
+    from madcrab.export import build_tracker
+
+    lat = madcrab.loads(LENS_LINE)
+    line = madcrab.to_xtrack(lat)
+    build_tracker(line)
+    for amp, agree in ((1e-7, True), (2e-3, False)):
+        n = 6
+        rng = np.random.default_rng(3)
+        coords = np.zeros((6, n))
+        coords[0], coords[2] = amp * rng.uniform(-1, 1, n), amp * rng.uniform(-1, 1, n)
+        coords[1], coords[3] = 1e-3 * amp * rng.normal(size=n), 1e-3 * amp * rng.normal(size=n)
+        p = line.build_particles(x=coords[0], px=coords[1], y=coords[2], py=coords[3])
+        line.track(p)
+        mine = coords.copy()
+        for e in lat.elements:
+            e.track(mine, lat.beam)
+        got = np.array([p.x, p.px, p.y, p.py])
+        kick = np.abs(mine[[1, 3]] - coords[[1, 3]]).max()
+        rel = np.abs(got - mine[:4]).max() / kick
+        print(f"amplitude {amp}: kick {kick:.3e}, |xtrack - madcrab| / kick = {rel:.3e}")
+        assert (rel < 1e-9) if agree else (rel > 1e-2)
+
+
+def test_changeref_with_a_patch_is_refused():
+    lat = madcrab.loads(LENS_LINE.replace("cr: changeref;",
+                                          "cr: changeref, patch_ang={0, 1e-3, 0};"))
+    with pytest.raises(MadcrabError, match="'?cr'?.*patch"):
+        madcrab.to_xtrack(lat)

@@ -29,6 +29,10 @@ CRABCAVITY      ``CrabCavity``: ``crab_voltage = VOLT 1e6 / |q|`` [V], ``frequen
                 ``k_c = 2 pi f/(beta0 c)``, ``lambda = k_c V/(p0 c)``, ``phi_c = -2 pi LAG``
                 (docs/physics.md), as madcrab's.
 SOLENOID        ``UniformSolenoid`` (``ks``).
+NLLENS          ``NonLinearLens`` (``knll cnll``): the elliptic lens, whose linear part
+                is madcrab's model (the thin quadrupole ``k1 = 2 knll / cnll^2``).
+TWCAVITY        ``Drift``, madcrab's (and MAD-X TWISS's) model; CHANGEREF without a
+                patch ``Marker`` (madcrab's identity; with a patch: refused).
 DIPEDGE         ``DipoleEdge``.
 SROTATION ...   ``Rotation`` (``rot_s_rad``, ``rot_x_rad``, ``rot_y_rad``);
                 TRANSLATION ``Translation``.
@@ -36,6 +40,10 @@ MATRIX, ...     ``FirstOrderTaylorMap`` of madcrab's own affine map in MAD-X's
                 ``(x, px, y, py, t, pt)`` (ELSEPARATOR, XROTATION, YROTATION too).
 drifts, markers, monitors, collimators, inactive BEAMBEAM: ``Drift`` / ``Marker``.
 ==============  ===================================================================
+
+Not exported, as madcrab's model has no such terms: a bend's ``k3`` (MAD-X's TWISS,
+tmbend, ignores it too) and ``h1 h2`` (second order only in madcrab). WIRE is refused:
+madcrab's model is a drift, MAD-X's TWISS kicks with the wire current.
 
 Element names are madcrab's (repeated names get xtrack's ``name:n`` suffixes, as
 ``Line.from_madx_sequence``). The reference particle is the lattice's BEAM.
@@ -173,6 +181,18 @@ def _element(xt, e, beam):
                          phase=2.0 * math.pi * _f(e.lag))
     if kw == "rfmultipole":
         return _rf_multipole(xt, e, beam, charge)
+    if kw == "twcavity":
+        # madcrab's (and MAD-X TWISS's) model: a drift (the element warns when VOLT != 0)
+        return xt.Drift(length=length) if length else xt.Marker()
+    if kw == "changeref":
+        patch = [float(v) for v in list(e.patch_ang or []) + list(e.patch_trans or [])]
+        if any(patch):
+            raise MadcrabError(f"to_xtrack: {e.name}: CHANGEREF with patch_ang/patch_trans "
+                               f"{patch} (madcrab's model is the identity, as MAD-X's "
+                               "TWISS): no xtrack counterpart of that model")
+        return xt.Marker()
+    if kw == "nllens":
+        return xt.NonLinearLens(knll=_f(e.knll), cnll=_f(e.cnll))
     if kw == "crabcavity":
         return _tilted(xt.CrabCavity(length=length, crab_voltage=_f(e.volt) * 1e6 / charge,
                                      frequency=e.freq_mhz(beam) * 1e6,
