@@ -205,3 +205,15 @@ def test_changeref_with_a_patch_is_refused():
                                           "cr: changeref, patch_ang={0, 1e-3, 0};"))
     with pytest.raises(MadcrabError, match="'?cr'?.*patch"):
         madcrab.to_xtrack(lat)
+
+
+def test_bend_k3_is_not_exported_and_says_so():
+    """madcrab's bend (as MAD-X's TWISS, tmbend) has no octupole component: to_xtrack
+    warns instead of dropping it silently."""
+    lat = madcrab.loads("""beam, particle=proton, pc=10;
+    b: sbend, l=1, angle=0.01, k3=0.5;
+    seq: sequence, l=3; b, at=1; endsequence;
+    use, sequence=seq;""")
+    with pytest.warns(madcrab.MadcrabWarning, match="k3 = 0.5"):
+        line = madcrab.to_xtrack(lat)
+    assert not np.any(np.asarray(line["b"].knl)[3:])

@@ -41,9 +41,9 @@ MATRIX, ...     ``FirstOrderTaylorMap`` of madcrab's own affine map in MAD-X's
 drifts, markers, monitors, collimators, inactive BEAMBEAM: ``Drift`` / ``Marker``.
 ==============  ===================================================================
 
-Not exported, as madcrab's model has no such terms: a bend's ``k3`` (MAD-X's TWISS,
-tmbend, ignores it too) and ``h1 h2`` (second order only in madcrab). WIRE is refused:
-madcrab's model is a drift, MAD-X's TWISS kicks with the wire current.
+Not exported, as madcrab's model has no such terms: a bend's ``k3`` (with a warning;
+MAD-X's TWISS, tmbend, ignores it too) and ``h1 h2`` (second order only in madcrab).
+WIRE is refused: madcrab's model is a drift, MAD-X's TWISS kicks with the wire current.
 
 Element names are madcrab's (repeated names get xtrack's ``name:n`` suffixes, as
 ``Line.from_madx_sequence``). The reference particle is the lattice's BEAM.
@@ -55,11 +55,12 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import warnings
 from contextlib import contextmanager
 
 import numpy as np
 
-from ..errors import MadcrabError
+from ..errors import MadcrabError, MadcrabWarning
 from ..lattice import Lattice
 
 #: xtrack's model for a bend without gradient (exact) and with one (expanded, thick)
@@ -95,6 +96,10 @@ def _affine(xt, e, beam):
 
 
 def _bend(xt, e, edges: tuple[float, float]):
+    if _f(e.k3) or _f(e.k3s):
+        warnings.warn(f"to_xtrack: {e.name}: the bend's k3 = {_f(e.k3)}, k3s = {_f(e.k3s)} "
+                      "are not exported (madcrab's bend model, as MAD-X's TWISS, has no "
+                      "octupole component)", MadcrabWarning, stacklevel=4)
     k1 = _f(e.k1)
     fint = _f(e.fint)
     fintx = _f(e.fintx)
