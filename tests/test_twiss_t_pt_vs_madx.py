@@ -217,6 +217,7 @@ def test_t_pt_fixed_ring_vs_madx(deltap, tmp_path):
     assert check_t_pt(FIXED_RING, deltap, False, True, tmp_path)
 
 
+@pytest.mark.slow
 def test_t_of_a_line_vs_madx():
     """A line from initial conditions (``t`` at the start given): MAD-X's ``dtbyds`` of a
     line takes no dispersion; on momentum ``t`` agrees to 1e-13 m (measured)."""
@@ -228,6 +229,7 @@ def test_t_of_a_line_vs_madx():
     assert np.all(tw["pt"].to_numpy() == 0.0)
 
 
+@pytest.mark.slow
 def test_t_at_element_centres_vs_madx():
     """``twiss(centre=True)``: ``t`` at the centre of each thick element (the first
     half of a kicker: half kick, drift) is MAD-X's ``TWISS, CENTRE`` (1e-13 m
