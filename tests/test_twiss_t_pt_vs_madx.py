@@ -163,8 +163,9 @@ def ring(draw, bends: bool = True) -> tuple[str, float]:
     places = ("qf, at=0; b1, at=2; i1, at=6; qd, at=10; b2, at=13; i2, at=17; "
               "qf, at=20; kk, at=23; b1, at=25; qd, at=30; i3, at=33; b2, at=35;")
     deltap = draw(st.sampled_from((0.0, 0.0, 1e-3, -2e-3)))
+    bv = draw(st.sampled_from((1, 1, -1)))      # BEAM, BV = -1: the bends' signs
     text = ("\n".join(defs) + f"\nring: sequence, l=40, refer=entry;\n{places}\n"
-            f"endsequence;\nbeam, particle=proton, pc={pc};\nuse, sequence=ring;\n")
+            f"endsequence;\nbeam, particle=proton, pc={pc}, bv={bv};\nuse, sequence=ring;\n")
     return text, deltap
 
 
@@ -208,13 +209,16 @@ use, sequence=ring;
 """
 
 
-@pytest.mark.parametrize("deltap", [0.0, 1e-3])
-def test_t_pt_fixed_ring_vs_madx(deltap, tmp_path):
+@pytest.mark.parametrize(("deltap", "bv"), [(0.0, 1), (1e-3, 1), (0.0, -1)])
+def test_t_pt_fixed_ring_vs_madx(deltap, bv, tmp_path):
     """A four-bend proton ring at beta0 = 0.47 with a kicker orbit: ``t`` is MAD-X's
     (on momentum to 1e-13 m, measured; off momentum, -6.7e-2 m over the ring, to the
     orbit's difference: 3.0e-8 m measured, the x orbits differ by 1.0e-7 m), ``pt``
-    is 0."""
-    assert check_t_pt(FIXED_RING, deltap, False, True, tmp_path)
+    is 0; with ``BEAM, BV = -1`` too (the bends' second-order path terms of the bend as
+    that beam sees it: 1.3e-8 m off without, 1e-13 m with)."""
+    text = FIXED_RING.replace("pc=0.5;", f"pc=0.5, bv={bv};")
+    assert f"bv={bv}" in text
+    assert check_t_pt(text, deltap, False, True, tmp_path)
 
 
 @pytest.mark.slow

@@ -243,8 +243,10 @@ class SBend(MapElement):
         madcrab's coordinates: ``z`` and ``(x, px, y, py)``, on momentum): the ``z`` the
         TWISS orbit gets beyond the linear body of :meth:`track` (for instance the
         curvature times the second-order ``x`` that the edges' and the body's own
-        second-order terms make inside the magnet). Used for MAD-X's ``t`` column."""
-        return type(self)._shared_second_order([self], beam)[0][4, :4, :4]
+        second-order terms make inside the magnet). Used for MAD-X's ``t`` column.
+        With ``BEAM, BV = -1`` the bend as that beam sees it (:meth:`seen_by`)."""
+        e = self.seen_by(beam)
+        return type(e)._shared_second_order([e], beam)[0][4, :4, :4]
 
     @classmethod
     def _shared_second_order(cls, elems, beam) -> np.ndarray:
