@@ -111,7 +111,12 @@ def check_t_pt(text: str, deltap: float, chrom: bool, has_bends: bool, tmp_path)
     dev = np.abs(path_mc - path_mx).max()
     tol = 1e-9
     if deltap != 0.0 and has_bends:
-        tol += float(np.abs(tw["x"].to_numpy() - mx["x"].to_numpy()).max())
+        # the orbits' difference, and the bends' path off momentum: madcrab's z of the
+        # exact linear body against MAD-X's z row at deltap (its first-order dh terms);
+        # with the bend orbit at deltap now MAD-X's (x to 1e-11 m) this shows: 1.1e-8 m
+        # over a t of 5.3e-2 m (2.1e-7 of it) measured at deltap = -2e-3
+        tol += max(float(np.abs(tw["x"].to_numpy() - mx["x"].to_numpy()).max()),
+                   T_PATH_REL_BENDS * float(np.abs(t_mx).max()))
     assert dev <= tol, (f"t off MAD-X's by {dev:.3e} m (tolerance {tol:.3e}, max |t| "
                         f"{np.abs(t_mx).max():.3e}) at deltap = {deltap}:\n{text}")
     if not has_bends:
@@ -123,6 +128,11 @@ def check_t_pt(text: str, deltap: float, chrom: bool, has_bends: bool, tmp_path)
 #: to 3.4e-7 in these draws; it grows with the bend angle: 6e-5 with four 0.3 rad bends).
 #: Without bends it is MAD-X's to 2e-9 (the complex-step slope of madcrab's M56).
 DTBYDS_REL_BENDS = 1e-5
+
+#: relative agreement of the orbit's path part of ``t`` with bends off momentum, where
+#: madcrab's bend z is that of the exact linear body and MAD-X's its first-order model
+#: at ``deltap`` (measured 2.1e-7 at deltap = -2e-3)
+T_PATH_REL_BENDS = 1e-6
 
 
 # --------------------------------------------------------------------------- generator
