@@ -13,14 +13,18 @@ it. Environment: see ``ws_common.py`` (default 1000 particles, 20000 turns). Wri
 from __future__ import annotations
 
 import math
+import warnings
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from ws_common import particles, run_case, run_points  # noqa: E402
+import numpy as np  # noqa: E402
+from ws_common import LATTICES, particles, run_case, run_points  # noqa: E402
 
-from madcrab.ir.criteria import dynamical_tune_and_beta  # noqa: E402
+from madcrab.beambeam.case import apply_settings, build, read_case  # noqa: E402
+from madcrab.ir.criteria import dynamical_tune_and_beta, linear_beam_beam_map  # noqa: E402
+from madcrab.optics.normal_modes import eigenmodes  # noqa: E402
 
 N = particles(1000)
 D_VALUES = (0.0, 1.0)               # d [m]: at d = 0, d d' = 0 whatever d' is
@@ -35,9 +39,34 @@ def predicted_beta_star(nu_x: float, xi_x: float, dp: float) -> float:
     return dynamical_tune_and_beta(2 * math.pi * nu_x, BETA_STAR, xi_x, lam, THETA_C, dp)[1]
 
 
+def settings(point: dict) -> list[str]:
+    return ["lattice.file='crab_ir_dispersion.seq'", f"d_cc={point['d']}",
+            f"dp_cc={point['dp']}", "r56_ir=0"]
+
+
+def linear_model(point: dict) -> dict:
+    """The point in the linear model: the lattice's 6-D one-turn map at the IP, without
+    and with the linearised beam-beam kick (Eq. linearBB2, xi_x of the case): head-on
+    frame size ``sigma_x*`` [m] from the normal modes at the case's emittances, beta*
+    [m] and tune of the horizontal mode. No approximation of Eq. dynamicalTuneAndBeta."""
+    nu_x, xi_x, _ = CASES[point["case"]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        setup = build(apply_settings(read_case(LATTICES / point["case"]), settings(point)))
+    emit = np.asarray(setup.emittances)
+    out = {}
+    for tag, m in (("bare", setup.one_turn_map),
+                   ("bb", linear_beam_beam_map(xi_x, BETA_STAR, THETA_C) @ setup.one_turn_map)):
+        v, tunes = eigenmodes(m)[:2]
+        head_on = v[0] + THETA_C * v[4]     # x* = x + theta_c z (linear boost)
+        out[f"sigma_x_star_{tag}"] = float(np.sqrt(np.sum(2 * emit * np.abs(head_on) ** 2)))
+        out[f"beta_star_{tag}"] = float(2 * abs(v[0, 0]) ** 2)
+        out[f"nu_x_{tag}"] = float(tunes[0])
+    return out
+
+
 def compute(point: dict) -> dict:
-    _, s = run_case(point["case"], ["lattice.file='crab_ir_dispersion.seq'",
-                                    f"d_cc={point['d']}", f"dp_cc={point['dp']}", "r56_ir=0"], N)
+    _, s = run_case(point["case"], settings(point), N)
     nu_x, xi_x, _ = CASES[point["case"]]
     return {"sigma_x_eq": s["sigma_x_eq"], "sigma_y_eq": s["sigma_y_eq"],
             "luminosity_eq": s["luminosity_eq"],
@@ -47,6 +76,14 @@ def compute(point: dict) -> dict:
 def main() -> None:
     points = [{"case": c, "d": d, "dp": dp} for c in CASES for d in D_VALUES for dp in DP_VALUES]
     results = run_points("ws_dispersion.json", points, compute, N)
+    print("case d d' | tracked sigma_x* [um] | linear model: sigma_x* bare, with bb [um], "
+          "beta*_bb [m], nu_x_bb | Eq. dynamicalTuneAndBeta beta*_bar [m]")
+    for r in results:
+        lin = linear_model(r)
+        r.update(lin)
+        print(f"{r['case'][7:10]} {r['d']:4.1f} {r['dp']:5.2f} | {r['sigma_x_eq'] * 1e6:7.1f} | "
+              f"{lin['sigma_x_star_bare'] * 1e6:7.1f} {lin['sigma_x_star_bb'] * 1e6:6.1f} "
+              f"{lin['beta_star_bb']:.3f} {lin['nu_x_bb']:.4f} | {r['beta_star_bar']:.3f}")
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for name, (_, _, style) in CASES.items():
         for d in D_VALUES:

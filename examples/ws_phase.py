@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from ws_common import particles, run_case, run_points  # noqa: E402
 
 N = particles(1000)
-DPSI_DEG = (0.0, 0.4, 0.8, 1.2, 1.6, 2.4)
+DPSI_DEG = (0.0, 0.2, 0.4, 0.8, 1.2, 1.6, 2.4)
 CASES = {"eic_ws_cdr.toml": "-o", "eic_ws_new.toml": "--s"}
 
 

@@ -323,3 +323,26 @@ def test_dispersion_criteria_do_not_depend_on_the_sign_of_k_eta():
     for sign in (1, -1):
         assert not c.constraint_given_by_momentum(sign * 2.2 * bound, SIGMA_X, SIGMA_D).passed
         assert c.constraint_given_by_momentum(sign * 1.8 * bound, SIGMA_X, SIGMA_D).passed
+
+
+def test_linear_beam_beam_map_is_the_boosted_thin_lens():
+    """Eq. linearBB2 against madcrab's Hirata boost (``madcrab.beambeam.boost``), a thin
+    lens 1/f on x* in the head-on frame and the inverse boost, differentiated at the
+    reference: equal up to the boost's O(theta_c^2) terms (cos, tan of the angle)."""
+    from madcrab.beambeam.boost import boost, inverse_boost
+
+    xi, beta_star = 0.09, 0.55
+    inv_f = 1 / c.focal_length_beam_beam(xi, beta_star)
+
+    def lens(v):
+        w = v.reshape(6, 1).copy()
+        boost(w, THETA_C)
+        w[1] -= inv_f * w[0]
+        inverse_boost(w, THETA_C)
+        return w[:, 0]
+
+    h = 1e-7
+    jac = np.column_stack([(lens(h * e) - lens(-h * e)) / (2 * h) for e in np.eye(6)])
+    m = c.linear_beam_beam_map(xi, beta_star, THETA_C)
+    # entry by entry, so that a wrong sign of the small theta_c^2 / f term shows
+    assert np.all(np.abs(jac - m) <= THETA_C**2 * np.abs(m) + 1e-9)

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+import numpy as np
+
 from ..errors import UnstableLatticeError
 from .equations import cite
 
@@ -105,6 +107,25 @@ def focal_length_beam_beam(xi_x: float, beta_star: float) -> float:
     if xi_x == 0:
         return math.inf
     return beta_star / (4.0 * math.pi * xi_x)
+
+
+def linear_beam_beam_map(xi_x: float, beta_star: float, theta_c: float) -> np.ndarray:
+    """The linearised beam-beam kick seen in the lab frame, ``L^-1 B L``: paper Eq. (73)
+    linearBB2, as a 6x6 map in ``(x, px, y, py, z, delta)`` (vertical identity).
+
+    ``B`` is the thin horizontal lens ``1/f_x = 4 pi xi_x / beta*`` of Eq. (71) linearBB
+    in the head-on frame, ``L`` the linearised Lorentz boost by the HALF crossing angle
+    ``theta_c`` [rad]; ``beta_star`` [m]. Placed after the one-turn map at the IP it gives
+    the linear model of the paper's dynamical tune and beta, without its approximations
+    (Eq. (77) dynamicalTuneAndBeta).
+    """
+    inv_f = 1.0 / focal_length_beam_beam(xi_x, beta_star)
+    m = np.eye(6)
+    m[1, 0] = -inv_f
+    m[1, 4] = -theta_c * inv_f
+    m[5, 0] = -theta_c * inv_f
+    m[5, 4] = -theta_c * theta_c * inv_f
+    return m
 
 
 def a_x(Lambda: float, theta_c: float, d_prime: float, f_x: float) -> float:
