@@ -7,8 +7,11 @@ emittance damping time of Table EIC-CDR, so that the blocks are nearly independe
 blocks of a few hundred turns are correlated and understate the error).
 
 Environment: ``MADCRAB_WS_PARTICLES`` (default 2000), ``MADCRAB_WS_TURNS`` (default
-20000), ``MADCRAB_WS_CASE`` (default eic_ws_cdr.toml). xfields compiles its kernel in a
-temporary directory first (minutes on a loaded machine).
+20000), ``MADCRAB_WS_CASE`` (default eic_ws_cdr.toml), ``MADCRAB_WS_SEED`` (default 1),
+``MADCRAB_WS_SET`` (``--set`` overrides separated by ``;``, e.g.
+``lattice.file='crab_ir_phase.seq';dpsi_a=-0.007``).
+xfields compiles its kernel in a temporary directory first (minutes on a loaded
+machine).
 """
 
 from __future__ import annotations
@@ -29,12 +32,14 @@ from weakstrong import xfields_element  # noqa: E402
 
 from madcrab.beam import EMASS  # noqa: E402
 from madcrab.beambeam import boost, matched_gaussian  # noqa: E402
-from madcrab.beambeam.case import build, read_case  # noqa: E402
+from madcrab.beambeam.case import apply_settings, build, read_case  # noqa: E402
 from madcrab.beambeam.radiation import RadiationDamping  # noqa: E402
 
 N = int(os.environ.get("MADCRAB_WS_PARTICLES", 2000))
 T = int(os.environ.get("MADCRAB_WS_TURNS", 20000))
 CASE = os.environ.get("MADCRAB_WS_CASE", "eic_ws_cdr.toml")
+SEED = int(os.environ.get("MADCRAB_WS_SEED", 1))
+SETTINGS = [x for x in os.environ.get("MADCRAB_WS_SET", "").split(";") if x.strip()]
 
 
 def sizes_star(c, theta):
@@ -43,7 +48,7 @@ def sizes_star(c, theta):
     return b[0].std(), b[2].std()
 
 
-def track(setup, kick, seed=1):
+def track(setup, kick, seed=SEED):
     rad = RadiationDamping(setup.w, setup.radiation.damping_turns, setup.emittances, seed=seed)
     c = matched_gaussian(setup.w, setup.emittances, N, rng=seed)
     hist = np.empty((T, 2))
@@ -71,7 +76,7 @@ def main() -> None:
     xo.settings.allow_kernel_compilation = True
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        setup = build(read_case(ROOT / "lattices" / CASE), seed=1)
+        setup = build(apply_settings(read_case(ROOT / "lattices" / CASE), SETTINGS), seed=1)
     here = os.getcwd()
     with tempfile.TemporaryDirectory() as tmp:
         os.chdir(tmp)
