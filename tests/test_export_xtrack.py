@@ -118,3 +118,102 @@ def test_missing_xtrack_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", fake)
     with pytest.raises(MadcrabError, match=r"madcrab\[xsuite\]"):
         madcrab.to_xtrack(madcrab.load(LATTICE))
+
+
+RF_MULTIPOLE = """beam, particle=proton, pc=10;
+rm: rfmultipole, volt=0.5, lag=0.1, freq=400, knl={1e-3, 0.02, 0.3},
+    ksl={5e-4, 0.01, 0.1}, pnl={0.1, 0.2, 0.05}, psl={0.3, 0.4, 0.15}, tilt=0.1;
+seq: sequence, l=2; rm, at=1; endsequence;
+use, sequence=seq;
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.xtrack_build
+def test_rf_multipole_kick_vs_xtrack():
+    """An RFMULTIPOLE (normal and skew, dipole to sextupole, phases, tilt, RF voltage)
+    exported to ``xt.RFMultipole``: xtrack's tracking of a few particles equals the
+    element's own ``track`` (madcrab's kick adds ``delta`` to first order in the energy
+    kick, xtrack the energy itself: the difference is second order, 4.8e-11 here;
+    measured: a flipped tilt, phase_n or phase sign moves the kicks by 4e-6 ... 5e-4)."""
+    from madcrab.export import build_tracker
+
+    lat = madcrab.loads(RF_MULTIPOLE)
+    e = next(el for el in lat.elements if el.keyword == "rfmultipole")
+    line = madcrab.to_xtrack(lat)
+    build_tracker(line)
+    rng = np.random.default_rng(7)
+    n = 8
+    coords = np.zeros((6, n))
+    coords[0], coords[2] = rng.normal(0, 2e-3, n), rng.normal(0, 2e-3, n)
+    coords[1], coords[3] = rng.normal(0, 1e-4, n), rng.normal(0, 1e-4, n)
+    coords[4], coords[5] = rng.normal(0, 0.05, n), rng.normal(0, 1e-4, n)
+    p = line.build_particles(x=coords[0], px=coords[1], y=coords[2], py=coords[3],
+                             zeta=coords[4], delta=coords[5])
+    line.track(p, ele_start=line.element_names.index("rm"),
+               ele_stop=line.element_names.index("rm") + 1)
+    mine = coords.copy()
+    e.track(mine, lat.beam)
+    got = np.array([p.x, p.px, p.y, p.py, p.zeta, p.delta])
+    kick = np.abs(mine - coords).max(axis=1)
+    assert kick[1] > 1e-6 and kick[3] > 1e-6 and kick[5] > 1e-6   # the kicks are real
+    assert np.abs(got - mine).max() < 1e-10, np.abs(got - mine).max(axis=1)
+
+
+LENS_LINE = """beam, particle=proton, pc=10;
+tw: twcavity, l=0.5, volt=0, freq=3000;
+cr: changeref;
+nl: nllens, knll=1e-4, cnll=0.01;
+seq: sequence, l=3; tw, at=0.5; cr, at=1.2; nl, at=2; endsequence;
+use, sequence=seq;
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.xtrack_build
+def test_nllens_twcavity_changeref_vs_xtrack():
+    """NLLENS exported as ``xt.NonLinearLens``: at small amplitude (x, y ~ 1e-5 cnll)
+    its kick is madcrab's linear thin lens (``k1 = 2 knll/cnll^2``) to 1e-9 relative
+    (measured 9.5e-11, the lens's own ``(x/cnll)^2``), at 0.2 cnll it is the elliptic
+    lens (3.8 % off the linear kick, measured); the TWCAVITY (a drift) and CHANGEREF
+    (identity) track as madcrab's."""
+    from madcrab.export import build_tracker
+
+    lat = madcrab.loads(LENS_LINE)
+    line = madcrab.to_xtrack(lat)
+    build_tracker(line)
+    for amp, agree in ((1e-7, True), (2e-3, False)):
+        n = 6
+        rng = np.random.default_rng(3)
+        coords = np.zeros((6, n))
+        coords[0], coords[2] = amp * rng.uniform(-1, 1, n), amp * rng.uniform(-1, 1, n)
+        coords[1], coords[3] = 1e-3 * amp * rng.normal(size=n), 1e-3 * amp * rng.normal(size=n)
+        p = line.build_particles(x=coords[0], px=coords[1], y=coords[2], py=coords[3])
+        line.track(p)
+        mine = coords.copy()
+        for e in lat.elements:
+            e.track(mine, lat.beam)
+        got = np.array([p.x, p.px, p.y, p.py])
+        kick = np.abs(mine[[1, 3]] - coords[[1, 3]]).max()
+        rel = np.abs(got - mine[:4]).max() / kick
+        print(f"amplitude {amp}: kick {kick:.3e}, |xtrack - madcrab| / kick = {rel:.3e}")
+        assert (rel < 1e-9) if agree else (rel > 1e-2)
+
+
+def test_changeref_with_a_patch_is_refused():
+    lat = madcrab.loads(LENS_LINE.replace("cr: changeref;",
+                                          "cr: changeref, patch_ang={0, 1e-3, 0};"))
+    with pytest.raises(MadcrabError, match="'?cr'?.*patch"):
+        madcrab.to_xtrack(lat)
+
+
+def test_bend_k3_is_not_exported_and_says_so():
+    """madcrab's bend (as MAD-X's TWISS, tmbend) has no octupole component: to_xtrack
+    warns instead of dropping it silently."""
+    lat = madcrab.loads("""beam, particle=proton, pc=10;
+    b: sbend, l=1, angle=0.01, k3=0.5;
+    seq: sequence, l=3; b, at=1; endsequence;
+    use, sequence=seq;""")
+    with pytest.warns(madcrab.MadcrabWarning, match="k3 = 0.5"):
+        line = madcrab.to_xtrack(lat)
+    assert not np.any(np.asarray(line["b"].knl)[3:])

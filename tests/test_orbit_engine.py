@@ -92,8 +92,11 @@ def ring():
 
 def test_plan_calls_the_families_without_operations(ring):
     plan = orbit_plan(ring, "numba")
-    called = {ring.elements[i].keyword for kind, i in plan.parts if kind == "call"}
+    called = {ring.elements[i].keyword for kind, i in plan.parts[True] if kind == "call"}
     assert called == {"solenoid", "matrix"}
+    # off momentum the bends' TWISS orbit (tmbend at deltap) is their own orbit_step
+    off = {ring.elements[i].keyword for kind, i in plan.parts[False] if kind == "call"}
+    assert off == {"solenoid", "matrix", "sbend", "rbend"}
     assert (plan.te_of >= 0).sum() == sum(e.keyword in ("sbend", "rbend") for e in ring)
     assert orbit_plan(ring, "numpy") is None
     with pytest.raises(MadcrabError, match="engine"):

@@ -231,11 +231,16 @@ def sextupole_orbit_step(x, px, y, py, z, d, p):
     """MAD-X TWISS's orbit through a thick sextupole (``sxbody``, then ``tmtrak``,
     twiss.f90): the expanded drift (``p[0:3]`` as :func:`drift_step`) plus the body's
     second-order terms contracted with the entrance orbit, ``z -> R z + T z z``. In
-    ``w = x + iy``, ``q = px + i py`` and the complex strengths ``s1..s4 = (k2 l / 2)
-    (1, l/2, l^2/6, l^3/24)`` (``p[3:11]``: real and imaginary parts, the tilted and
-    skew strength included): ``(x - iy) += -((s2 w + s3 q) w + (s3 w + 2 s4 q) q)``,
+    ``w = x + iy``, ``q = px + i py`` and ``s1..s4 = (k2 l / 2) (1, l'/2, l'^2/6,
+    l'^3/24)`` with ``l' = l / (1 + delta)`` and the complex integrated strength
+    ``k2 l`` (``p[3] + i p[4]``, the tilted and skew strength included):
+    ``(x - iy) += -((s2 w + s3 q) w + (s3 w + 2 s4 q) q)``,
     ``(px - i py) += -((s1 w + s2 q) w + (s2 w + 2 s3 q) q)``, all at the entrance."""
-    s1r, s1i, s2r, s2i, s3r, s3i, s4r, s4i = p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10]
+    el = p[0] / (1.0 + d)
+    s1r, s1i = p[3] / 2, p[4] / 2
+    s2r, s2i = s1r * el / 2, s1i * el / 2
+    s3r, s3i = s2r * el / 3, s2i * el / 3
+    s4r, s4i = s3r * el / 4, s3i * el / 4
     # a = s2 w + s3 q, b = s3 w + 2 s4 q, c = s1 w + s2 q, e = s2 w + 2 s3 q
     ar = s2r * x - s2i * y + s3r * px - s3i * py
     ai = s2r * y + s2i * x + s3r * py + s3i * px

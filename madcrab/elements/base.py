@@ -70,6 +70,9 @@ class Element:
     #: True when the family's :meth:`track` is its :meth:`kernel` (so the operations of
     #: the kernel are also its :meth:`orbit_step`, see :meth:`orbit_ops`)
     track_is_kernel: ClassVar[bool] = False
+    #: True when :meth:`orbit_ops` is :meth:`orbit_step` on momentum only (off momentum
+    #: the orbit search calls :meth:`orbit_step`)
+    orbit_ops_on_momentum: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)

@@ -198,14 +198,7 @@ class Sextupole(_ThickMultipole):
         kl = self._kc() * length
         if length == 0.0 or kl == 0:
             return self.kernel(beam).ops, None
-        s1 = kl / 2
-        s2 = s1 * length / 2
-        s3 = s2 * length / 3
-        s4 = s3 * length / 4
-        p = [*drift_parameters(length, beam)]
-        for c in (s1, s2, s3, s4):
-            p += [c.real, c.imag]
-        return [(SXORBIT, p)], None
+        return [(SXORBIT, [*drift_parameters(length, beam), kl.real, kl.imag])], None
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -220,7 +213,7 @@ class Sextupole(_ThickMultipole):
         # l^3/24) with the complex (tilted, skew) strength
         w = orbits[:, 0] + 1j * orbits[:, 2]
         p = orbits[:, 1] + 1j * orbits[:, 3]
-        el = length
+        el = length / (1.0 + orbits[:, 5])
         s1 = kl / 2
         s2 = s1 * el / 2
         s3 = s2 * el / 3

@@ -21,12 +21,18 @@ MULTIPOLE       ``Multipole`` (``knl ksl``, ``hxl = knl[0]``: MAD-X's ``knl[0]``
 KICKER ...      ``Multipole`` with ``knl = [-hkick]``, ``ksl = [vkick]`` (thick: ``isthick``).
 RFCAVITY        ``Cavity``: ``voltage = VOLT 1e6 / |q|`` [V], ``frequency`` [Hz] (madcrab's
                 ``freq_mhz``: ``harmon`` resolved as MAD-X), ``phase = 2 pi LAG``.
+RFMULTIPOLE     ``RFMultipole`` (thin): ``phase phase_n phase_s = 2 pi (LAG, PNL,
+                PSL)``, voltage and frequency as RFCAVITY's.
 CRABCAVITY      ``CrabCavity``: ``crab_voltage = VOLT 1e6 / |q|`` [V], ``frequency =
                 FREQ 1e6`` [Hz], ``phase = 2 pi LAG``, ``tilt`` -> ``rot_s_rad``: with
                 the reference particle below, the kick of paper Eq. 1 with
                 ``k_c = 2 pi f/(beta0 c)``, ``lambda = k_c V/(p0 c)``, ``phi_c = -2 pi LAG``
                 (docs/physics.md), as madcrab's.
 SOLENOID        ``UniformSolenoid`` (``ks``).
+NLLENS          ``NonLinearLens`` (``knll cnll``): the elliptic lens, whose linear part
+                is madcrab's model (the thin quadrupole ``k1 = 2 knll / cnll^2``).
+TWCAVITY        ``Drift``, madcrab's (and MAD-X TWISS's) model; CHANGEREF without a
+                patch ``Marker`` (madcrab's identity; with a patch: refused).
 DIPEDGE         ``DipoleEdge``.
 SROTATION ...   ``Rotation`` (``rot_s_rad``, ``rot_x_rad``, ``rot_y_rad``);
                 TRANSLATION ``Translation``.
@@ -34,6 +40,10 @@ MATRIX, ...     ``FirstOrderTaylorMap`` of madcrab's own affine map in MAD-X's
                 ``(x, px, y, py, t, pt)`` (ELSEPARATOR, XROTATION, YROTATION too).
 drifts, markers, monitors, collimators, inactive BEAMBEAM: ``Drift`` / ``Marker``.
 ==============  ===================================================================
+
+Not exported, as madcrab's model has no such terms: a bend's ``k3`` (with a warning;
+MAD-X's TWISS, tmbend, ignores it too) and ``h1 h2`` (second order only in madcrab).
+WIRE is refused: madcrab's model is a drift, MAD-X's TWISS kicks with the wire current.
 
 Element names are madcrab's (repeated names get xtrack's ``name:n`` suffixes, as
 ``Line.from_madx_sequence``). The reference particle is the lattice's BEAM.
@@ -45,11 +55,12 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import warnings
 from contextlib import contextmanager
 
 import numpy as np
 
-from ..errors import MadcrabError
+from ..errors import MadcrabError, MadcrabWarning
 from ..lattice import Lattice
 
 #: xtrack's model for a bend without gradient (exact) and with one (expanded, thick)
@@ -85,6 +96,10 @@ def _affine(xt, e, beam):
 
 
 def _bend(xt, e, edges: tuple[float, float]):
+    if _f(e.k3) or _f(e.k3s):
+        warnings.warn(f"to_xtrack: {e.name}: the bend's k3 = {_f(e.k3)}, k3s = {_f(e.k3s)} "
+                      "are not exported (madcrab's bend model, as MAD-X's TWISS, has no "
+                      "octupole component)", MadcrabWarning, stacklevel=4)
     k1 = _f(e.k1)
     fint = _f(e.fint)
     fintx = _f(e.fintx)
@@ -98,6 +113,29 @@ def _bend(xt, e, edges: tuple[float, float]):
     if _f(e.k0):
         kw["k0"] = _f(e.k0)
     return _tilted(xt.Bend(**kw), _f(e.tilt))
+
+
+def _rf_multipole(xt, e, beam, charge: float):
+    """An RFMULTIPOLE as ``xt.RFMultipole`` (xtrack's MAD-X loader does not convert it):
+    ``voltage = VOLT 1e6 / |q|`` [V], ``frequency`` [Hz], ``phase = 2 pi LAG``,
+    ``phase_n = 2 pi PNL``, ``phase_s = 2 pi PSL`` [rad], ``knl ksl`` as given, ``tilt``
+    -> ``rot_s_rad``;
+    xtrack's kick is madcrab's (``Delta px - i Delta py = -sum (knl cos(2 pi pnl - k z)
+    + i ksl cos(2 pi psl - k z)) (x + iy)^n / n!``, the energy kick its potential's
+    ``z`` derivative plus ``V sin(2 pi LAG - k z)``, ``k = 2 pi f / (beta0 c)``)."""
+    if e.length:
+        raise MadcrabError(f"to_xtrack: {e.name}: a thick RFMULTIPOLE (l = {e.length}) "
+                           "has no xtrack counterpart")
+    lists = [[float(v) for v in (getattr(e, a) or [0.0])] for a in ("knl", "ksl", "pnl",
+                                                                    "psl")]
+    n = max(len(v) for v in lists)
+    knl, ksl, pnl, psl = (v + [0.0] * (n - len(v)) for v in lists)
+    two_pi = 2.0 * math.pi
+    el = xt.RFMultipole(voltage=_f(e.volt) * 1e6 / charge, frequency=e.freq_mhz(beam) * 1e6,
+                        phase=two_pi * _f(e.lag), knl=knl, ksl=ksl,
+                        phase_n=[two_pi * v for v in pnl], phase_s=[two_pi * v for v in psl],
+                        order=n - 1)
+    return _tilted(el, _f(e.tilt))
 
 
 def _element(xt, e, beam):
@@ -146,6 +184,20 @@ def _element(xt, e, beam):
         return xt.Cavity(length=length, voltage=_f(e.volt) * 1e6 / charge,
                          frequency=e.freq_mhz(beam) * 1e6,
                          phase=2.0 * math.pi * _f(e.lag))
+    if kw == "rfmultipole":
+        return _rf_multipole(xt, e, beam, charge)
+    if kw == "twcavity":
+        # madcrab's (and MAD-X TWISS's) model: a drift (the element warns when VOLT != 0)
+        return xt.Drift(length=length) if length else xt.Marker()
+    if kw == "changeref":
+        patch = [float(v) for v in list(e.patch_ang or []) + list(e.patch_trans or [])]
+        if any(patch):
+            raise MadcrabError(f"to_xtrack: {e.name}: CHANGEREF with patch_ang/patch_trans "
+                               f"{patch} (madcrab's model is the identity, as MAD-X's "
+                               "TWISS): no xtrack counterpart of that model")
+        return xt.Marker()
+    if kw == "nllens":
+        return xt.NonLinearLens(knll=_f(e.knll), cnll=_f(e.cnll))
     if kw == "crabcavity":
         return _tilted(xt.CrabCavity(length=length, crab_voltage=_f(e.volt) * 1e6 / charge,
                                      frequency=e.freq_mhz(beam) * 1e6,

@@ -793,6 +793,8 @@ def _parse(text: str, filename: str, engine: str, whole_file: bool = False) -> l
                 ignored.append(retry.ignored)
     else:
         statements = _parse_once(text, filename, engine, original)
+    if "-#" in text and _DANGLING_HOLE.search(text):
+        statements = [_fill_holes(st) for st in statements]
     if ignored:
         statements = _merge_ignored(statements, ignored)
     return statements
@@ -936,6 +938,7 @@ def _read_as_madx(text: str, filename: str) -> tuple[str, list]:
         quotes = []  # (line, column) of a quote left open, line ending the buffer
         carry = None  # the quote character left open by the lines before
         carry_at = None
+        joins = []  # (line opening a string, line closing it, column of the close)
         for i, line in enumerate(lines):
             if in_comment or "!" in line or "/" in line:
                 was_open = in_comment
@@ -949,7 +952,11 @@ def _read_as_madx(text: str, filename: str) -> tuple[str, list]:
                 lines[i] = kept
                 line = kept
             if carry or '"' in line or "'" in line:
+                before = carry
                 carry, col = _scan_quotes(line, carry)
+                if before and not (carry == before and col < 0):
+                    # the string open since line carry_at closes on this line
+                    joins.append((carry_at[0], i, line.find(before)))
                 if col >= 0:
                     carry_at = (i, col)
             if carry and line.rstrip().endswith(";"):  # the input buffer ends here
@@ -971,6 +978,8 @@ def _read_as_madx(text: str, filename: str) -> tuple[str, list]:
                 (filename, opened_at[0] + 1, opened_at[1] + 1)))
         if marks or quotes:
             _drop_statements(lines, marks, quotes, ignored, filename)
+        for i, j, close in joins:
+            _join_string(lines, i, j, close)
     if lines is None:
         if "\n" not in text:
             return text, ignored
@@ -998,17 +1007,53 @@ def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
         return seps[k - 1] + 1 if k else 0
 
     regions = []
+    edits = []  # (start, end, same-length replacement)
     for i, col, mark in marks:
         at = starts[i] + col
         k = bisect.bisect_right(seps, at)
         end = seps[k] if k < len(seps) and text[seps[k]] == ";" else None
         begin = statement_start(at)
         begin += len(text[begin:at]) - len(text[begin:at].lstrip())
-        if end is None or _CONDITION_HEAD.match(text, begin):
-            # to the end of the text (the incomplete last statement), or inside the
-            # condition of an if/while (MAD-X reads the mark there as part of it; not
-            # followed: read as a comment)
+        if _CONDITION_HEAD.match(text, begin):
+            edit = _mark_in_condition(text, begin, at, len(mark))
+            if edit is not None:
+                edits.append(edit)
+                line, col = _line_col(text, begin)
+                ignored.append(Ignored(
+                    f"'{mark}' after a '/* */' on line {i + 1} is not a comment for MAD-X "
+                    "(get_stmt): in the condition, its comparison is illegal (MAD-X: "
+                    "\"illegal if construct set false\")", (filename, line, col)))
+            # after the condition's ')' MAD-X reads the text as nothing: a comment
             continue
+        line_def = _LINE_HEAD.match(text, begin)
+        if line_def is not None and end is not None:
+            close = _matching_paren(text, line_def.end() - 1)
+            if close is not None and at < close:
+                # inside a LINE's list, make_line reads the mark as a separator
+                edits.append((at, at + len(mark), "," + " " * (len(mark) - 1)))
+            elif close is not None:
+                # after the list: MAD-X warns "statement not recognised: !" and reads the
+                # names after it as more members of the LINE: the ')' moves to the end
+                rest = text[close + 1:at] + text[at + len(mark):end]
+                new_text = ("," + rest.rstrip() + ")").ljust(end - close)
+                edits.append((close, end, new_text))
+                line, col = _line_col(text, at)
+                ignored.append(Ignored(f"statement not recognised: {mark} ('{mark}' after "
+                                       f"a '/* */' on line {i + 1} is not a comment for "
+                                       "MAD-X, get_stmt; the names after it are members "
+                                       "of the LINE, as MAD-X's make_line reads them)",
+                                       (filename, line, col)))
+            continue
+        if end is None:
+            continue  # to the end of the text: the incomplete last statement
+        if _stops_madx(text, begin, at):
+            line, col = _line_col(text, at)
+            raise MadxSyntaxError(
+                f"'{mark}' after a '/* */' on this line is not a comment for MAD-X "
+                "(get_stmt): it is read into the arguments of this statement (an "
+                "element's or OPTION), where MAD-X 5.09 stops (\"illegal format\", "
+                "\"illegal keyword\")", filename,
+                line, col, lines[line - 1] if line - 1 < len(lines) else None)
         regions.append((begin, end, f"'{mark}' after a '/* */' on line {i + 1} is not a "
                         "comment for MAD-X (get_stmt): statement not recognised, "
                         "skipped: " + " ".join(text[begin:end].split())))
@@ -1021,6 +1066,8 @@ def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
                         f"input from this statement to the end of line {j + 1}"))
     regions.sort()
     chars = list(text)
+    for a, b, repl in edits:
+        chars[a:b] = list(repl)
     done = -1
     for begin, end, message in regions:
         if begin < done:
@@ -1032,6 +1079,107 @@ def _drop_statements(lines: list, marks: list, quotes: list, ignored: list,
         line, col = _line_col(text, begin)
         ignored.append(Ignored(message, (filename, line, col)))
     lines[:] = "".join(chars).split("\n")
+
+
+_LINE_HEAD = re.compile(r"[a-z_.$][a-z0-9_.$%]*\s*(?:\([^()]*\)\s*)?:\s*line\s*:?\s*=\s*\(",
+                        re.IGNORECASE)
+_LOGIC_SPLIT = re.compile(r"&&|\|\|")
+_COMPARISON = re.compile(r"==|<>|<=|>=|<|(?<!-)>")
+
+
+def _matching_paren(text: str, open_at: int) -> int | None:
+    """Offset of the ``)`` closing the ``(`` at ``open_at`` (strings skipped), or None."""
+    depth = 0
+    quote = None
+    for k in range(open_at, len(text)):
+        c = text[k]
+        if quote:
+            if c == quote:
+                quote = None
+        elif c in "\"'":
+            quote = c
+        elif c == "(":
+            depth += 1
+        elif c == ")":
+            depth -= 1
+            if depth == 0:
+                return k
+    return None
+
+
+#: MAD-X commands that are not elements (for :func:`_stops_madx`)
+_COMMAND_WORDS = frozenset("""
+call return exit stop quit use beam resbeam sequence endsequence seqedit endedit system
+flatten cycle reflect install remove move replace extract exec macro if elseif else while
+""".split())
+_STATEMENT_HEAD = re.compile(
+    r"(?:([a-z_.$][a-z0-9_.$%]*)\s*,?\s*:(?!\s*=)\s*)?([a-z_.$][a-z0-9_.$%]*)",
+    re.IGNORECASE)
+
+
+def _stops_madx(text: str, begin: int, at: int) -> bool:
+    """A comment mark MAD-X reads as text at ``at`` in the statement at ``begin`` makes
+    MAD-X 5.09 stop when the statement is an element's (a definition ``q:
+    quadrupole, ... ! x``, an update ``q, k1 = 1 ! x``, a placement ``q, at = 2 ! x``
+    in a sequence) or an OPTION: the text lands in a parameter's value ("illegal format
+    near: k1", measured with cpymad). Not for assignments (MAD-X: "NOT updated") and
+    other commands (a BEAM reads ``particle=proton ! x`` as the name ``proton!x``)."""
+    if _ASSIGN_HEAD.match(text, begin):
+        return False
+    m = _STATEMENT_HEAD.match(text, begin)
+    if m is None or m.end() > at:
+        return False
+    label, word = m.group(1), m.group(2).lower()
+    if word in ("line", "macro") or (label is None and (word in _COMMAND_WORDS
+                                                        or is_skipped_command(word))):
+        return False
+    return True
+
+
+def _mark_in_condition(text: str, begin: int, at: int, width: int):
+    """A comment mark MAD-X reads as text at ``at`` inside the condition of the
+    ``if``/``while`` at ``begin``: its tokens make the simple expression they stand in
+    illegal (``logic_expr``: "illegal if construct set false"). The same-length edit
+    ``(start, end, text)`` that makes madcrab read it so (the comparison becomes a
+    ``+``, the text from the mark to the next ``&&``, ``||`` or the closing ``)`` is
+    blanked: an expression without a comparison, invalid), or None when the mark is
+    not inside the condition's parentheses."""
+    open_at = text.find("(", begin)
+    close = _matching_paren(text, open_at) if open_at >= 0 else None
+    if close is None or not open_at < at < close:
+        return None
+    seg_start = open_at + 1
+    for m in _LOGIC_SPLIT.finditer(text, open_at + 1, at):
+        seg_start = m.end()
+    nxt = _LOGIC_SPLIT.search(text, at, close)
+    seg_end = nxt.start() if nxt else close
+    piece = list(text[seg_start:seg_end])
+    for k in range(at - seg_start, len(piece)):
+        if piece[k] != "\n":
+            piece[k] = " "
+    head = text[seg_start:at]
+    depth = 0
+    for k, c in enumerate(head):
+        depth += (c == "(") - (c == ")")
+        if depth == 0:
+            m = _COMPARISON.match(head, k)
+            if m:
+                piece[k:m.end()] = list("+" + " " * (m.end() - k - 1))
+                break
+    return seg_start, seg_end, "".join(piece)
+
+
+def _join_string(lines: list, i: int, j: int, close: int) -> None:
+    """A string opened on line ``i`` and closed at column ``close`` of line ``j``: MAD-X
+    joins the lines without the blanks at their ends (``get_stmt``, ``supp_lt``:
+    ``"rect`` / ``angle"`` is ``"rectangle"``); the continuation is moved to line ``i``
+    and blanked where it was (the rest of line ``j`` keeps its columns)."""
+    pieces = [lines[k].strip() for k in range(i + 1, j)]
+    pieces.append(lines[j][:close + 1].lstrip())
+    for k in range(i + 1, j):
+        lines[k] = " " * len(lines[k])
+    lines[j] = " " * (close + 1) + lines[j][close + 1:]
+    lines[i] = lines[i].rstrip() + "".join(pieces)
 
 
 def _join_lines(lines: list) -> None:
@@ -1107,6 +1255,102 @@ _ASSIGN_HEAD = re.compile(r"(?:(?:const|real|int|shared)\s+)*[a-z_$][a-z0-9_.$%]
                           r"(?:->[a-z_][a-z0-9_.$%]*)?\s*(?::\s*)?=(?!=)", re.IGNORECASE)
 
 
+#: ``->name`` after a blank, glued to the name, then the end of an operand list
+_DANGLING = re.compile(r"(?<=[ \t])->(?=[a-z_][a-z0-9_.$%]*\s*(?:[;)]|$))",
+                       re.IGNORECASE)
+#: the hole a dangling ``->`` leaves in the text (``-#name``, same length)
+_DANGLING_HOLE = re.compile(r"(?<=[ \t])-#[a-z_][a-z0-9_.$%]*", re.IGNORECASE)
+
+
+def _dangling_arrow(text: str, where: int) -> str | None:
+    """``x = a ->b;`` (a blank before ``->`` only): MAD-X's pre_split makes ``->b`` a
+    token that its expression reader (polish_expr, mad_eval.c) takes as a binary minus
+    with no right operand; its stack evaluation (polish_value) then gives ``-a`` (an
+    operator that finds one operand takes 0 as the other: ``10 + a ->b`` is
+    ``-(10 + a)``, ``1 + (a ->b)`` is ``0 + (1 - a)``; checked with MAD-X 5.09). Where
+    such an arrow stands at ``where`` and ends its operand list, the text with the hole
+    ``-#b`` (same length) in its place, which :func:`_fill_holes` evaluates as MAD-X
+    does; else None (followed by an operator or operand, MAD-X's expression is illegal:
+    "NOT updated")."""
+    if text.startswith("->", where) and _DANGLING.match(text, where):
+        return text[:where] + "-#" + text[where + 2:]
+    return None
+
+
+def _is_hole(x) -> bool:
+    return type(x) is Var and x.name.startswith("#")
+
+
+def _has_hole(x) -> bool:
+    if _is_hole(x):
+        return True
+    if type(x) is BinOp:
+        return _has_hole(x.left) or _has_hole(x.right)
+    if type(x) is Neg:
+        return _has_hole(x.operand)
+    if type(x) is Call:
+        return any(_has_hole(a) for a in x.args)
+    return False
+
+
+def _holes_evaluated(x):
+    """An expression with holes (:func:`_dangling_arrow`) as MAD-X's polish_value
+    evaluates it: its operators in reverse Polish order on a stack, a hole pushing
+    nothing and an operator that finds fewer operands than it takes using 0."""
+    ops: list = []
+
+    def post(node):
+        if type(node) is BinOp:
+            post(node.left)
+            post(node.right)
+            ops.append(node)
+        elif type(node) is Neg:
+            post(node.operand)
+            ops.append(node)
+        elif type(node) is Call:
+            for a in node.args:
+                post(a)
+            ops.append(node)
+        elif not _is_hole(node):
+            ops.append(("value", node))
+
+    post(x)
+    stack: list = []
+
+    def pop():
+        return stack.pop() if stack else 0.0
+
+    for op in ops:
+        if type(op) is tuple:
+            stack.append(op[1])
+        elif type(op) is BinOp:
+            right = pop()
+            stack.append(BinOp(op.op, pop(), right))
+        elif type(op) is Neg:
+            stack.append(Neg(pop()))
+        else:
+            args = [pop() for _ in op.args][::-1]
+            stack.append(Call(op.func, args, op.pos))
+    return pop()
+
+
+def _fill_holes(node):
+    """``node`` (a statement or expression) with every expression that holds a hole of
+    :func:`_dangling_arrow` replaced by its MAD-X evaluation (:func:`_holes_evaluated`)."""
+    if type(node) in (BinOp, Neg, Call, Var):
+        return _holes_evaluated(node) if _has_hole(node) else node
+    if isinstance(node, list):
+        return [_fill_holes(v) for v in node]
+    if isinstance(node, tuple):
+        return tuple(_fill_holes(v) for v in node)
+    if hasattr(node, "__dataclass_fields__"):
+        for f in node.__dataclass_fields__:
+            v = getattr(node, f)
+            if isinstance(v, (list, tuple)) or hasattr(v, "__dataclass_fields__"):
+                setattr(node, f, _fill_holes(v))
+    return node
+
+
 def _recover(text: str, where: int, filename: str):
     """The text MAD-X's reading rules make of ``text`` with a syntax error at offset
     ``where`` (or None: the error stands), and the ``Ignored`` statement it makes."""
@@ -1157,11 +1401,15 @@ def _parse_once(text: str, filename: str, engine: str, original: str | None = No
         raise
     except UnexpectedInput as err:
         where = _error_offset(err, text)
+        if where is not None and (hole := _dangling_arrow(text, where)) is not None:
+            raise _Retry(hole) from None
         fixed, ignored = _recover(text, where, filename) if where is not None else (None, None)
         if fixed is not None and fixed != text:
             raise _Retry(fixed, ignored) from None
         raise _syntax_error(err, text, filename, original) from None
     except _IllegalExpression as err:
+        if (hole := _dangling_arrow(text, err.offset)) is not None:
+            raise _Retry(hole) from None
         fixed, ignored = _recover(text, err.offset, filename)
         if fixed is not None and fixed != text:
             raise _Retry(fixed, ignored) from None
@@ -1311,7 +1559,7 @@ def _syntax_error(err: UnexpectedInput, text: str, filename: str,
         pos = err.pos_in_stream
         ch = text[pos] if 0 <= pos < len(text) else ""
         if ch in "\"'":
-            msg = f"unclosed string: {ch} without a closing {ch} on the same line"
+            msg = f"unclosed string: {ch} without a closing {ch}"
         else:
             msg = f"unexpected character {ch!r}"
     elif not is_end:

@@ -41,11 +41,9 @@ class OrbitPlan:
     def __init__(self, lattice: Lattice):
         beam = lattice.beam
         n = len(lattice.elements)
+        self.n = n
         self.te_of = np.full(n, -1, dtype=np.int64)
         tes: list[np.ndarray] = []
-        #: ``("ops", [(kernel, i), ...])`` or ``("call", i)``, in order
-        self.parts: list[tuple] = []
-        run: list = []
         families: dict[type, list] = {}
         for e in lattice.elements:
             families.setdefault(type(e), []).append(e)
@@ -53,41 +51,75 @@ class OrbitPlan:
             prepare = getattr(cls, "_orbit_prepare", None)
             if prepare is not None:
                 prepare(elems, beam)
+        #: ``{on_momentum: [("ops", [(ops, i), ...]) or ("call", i), ...]}``: the parts
+        #: for particles on momentum, and for the others (the elements whose
+        #: operations hold on momentum only are called for them)
+        self.parts: dict[bool, list[tuple]] = {True: [], False: []}
+        runs: dict[bool, list] = {True: [], False: []}
+
+        def call(which: bool, i: int) -> None:
+            if runs[which]:
+                self.parts[which].append(("ops", runs[which]))
+                runs[which] = []
+            self.parts[which].append(("call", i))
+
         for i, e in enumerate(lattice.elements):
             got = e.orbit_ops(beam)
             if got is None:
-                if run:
-                    self.parts.append(("ops", run))
-                    run = []
-                self.parts.append(("call", i))
+                call(True, i)
+                call(False, i)
                 continue
             ops, te = got
             if te is not None:
                 self.te_of[i] = len(tes)
                 tes.append(np.asarray(te, dtype=float))
-            run.append((_Ops(ops), i))
-        if run:
-            self.parts.append(("ops", run))
+            runs[True].append((_Ops(ops), i))
+            if e.orbit_ops_on_momentum:
+                call(False, i)
+            else:
+                runs[False].append((_Ops(ops), i))
+        for which in (True, False):
+            if runs[which]:
+                self.parts[which].append(("ops", runs[which]))
         self.te = np.ascontiguousarray(np.array(tes).reshape(len(tes), 4, 4, 4))
-        self._programs: dict[bool, list] = {}
+        self._programs: dict[tuple[bool, bool], list] = {}
 
-    def programs(self, fixed: bool) -> list:
+    def programs(self, fixed: bool, on_momentum: bool) -> list:
         """The parts with their runs as programs (``fixed``: for fixed momentum)."""
-        got = self._programs.get(fixed)
+        got = self._programs.get((fixed, on_momentum))
         if got is None:
             with paused_gc():
                 got = [(kind, _jit.Program(item, restore_delta=fixed) if kind == "ops"
-                        else item) for kind, item in self.parts]
-            self._programs[fixed] = got
+                        else item) for kind, item in self.parts[on_momentum]]
+            self._programs[(fixed, on_momentum)] = got
         return got
 
     def run(self, lattice: Lattice, coords: np.ndarray, out: np.ndarray,
             fixed: bool) -> None:
-        """Track ``coords`` (6, k) in place, the entrance orbits into ``out``."""
+        """Track ``coords`` (6, k) in place, the entrance orbits into ``out`` (row 0
+        already holds ``coords``). At fixed momentum the particles on momentum take the
+        on-momentum parts; in 6-D (``delta`` changes along the ring) all take the
+        others."""
         _jit._ensure_compiled("orbit")
+        on = (coords[5] == 0.0) if fixed else np.zeros(coords.shape[1], dtype=bool)
+        for which, mask in ((True, on), (False, ~on)):
+            if not mask.any():
+                continue
+            if mask.all():
+                self._run(lattice, coords, out, fixed, which)
+                continue
+            c = np.ascontiguousarray(coords[:, mask])
+            o = np.empty((self.n + 1, 6, c.shape[1]))
+            o[0] = c
+            self._run(lattice, c, o, fixed, which)
+            coords[:, mask] = c
+            out[:, :, mask] = o
+
+    def _run(self, lattice: Lattice, coords: np.ndarray, out: np.ndarray, fixed: bool,
+             on_momentum: bool) -> None:
         zd = coords[4:6].copy()
         beam = lattice.beam
-        for kind, item in self.programs(fixed):
+        for kind, item in self.programs(fixed, on_momentum):
             if kind == "call":
                 lattice.elements[item].orbit_step(coords, beam)
                 if fixed:
