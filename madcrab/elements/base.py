@@ -70,8 +70,11 @@ class Element:
     #: True when the family's :meth:`track` is its :meth:`kernel` (so the operations of
     #: the kernel are also its :meth:`orbit_step`, see :meth:`orbit_ops`)
     track_is_kernel: ClassVar[bool] = False
-    #: True when :meth:`orbit_ops` is :meth:`orbit_step` on momentum only (off momentum
-    #: the orbit search calls :meth:`orbit_step`)
+    #: True when :meth:`orbit_ops` is :meth:`orbit_step` on momentum only: off momentum
+    #: the family's classmethod ``_orbit_affine(elems, beam, delta) -> (E, A, T)`` gives
+    #: the transverse orbit after the operations, ``X -> E + A X0 + T X0 X0`` about the
+    #: entrance ``X0`` (``z``, ``delta`` from the operations), or the orbit search calls
+    #: :meth:`orbit_step`
     orbit_ops_on_momentum: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs: object) -> None:
@@ -85,7 +88,8 @@ class Element:
         for name in ("kernel", "orbit_ops"):  # plans: parameters as the beam sees them
             if name in cls.__dict__:
                 setattr(cls, name, _map_for_beam_direction(cls.__dict__[name]))
-        for name in ("_maps", "_orbit_prepare"):  # batches: as the beam sees them
+        for name in ("_maps", "_orbit_prepare", "_orbit_affine"):  # batches: as the
+            # beam sees them
             if isinstance(cls.__dict__.get(name), classmethod):
                 setattr(cls, name, classmethod(
                     _maps_for_beam_direction(cls.__dict__[name].__func__)))

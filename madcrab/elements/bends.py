@@ -415,24 +415,40 @@ class SBend(MapElement):
         cache = getattr(self, "_orbit_map_cache", None)
         if cache is not None and cache[0] == key:
             return cache[1]
-        length, h, k0, k1, fintx = self._geometry()
-        e12 = np.array([self._edge_angles()])
-        kill = np.array([self._kill()])
-        one = np.ones(1)
-        e, a = SBend._madx_transverse(
-            length * one, h * one, k0 * one, k1 * one, float(self.k2) * one, e12,
-            float(self.hgap) * one, float(self.fint) * one, fintx * one, kill,
-            delta * one, float(self.h2) * one, _bv_signs([self]))
+        e, a, _ = type(self)._madx_orbit_maps([self], beam, delta, with_te=False)
+        got = (e[0], a[0], self._transverse_te(beam, delta))
+        self._orbit_map_cache = (key, got)
+        return got
+
+    @classmethod
+    def _orbit_affine(cls, elems, beam: Beam, delta: float):
+        """:meth:`orbit_step` off momentum for a compiled orbit (see
+        :attr:`~madcrab.elements.base.Element.orbit_ops_on_momentum`)."""
+        return cls._madx_orbit_maps(elems, beam, delta)
+
+    @classmethod
+    def _madx_orbit_maps(cls, elems, beam: Beam, delta: float, with_te: bool = True):
+        """:meth:`_madx_orbit_map` of many bends at one ``delta``: ``E (n, 4), A (n, 4,
+        4)`` and (``with_te``) ``T (n, 4, 4, 4)``."""
+        geo, e12, p, kill, bv = cls._parameters(elems)
+        length, h, k0, k1, fintx = geo.T
+        n = len(elems)
+        e, a = SBend._madx_transverse(length, h, k0, k1, p["k2"], e12, p["hgap"],
+                                      p["fint"], fintx, kill, np.full(n, float(delta)),
+                                      p["h2"], bv)
         s = np.array([1.0, 1.0 + delta, 1.0, 1.0 + delta])
-        e = e[0] * s
-        a = a[0] * s[:, None] / s[None, :]
-        tilt = float(self.tilt)
-        if tilt:
-            r = rotation_maps(np.array([tilt]))[0, :4, :4]
-            a = r.T @ a @ r
-            e = r.T @ e
-        t = self._transverse_te(beam, delta)
-        self._orbit_map_cache = (key, (e, a, t))
+        e = e * s
+        a = a * s[:, None] / s[None, :]
+        tilted = p["tilt"] != 0.0
+        if np.any(tilted):
+            r = rotation_maps(p["tilt"][tilted])[:, :4, :4]
+            rt = np.swapaxes(r, 1, 2)
+            a[tilted] = rt @ a[tilted] @ r
+            e[tilted] = (rt @ e[tilted][..., None])[..., 0]
+        t = None
+        if with_te:
+            t = cls._shared_second_order(elems, beam, np.full(n, float(delta)))[
+                :, :4, :4, :4]
         return e, a, t
 
     def kernel(self, beam: Beam, *, crab_linear: bool = False):

@@ -192,7 +192,7 @@ def _run(coords, codes, params, check, apers, a2, lost, block, slots, ref_ptr,
 
 
 def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te,
-               fixed, zd, out):  # pragma: no cover - compiled
+               ea_of, ea, fixed, zd, out):  # pragma: no cover - compiled
     """The orbit engine (:func:`madcrab.tracking.orbit.track_orbit`): the program on
     each particle (column of ``coords``) in turn, as the tracking engine but with no
     aperture and
@@ -200,7 +200,10 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
     - after the last operation of element ``e = ends[k] >= 0``: the element's
       second-order terms ``te[te_of[e]]`` (when ``te_of[e] >= 0``) contracted with its
       entrance orbit ``out[e]`` where ``max |x0| > 1e-7`` (as
-      :meth:`~madcrab.elements.bends.SBend.track`), then with ``fixed`` the particle's
+      :meth:`~madcrab.elements.bends.SBend.track`); where ``ea_of[e] >= 0`` the
+      transverse coordinates are instead ``E + A x0 + T x0 x0`` (``E = ea[.., :4]``,
+      ``A = ea[.., 4:]`` row major, ``T = te[te_of[e]]``: an element's orbit off
+      momentum), then with ``fixed`` the particle's
       ``z, delta`` restored to ``zd``, then its coordinates stored in ``out[e + 1]``
       (the entrance of the next element);
     - the plane functions of slots ``ref_slots[ref_ptr[k]:ref_ptr[k+1]]`` computed
@@ -255,7 +258,22 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
             if e < 0:
                 continue
             t = te_of[e]
-            if t >= 0:
+            a_ = ea_of[e]
+            if a_ >= 0:
+                x0 = out[e, 0:4, j]
+                dv = np.zeros(4)
+                for a in range(4):
+                    acc = ea[a_, a]
+                    for b in range(4):
+                        acc += ea[a_, 4 + 4 * a + b] * x0[b]
+                        for g in range(4):
+                            acc += te[t, a, b, g] * x0[b] * x0[g]
+                    dv[a] = acc
+                x = dv[0]
+                px = dv[1]
+                y = dv[2]
+                py = dv[3]
+            elif t >= 0:
                 x0 = out[e, 0:4, j]
                 if max(abs(x0[0]), abs(x0[1]), abs(x0[2]), abs(x0[3])) > 1e-7:
                     dv = np.zeros(4)
@@ -316,7 +334,8 @@ def _load_orbit() -> None:
     coords = np.zeros((6, 1))
     _run_orbit(coords, program.codes, program.params, program.check, program.slots,
                program.ref_ptr, program.ref_slots, np.full(1, -1, dtype=np.int64),
-               np.zeros((0, 4, 4, 4)), True, coords[4:6].copy(), np.zeros((2, 6, 1)))
+               np.zeros((0, 4, 4, 4)), np.full(1, -1, dtype=np.int64), np.zeros((0, 20)),
+               True, coords[4:6].copy(), np.zeros((2, 6, 1)))
 
 
 class Program:

@@ -63,6 +63,9 @@ class OrbitPlan:
                 runs[which] = []
             self.parts[which].append(("call", i))
 
+        #: the elements whose operations hold on momentum only, by family (their
+        #: ``_orbit_affine`` gives the orbit off momentum)
+        self.affine: dict[type, list[int]] = {}
         for i, e in enumerate(lattice.elements):
             got = e.orbit_ops(beam)
             if got is None:
@@ -76,6 +79,8 @@ class OrbitPlan:
             runs[True].append((_Ops(ops), i))
             if e.orbit_ops_on_momentum:
                 call(False, i)
+                if hasattr(type(e), "_orbit_affine"):
+                    self.affine.setdefault(type(e), []).append(i)
             else:
                 runs[False].append((_Ops(ops), i))
         for which in (True, False):
@@ -83,6 +88,36 @@ class OrbitPlan:
                 self.parts[which].append(("ops", runs[which]))
         self.te = np.ascontiguousarray(np.array(tes).reshape(len(tes), 4, 4, 4))
         self._programs: dict[tuple[bool, bool], list] = {}
+        self._no_affine = (np.full(n, -1, dtype=np.int64), np.zeros((0, 20)))
+        self._off: dict[float, tuple] = {}
+        #: all compiled at fixed momentum off momentum too (no family is only called)
+        self.affine_complete = all(
+            hasattr(type(lattice.elements[i]), "_orbit_affine")
+            for kind, i in self.parts[False] if kind == "call"
+            if lattice.elements[i].orbit_ops_on_momentum)
+
+    def off_momentum_tables(self, lattice: Lattice, delta: float) -> tuple:
+        """``(te_of, te, ea_of, ea)`` of :func:`~madcrab.tracking._jit._run_orbit` for a
+        particle at fixed ``delta != 0``: the ``_orbit_affine`` maps of the elements
+        whose operations hold on momentum only (the last ``delta`` asked is kept)."""
+        got = self._off.get(delta)
+        if got is None:
+            n, beam = self.n, lattice.beam
+            te_of = np.full(n, -1, dtype=np.int64)
+            ea_of = np.full(n, -1, dtype=np.int64)
+            tes, eas = [], []
+            for cls, idx in self.affine.items():
+                e, a, t = cls._orbit_affine([lattice.elements[i] for i in idx], beam, delta)
+                k = sum(len(x) for x in tes)
+                te_of[idx] = ea_of[idx] = np.arange(k, k + len(idx))
+                tes.append(t)
+                eas.append(np.concatenate([e, a.reshape(len(idx), 16)], axis=1))
+            got = (te_of, np.ascontiguousarray(np.concatenate(tes) if tes else
+                                               np.zeros((0, 4, 4, 4))),
+                   ea_of, np.ascontiguousarray(np.concatenate(eas) if eas else
+                                               np.zeros((0, 20))))
+            self._off = {delta: got}
+        return got
 
     def programs(self, fixed: bool, on_momentum: bool) -> list:
         """The parts with their runs as programs (``fixed``: for fixed momentum)."""
@@ -101,22 +136,32 @@ class OrbitPlan:
         on-momentum parts; in 6-D (``delta`` changes along the ring) all take the
         others."""
         _jit._ensure_compiled("orbit")
-        on = (coords[5] == 0.0) if fixed else np.zeros(coords.shape[1], dtype=bool)
-        for which, mask in ((True, on), (False, ~on)):
-            if not mask.any():
-                continue
+        if not fixed:   # delta changes along the ring: the off-momentum parts
+            self._run(lattice, coords, out, fixed, False, None)
+            return
+        groups = []
+        for d in np.unique(coords[5]):
+            mask = coords[5] == d
+            if d == 0.0:
+                groups.append((mask, True, None))
+            elif self.affine_complete:
+                groups.append((mask, True, self.off_momentum_tables(lattice, float(d))))
+            else:
+                groups.append((mask, False, None))
+        for mask, which, tables in groups:
             if mask.all():
-                self._run(lattice, coords, out, fixed, which)
+                self._run(lattice, coords, out, fixed, which, tables)
                 continue
             c = np.ascontiguousarray(coords[:, mask])
             o = np.empty((self.n + 1, 6, c.shape[1]))
             o[0] = c
-            self._run(lattice, c, o, fixed, which)
+            self._run(lattice, c, o, fixed, which, tables)
             coords[:, mask] = c
             out[:, :, mask] = o
 
     def _run(self, lattice: Lattice, coords: np.ndarray, out: np.ndarray, fixed: bool,
-             on_momentum: bool) -> None:
+             on_momentum: bool, tables: tuple | None) -> None:
+        te_of, te, ea_of, ea = tables or (self.te_of, self.te, *self._no_affine)
         zd = coords[4:6].copy()
         beam = lattice.beam
         for kind, item in self.programs(fixed, on_momentum):
@@ -127,7 +172,7 @@ class OrbitPlan:
                 out[item + 1] = coords
             else:
                 _jit._run_orbit(coords, item.codes, item.params, item.check, item.slots,
-                                item.ref_ptr, item.ref_slots, self.te_of, self.te, fixed,
+                                item.ref_ptr, item.ref_slots, te_of, te, ea_of, ea, fixed,
                                 zd, out)
 
 
