@@ -238,11 +238,16 @@ class Element:
         """Advance particles in place; ``coords`` has shape ``(6, n)``."""
         raise NotImplementedError(f"{type(self).__name__} cannot be tracked yet")
 
-    def orbit_step(self, coords: np.ndarray, beam: Beam) -> None:
+    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
         """Advance orbits ``(6, n)`` in place as MAD-X's TWISS moves its closed orbit
         through the element (the closed-orbit searches use it). The default is
         :meth:`track`; a family whose TWISS orbit MAD-X takes from a second-order map
-        (``tmtrak``, twiss.f90) overrides it."""
+        (``tmtrak``, twiss.f90) overrides it.
+
+        ``fixed_momentum``: each orbit's ``delta`` is the fixed momentum offset of a
+        4-D search (MAD-X's ``deltap``, at which MAD-X builds its maps); False in a
+        6-D search, where ``delta`` is a coordinate of the orbit and MAD-X's maps stay
+        those of the command's ``deltap``."""
         self.track(coords, beam)
 
     def orbit_ops(self, beam: Beam) -> tuple[list, np.ndarray | None] | None:

@@ -388,16 +388,18 @@ class SBend(MapElement):
             return ops, None
         return ops, self._transverse_te(beam)
 
-    def orbit_step(self, coords: np.ndarray, beam: Beam) -> None:
+    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
         """MAD-X TWISS's orbit through the bend at ``deltap = delta`` (tmbend, then
         tmtrak): ``X -> E + A X + T X X`` with the off-momentum zero-order orbit ``E``
         and 4x4 ``A`` of :meth:`_madx_transverse` and the second-order ``T`` at that
         ``delta``, so that the orbit moves with ``delta`` as the maps of :meth:`_maps`
         say (the exact linear body of :meth:`track` leaves out the cross terms of
-        ``k2`` and the orbit with the body's off-momentum orbit). On momentum, and for
-        ``z`` and ``delta``, it is :meth:`track`."""
+        ``k2`` and the orbit with the body's off-momentum orbit). On momentum, for
+        ``z`` and ``delta``, and in a 6-D search (``fixed_momentum=False``: MAD-X's
+        maps are those of the command's ``deltap`` there, the orbit's ``delta`` is a
+        coordinate) it is :meth:`track`."""
         deltas = coords[5]
-        if self.length == 0.0 or not np.any(deltas != 0.0):
+        if not fixed_momentum or self.length == 0.0 or not np.any(deltas != 0.0):
             self.track(coords, beam)
             return
         x0 = coords[:4].copy()

@@ -182,7 +182,7 @@ class Sextupole(_ThickMultipole):
     map_params: ClassVar[tuple[str, ...]] = ("k2", "k2s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k2", "k2s")
 
-    def orbit_step(self, coords: np.ndarray, beam: Beam) -> None:
+    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
         """MAD-X TWISS's orbit through a thick sextupole (``sxbody``, then ``tmtrak``,
         twiss.f90): the drift and the body's second-order terms contracted with the
         entrance orbit, ``z -> R z + T z z``, with the coefficients of :meth:`_maps`

@@ -133,11 +133,13 @@ class OrbitPlan:
             fixed: bool) -> None:
         """Track ``coords`` (6, k) in place, the entrance orbits into ``out`` (row 0
         already holds ``coords``). At fixed momentum the particles on momentum take the
-        on-momentum parts; in 6-D (``delta`` changes along the ring) all take the
-        others."""
+        on-momentum parts, the others the off-momentum ones; in 6-D (``delta`` is a
+        coordinate that changes along the ring, the elements' maps stay those on
+        momentum, :meth:`~madcrab.elements.base.Element.orbit_step`) all take the
+        on-momentum parts."""
         _jit._ensure_compiled("orbit")
-        if not fixed:   # delta changes along the ring: the off-momentum parts
-            self._run(lattice, coords, out, fixed, False, None)
+        if not fixed:   # 6-D: delta is a coordinate, the maps those on momentum
+            self._run(lattice, coords, out, fixed, True, None)
             return
         groups = []
         for d in np.unique(coords[5]):
@@ -166,7 +168,7 @@ class OrbitPlan:
         beam = lattice.beam
         for kind, item in self.programs(fixed, on_momentum):
             if kind == "call":
-                lattice.elements[item].orbit_step(coords, beam)
+                lattice.elements[item].orbit_step(coords, beam, fixed)
                 if fixed:
                     coords[4:6] = zd
                 out[item + 1] = coords
@@ -280,7 +282,7 @@ def _track_numpy(lattice: Lattice, coords: np.ndarray, out: np.ndarray, fixed: b
     for i, e in enumerate(lattice.elements):
         j = lookup.get(i)
         if j is None:
-            e.orbit_step(coords, beam)
+            e.orbit_step(coords, beam, fixed)
         else:
             for c in range(kcols):
                 coords[:, c] = fmaps[c, j] @ coords[:, c]
