@@ -482,3 +482,20 @@ def test_elseparator_series_is_the_taylor_series():
         assert r[3, 3] == pytest.approx(float(ch), rel=4e-16, abs=0)
         assert r[2, 3] == pytest.approx(float(sy), rel=4e-16, abs=0)
         assert ek[2] * beam.beta / ekick == pytest.approx(float(dy), rel=1e-15, abs=0)
+
+
+def test_physics_key_ignores_only_bookkeeping():
+    """Elements that differ only in placement and labels share a physics key (their
+    orbit steps are computed together, e.g. for the t column); a strength, the length,
+    a misalignment or a fringe switch gives another key."""
+    sbend = element_class("sbend")
+
+    def bend(**kw):
+        return sbend("b", **{"l": 2.0, "angle": 0.01, "k1": 0.1, **kw})
+
+    ref = bend(at=1.0, slot_id=3, polarity=1).physics_key()
+    assert bend(at=7.0, slot_id=9, polarity=-1, mech_sep=0.2).physics_key() == ref
+    for change in ({"k1": 0.11}, {"l": 2.1}, {"dx": 1e-3}, {"kill_ent_fringe": True},
+                   {"e1": 0.005}):
+        assert bend(at=1.0, **change).physics_key() != ref, change
+    assert element_class("rbend")("b", l=2.0, angle=0.01, k1=0.1).physics_key() != ref

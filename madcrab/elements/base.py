@@ -27,6 +27,13 @@ COMMON_ATTRIBUTES: frozenset[str] = frozenset({
     "lrad", "kill_ent_fringe", "kill_exi_fringe", "fringe", "slice", "sequence",
 })
 
+#: Extra attributes that only place or label an element: no element computation reads
+#: them, so two elements that differ only in these act alike (:meth:`Element.physics_key`).
+BOOKKEEPING_ATTRIBUTES: frozenset[str] = frozenset({
+    "at", "from", "slot_id", "assembly_id", "mech_sep", "v_pos", "magnet", "kmax", "kmin",
+    "calib", "polarity", "type", "comments", "mad8_type", "sequence",
+})
+
 
 class Element:
     """Base class of all elements.
@@ -178,6 +185,14 @@ class Element:
         return (float(self.l),
                 tuple(_frozen(getattr(self, k)) for k in self.parameters),
                 tuple(sorted((k, _frozen(v)) for k, v in self.extra.items())))
+
+    def physics_key(self) -> tuple:
+        """Class, length, parameters and the extra attributes that are not
+        :data:`BOOKKEEPING_ATTRIBUTES`: elements with equal keys act alike on any
+        particle (their maps and tracking can be computed once for all of them)."""
+        return (type(self), *self._bv_key()[:2],
+                tuple(sorted((k, _frozen(v)) for k, v in self.extra.items()
+                             if k not in BOOKKEEPING_ATTRIBUTES)))
 
     def seen_by(self, beam: Beam) -> Element:
         """The element as a beam with ``beam.bv`` sees it.

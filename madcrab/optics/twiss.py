@@ -307,7 +307,12 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         dz = (length * (1.0 - beta_ratio(beam, o[:, 5]))
               - length * (o[:, 1] ** 2 + o[:, 3] ** 2) / (2.0 * p * p))
         dt[is_drift] = length * dtbyds + (dz - length * slip) / beta_s
-    col = np.empty((6, 3))
+    # the other elements: their orbit columns (bends: the orbit, mirrored and on the
+    # axis: the quadratic part of the linear body's z, which MAD-X's second-order map
+    # replaces by its own), stepped together for all elements of equal parameters
+    groups: dict[tuple, list[tuple[int, int, int]]] = {}   # (element, column, columns)
+    cols: list[np.ndarray] = []
+    ncols = 0
     for i, e in enumerate(elems):
         if is_drift[i]:
             continue
@@ -316,25 +321,33 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
             continue                    # a thin kick without knl[0], ksl[0]: no path
         if not np.any(x0[:4]) and x0[5] == 0.0 and deltap == 0.0 and _no_path_on_axis(e):
             continue                    # on the axis at p0, no kick: no path length
-        length = e.length
-        bend = e.keyword in ("sbend", "rbend") and length != 0.0 and np.any(x0[:4])
-        # the orbit, and (bends) the orbit mirrored and on the axis: the quadratic part
-        # of the linear body's z, which MAD-X's second-order map replaces by its own
-        ncol = 3 if bend else 1
-        c = col[:, :ncol]
-        c[:] = x0[:, None]
+        bend = e.keyword in ("sbend", "rbend") and e.length != 0.0 and np.any(x0[:4])
+        c = np.repeat(x0[:, None], 3 if bend else 1, axis=1)
         if bend:
             c[:4, 1] = -x0[:4]
             c[:4, 2] = 0.0
-        e.orbit_step(c, beam)
-        dz = c[4, 0] - x0[4]
-        if bend:
-            quad = 0.5 * (c[4, 0] + c[4, 1]) - c[4, 2]
-            dz += x0[:4] @ e.path_second_order(beam) @ x0[:4] - quad
-        if e.keyword in _NO_SLIP:
-            dt[i] = dz / beta_s
-        else:
-            dt[i] = length * dtbyds + (dz - length * slip) / beta_s
+        groups.setdefault(e.physics_key(), []).append((i, ncols, c.shape[1]))
+        cols.append(c)
+        ncols += c.shape[1]
+    if not cols:
+        return dt
+    moved = np.concatenate(cols, axis=1)
+    for members in groups.values():
+        idx = np.concatenate([np.arange(j, j + k) for _, j, k in members])
+        c = np.ascontiguousarray(moved[:, idx])
+        elems[members[0][0]].orbit_step(c, beam)    # equal parameters: one call
+        moved[:, idx] = c
+    for members in groups.values():
+        for i, j, k in members:
+            e, x0 = elems[i], entrance[i]
+            dz = moved[4, j] - x0[4]
+            if k == 3:
+                quad = 0.5 * (moved[4, j] + moved[4, j + 1]) - moved[4, j + 2]
+                dz += x0[:4] @ e.path_second_order(beam) @ x0[:4] - quad
+            if e.keyword in _NO_SLIP:
+                dt[i] = dz / beta_s
+            else:
+                dt[i] = e.length * dtbyds + (dz - e.length * slip) / beta_s
     return dt
 
 
