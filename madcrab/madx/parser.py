@@ -237,22 +237,34 @@ def _to_float(s: str) -> float:
         return float(s[:-1] if s.endswith("e") else s)
 
 
+def _unquoted(text: str, start: int = 0):
+    """``(offset, character, depth)`` of each character of ``text[start:]`` outside
+    strings (quotes not included); ``depth`` counts the parentheses open after the
+    character (a ``(`` counted, a ``)`` already closed)."""
+    depth, quote = 0, None
+    for k in range(start, len(text)):
+        c = text[k]
+        if quote:
+            if c == quote:
+                quote = None
+            continue
+        if c in "\"'":
+            quote = c
+            continue
+        if c == "(":
+            depth += 1
+        elif c == ")":
+            depth -= 1
+        yield k, c, depth
+
+
 def _split_macro_args(raw: str) -> list:
     inner = raw[1:-1]
     if not inner.strip():
         return []
-    args, depth, start, quote = [], 0, 0, None
-    for i, c in enumerate(inner):
-        if quote:
-            if c == quote:
-                quote = None
-        elif c in "\"'":
-            quote = c
-        elif c == "(":
-            depth += 1
-        elif c == ")":
-            depth -= 1
-        elif c == "," and depth == 0:
+    args, start = [], 0
+    for i, c, depth in _unquoted(inner):
+        if c == "," and depth == 0:
             args.append(inner[start:i].strip())
             start = i + 1
     args.append(inner[start:].strip())
@@ -1089,21 +1101,9 @@ _COMPARISON = re.compile(r"==|<>|<=|>=|<|(?<!-)>")
 
 def _matching_paren(text: str, open_at: int) -> int | None:
     """Offset of the ``)`` closing the ``(`` at ``open_at`` (strings skipped), or None."""
-    depth = 0
-    quote = None
-    for k in range(open_at, len(text)):
-        c = text[k]
-        if quote:
-            if c == quote:
-                quote = None
-        elif c in "\"'":
-            quote = c
-        elif c == "(":
-            depth += 1
-        elif c == ")":
-            depth -= 1
-            if depth == 0:
-                return k
+    for k, c, depth in _unquoted(text, open_at):
+        if c == ")" and depth == 0:
+            return k
     return None
 
 
