@@ -70,7 +70,8 @@ def _compiled(what: str) -> None:
             for name in ("_body_block", "_refresh", "_run"):
                 glob[name] = jit(glob[name])
         else:
-            glob["_run_orbit"] = jit(glob["_run_orbit"])
+            for name in ("_orbit_terms", "_run_orbit"):
+                glob[name] = jit(glob[name])
     finally:
         numba.config.CACHE_DIR = saved
 
@@ -191,6 +192,21 @@ def _run(coords, codes, params, check, apers, a2, lost, block, slots, ref_ptr,
                 _apply_kick_step(coords, p, j0, j1, lost, e, a2, ap)
 
 
+def _orbit_terms(ea, a_, te, t, x0):  # pragma: no cover - compiled
+    """``E + A x0 + T x0 x0`` of :func:`_run_orbit` (row ``a_`` of ``ea``, ``T =
+    te[t]``), or ``T x0 x0`` alone for ``a_ < 0``; transverse, 4 values."""
+    dv = np.zeros(4)
+    for a in range(4):
+        acc = ea[a_, a] if a_ >= 0 else 0.0
+        for b in range(4):
+            if a_ >= 0:
+                acc += ea[a_, 4 + 4 * a + b] * x0[b]
+            for g in range(4):
+                acc += te[t, a, b, g] * x0[b] * x0[g]
+        dv[a] = acc
+    return dv
+
+
 def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te,
                ea_of, ea, fixed, zd, out):  # pragma: no cover - compiled
     """The orbit engine (:func:`madcrab.tracking.orbit.track_orbit`): the program on
@@ -260,15 +276,7 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
             t = te_of[e]
             a_ = ea_of[e]
             if a_ >= 0:
-                x0 = out[e, 0:4, j]
-                dv = np.zeros(4)
-                for a in range(4):
-                    acc = ea[a_, a]
-                    for b in range(4):
-                        acc += ea[a_, 4 + 4 * a + b] * x0[b]
-                        for g in range(4):
-                            acc += te[t, a, b, g] * x0[b] * x0[g]
-                    dv[a] = acc
+                dv = _orbit_terms(ea, a_, te, t, out[e, 0:4, j])
                 x = dv[0]
                 px = dv[1]
                 y = dv[2]
@@ -276,13 +284,7 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
             elif t >= 0:
                 x0 = out[e, 0:4, j]
                 if max(abs(x0[0]), abs(x0[1]), abs(x0[2]), abs(x0[3])) > 1e-7:
-                    dv = np.zeros(4)
-                    for a in range(4):
-                        acc = 0.0
-                        for b in range(4):
-                            for g in range(4):
-                                acc += te[t, a, b, g] * x0[b] * x0[g]
-                        dv[a] = acc
+                    dv = _orbit_terms(ea, -1, te, t, x0)
                     x += dv[0]
                     px += dv[1]
                     y += dv[2]
