@@ -338,12 +338,15 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         elems[members[0][0]].orbit_step(c, beam)    # equal parameters: one call
         moved[:, idx] = c
     for members in groups.values():
+        path = None                     # the bends' path terms, equal for the group
         for i, j, k in members:
             e, x0 = elems[i], entrance[i]
             dz = moved[4, j] - x0[4]
             if k == 3:
+                if path is None:
+                    path = e.path_second_order(beam)
                 quad = 0.5 * (moved[4, j] + moved[4, j + 1]) - moved[4, j + 2]
-                dz += x0[:4] @ e.path_second_order(beam) @ x0[:4] - quad
+                dz += x0[:4] @ path @ x0[:4] - quad
             if e.keyword in _NO_SLIP:
                 dt[i] = dz / beta_s
             else:
