@@ -60,24 +60,6 @@ def time_madcrab(s, coords, turns, engine, threads):
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def xfields_element(s):
-    import xfields as xf
-
-    from madcrab.beam import EPSILON0, QELECT
-
-    sb = s.beambeam.strong_beam
-    sig = sb.sigma_matrix_ip()
-    return xf.BeamBeamBiGaussian3D(
-        phi=s.theta_c, alpha=0.0, other_beam_q0=sb.charge,
-        slices_other_beam_num_particles=sb.slice_population,
-        slices_other_beam_zeta_center=sb.slice_z,
-        slices_other_beam_x_center=sb.slice_x_lab(s.theta_c),
-        slices_other_beam_Sigma_11=sig["Sigma_11"], slices_other_beam_Sigma_12=0.0,
-        slices_other_beam_Sigma_22=sig["Sigma_22"], slices_other_beam_Sigma_33=sig["Sigma_33"],
-        slices_other_beam_Sigma_34=0.0, slices_other_beam_Sigma_44=sig["Sigma_44"],
-        scale_strength=(QELECT / EPSILON0) / (1.60217662e-19 / 8.854187817620e-12))
-
-
 def time_xfields(s, el, coords, turns):
     import xpart as xp
 
@@ -115,7 +97,7 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             os.chdir(tmp)  # xobjects compiles in the working directory
             try:
-                el = xfields_element(s)
+                el = s.beambeam.to_xfields()
                 t0 = time.perf_counter()
                 time_xfields(s, el, matched_gaussian(s.w, s.emittances, 10, rng=0), 1)
                 print(f"xfields kernel compilation: {time.perf_counter() - t0:.1f} s (not timed)")

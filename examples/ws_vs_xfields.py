@@ -18,7 +18,6 @@ machine).
 from __future__ import annotations
 
 import os
-import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -27,10 +26,6 @@ import numpy as np
 
 os.environ.setdefault("XSUITE_ALLOW_KERNEL_COMPILATION", "1")
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from weakstrong import xfields_element  # noqa: E402
-
 from madcrab.beam import EMASS  # noqa: E402
 from madcrab.beambeam import boost, matched_gaussian  # noqa: E402
 from madcrab.beambeam.case import apply_settings, build, read_case  # noqa: E402
@@ -66,6 +61,13 @@ def equilibrium(hist):
     return hist[len(hist) // 2:].mean(axis=0)
 
 
+def parting_turn(a: np.ndarray, b: np.ndarray, rel: float = 1e-6) -> int | None:
+    """First turn where the sizes of two runs from the same start differ by more than
+    ``rel`` relative in either plane (round-off grows chaotically), or None."""
+    far = np.flatnonzero((np.abs(a - b) > rel * np.abs(b)).any(axis=1))
+    return int(far[0]) if len(far) else None
+
+
 def seed_statistics(means: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mean over seeds of ``means`` (seed, ...) and its standard error from the scatter
     between seeds: the sizes of consecutive turns are correlated over a damping time,
@@ -88,7 +90,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         os.chdir(tmp)
         try:
-            el = xfields_element(setup)
+            el = setup.beambeam.to_xfields()
         finally:
             os.chdir(here)
 
@@ -103,6 +105,8 @@ def main() -> None:
                     "madcrab": track(setup, lambda c: setup.beambeam.track(c, setup.beam),
                                      seed)}
             np.savez(f"ws_vs_xfields_seed{seed}.npz", **hist)   # sizes per turn [m]
+            print(f"seed {seed}: the two runs' sizes part by 1e-6 at turn "
+                  f"{parting_turn(hist['madcrab'], hist['xfields'])}", flush=True)
             for name, h in hist.items():
                 means[name].append(equilibrium(h))
                 m = means[name][-1]

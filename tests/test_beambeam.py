@@ -290,9 +290,8 @@ def test_kicks_agree_with_xfields(xtrack_compiling):
     coordinate's change agrees with xfields' BeamBeamBiGaussian3D to 1e-9 relative per
     particle (absolute floor 1e-15: xfields' pzeta <-> delta conversion). xfields' older
     e and eps0 (CODATA 2014) are corrected with its scale_strength."""
-    xf = pytest.importorskip("xfields")
+    pytest.importorskip("xfields")
     xp = pytest.importorskip("xpart")
-    from madcrab.beam import EPSILON0, QELECT
 
     beam = electrons()
     sb = eic_protons(n_slices=11)
@@ -303,17 +302,9 @@ def test_kicks_agree_with_xfields(xtrack_compiling):
     c0[:4] *= 3.0   # reach far into the non-linear field
     c0[0] += rng.normal(0, 50e-6, n)
     c = c0.copy()
-    BeamBeam(sb, theta_c=THETA_C).track(c, beam)
-    sig = sb.sigma_matrix_ip()
-    el = xf.BeamBeamBiGaussian3D(
-        phi=THETA_C, alpha=0.0, other_beam_q0=1.0,
-        slices_other_beam_num_particles=sb.slice_population,
-        slices_other_beam_zeta_center=sb.slice_z,
-        slices_other_beam_x_center=sb.slice_x_lab(THETA_C),
-        slices_other_beam_Sigma_11=sig["Sigma_11"], slices_other_beam_Sigma_12=0.0,
-        slices_other_beam_Sigma_22=sig["Sigma_22"], slices_other_beam_Sigma_33=sig["Sigma_33"],
-        slices_other_beam_Sigma_34=0.0, slices_other_beam_Sigma_44=sig["Sigma_44"],
-        scale_strength=(QELECT / EPSILON0) / (1.60217662e-19 / 8.854187817620e-12))
+    bb = BeamBeam(sb, theta_c=THETA_C)
+    bb.track(c, beam)
+    el = bb.to_xfields()
     p = xp.Particles(mass0=EMASS * 1e9, q0=-1, p0c=beam.p0c_ev, x=c0[0], px=c0[1],
                      y=c0[2], py=c0[3], zeta=c0[4], delta=c0[5])
     el.track(p)
@@ -323,6 +314,51 @@ def test_kicks_agree_with_xfields(xtrack_compiling):
         err = np.abs(d_mine[i] - d_ref[i]) - 1e-9 * np.abs(d_ref[i])
         assert np.all(err <= 1e-15), (name, float(err.max()))
     assert np.abs(d_ref[1]).max() > 1e-5   # the kicks are real
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("MADCRAB_XFIELDS_PEER"),
+                    reason="xfields compiles its kernel here: set MADCRAB_XFIELDS_PEER=1")
+def test_many_turns_agree_with_xfields(xtrack_compiling):
+    """The ideal EIC case (lattices/eic_ws_cdr.toml) turn by turn: the 6-D one-turn map,
+    the crossing (madcrab's element or xfields' through BeamBeam.to_xfields) and the
+    lumped radiation with the same random numbers. The two runs are the same dynamical
+    system: after 400 turns every particle agrees to 1e-8 of the beam size (round-off
+    grows by e every ~50 turns; the runs part for good after ~2000 turns, from where on
+    only their statistics can be compared: examples/ws_vs_xfields.py)."""
+    pytest.importorskip("xfields")
+    xp = pytest.importorskip("xpart")
+    import warnings
+
+    from madcrab.beambeam import matched_gaussian
+    from madcrab.beambeam.case import build, read_case
+    from madcrab.beambeam.radiation import RadiationDamping
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = build(read_case(LATTICES / "eic_ws_cdr.toml"), seed=1)
+    el = s.beambeam.to_xfields()
+
+    def xfields_crossing(c):
+        p = xp.Particles(mass0=EMASS * 1e9, q0=s.beam.charge, p0c=s.beam.p0c_ev, x=c[0],
+                         px=c[1], y=c[2], py=c[3], zeta=c[4], delta=c[5])
+        el.track(p)
+        c[:] = np.array([p.x, p.px, p.y, p.py, p.zeta, p.delta])
+
+    out = []
+    for crossing in (lambda c: s.beambeam.track(c, s.beam), xfields_crossing,
+                     lambda c: None):
+        rad = RadiationDamping(s.w, s.radiation.damping_turns, s.emittances, seed=7)
+        c = matched_gaussian(s.w, s.emittances, 500, rng=3)
+        for _ in range(400):
+            c[:] = s.one_turn_map @ c
+            crossing(c)
+            rad.track(c)
+        out.append(c)
+    size = out[1].std(axis=1)
+    assert np.all(np.abs(out[0] - out[1]) <= 1e-8 * size[:, None])
+    # without the crossing the particles are elsewhere: the beam-beam force is there
+    assert np.abs(out[2] - out[1]).max(axis=1)[[1, 3]].min() > 0.1 * size[[1, 3]].min()
 
 
 def test_blocks_do_not_change_the_result(monkeypatch):

@@ -279,6 +279,38 @@ class BeamBeam:
         return out
 
 
+    def to_xfields(self):
+        """The same interaction as xfields' ``BeamBeamBiGaussian3D`` (the peer of the
+        tests, benchmarks and examples): the same slices (populations, ``z``, accelerator
+        frame centroids ``x_lab`` of :meth:`StrongBeam.slice_x_lab`, second moments at
+        the IP), the same half angle ``phi = theta_c`` and crossing plane ``alpha``.
+        xfields keeps the older CODATA 2014 ``e`` and ``eps0``; ``scale_strength``
+        corrects its strength to madcrab's constants. The xfields element tracks
+        ``xpart.Particles`` (``zeta`` = madcrab's ``z``); no luminosity.
+
+        Raises
+        ------
+        MadcrabError
+            If xfields is not installed.
+        """
+        try:
+            import xfields as xf
+        except ImportError as err:  # pragma: no cover - depends on the environment
+            raise MadcrabError("BeamBeam.to_xfields needs xfields "
+                               "(pip install xfields)") from err
+        sb = self.strong_beam
+        sig = sb.sigma_matrix_ip()
+        x_lab = sb.slice_x_lab(self.theta_c)  # in the crossing plane
+        xfields_e, xfields_eps0 = 1.60217662e-19, 8.854187817620e-12  # CODATA 2014
+        return xf.BeamBeamBiGaussian3D(
+            phi=self.theta_c, alpha=self.alpha, other_beam_q0=sb.charge,
+            slices_other_beam_num_particles=sb.slice_population,
+            slices_other_beam_zeta_center=sb.slice_z,
+            slices_other_beam_x_center=math.cos(self.alpha) * x_lab,
+            slices_other_beam_y_center=math.sin(self.alpha) * x_lab,
+            **{f"slices_other_beam_{k}": v for k, v in sig.items()},
+            scale_strength=(QELECT / EPSILON0) / (xfields_e / xfields_eps0))
+
 def _field_g_rho(x, y, sx, sy):
     """``Ex, Ey, Gx, Gy, rho`` of :mod:`madcrab.fields` on arrays (the compiled kernel
     binds this name to the per-point :func:`madcrab.fields._field_point`)."""
