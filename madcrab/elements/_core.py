@@ -22,7 +22,14 @@ from typing import ClassVar
 import numpy as np
 
 from ..beam import Beam
-from ._steps import BODY, body_parameters, focus_series, ops_kernel, rotation_op
+from ._steps import (
+    BODY,
+    body_parameters,
+    body_transfer,
+    focus_series,
+    ops_kernel,
+    rotation_op,
+)
 from .base import Element
 
 _EYE6 = np.eye(6)
@@ -385,21 +392,6 @@ def integral_s2(k: np.ndarray, length: np.ndarray) -> np.ndarray:
     return 2.0 * focus_functions(4.0 * np.asarray(k), length)[3]
 
 
-def _body_coefficients(length, h, k0, k1, beam: Beam, d):
-    """Focusing coefficients of :func:`thick_linear_transfer` at momentum offsets ``d``
-    (computed on every call: nothing is cached on particle data)."""
-    p = 1.0 + d
-    kx = (h * k0 + k1) / p
-    ky = -k1 / p
-    b = h - k0 / p
-    cx, sx, dx, fx = focus_functions(kx, length)
-    cy, sy, _, _ = focus_functions(ky, length)
-    isx = integral_s2(kx, length)
-    isy = integral_s2(ky, length)
-    br = beta_ratio(beam, d)
-    return p, kx, ky, b, cx, sx, dx, fx, cy, sy, isx, isy, br
-
-
 def thick_linear_transfer(coords: np.ndarray, length, h, k0, k1, beam: Beam) -> np.ndarray:
     """Exit coordinates ``(6, n)`` of particles ``coords`` (real or complex) through
     sector-bend/quadrupole bodies (no edges, no tilt), each particle at its own ``delta``.
@@ -412,7 +404,9 @@ def thick_linear_transfer(coords: np.ndarray, length, h, k0, k1, beam: Beam) -> 
         z' = (1 - beta0/beta(delta)) - h x - (x'^2 + y'^2) / 2,
 
     solved exactly (``int x'^2 ds`` in closed form: ``C^2 + k S^2 = 1``,
-    ``int C S = S(l)^2 / 2``, ``int S^2 = 2 F(4k)``).
+    ``int C S = S(l)^2 / 2``, ``int S^2 = 2 F(4k)``) by
+    :func:`madcrab.elements._steps.body_transfer`, the body of both tracking engines,
+    here on arrays of elements (one strength and length per particle column).
 
     This is the flow of ``H = px^2/(2P) + (h k0 + k1) x^2/2 - (P h - k0) x + ... + f(delta)``
     with ``z`` the canonical conjugate of ``delta``: the path-length terms ``h x`` and
@@ -427,21 +421,15 @@ def thick_linear_transfer(coords: np.ndarray, length, h, k0, k1, beam: Beam) -> 
         Arc length [m], curvature of the reference orbit [1/m], dipole field
         ``k0 = B / (B rho)`` [1/m] and gradient ``k1`` [1/m^2], normalised to ``p0``.
     """
-    x0, px0, y0, py0, z0, d = coords
-    p, kx, ky, b, cx, sx, dx, fx, cy, sy, isx, isy, br = _body_coefficients(
-        length, h, k0, k1, beam, d)
-    xp0, yp0 = px0 / p, py0 / p
-    x1 = cx * x0 + sx * xp0 + b * dx
-    xp1 = -kx * sx * x0 + cx * xp0 + b * sx
-    y1 = cy * y0 + sy * yp0
-    yp1 = -ky * sy * y0 + cy * yp0
-    int_x = sx * x0 + dx * xp0 + b * fx
-    ax, bx_ = xp0, b - kx * x0
-    ay, by_ = yp0, -ky * y0
-    int_p2 = (ax * ax * (length - kx * isx) + ax * bx_ * sx * sx + bx_ * bx_ * isx
-              + ay * ay * (length - ky * isy) + ay * by_ * sy * sy + by_ * by_ * isy)
-    z1 = z0 + length * (1.0 - br) - (h * int_x + 0.5 * int_p2)
-    return np.stack([x1, p * xp1, y1, p * yp1, z1, d + 0.0 * x1])
+    x, px, y, py, z, d = coords
+    rpp = 1.0 / (1.0 + d)
+    planes = []
+    for kn in (h * k0 + k1, -k1):   # the arrays' twin of _steps.plane_functions
+        k = kn * rpp
+        planes.append((k, *focus_functions(k, length), integral_s2(k, length)))
+    p = (length, h, k0, k1, beam.beta, 1.0 / (beam.beta * beam.gamma) ** 2) + (0.0,) * 6
+    return np.stack(np.broadcast_arrays(*body_transfer(x, px, y, py, z, d, p + (1.0,),
+                                                       *planes)))
 
 
 def complex_step_jacobian(transfer, orbits: np.ndarray) -> np.ndarray:
