@@ -27,7 +27,7 @@ from madcrab.ir.criteria import dynamical_tune_and_beta, linear_beam_beam_map  #
 from madcrab.optics.normal_modes import eigenmodes  # noqa: E402
 
 N = particles(1000)
-D_VALUES = (0.0, 1.0)               # d [m]: at d = 0, d d' = 0 whatever d' is
+D_VALUES = (0.0, 0.5, 1.0)             # d [m]: at d = 0, d d' = 0 whatever d' is
 DP_VALUES = (-0.5, 0.0, 0.5)        # d'
 CASES = {"eic_ws_cdr.toml": (0.08, 0.09, "-"), "eic_ws_new.toml": (0.07, 0.09, "--")}
 BETA_STAR, BETA_CC, THETA_C = 0.55, 200.0, 12.5e-3   # the case files' values [m, m, rad]

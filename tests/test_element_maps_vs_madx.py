@@ -499,19 +499,30 @@ def test_bend_map_about_a_transverse_orbit_matches_madx(params, beam):
     assert relerr(got, from_madx_map(re, beta0)) < 1e-12
 
 
-@pytest.mark.xfail(strict=True, reason="open: MAD-X's KTAP also scales the bend's dipole "
-                   "field (the element makes an orbit: x = -83 mm at the exit here); "
-                   "madcrab scales only K1")
-def test_sbend_ktap_matches_madx():
-    """KTAP (tapering) against MAD-X 5.09's TWISS: found by the mutation run (the sign
-    of ``1 + KTAP`` in madcrab's bend was not seen by any test)."""
-    params = {"l": 2.5, "angle": 0.21, "k1": -0.12, "ktap": 0.3}
-    re, orb, beta0, _ = madx_element_map("sbend", params, "p2")
-    el, b = ours("sbend", params, "p2")
+@pytest.mark.parametrize(("keyword", "params"), [
+    ("sbend", {"l": 2.5, "angle": 0.21, "k1": -0.12, "ktap": 0.3}),
+    ("sbend", {"l": 2.5, "angle": 0.21, "k0": 0.1, "k1": -0.12, "k2": 0.4, "e1": 0.05,
+               "e2": -0.03, "hgap": 0.02, "fint": 0.5, "ktap": -0.02}),
+    ("sbend", {"l": 1.5, "angle": -0.05, "tilt": 0.3, "k1": 0.2, "ktap": 0.01}),
+    ("rbend", {"l": 2.0, "angle": 0.1, "e1": 0.02, "k1": 0.05, "ktap": 0.05}),
+])
+def test_bend_ktap_matches_madx(keyword, params):
+    """KTAP (tapering) of a bend against MAD-X 5.09's TWISS: a dipole field error
+    ``ktap * angle`` in the body (the element makes its own orbit: x = -83 mm at the
+    exit in the first case), edges, ``k1`` and ``k2`` unchanged. The orbit is TWISS's
+    (``orbit_step``: MAD-X's first-order dipole error) and its transverse map MAD-X's
+    tmsect with the dipole error, made symplectic as MAD-X's RE is (Cayley, tmsymp). The
+    delta column and z row agree to first order in the error ``dh l``. Found by the
+    mutation run (the sign of ``1 + KTAP`` was not seen by any test)."""
+    re, orb, beta0, _ = madx_element_map(keyword, params, "p2")
+    el, b = ours(keyword, params, "p2")
     c = np.zeros((6, 1))
-    el.track(c, b)
+    el.orbit_step(c, b)
     assert np.abs(c[:4, 0] - orb[:4]).max() < 1e-12
-    assert relerr(el.linear_map(b), from_madx_map(re, beta0)) < 1e-12
+    mine, ref = el.linear_map(b), from_madx_map(re, beta0)
+    assert relerr(mine[:4, :4], ref[:4, :4]) < 1e-12
+    length, h, k0 = el._geometry()[:3]
+    assert np.abs(mine - ref).max() <= ((k0 - h) * length) ** 2
 
 
 @pytest.mark.parametrize(("keyword", "params"), [

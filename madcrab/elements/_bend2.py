@@ -62,7 +62,8 @@ def sector_te(el, h, sk1, sk2, beta: float, gamma: float, return_coeffs: bool = 
     t5 = fx - sk1 * (gx - fx * dx / 2)
     te = np.zeros((n, 6, 6, 6))
     coeffs = {"t116": t116, "t126": t126, "t216": t216, "t226": t226, "t166": t166,
-              "t266": t266, "sx": sx, "dx": dx}
+              "t266": t266, "t566": t566, "t1": t1, "t2": t2, "t5": t5, "sx": sx,
+              "dx": dx, "fx": fx}
 
     def s(i, j, k, v):
         te[:, i - 1, j - 1, k - 1] = v

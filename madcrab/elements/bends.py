@@ -15,7 +15,7 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import MadcrabWarning
-from ..symplectic import J6, symplectify_first_order
+from ..symplectic import J6, symplectify_cayley, symplectify_first_order
 from ._core import (
     MapElement,
     batch_memo,
@@ -133,12 +133,19 @@ class SBend(MapElement):
                 bool(self.extra.get("kill_exi_fringe", False)))
 
     def _geometry(self):
-        """``(l, h, k0, k1, fintx)`` as MAD-X's tmbend uses them."""
+        """``(l, h, k0, k1, fintx, hk)`` as MAD-X's tmbend uses them: ``k0`` the body's
+        dipole field, ``hk`` the field the edges see (``k0`` as given, else ``h``).
+
+        KTAP (tapering) of a bend is, in MAD-X, a dipole field error
+        ``ktap * angle`` (integrated; measured in MAD-X 5.09: identical to EFCOMP's
+        ``dkn(0)``, whether or not ``k0`` is given): the body's field becomes
+        ``hk + ktap angle / l``, the edges and ``k1``, ``k2`` are unchanged."""
         length = self.length
         a = float(self.angle)
         h = a / length if length else 0.0
-        k0 = float(self.k0) if float(self.k0) != 0.0 else h
-        k1 = float(self.k1) * (1 + float(self.ktap))
+        hk = float(self.k0) if float(self.k0) != 0.0 else h
+        k0 = hk + float(self.ktap) * h
+        k1 = float(self.k1)
         fintx = float(self.fintx)
         if fintx < 0:
             fintx = float(self.fint)
@@ -146,16 +153,21 @@ class SBend(MapElement):
             warnings.warn(f"{self.name}: K1S on a bend is ignored (as by MAD-X's TWISS)",
                           MadcrabWarning, stacklevel=3)
             self._warned_k1s = True
-        return length, h, k0, k1, fintx
+        return length, h, k0, k1, fintx, hk
+
+    def _has_field_error(self) -> bool:
+        """Body field ``k0`` different from the curvature ``h`` (``K0`` or ``KTAP``)."""
+        length, h, k0 = self._geometry()[:3]
+        return length != 0.0 and k0 != h
 
     @classmethod
     def _parameters(cls, elems) -> tuple:
-        """``(geometry (n, 5), edge angles (n, 2), attributes, killed fringes (n, 2), BV
+        """``(geometry (n, 6), edge angles (n, 2), attributes, killed fringes (n, 2), BV
         signs)`` of a batch (remembered within
         :func:`~madcrab.elements._core.fixed_parameters`)."""
         def compute():
             n = len(elems)
-            return (np.array([e._geometry() for e in elems]).reshape(n, 5),
+            return (np.array([e._geometry() for e in elems]).reshape(n, 6),
                     np.array([e._edge_angles() for e in elems]).reshape(n, 2),
                     cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h2")),
                     np.array([e._kill() for e in elems]).reshape(n, 2), _bv_signs(elems))
@@ -165,15 +177,29 @@ class SBend(MapElement):
     def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         n = len(elems)
         geo, e12, p, kill, bv = cls._parameters(elems)
-        length, h, k0, k1, fintx = geo.T
+        length, h, k0, k1, fintx, hk = geo.T
         tilt = p["tilt"]
-        ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], p["hgap"], p["fint"])
-        exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], p["hgap"], fintx)
-        body = thick_linear_maps(length, h, k0, k1, beam, delta)
+        ent = edge_maps(np.where(kill[:, 0], 0.0, hk), e12[:, 0], p["hgap"], p["fint"])
+        exi = edge_maps(np.where(kill[:, 1], 0.0, hk), e12[:, 1], p["hgap"], fintx)
+        # off momentum, or on momentum with a dipole field error (k0 != h, KTAP): MAD-X's
+        # map, whose "effect of dipole error" dh is of first order only (on momentum its
+        # delta column is that of the bend without the error, tmsect's h D)
+        on = np.asarray(delta, dtype=float) == 0.0
+        error_only = on & (k0 != h) if madx_chromatic else np.zeros(n, dtype=bool)
+        body = thick_linear_maps(length, h, np.where(error_only, h, k0), k1, beam, delta)
         m = exi @ body @ ent
-        off = np.asarray(delta, dtype=float) != 0.0
+        off = ~on | (k0 != h)
+        if np.any(error_only):
+            i = error_only
+            _, _, col, dz = SBend._madx_transverse(
+                length[i], h[i], k0[i], hk[i], k1[i], p["k2"][i], e12[i], p["hgap"][i],
+                p["fint"][i], fintx[i], kill[i], np.zeros(int(i.sum())), p["h2"][i], bv[i],
+                gamma=beam.gamma)
+            m[i, :4, 5] = col
+            m[i, 4, 5] += dz
         if madx_chromatic and np.any(off):
-            m[off] = cls._madx_off_momentum(m[off], length[off], h[off], k0[off], k1[off],
+            m[off] = cls._madx_off_momentum(m[off], length[off], h[off], k0[off], hk[off],
+                                            k1[off],
                                             p["k2"][off], e12[off], p["hgap"][off],
                                             p["fint"][off], fintx[off], kill[off], beam,
                                             np.asarray(delta, dtype=float)[off], p["h2"][off],
@@ -187,23 +213,28 @@ class SBend(MapElement):
                     [e for e, mv in zip(elems, moving, strict=True) if mv], beam,
                     orbits[moving])
                 fix = fix | moving
+        fix = fix & ~error_only
         if np.any(fix):
             # MAD-X's truncated maps are symplectic to first order only
             m[fix] = symplectify_first_order(m[fix])
+        for i in np.flatnonzero(error_only):
+            # measured: MAD-X's RE of a bend with a dipole error is its truncated map
+            # made symplectic by tmsymp (the transverse 4x4 agrees to 1e-16)
+            m[i] = symplectify_cayley(m[i])
         zero_len = length == 0.0
         if np.any(zero_len):
             m[zero_len] = np.eye(6)
         return m
 
     @staticmethod
-    def _madx_off_momentum(m, length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, beam,
+    def _madx_off_momentum(m, length, h, k0, hk, k1, k2, e12, hgap, fint, fintx, kill, beam,
                            delta, h2, bv=1.0) -> np.ndarray:
         """Off momentum, MAD-X's TWISS model of the bend (option ``madx_chromatic``): its
         transverse 4x4 (:meth:`_madx_transverse`), carried to ``px = (1+delta) x'``; the
         delta column is madcrab's and the z row follows from symplecticity in
         ``(z, delta)``."""
-        _, a = SBend._madx_transverse(length, h, k0, k1, k2, e12, hgap, fint, fintx, kill,
-                                      delta, h2, bv)
+        _, a = SBend._madx_transverse(length, h, k0, hk, k1, k2, e12, hgap, fint, fintx,
+                                      kill, delta, h2, bv)
         n = len(length)
         p = 1.0 + delta
         t = np.stack([np.ones(n), 1 / p, np.ones(n), 1 / p], axis=1)
@@ -215,19 +246,24 @@ class SBend(MapElement):
         return out
 
     @staticmethod
-    def _madx_transverse(length, h, k0, k1, k2, e12, hgap, fint, fintx, kill, delta, h2,
-                         bv=1.0) -> tuple[np.ndarray, np.ndarray]:
+    def _madx_transverse(length, h, k0, hk, k1, k2, e12, hgap, fint, fintx, kill, delta, h2,
+                         bv=1.0, gamma: float | None = None) -> tuple:
         """MAD-X's TWISS bend at ``deltap = delta`` (tmbend), transverse part, untilted,
         in MAD-X's ``x' = px/(1+delta)``: the zero-order orbit ``E`` ``(n, 4)`` and the
         4x4 ``A`` of entrance edge, body (tmsect at ``k1/(1+delta)`` with the
         first-order "effect of dipole error" ``dh = (k0 - h - h delta)/(1+delta)``),
         exit edge (edges ``Delta x' = h tan(e) x`` independent of ``delta``). MAD-X
         (tmcat1) feeds the body's off-momentum exit orbit ``-dh (D, S)`` into the exit
-        fringe's second-order terms (even for ``e2 = 0``: its curvature term)."""
+        fringe's second-order terms (even for ``e2 = 0``: its curvature term).
+
+        Given the beam's ``gamma`` also, on momentum, the transverse rows of the delta column
+        ``(n, 4)`` and the change of ``dz/ddelta`` ``(n,)`` that the dipole error makes
+        (tmsect's "effect of dipole error": ``dh (2 h t166 - t1)``, ``dh (2 h t266 -
+        t2)``, ``-dh h (2 t566 + t5 + F / gamma0^2)``, in madcrab's ``delta``, ``z``)."""
         from ._bend2 import fringe_te, madx_offmomentum_transverse, sector_te
         body = madx_offmomentum_transverse(length, h, k0, k1, k2, delta)
-        hk_ent = np.where(kill[:, 0], 0.0, k0)
-        hk_exi = np.where(kill[:, 1], 0.0, k0)
+        hk_ent = np.where(kill[:, 0], 0.0, hk)
+        hk_exi = np.where(kill[:, 1], 0.0, hk)
         fe = edge_maps(hk_ent, e12[:, 0], hgap, fint)[:, :4, :4]
         fx = edge_maps(hk_exi, e12[:, 1], hgap, fintx)[:, :4, :4]
         p = 1.0 + delta
@@ -240,7 +276,13 @@ class SBend(MapElement):
         es = np.einsum("nisk,ns->nik", t_exi, ea)
         a = (fx + 2.0 * es) @ body @ fe
         e = np.einsum("nij,nj->ni", fx + es, ea)
-        return e, a
+        if gamma is None:
+            return e, a
+        col = np.zeros((len(length), 4))
+        col[:, 0] = h * tc["dx"] + dh * (2.0 * h * tc["t166"] - tc["t1"])
+        col[:, 1] = h * tc["sx"] + dh * (2.0 * h * tc["t266"] - tc["t2"])
+        dz = -dh * h * (2.0 * tc["t566"] + tc["t5"] + tc["fx"] / gamma**2)
+        return e, a, np.einsum("nij,nj->ni", fx + 2.0 * es, col), dz
 
     @classmethod
     def _orbit_feed_down(cls, elems, beam, orbits) -> np.ndarray:
@@ -312,8 +354,8 @@ class SBend(MapElement):
         n = len(elems)
         delta = np.zeros(n) if delta is None else np.asarray(delta, dtype=float)
         p = 1.0 + delta
-        geo = np.array([e._geometry() for e in elems]).reshape(n, 5)
-        length, h, k0, k1, fintx = geo.T
+        geo = np.array([e._geometry() for e in elems]).reshape(n, 6)
+        length, h, k0, k1, fintx, hk = geo.T
         e12 = np.array([e._edge_angles() for e in elems]).reshape(n, 2)
         g = cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h1", "h2"))
         kill = np.array([e._kill() for e in elems]).reshape(n, 2)
@@ -322,13 +364,13 @@ class SBend(MapElement):
         sp[:, 1] = sp[:, 3] = p
         body = thick_linear_maps(length, h, k0, k1, beam, delta)
         body = to_madx_map(body * sp[:, None, :] / sp[:, :, None], beam.beta)
-        ent = edge_maps(np.where(kill[:, 0], 0.0, k0), e12[:, 0], g["hgap"], g["fint"])
-        exi = edge_maps(np.where(kill[:, 1], 0.0, k0), e12[:, 1], g["hgap"], fintx)
+        ent = edge_maps(np.where(kill[:, 0], 0.0, hk), e12[:, 0], g["hgap"], g["fint"])
+        exi = edge_maps(np.where(kill[:, 1], 0.0, hk), e12[:, 1], g["hgap"], fintx)
         bv = _bv_signs(elems)
         sk1 = k1 / p
-        t_ent = fringe_te(bv * np.where(kill[:, 0], 0.0, k0), sk1, bv * e12[:, 0], g["h1"],
+        t_ent = fringe_te(bv * np.where(kill[:, 0], 0.0, hk), sk1, bv * e12[:, 0], g["h1"],
                           1.0)
-        t_exi = fringe_te(bv * np.where(kill[:, 1], 0.0, k0), sk1, bv * e12[:, 1], g["h2"],
+        t_exi = fringe_te(bv * np.where(kill[:, 1], 0.0, hk), sk1, bv * e12[:, 1], g["h2"],
                           -1.0)
         t_body = sector_te(length, h, sk1, g["k2"] / p, beam.beta, beam.gamma)
         r, t = compose2(ent, t_ent, body, t_body)
@@ -346,7 +388,7 @@ class SBend(MapElement):
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Edges (thin, linear) and the exact linear body at each particle's ``delta``,
         in the tilted frame."""
-        length, h, k0, k1, fintx = self._geometry()
+        length, h, k0, k1, fintx, hk = self._geometry()
         if length == 0.0:
             return
         e1, e2 = self._edge_angles()
@@ -355,10 +397,10 @@ class SBend(MapElement):
         x0 = coords[:4].copy()
         rotate_coords(coords, tilt)
         if not kill_ent:
-            edge_track(coords, k0, e1, float(self.hgap), float(self.fint))
+            edge_track(coords, hk, e1, float(self.hgap), float(self.fint))
         thick_linear_track(coords, length, h, k0, k1, beam)
         if not kill_exi:
-            edge_track(coords, k0, e2, float(self.hgap), fintx)
+            edge_track(coords, hk, e2, float(self.hgap), fintx)
         rotate_coords(coords, -tilt)
         if np.abs(x0).max() > 1e-7:
             # MAD-X's TWISS orbit (tmtrak) has the transverse second-order terms; the
@@ -383,6 +425,8 @@ class SBend(MapElement):
         """:meth:`orbit_step` on momentum (:meth:`track`) as a compiled orbit search runs
         it: the operations of :meth:`kernel` and the transverse second-order terms
         (:meth:`_transverse_te`)."""
+        if self._has_field_error():
+            return None   # orbit_step, which has MAD-X's first-order dipole error
         ops = getattr(self.kernel(beam), "ops", [])
         if self._geometry()[0] == 0.0:
             return ops, None
@@ -399,12 +443,15 @@ class SBend(MapElement):
         maps are those of the command's ``deltap`` there, the orbit's ``delta`` is a
         coordinate) it is :meth:`track`."""
         deltas = coords[5]
-        if not fixed_momentum or self.length == 0.0 or not np.any(deltas != 0.0):
+        madx = deltas != 0.0
+        if self._has_field_error():   # MAD-X's orbit on momentum too (dh = k0 - h)
+            madx = np.ones_like(madx)
+        if not fixed_momentum or self.length == 0.0 or not np.any(madx):
             self.track(coords, beam)
             return
         x0 = coords[:4].copy()
         self.track(coords, beam)        # z, delta and the on-momentum columns
-        for d in np.unique(deltas[deltas != 0.0]):
+        for d in np.unique(deltas[madx]):
             cols = deltas == d
             e, a, t = self._madx_orbit_map(beam, float(d))
             x = x0[:, cols]
@@ -433,9 +480,9 @@ class SBend(MapElement):
         """:meth:`_madx_orbit_map` of many bends at one ``delta``: ``E (n, 4), A (n, 4,
         4)`` and (``with_te``) ``T (n, 4, 4, 4)``."""
         geo, e12, p, kill, bv = cls._parameters(elems)
-        length, h, k0, k1, fintx = geo.T
+        length, h, k0, k1, fintx, hk = geo.T
         n = len(elems)
-        e, a = SBend._madx_transverse(length, h, k0, k1, p["k2"], e12, p["hgap"],
+        e, a = SBend._madx_transverse(length, h, k0, hk, k1, p["k2"], e12, p["hgap"],
                                       p["fint"], fintx, kill, np.full(n, float(delta)),
                                       p["h2"], bv)
         s = np.array([1.0, 1.0 + delta, 1.0, 1.0 + delta])
@@ -460,7 +507,7 @@ class SBend(MapElement):
         (:func:`~madcrab.elements._core.thick_body_kernel`), in the tilted frame. The
         transverse second-order terms :meth:`track` adds for MAD-X's TWISS orbit are
         left out (they are not a symplectic map)."""
-        length, h, k0, k1, fintx = self._geometry()
+        length, h, k0, k1, fintx, hk = self._geometry()
         if length == 0.0:
             return lambda coords: None
         e1, e2 = self._edge_angles()
@@ -470,10 +517,10 @@ class SBend(MapElement):
         hgap, fint = float(self.hgap), float(self.fint)
         ops = [rotation_op(tilt)] if tilt else []
         if not kill_ent:
-            ops += edge_ops(k0, e1, hgap, fint)
+            ops += edge_ops(hk, e1, hgap, fint)
         ops += body.ops
         if not kill_exi:
-            ops += edge_ops(k0, e2, hgap, fintx)
+            ops += edge_ops(hk, e2, hgap, fintx)
         if tilt:
             ops.append(rotation_op(-tilt))
         return ops_kernel(*ops)

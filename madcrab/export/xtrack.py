@@ -110,8 +110,8 @@ def _bend(xt, e, edges: tuple[float, float]):
               model=BEND_MODEL if k1 == 0.0 else COMBINED_FUNCTION_MODEL)
     if _f(e.k2):
         kw["k2"] = _f(e.k2)
-    if _f(e.k0):
-        kw["k0"] = _f(e.k0)
+    if _f(e.k0) or _f(e.ktap):
+        kw["k0"] = e._geometry()[2]   # the body's field: k0 (or h) + ktap h (MAD-X)
     return _tilted(xt.Bend(**kw), _f(e.tilt))
 
 
