@@ -242,12 +242,14 @@ class Sextupole(_ThickMultipole):
 
 @register
 class Octupole(_ThickMultipole):
-    """MAD-X OCTUPOLE: ``k3`` [1/m^4], ``k3s``, ``tilt``."""
+    """MAD-X OCTUPOLE: ``k3`` [1/m^4], ``k3s``, ``tilt``, ``ktap`` (the strengths times
+    ``1 + ktap``, as MAD-X's tmoct)."""
 
     keyword = "octupole"
     order = 3
-    parameters: ClassVar[dict[str, object]] = {"k3": 0.0, "k3s": 0.0, "tilt": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ("k3", "k3s", "tilt")
+    parameters: ClassVar[dict[str, object]] = {"k3": 0.0, "k3s": 0.0, "tilt": 0.0,
+                                               "ktap": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("k3", "k3s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k3", "k3s")
 
     @classmethod

@@ -149,25 +149,25 @@ def _element(xt, e, beam):
         return _bend(xt, e, (_f(e.e1), _f(e.e2)))
     if kw == "rbend":
         return _bend(xt, e, e._edge_angles())
+    tap = 1.0 + _f(getattr(e, "ktap", 0.0))   # MAD-X's KTAP of magnets
     if kw == "quadrupole":
         if not length:
             return xt.Marker()
-        return _tilted(xt.Quadrupole(length=length, k1=_f(e.k1), k1s=_f(e.k1s)),
+        return _tilted(xt.Quadrupole(length=length, k1=_f(e.k1) * tap, k1s=_f(e.k1s) * tap),
                        _f(e.tilt))
     if kw == "sextupole":
         if not length:
             return xt.Marker()
-        return _tilted(xt.Sextupole(length=length, k2=_f(e.k2), k2s=_f(e.k2s)),
+        return _tilted(xt.Sextupole(length=length, k2=_f(e.k2) * tap, k2s=_f(e.k2s) * tap),
                        _f(e.tilt))
     if kw == "octupole":
         if not length:
             return xt.Marker()
-        return _tilted(xt.Octupole(length=length, k3=_f(e.k3), k3s=_f(e.k3s)),
+        return _tilted(xt.Octupole(length=length, k3=_f(e.k3) * tap, k3s=_f(e.k3s) * tap),
                        _f(e.tilt))
     if kw == "multipole":
-        scale = 1.0 + _f(e.ktap)
-        knl = [float(v) * scale for v in (e.knl or [0.0])]
-        ksl = [float(v) * scale for v in (e.ksl or [0.0])]
+        knl = [float(v) * tap for v in (e.knl or [0.0])]
+        ksl = [float(v) * tap for v in (e.ksl or [0.0])]
         n = max(len(knl), len(ksl))
         knl += [0.0] * (n - len(knl))
         ksl += [0.0] * (n - len(ksl))
