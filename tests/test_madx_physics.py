@@ -60,12 +60,10 @@ def compare(text: str) -> dict[str, float] | None:
     if mx is None:
         return None
     df, summ = mx
-    # how far MAD-X's tunes are from an integer or half-integer resonance
-    margin = min(abs(summ[q] * 2 - round(summ[q] * 2)) / 2 for q in ("q1", "q2"))
     try:
         lat, tw = madcrab_twiss(text)
     except madcrab.UnstableLatticeError:
-        return {"madcrab_unstable": 1.0, "q_margin": margin}
+        return {"madcrab_unstable": 1.0}
     assert len(tw) == len(df)
     dev = {c: float(np.max(np.abs(tw[c].to_numpy() / df[c].to_numpy() - 1)))
            for c in ("betx", "bety")}
@@ -74,7 +72,6 @@ def compare(text: str) -> dict[str, float] | None:
     for k in ("q1", "q2", "dq1", "dq2"):
         dev[k] = abs(tw.attrs[k] - summ[k])
     dev["orbit_size"] = float(np.max(np.abs(df["x"])) + np.max(np.abs(df["y"])))
-    dev["q_margin"] = margin
     return dev
 
 
@@ -178,13 +175,41 @@ def test_bv_minus_one_twiss_vs_madx_generated(text):
     included (MAD-X's ``TWISS, CHROM``: the closed orbit and the second-order maps at
     ``deltap + 1e-6``)."""
     dev = compare(text)
-    # rings within 0.01 of an integer or half-integer tune are left out: one drawn ring,
-    # coupled, with MAD-X's q2 = 0.5063, is stable in MAD-X only for kqd in about
-    # [-0.1826, -0.182] and is unstable in madcrab there (cos mu_y = -1.0008); the same
-    # ring with kqd 20% stronger agrees to 1e-12 in beta and Q. Not explained (open).
-    assume(dev is not None and dev["q_margin"] > 0.01)
+    assume(dev is not None)
     assert dev["orbit_size"] > 1e-6  # the orbit is real
     assert_agrees(dev, text)
+
+
+#: drawn by the generator below: coupled, MAD-X's q2 = 0.5063, stable in MAD-X only for
+#: kqd in about [-0.1826, -0.182]
+NEAR_HALF_INTEGER_RING = """option, rbarc=false;
+qf: quadrupole, l=0.5, k1=0.25;
+qd: quadrupole, l=0.5, k1=-0.182358;
+b1: sbend, l=1.27551, angle=-0.07905, e1=-0.0332189, e2=-0.0383428, k1=0.0160628,
+    k0=-0.061975209916033586;
+b2: rbend, l=1.54186, angle=0.0266848, k2=-0.0328661, ktap=0.00132833, tilt=-0.115611;
+i1: hkicker, kick=-0.000116485;
+i2: sextupole, l=0.3, k2=1.80002, k2s=-0.376856;
+i3: sextupole, l=0.3, k2=-1.1, k2s=-0.814276;
+kk: kicker, hkick=8.27295e-05, vkick=0.000175482;
+ring: sequence, l=40, refer=entry;
+qf, at=0; b1, at=2; i1, at=6; qd, at=10; b2, at=13; i2, at=17; qf, at=20; kk, at=23;
+b1, at=25; qd, at=30; i3, at=33; b2, at=35;
+endsequence;
+beam, particle=proton, pc=10, bv=-1;
+use, sequence=ring;
+"""
+
+
+def test_coupled_ring_near_half_integer_vs_madx():
+    """The closed-orbit search tests the stability of each new Jacobian, but a Jacobian
+    about a Newton iterate is not the ring's: here the first ones fail the test while
+    the ring about its orbit is stable (MAD-X: q2 = 0.50626). madcrab reported it
+    unstable (cos mu_y = -1.0008) until such a failure was kept for a search that
+    fails, not raised."""
+    dev = compare(NEAR_HALF_INTEGER_RING)
+    assert "madcrab_unstable" not in dev
+    assert_agrees(dev, NEAR_HALF_INTEGER_RING)
 
 
 TAPERED_RING = """qf: quadrupole, l=0.5, k1=0.2;

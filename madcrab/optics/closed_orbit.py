@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import MadcrabError, UnstableLatticeError
+from ..errors import LostParticleError, MadcrabError, UnstableLatticeError
 from ..lattice import Lattice
 from ..tracking.orbit import ORBIT_LIMIT, orbit_plan, track_orbit  # noqa: F401
 from .maps import cumulative_maps, element_maps
@@ -135,8 +135,12 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
         Residual [m, rad] below which the last Newton step is applied linearly.
     check : callable, optional
         Called as ``check(one_turn_map, delta)`` on each Jacobian before it is used
-        (the twiss passes its stability test, so that an unstable ring is reported as
-        such rather than as a diverging orbit).
+        (the twiss passes its stability test). An :class:`UnstableLatticeError` it
+        raises is kept, not raised: a Jacobian about a Newton iterate far from the
+        orbit can fail the test where the ring is stable about its orbit (a coupled
+        ring near a half-integer tune did). If the search then fails (no convergence,
+        a singular Jacobian, a lost particle) the kept error is raised, so that an
+        unstable ring is reported as such rather than as a diverging orbit.
 
     Returns
     -------
@@ -171,10 +175,16 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
     # 13,000-element ring are the expensive part); it is recomputed when a step stalls.
     jac: np.ndarray | None = None
     jac_cum = np.zeros((0, 6, 6))
+    verdict: list[UnstableLatticeError] = []   # the last failed check, if any
     for it in range(max_iter + 1):
         active = np.flatnonzero(~done)
-        orb = track_orbit(lattice, x[:, active], fixed_momentum=True, plan=plan,
-                          fast=None if plan is not None else (fidx, fmaps[active]))
+        try:
+            orb = track_orbit(lattice, x[:, active], fixed_momentum=True, plan=plan,
+                              fast=None if plan is not None else (fidx, fmaps[active]))
+        except LostParticleError as err:
+            if verdict:
+                raise verdict[-1] from err
+            raise
         for j, col in enumerate(active):
             f = orb[-1, :4, j] - x[:4, col]
             previous[col], residual[col] = residual[col], float(np.abs(f).max())
@@ -203,9 +213,17 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
             if jac is None:
                 jac_cum = cumulative_maps(_orbit_maps(lattice, entrance))
                 if check is not None:
-                    check(jac_cum[-1], float(deltas[col]))
+                    try:
+                        check(jac_cum[-1], float(deltas[col]))
+                    except UnstableLatticeError as err:
+                        verdict.append(err)
                 jac = jac_cum[-1][:4, :4]
-            step = _newton_step(jac, f, "4-D")
+            try:
+                step = _newton_step(jac, f, "4-D")
+            except UnstableLatticeError as err:
+                if verdict:
+                    raise verdict[-1] from err
+                raise
             x[:4, col] += step
             if finish:
                 # the last step is applied through the linear maps instead of tracking
@@ -223,6 +241,8 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
         if done.all():
             break
     if not done.all():
+        if verdict:
+            raise verdict[-1]
         bad = int(np.flatnonzero(~done)[0])
         raise UnstableLatticeError(
             f"4-D closed orbit at delta = {deltas[bad]:.3e} did not converge in {max_iter} "
