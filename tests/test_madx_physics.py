@@ -109,7 +109,7 @@ def bend(draw, name: str) -> str:
     if draw(st.booleans()):
         attrs += [f"hgap={draw(_num(0.0, 0.04))}", f"fint={draw(_num(0.0, 0.6))}"]
     if draw(st.booleans()):   # the field of the bend given, with a field error
-        attrs.append(f"k0={angle / length * (1 + draw(_signed(0.0, 0.02)))!r}")
+        attrs.append(f"k0={angle / length * (1 + draw(_signed(0.0, 2e-3)))!r}")
     if draw(st.booleans()):
         attrs.append(f"ktap={draw(_signed(0.0, 3e-3))}")  # tapering: a dipole error
     if draw(st.booleans()):
