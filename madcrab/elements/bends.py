@@ -182,8 +182,9 @@ class SBend(MapElement):
         ent = edge_maps(np.where(kill[:, 0], 0.0, hk), e12[:, 0], p["hgap"], p["fint"])
         exi = edge_maps(np.where(kill[:, 1], 0.0, hk), e12[:, 1], p["hgap"], fintx)
         # off momentum, or on momentum with a dipole field error (k0 != h, KTAP): MAD-X's
-        # map, whose "effect of dipole error" dh is of first order only (on momentum its
-        # delta column is that of the bend without the error, tmsect's h D)
+        # map, whose "effect of dipole error" dh is of first order only (on momentum the
+        # body without the error, then tmsect's delta column and dz/ddelta with the
+        # error's first-order terms)
         on = np.asarray(delta, dtype=float) == 0.0
         error_only = on & (k0 != h) if madx_chromatic else np.zeros(n, dtype=bool)
         body = thick_linear_maps(length, h, np.where(error_only, h, k0), k1, beam, delta)
