@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import gc
 import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from .._jit_cache import paused_gc
 from ..errors import (
     MadxError,
     MadxFileError,
@@ -19,6 +21,21 @@ from .interpreter import Interpreter
 
 
 def _run_and_build(interp: Interpreter, runner, sequence: str | None) -> Lattice:
+    # Reading and expanding a big lattice makes ~10^6 small objects without cycles (the
+    # statements, element definitions, elements): with the cyclic collector running, each
+    # of its full passes walks all of them (LHC 2024: the interpreter's 0.55 s were
+    # 0.2 s without it, measured). It is paused for the whole load, and runs once at the
+    # end: otherwise the objects of the load, all still in the youngest generation,
+    # would be walked by the first collections of whatever comes next (three passes in
+    # the first twiss).
+    with paused_gc():
+        lattice = _run_and_build_unpaused(interp, runner, sequence)
+    if gc.isenabled():
+        gc.collect()
+    return lattice
+
+
+def _run_and_build_unpaused(interp: Interpreter, runner, sequence: str | None) -> Lattice:
     try:
         runner()
     except _StopAll:

@@ -90,7 +90,6 @@ Deviations from ast.py: none.
 from __future__ import annotations
 
 import bisect
-import gc
 import os
 import re
 import threading
@@ -99,6 +98,7 @@ from pathlib import Path
 from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
+from .._jit_cache import paused_gc
 from ..errors import MadxFileError, MadxSyntaxError
 from ._front_fast import FastFrontEnd, accepted_terminals
 from .ast import (
@@ -1379,8 +1379,11 @@ def _parse_once(text: str, filename: str, engine: str, original: str | None = No
     # The statements are acyclic (reference counting frees them), but creating ~10^6
     # objects makes the cyclic collector run often over the growing tree: 0.3 of 1.1 s
     # on the LHC sequence. It is paused while parsing and restored after.
-    gc_was_enabled = gc.isenabled()
-    gc.disable()
+    with paused_gc():
+        return _parse_once_unpaused(text, filename, engine, original)
+
+
+def _parse_once_unpaused(text: str, filename: str, engine: str, original: str | None) -> list:
     try:
         with _lock:
             tr, fast = _build()
@@ -1424,9 +1427,6 @@ def _parse_once(text: str, filename: str, engine: str, original: str | None = No
         raise MadxSyntaxError(f"cannot parse: {err}", filename,
                               line if isinstance(line, int) and line > 0 else None,
                               col if isinstance(col, int) and col > 0 else None) from None
-    finally:
-        if gc_was_enabled:
-            gc.enable()
 
 
 def _error_offset(err, text: str):
