@@ -194,12 +194,14 @@ class MapElement(Element):
         :class:`~madcrab.errors.MadxElementError` naming the element and attribute."""
         if attr == "l" or attr in self.parameters:
             default = 0.0 if attr == "l" else self.parameters[attr]
-            label = f"{self.name}->{attr}"
             if isinstance(default, bool):
-                value = bool(as_float(value, label)) if not isinstance(value, bool) else value
+                if not isinstance(value, bool):
+                    value = bool(as_float(value, f"{self.name}->{attr}"))
             elif isinstance(default, float):
-                value = as_float(value, label)
+                if type(value) is not float:  # a float is kept as it is (as float() does)
+                    value = as_float(value, f"{self.name}->{attr}")
             elif isinstance(default, list):
+                label = f"{self.name}->{attr}"
                 iterable = hasattr(value, "__iter__") and not isinstance(value, str)
                 seq = list(value) if iterable else [value]
                 value = [as_float(v, label) for v in seq]
