@@ -24,10 +24,13 @@ def _run_and_build(interp: Interpreter, runner, sequence: str | None) -> Lattice
     # Reading and expanding a big lattice makes ~10^6 small objects without cycles (the
     # statements, element definitions, elements): with the cyclic collector running, each
     # of its full passes walks all of them (LHC 2024: the interpreter's 0.55 s were
-    # 0.2 s without it, measured). It is paused for the whole load, and runs once at the
-    # end: otherwise the objects of the load, all still in the youngest generation,
-    # would be walked by the first collections of whatever comes next (three passes in
-    # the first twiss).
+    # 0.2 s without it, measured). It is paused for the whole load, and makes one full
+    # pass at the end (inside the load: the load benchmark counts it): otherwise the
+    # objects of the load, all still in the youngest generation, are walked by the
+    # first collections of whatever comes next (young passes, then a full pass, in the
+    # first twiss). Collector time of load + first twiss, measured in one process
+    # loading the big rings in turn: LHC 2024 0.83 -> 0.26 s, HL-LHC 1.4 -> 0.43 s,
+    # FCC-ee 0.56 -> 0.55 s, LEP 0.26 -> 0.46 s (a full pass walks the rings before).
     with paused_gc():
         lattice = _run_and_build_unpaused(interp, runner, sequence)
     if gc.isenabled():
