@@ -6,14 +6,20 @@ measurements; madcrab keeps none on disk), all measured in the same run:
 - madcrab parse: ``madcrab.madx.parser.parse_file`` of each file (the front end alone),
   after importing it and building the grammar (reported as "grammar build");
 - madcrab load: ``madcrab.loads`` of the corpus recipe (CALL the files, BEAM, USE), if
-  the interpreter is available;
-- MAD-X: ``Madx()`` (process start, reported separately), then the timed part: ``call``
-  of the files, the BEAM command, ``use``;
+  the interpreter is available. ``import madcrab`` (numpy, pandas) is done before and not
+  timed, as MAD-X's process start is not; what the first ``loads`` of a process does
+  once is timed: importing the reader (``madcrab.madx``: interpreter, parser, lark) and
+  building the grammar's LALR tables (~0.1 s each), and the collector pass at the end
+  of the load (``madcrab.madx.api``). Nothing is read from a disk cache (``cache=False``);
+- MAD-X: ``from cpymad.madx import Madx`` and ``Madx()`` (process start, reported
+  separately as ``(start)``), then the timed part: ``call`` of the files, the BEAM
+  command, ``use``;
 - xtrack: ``xtrack.load(file=[...], format="madx")`` (xtrack's own MAD-X loader), after
   ``import xtrack`` (not timed).
 
-Usage: ``python benchmarks/parse.py [--repeat N] [--only NAME]``; with ``--repeat`` each
-number is the best of N fresh processes. Wall-clock seconds.
+Usage: ``python benchmarks/parse.py [--repeat N] [--only NAME] [--no-xtrack]``; with
+``--repeat`` each number is the best of N fresh processes, the codes taking turns.
+Wall-clock seconds.
 """
 
 from __future__ import annotations
@@ -122,8 +128,7 @@ def _run(code: str, timeout: float = 600) -> dict:
     return json.loads(lines[-1])
 
 
-def _best(code: str, repeat: int) -> dict:
-    results = [_run(code) for _ in range(repeat)]
+def _best(results: list[dict]) -> dict:
     ok = [r for r in results if "error" not in r]
     if not ok:
         return results[0]
@@ -131,17 +136,26 @@ def _best(code: str, repeat: int) -> dict:
     return min(ok, key=lambda r: r[key])
 
 
-def measure(name: str, case: dict, repeat: int) -> dict:
+def measure(name: str, case: dict, repeat: int, with_xtrack: bool = True) -> dict:
+    """Best of ``repeat`` fresh processes of each code; the codes take turns (madcrab
+    parse, madcrab load, MAD-X, xtrack, then again), so that a change of the machine's
+    load during the run reaches them alike."""
     cwd = str(CORPUS / case["dir"])
     files = [str(Path(cwd) / f) for f in case["files"] + case["post"]]
     script = _script(case)
-    out = {"name": name}
-    out["parse"] = _best(MADCRAB_PARSE.format(root=str(ROOT), files=files), repeat)
-    out["load"] = _best(MADCRAB_LOAD.format(root=str(ROOT), cwd=cwd, script=script,
-                                            sequence=case["sequence"]), repeat)
-    out["madx"] = _best(MADX.format(cwd=cwd, script=script, sequence=case["sequence"]),
-                        repeat)
-    out["xtrack"] = _best(XTRACK.format(cwd=cwd, files=files), repeat)
+    codes = {"parse": MADCRAB_PARSE.format(root=str(ROOT), files=files),
+             "load": MADCRAB_LOAD.format(root=str(ROOT), cwd=cwd, script=script,
+                                         sequence=case["sequence"]),
+             "madx": MADX.format(cwd=cwd, script=script, sequence=case["sequence"])}
+    if with_xtrack:
+        codes["xtrack"] = XTRACK.format(cwd=cwd, files=files)
+    runs: dict[str, list[dict]] = {key: [] for key in codes}
+    for _ in range(repeat):
+        for key, code in codes.items():
+            runs[key].append(_run(code))
+    out = {"name": name, **{key: _best(r) for key, r in runs.items()}}
+    if not with_xtrack:
+        out["xtrack"] = {"error": "not run (--no-xtrack)"}
     out["mb"] = sum(Path(f).stat().st_size for f in files) / 1e6
     return out
 
@@ -162,12 +176,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=1, help="best of N fresh processes")
     ap.add_argument("--only", help="one case name (substring)")
+    ap.add_argument("--no-xtrack", action="store_true",
+                    help="skip xtrack's loader (20-30 s per process for the LHC)")
     args = ap.parse_args(argv)
     rows = []
     for name, case in CASES.items():
         if args.only and args.only.lower() not in name.lower():
             continue
-        rows.append(measure(name, case, args.repeat))
+        rows.append(measure(name, case, args.repeat, not args.no_xtrack))
     try:
         load_avg = "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
     except OSError:  # pragma: no cover
