@@ -82,7 +82,7 @@ def assert_agrees(dev: dict[str, float], text: str) -> None:
            "q1": TUNE_TOL, "q2": TUNE_TOL, "dq1": CHROM_TOL, "dq2": CHROM_TOL,
            "madcrab_unstable": 0.0}
     bad = {k: v for k, v in dev.items() if k in tol and not v <= tol[k]}
-    assert not bad, f"madcrab vs MAD-X at BV = -1: {bad}\n{text}"
+    assert not bad, f"madcrab vs MAD-X: {bad}\n{text}"
 
 
 # --------------------------------------------------------------------------- generator
@@ -108,8 +108,10 @@ def bend(draw, name: str) -> str:
         attrs.append(f"k2={draw(_signed(0.0, 0.3))}")
     if draw(st.booleans()):
         attrs += [f"hgap={draw(_num(0.0, 0.04))}", f"fint={draw(_num(0.0, 0.6))}"]
-    if draw(st.booleans()) and kind == "sbend":
-        attrs.append(f"k0={angle / length!r}")    # the field of the bend, given
+    if draw(st.booleans()):   # the field of the bend given, with a field error
+        attrs.append(f"k0={angle / length * (1 + draw(_signed(0.0, 0.02)))!r}")
+    if draw(st.booleans()):
+        attrs.append(f"ktap={draw(_signed(0.0, 3e-3))}")  # tapering: a dipole error
     if draw(st.booleans()):
         attrs.append(f"tilt={draw(_signed(0.0, 0.3))}")
     return f"{name}: {kind}, {', '.join(attrs)};"
@@ -176,6 +178,62 @@ def test_bv_minus_one_twiss_vs_madx_generated(text):
     assume(dev is not None)
     assert dev["orbit_size"] > 1e-6  # the orbit is real
     assert_agrees(dev, text)
+
+
+#: drawn by the generator below: coupled, MAD-X's q2 = 0.5063, stable in MAD-X only for
+#: kqd in about [-0.1826, -0.182]
+NEAR_HALF_INTEGER_RING = """option, rbarc=false;
+qf: quadrupole, l=0.5, k1=0.25;
+qd: quadrupole, l=0.5, k1=-0.182358;
+b1: sbend, l=1.27551, angle=-0.07905, e1=-0.0332189, e2=-0.0383428, k1=0.0160628,
+    k0=-0.061975209916033586;
+b2: rbend, l=1.54186, angle=0.0266848, k2=-0.0328661, ktap=0.00132833, tilt=-0.115611;
+i1: hkicker, kick=-0.000116485;
+i2: sextupole, l=0.3, k2=1.80002, k2s=-0.376856;
+i3: sextupole, l=0.3, k2=-1.1, k2s=-0.814276;
+kk: kicker, hkick=8.27295e-05, vkick=0.000175482;
+ring: sequence, l=40, refer=entry;
+qf, at=0; b1, at=2; i1, at=6; qd, at=10; b2, at=13; i2, at=17; qf, at=20; kk, at=23;
+b1, at=25; qd, at=30; i3, at=33; b2, at=35;
+endsequence;
+beam, particle=proton, pc=10, bv=-1;
+use, sequence=ring;
+"""
+
+
+def test_coupled_ring_near_half_integer_vs_madx():
+    """The closed-orbit search tests the stability of each new Jacobian, but a Jacobian
+    about a Newton iterate is not the ring's: here the first ones fail the test while
+    the ring about its orbit is stable (MAD-X: q2 = 0.50626). madcrab reported it
+    unstable (cos mu_y = -1.0008) until such a failure was kept for a search that
+    fails, not raised."""
+    dev = compare(NEAR_HALF_INTEGER_RING)
+    assert "madcrab_unstable" not in dev
+    assert_agrees(dev, NEAR_HALF_INTEGER_RING)
+
+
+TAPERED_RING = """qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+b1: sbend, l=2, angle=0.05, k1=0.01, e1=0.02, e2=-0.01, hgap=0.02, fint=0.5, ktap={t1};
+b2: rbend, l=1.5, angle=-0.04, k2=0.2, ktap={t2};
+b3: sbend, l=1.5, angle=0.03, k0=0.0201, tilt=0.1;
+ring: sequence, l=40, refer=entry;
+qf, at=0; b1, at=2; qd, at=10; b2, at=13; qf, at=20; b3, at=25; qd, at=30; b1, at=35;
+endsequence;
+beam, particle=proton, pc=10, bv={bv};
+use, sequence=ring;
+"""
+
+
+@pytest.mark.parametrize("bv", [1, -1])
+def test_tapered_bends_twiss_vs_madx(bv):
+    """KTAP of a bend is a dipole field error ``ktap * angle`` (MAD-X 5.09), and a bend
+    whose ``k0`` is not its ``angle / l`` has one too: they make a closed orbit, which
+    madcrab's TWISS follows as MAD-X's does (tmsect's first-order "effect of dipole
+    error"), with the optics and chromaticity about it."""
+    dev = compare(TAPERED_RING.format(t1=2e-3, t2=-3e-3, bv=bv))
+    assert dev["orbit_size"] > 1e-4   # the errors make the orbit
+    assert_agrees(dev, TAPERED_RING)
 
 
 SEXTUPOLE_RING = """qf: quadrupole, l=0.5, k1=0.2;
