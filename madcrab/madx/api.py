@@ -31,11 +31,21 @@ def _run_and_build(interp: Interpreter, runner, sequence: str | None) -> Lattice
     # first twiss). Collector time of load + first twiss, measured in one process
     # loading the big rings in turn: LHC 2024 0.83 -> 0.26 s, HL-LHC 1.4 -> 0.43 s,
     # FCC-ee 0.56 -> 0.55 s, LEP 0.26 -> 0.46 s (a full pass walks the rings before).
+    # A small load (fewer new objects than _FULL_PASS_AFTER: the test programs, a scan's
+    # small rings) is left to the collector's young passes, cheap for it, instead of a
+    # full pass over the whole process each time.
     with paused_gc():
         lattice = _run_and_build_unpaused(interp, runner, sequence)
-    if gc.isenabled():
+        # read before the collector is back (its next young pass resets the count)
+        made = gc.get_count()[0]
+    if gc.isenabled() and made > _FULL_PASS_AFTER:
         gc.collect()
     return lattice
+
+
+#: objects made by a load (``gc.get_count()[0]``) beyond which it ends with a full pass
+#: (SPS 2.2e4, LEP 4.8e4, LHC 2024 1.9e5)
+_FULL_PASS_AFTER = 20_000
 
 
 def _run_and_build_unpaused(interp: Interpreter, runner, sequence: str | None) -> Lattice:
