@@ -3,9 +3,12 @@ BeamBeamBiGaussian3D as the beam-beam element, everything else identical (the 6-
 one-turn map at the IP, madcrab's RadiationDamping with the same seed, the same initial
 particles). The two equilibria should agree within their statistical errors. Each run's
 equilibrium is the mean over its last half; the error comes from the scatter between
-seeds (``MADCRAB_WS_SEEDS``, default ``1,2,3,4``). The sizes of consecutive turns are
-correlated over about a damping time, so blocks of one run understate the error. Writes
-the sizes per turn to ``ws_vs_xfields_seed<S>.npz``.
+seeds (``MADCRAB_WS_SEEDS``, default ``1,2,3,4``; the README's figures use 1-14: the
+scatter of 4 seeds is itself too uncertain). The sizes of consecutive turns are
+correlated over one to two thousand turns, so blocks of one run understate the error.
+Prints the turn where the two runs from the same start part (by 1e-6: before it they
+are the same dynamical system to round-off). Writes the sizes per turn to
+``ws_vs_xfields_seed<S>.npz``.
 
 Environment: ``MADCRAB_WS_PARTICLES`` (default 2000), ``MADCRAB_WS_TURNS`` (default
 20000), ``MADCRAB_WS_CASE`` (default eic_ws_cdr.toml), ``MADCRAB_WS_SEEDS``,
