@@ -95,7 +95,9 @@ def _signed(lo: float, hi: float) -> st.SearchStrategy[float]:
 
 
 @st.composite
-def bend(draw, name: str) -> str:
+def bend(draw, name: str, field_errors: bool = True) -> str:
+    """A random SBEND or RBEND; ``field_errors``: its ``K0`` (if given) off its curvature
+    and a ``KTAP`` may be drawn (without: ``K0`` only on an SBEND, equal to it)."""
     kind = draw(st.sampled_from(("sbend", "rbend")))
     length = draw(_num(0.5, 2.0))
     angle = draw(_signed(0.005, 0.08))
@@ -108,10 +110,14 @@ def bend(draw, name: str) -> str:
         attrs.append(f"k2={draw(_signed(0.0, 0.3))}")
     if draw(st.booleans()):
         attrs += [f"hgap={draw(_num(0.0, 0.04))}", f"fint={draw(_num(0.0, 0.6))}"]
-    if draw(st.booleans()):   # the field of the bend given, with a field error
-        attrs.append(f"k0={angle / length * (1 + draw(_signed(0.0, 2e-3)))!r}")
-    if draw(st.booleans()):
-        attrs.append(f"ktap={draw(_signed(0.0, 3e-3))}")  # tapering: a dipole error
+    if not field_errors:
+        if draw(st.booleans()) and kind == "sbend":
+            attrs.append(f"k0={angle / length!r}")    # the field of the bend, given
+    else:
+        if draw(st.booleans()):   # the field of the bend given, with a field error
+            attrs.append(f"k0={angle / length * (1 + draw(_signed(0.0, 2e-3)))!r}")
+        if draw(st.booleans()):
+            attrs.append(f"ktap={draw(_signed(0.0, 3e-3))}")  # tapering: a dipole error
     if draw(st.booleans()):
         attrs.append(f"tilt={draw(_signed(0.0, 0.3))}")
     return f"{name}: {kind}, {', '.join(attrs)};"
