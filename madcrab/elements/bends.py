@@ -190,14 +190,6 @@ class SBend(MapElement):
         body = thick_linear_maps(length, h, np.where(error_only, h, k0), k1, beam, delta)
         m = exi @ body @ ent
         off = ~on | (k0 != h)
-        if np.any(error_only):
-            i = error_only
-            _, _, col, dz = SBend._madx_transverse(
-                length[i], h[i], k0[i], hk[i], k1[i], p["k2"][i], e12[i], p["hgap"][i],
-                p["fint"][i], fintx[i], kill[i], np.zeros(int(i.sum())), p["h2"][i], bv[i],
-                gamma=beam.gamma)
-            m[i, :4, 5] = col
-            m[i, 4, 5] += dz
         if madx_chromatic and np.any(off):
             m[off] = cls._madx_off_momentum(m[off], length[off], h[off], k0[off], hk[off],
                                             k1[off],
@@ -233,14 +225,21 @@ class SBend(MapElement):
         """Off momentum, MAD-X's TWISS model of the bend (option ``madx_chromatic``): its
         transverse 4x4 (:meth:`_madx_transverse`), carried to ``px = (1+delta) x'``; the
         delta column is madcrab's and the z row follows from symplecticity in
-        ``(z, delta)``."""
-        _, a = SBend._madx_transverse(length, h, k0, hk, k1, k2, e12, hgap, fint, fintx,
-                                      kill, delta, h2, bv)
+        ``(z, delta)``. On momentum (a bend with a dipole error, ``m`` that of the bend
+        without it) the delta column and ``dz/ddelta`` get the error's first-order
+        terms (:meth:`_madx_transverse` with ``gamma``)."""
+        on = delta == 0.0
+        got = SBend._madx_transverse(length, h, k0, hk, k1, k2, e12, hgap, fint, fintx,
+                                     kill, delta, h2, bv,
+                                     gamma=beam.gamma if np.any(on) else None)
+        out = m.copy()
+        if np.any(on):
+            out[on, :4, 5] = got[2][on]
+            out[on, 4, 5] += got[3][on]
         n = len(length)
         p = 1.0 + delta
         t = np.stack([np.ones(n), 1 / p, np.ones(n), 1 / p], axis=1)
-        a = a * t[:, None, :] / t[:, :, None]          # T^-1 A T
-        out = m.copy()
+        a = got[1] * t[:, None, :] / t[:, :, None]          # T^-1 A T
         out[:, :4, :4] = a
         d = out[:, :4, 5]
         out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, J6[:4, :4], a)

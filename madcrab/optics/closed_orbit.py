@@ -175,15 +175,15 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
     # 13,000-element ring are the expensive part); it is recomputed when a step stalls.
     jac: np.ndarray | None = None
     jac_cum = np.zeros((0, 6, 6))
-    verdict: list[UnstableLatticeError] = []   # the last failed check, if any
+    verdict: UnstableLatticeError | None = None   # the last failed check
     for it in range(max_iter + 1):
         active = np.flatnonzero(~done)
         try:
             orb = track_orbit(lattice, x[:, active], fixed_momentum=True, plan=plan,
                               fast=None if plan is not None else (fidx, fmaps[active]))
         except LostParticleError as err:
-            if verdict:
-                raise verdict[-1] from err
+            if verdict is not None:
+                raise verdict from err
             raise
         for j, col in enumerate(active):
             f = orb[-1, :4, j] - x[:4, col]
@@ -216,13 +216,13 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
                     try:
                         check(jac_cum[-1], float(deltas[col]))
                     except UnstableLatticeError as err:
-                        verdict.append(err)
+                        verdict = err
                 jac = jac_cum[-1][:4, :4]
             try:
                 step = _newton_step(jac, f, "4-D")
             except UnstableLatticeError as err:
-                if verdict:
-                    raise verdict[-1] from err
+                if verdict is not None:
+                    raise verdict from err
                 raise
             x[:4, col] += step
             if finish:
@@ -241,8 +241,8 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
         if done.all():
             break
     if not done.all():
-        if verdict:
-            raise verdict[-1]
+        if verdict is not None:
+            raise verdict
         bad = int(np.flatnonzero(~done)[0])
         raise UnstableLatticeError(
             f"4-D closed orbit at delta = {deltas[bad]:.3e} did not converge in {max_iter} "
