@@ -6,6 +6,10 @@ numba checks only the stamp of a function's own file, so a kernel rebuilt from p
 functions of other modules (``elements/_steps.py``, ``fields.py``, ...) must not outlive
 a change of those sources: the cache folder is keyed on their bytes and numba's version,
 and the folders of earlier sources are removed.
+
+A kernel the optics need in every process (the orbit engine) is also kept as its
+machine code and loaded with llvmlite alone (:func:`save_native`, :func:`load_native`),
+without starting numba.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import gc
 import hashlib
 import os
 import shutil
+import struct
 import types
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -37,9 +42,9 @@ def paused_gc() -> Iterator[None]:
 
 
 def numba_cache_dir(home: str | os.PathLike, sources: Iterable[str | os.PathLike],
-                    numba_version: str) -> str | None:
-    """The cache folder ``<home>/__pycache__/numba-<hash of sources>`` (created), or
-    None (no caching) where it cannot be written.
+                    numba_version: str, prefix: str = "numba") -> str | None:
+    """The cache folder ``<home>/__pycache__/<prefix>-<hash of sources>`` (created),
+    or None (no caching) where it cannot be written.
 
     Parameters
     ----------
@@ -48,15 +53,19 @@ def numba_cache_dir(home: str | os.PathLike, sources: Iterable[str | os.PathLike
     sources : paths
         Every source file whose functions the kernel inlines (its own module too).
     numba_version : str
-        ``numba.__version__``: a new numba does not read an old cache.
+        ``numba.__version__``: a new numba does not read an old cache (for native
+        objects: :func:`native_key`).
+    prefix : str
+        ``"numba"`` for numba's cache, ``"native"`` for :func:`save_native`'s objects;
+        the folders of earlier sources with the same prefix are removed.
     """
     h = hashlib.sha1(numba_version.encode())
     for mod in sources:
         h.update(Path(mod).read_bytes())
-    d = Path(home) / "__pycache__" / f"numba-{h.hexdigest()[:16]}"
+    d = Path(home) / "__pycache__" / f"{prefix}-{h.hexdigest()[:16]}"
     try:
         d.mkdir(parents=True, exist_ok=True)
-        for old in d.parent.glob("numba-*"):   # caches of earlier sources
+        for old in d.parent.glob(f"{prefix}-*"):   # caches of earlier sources
             if old != d:
                 shutil.rmtree(old, ignore_errors=True)
     except OSError:
@@ -74,3 +83,114 @@ def rebound(f: Callable, namespace: dict, name: str | None = None) -> Callable:
     g.__module__ = f.__module__
     g.__qualname__ = name or f.__qualname__
     return g
+
+
+# ---------------------------------------------------------------------- native code
+# A numba ``cfunc`` kept as its machine code (an ELF object file) and loaded with
+# llvmlite alone: numba's own cache needs numba started in the process (its import and
+# its compiler's registries, NRT, typing tables, scipy.linalg for BLAS: about 0.6 s,
+# measured), while the object loads in ~0.01 s after llvmlite's import (~0.07 s).
+
+#: a function for the numba runtime's symbols the object names on paths it never takes
+#: (exception reports of the cfunc wrapper, freeing memory numba allocated: the entry
+#: points below allocate nothing and raise nothing); reaching one aborts
+_UNREACHABLE_IR = """
+declare void @abort()
+define void @madcrab_native_unreachable() {
+  call void @abort()
+  unreachable
+}
+"""
+#: prefixes of those numba runtime symbols (every other one must resolve in the process)
+_RUNTIME_PREFIXES = ("numba_", "NRT_")
+_ENGINE: list = []   # the llvmlite MCJIT engine holding the loaded objects
+
+
+def native_key(version_files: Iterable[str | os.PathLike]) -> str:
+    """What a native object depends on besides its sources (see
+    :func:`numba_cache_dir`): the bytes of ``version_files`` (numba's ``_version.py``),
+    llvmlite's version and the host processor's name and features (the code is
+    compiled for them)."""
+    import llvmlite
+    import llvmlite.binding as llvm
+
+    h = hashlib.sha1(llvmlite.__version__.encode())
+    for f in version_files:
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            h.update(str(f).encode())
+    h.update(llvm.get_host_cpu_name().encode())
+    h.update(llvm.get_host_cpu_features().flatten().encode())
+    return h.hexdigest()[:16]
+
+
+def save_native(path: str | os.PathLike, symbol: str, obj: bytes) -> None:
+    """Write the object file ``obj`` whose entry point is ``symbol`` to ``path`` (the
+    symbol's name on the first line), atomically; an unwritable place is skipped."""
+    path = Path(path)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        tmp.write_bytes(symbol.encode() + b"\n" + obj)
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+
+
+def load_native(path: str | os.PathLike) -> int | None:
+    """The address of the entry point of the object file at ``path`` (written by
+    :func:`save_native`), linked into this process by llvmlite; None when there is no
+    such file, or a symbol it needs is not in the process (the caller compiles)."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError:
+        return None
+    symbol, _, obj = data.partition(b"\n")
+    import llvmlite.binding as llvm
+
+    try:
+        undefined = _undefined_symbols(obj)
+    except (ValueError, IndexError, struct.error):
+        return None
+    if not _ENGINE:
+        llvm.initialize_native_target()
+        llvm.initialize_native_asmprinter()
+        tm = llvm.Target.from_default_triple().create_target_machine(
+            cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
+            jit=True)
+        engine = llvm.create_mcjit_compiler(llvm.parse_assembly(_UNREACHABLE_IR), tm)
+        engine.finalize_object()
+        _ENGINE.append(engine)
+    engine = _ENGINE[0]
+    stub = engine.get_function_address("madcrab_native_unreachable")
+    for name in undefined:   # the process's symbols (libm, Python's C API, numba's)
+        if llvm.address_of_symbol(name):
+            continue
+        if not name.startswith(_RUNTIME_PREFIXES):
+            return None
+        llvm.add_symbol(name, stub)   # numba not started: its runtime is not reached
+    engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
+    engine.finalize_object()
+    return engine.get_function_address(symbol.decode()) or None
+
+
+def _undefined_symbols(obj: bytes) -> list[str]:
+    """Names of the undefined symbols of a 64-bit little-endian ELF object file (its
+    ``SHT_SYMTAB`` entries in section 0)."""
+    if obj[:4] != b"\x7fELF" or obj[4] != 2 or obj[5] != 1:
+        raise ValueError("not a 64-bit little-endian ELF object")
+    (shoff,) = struct.unpack_from("<Q", obj, 0x28)
+    shentsize, shnum = struct.unpack_from("<HH", obj, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", obj, shoff + i * shentsize)
+                for i in range(shnum)]
+    names = []
+    for _, kind, _, _, offset, size, link, _, _, entsize in sections:
+        if kind != 2:   # SHT_SYMTAB
+            continue
+        strings = sections[link][4]
+        for j in range(size // entsize):
+            name, _, _, shndx, _, _ = struct.unpack_from("<IBBHQQ", obj, offset + j * entsize)
+            if shndx == 0 and name:
+                end = obj.index(b"\0", strings + name)
+                names.append(obj[strings + name:end].decode())
+    return names

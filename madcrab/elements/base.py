@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import operator
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -190,7 +191,9 @@ class Element:
         """Class, length, parameters and the extra attributes that are not
         :data:`BOOKKEEPING_ATTRIBUTES`: elements with equal keys act alike on any
         particle (their maps and tracking can be computed once for all of them)."""
-        return (type(self), *self._bv_key()[:2],
+        values = _parameter_values(self)
+        return (type(self), float(self.l),
+                tuple(v if type(v) is float else _frozen(v) for v in values),
                 tuple(sorted((k, _frozen(v)) for k, v in self.extra.items()
                              if k not in BOOKKEEPING_ATTRIBUTES)))
 
@@ -294,6 +297,28 @@ class Element:
         Families with a faster kernel override this; the default calls :meth:`track`.
         """
         return lambda coords: self.track(coords, beam)
+
+
+def _parameter_values(e: Element) -> tuple:
+    """The values of ``e``'s :attr:`~Element.parameters`, in their order (one
+    ``attrgetter`` per family: :meth:`Element.physics_key` is asked for every element
+    of a lattice)."""
+    cls = type(e)
+    getter = _PARAMETER_GETTERS.get(cls)
+    if getter is None:
+        names = tuple(cls.parameters)
+        if not names:
+            getter = lambda e: ()  # noqa: E731
+        elif len(names) == 1:
+            one = operator.attrgetter(names[0])
+            getter = lambda e: (one(e),)  # noqa: E731
+        else:
+            getter = operator.attrgetter(*names)
+        _PARAMETER_GETTERS[cls] = getter
+    return getter(e)
+
+
+_PARAMETER_GETTERS: dict[type, Callable[[Element], tuple]] = {}
 
 
 def _frozen(v: object) -> object:

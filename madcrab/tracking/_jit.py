@@ -19,7 +19,7 @@ import importlib.util
 
 import numpy as np
 
-from .._jit_cache import numba_cache_dir, paused_gc, rebound
+from .._jit_cache import load_native, native_key, numba_cache_dir, paused_gc, rebound, save_native
 from ..elements import _steps
 from ..errors import MadcrabError
 from . import aperture as _aperture
@@ -36,13 +36,16 @@ _orbit_built = False    # the orbit engine (_run_orbit)
 BLOCK = 256
 
 
+#: the sources compiled here (the caches are keyed on their bytes)
+_SOURCES = (_steps.__file__, _aperture.__file__, __file__)
+
+
 def _cache_dir() -> str | None:
     """numba's cache folder for the sources compiled here (see
     :func:`madcrab._jit_cache.numba_cache_dir`)."""
     from pathlib import Path
 
-    sources = (_steps.__file__, _aperture.__file__, __file__)
-    return numba_cache_dir(Path(__file__).parent, sources, numba.__version__)
+    return numba_cache_dir(Path(__file__).parent, _SOURCES, numba.__version__)
 
 
 def _compiled(what: str) -> None:
@@ -70,8 +73,9 @@ def _compiled(what: str) -> None:
             for name in ("_body_block", "_refresh", "_run"):
                 glob[name] = jit(glob[name])
         else:
-            for name in ("_orbit_terms", "_run_orbit"):
+            for name in ("_orbit_term", "_orbit_terms", "_run_orbit"):
                 glob[name] = jit(glob[name])
+            glob["_carray"] = numba.carray
     finally:
         numba.config.CACHE_DIR = saved
 
@@ -194,21 +198,25 @@ def _run(coords, codes, params, check, apers, a2, lost, block, slots, ref_ptr,
 
 def _orbit_terms(ea, a_, te, t, x0):  # pragma: no cover - compiled
     """``E + A x0 + T x0 x0`` of :func:`_run_orbit` (row ``a_`` of ``ea``, ``T =
-    te[t]``), or ``T x0 x0`` alone for ``a_ < 0``; transverse, 4 values."""
-    dv = np.zeros(4)
-    for a in range(4):
-        acc = ea[a_, a] if a_ >= 0 else 0.0
-        for b in range(4):
-            if a_ >= 0:
-                acc += ea[a_, 4 + 4 * a + b] * x0[b]
-            for g in range(4):
-                acc += te[t, a, b, g] * x0[b] * x0[g]
-        dv[a] = acc
-    return dv
+    te[t]``), or ``T x0 x0`` alone for ``a_ < 0``; transverse, 4 values (a tuple: the
+    orbit engine allocates nothing)."""
+    return (_orbit_term(ea, a_, te, t, x0, 0), _orbit_term(ea, a_, te, t, x0, 1),
+            _orbit_term(ea, a_, te, t, x0, 2), _orbit_term(ea, a_, te, t, x0, 3))
+
+
+def _orbit_term(ea, a_, te, t, x0, a):  # pragma: no cover - compiled
+    """Row ``a`` of :func:`_orbit_terms`."""
+    acc = ea[a_, a] if a_ >= 0 else 0.0
+    for b in range(4):
+        if a_ >= 0:
+            acc += ea[a_, 4 + 4 * a + b] * x0[b]
+        for g in range(4):
+            acc += te[t, a, b, g] * x0[b] * x0[g]
+    return acc
 
 
 def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te,
-               ea_of, ea, fixed, zd, out):  # pragma: no cover - compiled
+               ea_of, ea, fixed, zd, out, tab):  # pragma: no cover - compiled
     """The orbit engine (:func:`madcrab.tracking.orbit.track_orbit`): the program on
     each particle (column of ``coords``) in turn, as the tracking engine but with no
     aperture and
@@ -223,9 +231,9 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
       ``z, delta`` restored to ``zd``, then its coordinates stored in ``out[e + 1]``
       (the entrance of the next element);
     - the plane functions of slots ``ref_slots[ref_ptr[k]:ref_ptr[k+1]]`` computed
-      before operation ``k`` at the particle's ``delta``."""
+      before operation ``k`` at the particle's ``delta`` (into the scratch ``tab``,
+      one row of 6 per slot)."""
     nops = codes.shape[0]
-    tab = np.empty((max(slots.shape[0], 1), 6))
     for j in range(coords.shape[1]):
         x = coords[0, j]
         px = coords[1, j]
@@ -308,8 +316,8 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
 
 def _ensure_compiled(what: str = "tracking") -> None:
     """Import numba and build the compiled steps and the engine ``what``
-    (``"tracking"``: :func:`_run`; ``"orbit"``: :func:`_run_orbit`), once per
-    process."""
+    (``"tracking"``: :func:`_run`; ``"orbit"``: :func:`_run_orbit` and its C entry
+    point, see :func:`orbit_engine`), once per process."""
     global numba, _built, _steps_built, _orbit_built
     if _steps_built and (_built if what == "tracking" else _orbit_built):
         return
@@ -325,21 +333,101 @@ def _ensure_compiled(what: str = "tracking") -> None:
             _built = True
         elif what == "orbit" and not _orbit_built:
             _compiled("orbit")
-            _load_orbit()
             _orbit_built = True
 
 
-def _load_orbit() -> None:
-    """:func:`_run_orbit` called once on one drift, so that numba loads (or compiles)
-    its code now, with the types of every later call."""
-    program = Program([(_steps.ops_kernel((DRIFT, (1.0, 1.0, 0.0))), 0)])
-    coords = np.zeros((6, 1))
-    _run_orbit(coords, program.codes, program.params, program.check, program.slots,
-               program.ref_ptr, program.ref_slots, np.full(1, -1, dtype=np.int64),
-               np.zeros((0, 4, 4, 4)), np.full(1, -1, dtype=np.int64), np.zeros((0, 20)),
-               True, coords[4:6].copy(), np.zeros((2, 6, 1)))
+def _orbit_entry(coords_p, k, codes_p, params_p, nops, width, ends_p, slots_p, nslots,
+                 ref_ptr_p, ref_slots_p, nref, te_of_p, n, te_p, nte, ea_of_p, ea_p, nea,
+                 fixed, zd_p, out_p, nout, tab_p):  # pragma: no cover - compiled
+    """:func:`_run_orbit` on C arrays (pointers and sizes, see :data:`ORBIT_ARGTYPES`):
+    the C entry point of the orbit engine, kept as machine code (:func:`orbit_engine`)."""
+    _run_orbit(_carray(coords_p, (6, k)), _carray(codes_p, (nops,)),
+               _carray(params_p, (nops, width)), _carray(ends_p, (nops,)),
+               _carray(slots_p, (nslots, 4)), _carray(ref_ptr_p, (nops + 1,)),
+               _carray(ref_slots_p, (nref,)), _carray(te_of_p, (n,)),
+               _carray(te_p, (nte, 4, 4, 4)), _carray(ea_of_p, (n,)),
+               _carray(ea_p, (nea, 20)), fixed != 0, _carray(zd_p, (2, k)),
+               _carray(out_p, (nout, 6, k)), _carray(tab_p, (max(nslots, 1), 6)))
 
 
+_carray = None   # numba.carray, set by _compiled("orbit")
+#: the C types of :func:`_orbit_entry`'s arguments (``f``: pointer to float64, ``l``:
+#: pointer to int64, ``i``: int64)
+ORBIT_ARGTYPES = "filfiilfillilifilfiiffif"
+_orbit_native = None   # the ctypes function of _orbit_entry, once loaded
+_keep: list = []       # numba's cfunc, where its machine code could not be kept
+
+
+def _native_path():
+    """Where the orbit engine's machine code is kept (a ``Path``), or None."""
+    from pathlib import Path
+
+    spec = importlib.util.find_spec("numba")
+    version = [Path(spec.origin).parent / "_version.py"] if spec and spec.origin else []
+    d = numba_cache_dir(Path(__file__).parent, _SOURCES, native_key(version),
+                        prefix="native")
+    return None if d is None else Path(d) / "orbit.o"
+
+
+def run_orbit(coords, program, te_of, te, ea_of, ea, fixed: bool, zd, out) -> None:
+    """:func:`_run_orbit` of ``program`` (a :class:`Program`) by the C entry point of
+    :func:`orbit_engine`; the arrays as :func:`_run_orbit` takes them, C-ordered
+    (``coords``, ``out`` are written in place)."""
+    for a in (coords, out):
+        if not (a.flags.c_contiguous and a.dtype == np.float64):
+            raise MadcrabError("run_orbit: coords and out must be C-ordered float64")
+    f64 = [np.ascontiguousarray(a, dtype=np.float64)
+           for a in (program.params, program.slots, te, ea, zd)]
+    i64 = [np.ascontiguousarray(a, dtype=np.int64)
+           for a in (program.codes, program.check, program.ref_ptr, program.ref_slots,
+                     te_of, ea_of)]
+    params, slots, te, ea, zd = f64
+    codes, ends, ref_ptr, ref_slots, te_of, ea_of = i64
+    tab = np.empty((max(len(slots), 1), 6))
+    if len(te_of) < out.shape[0] - 1 or len(ea_of) < out.shape[0] - 1:
+        raise MadcrabError("run_orbit: te_of, ea_of shorter than the lattice")
+    orbit_engine()(coords.ctypes.data, coords.shape[1], codes.ctypes.data,
+                   params.ctypes.data, len(codes), params.shape[1], ends.ctypes.data,
+                   slots.ctypes.data, len(slots), ref_ptr.ctypes.data,
+                   ref_slots.ctypes.data, len(ref_slots), te_of.ctypes.data, len(te_of),
+                   te.ctypes.data, len(te), ea_of.ctypes.data, ea.ctypes.data, len(ea),
+                   int(bool(fixed)), zd.ctypes.data, out.ctypes.data, out.shape[0],
+                   tab.ctypes.data)
+
+
+def orbit_engine():
+    """The orbit engine's C entry point :func:`_orbit_entry` as a ctypes function.
+
+    Loaded from its machine code in ``__pycache__/native-*`` (llvmlite alone, numba
+    not started: the first closed orbit of a process then costs ~0.1 s instead of
+    numba's ~0.6 s start, measured on the LHC); else compiled by numba (once per
+    installation, sources and processor) and its machine code written there. It runs
+    the code numba compiled from the same functions, so the orbits are those of
+    :func:`_run_orbit` run by numba."""
+    global _orbit_native
+    if _orbit_native is not None:
+        return _orbit_native
+    import ctypes
+
+    with paused_gc():
+        path = _native_path()
+        address = load_native(path) if path is not None else None
+        if address is None:
+            _ensure_compiled("orbit")
+            t = numba.types
+            sig = t.void(*[{"f": t.CPointer(t.float64), "l": t.CPointer(t.int64),
+                            "i": t.int64}[c] for c in ORBIT_ARGTYPES])
+            entry = numba.cfunc(sig, error_model="numpy")(_orbit_entry)
+            if path is not None:
+                save_native(path, entry.native_name,
+                            entry._library.serialize_using_object_code()[2][0])
+                address = load_native(path)
+            if address is None:
+                _keep.append(entry)
+                address = entry.address
+        types = [ctypes.c_int64 if c == "i" else ctypes.c_void_p for c in ORBIT_ARGTYPES]
+        _orbit_native = ctypes.CFUNCTYPE(None, *types)(address)
+    return _orbit_native
 class Program:
     """Operations of consecutive kernels ``(kernel, element index[, aperture row])``,
     checked against the aperture after each kernel (the loss charged to that kernel's

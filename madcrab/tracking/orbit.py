@@ -51,6 +51,9 @@ class OrbitPlan:
             prepare = getattr(cls, "_orbit_prepare", None)
             if prepare is not None:
                 prepare(elems, beam)
+        # elements of equal class and parameters (the LHC's thousands of MB, MQ, drifts)
+        # share one orbit_ops call: {element key: its (ops, T) or None}
+        shared: dict[tuple, tuple | None] = {}
         #: ``{on_momentum: [("ops", [(ops, i), ...]) or ("call", i), ...]}``: the parts
         #: for particles on momentum, and for the others (the elements whose
         #: operations hold on momentum only are called for them)
@@ -67,7 +70,7 @@ class OrbitPlan:
         #: ``_orbit_affine`` gives the orbit off momentum)
         self.affine: dict[type, list[int]] = {}
         for i, e in enumerate(lattice.elements):
-            got = e.orbit_ops(beam)
+            got = _shared_orbit_ops(e, beam, shared)
             if got is None:
                 call(True, i)
                 call(False, i)
@@ -137,7 +140,6 @@ class OrbitPlan:
         coordinate that changes along the ring, the elements' maps stay those on
         momentum, :meth:`~madcrab.elements.base.Element.orbit_step`) all take the
         on-momentum parts."""
-        _jit._ensure_compiled("orbit")
         if not fixed:   # 6-D: delta is a coordinate, the maps those on momentum
             self._run(lattice, coords, out, fixed, True, None)
             return
@@ -173,9 +175,21 @@ class OrbitPlan:
                     coords[4:6] = zd
                 out[item + 1] = coords
             else:
-                _jit._run_orbit(coords, item.codes, item.params, item.check, item.slots,
-                                item.ref_ptr, item.ref_slots, te_of, te, ea_of, ea, fixed,
-                                zd, out)
+                _jit.run_orbit(coords, item, te_of, te, ea_of, ea, fixed, zd, out)
+
+
+def _shared_orbit_ops(e, beam, shared: dict) -> tuple | None:
+    """``e.orbit_ops(beam)``, computed once for all elements of equal
+    :meth:`~madcrab.elements.base.Element.physics_key` and beam direction and kept in
+    ``shared`` (the operations only read the element's parameters)."""
+    key = (e.physics_key(), e.bv)
+    got = shared.get(key, _MISSING)
+    if got is _MISSING:
+        got = shared[key] = e.orbit_ops(beam)
+    return got
+
+
+_MISSING = object()
 
 
 class _Ops:
