@@ -93,6 +93,12 @@ class Lattice:
         store[what] = (key, value)
         return value
 
+    def physics_keys(self) -> list[tuple]:
+        """Each element's :meth:`~madcrab.elements.base.Element.physics_key` (equal
+        keys: elements that act alike), kept as :meth:`derived` data."""
+        return self.derived("physics keys",
+                            lambda: [e.physics_key() for e in self.elements])
+
     # ------------------------------------------------------------------ geometry
     @property
     def s(self) -> np.ndarray:

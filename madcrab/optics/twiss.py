@@ -311,6 +311,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     # axis: the quadratic part of the linear body's z, which MAD-X's second-order map
     # replaces by its own), stepped together for all elements of equal parameters
     groups: dict[tuple, list[tuple[int, int, int]]] = {}   # (element, column, columns)
+    keys = lattice.physics_keys()
     cols: list[np.ndarray] = []
     ncols = 0
     for i, e in enumerate(elems):
@@ -326,7 +327,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         if bend:
             c[:4, 1] = -x0[:4]
             c[:4, 2] = 0.0
-        groups.setdefault(e.physics_key(), []).append((i, ncols, c.shape[1]))
+        groups.setdefault(keys[i], []).append((i, ncols, c.shape[1]))
         cols.append(c)
         ncols += c.shape[1]
     if not cols:

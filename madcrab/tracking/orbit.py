@@ -54,6 +54,7 @@ class OrbitPlan:
         # elements of equal class and parameters (the LHC's thousands of MB, MQ, drifts)
         # share one orbit_ops call: {element key: its (ops, T) or None}
         shared: dict[tuple, tuple | None] = {}
+        keys = lattice.physics_keys()
         #: ``{on_momentum: [("ops", [(ops, i), ...]) or ("call", i), ...]}``: the parts
         #: for particles on momentum, and for the others (the elements whose
         #: operations hold on momentum only are called for them)
@@ -70,7 +71,7 @@ class OrbitPlan:
         #: ``_orbit_affine`` gives the orbit off momentum)
         self.affine: dict[type, list[int]] = {}
         for i, e in enumerate(lattice.elements):
-            got = _shared_orbit_ops(e, beam, shared)
+            got = _shared_orbit_ops(e, beam, keys[i], shared)
             if got is None:
                 call(True, i)
                 call(False, i)
@@ -178,11 +179,12 @@ class OrbitPlan:
                 _jit.run_orbit(coords, item, te_of, te, ea_of, ea, fixed, zd, out)
 
 
-def _shared_orbit_ops(e, beam, shared: dict) -> tuple | None:
+def _shared_orbit_ops(e, beam, physics_key: tuple, shared: dict) -> tuple | None:
     """``e.orbit_ops(beam)``, computed once for all elements of equal
-    :meth:`~madcrab.elements.base.Element.physics_key` and beam direction and kept in
-    ``shared`` (the operations only read the element's parameters)."""
-    key = (e.physics_key(), e.bv)
+    :meth:`~madcrab.elements.base.Element.physics_key` (``physics_key``) and beam
+    direction and kept in ``shared`` (the operations only read the element's
+    parameters)."""
+    key = (physics_key, e.bv)
     got = shared.get(key, _MISSING)
     if got is _MISSING:
         got = shared[key] = e.orbit_ops(beam)
