@@ -110,8 +110,16 @@ class OrbitPlan:
             te_of = np.full(n, -1, dtype=np.int64)
             ea_of = np.full(n, -1, dtype=np.int64)
             tes, eas = [], []
+            keys = lattice.physics_keys()
             for cls, idx in self.affine.items():
-                e, a, t = cls._orbit_affine([lattice.elements[i] for i in idx], beam, delta)
+                # elements that act alike once: their rows are equal
+                first: dict[tuple, int] = {}
+                which = np.array([first.setdefault((keys[i], lattice.elements[i].bv),
+                                                   len(first)) for i in idx])
+                reps = [lattice.elements[idx[j]] for j in
+                        np.unique(which, return_index=True)[1]]
+                e, a, t = cls._orbit_affine(reps, beam, delta)
+                e, a, t = e[which], a[which], t[which]
                 k = sum(len(x) for x in tes)
                 te_of[idx] = ea_of[idx] = np.arange(k, k + len(idx))
                 tes.append(t)
