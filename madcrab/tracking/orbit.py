@@ -44,17 +44,20 @@ class OrbitPlan:
         self.n = n
         self.te_of = np.full(n, -1, dtype=np.int64)
         tes: list[np.ndarray] = []
+        # elements that act alike (the LHC's thousands of MB, MQ, drifts) share one
+        # orbit_ops call, that of the first of them: {(physics key, bv): element}
+        keys = lattice.physics_keys()
+        first: dict[tuple, object] = {}
+        for key, e in zip(keys, lattice.elements, strict=True):
+            first.setdefault((key, e.bv), e)
         families: dict[type, list] = {}
-        for e in lattice.elements:
+        for e in first.values():
             families.setdefault(type(e), []).append(e)
         for cls, elems in families.items():  # what a family's orbit_ops share, at once
             prepare = getattr(cls, "_orbit_prepare", None)
             if prepare is not None:
                 prepare(elems, beam)
-        # elements of equal class and parameters (the LHC's thousands of MB, MQ, drifts)
-        # share one orbit_ops call: {element key: its (ops, T) or None}
-        shared: dict[tuple, tuple | None] = {}
-        keys = lattice.physics_keys()
+        shared: dict[tuple, tuple | None] = {}   # {(physics key, bv): (ops, T) or None}
         #: ``{on_momentum: [("ops", [(ops, i), ...]) or ("call", i), ...]}``: the parts
         #: for particles on momentum, and for the others (the elements whose
         #: operations hold on momentum only are called for them)
@@ -70,6 +73,7 @@ class OrbitPlan:
         #: the elements whose operations hold on momentum only, by family (their
         #: ``_orbit_affine`` gives the orbit off momentum)
         self.affine: dict[type, list[int]] = {}
+        wrapped: dict[int, _Ops] = {}   # one _Ops per shared list of operations
         for i, e in enumerate(lattice.elements):
             got = _shared_orbit_ops(e, beam, keys[i], shared)
             if got is None:
@@ -80,13 +84,14 @@ class OrbitPlan:
             if te is not None:
                 self.te_of[i] = len(tes)
                 tes.append(np.asarray(te, dtype=float))
-            runs[True].append((_Ops(ops), i))
+            ops = wrapped.get(id(ops)) or wrapped.setdefault(id(ops), _Ops(ops))
+            runs[True].append((ops, i))
             if e.orbit_ops_on_momentum:
                 call(False, i)
                 if hasattr(type(e), "_orbit_affine"):
                     self.affine.setdefault(type(e), []).append(i)
             else:
-                runs[False].append((_Ops(ops), i))
+                runs[False].append((ops, i))
         for which in (True, False):
             if runs[which]:
                 self.parts[which].append(("ops", runs[which]))
