@@ -132,6 +132,83 @@ def test_plan_follows_parameter_changes(ring):
     assert np.allclose(after, track_orbit(lat, start, engine="numpy"), rtol=0, atol=1e-15)
 
 
+@settings(max_examples=20, deadline=None)
+@given(scale=st.sampled_from([1e-9, 1e-5, 3e-3]), fixed=st.booleans(),
+       seed=st.integers(0, 2**32 - 1))
+def test_native_entry_point_is_numbas_engine(ring, scale, fixed, seed):
+    """The orbit engine's machine code loaded by llvmlite (:func:`_jit.run_orbit`) and
+    :func:`_jit._run_orbit` called through numba's dispatcher give the same orbits bit
+    for bit, on every compiled run of the ring (three particles, momenta up to 1e-3)."""
+    plan = orbit_plan(ring, "numba")
+    _jit._ensure_compiled("orbit")
+    rng = np.random.default_rng(seed)
+    start = rng.normal(size=(6, 3)) * np.array([1, 0.1, 1, 0.1, 10, 0.3])[:, None] * scale
+    for kind, item in plan.programs(fixed, True):
+        if kind != "ops":
+            continue
+        got = []
+        for run in ("native", "numba"):
+            coords = start.copy()
+            out = np.zeros((len(ring) + 1, 6, 3))
+            args = (plan.te_of, plan.te, *plan._no_affine, fixed, coords[4:6].copy(), out)
+            if run == "native":
+                _jit.run_orbit(coords, item, *args)
+            else:
+                _jit._run_orbit(coords, item.codes, item.params, item.check, item.slots,
+                                item.ref_ptr, item.ref_slots, *args,
+                                np.empty((max(len(item.slots), 1), 6)))
+            got.append((coords, out))
+        assert np.array_equal(got[0][0], got[1][0])
+        assert np.array_equal(got[0][1], got[1][1])
+        assert np.abs(got[0][1]).max() > 0
+
+
+def test_native_entry_point_loads_without_numba(ring, tmp_path):
+    """Once its machine code is kept, a fresh process takes the orbit engine without
+    importing numba, and its orbit is this process's bit for bit."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    start = [1e-3, 1e-5, -1e-3, 0.0, 0.0, 2e-4]
+    here = track_orbit(ring, np.array(start), engine="numba")
+    assert _jit._native_path().exists()
+    code = (
+        "import json, sys\nimport numpy as np\nfrom madcrab import loads\n"
+        "from madcrab.tracking.orbit import track_orbit\n"
+        f"ring = loads({RING!r})\n"
+        f"out = track_orbit(ring, np.array({start!r}), engine='numba')\n"
+        "print(json.dumps({'numba': 'numba' in sys.modules, 'orbit': out.tolist()}))\n")
+    root = Path(madcrab.__file__).resolve().parent.parent
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, cwd=tmp_path,
+                         env={**__import__("os").environ, "PYTHONPATH": str(root)})
+    assert res.returncode == 0, res.stderr
+    got = json.loads(res.stdout.strip().splitlines()[-1])
+    assert got["numba"] is False
+    assert np.array_equal(np.array(got["orbit"]), here)
+
+
+def test_native_loader_refuses_what_it_cannot_link(tmp_path):
+    """No file, a file that is not an ELF object: None (the caller compiles). The kept
+    object's undefined symbols are the process's (libm, Python's C API) or numba's
+    runtime ones, which only its exception and deallocation paths name."""
+    from madcrab._jit_cache import _undefined_symbols, load_native
+
+    assert load_native(tmp_path / "missing.o") is None
+    bad = tmp_path / "bad.o"
+    bad.write_bytes(b"symbol\nnot an object file")
+    assert load_native(bad) is None
+    _jit.orbit_engine()
+    obj = _jit._native_path().read_bytes().partition(b"\n")[2]
+    names = _undefined_symbols(obj)
+    assert names and any(n.startswith("Py") for n in names)
+    import llvmlite.binding as llvm
+    assert all(llvm.address_of_symbol(n) or n.startswith(("numba_", "NRT_"))
+               for n in names)
+
+
 @pytest.mark.parametrize("method", ["4d", "6d"])
 def test_twiss_with_compiled_orbit_equals_numpy(method, monkeypatch):
     """The whole twiss (closed orbits, chromaticity, 6-D optics) with the compiled

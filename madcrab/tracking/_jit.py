@@ -9,6 +9,10 @@ compiled here by numba). A particle beyond the aperture (or with a non-finite ``
 ``y``) stops there: its coordinates are those after the step that lost it, as in the
 NumPy path.
 
+The closed-orbit engine :func:`_run_orbit` is also compiled as a C entry point
+(:func:`_orbit_entry`) whose machine code is kept on disk and loaded by llvmlite alone
+(:func:`orbit_engine`): the optics of a process do not start numba (~0.6 s).
+
 numba is optional: without it (or for arrays that are not NumPy float64, e.g. CuPy)
 the tracker applies the kernels on whole arrays instead (:data:`AVAILABLE` is False).
 """

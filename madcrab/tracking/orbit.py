@@ -6,9 +6,11 @@ use it; it sits in the tracking core, below optics).
 Two engines compute the same orbit: the elements' own ``orbit_step`` one after the other
 (NumPy), and for a lattice of :data:`COMPILED_MIN_ELEMENTS` elements or more, when numba
 is installed, a compiled plan (:class:`OrbitPlan`: each element's
-:meth:`~madcrab.elements.base.Element.orbit_ops` run by
-:func:`madcrab.tracking._jit._run_orbit`, the elements without operations by their
-``orbit_step``). Below that size importing numba costs more than it saves.
+:meth:`~madcrab.elements.base.Element.orbit_ops`, asked once for the elements that act
+alike, run by :func:`madcrab.tracking._jit._run_orbit` through its C entry point
+:func:`madcrab.tracking._jit.orbit_engine`, kept as machine code so that a process
+need not start numba for it; the elements without operations by their
+``orbit_step``). Below that size the plan costs more than it saves.
 """
 
 from __future__ import annotations
