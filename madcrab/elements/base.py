@@ -192,10 +192,13 @@ class Element:
         :data:`BOOKKEEPING_ATTRIBUTES`: elements with equal keys act alike on any
         particle (their maps and tracking can be computed once for all of them)."""
         values = _parameter_values(self)
+        try:
+            hash(values)    # numbers, flags: as they are (_frozen would not change them)
+        except TypeError:   # lists
+            values = tuple(_frozen(v) for v in values)
         extra = self.extra.keys() - BOOKKEEPING_ATTRIBUTES   # mostly none
-        return (type(self), float(self.l),
-                tuple(v if type(v) is float else _frozen(v) for v in values),
-                tuple(sorted((k, _frozen(self.extra[k])) for k in extra)))
+        return (type(self), float(self.l), values,
+                tuple(sorted((k, _frozen(self.extra[k])) for k in extra)) if extra else ())
 
     def seen_by(self, beam: Beam) -> Element:
         """The element as a beam with ``beam.bv`` sees it.

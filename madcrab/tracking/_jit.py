@@ -450,12 +450,12 @@ class Program:
     def __init__(self, kernels_elements, restore_delta: bool = False):
         no_aperture = _aperture.NO_APERTURE
         codes: list[int] = []
-        params: list[np.ndarray] = []
+        order: list[int] = []         # each kernel's entry of ``converted``
         ends: list[int] = []          # the last operation of each kernel
         elements: list[int] = []
         apertures: list[np.ndarray] | None = None
-        # the operations of a kernel as arrays, once per kernel (the kernels of elements
-        # that act alike share their operations: an orbit plan's drifts, MB, MQ ...)
+        # the operations of a kernel as codes and parameter arrays, once per kernel (the
+        # kernels of elements that act alike share them: an orbit plan's drifts, MB ...)
         converted: dict[int, tuple[list, list]] = {}
         for item in kernels_elements:
             ops = item[0].ops
@@ -465,8 +465,8 @@ class Program:
                     ([c for c, _ in ops], [np.asarray(p, dtype=np.float64) for _, p in ops])
                     if ops else   # an empty kernel (a zero-length body): still checked
                     ([_steps.KICK], [np.zeros(2)]))
+            order.append(id(ops))
             codes += got[0]
-            params += got[1]
             ends.append(len(codes) - 1)
             elements.append(item[1])
             if len(item) > 2:
@@ -478,14 +478,22 @@ class Program:
         n = len(codes)
         self.codes = np.array(codes, dtype=np.int64)
         body = [k for k, c in enumerate(codes) if c == _steps.BODY]
-        # the parameter table; a body's row: its 13 parameters, then its two slots
-        width = max([len(p) for c, p in zip(codes, params, strict=True)
-                     if c != _steps.BODY] + ([15] if body else []), default=1)
-        if any(len(params[k]) != 13 for k in body):
-            raise MadcrabError("Program: a body operation without its 13 parameters")
-        table = np.zeros((n, max(width, 1)))
-        for i, p in enumerate(params):
-            table[i, :len(p)] = p
+        # the parameter table, one block of rows per kernel; a body's row: its 13
+        # parameters, then its two slots
+        width = 1
+        for cs, ps in converted.values():
+            for c, p in zip(cs, ps, strict=True):
+                if c == _steps.BODY and len(p) != 13:
+                    raise MadcrabError("Program: a body operation without its 13 "
+                                       "parameters")
+                width = max(width, 15 if c == _steps.BODY else len(p))
+        blocks = {}
+        for key, (_, ps) in converted.items():
+            block = blocks[key] = np.zeros((len(ps), width))
+            for i, p in enumerate(ps):
+                block[i, :len(p)] = p
+        table = (np.concatenate([blocks[key] for key in order]) if order
+                 else np.zeros((0, width)))
         self.params = table
         self.check = np.full(n, -1, dtype=np.int64)
         self.check[ends] = elements
