@@ -12,9 +12,10 @@ corpus recipe's lattice; madcrab's ``twiss`` (with the chromaticity: the closed 
 at ``deltap`` and ``deltap + 1e-6``, as MAD-X's ``CHROM``) and MAD-X's ``twiss,
 chrom`` through cpymad take turns, the time is the best of ``--repeat`` turns (loading
 not included). ``1st`` is madcrab's first ``twiss`` of the lattice (for the first ring:
-the first in the process, numba imported there; numba's compile, once per
-installation and cached on disk, is done before in another process), ``1st/later``
-its ratio to the best later one.
+the first in the process; numba's compile of the orbit engine, once per
+installation and cached on disk with its machine code, is done before in another
+process, so that the first twiss loads that code without starting numba),
+``1st/later`` its ratio to the best later one.
 
 Part 2 (rings ``--six-d``, default FCC-ee Z and LHC 2024): ``madcrab.twiss(method="6d")``,
 ``madcrab.dispersion`` and xtrack's ``line.twiss(method="6d")`` of the same sequence
