@@ -8,6 +8,7 @@ and column.
 
 from __future__ import annotations
 
+import re
 import signal
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import pytest
 
 pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
 
 from madcrab.errors import MadxSyntaxError  # noqa: E402
 from madcrab.madx import parser as P  # noqa: E402
@@ -68,3 +70,50 @@ def test_mutated_files_parse_or_raise_syntax_errors_like_lark(text):
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
     assert fast == lark
+
+
+# -- whole-statement matchers (``_front_fast._add_matcher``) ---------------------------
+# A shape met often is matched by one regular expression per statement. These texts
+# repeat one statement shape often enough for that (the usual spelling), mixed with
+# spellings the scanner splits otherwise: ``: =`` (one token) against ``:`` ``=``, ``//``
+# (a comment) against ``/``, ``->`` against ``-``, a keyword spelled as a name, a number
+# or ``:=`` over two lines, non-ASCII characters.
+_SLOTS = {
+    "name": ["mq.a1", "A", "x1", "e5", ".x", "$v", "k%1", "_q", "if", "Line", "const",
+             "REAL", "int", "while", "macro", "exec", "shared", "elseif", "else", "ſ"],
+    "defer": [":=", ": =", ":\t=", "=", ":", ":\n=", "=="],
+    "number": ["1.5", "1", ".5", "1e5", "1E-3", "1d2", "1e", "2.", "3e+", "1e\n5", "0x"],
+    "value": ["a", "-1", "a->b", "a -> b", "a- >b", "a/b", "a//b", "a/ *b", "a/*c*/b",
+              "a&&b", "a&\nb", "a==b", "a<>b", "(1)", "'s'", '"s"', "a->b->c", "{1, 2}"],
+    "sep": ["", " ", "\t", "  ", " ! c\n", "\n", "/*c*/", " &\n"],
+}
+_SHAPES = [
+    "{name}{sep}{defer}{sep}{number}{sep};",
+    "{name}{sep}:{sep}{name}{sep},{sep}at{sep}={sep}{number}{sep},{sep}from{sep}={sep}"
+    "{name};",
+    "{name}{sep},{sep}{name}{sep}{defer}{sep}{value}{sep},{sep}k1{sep}={sep}{number};",
+    "{name}{sep}:{sep}{name}{sep},{sep}l{sep}={sep}{number}{sep}+{sep}({sep}{number}"
+    "{sep}-{sep}{name}{sep}){sep}*{sep}{value};",
+]
+
+
+@st.composite
+def _one_shape_texts(draw):
+    """One of ``_SHAPES`` written 40-80 times: each slot its usual spelling (the first)
+    with probability 0.85, else any."""
+    shape = draw(st.sampled_from(_SHAPES))
+    lines = []
+    for _ in range(draw(st.integers(40, 80))):
+        def slot(match):
+            options = _SLOTS[match.group(1)]
+            return options[0] if draw(st.integers(0, 99)) < 85 else \
+                draw(st.sampled_from(options))
+        lines.append(re.sub(r"\{(\w+)\}", slot, shape))
+    return "\n".join(lines) + "\n"
+
+
+@settings(max_examples=120, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(_one_shape_texts())
+def test_statement_matchers_tokenize_like_lark(text):
+    assert _outcome(text, "fast") == _outcome(text, "lark")

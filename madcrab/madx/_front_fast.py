@@ -27,6 +27,11 @@ How, exactly:
    which the transformer's methods are also made) are inlined.
 4. lark's one lexer callback (the position of ``;`` and ``}``, see ``parser._ToAst``) is
    replayed at the same moment.
+5. A shape seen often (``_MATCH_AFTER``) also gets one regular expression for the whole
+   statement (``_add_matcher``): the statement's tokens one after the other, each as the
+   scanner finds it (see ``_token_pieces``). One match of it gives all tokens of a
+   statement written on one line, instead of one scanner match and a few Python steps
+   per token (tokenizing was half of the front end's time on the LHC sequence).
 
 The result is the same statements as ``Lark.parse`` (``tests/test_grammar.py`` checks
 this on the whole corpus and the fuzz test on mutated files, errors included).
@@ -53,6 +58,11 @@ _KEYWORD_PATTERN = re.compile(r"^([a-z]+)\(\?!\[a-z0-9_\.\$%\]\)(?:\(\?=(.*)\))?
                               re.IGNORECASE | re.DOTALL)
 # Shapes seen this often get their replay compiled to a Python function.
 _COMPILE_AFTER = 4
+# Shapes seen this often get a whole-statement regular expression: compiling one costs
+# about 2 ms (24 tokens), what ~100 statements of that shape save.
+_MATCH_AFTER = 32
+# Whole-statement expressions tried at a statement's start, most recently matched first.
+_RECENT = 12
 
 
 class Tok(tuple):
@@ -110,6 +120,82 @@ def accepted_terminals(states, end_state, state_stack) -> set:
     return accepted
 
 
+_ASCII = frozenset(map(chr, range(128)))
+
+
+def first_characters(pattern: str, flags: int = 0) -> frozenset | None:
+    """The ASCII characters a match of ``pattern`` can start with, or None for "any"
+    (also when it can match the empty string, or when unsure): a superset, read from
+    the regular expression's parse tree (``re._parser``)."""
+    try:
+        from re import _constants as sre
+        from re import _parser
+        tree = _parser.parse(pattern, flags)
+        chars, nullable = _first_of_sequence(list(tree), sre)
+    except Exception:  # noqa: BLE001 - not analysable: any character
+        return None
+    if chars is None or nullable:
+        return None
+    if flags & re.IGNORECASE:
+        chars = chars | {c.swapcase() for c in chars}
+    return frozenset(chars) & _ASCII
+
+
+def _first_of_sequence(items, sre):
+    """(characters, nullable) of a sequence of parse-tree items; characters None: any."""
+    chars = set()
+    for op, av in items:
+        first, nullable = _first_of_item(op, av, sre)
+        if first is None:
+            return None, False
+        chars |= first
+        if not nullable:
+            return chars, False
+    return chars, True
+
+
+_CATEGORIES = {"CATEGORY_DIGIT": "0123456789", "CATEGORY_SPACE": " \t\n\r\f\v",
+               "CATEGORY_WORD": "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                "0123456789_"}
+
+
+def _first_of_item(op, av, sre):
+    if op is sre.LITERAL:
+        return {chr(av)}, False
+    if op is sre.IN:
+        chars = set()
+        for kind, value in av:
+            if kind is sre.LITERAL:
+                chars.add(chr(value))
+            elif kind is sre.RANGE:
+                chars |= {chr(c) for c in range(value[0], min(value[1], 127) + 1)}
+            elif kind is sre.CATEGORY and str(value) in _CATEGORIES:
+                chars |= set(_CATEGORIES[str(value)])
+            else:  # NEGATE, other categories: any
+                return None, False
+        return chars, False
+    if op is sre.SUBPATTERN:
+        return _first_of_sequence(list(av[3]), sre)
+    if op is sre.ATOMIC_GROUP:
+        return _first_of_sequence(list(av), sre)
+    if op is sre.BRANCH:
+        chars = set()
+        nullable = False
+        for branch in av[1]:
+            first, empty = _first_of_sequence(list(branch), sre)
+            if first is None:
+                return None, False
+            chars |= first
+            nullable = nullable or empty
+        return chars, nullable
+    if op in (sre.MAX_REPEAT, sre.MIN_REPEAT, sre.POSSESSIVE_REPEAT):
+        first, empty = _first_of_sequence(list(av[2]), sre)
+        return first, empty or av[0] == 0
+    if op in (sre.ASSERT, sre.ASSERT_NOT, sre.AT):  # zero width
+        return set(), True
+    return None, False  # any character (ANY, NOT_LITERAL, group references, ...)
+
+
 class FastFrontEnd:
     """Tokenize with a lark grammar's scanner and parse with its tables, memoised by shape.
 
@@ -152,6 +238,12 @@ class FastFrontEnd:
         self.decoded: dict = {}
         self.memo: dict = {}
         self.max_memo = 200_000  # shapes; a safety bound for long sessions
+        self.flags = lark_parser.options.g_regex_flags
+        self.seen: dict = {}  # shape -> statements of it tokenized one token at a time
+        self.recent: list = []  # whole-statement matchers, most recently matched first
+        self.matchers: dict = {}  # shape -> its matcher, or None (shape not eligible)
+        self._pieces = None  # terminal -> its pattern inside a whole-statement expression
+        self._skip = None  # the ignored text before a token
 
     def _scanner_regex(self, scanner, flags):
         """lark's scanner alternation (same terminals) with changes that do not change
@@ -174,6 +266,7 @@ class FastFrontEnd:
         from lark.lexer import PatternStr
 
         self.strings = {}
+        self.term_regex = {}  # terminal -> its pattern (keywords excepted)
         self.keyword_cases = {}
         for word, name in self.keywords.items():
             for letters in product(*[(c.lower(), c.upper()) for c in word]):
@@ -196,14 +289,19 @@ class FastFrontEnd:
                 if "_STR" in parts:  # pragma: no cover - the grammar has one run
                     raise RuntimeError("punctuation terminals are not consecutive")
                 self.strings[term.pattern.value] = term.name
+                self.term_regex[term.name] = term.pattern.to_regexp()
                 run.append(term.pattern.to_regexp())
                 continue
             close_run()
             order.append(term.name)
+            self.term_regex[term.name] = term.pattern.to_regexp()
             parts[term.name] = f"(?P<{term.name}>{term.pattern.to_regexp()})"
         close_run()
         first = [name for name in ("NAME", "NUMBER") if name in parts]
         order = first + [name for name in order if name not in first]
+        # the terminals in the order the scanner tries them (the punctuation run expanded)
+        self.scan_order = [t for name in order
+                           for t in (self.strings.values() if name == "_STR" else [name])]
         # Blanks before a token are skipped by the same match (lark makes them an ignored
         # token, which yields nothing): fewer matches. Newlines stay in the ignored
         # terminal, where the line counting sees them.
@@ -219,18 +317,55 @@ class FastFrontEnd:
     def parse(self, text: str) -> list:
         """All statements of ``text`` (a list), as ``Lark.parse`` would return them."""
         out = []
+        n = len(text)
+        pos = 0
+        line = 1
+        line_start = 0  # offset of the first character of the line (lark's counting)
+        depth = 0  # of braces
+        recent = self.recent
+        count = text.count
+        while pos < n:
+            if recent and depth <= 0:
+                # At a statement's start: the ignored text, then a known shape's matcher.
+                end = self._skip(text, pos).end()
+                if end != pos:
+                    newlines = count("\n", pos, end)
+                    if newlines:
+                        line += newlines
+                        line_start = text.rindex("\n", pos, end) + 1
+                    pos = end
+                    if pos >= n:
+                        break
+                for i, (match, build) in enumerate(recent):
+                    m = match(text, pos)
+                    if m is not None:
+                        result = build(m, line, line_start - 1)
+                        if result is not None:
+                            out.extend(result)
+                            pos = m.end()
+                            if i:
+                                recent.insert(0, recent.pop(i))
+                        break
+                else:
+                    result = None
+                if result is not None:
+                    continue
+            pos, line, line_start, depth = self._lex_chunk(text, pos, line, line_start,
+                                                           depth, out)
+        return out
+
+    def _lex_chunk(self, text, pos, line, line_start, depth, out):
+        """Tokenize from ``pos`` to the end of the chunk (a ``;`` outside braces) or of the
+        text, one scanner match per token, and parse the chunk. Returns the state after
+        it: ``(pos, line, line_start, depth)``."""
         keywords = self.keyword_cases
         follows = self.follows
         strings = self.strings
         ignore = self.ignore
-        depth = 0
-        line = 1
-        line_start = 0  # offset of the first character of the line (lark's counting)
         toks = []
         append = toks.append
-        flush = self._flush
         names = self.group_names
-        for m in self.regex.finditer(text):
+        for m in self.regex.finditer(text, pos):
             i = m.lastindex
             kind = names[i]
             if kind in ignore:
@@ -246,9 +381,8 @@ class FastFrontEnd:
                 append((kind, value, start, line, start - line_start + 1))
                 if kind == "SEMICOLON":
                     if depth <= 0:
-                        flush(toks, out)
-                        toks = []
-                        append = toks.append
+                        self._flush(toks, out)
+                        return m.end(), line, line_start, depth
                 elif kind == "LBRACE":
                     depth += 1
                 elif kind == "RBRACE":
@@ -268,8 +402,83 @@ class FastFrontEnd:
                 continue
             append((kind, value, start, line, start - line_start + 1))
         if toks:
-            flush(toks, out)
-        return out
+            self._flush(toks, out)
+        return len(text), line, line_start, depth
+
+    # ---------------------------------------------------- whole-statement matchers
+    def _token_pieces(self) -> dict:
+        """Each terminal's pattern as one token of a whole-statement expression.
+
+        The scanner tries its terminals in order and takes the first that matches
+        (``_scanner_regex``). For terminal T to be what it finds at a position, no
+        terminal it tries before T may match there: T's piece is ``(?!E1|E2..)(?>T)``
+        over the earlier terminals E that can start with a character T starts with
+        (``first_characters``; an atomic group, as the scanner does not backtrack into a
+        token). Keywords are not pieces; a name that spells one is refused by the
+        matcher (``_add_matcher``). With ``re.ASCII`` added (compiling without it takes
+        3x as long), the pieces match as the scanner only on ASCII text: the matcher
+        refuses any other.
+        """
+        if self._pieces is None:
+            first = {name: first_characters(self.term_regex[name], self.flags)
+                     for name in self.scan_order}
+            pieces = {}
+            for k, name in enumerate(self.scan_order):
+                mine = first[name]
+                earlier = [self.term_regex[e] for e in self.scan_order[:k]
+                           if mine is None or first[e] is None or mine & first[e]]
+                guard = f"(?!{'|'.join(earlier)})" if earlier else ""
+                pieces[name] = f"{guard}((?>{self.term_regex[name]}))"
+            self._pieces = pieces
+            # The ignored text (and blanks) before a token, as the scanner skips it.
+            ignored = []
+            for name in sorted(self.ignore):
+                mine = first_characters(self.term_regex[name], self.flags)
+                earlier = [self.term_regex[e] for e in self.scan_order[:2]
+                           if mine is None or first[e] is None or mine & first[e]]
+                guard = f"(?!{'|'.join(earlier)})" if earlier else ""
+                ignored.append(f"{guard}(?>{self.term_regex[name]})")
+            self._skip = re.compile("(?:[ \t]*+(?:" + "|".join(ignored) + "))*+[ \t]*+",
+                                    self.flags).match
+        return self._pieces
+
+    def _add_matcher(self, key, replay):
+        """Make the whole-statement matcher of shape ``key`` (parsed by ``replay``)."""
+        self.matchers[key] = None
+        pieces = self._token_pieces()
+        if key.count("SEMICOLON") != 1 or key[-1] != "SEMICOLON" or "LBRACE" in key \
+                or "RBRACE" in key or not all(kind in pieces for kind in key):
+            return
+        if any(not self.term_regex[kind].isascii() for kind in key):  # pragma: no cover
+            return
+        try:
+            regex = re.compile("[ \t]*+".join(pieces[kind] for kind in key),
+                               self.flags | re.ASCII)
+        except re.error:  # pragma: no cover - the terminals compile alone
+            return
+        if regex.groups != len(key):  # pragma: no cover - a terminal with a group
+            return
+        names = [f"v[{i}]" for i, kind in enumerate(key) if kind == "NAME"]
+        lines = ["def build(m, line, ls):",
+                 "    s = m.group()",
+                 "    if '\\n' in s or not s.isascii():",
+                 "        return None",
+                 "    v = m.groups()"]
+        if names:  # a name that spells a keyword is that keyword for the scanner
+            lines += [f"    if not keywords.isdisjoint(({', '.join(names)},)):",
+                      "        return None"]
+        lines.append("    r = m.regs")
+        toks = []
+        for i, kind in enumerate(key):
+            lines.append(f"    s{i} = r[{i + 1}][0]")
+            toks.append(f"({kind!r}, v[{i}], s{i}, line, s{i} - ls)")
+        lines.append(f"    return replay([{', '.join(toks)}])")
+        namespace = {"replay": replay, "keywords": frozenset(self.keyword_cases)}
+        exec(compile("\n".join(lines), "<madcrab matcher>", "exec"), namespace)
+        entry = (regex.match, namespace["build"])
+        self.matchers[key] = entry
+        self.recent.insert(0, entry)
+        del self.recent[_RECENT:]
 
     def _lex_error(self, text, pos, line, column, toks):
         # A parse error before the bad character comes first, as in lark's lazy lexer.
@@ -286,6 +495,7 @@ class FastFrontEnd:
             result = self._run(toks, program, end=True)
             if len(self.memo) >= self.max_memo:
                 self.memo.clear()
+                self.seen.clear()
             self.memo[key] = [program, 1]
         elif type(entry) is list:
             program = entry[0]
@@ -295,6 +505,14 @@ class FastFrontEnd:
                 self.memo[key] = self._compile(program)
         else:
             result = entry(toks)
+            seen = self.seen[key] = self.seen.get(key, 0) + 1
+            if seen >= _MATCH_AFTER:
+                matcher = self.matchers.get(key, False)
+                if matcher is False:
+                    self._add_matcher(key, entry)
+                elif matcher is not None and matcher not in self.recent:
+                    self.recent.insert(0, matcher)  # back among the recent ones
+                    del self.recent[_RECENT:]
         out.extend(result)
 
     def _decode(self, callback):
