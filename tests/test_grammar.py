@@ -441,6 +441,55 @@ def test_grammar_file_is_found():
     assert P.grammar_path().name == "madx.lark"
 
 
+def _automaton(lark_parser) -> tuple:
+    """lark's LALR automaton with its states numbered in a canonical order (breadth
+    first from the start state, tokens sorted): lark numbers them differently in every
+    process. Each state: its actions, (token, "shift", state) or (token, "reduce",
+    rule); and the terminals with their patterns and priorities."""
+    table = lark_parser.parser.parser.parser.parse_table
+    number = {table.start_states["start"]: 0}
+    order = [table.start_states["start"]]
+    states = []
+    for state in order:
+        actions = []
+        for token, (action, arg) in sorted(table.states[state].items()):
+            if action.name == "Shift":
+                if arg not in number:
+                    number[arg] = len(order)
+                    order.append(arg)
+                actions.append((token, "shift", number[arg]))
+            else:
+                actions.append((token, "reduce", str(arg), arg.options.keep_all_tokens,
+                                arg.options.expand1, arg.alias))
+        states.append(tuple(actions))
+    terminals = sorted((t.name, t.pattern.type, t.pattern.value, tuple(sorted(t.pattern.flags)),
+                        t.priority)
+                       for t in lark_parser.terminals)
+    return (tuple(states), number[table.end_states["start"]], tuple(terminals),
+            sorted(lark_parser.lexer_conf.ignore))
+
+
+def test_shipped_lalr_tables_are_the_grammars():
+    """Oracle: lark computing the tables of the grammar now. The process reads the
+    shipped ones (``madx_lalr.pickle``) when their key is this grammar's; they must be
+    the same automaton."""
+    import io
+    import pickle
+
+    from lark import Lark
+
+    grammar = P.grammar_path().read_text()
+    shipped = pickle.loads(P.tables_path().read_bytes())
+    assert shipped["key"] == P._tables_key(grammar), (
+        "grammar/madx_lalr.pickle is not the grammar's: run python -c \"from "
+        "madcrab.madx.parser import write_lalr_tables as w; w()\"")
+    read = Lark.__new__(Lark)._load(io.BytesIO(shipped["lark"]))
+    computed = Lark(grammar, **P._LARK_OPTIONS)
+    assert _automaton(read) == _automaton(computed)
+    # and the front end is made from them, not from a fallback
+    assert P._lark_parser(grammar, P._ToAst()).source_path == "<deserialized>"
+
+
 def test_empty_and_comment_only_texts():
     assert parse("") == []
     assert parse("  ! nothing\n/* at all */\n// here\n;;") == []

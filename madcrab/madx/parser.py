@@ -90,11 +90,15 @@ Deviations from ast.py: none.
 from __future__ import annotations
 
 import bisect
+import hashlib
+import io
 import os
+import pickle
 import re
 import threading
 from pathlib import Path
 
+import lark
 from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
@@ -680,6 +684,54 @@ _lock = threading.Lock()
 _engines: dict = {}
 
 
+#: lark's options for the grammar (both engines)
+_LARK_OPTIONS = dict(parser="lalr", lexer="basic", g_regex_flags=re.IGNORECASE,
+                     maybe_placeholders=True, cache=False)
+
+
+def tables_path() -> Path:
+    """Path of the LALR tables shipped next to the grammar (:func:`write_lalr_tables`)."""
+    return grammar_path().with_name("madx_lalr.pickle")
+
+
+def _tables_key(grammar: str) -> str:
+    """What LALR tables are made from: the grammar's text, lark's version, the options."""
+    made_from = f"{grammar}\0lark {lark.__version__}\0{sorted(_LARK_OPTIONS.items())}"
+    return hashlib.sha256(made_from.encode()).hexdigest()
+
+
+def write_lalr_tables(path: str | os.PathLike | None = None) -> Path:
+    """Compute lark's LALR tables of the grammar and write them (default
+    :func:`tables_path`), keyed by :func:`_tables_key`.
+
+    The package ships them so that a process reads them (5 ms) instead of computing
+    them (80-100 ms of every process's first parse). ``tests/test_grammar.py`` checks
+    that the shipped ones are the grammar's; after editing the grammar, run
+    ``python -c "from madcrab.madx.parser import write_lalr_tables as w; w()"``.
+    """
+    grammar = grammar_path().read_text()
+    saved = io.BytesIO()
+    Lark(grammar, **_LARK_OPTIONS).save(saved)
+    path = Path(path) if path is not None else tables_path()
+    path.write_bytes(pickle.dumps({"key": _tables_key(grammar), "lark": saved.getvalue()},
+                                  protocol=4))
+    return path
+
+
+def _lark_parser(grammar: str, transformer) -> Lark:
+    """lark's parser of ``grammar`` with ``transformer``: from the shipped tables if they
+    were made from this grammar, lark and options, else computed."""
+    try:
+        shipped = pickle.loads(tables_path().read_bytes())
+        if shipped["key"] == _tables_key(grammar):
+            # lark's own way of reading saved tables (Lark.load, with a transformer)
+            return Lark.__new__(Lark)._load(io.BytesIO(shipped["lark"]),
+                                            transformer=transformer)
+    except Exception:  # noqa: BLE001 - missing or unreadable: computed below
+        pass
+    return Lark(grammar, transformer=transformer, **_LARK_OPTIONS)
+
+
 def _build() -> tuple:
     """The process-wide lark parser, its transformer and the fast front end (built once).
 
@@ -689,8 +741,7 @@ def _build() -> tuple:
     if not _engines:
         grammar = grammar_path().read_text()
         transformer = _ToAst()
-        lark_parser = Lark(grammar, parser="lalr", lexer="basic", transformer=transformer,
-                           g_regex_flags=re.IGNORECASE, maybe_placeholders=True, cache=False)
+        lark_parser = _lark_parser(grammar, transformer)
         _engines["grammar"] = grammar
         _engines["transformer"] = transformer
         _engines["fast"] = FastFrontEnd(lark_parser, transformer.on_end_token, transformer)
@@ -708,10 +759,8 @@ def _lark_engine():
         # that index the same way.
         callbacks = {name: _to_tok for name in fast.terminal_names}
         callbacks["SEMICOLON"] = callbacks["RBRACE"] = transformer.on_end_lark_token
-        _engines["lark"] = Lark(_engines["grammar"], parser="lalr", lexer="basic",
-                                transformer=transformer, lexer_callbacks=callbacks,
-                                g_regex_flags=re.IGNORECASE, maybe_placeholders=True,
-                                cache=False)
+        _engines["lark"] = Lark(_engines["grammar"], transformer=transformer,
+                                lexer_callbacks=callbacks, **_LARK_OPTIONS)
     return _engines["lark"]
 
 
