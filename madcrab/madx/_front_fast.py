@@ -423,12 +423,16 @@ class FastFrontEnd:
             first = {name: first_characters(self.term_regex[name], self.flags)
                      for name in self.scan_order}
             pieces = {}
+            literals = set(self.strings.values())
             for k, name in enumerate(self.scan_order):
                 mine = first[name]
                 earlier = [self.term_regex[e] for e in self.scan_order[:k]
                            if mine is None or first[e] is None or mine & first[e]]
                 guard = f"(?!{'|'.join(earlier)})" if earlier else ""
-                pieces[name] = f"{guard}((?>{self.term_regex[name]}))"
+                token = self.term_regex[name]
+                if name not in literals:  # a string needs no atomic group (cheaper)
+                    token = f"(?>{token})"
+                pieces[name] = f"{guard}({token})"
             self._pieces = pieces
             # The ignored text (and blanks) before a token, as the scanner skips it.
             ignored = []
