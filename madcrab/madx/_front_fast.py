@@ -62,7 +62,7 @@ _COMPILE_AFTER = 4
 # about 2 ms (24 tokens), what ~100 statements of that shape save.
 _MATCH_AFTER = 32
 # Whole-statement expressions tried at a statement's start, most recently matched first.
-_RECENT = 12
+_RECENT = 8
 
 
 class Tok(tuple):
