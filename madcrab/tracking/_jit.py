@@ -19,7 +19,6 @@ the tracker applies the kernels on whole arrays instead (:data:`AVAILABLE` is Fa
 
 from __future__ import annotations
 
-import bisect
 import importlib.util
 
 import numpy as np
@@ -448,101 +447,54 @@ class Program:
     after the element too."""
 
     def __init__(self, kernels_elements, restore_delta: bool = False):
-        no_aperture = _aperture.NO_APERTURE
-        codes: list[int] = []
-        order: list[int] = []         # each kernel's entry of ``converted``
-        ends: list[int] = []          # the last operation of each kernel
-        elements: list[int] = []
-        apertures: list[np.ndarray] | None = None
-        # the operations of a kernel as codes and parameter arrays, once per kernel (the
-        # kernels of elements that act alike share them: an orbit plan's drifts, MB ...)
-        converted: dict[int, tuple[list, list]] = {}
+        codes, params, check = [], [], []
+        apers = []
         for item in kernels_elements:
-            ops = item[0].ops
-            got = converted.get(id(ops))
-            if got is None:
-                got = converted[id(ops)] = (
-                    ([c for c, _ in ops], [np.asarray(p, dtype=np.float64) for _, p in ops])
-                    if ops else   # an empty kernel (a zero-length body): still checked
-                    ([_steps.KICK], [np.zeros(2)]))
-            order.append(id(ops))
-            codes += got[0]
-            ends.append(len(codes) - 1)
-            elements.append(item[1])
-            if len(item) > 2:
-                if apertures is None:
-                    apertures = [no_aperture] * (len(elements) - 1)
-                apertures.append(item[2])
-            elif apertures is not None:
-                apertures.append(no_aperture)
-        n = len(codes)
-        self.codes = np.array(codes, dtype=np.int64)
-        body = [k for k, c in enumerate(codes) if c == _steps.BODY]
-        # the parameter table, one block of rows per kernel; a body's row: its 13
-        # parameters, then its two slots
-        width = 1
-        for cs, ps in converted.values():
-            for c, p in zip(cs, ps, strict=True):
-                if c == _steps.BODY and len(p) != 13:
-                    raise MadcrabError("Program: a body operation without its 13 "
-                                       "parameters")
-                width = max(width, 15 if c == _steps.BODY else len(p))
-        blocks = {}
-        for key, (_, ps) in converted.items():
-            block = blocks[key] = np.zeros((len(ps), width))
-            for i, p in enumerate(ps):
-                block[i, :len(p)] = p
-        table = (np.concatenate([blocks[key] for key in order]) if order
-                 else np.zeros((0, width)))
-        self.params = table
-        self.check = np.full(n, -1, dtype=np.int64)
-        self.check[ends] = elements
-        self.apers = np.broadcast_to(no_aperture, (n, 7)).astype(np.float64)
-        if apertures is not None:
-            self.apers[ends] = np.array(apertures, dtype=np.float64).reshape(len(ends), 7)
-        # plane-function slots of the bodies, refreshed where delta has changed: the
-        # operations that matter in order (bodies, changes of delta and, at fixed
-        # momentum, the end of an element in which delta changed: the orbit engine
-        # restores delta there)
-        events: dict[int, list[bool]] = {k: [True, False, False] for k in body}
-        for k, c in enumerate(codes):
-            if c in _steps.CHANGES_DELTA:
-                events.setdefault(k, [False, False, False])[1] = True
-                if restore_delta:   # the end of its element
-                    end = ends[bisect.bisect_left(ends, k)]
-                    events.setdefault(end, [False, False, False])[2] = True
-        keys = table[body][:, [6, 7, 8, 0, 9, 10, 11, 0]].tolist() if body else []
+            kernel, element = item[0], item[1]
+            aperture = item[2] if len(item) > 2 else _aperture.NO_APERTURE
+            ops = kernel.ops
+            if not ops:   # an empty kernel (a zero-length body): still checked
+                ops = [(_steps.KICK, np.zeros(2))]
+            for i, (c, p) in enumerate(ops):
+                codes.append(c)
+                params.append(np.asarray(p, dtype=np.float64))
+                check.append(element if i == len(ops) - 1 else -1)
+                apers.append(aperture if i == len(ops) - 1 else _aperture.NO_APERTURE)
+        # plane-function slots of the bodies, refreshed where delta has changed
         slot_of: dict[tuple, int] = {}
         refresh: dict[int, list[int]] = {}   # operation -> slots computed before it
-        ids: list[int] = []
         fresh: set[int] = set()
         since = 0           # first operation after the last change of delta
         changed = False     # delta changed inside the current element
-        b = 0
-        for k in sorted(events):
-            is_body, changes_delta, element_end = events[k]
-            if is_body:
-                v = keys[b]
-                b += 1
-                for key in ((v[0], v[1], v[2], v[3]), (v[4], v[5], v[6], v[7])):
+        for k, (c, p) in enumerate(zip(codes, params, strict=True)):
+            if c == _steps.BODY:
+                ids = []
+                for key in ((p[6], p[7], p[8], p[0]), (p[9], p[10], p[11], p[0])):
+                    key = tuple(float(v) for v in key)
                     s = slot_of.setdefault(key, len(slot_of))
                     if s not in fresh:
                         refresh.setdefault(since, []).append(s)
                         fresh.add(s)
                     ids.append(s)
-            if changes_delta:
+                params[k] = np.concatenate([p[:13], np.array(ids, dtype=float)])
+            if c in _steps.CHANGES_DELTA:
                 fresh.clear()
                 since = k + 1
                 changed = True
-            if element_end and changed:
+            if restore_delta and changed and check[k] >= 0:
+                # the orbit engine restores delta at the end of the element
                 fresh.clear()
                 since = k + 1
                 changed = False
-        if body:
-            table[body, 13:] = 0.0
-            table[body, 13:15] = np.array(ids, dtype=float).reshape(len(body), 2)
+        width = max((len(p) for p in params), default=1)
+        self.codes = np.array(codes, dtype=np.int64)
+        self.params = np.zeros((len(params), max(width, 1)))
+        for i, p in enumerate(params):
+            self.params[i, :len(p)] = p
+        self.check = np.array(check, dtype=np.int64)
+        self.apers = np.array(apers, dtype=np.float64).reshape(len(apers), 7)
         self.slots = np.array(list(slot_of), dtype=float).reshape(len(slot_of), 4)
-        counts = np.zeros(n + 1, dtype=np.int64)
+        counts = np.zeros(len(codes) + 1, dtype=np.int64)
         for k, r in refresh.items():
             counts[k + 1] = len(r)
         self.ref_ptr = np.cumsum(counts)
