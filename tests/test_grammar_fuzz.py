@@ -73,19 +73,28 @@ def test_mutated_files_parse_or_raise_syntax_errors_like_lark(text):
 
 
 # -- whole-statement matchers (``_front_fast._add_matcher``) ---------------------------
-# A shape met often is matched by one regular expression per statement. These texts
-# repeat one statement shape often enough for that (the usual spelling), mixed with
+# A shape met often is matched by one regular expression per statement. Each text below
+# writes one statement shape 40 times with spellings of the same tokens (the matcher is
+# made at the 32nd and parses the ones after it), then statements where some slots have
 # spellings the scanner splits otherwise: ``: =`` (one token) against ``:`` ``=``, ``//``
 # (a comment) against ``/``, ``->`` against ``-``, a keyword spelled as a name, a number
 # or ``:=`` over two lines, non-ASCII characters.
-_SLOTS = {
-    "name": ["mq.a1", "A", "x1", "e5", ".x", "$v", "k%1", "_q", "if", "Line", "const",
-             "REAL", "int", "while", "macro", "exec", "shared", "elseif", "else", "ſ"],
-    "defer": [":=", ": =", ":\t=", "=", ":", ":\n=", "=="],
-    "number": ["1.5", "1", ".5", "1e5", "1E-3", "1d2", "1e", "2.", "3e+", "1e\n5", "0x"],
-    "value": ["a", "-1", "a->b", "a -> b", "a- >b", "a/b", "a//b", "a/ *b", "a/*c*/b",
-              "a&&b", "a&\nb", "a==b", "a<>b", "(1)", "'s'", '"s"', "a->b->c", "{1, 2}"],
-    "sep": ["", " ", "\t", "  ", " ! c\n", "\n", "/*c*/", " &\n"],
+_SAME = {  # spellings of the same token(s)
+    "name": ["mq.a1", "A", "x1", "e5", ".x", "$v", "k%1", "_q", "#n", "ifx", "line.1",
+             "Constant"],
+    "defer": [":=", ": =", ":\t="],
+    "number": ["1.5", "1", ".5", "1e5", "1E-3", "1d2", "2.", "1e"],
+    "value": ["a", "b.c", "Q1"],
+    "sep": ["", " ", "\t", "  "],
+}
+_OTHER = {  # other tokens, or the same tokens over two lines
+    "name": ["if", "Line", "const", "REAL", "int", "while", "macro", "exec", "shared",
+             "elseif", "else", "\u017f", "\u212a"],
+    "defer": ["=", ":", ":\n=", "=="],
+    "number": ["3e+", "1e\n5", "0x", "1.5.5", "-1"],
+    "value": ["-1", "a->b", "a -> b", "a- >b", "a/b", "a//b", "a/ *b", "a/*c*/b", "a&&b",
+              "a&\nb", "a==b", "a<>b", "(1)", "'s'", '"s"', "a->b->c", "{1, 2}"],
+    "sep": [" ! c\n", "\n", "/*c*/", " &\n"],
 }
 _SHAPES = [
     "{name}{sep}{defer}{sep}{number}{sep};",
@@ -99,21 +108,37 @@ _SHAPES = [
 
 @st.composite
 def _one_shape_texts(draw):
-    """One of ``_SHAPES`` written 40-80 times: each slot its usual spelling (the first)
-    with probability 0.85, else any."""
+    """One of ``_SHAPES``: 40 statements of the same tokens, and 1-20 statements with
+    one slot spelt otherwise (``_OTHER``)."""
     shape = draw(st.sampled_from(_SHAPES))
-    lines = []
-    for _ in range(draw(st.integers(40, 80))):
+    slots = re.findall(r"\{(\w+)\}", shape)
+
+    def statement(other):
+        kinds = iter(range(len(slots)))
+
         def slot(match):
-            options = _SLOTS[match.group(1)]
-            return options[0] if draw(st.integers(0, 99)) < 85 else \
-                draw(st.sampled_from(options))
-        lines.append(re.sub(r"\{(\w+)\}", slot, shape))
-    return "\n".join(lines) + "\n"
+            if next(kinds) == other:
+                return draw(st.sampled_from(_OTHER[match.group(1)]))
+            return draw(st.sampled_from(_SAME[match.group(1)]))
+        return re.sub(r"\{(\w+)\}", slot, shape)
+
+    same = "\n".join(statement(None) for _ in range(40)) + "\n"
+    others = [statement(draw(st.integers(0, len(slots) - 1)))
+              for _ in range(draw(st.integers(1, 20)))]
+    return same, others
 
 
-@settings(max_examples=120, deadline=None,
+@settings(max_examples=100, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(_one_shape_texts())
-def test_statement_matchers_tokenize_like_lark(text):
+def test_statement_matchers_tokenize_like_lark(texts):
+    """After the 40 statements, the front end (one per process) has a matcher of their
+    shape: they are followed by each other statement on its own (an error in one would
+    hide the next), then by all of them."""
+    same, others = texts
+    assert _outcome(same, "fast") == _outcome(same, "lark")
+    for other in others:
+        text = same + other + "\n"
+        assert _outcome(text, "fast") == _outcome(text, "lark"), other
+    text = same + "\n".join(others) + "\n"
     assert _outcome(text, "fast") == _outcome(text, "lark")

@@ -63,6 +63,10 @@ _COMPILE_AFTER = 4
 _MATCH_AFTER = 32
 # Whole-statement expressions tried at a statement's start, most recently matched first.
 _RECENT = 8
+# In a matcher's source: a field of token i (``T12[1]``), token i whole, its start
+_TOKEN_FIELD = re.compile(r"\bT(\d+)\[(\d)\]")
+_TOKEN = re.compile(r"\bT(\d+)\b")
+_START = re.compile(r"\bs(\d+)\b")
 
 
 class Tok(tuple):
@@ -240,6 +244,7 @@ class FastFrontEnd:
         self.max_memo = 200_000  # shapes; a safety bound for long sessions
         self.flags = lark_parser.options.g_regex_flags
         self.seen: dict = {}  # shape -> statements of it tokenized one token at a time
+        self.programs: dict = {}  # shape -> its recorded LALR actions (compiled shapes)
         self.recent: list = []  # whole-statement matchers, most recently matched first
         self.matchers: dict = {}  # shape -> its matcher, or None (shape not eligible)
         self._pieces = None  # terminal -> its pattern inside a whole-statement expression
@@ -446,8 +451,11 @@ class FastFrontEnd:
                                     self.flags).match
         return self._pieces
 
-    def _add_matcher(self, key, replay):
-        """Make the whole-statement matcher of shape ``key`` (parsed by ``replay``)."""
+    def _add_matcher(self, key):
+        """Make the whole-statement matcher of shape ``key``: its regular expression and
+        a function of the match that parses the statement (:meth:`_compile`'s replay
+        with each token's fields read from the match; a token is made as a tuple only
+        where a callback takes it whole)."""
         self.matchers[key] = None
         pieces = self._token_pieces()
         if key.count("SEMICOLON") != 1 or key[-1] != "SEMICOLON" or "LBRACE" in key \
@@ -462,23 +470,28 @@ class FastFrontEnd:
             return
         if regex.groups != len(key):  # pragma: no cover - a terminal with a group
             return
+        body, namespace = self._replay_source(self.programs[key], "T{}")
+        # token i's fields (type, value, start, line, column), from the match
+        fields = ["{kind!r}", "v[{i}]", "s{i}", "line", "(s{i} - ls)"]
+        body = [_TOKEN_FIELD.sub(lambda f: fields[int(f.group(2))].format(
+            kind=key[int(f.group(1))], i=f.group(1)), line) for line in body]
+        whole = {int(i) for line in body for i in _TOKEN.findall(line)}
+        starts = whole | {int(i) for line in body for i in _START.findall(line)}
         names = [f"v[{i}]" for i, kind in enumerate(key) if kind == "NAME"]
         lines = ["def build(m, line, ls):",
-                 "    s = m.group()",
-                 "    if '\\n' in s or not s.isascii():",
+                 "    text = m.group()",
+                 "    if '\\n' in text or not text.isascii():",
                  "        return None",
                  "    v = m.groups()"]
         if names:  # a name that spells a keyword is that keyword for the scanner
             lines += [f"    if not keywords.isdisjoint(({', '.join(names)},)):",
                       "        return None"]
         lines.append("    r = m.regs")
-        toks = []
-        for i, kind in enumerate(key):
-            lines.append(f"    s{i} = r[{i + 1}][0]")
-            toks.append(f"({kind!r}, v[{i}], s{i}, line, s{i} - ls)")
-        lines.append(f"    return replay([{', '.join(toks)}])")
-        namespace = {"replay": replay, "keywords": frozenset(self.keyword_cases)}
-        exec(compile("\n".join(lines), "<madcrab matcher>", "exec"), namespace)
+        lines += [f"    s{i} = r[{i + 1}][0]" for i in sorted(starts)]
+        lines += [f"    T{i} = ({key[i]!r}, v[{i}], s{i}, line, s{i} - ls)"
+                  for i in sorted(whole)]
+        namespace["keywords"] = frozenset(self.keyword_cases)
+        exec(compile("\n".join(lines + body), "<madcrab matcher>", "exec"), namespace)
         entry = (regex.match, namespace["build"])
         self.matchers[key] = entry
         self.recent.insert(0, entry)
@@ -500,6 +513,7 @@ class FastFrontEnd:
             if len(self.memo) >= self.max_memo:
                 self.memo.clear()
                 self.seen.clear()
+                self.programs.clear()
             self.memo[key] = [program, 1]
         elif type(entry) is list:
             program = entry[0]
@@ -507,13 +521,14 @@ class FastFrontEnd:
             entry[1] += 1
             if entry[1] >= _COMPILE_AFTER:
                 self.memo[key] = self._compile(program)
+                self.programs[key] = program
         else:
             result = entry(toks)
             seen = self.seen[key] = self.seen.get(key, 0) + 1
             if seen >= _MATCH_AFTER:
                 matcher = self.matchers.get(key, False)
                 if matcher is False:
-                    self._add_matcher(key, entry)
+                    self._add_matcher(key)
                 elif matcher is not None and matcher not in self.recent:
                     self.recent.insert(0, matcher)  # back among the recent ones
                     del self.recent[_RECENT:]
@@ -550,10 +565,18 @@ class FastFrontEnd:
     def _compile(self, program):
         """The replay of ``program`` as straight-line Python: no stack, no dispatch, lark's
         child filters applied at compile time and one-expression callbacks inlined."""
+        lines, namespace = self._replay_source(program, "t[{}]")
+        exec(compile("\n".join(["def replay(t):"] + lines), "<madcrab replay>", "exec"),
+             namespace)
+        return namespace["replay"]
+
+    def _replay_source(self, program, token):
+        """The body of :meth:`_compile`'s function (its lines, ending with the ``return``)
+        and the names it uses; token ``i`` is written ``token.format(i)``."""
         names = {}
         namespace = dict(self.template_namespace)
         namespace["end"] = self.end_callback
-        lines = ["def replay(t):"]
+        lines = []
         stack = []
         i = 0
         n = 0
@@ -567,11 +590,11 @@ class FastFrontEnd:
 
         for op in program:
             if op is _SHIFT:
-                stack.append(f"t[{i}]")
+                stack.append(token.format(i))
                 i += 1
                 continue
             if op is _SETEND:
-                lines.append(f"    end(t[{i}])")
+                lines.append(f"    end({token.format(i)})")
                 continue
             callback, size = op
             if size:
@@ -612,8 +635,7 @@ class FastFrontEnd:
             stack.append(f"v{n}")
             n += 1
         lines.append(f"    return {stack[-1]}")
-        exec(compile("\n".join(lines), "<madcrab replay>", "exec"), namespace)
-        return namespace["replay"]
+        return lines, namespace
 
     def _replay(self, program, toks):
         stack = []
