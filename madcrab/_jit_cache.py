@@ -152,26 +152,33 @@ def load_native(path: str | os.PathLike) -> int | None:
         undefined = _undefined_symbols(obj)
     except (ValueError, IndexError, struct.error):
         return None
-    if not _ENGINE:
-        llvm.initialize_native_target()
-        llvm.initialize_native_asmprinter()
-        tm = llvm.Target.from_default_triple().create_target_machine(
-            cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
-            jit=True)
-        engine = llvm.create_mcjit_compiler(llvm.parse_assembly(_UNREACHABLE_IR), tm)
+    try:
+        if not _ENGINE:
+            try:
+                llvm.initialize()   # llvmlite < 0.45 (numba < 0.62) needs it
+            except RuntimeError:    # later ones initialise themselves and refuse it
+                pass
+            llvm.initialize_native_target()
+            llvm.initialize_native_asmprinter()
+            tm = llvm.Target.from_default_triple().create_target_machine(
+                cpu=llvm.get_host_cpu_name(),
+                features=llvm.get_host_cpu_features().flatten(), jit=True)
+            engine = llvm.create_mcjit_compiler(llvm.parse_assembly(_UNREACHABLE_IR), tm)
+            engine.finalize_object()
+            _ENGINE.append(engine)
+        engine = _ENGINE[0]
+        stub = engine.get_function_address("madcrab_native_unreachable")
+        for name in undefined:   # the process's symbols (libm, Python's C API, numba's)
+            if llvm.address_of_symbol(name):
+                continue
+            if not name.startswith(_RUNTIME_PREFIXES):
+                return None
+            llvm.add_symbol(name, stub)   # numba not started: its runtime is not reached
+        engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
         engine.finalize_object()
-        _ENGINE.append(engine)
-    engine = _ENGINE[0]
-    stub = engine.get_function_address("madcrab_native_unreachable")
-    for name in undefined:   # the process's symbols (libm, Python's C API, numba's)
-        if llvm.address_of_symbol(name):
-            continue
-        if not name.startswith(_RUNTIME_PREFIXES):
-            return None
-        llvm.add_symbol(name, stub)   # numba not started: its runtime is not reached
-    engine.add_object_file(llvm.ObjectFileRef.from_data(obj))
-    engine.finalize_object()
-    return engine.get_function_address(symbol.decode()) or None
+        return engine.get_function_address(symbol.decode()) or None
+    except (RuntimeError, OSError, AttributeError, UnicodeDecodeError):
+        return None   # another llvmlite API, an object it refuses: the caller compiles
 
 
 def _undefined_symbols(obj: bytes) -> list[str]:
