@@ -93,17 +93,27 @@ def rebound(f: Callable, namespace: dict, name: str | None = None) -> Callable:
 
 #: a function for the numba runtime's symbols the object names on paths it never takes
 #: (exception reports of the cfunc wrapper, freeing memory numba allocated: the entry
-#: points below allocate nothing and raise nothing); reaching one aborts
+#: points below allocate nothing and raise nothing). Reaching one cannot go on (numba's
+#: runtime is not there): it writes :data:`_UNREACHABLE_MESSAGE` to stderr and aborts.
+#: The message goes by its address as an integer (no pointer type: LLVM's IR spells
+#: those differently from version to version; the C calling convention passes both
+#: alike).
 _UNREACHABLE_IR = """
 declare void @abort()
-define void @madcrab_native_unreachable() {
+declare i64 @write(i32, i64, i64)
+define void @madcrab_native_unreachable() {{
+  %written = call i64 @write(i32 2, i64 {address}, i64 {size})
   call void @abort()
   unreachable
-}
+}}
 """
+_UNREACHABLE_MESSAGE = (
+    b"\nmadcrab: the orbit engine's kept machine code (madcrab/tracking/__pycache__/"
+    b"native-*) called numba's runtime, which this process did not start. Remove that "
+    b"folder (numba then compiles the engine) and report this, with the lattice.\n")
 #: prefixes of those numba runtime symbols (every other one must resolve in the process)
 _RUNTIME_PREFIXES = ("numba_", "NRT_")
-_ENGINE: list = []   # the llvmlite MCJIT engine holding the loaded objects
+_ENGINE: list = []   # the llvmlite MCJIT engine holding the loaded objects (and the message)
 
 
 def native_key(version_files: Iterable[str | os.PathLike]) -> str:
@@ -163,9 +173,14 @@ def load_native(path: str | os.PathLike) -> int | None:
             tm = llvm.Target.from_default_triple().create_target_machine(
                 cpu=llvm.get_host_cpu_name(),
                 features=llvm.get_host_cpu_features().flatten(), jit=True)
-            engine = llvm.create_mcjit_compiler(llvm.parse_assembly(_UNREACHABLE_IR), tm)
+            import ctypes
+
+            message = ctypes.create_string_buffer(_UNREACHABLE_MESSAGE)
+            stub = _UNREACHABLE_IR.format(address=ctypes.addressof(message),
+                                          size=len(_UNREACHABLE_MESSAGE))
+            engine = llvm.create_mcjit_compiler(llvm.parse_assembly(stub), tm)
             engine.finalize_object()
-            _ENGINE.append(engine)
+            _ENGINE.extend([engine, message])   # the stub reads the message's bytes
         engine = _ENGINE[0]
         stub = engine.get_function_address("madcrab_native_unreachable")
         for name in undefined:   # the process's symbols (libm, Python's C API, numba's)

@@ -268,3 +268,30 @@ def test_parameter_memo_lives_for_one_computation():
     for k in ("q1", "q2", "dq1", "dq2"):
         assert after.attrs[k] == pytest.approx(fresh.attrs[k], rel=1e-12), k
     assert np.allclose(after["betx"], fresh["betx"], rtol=1e-12)
+
+
+def test_native_runtime_stub_says_why_it_stops(tmp_path):
+    """What stands in for numba's runtime in the kept machine code (reached only if the
+    engine raised or freed numba memory, which it does not) writes what happened and
+    aborts: run alone in a fresh process, it must say so on stderr and end by SIGABRT."""
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    _jit.orbit_engine()   # the machine code is kept
+    code = (
+        "import ctypes\n"
+        "from madcrab.tracking import _jit\n"
+        "from madcrab._jit_cache import _ENGINE\n"
+        "_jit.orbit_engine()\n"
+        "stub = _ENGINE[0].get_function_address('madcrab_native_unreachable')\n"
+        "assert stub\n"
+        "ctypes.CFUNCTYPE(None)(stub)()\n"
+        "print('not reached')\n")
+    root = Path(madcrab.__file__).resolve().parent.parent
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, cwd=tmp_path,
+                         env={**__import__("os").environ, "PYTHONPATH": str(root)})
+    assert res.returncode == -signal.SIGABRT, (res.returncode, res.stderr)
+    assert "called numba's runtime" in res.stderr and "not reached" not in res.stdout
