@@ -419,7 +419,10 @@ class FastFrontEnd:
         terminal it tries before T may match there: T's piece is ``(?!E1|E2..)(?>T)``
         over the earlier terminals E that can start with a character T starts with
         (``first_characters``; an atomic group, as the scanner does not backtrack into a
-        token). Keywords are not pieces; a name that spells one is refused by the
+        token; a string needs none). With this grammar the lookaheads only ever refuse
+        what would be a syntax error (``: =`` read as ``:`` ``=``), and such a shape never
+        gets a matcher; they keep the construction exact for any grammar. Keywords are
+        not pieces; a name that spells one is refused by the
         matcher (``_add_matcher``). With ``re.ASCII`` added (compiling without it takes
         3x as long), the pieces match as the scanner only on ASCII text: the matcher
         refuses any other.
