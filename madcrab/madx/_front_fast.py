@@ -427,6 +427,9 @@ class FastFrontEnd:
         3x as long), the pieces match as the scanner only on ASCII text: the matcher
         refuses any other.
         """
+        if self._pieces is None and not all(p.isascii() for p in self.term_regex.values()):
+            self._pieces = {}  # pragma: no cover - the characters and their cases are
+            # read for ASCII only: no matchers for a grammar that spells others
         if self._pieces is None:
             first = {name: first_characters(self.term_regex[name], self.flags)
                      for name in self.scan_order}
@@ -463,8 +466,6 @@ class FastFrontEnd:
         pieces = self._token_pieces()
         if key.count("SEMICOLON") != 1 or key[-1] != "SEMICOLON" or "LBRACE" in key \
                 or "RBRACE" in key or not all(kind in pieces for kind in key):
-            return
-        if any(not self.term_regex[kind].isascii() for kind in key):  # pragma: no cover
             return
         try:
             regex = re.compile("[ \t]*+".join(pieces[kind] for kind in key),
