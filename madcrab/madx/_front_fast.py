@@ -421,40 +421,33 @@ class FastFrontEnd:
         (``first_characters``; an atomic group, as the scanner does not backtrack into a
         token; a string needs none). With this grammar the lookaheads only ever refuse
         what would be a syntax error (``: =`` read as ``:`` ``=``), and such a shape never
-        gets a matcher; they keep the construction exact for any grammar. Keywords are
-        not pieces; a name that spells one is refused by the
-        matcher (``_add_matcher``). With ``re.ASCII`` added (compiling without it takes
-        3x as long), the pieces match as the scanner only on ASCII text: the matcher
-        refuses any other.
+        gets a matcher; they keep the construction exact for any grammar. The ignored
+        terminals are guarded alike (``self._skip``). Keywords are not pieces; a name
+        that spells one is refused by the matcher (``_add_matcher``). With ``re.ASCII``
+        added (compiling without it takes 3x as long), the pieces match as the scanner
+        only on ASCII text: the matcher refuses any other.
         """
         if self._pieces is None and not all(p.isascii() for p in self.term_regex.values()):
-            self._pieces = {}  # pragma: no cover - the characters and their cases are
-            # read for ASCII only: no matchers for a grammar that spells others
+            # the characters and their cases are read for ASCII only
+            self._pieces = {}  # pragma: no cover - no matchers for such a grammar
         if self._pieces is None:
+            order = self.scan_order
             first = {name: first_characters(self.term_regex[name], self.flags)
-                     for name in self.scan_order}
-            pieces = {}
+                     for name in order}
             literals = set(self.strings.values())
-            for k, name in enumerate(self.scan_order):
+            guards, tokens = {}, {}
+            for k, name in enumerate(order):
                 mine = first[name]
-                earlier = [self.term_regex[e] for e in self.scan_order[:k]
+                earlier = [self.term_regex[e] for e in order[:k]
                            if mine is None or first[e] is None or mine & first[e]]
-                guard = f"(?!{'|'.join(earlier)})" if earlier else ""
-                token = self.term_regex[name]
+                guards[name] = f"(?!{'|'.join(earlier)})" if earlier else ""
+                tokens[name] = self.term_regex[name]
                 if name not in literals:  # a string needs no atomic group (cheaper)
-                    token = f"(?>{token})"
-                pieces[name] = f"{guard}({token})"
-            self._pieces = pieces
-            # The ignored text (and blanks) before a token, as the scanner skips it.
-            ignored = []
-            for name in sorted(self.ignore):
-                mine = first_characters(self.term_regex[name], self.flags)
-                earlier = [self.term_regex[e] for e in self.scan_order[:2]
-                           if mine is None or first[e] is None or mine & first[e]]
-                guard = f"(?!{'|'.join(earlier)})" if earlier else ""
-                ignored.append(f"{guard}(?>{self.term_regex[name]})")
-            self._skip = re.compile("(?:[ \t]*+(?:" + "|".join(ignored) + "))*+[ \t]*+",
-                                    self.flags).match
+                    tokens[name] = f"(?>{tokens[name]})"
+            self._pieces = {name: f"{guards[name]}({tokens[name]})" for name in order}
+            # the ignored text (and blanks) before a token, as the scanner skips it
+            ignored = "|".join(guards[name] + tokens[name] for name in sorted(self.ignore))
+            self._skip = re.compile(f"(?:[ \t]*+(?:{ignored}))*+[ \t]*+", self.flags).match
         return self._pieces
 
     def _add_matcher(self, key):
@@ -496,10 +489,7 @@ class FastFrontEnd:
                   for i in sorted(whole)]
         namespace["keywords"] = frozenset(self.keyword_cases)
         exec(compile("\n".join(lines + body), "<madcrab matcher>", "exec"), namespace)
-        entry = (regex.match, namespace["build"])
-        self.matchers[key] = entry
-        self.recent.insert(0, entry)
-        del self.recent[_RECENT:]
+        self.matchers[key] = (regex.match, namespace["build"])
 
     def _lex_error(self, text, pos, line, column, toks):
         # A parse error before the bad character comes first, as in lark's lazy lexer.
@@ -530,11 +520,11 @@ class FastFrontEnd:
             result = entry(toks)
             seen = self.seen[key] = self.seen.get(key, 0) + 1
             if seen >= _MATCH_AFTER:
-                matcher = self.matchers.get(key, False)
-                if matcher is False:
+                if key not in self.matchers:
                     self._add_matcher(key)
-                elif matcher is not None and matcher not in self.recent:
-                    self.recent.insert(0, matcher)  # back among the recent ones
+                matcher = self.matchers[key]
+                if matcher is not None and matcher not in self.recent:
+                    self.recent.insert(0, matcher)  # new, or back among the recent ones
                     del self.recent[_RECENT:]
         out.extend(result)
 
