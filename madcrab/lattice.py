@@ -99,6 +99,18 @@ class Lattice:
         return self.derived("physics keys",
                             lambda: [e.physics_key() for e in self.elements])
 
+    def alike(self) -> np.ndarray:
+        """For each element, the index of the first element that acts alike on any
+        particle (equal :meth:`physics_keys` and beam direction ``bv``): the elements
+        whose orbit operations and tables can be computed once. Kept as :meth:`derived`
+        data."""
+        def compute():
+            first: dict[tuple, int] = {}
+            pairs = zip(self.physics_keys(), self.elements, strict=True)
+            return np.array([first.setdefault((key, e.bv), i)
+                             for i, (key, e) in enumerate(pairs)], dtype=np.int64)
+        return self.derived("alike", compute)
+
     # ------------------------------------------------------------------ geometry
     @property
     def s(self) -> np.ndarray:

@@ -47,19 +47,17 @@ class OrbitPlan:
         self.te_of = np.full(n, -1, dtype=np.int64)
         tes: list[np.ndarray] = []
         # elements that act alike (the LHC's thousands of MB, MQ, drifts) share one
-        # orbit_ops call, that of the first of them: {(physics key, bv): element}
-        keys = lattice.physics_keys()
-        first: dict[tuple, object] = {}
-        for key, e in zip(keys, lattice.elements, strict=True):
-            first.setdefault((key, e.bv), e)
+        # orbit_ops call, that of the first of them (Lattice.alike)
+        alike = lattice.alike()
         families: dict[type, list] = {}
-        for e in first.values():
+        for i in np.unique(alike):
+            e = lattice.elements[i]
             families.setdefault(type(e), []).append(e)
         for cls, elems in families.items():  # what a family's orbit_ops share, at once
             prepare = getattr(cls, "_orbit_prepare", None)
             if prepare is not None:
                 prepare(elems, beam)
-        shared: dict[tuple, tuple | None] = {}   # {(physics key, bv): (ops, T) or None}
+        shared: dict[int, tuple | None] = {}   # {first alike element: (ops, T) or None}
         #: ``{on_momentum: [("ops", [(ops, i), ...]) or ("call", i), ...]}``: the parts
         #: for particles on momentum, and for the others (the elements whose
         #: operations hold on momentum only are called for them)
@@ -77,7 +75,9 @@ class OrbitPlan:
         self.affine: dict[type, list[int]] = {}
         wrapped: dict[int, _Ops] = {}   # one _Ops per shared list of operations
         for i, e in enumerate(lattice.elements):
-            got = _shared_orbit_ops(e, beam, keys[i], shared)
+            got = shared.get(alike[i], _MISSING)
+            if got is _MISSING:   # the operations only read the element's parameters
+                got = shared[alike[i]] = e.orbit_ops(beam)
             if got is None:
                 call(True, i)
                 call(False, i)
@@ -117,14 +117,11 @@ class OrbitPlan:
             te_of = np.full(n, -1, dtype=np.int64)
             ea_of = np.full(n, -1, dtype=np.int64)
             tes, eas = [], []
-            keys = lattice.physics_keys()
+            alike = lattice.alike()
             for cls, idx in self.affine.items():
                 # elements that act alike once: their rows are equal
-                first: dict[tuple, int] = {}
-                which = np.array([first.setdefault((keys[i], lattice.elements[i].bv),
-                                                   len(first)) for i in idx])
-                reps = [lattice.elements[idx[j]] for j in
-                        np.unique(which, return_index=True)[1]]
+                firsts, which = np.unique(alike[idx], return_inverse=True)
+                reps = [lattice.elements[i] for i in firsts]
                 e, a, t = cls._orbit_affine(reps, beam, delta)
                 e, a, t = e[which], a[which], t[which]
                 k = sum(len(x) for x in tes)
@@ -192,18 +189,6 @@ class OrbitPlan:
                 out[item + 1] = coords
             else:
                 _jit.run_orbit(coords, item, te_of, te, ea_of, ea, fixed, zd, out)
-
-
-def _shared_orbit_ops(e, beam, physics_key: tuple, shared: dict) -> tuple | None:
-    """``e.orbit_ops(beam)``, computed once for all elements of equal
-    :meth:`~madcrab.elements.base.Element.physics_key` (``physics_key``) and beam
-    direction and kept in ``shared`` (the operations only read the element's
-    parameters)."""
-    key = (physics_key, e.bv)
-    got = shared.get(key, _MISSING)
-    if got is _MISSING:
-        got = shared[key] = e.orbit_ops(beam)
-    return got
 
 
 _MISSING = object()
