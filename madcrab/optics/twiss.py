@@ -754,14 +754,11 @@ def element_strengths(e) -> dict[str, float]:
 def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
     """Add MAD-X's strength columns (:data:`STRENGTH_COLUMNS`) to a twiss table."""
     def compute():
-        shared: dict[tuple, dict[str, float]] = {}   # elements that act alike: once
-        rows = []
-        for e, key in zip(lattice.elements, lattice.physics_keys(), strict=True):
-            row = shared.get(key)
-            if row is None:
-                row = shared[key] = element_strengths(e)
-            rows.append(row)
-        return {c: np.array([r[c] for r in rows], dtype=float) for c in STRENGTH_COLUMNS}
+        # elements that act alike (Lattice.alike) have equal strengths: once each
+        firsts, which = np.unique(lattice.alike(), return_inverse=True)
+        rows = [element_strengths(lattice.elements[i]) for i in firsts.tolist()]
+        return {c: np.array([r[c] for r in rows], dtype=float)[which]
+                for c in STRENGTH_COLUMNS}
     for c, v in lattice.derived("twiss strength columns", compute).items():
         table[c] = v.copy()
     return table

@@ -432,6 +432,16 @@ def orbit_engine():
         types = [ctypes.c_int64 if c == "i" else ctypes.c_void_p for c in ORBIT_ARGTYPES]
         _orbit_native = ctypes.CFUNCTYPE(None, *types)(address)
     return _orbit_native
+
+
+#: the operations of an empty kernel (a zero-length body): a zero kick, still checked
+_EMPTY_OPS = ((_steps.KICK, np.zeros(2)),)
+#: by operation code (``0 .. SXORBIT``): True for those of
+#: :data:`~madcrab.elements._steps.CHANGES_DELTA`
+_CHANGES_DELTA = np.zeros(_steps.SXORBIT + 1, dtype=bool)
+_CHANGES_DELTA[list(_steps.CHANGES_DELTA)] = True
+
+
 class Program:
     """Operations of consecutive kernels ``(kernel, element index[, aperture row])``,
     checked against the aperture after each kernel (the loss charged to that kernel's
@@ -447,59 +457,75 @@ class Program:
     after the element too."""
 
     def __init__(self, kernels_elements, restore_delta: bool = False):
-        codes, params, check = [], [], []
-        apers = []
+        # the operations in order; the last one of each kernel is checked against the
+        # aperture (its element and aperture row), the others are not (element -1)
+        codes: list[int] = []
+        params: list = []
+        last: list[int] = []       # index of each kernel's last operation
+        elements: list[int] = []
+        rows: dict[int, np.ndarray] = {}   # last operation -> aperture row, if any
         for item in kernels_elements:
-            kernel, element = item[0], item[1]
-            aperture = item[2] if len(item) > 2 else _aperture.NO_APERTURE
-            ops = kernel.ops
-            if not ops:   # an empty kernel (a zero-length body): still checked
-                ops = [(_steps.KICK, np.zeros(2))]
-            for i, (c, p) in enumerate(ops):
-                codes.append(c)
-                params.append(np.asarray(p, dtype=np.float64))
-                check.append(element if i == len(ops) - 1 else -1)
-                apers.append(aperture if i == len(ops) - 1 else _aperture.NO_APERTURE)
-        # plane-function slots of the bodies, refreshed where delta has changed
-        slot_of: dict[tuple, int] = {}
-        refresh: dict[int, list[int]] = {}   # operation -> slots computed before it
-        fresh: set[int] = set()
-        since = 0           # first operation after the last change of delta
-        changed = False     # delta changed inside the current element
-        for k, (c, p) in enumerate(zip(codes, params, strict=True)):
-            if c == _steps.BODY:
-                ids = []
-                for key in ((p[6], p[7], p[8], p[0]), (p[9], p[10], p[11], p[0])):
-                    key = tuple(float(v) for v in key)
-                    s = slot_of.setdefault(key, len(slot_of))
-                    if s not in fresh:
-                        refresh.setdefault(since, []).append(s)
-                        fresh.add(s)
-                    ids.append(s)
-                params[k] = np.concatenate([p[:13], np.array(ids, dtype=float)])
-            if c in _steps.CHANGES_DELTA:
-                fresh.clear()
-                since = k + 1
-                changed = True
-            if restore_delta and changed and check[k] >= 0:
-                # the orbit engine restores delta at the end of the element
-                fresh.clear()
-                since = k + 1
-                changed = False
-        width = max((len(p) for p in params), default=1)
+            cs, ps = zip(*(item[0].ops or _EMPTY_OPS), strict=True)
+            codes += cs
+            params += ps
+            last.append(len(codes) - 1)
+            elements.append(item[1])
+            if len(item) > 2:
+                rows[len(codes) - 1] = item[2]
+        n = len(codes)
         self.codes = np.array(codes, dtype=np.int64)
-        self.params = np.zeros((len(params), max(width, 1)))
-        for i, p in enumerate(params):
-            self.params[i, :len(p)] = p
-        self.check = np.array(check, dtype=np.int64)
-        self.apers = np.array(apers, dtype=np.float64).reshape(len(apers), 7)
+        self.check = np.full(n, -1, dtype=np.int64)
+        self.check[last] = elements
+        self.apers = np.empty((n, 7))
+        self.apers[:] = _aperture.NO_APERTURE
+        if rows:
+            self.apers[list(rows)] = np.array(list(rows.values()), dtype=np.float64)
+        # the parameter table: row k holds operation k's parameters, zero-padded; a
+        # body's row is its 13 parameters and then its two planes' slots (below)
+        sizes = np.fromiter(map(len, params), dtype=np.int64, count=n)
+        body = (self.codes == _steps.BODY).nonzero()[0]
+        width = max(int(sizes.max(initial=1)), 15 if len(body) else 1)
+        self.params = np.zeros((n, width))
+        flat = np.concatenate(params, dtype=np.float64) if n else np.zeros(0)
+        # operation k's parameters go to the flat positions k * width + 0, 1, ...
+        shift = np.arange(0, n * width, width) - (sizes.cumsum() - sizes)
+        self.params.reshape(-1)[np.arange(len(flat)) + shift.repeat(sizes)] = flat
+        # plane-function slots of the bodies, refreshed where delta has changed: delta
+        # changes after an operation of CHANGES_DELTA (and, for the orbit engine at
+        # fixed momentum, again at the end of that element, where it is restored)
+        changes = _CHANGES_DELTA[self.codes].nonzero()[0].tolist()
+        resets = [k + 1 for k in changes]
+        if restore_delta and changes:
+            ends = np.searchsorted(last, changes)   # the kernels of those operations
+            resets = sorted(set(resets) | {last[i] + 1 for i in ends.tolist()})
+        resets.append(n + 1)   # (none after the end)
+        slot_of: dict[tuple, int] = {}
+        ids: list[int] = []          # the slots of the bodies' x and y planes
+        refresh: list[int] = []      # slots computed, in order of first use ...
+        before: list[int] = []       # ... before these operations
+        fresh: set[int] = set()
+        since, r = 0, 0   # first operation after the last change of delta, next change
+        keys = (self.params[body][:, [6, 7, 8, 0, 9, 10, 11, 0]].reshape(-1, 2, 4).tolist()
+                if len(body) else [])
+        for k, planes in zip(body.tolist(), keys, strict=True):
+            while resets[r] <= k:
+                since = resets[r]
+                fresh.clear()
+                r += 1
+            for key in planes:
+                s = slot_of.setdefault(tuple(key), len(slot_of))
+                if s not in fresh:
+                    fresh.add(s)
+                    refresh.append(s)
+                    before.append(since)
+                ids.append(s)
+        if ids:
+            self.params[body, 13:] = 0.0
+            self.params[body, 13:15] = np.reshape(ids, (-1, 2))
         self.slots = np.array(list(slot_of), dtype=float).reshape(len(slot_of), 4)
-        counts = np.zeros(len(codes) + 1, dtype=np.int64)
-        for k, r in refresh.items():
-            counts[k + 1] = len(r)
-        self.ref_ptr = np.cumsum(counts)
-        self.ref_slots = np.array([s for k in sorted(refresh) for s in refresh[k]],
-                                  dtype=np.int64)
+        counts = np.bincount(np.array(before, dtype=np.int64) + 1, minlength=n + 1)
+        self.ref_ptr = counts.cumsum()
+        self.ref_slots = np.array(refresh, dtype=np.int64)
 
     def __len__(self) -> int:
         return len(self.codes)
