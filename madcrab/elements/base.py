@@ -193,12 +193,14 @@ class Element:
         particle (their maps and tracking can be computed once for all of them)."""
         values = _parameter_values(self)
         try:
-            hash(values)    # numbers, flags: as they are (_frozen would not change them)
-        except TypeError:   # lists
+            hash(values)    # numbers, flags, lists as tuples (_frozen would not change them)
+        except TypeError:   # a list where the family's default is not one
             values = tuple(_frozen(v) for v in values)
-        extra = self.extra.keys() - BOOKKEEPING_ATTRIBUTES   # mostly none
+        if BOOKKEEPING_ATTRIBUTES.issuperset(self.extra):   # mostly (no set is built)
+            return (type(self), float(self.l), values, ())
+        extra = self.extra.keys() - BOOKKEEPING_ATTRIBUTES
         return (type(self), float(self.l), values,
-                tuple(sorted((k, _frozen(self.extra[k])) for k in extra)) if extra else ())
+                tuple(sorted((k, _frozen(self.extra[k])) for k in extra)))
 
     def seen_by(self, beam: Beam) -> Element:
         """The element as a beam with ``beam.bv`` sees it.
@@ -303,13 +305,15 @@ class Element:
 
 
 def _parameter_values(e: Element) -> tuple:
-    """The values of ``e``'s :attr:`~Element.parameters`, in their order (one
+    """The values of ``e``'s :attr:`~Element.parameters`, in their order, those whose
+    default is a list (``knl``, ``ksl`` ...) as tuples (:func:`_frozen`); one
     ``attrgetter`` per family: :meth:`Element.physics_key` is asked for every element
-    of a lattice)."""
+    of a lattice."""
     cls = type(e)
     getter = _PARAMETER_GETTERS.get(cls)
     if getter is None:
         names = tuple(cls.parameters)
+        lists = [i for i, k in enumerate(names) if isinstance(cls.parameters[k], list)]
         if not names:
             getter = lambda e: ()  # noqa: E731
         elif len(names) == 1:
@@ -317,6 +321,14 @@ def _parameter_values(e: Element) -> tuple:
             getter = lambda e: (one(e),)  # noqa: E731
         else:
             getter = operator.attrgetter(*names)
+        if lists:
+            plain = getter
+
+            def getter(e):
+                values = list(plain(e))
+                for i in lists:
+                    values[i] = _frozen(values[i])
+                return tuple(values)
         _PARAMETER_GETTERS[cls] = getter
     return getter(e)
 

@@ -459,27 +459,21 @@ class Program:
     def __init__(self, kernels_elements, restore_delta: bool = False):
         # the operations in order; the last one of each kernel is checked against the
         # aperture (its element and aperture row), the others are not (element -1)
-        codes: list[int] = []
-        params: list = []
-        last: list[int] = []       # index of each kernel's last operation
-        elements: list[int] = []
-        rows: dict[int, np.ndarray] = {}   # last operation -> aperture row, if any
-        for item in kernels_elements:
-            cs, ps = zip(*(item[0].ops or _EMPTY_OPS), strict=True)
-            codes += cs
-            params += ps
-            last.append(len(codes) - 1)
-            elements.append(item[1])
-            if len(item) > 2:
-                rows[len(codes) - 1] = item[2]
+        items = list(kernels_elements)
+        kernels = [item[0].ops or _EMPTY_OPS for item in items]
+        codes = [c for ops in kernels for c, _ in ops]
+        params = [p for ops in kernels for _, p in ops]
+        last = np.cumsum([len(ops) for ops in kernels], dtype=np.int64) - 1
         n = len(codes)
         self.codes = np.array(codes, dtype=np.int64)
         self.check = np.full(n, -1, dtype=np.int64)
-        self.check[last] = elements
+        self.check[last] = [item[1] for item in items]
         self.apers = np.empty((n, 7))
         self.apers[:] = _aperture.NO_APERTURE
-        if rows:
-            self.apers[list(rows)] = np.array(list(rows.values()), dtype=np.float64)
+        with_rows = [j for j, item in enumerate(items) if len(item) > 2]
+        if with_rows:
+            self.apers[last[with_rows]] = np.array([items[j][2] for j in with_rows],
+                                                   dtype=np.float64)
         # the parameter table: row k holds operation k's parameters, zero-padded; a
         # body's row is its 13 parameters and then its two planes' slots (below)
         sizes = np.fromiter(map(len, params), dtype=np.int64, count=n)
@@ -496,8 +490,8 @@ class Program:
         changes = _CHANGES_DELTA[self.codes].nonzero()[0].tolist()
         resets = [k + 1 for k in changes]
         if restore_delta and changes:
-            ends = np.searchsorted(last, changes)   # the kernels of those operations
-            resets = sorted(set(resets) | {last[i] + 1 for i in ends.tolist()})
+            ends = last[np.searchsorted(last, changes)]   # of the kernels of those operations
+            resets = sorted(set(resets) | set((ends + 1).tolist()))
         resets.append(n + 1)   # (none after the end)
         slot_of: dict[tuple, int] = {}
         ids: list[int] = []          # the slots of the bodies' x and y planes
