@@ -93,20 +93,16 @@ class Lattice:
         store[what] = (key, value)
         return value
 
-    def physics_keys(self) -> list[tuple]:
-        """Each element's :meth:`~madcrab.elements.base.Element.physics_key` (equal
-        keys: elements that act alike), kept as :meth:`derived` data."""
-        return self.derived("physics keys",
-                            lambda: [e.physics_key() for e in self.elements])
-
     def alike(self) -> np.ndarray:
         """For each element, the index of the first element that acts alike on any
-        particle (equal :meth:`physics_keys` and beam direction ``bv``): the elements
-        whose orbit operations and tables can be computed once. Kept as :meth:`derived`
-        data."""
+        particle (equal :meth:`~madcrab.elements.base.Element.physics_key` and beam
+        direction ``bv``): the elements whose orbit operations and tables can be
+        computed once. Kept as :meth:`derived` data (the keys themselves are not kept:
+        tens of thousands of tuples the cycle collector would scan again and again)."""
         def compute():
             first: dict[tuple, int] = {}
-            pairs = zip(self.physics_keys(), self.elements, strict=True)
+            pairs = zip([e.physics_key() for e in self.elements], self.elements,
+                        strict=True)
             return np.array([first.setdefault((key, e.bv), i)
                              for i, (key, e) in enumerate(pairs)], dtype=np.int64)
         return self.derived("alike", compute)

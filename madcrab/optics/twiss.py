@@ -310,8 +310,8 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     # the other elements: their orbit columns (bends: the orbit, mirrored and on the
     # axis: the quadratic part of the linear body's z, which MAD-X's second-order map
     # replaces by its own), stepped together for all elements of equal parameters
-    groups: dict[tuple, list[tuple[int, int, int]]] = {}   # (element, column, columns)
-    keys = lattice.physics_keys()
+    groups: dict[int, list[tuple[int, int, int]]] = {}   # (element, column, columns)
+    alike = lattice.alike().tolist()    # by the first element that acts alike
     cols: list[np.ndarray] = []
     ncols = 0
     for i, e in enumerate(elems):
@@ -327,7 +327,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         if bend:
             c[:4, 1] = -x0[:4]
             c[:4, 2] = 0.0
-        groups.setdefault(keys[i], []).append((i, ncols, c.shape[1]))
+        groups.setdefault(alike[i], []).append((i, ncols, c.shape[1]))
         cols.append(c)
         ncols += c.shape[1]
     if not cols:

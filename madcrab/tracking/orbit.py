@@ -50,7 +50,7 @@ class OrbitPlan:
         # orbit_ops call, that of the first of them (Lattice.alike)
         alike = lattice.alike()
         families: dict[type, list] = {}
-        for i in np.unique(alike):
+        for i in np.unique(alike).tolist():
             e = lattice.elements[i]
             families.setdefault(type(e), []).append(e)
         for cls, elems in families.items():  # what a family's orbit_ops share, at once
@@ -74,18 +74,19 @@ class OrbitPlan:
         #: ``_orbit_affine`` gives the orbit off momentum)
         self.affine: dict[type, list[int]] = {}
         wrapped: dict[int, _Ops] = {}   # one _Ops per shared list of operations
-        for i, e in enumerate(lattice.elements):
-            got = shared.get(alike[i], _MISSING)
+        te_of: list[int] = []   # the elements with second-order terms
+        for i, (e, first) in enumerate(zip(lattice.elements, alike.tolist(), strict=True)):
+            got = shared.get(first, _MISSING)
             if got is _MISSING:   # the operations only read the element's parameters
-                got = shared[alike[i]] = e.orbit_ops(beam)
+                got = shared[first] = e.orbit_ops(beam)
             if got is None:
                 call(True, i)
                 call(False, i)
                 continue
             ops, te = got
             if te is not None:
-                self.te_of[i] = len(tes)
-                tes.append(np.asarray(te, dtype=float))
+                te_of.append(i)
+                tes.append(te)
             ops = wrapped.get(id(ops)) or wrapped.setdefault(id(ops), _Ops(ops))
             runs[True].append((ops, i))
             if e.orbit_ops_on_momentum:
@@ -97,7 +98,8 @@ class OrbitPlan:
         for which in (True, False):
             if runs[which]:
                 self.parts[which].append(("ops", runs[which]))
-        self.te = np.ascontiguousarray(np.array(tes).reshape(len(tes), 4, 4, 4))
+        self.te_of[te_of] = np.arange(len(te_of))
+        self.te = np.ascontiguousarray(np.array(tes, dtype=float).reshape(len(tes), 4, 4, 4))
         self._programs: dict[tuple[bool, bool], list] = {}
         self._no_affine = (np.full(n, -1, dtype=np.int64), np.zeros((0, 20)))
         self._off: dict[float, tuple] = {}
