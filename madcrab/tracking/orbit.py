@@ -58,16 +58,18 @@ class OrbitPlan:
             if prepare is not None:
                 prepare(elems, beam)
         shared: dict[int, tuple | None] = {}   # {first alike element: (ops, T) or None}
-        #: ``{on_momentum: [("ops", [(ops, i), ...]) or ("call", i), ...]}``: the parts
-        #: for particles on momentum, and for the others (the elements whose
-        #: operations hold on momentum only are called for them)
+        #: ``{on_momentum: [("ops", ([ops, ...], [i, ...])) or ("call", i), ...]}``: the
+        #: parts for particles on momentum, and for the others (the elements whose
+        #: operations hold on momentum only are called for them); a run keeps its
+        #: operations and elements in two lists (not a pair per element: the cycle
+        #: collector would scan tens of thousands of them in every full collection)
         self.parts: dict[bool, list[tuple]] = {True: [], False: []}
-        runs: dict[bool, list] = {True: [], False: []}
+        runs: dict[bool, tuple[list, list]] = {True: ([], []), False: ([], [])}
 
         def call(which: bool, i: int) -> None:
-            if runs[which]:
+            if runs[which][0]:
                 self.parts[which].append(("ops", runs[which]))
-                runs[which] = []
+                runs[which] = ([], [])
             self.parts[which].append(("call", i))
 
         #: the elements whose operations hold on momentum only, by family (their
@@ -88,15 +90,17 @@ class OrbitPlan:
                 te_of.append(i)
                 tes.append(te)
             ops = wrapped.get(id(ops)) or wrapped.setdefault(id(ops), _Ops(ops))
-            runs[True].append((ops, i))
+            runs[True][0].append(ops)
+            runs[True][1].append(i)
             if e.orbit_ops_on_momentum:
                 call(False, i)
                 if hasattr(type(e), "_orbit_affine"):
                     self.affine.setdefault(type(e), []).append(i)
             else:
-                runs[False].append((ops, i))
+                runs[False][0].append(ops)
+                runs[False][1].append(i)
         for which in (True, False):
-            if runs[which]:
+            if runs[which][0]:
                 self.parts[which].append(("ops", runs[which]))
         self.te_of[te_of] = np.arange(len(te_of))
         self.te = np.ascontiguousarray(np.array(tes, dtype=float).reshape(len(tes), 4, 4, 4))
@@ -142,8 +146,8 @@ class OrbitPlan:
         got = self._programs.get((fixed, on_momentum))
         if got is None:
             with paused_gc():
-                got = [(kind, _jit.Program(item, restore_delta=fixed) if kind == "ops"
-                        else item) for kind, item in self.parts[on_momentum]]
+                got = [(kind, _jit.Program(zip(*item, strict=True), restore_delta=fixed)
+                        if kind == "ops" else item) for kind, item in self.parts[on_momentum]]
             self._programs[(fixed, on_momentum)] = got
         return got
 
