@@ -93,7 +93,8 @@ _OTHER = {  # other tokens, or the same tokens over two lines
     "defer": ["=", ":", ":\n=", "=="],
     "number": ["3e+", "1e\n5", "0x", "1.5.5", "-1"],
     "value": ["-1", "a->b", "a -> b", "a- >b", "a/b", "a//b", "a/ *b", "a/*c*/b", "a&&b",
-              "a&\nb", "a==b", "a<>b", "(1)", "'s'", '"s"', "a->b->c", "{1, 2}"],
+              "a&\nb", "a==b", "a<>b", "(1)", "'s'", '"s"', "a->b->c", "{1, 2}", "{1; 2}",
+              "{", "}", "{}", "x}; y = {1"],
     "sep": [" ! c\n", "\n", "/*c*/", " &\n"],
 }
 _SHAPES = [
@@ -103,6 +104,9 @@ _SHAPES = [
     "{name}{sep},{sep}{name}{sep}{defer}{sep}{value}{sep},{sep}k1{sep}={sep}{number};",
     "{name}{sep}:{sep}{name}{sep},{sep}l{sep}={sep}{number}{sep}+{sep}({sep}{number}"
     "{sep}-{sep}{name}{sep}){sep}*{sep}{value};",
+    # braces inside the statement (a list attribute): the matcher keeps their depth
+    "{name}{sep},{sep}knl{sep}{defer}{sep}{{sep}{number}{sep},{sep}{value}{sep}}{sep},"
+    "{sep}k1{sep}={sep}{number};",
 ]
 
 

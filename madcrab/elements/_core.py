@@ -177,6 +177,10 @@ def map_options(*given: dict | None, **options: object) -> dict[str, object]:
 _KEY_GETTERS: dict[type, tuple[operator.attrgetter, tuple[int, ...]]] = {}
 
 
+#: ``parameters.get`` of an attribute that is none (it goes to ``extra``)
+_NOT_A_PARAMETER = object()
+
+
 class MapElement(Element):
     """An element whose linear map is computed by the vectorised :meth:`_maps`.
 
@@ -199,8 +203,8 @@ class MapElement(Element):
         """Set one evaluated attribute, checked against the type of its MAD-X default
         (numbers, flags, lists of numbers); a wrong type is a
         :class:`~madcrab.errors.MadxElementError` naming the element and attribute."""
-        if attr == "l" or attr in self.parameters:
-            default = 0.0 if attr == "l" else self.parameters[attr]
+        default = 0.0 if attr == "l" else self.parameters.get(attr, _NOT_A_PARAMETER)
+        if default is not _NOT_A_PARAMETER:
             if isinstance(default, bool):
                 if not isinstance(value, bool):
                     value = bool(as_float(value, f"{self.name}->{attr}"))
@@ -212,6 +216,8 @@ class MapElement(Element):
                 iterable = hasattr(value, "__iter__") and not isinstance(value, str)
                 seq = list(value) if iterable else [value]
                 value = [as_float(v, label) for v in seq]
+            setattr(self, attr, value)  # what Element.set does with a parameter
+            return
         super().set(attr, value)
 
     # ------------------------------------------------------------------ caching

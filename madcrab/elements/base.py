@@ -110,8 +110,10 @@ class Element:
         #: the user-defined class it inherits from (``mb`` for ``mb.a8r1.b1: mb``)
         self.parent = parent
         self.l = 0.0
-        for key, default in self.parameters.items():
-            setattr(self, key, list(default) if isinstance(default, list) else default)
+        defaults, lists = _defaults(type(self))
+        self.__dict__.update(defaults)  # one update: a big lattice makes 10^4 elements
+        for key in lists:  # each element its own lists (knl, ...)
+            self.__dict__[key] = list(defaults[key])
         self.extra: dict[str, object] = {}
         for key, value in params.items():
             self.set(key, value)
@@ -322,6 +324,20 @@ def _parameter_values(e: Element) -> tuple:
 
 
 _PARAMETER_GETTERS: dict[type, Callable[[Element], tuple]] = {}
+
+
+def _defaults(cls: type[Element]) -> tuple[dict, tuple]:
+    """A family's :attr:`~Element.parameters` as the attributes of a new element, and
+    the names among them whose default is a list (copied per element)."""
+    entry = _DEFAULTS.get(cls)
+    if entry is None:
+        defaults = dict(cls.parameters)
+        lists = tuple(k for k, v in defaults.items() if isinstance(v, list))
+        entry = _DEFAULTS[cls] = (defaults, lists)
+    return entry
+
+
+_DEFAULTS: dict[type, tuple[dict, tuple]] = {}
 
 
 def _frozen(v: object) -> object:

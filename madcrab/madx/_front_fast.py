@@ -124,6 +124,21 @@ def accepted_terminals(states, end_state, state_stack) -> set:
     return accepted
 
 
+def _balanced_braces(key) -> bool:
+    """Every brace of the shape closed within it (``knl := {0, k1l};``): a statement
+    of that shape leaves the brace depth as it found it, so its ``;`` (the last token)
+    ends it as in :meth:`FastFrontEnd._lex_chunk`."""
+    depth = 0
+    for kind in key:
+        if kind == "LBRACE":
+            depth += 1
+        elif kind == "RBRACE":
+            depth -= 1
+            if depth < 0:
+                return False
+    return depth == 0
+
+
 _ASCII = frozenset(map(chr, range(128)))
 
 
@@ -457,8 +472,8 @@ class FastFrontEnd:
         where a callback takes it whole)."""
         self.matchers[key] = None
         pieces = self._token_pieces()
-        if key.count("SEMICOLON") != 1 or key[-1] != "SEMICOLON" or "LBRACE" in key \
-                or "RBRACE" in key or not all(kind in pieces for kind in key):
+        if key.count("SEMICOLON") != 1 or key[-1] != "SEMICOLON" \
+                or not _balanced_braces(key) or not all(kind in pieces for kind in key):
             return
         try:
             regex = re.compile("[ \t]*+".join(pieces[kind] for kind in key),

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import functools
+import math
 import warnings
 
 import numpy as np
@@ -108,7 +109,7 @@ class LatticeBuilder:
         except (TypeError, ValueError) as exc:
             raise self.error(MadxElementError, f"element {d.name!r}: bad length: {exc}",
                              d.pos) from None
-        if not np.isfinite(length):
+        if not math.isfinite(length):
             raise self.error(MadxElementError, f"element {d.name!r} has length {length}",
                              d.pos)
         d.obj = obj
