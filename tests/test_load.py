@@ -520,3 +520,44 @@ def test_parse_cache_is_opt_in(tmp_path, monkeypatch):
     assert not env_dir.exists()
     assert madcrab.load(f).length == 4.0
     assert len(_cache_entries(env_dir)) == 1
+
+
+def _big_sequence(n: int) -> str:
+    body = "".join(f"q{i}: quadrupole, l=0.1, k1:={'-' if i % 2 else ''}kq, at={i + 0.5};\n"
+                   for i in range(n))
+    return (f"kq = 0.01;\nbeam;\nring: sequence, l={n};\n{body}endsequence;\n"
+            "use, sequence=ring;\n")
+
+
+def test_big_load_ends_with_one_full_collection_and_restores_the_collector():
+    """A load that makes many objects walks them once, with one full pass of the
+    collector before it is back (a young pass after it would walk them all again); a
+    collector the caller switched off stays off, without a pass."""
+    import gc
+
+    from madcrab.madx.api import _FULL_PASS_AFTER
+
+    text = _big_sequence(_FULL_PASS_AFTER // 4)
+    passes = []
+
+    def record(phase, info):
+        if phase == "start":
+            passes.append(info["generation"])
+
+    gc.collect()
+    gc.callbacks.append(record)
+    try:
+        lat = madcrab.loads(text)
+        after_load = list(passes)
+        gc.disable()
+        try:
+            madcrab.loads(text)
+            assert not gc.isenabled()
+        finally:
+            gc.enable()
+        after_second = passes[len(after_load):]
+    finally:
+        gc.callbacks.remove(record)
+    assert len(lat.elements) > _FULL_PASS_AFTER // 4
+    assert after_load == [2]
+    assert after_second == []

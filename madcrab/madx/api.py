@@ -34,12 +34,13 @@ def _run_and_build(interp: Interpreter, runner, sequence: str | None) -> Lattice
     # A small load (fewer new objects than _FULL_PASS_AFTER: the test programs, a scan's
     # small rings) is left to the collector's young passes, cheap for it, instead of a
     # full pass over the whole process each time.
+    # The full pass is made before the collector is back: once back, its first young
+    # pass would walk every new object (all in the youngest generation) once more.
+    enabled = gc.isenabled()
     with paused_gc():
         lattice = _run_and_build_unpaused(interp, runner, sequence)
-        # read before the collector is back (its next young pass resets the count)
-        made = gc.get_count()[0]
-    if gc.isenabled() and made > _FULL_PASS_AFTER:
-        gc.collect()
+        if enabled and gc.get_count()[0] > _FULL_PASS_AFTER:
+            gc.collect()
     return lattice
 
 
