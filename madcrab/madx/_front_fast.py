@@ -215,6 +215,14 @@ def _first_of_item(op, av, sre):
     return None, False  # any character (ANY, NOT_LITERAL, group references, ...)
 
 
+class _ListDisplay(list):
+    """At compile time: the element expressions of a list built by a spliced list rule
+    (``parser._SPLICED``); written as one list display where it is used."""
+
+    def __str__(self):
+        return f"[{', '.join(map(str, self))}]"
+
+
 class FastFrontEnd:
     """Tokenize with a lark grammar's scanner and parse with its tables, memoised by shape.
 
@@ -254,6 +262,7 @@ class FastFrontEnd:
         self.transformer = transformer
         self.templates = getattr(transformer, "TEMPLATES", {})
         self.template_namespace = getattr(transformer, "TEMPLATE_NAMESPACE", {})
+        self.spliced = getattr(transformer, "SPLICED", frozenset())
         self.decoded: dict = {}
         self.memo: dict = {}
         self.max_memo = 200_000  # shapes; a safety bound for long sessions
@@ -586,7 +595,8 @@ class FastFrontEnd:
         namespace = dict(self.template_namespace)
         namespace["end"] = self.end_callback
         lines = []
-        stack = []
+        stack = []  # expressions; a spliced list rule's result is a _ListDisplay of them
+        tokens = set()  # the expressions that are a token
         i = 0
         n = 0
 
@@ -600,6 +610,7 @@ class FastFrontEnd:
         for op in program:
             if op is _SHIFT:
                 stack.append(token.format(i))
+                tokens.add(stack[-1])
                 i += 1
                 continue
             if op is _SETEND:
@@ -613,6 +624,7 @@ class FastFrontEnd:
                 children = []
             decoded = self._decode(callback)
             if decoded is None:
+                children = [str(c) for c in children]
                 lines.append(f"    v{n} = {ref(callback, 'c')}([{', '.join(children)}])")
                 stack.append(f"v{n}")
                 n += 1
@@ -634,8 +646,18 @@ class FastFrontEnd:
                 stack.append(passed)
                 continue
             name = getattr(user, "__name__", None)
-            template = self.templates.get(name) if getattr(user, "__self__", None) is \
-                self.transformer else None
+            mine = getattr(user, "__self__", None) is self.transformer
+            if mine and name in self.spliced and children:
+                # the list is known here: its own earlier result, or a token, first
+                first = children[0]
+                if type(first) is _ListDisplay:
+                    stack.append(_ListDisplay(first + children[1:]))
+                    continue
+                if first in tokens:
+                    stack.append(_ListDisplay(children))
+                    continue
+            children = [str(c) for c in children]
+            template = self.templates.get(name) if mine else None
             if template is not None:
                 expr = template.format(*children)
             else:

@@ -367,16 +367,37 @@ def _template_namespace() -> dict:
             "_paren": _paren}
 
 
+# Callbacks of the left-recursive list rules (``arglist: COMMA arg? | arg0 | arglist
+# COMMA arg?``): the result is the children in order, with a first child made by the
+# same callback spliced in. The fast front end builds such a list at compile time, as one
+# list display of the statement's children, instead of one call per element.
+_SPLICED = ("arglist",)
+
+
+_SPLICED_BODY = """
+    first = c[0]
+    if type(first) is list:  # the rule's own result: the list so far
+        first.extend(c[1:])
+        return first
+    return c
+"""
+
+
 def _template_methods(cls):
-    """Add a method ``name(self, c)`` for each template (children ``c[0]``, ``c[1]``...)."""
+    """Add a method ``name(self, c)`` for each template (children ``c[0]``, ``c[1]``...)
+    and each spliced list rule."""
     namespace = _template_namespace()
     for name, template in _TEMPLATES.items():
         arity = len(set(re.findall(r"\{(\d+)\}", template)))
         body = template.format(*[f"c[{i}]" for i in range(arity)])
         exec(f"def {name}(self, c):\n    return {body}\n", namespace)
         setattr(cls, name, namespace[name])
+    for name in _SPLICED:
+        exec(f"def {name}(self, c):{_SPLICED_BODY}", namespace)
+        setattr(cls, name, namespace[name])
     cls.TEMPLATES = _TEMPLATES
     cls.TEMPLATE_NAMESPACE = _template_namespace()
+    cls.SPLICED = frozenset(_SPLICED)
     return cls
 
 
@@ -467,15 +488,6 @@ class _ToAst(Transformer):
                            "'->' as one name only without blanks)", _pos(t))
         return AttrAssign(t[1].lower(), attr[1].lower(), c[4], c[3][0] == "DEFER",
                           _pos(t))
-
-    def arglist(self, c):
-        first = c[0]
-        if type(first) is list:
-            first.append(c[1])
-            if len(c) == 3:
-                first.append(c[2])
-            return first
-        return c
 
     def arg_pos(self, c):
         v = c[0]
