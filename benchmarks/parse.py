@@ -1,7 +1,8 @@
 """Cold load times of the largest corpus lattices: madcrab vs MAD-X (cpymad) vs xtrack.
 
-Every number comes from a FRESH Python process (no cache of any kind survives between
-measurements; madcrab keeps none on disk), all measured in the same run:
+Every number comes from a FRESH Python process (no cache of madcrab's survives between
+measurements: its parse cache is off; Python's bytecode is read, see below), all
+measured in the same run:
 
 - madcrab parse: ``madcrab.madx.parser.parse_file`` of each file (the front end alone),
   after importing it and building the grammar (reported as "grammar build");
@@ -17,9 +18,14 @@ measurements; madcrab keeps none on disk), all measured in the same run:
 - xtrack: ``xtrack.load(file=[...], format="madx")`` (xtrack's own MAD-X loader), after
   ``import xtrack`` (not timed).
 
-Usage: ``python benchmarks/parse.py [--repeat N] [--only NAME] [--no-xtrack]``; with
-``--repeat`` each number is the best of N fresh processes, the codes taking turns.
-Wall-clock seconds.
+Every code reads its Python modules from bytecode, as an installed package does:
+madcrab's are compiled before the measured processes (``_bytecode.compile_package``,
+what ``pip install`` does); ``--source`` makes every process of every code compile
+every module it imports from source instead (an empty ``PYTHONPYCACHEPREFIX``).
+
+Usage: ``python benchmarks/parse.py [--repeat N] [--only NAME] [--no-xtrack]
+[--source]``; with ``--repeat`` each number is the best of N fresh processes, the codes
+taking turns. Wall-clock seconds.
 """
 
 from __future__ import annotations
@@ -29,8 +35,11 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
+
+from _bytecode import compile_package
 
 ROOT = Path(__file__).resolve().parent.parent
 CORPUS = ROOT / "tests" / "data" / "madx-corpus" / "files"
@@ -116,9 +125,13 @@ print(json.dumps(dict(load=t1 - t0)))
 """
 
 
+#: the environment of the measured processes (``--source`` adds an empty pycache prefix)
+_ENV = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+
+
 def _run(code: str, timeout: float = 600) -> dict:
     """Run ``code`` in a fresh interpreter; its last stdout line is JSON."""
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    env = _ENV
     proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
                           text=True, timeout=timeout, env=env)
     lines = proc.stdout.strip().splitlines()
@@ -178,7 +191,13 @@ def main(argv=None) -> int:
     ap.add_argument("--only", help="one case name (substring)")
     ap.add_argument("--no-xtrack", action="store_true",
                     help="skip xtrack's loader (20-30 s per process for the LHC)")
+    ap.add_argument("--source", action="store_true",
+                    help="every module compiled from source in every process")
     args = ap.parse_args(argv)
+    if args.source:
+        _ENV["PYTHONPYCACHEPREFIX"] = tempfile.mkdtemp(prefix="madcrab-no-bytecode-")
+    else:
+        compile_package()
     rows = []
     for name, case in CASES.items():
         if args.only and args.only.lower() not in name.lower():
@@ -189,7 +208,8 @@ def main(argv=None) -> int:
     except OSError:  # pragma: no cover
         load_avg = ""
     print(f"Cold load times, wall-clock seconds, best of {args.repeat} fresh process(es);"
-          f" {os.cpu_count()} cores, {load_avg}")
+          f" {os.cpu_count()} cores, {load_avg}; modules "
+          + ("compiled from source in each process" if args.source else "from bytecode"))
     head = (f"{'lattice':<11} {'MB':>4} | {'parse':>6} {'load':>6} | {'MAD-X':>6} "
             f"{'(start)':>7} | {'xtrack':>6} | {'parse/MADX':>10} {'load/MADX':>9} "
             f"{'xtrack/MADX':>11}")

@@ -24,6 +24,11 @@ its kernels in the first call: that warm-up is not timed (it takes minutes). The
 corpus recipe has its RF off: the eight 400 MHz cavities get ``volt = 1`` MV,
 ``lag = 0.5`` in both codes (:data:`RF_ON`).
 
+madcrab's modules are read from their bytecode, as an installed package's are: the
+script compiles them first (``_bytecode.compile_package``), so that the first twiss does
+not compile the optics modules it imports from source where ``PYTHONDONTWRITEBYTECODE``
+is set.
+
 The load average (``/proc/loadavg``) is printed with each ring: on a shared machine the
 timings are only comparable within a row.
 """
@@ -39,9 +44,12 @@ import time
 import warnings
 from pathlib import Path
 
+from _bytecode import compile_package
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))  # the corpus recipe, shared with the tests
+compile_package()  # madcrab's modules read from bytecode, as installed (see _bytecode)
 
 from corpus import madx, recipe  # noqa: E402
 
