@@ -1,7 +1,6 @@
 """numba's plumbing shared by the compiled engines (ground floor; no physics): where a
 kernel is cached, pure functions rebound to a namespace of compiled ones, and the cycle
-collector paused while compiled code, plans and lattices are built (and the new objects
-aged without a pass, :func:`age_tracked_objects`).
+collector paused while compiled code and plans are built.
 
 numba checks only the stamp of a function's own file, so a kernel rebuilt from pure
 functions of other modules (``elements/_steps.py``, ``fields.py``, ...) must not outlive
@@ -40,25 +39,6 @@ def paused_gc() -> Iterator[None]:
     finally:
         if enabled:
             gc.enable()
-
-
-def age_tracked_objects() -> None:
-    """Move every object the cycle collector tracks into its oldest generation, as a
-    full pass leaves the survivors, without walking them: ``gc.freeze()`` then
-    ``gc.unfreeze()``, which puts the frozen objects back into the oldest generation.
-
-    For a load that made ~10^5 objects without cycles (LHC 2024: 33 objects in cycles
-    among 1.9e5, counted): the pass cost 0.09 s of the load, each load of a session
-    walked the rings loaded before, and the objects need only leave the youngest
-    generation, whose passes would walk them again. Their few cycles wait for the next
-    full pass the collector makes by itself. When the caller has frozen objects
-    (``gc.get_freeze_count()``), unfreezing would release them: a full pass instead.
-    """
-    if gc.get_freeze_count():
-        gc.collect()
-        return
-    gc.freeze()
-    gc.unfreeze()
 
 
 def numba_cache_dir(home: str | os.PathLike, sources: Iterable[str | os.PathLike],

@@ -529,16 +529,15 @@ def _big_sequence(n: int) -> str:
             "use, sequence=ring;\n")
 
 
-def test_big_load_ages_its_objects_without_a_pass_and_restores_the_collector():
-    """A load that makes many objects walks none of them with the collector: they end
-    in its oldest generation, where a young pass does not walk them (a full pass did
-    it, walking every object of the process). Objects the caller froze stay frozen (a
-    full pass then); a collector the caller switched off stays off, without a pass."""
+def test_big_load_ends_with_one_full_collection_and_restores_the_collector():
+    """A load that makes many objects walks them once, with one full pass of the
+    collector before it is back (a young pass after it would walk them all again); a
+    collector the caller switched off stays off, without a pass."""
     import gc
 
-    from madcrab.madx.api import _AGE_AFTER
+    from madcrab.madx.api import _FULL_PASS_AFTER
 
-    text = _big_sequence(_AGE_AFTER // 4)
+    text = _big_sequence(_FULL_PASS_AFTER // 4)
     passes = []
 
     def record(phase, info):
@@ -549,26 +548,35 @@ def test_big_load_ages_its_objects_without_a_pass_and_restores_the_collector():
     gc.callbacks.append(record)
     try:
         lat = madcrab.loads(text)
-        assert passes == []
-        assert len(gc.get_objects(0)) < 1000  # (the ones made since)
-        element = lat.elements[len(lat.elements) // 2]
-        assert any(o is element for o in gc.get_objects(2))
-        assert gc.get_freeze_count() == 0
-        gc.freeze()
-        try:
-            frozen = gc.get_freeze_count()
-            madcrab.loads(text)
-            assert gc.get_freeze_count() > frozen - 100  # (some were freed)
-            assert passes == [2]
-        finally:
-            gc.unfreeze()
+        after_load = list(passes)
         gc.disable()
         try:
             madcrab.loads(text)
             assert not gc.isenabled()
         finally:
             gc.enable()
-        assert passes == [2]
+        after_second = passes[len(after_load):]
     finally:
         gc.callbacks.remove(record)
-    assert len(lat.elements) > _AGE_AFTER // 4
+    assert len(lat.elements) > _FULL_PASS_AFTER // 4
+    assert after_load == [2]
+    assert after_second == []
+
+
+def test_repeated_big_loads_do_not_pile_up():
+    """A lattice keeps its reader's state, which refers back to it (a cycle): a lattice
+    loaded again and dropped is freed by the collector's pass at the end of the next big
+    load. A load that only aged its objects (gc.freeze/unfreeze, no pass) kept every
+    lattice of a scan's loop (15 loads of 6000 elements: 1.2e6 objects, 290 MB)."""
+    import gc
+
+    from madcrab.madx.api import _FULL_PASS_AFTER
+
+    text = _big_sequence(_FULL_PASS_AFTER // 4)
+    counts = []
+    for _ in range(4):
+        lat = madcrab.loads(text)
+        counts.append(len(gc.get_objects()))
+    del lat
+    assert counts[-1] < counts[0] + 0.5 * (counts[0] - counts[0] // 4), counts
+    assert max(counts[1:]) - min(counts[1:]) < 0.1 * counts[0], counts

@@ -7,7 +7,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from .._jit_cache import age_tracked_objects, paused_gc
+from .._jit_cache import paused_gc
 from ..errors import (
     MadxError,
     MadxFileError,
@@ -21,29 +21,32 @@ from .interpreter import Interpreter
 
 
 def _run_and_build(interp: Interpreter, runner, sequence: str | None) -> Lattice:
-    # Reading and expanding a big lattice makes ~10^5 small objects almost without
-    # cycles (the statements, element definitions, elements): with the cyclic collector
-    # running, each of its full passes walks all of them (LHC 2024: the interpreter's
-    # 0.55 s were 0.2 s without it, measured). It is paused for the whole load. At the
-    # end the objects still alive are moved to the oldest generation without a pass
-    # (age_tracked_objects; a full pass did it before, 0.09 s of the LHC's load, and in a
-    # session loading five corpus rings in turn 0.8 s, each pass walking the rings
-    # before); left in the youngest generation, they would be walked by the first
-    # passes of whatever comes next. A small load (fewer new objects than
-    # _AGE_AFTER: the test programs, a scan's small rings) is left to the collector's
-    # young passes. A collector the caller switched off is left alone.
+    # Reading and expanding a big lattice makes ~10^6 small objects without cycles (the
+    # statements, element definitions, elements): with the cyclic collector running, each
+    # of its full passes walks all of them (LHC 2024: the interpreter's 0.55 s were
+    # 0.2 s without it, measured). It is paused for the whole load, and makes one full
+    # pass at the end (inside the load: the load benchmark counts it): otherwise the
+    # objects of the load, all still in the youngest generation, are walked by the
+    # first collections of whatever comes next (young passes, then a full pass, in the
+    # first twiss). Collector time of load + first twiss, measured in one process
+    # loading the big rings in turn: LHC 2024 0.83 -> 0.26 s, HL-LHC 1.4 -> 0.43 s,
+    # FCC-ee 0.56 -> 0.55 s, LEP 0.26 -> 0.46 s (a full pass walks the rings before).
+    # A small load (fewer new objects than _FULL_PASS_AFTER: the test programs, a scan's
+    # small rings) is left to the collector's young passes, cheap for it, instead of a
+    # full pass over the whole process each time.
+    # The full pass is made before the collector is back: once back, its first young
+    # pass would walk every new object (all in the youngest generation) once more.
     enabled = gc.isenabled()
     with paused_gc():
         lattice = _run_and_build_unpaused(interp, runner, sequence)
-        # before the collector is back (its next young pass would walk them all)
-        if enabled and gc.get_count()[0] > _AGE_AFTER:
-            age_tracked_objects()
+        if enabled and gc.get_count()[0] > _FULL_PASS_AFTER:
+            gc.collect()
     return lattice
 
 
-#: objects made by a load (``gc.get_count()[0]``) beyond which they are aged at its end
+#: objects made by a load (``gc.get_count()[0]``) beyond which it ends with a full pass
 #: (SPS 2.2e4, LEP 4.8e4, LHC 2024 1.9e5)
-_AGE_AFTER = 20_000
+_FULL_PASS_AFTER = 20_000
 
 
 def _run_and_build_unpaused(interp: Interpreter, runner, sequence: str | None) -> Lattice:
