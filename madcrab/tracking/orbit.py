@@ -57,7 +57,8 @@ class OrbitPlan:
             prepare = getattr(cls, "_orbit_prepare", None)
             if prepare is not None:
                 prepare(elems, beam)
-        shared: dict[int, tuple | None] = {}   # {first alike element: (ops, T) or None}
+        # {first alike element: (ops, T, on momentum only, has _orbit_affine) or None}
+        shared: dict[int, tuple | None] = {}
         #: ``{on_momentum: [("ops", ([ops, ...], [i, ...])) or ("call", i), ...]}``: the
         #: parts for particles on momentum, and for the others (the elements whose
         #: operations hold on momentum only are called for them); a run keeps its
@@ -81,20 +82,24 @@ class OrbitPlan:
             got = shared.get(first, _MISSING)
             if got is _MISSING:   # the operations only read the element's parameters
                 got = shared[first] = e.orbit_ops(beam)
+                if got is not None:   # kept with what the element's family says of them
+                    ops, te = got
+                    ops = wrapped.get(id(ops)) or wrapped.setdefault(id(ops), _Ops(ops))
+                    got = shared[first] = (ops, te, e.orbit_ops_on_momentum,
+                                           hasattr(type(e), "_orbit_affine"))
             if got is None:
                 call(True, i)
                 call(False, i)
                 continue
-            ops, te = got
+            ops, te, on_momentum, affine = got
             if te is not None:
                 te_of.append(i)
                 tes.append(te)
-            ops = wrapped.get(id(ops)) or wrapped.setdefault(id(ops), _Ops(ops))
             runs[True][0].append(ops)
             runs[True][1].append(i)
-            if e.orbit_ops_on_momentum:
+            if on_momentum:
                 call(False, i)
-                if hasattr(type(e), "_orbit_affine"):
+                if affine:
                     self.affine.setdefault(type(e), []).append(i)
             else:
                 runs[False][0].append(ops)
