@@ -24,7 +24,8 @@ How, exactly:
    reductions that only pass a single child through (``?rule`` chains). A shape seen a
    few times is compiled to straight-line Python (``_compile``): lark's child filters are
    applied at compile time and the one-expression callbacks (``parser._TEMPLATES``, from
-   which the transformer's methods are also made) are inlined.
+   which the transformer's methods are also made) are inlined; a left-recursive list
+   rule (``parser._SPLICED``: the argument list) becomes one list display.
 4. lark's one lexer callback (the position of ``;`` and ``}``, see ``parser._ToAst``) is
    replayed at the same moment.
 5. A shape seen often (``_MATCH_AFTER``) also gets one regular expression for the whole
