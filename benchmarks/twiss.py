@@ -17,6 +17,10 @@ installation and cached on disk with its machine code, is done before in another
 process, so that the first twiss loads that code without starting numba),
 ``1st/later`` its ratio to the best later one.
 
+With ``--fresh`` each ring of part 1 is measured in a process of its own, so that every
+ring's ``1st`` is the first twiss of a process (what a user who loads one ring sees;
+the once-per-process costs weigh most on the smallest ring).
+
 Part 2 (rings ``--six-d``, default FCC-ee Z and LHC 2024): ``madcrab.twiss(method="6d")``,
 ``madcrab.dispersion`` and xtrack's ``line.twiss(method="6d")`` of the same sequence
 (xtrack's line from cpymad's sequence, ``MadLoader(allow_thick=True)``). xtrack compiles
@@ -164,6 +168,17 @@ def _xtrack_line(r, cavities, volt: float, lag: float, out: dict, tmp: str):
         return None
 
 
+def _fresh_row(name: str, repeat: int) -> str:
+    """Part 1's row of ring ``name``, measured by this script in a new process."""
+    proc = subprocess.run([sys.executable, __file__, name, "--repeat", str(repeat),
+                           "--six-d"], capture_output=True, text=True, check=False)
+    rows = [ln for ln in proc.stdout.splitlines() if ln.startswith(name + " ")]
+    if rows:
+        return rows[-1]
+    last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+    return f"{name:16s} failed: {last[:100]}"
+
+
 def _f(v) -> str:
     return f"{v:8.3f}" if isinstance(v, float) else f"{str(v):>8s}"
 
@@ -176,6 +191,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="rings of part 2 (none: skip it)")
     p.add_argument("--no-xtrack", action="store_true")
     p.add_argument("--no-4d", action="store_true", help="skip part 1")
+    p.add_argument("--fresh", action="store_true",
+                   help="part 1: each ring in its own process (its first twiss is the "
+                        "first of a process)")
     args = p.parse_args(argv)
     if args.no_4d:
         args.names = []
@@ -188,6 +206,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'ring':16s} {'elements':>8s} {'madcrab':>8s} {'MAD-X':>8s} {'mc/MAD-X':>8s}"
               f" {'1st':>8s} {'1st/later':>9s}   load average")
         for name in args.names:
+            if args.fresh:
+                print(_fresh_row(name, args.repeat), flush=True)
+                continue
             r = bench_4d(name, args.repeat)
             print(f"{name:16s} {r['n']:>8d} {_f(r['madcrab'])} {_f(r['madx'])} "
                   f"{r['madcrab'] / r['madx']:8.2f} {_f(r['first'])} "
