@@ -4,7 +4,7 @@
 source checkout's bytecode at its first import, so a user's process reads bytecode. A
 machine where ``PYTHONDONTWRITEBYTECODE`` is set never writes it for the checkout, and
 every process would compile madcrab's modules from source inside the timed code (the
-reader's modules: ~0.14 s of an LHC load on the benchmark machine), while the peers'
+reader's modules: ~0.1 s of an LHC load on the benchmark machine), while the peers'
 (cpymad, xtrack) come from their installed bytecode. The benchmarks compile madcrab's
 modules once before they measure (``py_compile`` writes the bytecode whatever that
 variable says), so that both sides start alike.
