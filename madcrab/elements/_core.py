@@ -13,7 +13,6 @@ A map ``R`` written in MAD-X's coordinates becomes ``S R S^-1`` with
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -30,7 +29,7 @@ from ._steps import (
     ops_kernel,
     rotation_op,
 )
-from .base import Element
+from .base import Element, values_getter
 
 _EYE6 = np.eye(6)
 
@@ -172,9 +171,8 @@ def map_options(*given: dict | None, **options: object) -> dict[str, object]:
     return out
 
 
-#: per element class: the getter of ``l`` and its :attr:`MapElement.map_params`, and the
-#: positions of the list-valued ones
-_KEY_GETTERS: dict[type, tuple[operator.attrgetter, tuple[int, ...]]] = {}
+#: per element class: the getter of ``l`` and its :attr:`MapElement.map_params`
+_KEY_GETTERS: dict[type, Callable[[Element], tuple]] = {}
 
 
 #: ``parameters.get`` of an attribute that is none (it goes to ``extra``)
@@ -223,23 +221,11 @@ class MapElement(Element):
     # ------------------------------------------------------------------ caching
     def _param_key(self) -> tuple:
         """``(l, *map_params)`` with sequences as tuples: the key of the map caches."""
-        entry = _KEY_GETTERS.get(type(self))
-        if entry is None:
-            names = self.map_params
-            # the list-valued attributes (MAD-X defaults that are lists: knl, ksl, ...)
-            lists = tuple(i + 1 for i, k in enumerate(names)
-                          if isinstance(self.parameters.get(k), list))
-            entry = _KEY_GETTERS[type(self)] = (operator.attrgetter("l", *names), lists)
-        getter, lists = entry
-        vals = getter(self)
-        if not isinstance(vals, tuple):
-            return (vals,)
-        if lists:
-            vals = list(vals)
-            for i in lists:
-                vals[i] = tuple(vals[i])
-            return tuple(vals)
-        return vals
+        getter = _KEY_GETTERS.get(type(self))
+        if getter is None:
+            getter = _KEY_GETTERS[type(self)] = values_getter(type(self),
+                                                              ("l", *self.map_params))
+        return getter(self)
 
     def linear_map(self, beam: Beam, delta: float = 0.0,
                    orbit: np.ndarray | None = None, **options: object) -> np.ndarray:

@@ -196,7 +196,7 @@ class Element:
         values = _parameter_values(self)
         try:
             hash(values)    # numbers, flags, lists as tuples (_frozen would not change them)
-        except TypeError:   # a list where the family's default is not one
+        except TypeError:   # a list where the family's default is not one, nested lists
             values = tuple(_frozen(v) for v in values)
         if BOOKKEEPING_ATTRIBUTES.issuperset(self.extra):   # mostly (no set is built)
             return (type(self), float(self.l), values, ())
@@ -306,32 +306,37 @@ class Element:
         return lambda coords: self.track(coords, beam)
 
 
+def values_getter(cls: type[Element], names: tuple[str, ...]) -> Callable[[Element], tuple]:
+    """A function giving the attributes ``names`` of an element of family ``cls`` as a
+    tuple, those whose MAD-X default is a list (``knl``, ``ksl`` ...) as tuples: one
+    ``attrgetter``, made once per family by its users (the keys of elements that act
+    alike, of the map caches), which ask it for every element of a lattice."""
+    lists = [i for i, k in enumerate(names) if isinstance(cls.parameters.get(k), list)]
+    if not names:
+        return lambda e: ()
+    if len(names) == 1:
+        one = operator.attrgetter(names[0])
+        plain = lambda e: (one(e),)  # noqa: E731
+    else:
+        plain = operator.attrgetter(*names)
+    if not lists:
+        return plain
+
+    def getter(e: Element) -> tuple:
+        values = list(plain(e))
+        for i in lists:
+            values[i] = tuple(values[i])
+        return tuple(values)
+    return getter
+
+
 def _parameter_values(e: Element) -> tuple:
-    """The values of ``e``'s :attr:`~Element.parameters`, in their order, those whose
-    default is a list (``knl``, ``ksl`` ...) as tuples (:func:`_frozen`); one
-    ``attrgetter`` per family: :meth:`Element.physics_key` is asked for every element
-    of a lattice."""
+    """The values of ``e``'s :attr:`~Element.parameters`, in their order
+    (:func:`values_getter`)."""
     cls = type(e)
     getter = _PARAMETER_GETTERS.get(cls)
     if getter is None:
-        names = tuple(cls.parameters)
-        lists = [i for i, k in enumerate(names) if isinstance(cls.parameters[k], list)]
-        if not names:
-            getter = lambda e: ()  # noqa: E731
-        elif len(names) == 1:
-            one = operator.attrgetter(names[0])
-            getter = lambda e: (one(e),)  # noqa: E731
-        else:
-            getter = operator.attrgetter(*names)
-        if lists:
-            plain = getter
-
-            def getter(e):
-                values = list(plain(e))
-                for i in lists:
-                    values[i] = _frozen(values[i])
-                return tuple(values)
-        _PARAMETER_GETTERS[cls] = getter
+        getter = _PARAMETER_GETTERS[cls] = values_getter(cls, tuple(cls.parameters))
     return getter(e)
 
 
