@@ -101,10 +101,8 @@ class Lattice:
         tens of thousands of tuples the cycle collector would scan again and again)."""
         def compute():
             first: dict[tuple, int] = {}
-            pairs = zip([e.physics_key() for e in self.elements], self.elements,
-                        strict=True)
-            return np.array([first.setdefault((key, e.bv), i)
-                             for i, (key, e) in enumerate(pairs)], dtype=np.int64)
+            return np.array([first.setdefault((e.physics_key(), e.bv), i)
+                             for i, e in enumerate(self.elements)], dtype=np.int64)
         return self.derived("alike", compute)
 
     # ------------------------------------------------------------------ geometry

@@ -512,7 +512,7 @@ class FastFrontEnd:
         lines += [f"    s{i} = r[{i + 1}][0]" for i in sorted(starts)]
         lines += [f"    T{i} = ({key[i]!r}, v[{i}], s{i}, line, s{i} - ls)"
                   for i in sorted(whole)]
-        namespace["keywords"] = frozenset(self.keyword_cases)
+        namespace["keywords"] = self.keyword_cases.keys()  # every spelling of a keyword
         exec(compile("\n".join(lines + body), "<madcrab matcher>", "exec"), namespace)
         self.matchers[key] = (regex.match, namespace["build"])
 
