@@ -267,6 +267,28 @@ def test_argument_values_that_are_not_expressions_keep_their_text():
     assert one("q: quadrupole, l=1 ! one metre\n ;").args[0].text == "1"
 
 
+def test_argument_text_cut_when_read_pickles_and_compares_as_text():
+    """The front end keeps an argument's text as its span of the file until it is read
+    (Arg.written): read, pickled (the parse cache) or copied, it is the text as written,
+    and the pickle does not carry the file."""
+    import copy
+    import pickle
+
+    filler = "! " + "x" * 100_000 + "\n"
+    st = parse(filler + "q: quadrupole, l = 2*a /* two a */, k1 := -kq & \n , at=3;")[0]
+    lazy = st.args[0]
+    assert type(lazy.written) is tuple  # not cut yet
+    restored = pickle.loads(pickle.dumps(st))
+    assert len(pickle.dumps(st)) < 2000
+    assert restored.args[0].written == "2*a" and restored == st
+    assert copy.deepcopy(st) == st and copy.copy(lazy) == lazy
+    assert [a.text for a in st.args] == ["2*a", "-kq", "3"]
+    assert lazy.written == "2*a"  # cut once
+    assert "text='2*a'" in repr(lazy)
+    assert lazy == Arg("l", lazy.value, False, "2*a", lazy.pos)
+    assert lazy != Arg("l", lazy.value, False, "2 * a", lazy.pos)
+
+
 def test_line_definitions():
     st = one("l1: line = (a, 2*b, -c, (d, e), f(x), 3*(g, -h), -2*i);")
     assert st == LineDef("l1", (), [

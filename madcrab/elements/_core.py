@@ -216,7 +216,7 @@ class MapElement(Element):
                 value = [as_float(v, label) for v in seq]
             setattr(self, attr, value)  # what Element.set does with a parameter
             return
-        super().set(attr, value)
+        self.extra[attr] = value  # what Element.set does with any other attribute
 
     # ------------------------------------------------------------------ caching
     def _param_key(self) -> tuple:

@@ -508,8 +508,9 @@ class FastFrontEnd:
         if names:  # a name that spells a keyword is that keyword for the scanner
             lines += [f"    if not keywords.isdisjoint(({', '.join(names)},)):",
                       "        return None"]
-        lines.append("    r = m.regs")
-        lines += [f"    s{i} = r[{i + 1}][0]" for i in sorted(starts)]
+        # the starts read one by one: m.regs makes a tuple per group (~2x the time)
+        lines.append("    st = m.start")
+        lines += [f"    s{i} = st({i + 1})" for i in sorted(starts)]
         lines += [f"    T{i} = ({key[i]!r}, v[{i}], s{i}, line, s{i} - ls)"
                   for i in sorted(whole)]
         namespace["keywords"] = self.keyword_cases.keys()  # every spelling of a keyword

@@ -15,9 +15,22 @@ are kept as raw text, because MAD-X substitutes macro arguments textually.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 Pos = tuple  # (file: str, line: int, column: int)
+
+# a string (kept), a comment or a continuation mark ``&`` (each dropped)
+_COMMENT_IN_TEXT = re.compile(r'("[^"\n]*"|\'[^\'\n]*\')|!.*|//.*|/\*[\s\S]*?\*/|&')
+
+
+def clean_text(s: str) -> str:
+    """Source text as MAD-X reads a value: comments and ``&`` removed (not inside a
+    string), blanks stripped at both ends."""
+    if "!" in s or "/" in s or "&" in s:
+        if "!" in s or "//" in s or "/*" in s or "&" in s:
+            s = _COMMENT_IN_TEXT.sub(lambda m: m.group(1) or " ", s)
+    return s.strip()
 
 
 # --------------------------------------------------------------------------- expressions
@@ -93,7 +106,7 @@ class AttrAssign:
     pos: Pos | None = None
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, eq=False, repr=False)
 class Arg:
     """One argument of a command.
 
@@ -104,13 +117,49 @@ class Arg:
       ``name`` is None.
 
     ``text`` is the raw source text of the value as written (for file paths, ranges like
-    ``#s/#e``, patterns and class names, where the expression form is not what is meant).
+    ``#s/#e``, patterns and class names, where the expression form is not what is meant),
+    :func:`clean_text` of it. The front end may leave it as ``written = (source, start,
+    stop)``, the span of the file it comes from, cut when ``text`` is first read: few
+    commands read it, and a big lattice has ~10^5 arguments.
     """
     name: str | None
     value: object
     deferred: bool = False
-    text: str | None = None
+    written: object = None
     pos: Pos | None = None
+
+    @property
+    def text(self) -> str | None:
+        w = self.written
+        if type(w) is tuple:
+            source, start, stop = w
+            w = self.written = clean_text(source[start:stop])
+        return w
+
+    @text.setter
+    def text(self, value: str | None) -> None:
+        self.written = value
+
+    def _fields(self) -> tuple:
+        return (self.name, self.value, self.deferred, self.text, self.pos)
+
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is not Arg:
+            return NotImplemented
+        return self._fields() == other._fields()
+
+    __hash__ = None  # mutable, as the other statements
+
+    def __repr__(self) -> str:
+        return ("Arg(name={!r}, value={!r}, deferred={!r}, text={!r}, pos={!r})"
+                .format(*self._fields()))
+
+    # pickled (the parse cache) and copied with the text cut, not the whole file
+    def __getstate__(self) -> tuple:
+        return self._fields()
+
+    def __setstate__(self, state: tuple) -> None:
+        self.name, self.value, self.deferred, self.written, self.pos = state
 
 
 @dataclass(slots=True)

@@ -123,6 +123,7 @@ from .ast import (
     Neg,
     Var,
     While,
+    clean_text,
 )
 from .commands import is_skipped_command
 
@@ -151,7 +152,6 @@ _MACRO_START = re.compile(_SKIP + r"|:\s*(macro)(?![a-z0-9_.$%])\s*=?\s*\{", re.
 _BRACES = re.compile(_SKIP + r"|([{}])")
 _OPEN_COMMENT = re.compile(_SKIP + r"|(/\*)")
 _NOT_NEWLINE = re.compile(r"[^\n]")
-_MACRO_WORD = re.compile("macro", re.IGNORECASE)
 
 
 def _line_col(text: str, offset: int) -> tuple[int, int]:
@@ -167,7 +167,7 @@ def _source_line(text: str, line: int) -> str:
 def _blank_macro_bodies(text: str, filename: str) -> tuple[str, dict]:
     """Return the text with macro bodies blanked and ``{offset of 'macro': (body, body_pos)}``."""
     bodies: dict = {}
-    if not _MACRO_WORD.search(text):
+    if "macro" not in text.lower():  # 7x faster than a case-blind search of the word
         return text, bodies
     pieces = []
     last = 0
@@ -207,9 +207,6 @@ def _blank_macro_bodies(text: str, filename: str) -> tuple[str, dict]:
 
 
 # ------------------------------------------------------------------------ transformer
-_COMMENT_IN_TEXT = re.compile(r'("[^"\n]*"|\'[^\'\n]*\')|!.*|//.*|/\*[\s\S]*?\*/|&')
-
-
 class _Names(tuple):
     """The names of ``quals`` and ``params`` (a type of its own: tokens are tuples too)."""
 
@@ -223,13 +220,6 @@ class _NotExpr:
 
 
 _NOT_EXPR = _NotExpr()
-
-
-def _clean_text(s: str) -> str:
-    if "!" in s or "/" in s or "&" in s:
-        if "!" in s or "//" in s or "/*" in s or "&" in s:
-            s = _COMMENT_IN_TEXT.sub(lambda m: m.group(1) or " ", s)
-    return s.strip()
 
 
 def _to_float(s: str) -> float:
@@ -354,7 +344,7 @@ _TEMPLATES = {
     "op_and": "BinOp('&&', {0}, {1})",
     "op_or": "BinOp('||', {0}, {1})",
     "empty": "None",
-    # name=value: Arg.text temporarily holds the offset where the value starts (filled
+    # name=value: Arg.written temporarily holds the offset where the value starts (filled
     # in by _fill_args)
     "arg_named": "Arg({0}[1].lower(), _expr_or_none({2}), {1}[0] == 'DEFER', "
                  "{1}[2] + len({1}[1]), (_Current.file, {0}[3], {0}[4]))",
@@ -498,7 +488,7 @@ class _ToAst(Transformer):
             return Arg(v.operand.name, False, False, None, v.operand.pos)
         return Arg(None, v, False, None, None)
 
-    # the first argument written without its comma (see the grammar): Arg.text holds the
+    # the first argument written without its comma (see the grammar): Arg.written holds the
     # offset where the argument starts, as for arg_named (filled in by _fill_args)
     def arg0_flag(self, c):
         t = c[0]
@@ -523,33 +513,35 @@ class _ToAst(Transformer):
         return _NOT_EXPR
 
     def _fill_args(self, c):
-        """Arguments from ``c`` = COMMA, arg, COMMA, arg, ... (``,,`` allowed): fill in
-        their texts."""
-        n = len(c)
+        """Arguments from ``c`` = COMMA, arg, COMMA, arg, ... (``,,`` allowed; the first
+        argument may come without its comma): fill in their texts, each from where it
+        starts to the next comma (the last one: to the end of the statement)."""
         src = self.src
         args = []
-        comma = None
-        for k in range(n):
-            a = c[k]
-            if type(a) is not Arg:
+        comma = last = None
+        start = 0
+        for a in c:
+            if type(a) is not Arg:  # a comma: it ends the text of the argument before it
+                if last is not None:
+                    if type(last.value) is str:
+                        _set_string_text(last, src[start:a[2]])
+                    else:  # cut when read (Arg.text)
+                        last.written = (src, start, a[2])
+                    last = None
                 comma = a
                 continue
-            stop = c[k + 1][2] if k + 1 < n else self.end
-            if a.text is None:  # positional: from after the comma
-                start = (comma[2] + len(comma[1]))
+            start = a.written
+            if start is None:  # positional: from after the comma
+                start = comma[2] + len(comma[1])
                 if a.pos is None:
                     a.pos = _pos_after(comma)
-            else:
-                start = a.text
-            text = src[start:stop]
-            if "!" in text or "/" in text or "&" in text:
-                text = _clean_text(text)
-            else:
-                text = text.strip()
-            if type(a.value) is str and text[:1] in "\"'":
-                text = a.value
-            a.text = text
+            last = a
             args.append(a)
+        if last is not None:
+            if type(last.value) is str:
+                _set_string_text(last, src[start:self.end])
+            else:
+                last.written = (src, start, self.end)
         if len(args) > 1:
             for a in args:
                 if a.name in LIST_PARAMETERS and a.value is not None:
@@ -627,7 +619,7 @@ class _ToAst(Transformer):
     def exec_call(self, c):
         t = c[0]
         name = c[1]
-        raw = _clean_text(self.src[(name[2] + len(name[1])):self.end])
+        raw = clean_text(self.src[(name[2] + len(name[1])):self.end])
         args = _split_macro_args(raw) if raw.startswith("(") else []
         return MacroCall(name[1].lower(), args, _pos(t))
 
@@ -659,6 +651,12 @@ class _ToAst(Transformer):
     def while_block(self, c):
         t = c[0]
         return While(c[1], c[2], _pos(t))
+
+
+def _set_string_text(a: Arg, written: str) -> None:
+    """The text of a string argument: the string itself when written with its quotes."""
+    text = clean_text(written)
+    a.written = a.value if text[:1] in "\"'" else text
 
 
 def _pos_after(tok) -> tuple:
