@@ -21,6 +21,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..beam import Beam
+from ..errors import MadcrabError, MadxElementError
 from ._steps import (
     BODY,
     body_parameters,
@@ -135,7 +136,6 @@ def rotate_coords(coords: np.ndarray, angle: float) -> None:
 
 def as_float(value: object, name: str = "value") -> float:
     """Convert an evaluated attribute to float with a clear error."""
-    from ..errors import MadxElementError
     if isinstance(value, str):
         raise MadxElementError(f"attribute {name} must be a number, got the string {value!r}")
     try:
@@ -161,7 +161,6 @@ MAP_OPTIONS: dict[str, object] = {"madx_chromatic": True}
 def map_options(*given: dict | None, **options: object) -> dict[str, object]:
     """:data:`MAP_OPTIONS` updated by the dicts ``given`` then by ``options`` (later
     wins); an unknown name is a :class:`~madcrab.errors.MadcrabError`."""
-    from ..errors import MadcrabError
     out = dict(MAP_OPTIONS)
     for d in (*given, options):
         for k, v in (d or {}).items():

@@ -86,7 +86,7 @@ class LatticeBuilder:
         params = {}
         for k, v in d.attrs.items():
             if type(v) is Deferred:
-                ev.reader = f"{d.name}->{k}"
+                ev.reader = (d.name, k)   # named in a warning only: formatted then
                 try:
                     v = ev.eval(v.expr)
                 finally:

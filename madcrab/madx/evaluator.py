@@ -190,8 +190,9 @@ class Evaluator:
         self.attr_lookup = attr_lookup
         self.warned_undefined: set[str] = set()
         self._stack: list[str] = []
-        #: what is being computed (``"qf->k1"``, a variable), named in warnings
-        self.reader: str | None = None
+        #: what is being computed (a variable, or ``("qf", "k1")`` for ``qf->k1``),
+        #: named in warnings
+        self.reader: str | tuple[str, str] | None = None
         self._random = random.Random(123456789)
         self._warned_random = False
         self.position_context = False
@@ -267,6 +268,8 @@ class Evaluator:
         """``"; read by NAME"``: the variable (deferred, or being assigned) or element
         attribute whose value is being computed, for warnings; else ``""``."""
         who = self._stack[-1] if self._stack else self.reader
+        if type(who) is tuple:   # (element, attribute)
+            who = "->".join(who)
         return f"; read by {who}" if who else ""
 
     def _undefined(self, name: str, pos: tuple | None) -> float:
