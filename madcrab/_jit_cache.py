@@ -53,8 +53,8 @@ def numba_cache_dir(home: str | os.PathLike, sources: Iterable[str | os.PathLike
     sources : paths
         Every source file whose functions the kernel inlines (its own module too).
     numba_version : str
-        ``numba.__version__``: a new numba does not read an old cache (for native
-        objects: :func:`native_key`).
+        ``numba.__version__``: a new numba does not read an old cache (native objects
+        carry :func:`native_key` in their file names instead: ``""`` here).
     prefix : str
         ``"numba"`` for numba's cache, ``"native"`` for :func:`save_native`'s objects;
         the folders of earlier sources with the same prefix are removed.

@@ -190,6 +190,26 @@ def test_native_entry_point_loads_without_numba(ring, tmp_path):
     assert np.array_equal(np.array(got["orbit"]), here)
 
 
+def test_kept_machine_code_of_other_processors_stays_beside_this_ones():
+    """One installation shared by the nodes of a cluster whose processors differ: each
+    keeps its own object file (named by its native key) in the folder of the engine's
+    sources, and none removes the others'. A folder of earlier sources is removed."""
+    _jit.orbit_engine()
+    mine = _jit._native_path()
+    assert mine.exists() and mine.name.startswith("orbit-") and mine.suffix == ".o"
+    other = mine.with_name("orbit-0123456789abcdef.o")   # another node's processor
+    stale = mine.parent.with_name("native-0000000000000000")   # earlier sources
+    other.write_bytes(b"symbol\nobject")
+    stale.mkdir(exist_ok=True)
+    try:
+        again = _jit._native_path()
+        assert again == mine and mine.exists()
+        assert other.exists()
+        assert not stale.exists()
+    finally:
+        other.unlink(missing_ok=True)
+
+
 def test_native_loader_refuses_what_it_cannot_link(tmp_path):
     """No file, a file that is not an ELF object: None (the caller compiles). The kept
     object's undefined symbols are the process's (libm, Python's C API) or numba's

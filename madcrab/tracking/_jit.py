@@ -363,14 +363,20 @@ _keep: list = []       # numba's cfunc, where its machine code could not be kept
 
 
 def _native_path():
-    """Where the orbit engine's machine code is kept (a ``Path``), or None."""
+    """Where the orbit engine's machine code is kept (a ``Path``), or None.
+
+    The folder is keyed by the engine's sources (a folder of other sources is removed);
+    in it, each processor, numba and llvmlite has a file of its own
+    (``orbit-<native_key>.o``): the processes of a cluster whose nodes differ, sharing
+    one installation, each find theirs instead of removing the others'."""
     from pathlib import Path
 
+    d = numba_cache_dir(Path(__file__).parent, _SOURCES, "", prefix="native")
+    if d is None:
+        return None
     spec = importlib.util.find_spec("numba")
     version = [Path(spec.origin).parent / "_version.py"] if spec and spec.origin else []
-    d = numba_cache_dir(Path(__file__).parent, _SOURCES, native_key(version),
-                        prefix="native")
-    return None if d is None else Path(d) / "orbit.o"
+    return Path(d) / f"orbit-{native_key(version)}.o"
 
 
 def run_orbit(coords, program, te_of, te, ea_of, ea, fixed: bool, zd, out) -> None:
