@@ -492,6 +492,7 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
 
     def define_element(self, st: A.Command, seq: SeqDef | None, unknown: bool = False) -> None:
         label, cls_name = st.label, st.name
+        place_args = st.args
         if seq is not None and label in self.elements and label != cls_name:
             # MAD-X: "implicit element re-definition ignored" inside a sequence.
             d = self.elements[label]
@@ -505,7 +506,7 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
                 d = ElemDef(label, cls_name, None, {}, st.pos)
             place_args = []
             for a in st.args:
-                if a.name in ("at", "from", "refpos"):
+                if a.name in _PLACEMENT_ARGS:
                     place_args.append(a)
                     continue
                 if a.name is None:
@@ -519,12 +520,15 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
             self.elements[label] = d
             self.ev.invalidate()
         if seq is not None:
-            self.place(seq, d, st)
+            self.place(seq, d, st, args=place_args)
 
-    def place(self, seq: SeqDef, target, st: A.Command, is_sequence: bool = False) -> None:
+    def place(self, seq: SeqDef, target, st: A.Command, is_sequence: bool = False,
+              args: list | None = None) -> None:
+        """Place ``target`` in ``seq`` at the ``at`` (and ``from``) of ``args`` (default:
+        all of ``st``'s)."""
         at = 0.0
         frm = None
-        for a in st.args:
+        for a in st.args if args is None else args:
             if a.name == "at":
                 v = a.value
                 if type(v) is float:
@@ -575,6 +579,8 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
 
 
 _COMPARISONS = frozenset({"==", "<>", "<", ">", "<=", ">="})
+#: the arguments of an element statement in a sequence that place it
+_PLACEMENT_ARGS = frozenset({"at", "from", "refpos"})
 
 
 def _logic_tokens(x, out: list) -> None:
