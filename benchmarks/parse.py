@@ -11,7 +11,10 @@ measured in the same run:
   timed, as MAD-X's process start is not; what the first ``loads`` of a process does
   once is timed: importing the reader (``madcrab.madx``: interpreter, parser, lark) and
   building the grammar's LALR tables (~0.1 s each), and the collector pass at the end
-  of the load (``madcrab.madx.api``). Nothing is read from a disk cache (``cache=False``);
+  of the load (``madcrab.madx.api``). Nothing is read from a disk cache (``cache=False``).
+  A second table splits the best load into its phases (timers around the reader's
+  import, the grammar's tables, ``parse``, ``Interpreter.lattice`` and ``gc.collect``;
+  the interpreter is the rest);
 - MAD-X: ``from cpymad.madx import Madx`` and ``Madx()`` (process start, reported
   separately as ``(start)``), then the timed part: ``call`` of the files, the BEAM
   command, ``use``;
@@ -87,16 +90,38 @@ print(json.dumps(dict(imp=t1 - t0, build=t2 - t1, parse=t3 - t2, statements=n)))
 """
 
 MADCRAB_LOAD = """
-import json, os, sys, time, warnings
+import gc, json, os, sys, time, warnings
 sys.path.insert(0, {root!r})
 os.chdir({cwd!r})
 import madcrab
+phases = dict(grammar=0.0, front=0.0, use=0.0, collector=0.0)
+
+def timed(owner, name, phase):
+    # the load's phases, by timers around the functions that make them
+    f = getattr(owner, name)
+    def wrapper(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return f(*args, **kwargs)
+        finally:
+            phases[phase] += time.perf_counter() - t
+    setattr(owner, name, wrapper)
+
 t0 = time.perf_counter()
+import madcrab.madx.api  # what the first loads of a process imports (timed, as before)
+from madcrab.madx import interpreter, parser
+phases["reader"] = time.perf_counter() - t0
+timed(parser, "_build", "grammar")
+timed(parser, "parse", "front")
+timed(interpreter.Interpreter, "lattice", "use")
+timed(gc, "collect", "collector")
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     lat = madcrab.loads({script!r}, sequence={sequence!r}, cwd={cwd!r}, cache=False)
 t1 = time.perf_counter()
-print(json.dumps(dict(load=t1 - t0, elements=len(lat.elements))))
+phases["front"] -= phases["grammar"]   # the tables are built inside the first parse
+phases["interpreter"] = t1 - t0 - sum(phases.values())
+print(json.dumps(dict(load=t1 - t0, elements=len(lat.elements), phases=phases)))
 """
 
 MADX = """
@@ -226,6 +251,18 @@ def main(argv=None) -> int:
     print("parse = madcrab front end (parse_file of every file); load = madcrab.loads of "
           "the recipe (n/a: interpreter not available or failed); MAD-X = call + beam + "
           "use in a fresh cpymad process, (start) = Madx() itself; xtrack = xtrack.load.")
+    phased = [r for r in rows if "phases" in r["load"]]
+    if phased:
+        names = ["reader", "grammar", "front", "interpreter", "use", "collector"]
+        print("\nWhere madcrab's load goes (its best run; timers around the functions):")
+        print(f"{'lattice':<11} | " + " ".join(f"{n:>11}" for n in names))
+        for r in phased:
+            ph = r["load"]["phases"]
+            print(f"{r['name']:<11} | " + " ".join(f"{ph[n]:11.3f}" for n in names))
+        print("reader = importing the reader (madcrab.madx, lark); grammar = its LALR "
+              "tables; front = the front end (parse) of every file; interpreter = "
+              "running the statements; use = USE (the expanded lattice); collector = "
+              "the collector's one full pass at the end.")
     for r in rows:
         p = r["parse"]
         if "error" not in p:
