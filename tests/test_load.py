@@ -242,6 +242,34 @@ def test_seqedit(edit):
     assert_same_rows(lat, m, "s")
 
 
+def test_seqedit_insertion_place_is_numpys_search_of_the_centres():
+    """INSTALL and MOVE put a placement where numpy.searchsorted(centres, at,
+    side="right") says, whatever the centres: unsorted ones, repeats, infinities and NaN
+    (sqrt(-1) is MAD-X's NaN) included (the interpreter's bisection must agree)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from madcrab.madx.interpreter import Interpreter
+    from madcrab.madx.sequence import Placement, SeqDef
+
+    interp = Interpreter()
+    centre = st.one_of(st.sampled_from([0.0, -0.0, 1.0, 2.5, math.inf, -math.inf, math.nan]),
+                       st.floats(-10, 10))
+
+    @settings(max_examples=400, deadline=None)
+    @given(st.lists(centre, max_size=12), centre, st.booleans())
+    def check(centres, at, sort):
+        if sort:
+            centres = sorted(centres, key=lambda c: (c != c, c))
+        seq = SeqDef("s", placements=[Placement(None, c) for c in centres])
+        new = Placement(None, at)
+        interp._insert_sorted(seq, new)
+        want = int(np.searchsorted(np.asarray(centres, float), at, side="right"))
+        assert [i for i, p in enumerate(seq.placements) if p is new] == [want], (centres, at)
+
+    check()
+
+
 def test_seqedit_remove_selected_class():
     text = SEQEDIT_BASE + ("seqedit, sequence=s;\nselect, flag=seqedit, class=mk;\n"
                            "remove, element=selected;\nendedit;\n")

@@ -3,9 +3,8 @@ the editing commands of :class:`~madcrab.madx.interpreter.Interpreter`, as a mix
 
 from __future__ import annotations
 
+import bisect
 import re
-
-import numpy as np
 
 from ..errors import (
     MadxError,
@@ -19,6 +18,13 @@ from ._session import (
     _string_arg,
 )
 from .sequence import Placement, SeqDef
+
+
+def centre_order(p: Placement) -> tuple[bool, float]:
+    """A placement's key in the order of its centre (an absolute ``at``), a NaN after
+    every number, as NumPy sorts and searches floats."""
+    c = p.at
+    return (c != c, c)
 
 
 class SeqEditCommands:
@@ -57,8 +63,10 @@ class SeqEditCommands:
                          pos)
 
     def _insert_sorted(self, seq: SeqDef, placement: Placement) -> None:
-        cs = [p.at for p in seq.placements]
-        i = int(np.searchsorted(np.asarray(cs, float), placement.at, side="right"))
+        # after the placements whose centres are <= this one's: numpy.searchsorted's
+        # bisection (side "right", a NaN after every number), without a pass over the
+        # placements per INSTALL (HL-LHC installs hundreds among 13,000)
+        i = bisect.bisect_right(seq.placements, centre_order(placement), key=centre_order)
         seq.placements.insert(i, placement)
         if seq.first is not None:
             seq.first.setdefault(placement.name, placement)
