@@ -523,10 +523,7 @@ class _ToAst(Transformer):
         for a in c:
             if type(a) is not Arg:  # a comma: it ends the text of the argument before it
                 if last is not None:
-                    if type(last.value) is str:
-                        _set_string_text(last, src[start:a[2]])
-                    else:  # cut when read (Arg.text)
-                        last.written = (src, start, a[2])
+                    _set_text(last, src, start, a[2])
                     last = None
                 comma = a
                 continue
@@ -538,10 +535,7 @@ class _ToAst(Transformer):
             last = a
             args.append(a)
         if last is not None:
-            if type(last.value) is str:
-                _set_string_text(last, src[start:self.end])
-            else:
-                last.written = (src, start, self.end)
+            _set_text(last, src, start, self.end)
         if len(args) > 1:
             for a in args:
                 if a.name in LIST_PARAMETERS and a.value is not None:
@@ -653,10 +647,15 @@ class _ToAst(Transformer):
         return While(c[1], c[2], _pos(t))
 
 
-def _set_string_text(a: Arg, written: str) -> None:
-    """The text of a string argument: the string itself when written with its quotes."""
-    text = clean_text(written)
-    a.written = a.value if text[:1] in "\"'" else text
+def _set_text(a: Arg, src: str, start: int, stop: int) -> None:
+    """The text of argument ``a``, written at ``src[start:stop]``: left as that span,
+    cut when read (``Arg.text``); a string's now, as it is the string itself when
+    written with its quotes."""
+    if type(a.value) is str:
+        text = clean_text(src[start:stop])
+        a.written = a.value if text[:1] in "\"'" else text
+    else:
+        a.written = (src, start, stop)
 
 
 def _pos_after(tok) -> tuple:
