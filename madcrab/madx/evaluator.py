@@ -293,18 +293,12 @@ class Evaluator:
             return self.lookup(x.name, x.pos)
         if t is BinOp:
             op = x.op
-            a = x.left
-            ta = type(a)   # a leaf without a call of eval: most operands are
-            if ta is not float:
-                a = self.lookup(a.name, a.pos) if ta is Var else self.eval(a)
+            a = self.eval(x.left)
             if op == "&&":
                 return 1.0 if (a and self.eval(x.right)) else 0.0
             if op == "||":
                 return 1.0 if (a or self.eval(x.right)) else 0.0
-            b = x.right
-            tb = type(b)
-            if tb is not float:
-                b = self.lookup(b.name, b.pos) if tb is Var else self.eval(b)
+            b = self.eval(x.right)
             try:
                 if op == "+":
                     return a + b
@@ -335,10 +329,7 @@ class Evaluator:
                 return math.inf
             raise MadxError(f"unknown operator {op!r}")
         if t is Neg:
-            v = x.operand
-            tv = type(v)
-            if tv is not float:
-                v = self.lookup(v.name, v.pos) if tv is Var else self.eval(v)
+            v = self.eval(x.operand)
             if isinstance(v, list):
                 return [-e for e in v]
             try:
