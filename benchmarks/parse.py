@@ -11,7 +11,12 @@ measured in the same run:
   timed, as MAD-X's process start is not; what the first ``loads`` of a process does
   once is timed: importing the reader (``madcrab.madx``: interpreter, parser, lark) and
   building the grammar's LALR tables (~0.1 s each), and the collector pass at the end
-  of the load (``madcrab.madx.api``). Nothing is read from a disk cache (``cache=False``).
+  of the load (``madcrab.madx.api``). Nothing of the files is read from a disk cache
+  (``cache=False``). What the front end compiles per statement shape (regular
+  expressions, replay functions) is kept across processes as Python keeps bytecode
+  (``madcrab.madx._kept``); one load runs first, unmeasured, so that "load" is what a
+  later process pays, and "first" is the same load with nothing kept
+  (``MADCRAB_KEEP_COMPILED=0``: what the first load after an installation pays).
   A second table splits the best load into its phases (timers around the reader's
   import, the grammar's tables, ``parse``, ``Interpreter.lattice`` and ``gc.collect``;
   the interpreter is the rest);
@@ -154,9 +159,9 @@ print(json.dumps(dict(load=t1 - t0)))
 _ENV = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
 
 
-def _run(code: str, timeout: float = 600) -> dict:
+def _run(code: str, timeout: float = 600, env: dict | None = None) -> dict:
     """Run ``code`` in a fresh interpreter; its last stdout line is JSON."""
-    env = _ENV
+    env = _ENV if env is None else env
     proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
                           text=True, timeout=timeout, env=env)
     lines = proc.stdout.strip().splitlines()
@@ -185,12 +190,15 @@ def measure(name: str, case: dict, repeat: int, with_xtrack: bool = True) -> dic
              "load": MADCRAB_LOAD.format(root=str(ROOT), cwd=cwd, script=script,
                                          sequence=case["sequence"]),
              "madx": MADX.format(cwd=cwd, script=script, sequence=case["sequence"])}
+    codes["first"] = codes["load"]
     if with_xtrack:
         codes["xtrack"] = XTRACK.format(cwd=cwd, files=files)
+    envs = {"first": dict(_ENV, MADCRAB_KEEP_COMPILED="0")}
+    _run(codes["load"])  # what the front end compiles, kept for the measured loads
     runs: dict[str, list[dict]] = {key: [] for key in codes}
     for _ in range(repeat):
         for key, code in codes.items():
-            runs[key].append(_run(code))
+            runs[key].append(_run(code, env=envs.get(key)))
     out = {"name": name, **{key: _best(r) for key, r in runs.items()}}
     if not with_xtrack:
         out["xtrack"] = {"error": "not run (--no-xtrack)"}
@@ -235,22 +243,26 @@ def main(argv=None) -> int:
     print(f"Cold load times, wall-clock seconds, best of {args.repeat} fresh process(es);"
           f" {os.cpu_count()} cores, {load_avg}; modules "
           + ("compiled from source in each process" if args.source else "from bytecode"))
-    head = (f"{'lattice':<11} {'MB':>4} | {'parse':>6} {'load':>6} | {'MAD-X':>6} "
-            f"{'(start)':>7} | {'xtrack':>6} | {'parse/MADX':>10} {'load/MADX':>9} "
-            f"{'xtrack/MADX':>11}")
+    head = (f"{'lattice':<11} {'MB':>4} | {'parse':>6} {'load':>6} {'first':>6} | "
+            f"{'MAD-X':>6} {'(start)':>7} | {'xtrack':>6} | {'parse/MADX':>10} "
+            f"{'load/MADX':>9} {'first/MADX':>10} {'xtrack/MADX':>11}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['name']:<11} {r['mb']:4.1f} | {_cell(r['parse'], 'parse'):>6} "
-              f"{_cell(r['load'], 'load'):>6} | {_cell(r['madx'], 'load'):>6} "
+              f"{_cell(r['load'], 'load'):>6} {_cell(r['first'], 'load'):>6} | "
+              f"{_cell(r['madx'], 'load'):>6} "
               f"{_cell(r['madx'], 'start'):>7} | {_cell(r['xtrack'], 'load'):>6} | "
               f"{_ratio(r['parse'], 'parse', r['madx'], 'load'):>10} "
               f"{_ratio(r['load'], 'load', r['madx'], 'load'):>9} "
+              f"{_ratio(r['first'], 'load', r['madx'], 'load'):>10} "
               f"{_ratio(r['xtrack'], 'load', r['madx'], 'load'):>11}")
     print()
     print("parse = madcrab front end (parse_file of every file); load = madcrab.loads of "
-          "the recipe (n/a: interpreter not available or failed); MAD-X = call + beam + "
-          "use in a fresh cpymad process, (start) = Madx() itself; xtrack = xtrack.load.")
+          "the recipe (n/a: interpreter not available or failed), with the front end's "
+          "compilations kept by an earlier process; first = the same with nothing kept "
+          "(the first load after an installation); MAD-X = call + beam + use in a fresh "
+          "cpymad process, (start) = Madx() itself; xtrack = xtrack.load.")
     phased = [r for r in rows if "phases" in r["load"]]
     if phased:
         names = ["reader", "grammar", "front", "interpreter", "use", "collector"]
@@ -268,7 +280,7 @@ def main(argv=None) -> int:
         if "error" not in p:
             print(f"  {r['name']}: {p['statements']} statements; madcrab import "
                   f"{p['imp']:.2f} s, grammar build {p['build']:.2f} s (not in 'parse')")
-        for key in ("parse", "load", "madx", "xtrack"):
+        for key in ("parse", "load", "first", "madx", "xtrack"):
             if "error" in r[key]:
                 print(f"  {r['name']} {key}: not available ({r[key]['error']})")
     return 0

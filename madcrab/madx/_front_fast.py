@@ -51,6 +51,8 @@ from lark.parse_tree_builder import (
 )
 from lark.parsers.lalr_analysis import Shift
 
+from ._kept import KeptCompilations
+
 _SHIFT = 0
 _SETEND = 1
 # A keyword terminal of the grammar: the word not followed by a NAME character.
@@ -60,8 +62,10 @@ _KEYWORD_PATTERN = re.compile(r"^([a-z]+)\(\?!\[a-z0-9_\.\$%\]\)(?:\(\?=(.*)\))?
 # Shapes seen this often get their replay compiled to a Python function.
 _COMPILE_AFTER = 4
 # Shapes seen this often get a whole-statement regular expression: compiling one costs
-# about 2 ms (24 tokens), what ~100 statements of that shape save.
+# about 2 ms (24 tokens), what ~100 statements of that shape save; one kept by an earlier
+# process (``_kept``) costs ~0.1 ms, and is taken after _MATCH_AFTER_KEPT statements.
 _MATCH_AFTER = 32
+_MATCH_AFTER_KEPT = 8
 # Whole-statement expressions tried at a statement's start, most recently matched first.
 _RECENT = 8
 # In a matcher's source: a field of token i (``T12[1]``), token i whole, its start
@@ -233,9 +237,16 @@ class FastFrontEnd:
         Built with ``parser="lalr"``, ``lexer="basic"`` and a transformer.
     end_callback : callable
         The lexer callback of the ``SEMICOLON`` and ``RBRACE`` terminals.
+    transformer : lark.Transformer, optional
+        The callbacks' owner, whose one-expression methods are inlined.
+    kept : KeptCompilations, optional
+        Where the generated regular expressions and functions are compiled (and kept
+        across processes); default: in this process only.
     """
 
-    def __init__(self, lark_parser, end_callback, transformer=None):
+    def __init__(self, lark_parser, end_callback, transformer=None, kept=None):
+        #: the compiled matchers and replays of earlier processes (``_kept``)
+        self.kept = kept if kept is not None else KeptCompilations(None)
         frontend = lark_parser.parser
         lexer = frontend.lexer
         scanner = lexer.scanner
@@ -335,8 +346,9 @@ class FastFrontEnd:
         # Blanks before a token are skipped by the same match (lark makes them an ignored
         # token, which yields nothing): fewer matches. Newlines stay in the ignored
         # terminal, where the line counting sees them.
-        regex = re.compile("[ \t]*(?:" + "|".join([parts[n] for n in order]
-                                                  + ["(?P<_ERROR>(?s:.))"]) + ")", flags)
+        regex = self.kept.regex("[ \t]*(?:" + "|".join([parts[n] for n in order]
+                                                         + ["(?P<_ERROR>(?s:.))"]) + ")",
+                                flags)
         names = [None] * (regex.groups + 1)
         for name, index in regex.groupindex.items():
             names[index] = name
@@ -382,6 +394,7 @@ class FastFrontEnd:
                     continue
             pos, line, line_start, depth = self._lex_chunk(text, pos, line, line_start,
                                                            depth, out)
+        self.kept.save()
         return out
 
     def _lex_chunk(self, text, pos, line, line_start, depth, out):
@@ -472,8 +485,23 @@ class FastFrontEnd:
             self._pieces = {name: f"{guards[name]}({tokens[name]})" for name in order}
             # the ignored text (and blanks) before a token, as the scanner skips it
             ignored = "|".join(guards[name] + tokens[name] for name in sorted(self.ignore))
-            self._skip = re.compile(f"(?:[ \t]*+(?:{ignored}))*+[ \t]*+", self.flags).match
+            self._skip = self.kept.regex(f"(?:[ \t]*+(?:{ignored}))*+[ \t]*+",
+                                         self.flags).match
         return self._pieces
+
+    def _matcher_pattern(self, key) -> str | None:
+        """The whole-statement regular expression of shape ``key`` (one statement on one
+        line), or None when the shape cannot have one."""
+        pieces = self._token_pieces()
+        if key.count("SEMICOLON") != 1 or key[-1] != "SEMICOLON" \
+                or not _balanced_braces(key) or not all(kind in pieces for kind in key):
+            return None
+        return "[ \t]*+".join(pieces[kind] for kind in key)
+
+    def _matcher_kept(self, key) -> bool:
+        """Whether an earlier process kept the compiled expression of shape ``key``."""
+        pattern = self._matcher_pattern(key)
+        return pattern is not None and self.kept.has_regex(pattern, self.flags | re.ASCII)
 
     def _add_matcher(self, key):
         """Make the whole-statement matcher of shape ``key``: its regular expression and
@@ -481,13 +509,11 @@ class FastFrontEnd:
         with each token's fields read from the match; a token is made as a tuple only
         where a callback takes it whole)."""
         self.matchers[key] = None
-        pieces = self._token_pieces()
-        if key.count("SEMICOLON") != 1 or key[-1] != "SEMICOLON" \
-                or not _balanced_braces(key) or not all(kind in pieces for kind in key):
+        pattern = self._matcher_pattern(key)
+        if pattern is None:
             return
         try:
-            regex = re.compile("[ \t]*+".join(pieces[kind] for kind in key),
-                               self.flags | re.ASCII)
+            regex = self.kept.regex(pattern, self.flags | re.ASCII)
         except re.error:  # pragma: no cover - the terminals compile alone
             return
         if regex.groups != len(key):  # pragma: no cover - a terminal with a group
@@ -514,7 +540,7 @@ class FastFrontEnd:
         lines += [f"    T{i} = ({key[i]!r}, v[{i}], s{i}, line, s{i} - ls)"
                   for i in sorted(whole)]
         namespace["keywords"] = self.keyword_cases.keys()  # every spelling of a keyword
-        exec(compile("\n".join(lines + body), "<madcrab matcher>", "exec"), namespace)
+        exec(self.kept.code("\n".join(lines + body), "<madcrab matcher>"), namespace)
         self.matchers[key] = (regex.match, namespace["build"])
 
     def _lex_error(self, text, pos, line, column, toks):
@@ -545,14 +571,21 @@ class FastFrontEnd:
         else:
             result = entry(toks)
             seen = self.seen[key] = self.seen.get(key, 0) + 1
-            if seen >= _MATCH_AFTER:
-                if key not in self.matchers:
-                    self._add_matcher(key)
-                matcher = self.matchers[key]
-                if matcher is not None and matcher not in self.recent:
-                    self.recent.insert(0, matcher)  # new, or back among the recent ones
-                    del self.recent[_RECENT:]
+            if seen >= _MATCH_AFTER_KEPT:
+                self._take_matcher(key, seen)
         out.extend(result)
+
+    def _take_matcher(self, key, seen: int) -> None:
+        """Put shape ``key``'s matcher among the recent ones, made first if ``seen``
+        (its statements tokenized one at a time) is enough."""
+        if key not in self.matchers:
+            if seen < _MATCH_AFTER and not self._matcher_kept(key):
+                return
+            self._add_matcher(key)
+        matcher = self.matchers[key]
+        if matcher is not None and matcher not in self.recent:
+            self.recent.insert(0, matcher)  # new, or back among the recent ones
+            del self.recent[_RECENT:]
 
     def _decode(self, callback):
         """Unwrap lark's callback for a rule: ``(steps, user_function)``, or None.
@@ -586,7 +619,7 @@ class FastFrontEnd:
         """The replay of ``program`` as straight-line Python: no stack, no dispatch, lark's
         child filters applied at compile time and one-expression callbacks inlined."""
         lines, namespace = self._replay_source(program, "t[{}]")
-        exec(compile("\n".join(["def replay(t):"] + lines), "<madcrab replay>", "exec"),
+        exec(self.kept.code("\n".join(["def replay(t):"] + lines), "<madcrab replay>"),
              namespace)
         return namespace["replay"]
 

@@ -104,7 +104,9 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from .._jit_cache import paused_gc
 from ..errors import MadxFileError, MadxSyntaxError
+from . import _kept
 from ._front_fast import FastFrontEnd, accepted_terminals
+from ._kept import KeptCompilations
 from .ast import (
     Arg,
     Array,
@@ -753,7 +755,8 @@ def _build() -> tuple:
         lark_parser = _lark_parser(grammar, transformer)
         _engines["grammar"] = grammar
         _engines["transformer"] = transformer
-        _engines["fast"] = FastFrontEnd(lark_parser, transformer.on_end_token, transformer)
+        _engines["fast"] = FastFrontEnd(lark_parser, transformer.on_end_token, transformer,
+                                        KeptCompilations(_kept.default_path()))
         _name_anonymous_terminals(lark_parser.terminals)
     return _engines["transformer"], _engines["fast"]
 
