@@ -126,6 +126,63 @@ def test_vars_string_is_a_deferred_expression():
     assert lat.vars["kqf"] == 6
 
 
+LIFETIME = """
+kqf := 0.1 * scale; scale = 1; pos = 3;
+q: quadrupole, l=1, k1:=kqf;
+qd: quadrupole, l=1, k1:=-q->k1;
+bump(kk): macro = { kqf := kk * scale; };
+s: sequence, l=10;
+q1: q, at:=pos;
+q2: qd, at=7;
+endsequence;
+exec, bump(0.2);
+seqedit, sequence=s; install, element=m1, class=marker, at=5; endedit;
+beam; use, sequence=s;
+"""
+
+
+def test_a_dropped_lattice_is_freed_when_dropped():
+    """No reference cycle between a lattice and its session: with the cycle collector
+    paused, dropping the last reference to a lattice (after live changes, a copy and a
+    pickle) frees it, its interpreter and their definitions at once. A scan that
+    reloads a lattice per point would otherwise keep each old one until a full
+    collector pass over every object of the process."""
+    import copy
+    import gc
+    import pickle
+    import weakref
+
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    try:
+        lat = madcrab.loads(LIFETIME)
+        lat.vars["scale"] = 2.0
+        lat.vars["pos"] = 4.0
+        assert lat["q2"].k1 == pytest.approx(-0.4)   # through the interpreter's q->k1
+        copies = [copy.deepcopy(lat), pickle.loads(pickle.dumps(lat))]
+        for other in copies:
+            other.vars["scale"] = 3.0
+            assert other["q2"].k1 == pytest.approx(-0.6)
+        assert lat["q2"].k1 == pytest.approx(-0.4)   # each copy has its own session
+        state = lat._vars._state
+        alive = [weakref.ref(x) for x in (lat, state, state.interp, state.interp.ev,
+                                          *copies)]
+        del lat, state, copies, other
+        assert [r() for r in alive] == [None] * len(alive)
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def test_vars_of_a_dropped_lattice_still_read_and_set():
+    """``Lattice.vars`` kept without its lattice: the session's variables are still
+    there; setting one has no lattice left to change."""
+    vars_ = madcrab.loads(LIFETIME).vars
+    vars_["scale"] = 5.0
+    assert vars_["kqf"] == pytest.approx(1.0)
+
+
 # ---------------------------------------------------------------------- inheritance
 INHERIT = """
 x = 1; y := 2;

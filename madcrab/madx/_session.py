@@ -3,7 +3,10 @@
 
 from __future__ import annotations
 
+import weakref
+
 from ..elements import Element
+from ..errors import MadxError
 from . import ast as A
 
 #: Element attributes whose values are names or strings, not numbers.
@@ -29,6 +32,33 @@ class ElemDef:
         self.attrs = attrs
         self.pos = pos
         self.obj = None
+
+
+def _no_owner() -> None:
+    return None
+
+
+class OwnerMethod:
+    """``getattr(owner, name)``, called through a weak reference to ``owner``: a
+    callback that does not keep its owner alive. The evaluator's warnings and ``a->b``
+    reads go to the interpreter that owns it this way, so that there is no cycle
+    between the two and a dropped session is freed at once, not by a pass of the cycle
+    collector over every object of the process. It pickles and copies with its owner."""
+
+    __slots__ = ("_owner", "_name")
+
+    def __init__(self, owner: object, name: str):
+        self._owner = weakref.ref(owner) if owner is not None else _no_owner
+        self._name = name
+
+    def __call__(self, *args, **kwargs):
+        owner = self._owner()
+        if owner is None:
+            raise MadxError(f"the MAD-X session is gone (its {self._name} was called)")
+        return getattr(owner, self._name)(*args, **kwargs)
+
+    def __reduce__(self):
+        return OwnerMethod, (self._owner(), self._name)
 
 
 class _StopFile(Exception):

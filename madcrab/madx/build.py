@@ -26,7 +26,7 @@ from ._session import (
     _generic_class,
 )
 from .evaluator import Deferred, free_names
-from .live import LatticeState, set_rf_circumference
+from .live import LatticeState, VarsMapping, set_rf_circumference
 from .sequence import ELEMENT_TOLERANCE, Expander, Placement, SeqDef, gaps
 from .writer import madx_text
 
@@ -294,7 +294,7 @@ class LatticeBuilder:
         beam = self.beam_for(name)
         lat = Lattice(elements, beam=beam, name=name, warnings=self.warning_list)
         state = LatticeState(self, lat, name, defs)
-        lat._vars = state.vars
+        lat._vars = VarsMapping(state)
         lat._rebuild = state.rebuild
         # a partial, not a lambda: the lattice pickles (Dask) and deep-copies (scans)
         # with its own state

@@ -53,6 +53,7 @@ from ._session import (
     _SEQEDIT_COMMANDS,
     STRING_ATTRS,
     ElemDef,
+    OwnerMethod,
     _name_arg,
     _StopAll,
     _StopFile,
@@ -76,7 +77,8 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
         self.cwd = Path(cwd) if cwd is not None else Path.cwd()
         #: the parse cache of files (:mod:`madcrab.madx.parse_cache`), or None
         self.parse_cache = resolve_cache(cache)
-        self.ev = Evaluator(self.warn, self.attr_value)
+        # callbacks without a cycle interpreter <-> evaluator (see OwnerMethod)
+        self.ev = Evaluator(OwnerMethod(self, "warn"), OwnerMethod(self, "attr_value"))
         self.elements: dict[str, ElemDef] = {}
         self.sequences: dict[str, SeqDef] = {}
         self.lines: dict[str, A.LineDef] = {}

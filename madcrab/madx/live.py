@@ -3,6 +3,7 @@ the deferred expressions that read a changed variable and rebuilds what they rea
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import MutableMapping
 from typing import TYPE_CHECKING
 
@@ -35,16 +36,41 @@ def set_rf_circumference(lat: Lattice) -> None:
             e.circumference = circ  # part of the element's map-cache key
 
 
+def _no_lattice() -> None:
+    return None
+
+
 class LatticeState:
-    """What a Lattice needs to re-evaluate itself when a variable changes."""
+    """What a Lattice needs to re-evaluate itself when a variable changes.
+
+    The lattice holds its state (``Lattice.vars``, its rebuild and MAD-X text); the
+    state refers back to it weakly, so that a dropped lattice is freed when it is
+    dropped (with its session: the interpreter, its definitions and expressions),
+    not by a pass of the cycle collector over every object of the process. Pickles and
+    copies carry the lattice with its state.
+    """
 
     def __init__(self, interp: Interpreter, lat: Lattice, name: str, defs: list):
         self.interp = interp
-        self.lat = lat
+        self._lat = weakref.ref(lat)
         self.name = name
-        self.vars = VarsMapping(self)
         self._set_defs(defs)
         self._reverse: dict[str, set[str]] | None = None
+
+    @property
+    def lat(self) -> Lattice | None:
+        """The lattice (None once it is gone: nothing left to update)."""
+        return self._lat()
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_lat"] = self._lat()
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        lat = state["_lat"]
+        state["_lat"] = weakref.ref(lat) if lat is not None else _no_lattice
+        self.__dict__.update(state)
 
     def _set_defs(self, defs: list) -> None:
         unique = {id(d): d for d in defs if d is not None}
@@ -92,6 +118,9 @@ class LatticeState:
         """Re-evaluate element attributes (and positions) that read ``name``."""
         if new_expression:
             self._reverse = None
+        lat = self.lat
+        if lat is None:
+            return
         hit = self.affected(name)
         ev = self.interp.ev
         ev.cache.clear()
@@ -115,7 +144,7 @@ class LatticeState:
         if positions:
             self.rebuild()
         if any(type(v) is Deferred for b in self.interp.beams.values() for v in b.values()):
-            self.lat.beam = self.interp.beam_for(self.name)
+            lat.beam = self.interp.beam_for(self.name)
 
     def _positions_read(self, hit: set[str]) -> bool:
         for seq in self.interp.sequences.values():
@@ -128,14 +157,16 @@ class LatticeState:
 
     def rebuild(self) -> None:
         """Expand the sequence again (positions, drifts) with the current values."""
-        interp = self.interp
+        interp, lat = self.interp, self.lat
+        if lat is None:
+            return
         # Keep the element objects: only positions and drifts change.
         interp._drift_count = 0
         elements, defs = interp.expand(self.name)
-        self.lat.elements = elements
+        lat.elements = elements
         self._set_defs(defs)
-        self.lat.sequence_length = interp.sequence_length_of(self.name, self.lat)
-        set_rf_circumference(self.lat)
+        lat.sequence_length = interp.sequence_length_of(self.name, lat)
+        set_rf_circumference(lat)
 
 
 class VarsMapping(MutableMapping):
