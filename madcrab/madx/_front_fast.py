@@ -63,9 +63,10 @@ _KEYWORD_PATTERN = re.compile(r"^([a-z]+)\(\?!\[a-z0-9_\.\$%\]\)(?:\(\?=(.*)\))?
 _COMPILE_AFTER = 4
 # Shapes seen this often get a whole-statement regular expression: compiling one costs
 # about 2 ms (24 tokens), what ~100 statements of that shape save; one kept by an earlier
-# process (``_kept``) costs ~0.1 ms, and is taken after _MATCH_AFTER_KEPT statements.
+# process (``_kept``) costs ~0.1 ms, and is taken after _MATCH_AFTER_KEPT statements
+# (the LHC sequence parsed in 0.71 s with 8, 0.67-0.68 s with 2 or 4, best of 5).
 _MATCH_AFTER = 32
-_MATCH_AFTER_KEPT = 8
+_MATCH_AFTER_KEPT = 4
 # Whole-statement expressions tried at a statement's start, most recently matched first.
 _RECENT = 8
 # In a matcher's source: a field of token i (``T12[1]``), token i whole, its start
