@@ -9,7 +9,6 @@ statements as lark with a kept file, without one, and from a damaged one.
 from __future__ import annotations
 
 import contextlib
-import marshal
 import re
 from pathlib import Path
 
@@ -85,7 +84,7 @@ def test_kept_regular_expression_is_what_re_compile_makes(tmp_path_factory, patt
         with pytest.raises(re.error):
             KeptCompilations(None).regex(pattern, flags)
         return
-    path = tmp_path_factory.mktemp("kept") / "front-end.marshal"
+    path = tmp_path_factory.mktemp("kept")
     first = KeptCompilations(path)
     _same_pattern(first.regex(pattern, flags), expected, texts)
     first.save()
@@ -96,7 +95,7 @@ def test_kept_regular_expression_is_what_re_compile_makes(tmp_path_factory, patt
 
 
 def test_kept_entries_are_keyed_by_their_flags_and_text(tmp_path):
-    path = tmp_path / "kept.marshal"
+    path = tmp_path
     first = KeptCompilations(path)
     first.regex("ab", 0)
     first.code("x = 1\n", "<one>")
@@ -111,7 +110,7 @@ def test_kept_entries_are_keyed_by_their_flags_and_text(tmp_path):
 # ------------------------------------------------------------------------ functions
 def test_kept_code_object_is_what_compile_makes(tmp_path):
     source = "def build(m, line):\n    v = m.groups()\n    return [v[0], line, 2.5]\n"
-    path = tmp_path / "kept.marshal"
+    path = tmp_path
     first = KeptCompilations(path)
     assert first.code(source, "<madcrab matcher>") == compile(source, "<madcrab matcher>",
                                                                "exec")
@@ -122,65 +121,79 @@ def test_kept_code_object_is_what_compile_makes(tmp_path):
     assert (second.hits, second.misses) == (1, 0)
 
 
-# ------------------------------------------------------------- the file and its faults
-@pytest.mark.parametrize("content", [b"", b"not marshal", marshal.dumps((("other",), {})),
-                                     marshal.dumps([1, 2, 3])],
-                         ids=["empty", "garbage", "another Python", "not a pair"])
-def test_a_damaged_or_foreign_file_is_taken_as_empty(tmp_path, content):
-    path = tmp_path / "kept.marshal"
-    path.write_bytes(content)
-    kept = KeptCompilations(path)
-    assert kept.regex("a+", 0).match("aa").end() == 2
-    assert (kept.hits, kept.misses) == (0, 1)
-    kept.save()
-    assert KeptCompilations(path).has_regex("a+", 0)
+# ----------------------------------------------------------- the folder and its faults
+def _damage(folder: Path) -> None:
+    for entry in folder.iterdir():
+        entry.write_bytes(b"\x00 not marshal")
 
 
 def test_a_damaged_entry_is_compiled_again(tmp_path):
-    path = tmp_path / "kept.marshal"
-    first = KeptCompilations(path)
+    first = KeptCompilations(tmp_path)
     first.regex("a+", 0)
     first.code("y = 3\n", "<f>")
     first.save()
-    engine, entries = marshal.loads(path.read_bytes())
-    path.write_bytes(marshal.dumps((engine, {k: b"\x00" for k in entries})))
-    second = KeptCompilations(path)
+    _damage(tmp_path)
+    second = KeptCompilations(tmp_path)
     assert second.regex("a+", 0).match("aaa").end() == 3
     assert second.code("y = 3\n", "<f>") == compile("y = 3\n", "<f>", "exec")
     assert (second.hits, second.misses) == (0, 2)
+    second.save()   # written again, right
+    third = KeptCompilations(tmp_path)
+    third.regex("a+", 0)
+    assert (third.hits, third.misses) == (1, 0)
+
+
+def test_another_python_build_has_a_folder_of_its_own(monkeypatch, tmp_path):
+    """The engine (bytecode magic, regular-expression engine, version) names the folder,
+    and a new folder removes those of other builds of the same Python."""
+    monkeypatch.setattr(_kept, "__file__", str(tmp_path / "_kept.py"))
+    mine = _kept.default_path()
+    assert mine.is_dir() and mine.parent == tmp_path / "__pycache__"
+    monkeypatch.setattr(_kept, "_ENGINE", _kept._ENGINE[:-1] + ("3.99.0 (another)",))
+    other = _kept.default_path()
+    assert other != mine and other.is_dir() and not mine.exists()
 
 
 def test_saving_keeps_what_another_process_saved_meanwhile(tmp_path):
-    path = tmp_path / "kept.marshal"
-    mine, theirs = KeptCompilations(path), KeptCompilations(path)
+    mine, theirs = KeptCompilations(tmp_path), KeptCompilations(tmp_path)
     mine.regex("mine", 0)
     theirs.regex("theirs", 0)
     theirs.save()
     mine.save()
-    after = KeptCompilations(path)
+    after = KeptCompilations(tmp_path)
     assert after.has_regex("mine", 0) and after.has_regex("theirs", 0)
 
 
-def test_the_file_holds_at_most_max_entries_the_newest(tmp_path, monkeypatch):
-    monkeypatch.setattr(_kept, "MAX_ENTRIES", 3)
-    path = tmp_path / "kept.marshal"
-    for word in ["a", "b", "c", "d", "e"]:
-        kept = KeptCompilations(path)
+def test_the_folder_keeps_the_last_used_entries(tmp_path, monkeypatch):
+    """Past MAX_ENTRIES a saving process removes the least recently used: reading an
+    entry renews it."""
+    import os
+
+    monkeypatch.setattr(_kept, "MAX_ENTRIES", 4)
+    for i, word in enumerate(["a", "b", "c", "d", "e"]):
+        kept = KeptCompilations(tmp_path)
         kept.regex(word, 0)
+        kept._pruned = True   # no pruning yet
         kept.save()
-    after = KeptCompilations(path)
-    assert [w for w in "abcde" if after.has_regex(w, 0)] == ["c", "d", "e"]
+        entry = tmp_path / _kept._key("re", word, 0)
+        os.utime(entry, ns=(i * 10**9, i * 10**9))  # a, b, ... from old to new
+    KeptCompilations(tmp_path).regex("a", 0)   # read: "a" is the newest now
+    kept = KeptCompilations(tmp_path)
+    kept.regex("f", 0)
+    kept.save()                                # 6 > 4: down to 3, the newest
+    after = KeptCompilations(tmp_path)
+    assert [w for w in "abcdef" if after.has_regex(w, 0)] == ["a", "e", "f"]
 
 
 def test_keeping_is_off_with_the_switch(monkeypatch):
     monkeypatch.setenv("MADCRAB_KEEP_COMPILED", "0")
     assert _kept.default_path() is None
     monkeypatch.setenv("MADCRAB_KEEP_COMPILED", "1")
-    assert _kept.default_path().name.startswith("front-end.")
+    assert _kept.default_path().name.startswith("front-end-")
 
 
-def test_an_unwritable_file_keeps_in_this_process_only(tmp_path):
-    kept = KeptCompilations(tmp_path / "no such folder" / "kept.marshal")
+def test_an_unwritable_folder_keeps_in_this_process_only(tmp_path):
+    kept = KeptCompilations(tmp_path / "no such folder")
     kept.regex("a", 0)
     kept.save()  # no error
     assert kept.has_regex("a", 0)
@@ -209,7 +222,7 @@ def _corpus_text() -> str:
 def test_front_end_with_kept_compilations_parses_as_lark(tmp_path):
     text = _corpus_text()
     lark = P._parse(text, "lhc.seq", "lark")
-    path = tmp_path / "kept.marshal"
+    path = tmp_path
     with _front_end(KeptCompilations(path)) as first:
         assert P._parse(text, "lhc.seq", "fast") == lark
     assert first.kept.misses > 20 and first.kept.hits == 0 and first.matchers
@@ -218,8 +231,7 @@ def test_front_end_with_kept_compilations_parses_as_lark(tmp_path):
     # everything from the file; the matchers taken sooner (at _MATCH_AFTER_KEPT)
     assert second.kept.misses == 0 and second.kept.hits >= first.kept.misses
     assert set(second.matchers) >= {k for k, m in first.matchers.items() if m is not None}
-    engine, entries = marshal.loads(path.read_bytes())
-    path.write_bytes(marshal.dumps((engine, {k: b"\x00" for k in entries})))
+    _damage(path)
     with _front_end(KeptCompilations(path)) as damaged:
         assert P._parse(text, "lhc.seq", "fast") == lark
     assert damaged.kept.hits == 0

@@ -5,18 +5,19 @@ the files it reads, a regular expression and a few Python functions. Compiling t
 most of a process's first-statement cost (LHC 2024: 39 regular expressions, 0.07 s, and
 90 functions, 0.04 s, of a 1.0 s load). :class:`KeptCompilations` keeps the results
 of both compilers, keyed by their exact input (the pattern and its flags, the source
-text), in one file of the package's ``__pycache__``:
+text), one file per entry in a folder of the package's ``__pycache__``:
 
 - a function: its code object, by :mod:`marshal`, as a ``.pyc`` file holds it;
 - a regular expression: what Python's own compiler (``re._compiler.compile``) hands to
   ``_sre.compile``, so that a kept pattern is the object ``re.compile`` makes.
 
-The file is valid for one Python build only (its bytecode and regular-expression
-engine: ``importlib.util.MAGIC_NUMBER``, ``_sre.MAGIC``, ``sys.version``); any other,
-unreadable or missing file is taken as empty. Nothing in it comes from the files read
-but which shapes they have: a kept entry is what compiling its key gives anyway, so
-what is parsed never depends on the file. ``MADCRAB_KEEP_COMPILED=0`` turns it off
-(:func:`default_path`).
+The folder is valid for one Python build only (its bytecode and regular-expression
+engine: ``importlib.util.MAGIC_NUMBER``, ``_sre.MAGIC``, ``sys.version``, in its name);
+an unreadable or damaged entry is compiled again. Nothing in it comes from the files
+read but which shapes they have: a kept entry is what compiling its key gives anyway,
+so what is parsed never depends on it. A process reads only the entries it asks for;
+the folder keeps the :data:`MAX_ENTRIES` last used. ``MADCRAB_KEEP_COMPILED=0`` turns
+it off (:func:`default_path`).
 """
 
 from __future__ import annotations
@@ -26,12 +27,13 @@ import importlib.util
 import marshal
 import os
 import re
+import shutil
 import sys
 import types
 from pathlib import Path
 
-#: entries kept at most (the oldest go first): about 2 kB each
-MAX_ENTRIES = 4000
+#: entries kept at most (the least recently used go first): about 4 kB each
+MAX_ENTRIES = 3000
 
 try:  # CPython's regular-expression compiler, in two steps (see _compile_regex)
     import _sre
@@ -43,31 +45,32 @@ except (ImportError, AttributeError):  # pragma: no cover - another Python: keep
     _ENGINE = (importlib.util.MAGIC_NUMBER, None, None, sys.version)
 
 
+def engine_tag() -> str:
+    """What the kept entries are valid for (part of the folder's name)."""
+    return hashlib.sha1(repr(_ENGINE).encode()).hexdigest()[:12]
+
+
 def default_path() -> Path | None:
-    """``madcrab/madx/__pycache__/front-end.<python tag>.marshal``, or None (nothing
-    kept) when ``MADCRAB_KEEP_COMPILED=0`` or the folder cannot be written."""
+    """``madcrab/madx/__pycache__/front-end-<python tag>-<engine tag>`` (created; the
+    folders of other engines removed), or None (nothing kept) when
+    ``MADCRAB_KEEP_COMPILED=0`` or it cannot be written."""
     if os.environ.get("MADCRAB_KEEP_COMPILED", "1") == "0":
         return None
-    folder = Path(__file__).parent / "__pycache__"
+    cache = Path(__file__).parent / "__pycache__"
+    folder = cache / f"front-end-{sys.implementation.cache_tag}-{engine_tag()}"
     try:
-        folder.mkdir(exist_ok=True)
+        if not folder.is_dir():
+            folder.mkdir(parents=True, exist_ok=True)
+            for old in cache.glob(f"front-end-{sys.implementation.cache_tag}-*"):
+                if old != folder:   # an earlier build of this Python
+                    shutil.rmtree(old, ignore_errors=True)
     except OSError:
         return None
-    if not os.access(folder, os.W_OK):
-        return None
-    return folder / f"front-end.{sys.implementation.cache_tag}.marshal"
+    return folder if os.access(folder, os.W_OK) else None
 
 
-def _key(kind: str, text: str, flags: int = 0) -> bytes:
-    return hashlib.blake2b(f"{kind}\0{flags}\0{text}".encode(), digest_size=16).digest()
-
-
-def _read(path: Path) -> dict:
-    try:
-        engine, entries = marshal.loads(path.read_bytes())
-    except Exception:  # noqa: BLE001 - missing, another Python's, damaged: empty
-        return {}
-    return entries if engine == _ENGINE and type(entries) is dict else {}
+def _key(kind: str, text: str, flags: int = 0) -> str:
+    return hashlib.blake2b(f"{kind}\0{flags}\0{text}".encode(), digest_size=16).hexdigest()
 
 
 def _compile_regex(pattern: str, flags: int) -> tuple[re.Pattern, tuple | None]:
@@ -95,31 +98,40 @@ def _compile_regex(pattern: str, flags: int) -> tuple[re.Pattern, tuple | None]:
 
 class KeptCompilations:
     """Compiled regular expressions and code objects by their exact input, read from
-    and written to ``path`` (None: kept in this process only).
+    and written to the folder ``path`` (None: kept in this process only).
 
     Parameters
     ----------
     path : Path or None
-        The file (:func:`default_path`); read at the first request.
+        The folder (:func:`default_path`).
     """
 
     def __init__(self, path: Path | None):
         self.path = path
-        self._entries: dict[bytes, bytes] | None = None
-        self._new: dict[bytes, bytes] = {}
-        #: requests answered from the file, and compiled here (for tests and benchmarks)
+        self._new: dict[str, bytes] = {}
+        self._pruned = False
+        #: requests answered from the folder, and compiled here (for tests and benchmarks)
         self.hits = 0
         self.misses = 0
 
-    def _get(self, key: bytes) -> bytes | None:
-        if self._entries is None:
-            self._entries = _read(self.path) if self.path is not None else {}
-        got = self._entries.get(key)
-        return got if got is not None else self._new.get(key)
+    def _get(self, key: str) -> bytes | None:
+        got = self._new.get(key)
+        if got is not None or self.path is None:
+            return got
+        entry = self.path / key
+        try:
+            got = entry.read_bytes()
+            os.utime(entry)   # used now: kept longer (see _prune)
+        except OSError:
+            return None
+        return got
 
     def has_regex(self, pattern: str, flags: int = 0) -> bool:
         """Whether :meth:`regex` of these arguments is kept (compiles nothing)."""
-        return _sre is not None and self._get(_key("re", pattern, int(flags))) is not None
+        if _sre is None:  # pragma: no cover - see _compile_regex
+            return False
+        key = _key("re", pattern, int(flags))
+        return key in self._new or (self.path is not None and (self.path / key).is_file())
 
     def regex(self, pattern: str, flags: int = 0) -> re.Pattern:
         """``re.compile(pattern, flags)`` (an ``re.error`` as it raises it)."""
@@ -160,23 +172,31 @@ class KeptCompilations:
         return code
 
     def save(self) -> None:
-        """Write the new entries (with the file's current ones, which other processes
-        may have added meanwhile): to a temporary file, then renamed over it."""
+        """Write the new entries, each to a temporary file renamed over its own (a
+        process reading it meanwhile reads the old or the new, both right)."""
         if not self._new or self.path is None:
             return
-        entries = _read(self.path)
-        entries.update(self._new)
-        if len(entries) > MAX_ENTRIES:
-            entries = dict(list(entries.items())[-MAX_ENTRIES:])
-        tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
         try:
-            tmp.write_bytes(marshal.dumps((_ENGINE, entries)))
-            os.replace(tmp, self.path)
+            for key, data in self._new.items():
+                tmp = self.path / f"{key}.{os.getpid()}.tmp"
+                tmp.write_bytes(data)
+                os.replace(tmp, self.path / key)
         except OSError:  # read-only or full: kept in this process only
-            try:
-                tmp.unlink(missing_ok=True)
-            except OSError:
-                pass
             return
-        self._entries = entries
         self._new = {}
+        if not self._pruned:
+            self._pruned = True
+            self._prune()
+
+    def _prune(self) -> None:
+        """Past :data:`MAX_ENTRIES`, remove the least recently used (by modification
+        time, which a read renews) down to three quarters of it."""
+        try:
+            entries = [e for e in os.scandir(self.path) if e.is_file()]
+            if len(entries) <= MAX_ENTRIES:
+                return
+            entries.sort(key=lambda e: e.stat().st_mtime_ns)
+            for e in entries[:len(entries) - MAX_ENTRIES * 3 // 4]:
+                os.unlink(e.path)
+        except OSError:  # another process pruning too
+            pass
