@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -149,6 +150,9 @@ def test_another_python_build_has_a_folder_of_its_own(monkeypatch, tmp_path):
     monkeypatch.setattr(_kept, "__file__", str(tmp_path / "_kept.py"))
     mine = _kept.default_path()
     assert mine.is_dir() and mine.parent == tmp_path / "__pycache__"
+    monkeypatch.setattr(sys, "pycache_prefix", str(tmp_path / "prefix"))  # read-only trees
+    assert str(_kept.default_path()).startswith(str(tmp_path / "prefix"))
+    monkeypatch.setattr(sys, "pycache_prefix", None)
     monkeypatch.setattr(_kept, "_ENGINE", _kept._ENGINE[:-1] + ("3.99.0 (another)",))
     other = _kept.default_path()
     assert other != mine and other.is_dir() and not mine.exists()

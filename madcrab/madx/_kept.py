@@ -53,10 +53,12 @@ def engine_tag() -> str:
 def default_path() -> Path | None:
     """``madcrab/madx/__pycache__/front-end-<python tag>-<engine tag>`` (created; the
     folders of other engines removed), or None (nothing kept) when
-    ``MADCRAB_KEEP_COMPILED=0`` or it cannot be written."""
+    ``MADCRAB_KEEP_COMPILED=0`` or it cannot be written. The ``__pycache__`` is where
+    this module's bytecode goes (``PYTHONPYCACHEPREFIX`` moves it, for a read-only
+    installation)."""
     if os.environ.get("MADCRAB_KEEP_COMPILED", "1") == "0":
         return None
-    cache = Path(__file__).parent / "__pycache__"
+    cache = Path(importlib.util.cache_from_source(__file__)).parent
     folder = cache / f"front-end-{sys.implementation.cache_tag}-{engine_tag()}"
     try:
         if not folder.is_dir():
