@@ -148,11 +148,12 @@ def test_another_python_build_has_a_folder_of_its_own(monkeypatch, tmp_path):
     """The engine (bytecode magic, regular-expression engine, version) names the folder,
     and a new folder removes those of other builds of the same Python."""
     monkeypatch.setattr(_kept, "__file__", str(tmp_path / "_kept.py"))
+    monkeypatch.setattr(sys, "pycache_prefix", None)
     mine = _kept.default_path()
     assert mine.is_dir() and mine.parent == tmp_path / "__pycache__"
     monkeypatch.setattr(sys, "pycache_prefix", str(tmp_path / "prefix"))  # read-only trees
     assert str(_kept.default_path()).startswith(str(tmp_path / "prefix"))
-    monkeypatch.setattr(sys, "pycache_prefix", None)
+    monkeypatch.setattr(sys, "pycache_prefix", None)   # (the folder of mine is kept)
     monkeypatch.setattr(_kept, "_ENGINE", _kept._ENGINE[:-1] + ("3.99.0 (another)",))
     other = _kept.default_path()
     assert other != mine and other.is_dir() and not mine.exists()
