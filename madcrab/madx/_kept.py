@@ -123,9 +123,12 @@ class KeptCompilations:
         entry = self.path / key
         try:
             got = entry.read_bytes()
-            os.utime(entry)   # used now: kept longer (see _prune)
         except OSError:
             return None
+        try:
+            os.utime(entry)   # used now: kept longer (see _prune)
+        except OSError:       # another user's entry: read all the same
+            pass
         return got
 
     def has_regex(self, pattern: str, flags: int = 0) -> bool:
