@@ -499,3 +499,56 @@ def test_physics_key_ignores_only_bookkeeping():
                    {"e1": 0.005}):
         assert bend(at=1.0, **change).physics_key() != ref, change
     assert element_class("rbend")("b", l=2.0, angle=0.01, k1=0.1).physics_key() != ref
+
+
+# ------------------------------------------------- ELSEPARATOR: one step, both engines
+def _separator_by_madx_maps(e, coords: np.ndarray, beam) -> np.ndarray:
+    """The oracle of the separator's step: each particle through MAD-X's tmsep map at
+    its own ``delta`` (``_tmsep``, which the MAD-X map tests check), carried to
+    ``(x, px, ...)`` by ``S T^-1`` (``S = diag(1, 1, 1, 1, beta0, 1/beta0)``, ``T``
+    conformal), plus the reference orbit's own slip ``l (1 - beta0/beta) + r56 delta``."""
+    from madcrab.elements._core import drift_factor
+    from madcrab.elements.special import _scales
+
+    d = coords[5].copy()
+    ek, r = e._tmsep(beam, d)
+    st = _scales(beam)[None, :] / e._conformal(d)
+    dev = coords.T.copy()
+    dev[:, 5] = 0.0
+    out = st * (ek + np.einsum("nij,nj->ni", r, dev / st))
+    _, r0 = e._tmsep(beam, np.zeros(1))
+    el = float(e.l)
+    field_r56 = r0[0, 4, 5] * beam.beta**2 - el * float(drift_factor(beam, 0.0))
+    out[:, 4] += el * (1.0 - beta_ratio(beam, d)) + field_r56 * d
+    out[:, 5] = d
+    return out.T
+
+
+@settings(max_examples=120, deadline=None)
+@given(ex=st.floats(-80, 80), ey=st.floats(-80, 80), tilt=st.floats(-3, 3),
+       length=st.floats(0.1, 6), beam=st.sampled_from(range(len(BEAMS))),
+       low_energy=st.booleans(), seed=st.integers(0, 2**31))
+def test_separator_step_is_tmsep_at_each_particles_delta(ex, ey, tilt, length, beam,
+                                                        low_energy, seed):
+    """ELSEPARATOR's one SEPARATOR operation, in NumPy and in the compiled tracking
+    engine, against MAD-X's tmsep map at each particle's ``delta`` (fields up to 80
+    MV/m; a 10 MeV proton takes the closed-form branch, ``|k l| > 0.05``)."""
+    from madcrab.tracking import _jit
+
+    b = (Beam.from_madx({"particle": "proton", "pc": 0.01}) if low_energy
+         else BEAMS[beam])
+    e = make("elseparator", {"l": length, "ex": ex, "ey": ey, "tilt": tilt})
+    rng = np.random.default_rng(seed)
+    c = rng.normal(size=(6, 7)) * np.array([1e-3, 1e-4, 1e-3, 1e-4, 1e-2, 1e-3])[:, None]
+    c[5, 0] = 0.0
+    expected = _separator_by_madx_maps(e, c.copy(), b)
+    got = c.copy()
+    e.track(got, b)
+    # 1e-13 of each coordinate's size, and in z the rounding of l (1 - beta0/beta) (the
+    # two compute beta0/beta in different orders: ~1e-16 each)
+    tol = 1e-13 * np.abs(expected).max(axis=1, keepdims=True) + 1e-15 * length
+    assert np.all(np.abs(got - expected) <= tol)
+    if _jit.AVAILABLE:
+        compiled = np.ascontiguousarray(c.copy())
+        _jit.Program([(e.kernel(b), 0)]).run(compiled, np.inf)
+        assert np.all(np.abs(compiled - expected) <= tol)

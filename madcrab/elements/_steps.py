@@ -24,6 +24,8 @@ import numpy as np
 DRIFT, BODY, ROTATE, EDGE, MKICK, MULTIPOLE, RFKICK, CRABKICK, MATRIX, KICK = range(10)
 #: MAD-X TWISS's orbit map of a thick sextupole (closed-orbit searches only, not tracking)
 SXORBIT = 10
+#: MAD-X's electrostatic separator (tmsep) at the particle's own momentum
+SEPARATOR = 11
 
 
 def focus_series(u, length):
@@ -259,11 +261,50 @@ def sextupole_orbit_step(x, px, y, py, z, d, p):
     return x1 + dqr, px1 + dpr, y1 - dqi, py1 - dpi, z1, d1
 
 
+def separator_step(x, px, y, py, z, d, p):
+    """MAD-X's ELSEPARATOR (``tmsep``) in the frame of its field (vertical; a tilted
+    one between :data:`ROTATE` operations) at the particle's own ``delta``: ``p = (l,
+    k0, beta0, 1/(beta0 gamma0)^2, r56, closed)`` with ``k0 = E q / (p0 c)`` [1/m],
+    ``r56`` the field's own ``z``-``delta`` term at ``delta = 0`` [m] and ``closed`` 1
+    for ``|k0 l| > 0.05`` (cosh, sinh; else their series, chosen once from ``k0``).
+
+    With ``k = k0/P``, ``kl = k l``, ``C = cosh kl``, ``S = sinh(kl)/k``, ``D = (C -
+    1)/k^2`` and the particle's ``beta``: ``x += l x'``, ``y -> D k/beta + (C - kl k
+    S/beta^2) y + S y'``, ``y' -> S k/beta + (k S - kl C/beta^2) k y + C y'`` (in ``y' =
+    py/P``), ``z += -beta0 ((k S - kl C/beta^2) y + D k y') + l (1 - beta0/beta) + r56
+    delta``: the affine map of tmsep at that ``delta`` about the off-momentum orbit,
+    whose exit is a drift's path-length slip plus the field's term to first order."""
+    el = p[0]
+    pp = 1.0 + d
+    rpp = 1.0 / pp
+    br = p[2] * np.sqrt(1.0 + p[3] * rpp * rpp)     # beta0 / beta
+    ib = br / p[2]                                  # 1 / beta
+    k = p[1] * rpp
+    kl = k * el
+    u = kl * kl
+    if p[5] > 0.5:
+        c = np.cosh(kl)
+        sy = np.sinh(kl) / k
+        dy = (c - 1.0) / (k * k)
+    else:   # (C - 1)/k^2 loses digits below |kl| ~ 0.05
+        c = 1.0 + u / 2 * (1 + u / 12 * (1 + u / 30 * (1 + u / 56)))
+        sy = el * (1.0 + u / 6 * (1 + u / 20 * (1 + u / 42 * (1 + u / 72))))
+        dy = el * el / 2 * (1.0 + u / 12 * (1 + u / 30 * (1 + u / 56 * (1 + u / 90))))
+    sh = sy * k
+    g = sh - kl * c * ib * ib
+    yp = py * rpp
+    return (x + el * px * rpp, px,
+            dy * k * ib + (c - kl * sh * ib * ib) * y + sy * yp,
+            (sy * k * ib + g * k * y + c * yp) * pp,
+            z - p[2] * (g * y + dy * k * yp) + el * (1.0 - br) + p[4] * d, d)
+
+
 #: operations that change ``delta`` (after them a program recomputes what depends on it)
 CHANGES_DELTA = frozenset({RFKICK, CRABKICK, MATRIX})
 #: the step of each operation code
 STEPS = (drift_step, body_step, rotate_step, edge_step, mkick_step, multipole_step,
-         rfkick_step, crabkick_step, matrix_step, kick_step, sextupole_orbit_step)
+         rfkick_step, crabkick_step, matrix_step, kick_step, sextupole_orbit_step,
+         separator_step)
 #: helpers the steps call (compiled first by :mod:`madcrab.tracking._jit`)
 HELPERS = (focus_series, plane_functions, body_transfer)
 

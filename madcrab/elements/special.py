@@ -27,6 +27,7 @@ from ._core import (
     rotate_coords,
     rotation_maps,
 )
+from ._steps import SEPARATOR, ops_kernel, rotation_op
 from .base import register
 from .drift import _FieldFree
 
@@ -162,33 +163,37 @@ class ElSeparator(_AffineMadx):
         ek, r = self._tmsep(beam, np.array([float(delta)]))
         return ek[0], r[0]
 
+    track_is_kernel = True
+
     def track(self, coords: np.ndarray, beam: Beam) -> None:
+        """Each particle through tmsep at its own ``delta`` (:meth:`kernel`)."""
+        self.kernel(beam)(coords)
+
+    def kernel(self, beam: Beam, *, crab_linear: bool = False):
         """Each particle through tmsep at its own ``delta``: the affine map of
         :meth:`linear_map` at that ``delta`` about the off-momentum reference orbit
-        ``(0, 0, 0, 0, 0, delta)``, plus that orbit's own exit: the kick
-        ``T^-1 S k(delta)`` (``E q L / (p0 c (1 + delta) beta(delta))`` in ``py``) and the
+        ``(0, 0, 0, 0, 0, delta)``, plus that orbit's own exit: the kick ``T^-1 S
+        k(delta)`` (``E q L / (p0 c (1 + delta) beta(delta))`` in ``py``) and the
         path-length slip of a drift ``z += l (1 - beta0/beta(delta))`` (with the field's
         own z-delta term of the map at ``delta = 0``, to first order). So the Jacobian
         of ``track`` at ``delta`` is ``linear_map(beam, delta)`` in its first five
         columns, and its ``delta`` column is the exact derivative of the exit orbit
         (the map's converts MAD-X's ``pt`` with ``beta0``, as every MAD-X map here:
-        the two differ by ``delta / gamma0^2`` relative)."""
+        the two differ by ``delta / gamma0^2`` relative). One
+        :data:`~madcrab.elements._steps.SEPARATOR` operation in the field's frame
+        (:func:`~madcrab.elements._steps.separator_step`), between rotations."""
         el = float(self.l)
         if el == 0.0:
-            return
-        d = coords[5].copy()
-        ek, r = self._tmsep(beam, d)
-        st = _scales(beam)[None, :] / self._conformal(d)        # (n, 6): S T^-1
-        dev = coords.T.copy()
-        dev[:, 5] = 0.0
-        out = st * (ek + np.einsum("nij,nj->ni", r, dev / st))
-        # the reference's slip: a drift's (exact in delta) plus the field's own term of
-        # the map's z-delta entry at delta = 0 (second order in E l), to first order
+            return ops_kernel()
+        efield, tilt = self._field()
+        k0 = efield * 1e-3 * beam.charge / beam.pc
         _, r0 = self._tmsep(beam, np.zeros(1))
         field_r56 = r0[0, 4, 5] * beam.beta**2 - el * float(drift_factor(beam, 0.0))
-        out[:, 4] += el * (1.0 - beta_ratio(beam, d)) + field_r56 * d
-        out[:, 5] = d
-        coords[:] = out.T
+        step = (SEPARATOR, (el, k0, beam.beta, 1.0 / (beam.beta * beam.gamma) ** 2,
+                            field_r56, 1.0 if abs(k0 * el) > 0.05 else 0.0))
+        if not tilt:
+            return ops_kernel(step)
+        return ops_kernel(rotation_op(tilt), step, rotation_op(-tilt))
 
 
 def matrix_symplecticity(r: np.ndarray) -> float:

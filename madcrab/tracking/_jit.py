@@ -88,15 +88,16 @@ def _compiled(what: str) -> None:
 _focus_series = _plane_functions = _body_transfer = _inside = None
 _drift_step = _body_step = _rotate_step = _edge_step = _mkick_step = None
 _multipole_step = _rfkick_step = _crabkick_step = _matrix_step = _kick_step = None
-_sextupole_orbit_step = None
+_sextupole_orbit_step = _separator_step = None
 _apply_drift_step = _apply_body_step = _apply_rotate_step = _apply_edge_step = None
 _apply_mkick_step = _apply_multipole_step = _apply_rfkick_step = None
 _apply_crabkick_step = _apply_matrix_step = _apply_kick_step = None
+_apply_separator_step = None
 
 DRIFT, BODY, ROTATE, EDGE = _steps.DRIFT, _steps.BODY, _steps.ROTATE, _steps.EDGE
 MKICK, MULTIPOLE, RFKICK = _steps.MKICK, _steps.MULTIPOLE, _steps.RFKICK
 CRABKICK, MATRIX, KICK = _steps.CRABKICK, _steps.MATRIX, _steps.KICK
-SXORBIT = _steps.SXORBIT
+SXORBIT, SEPARATOR = _steps.SXORBIT, _steps.SEPARATOR
 
 
 def _apply(coords, p, j0, j1, lost, e, a2, ap):  # pragma: no cover - compiled
@@ -198,6 +199,8 @@ def _run(coords, codes, params, check, apers, a2, lost, block, slots, ref_ptr,
                 _apply_matrix_step(coords, p, j0, j1, lost, e, a2, ap)
             elif c == KICK:
                 _apply_kick_step(coords, p, j0, j1, lost, e, a2, ap)
+            elif c == SEPARATOR:
+                _apply_separator_step(coords, p, j0, j1, lost, e, a2, ap)
 
 
 def _orbit_terms(ea, a_, te, t, x0):  # pragma: no cover - compiled
@@ -282,6 +285,8 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
                 x, px, y, py, z, d = _kick_step(x, px, y, py, z, d, p)
             elif c == SXORBIT:
                 x, px, y, py, z, d = _sextupole_orbit_step(x, px, y, py, z, d, p)
+            elif c == SEPARATOR:
+                x, px, y, py, z, d = _separator_step(x, px, y, py, z, d, p)
             e = ends[k]
             if e < 0:
                 continue
@@ -442,9 +447,9 @@ def orbit_engine():
 
 #: the operations of an empty kernel (a zero-length body): a zero kick, still checked
 _EMPTY_OPS = ((_steps.KICK, np.zeros(2)),)
-#: by operation code (``0 .. SXORBIT``): True for those of
-#: :data:`~madcrab.elements._steps.CHANGES_DELTA`
-_CHANGES_DELTA = np.zeros(_steps.SXORBIT + 1, dtype=bool)
+#: by operation code (an index of :data:`~madcrab.elements._steps.STEPS`): True for
+#: those of :data:`~madcrab.elements._steps.CHANGES_DELTA`
+_CHANGES_DELTA = np.zeros(len(_steps.STEPS), dtype=bool)
 _CHANGES_DELTA[list(_steps.CHANGES_DELTA)] = True
 
 
