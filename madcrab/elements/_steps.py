@@ -261,19 +261,36 @@ def sextupole_orbit_step(x, px, y, py, z, d, p):
     return x1 + dqr, px1 + dpr, y1 - dqi, py1 - dpi, z1, d1
 
 
+def separator_functions(k, length, closed):
+    """``C = cosh(k l)``, ``S = sinh(k l)/k`` and ``D = (C - 1)/k^2`` of MAD-X's
+    electrostatic separator (tmsep) of strength ``k = E q / (p c)`` [1/m] and length
+    ``l``: the closed forms where ``closed`` (a flag, chosen once per element from its
+    strength on momentum: ``|k0 l| > 0.05``), else their series. Below ``|k l| ~ 0.05``
+    ``(C - 1)/k^2`` loses digits (MAD-X switches at 1e-4, where it has lost ~8); where
+    the two meet they agree to ~1e-13."""
+    kl = k * length
+    if closed > 0.5:
+        c = np.cosh(kl)
+        return c, np.sinh(kl) / k, (c - 1.0) / (k * k)
+    u = kl * kl
+    return (1.0 + u / 2 * (1 + u / 12 * (1 + u / 30 * (1 + u / 56))),
+            length * (1.0 + u / 6 * (1 + u / 20 * (1 + u / 42 * (1 + u / 72)))),
+            length * length / 2 * (1.0 + u / 12 * (1 + u / 30 * (1 + u / 56 * (1 + u / 90)))))
+
+
 def separator_step(x, px, y, py, z, d, p):
     """MAD-X's ELSEPARATOR (``tmsep``) in the frame of its field (vertical; a tilted
     one between :data:`ROTATE` operations) at the particle's own ``delta``: ``p = (l,
     k0, beta0, 1/(beta0 gamma0)^2, r56, closed)`` with ``k0 = E q / (p0 c)`` [1/m],
-    ``r56`` the field's own ``z``-``delta`` term at ``delta = 0`` [m] and ``closed`` 1
-    for ``|k0 l| > 0.05`` (cosh, sinh; else their series, chosen once from ``k0``).
+    ``r56`` the field's own ``z``-``delta`` term at ``delta = 0`` [m] and ``closed`` the
+    branch of :func:`separator_functions`.
 
-    With ``k = k0/P``, ``kl = k l``, ``C = cosh kl``, ``S = sinh(kl)/k``, ``D = (C -
-    1)/k^2`` and the particle's ``beta``: ``x += l x'``, ``y -> D k/beta + (C - kl k
-    S/beta^2) y + S y'``, ``y' -> S k/beta + (k S - kl C/beta^2) k y + C y'`` (in ``y' =
-    py/P``), ``z += -beta0 ((k S - kl C/beta^2) y + D k y') + l (1 - beta0/beta) + r56
-    delta``: the affine map of tmsep at that ``delta`` about the off-momentum orbit,
-    whose exit is a drift's path-length slip plus the field's term to first order."""
+    With ``k = k0/P``, ``kl = k l``, ``C, S, D`` of :func:`separator_functions` and the
+    particle's ``beta``: ``x += l x'``, ``y -> D k/beta + (C - kl k S/beta^2) y + S y'``,
+    ``y' -> S k/beta + (k S - kl C/beta^2) k y + C y'`` (in ``y' = py/P``), ``z +=
+    -beta0 ((k S - kl C/beta^2) y + D k y') + l (1 - beta0/beta) + r56 delta``: the
+    affine map of tmsep at that ``delta`` about the off-momentum orbit, whose exit is a
+    drift's path-length slip plus the field's term to first order."""
     el = p[0]
     pp = 1.0 + d
     rpp = 1.0 / pp
@@ -281,15 +298,7 @@ def separator_step(x, px, y, py, z, d, p):
     ib = br / p[2]                                  # 1 / beta
     k = p[1] * rpp
     kl = k * el
-    u = kl * kl
-    if p[5] > 0.5:
-        c = np.cosh(kl)
-        sy = np.sinh(kl) / k
-        dy = (c - 1.0) / (k * k)
-    else:   # (C - 1)/k^2 loses digits below |kl| ~ 0.05
-        c = 1.0 + u / 2 * (1 + u / 12 * (1 + u / 30 * (1 + u / 56)))
-        sy = el * (1.0 + u / 6 * (1 + u / 20 * (1 + u / 42 * (1 + u / 72))))
-        dy = el * el / 2 * (1.0 + u / 12 * (1 + u / 30 * (1 + u / 56 * (1 + u / 90))))
+    c, sy, dy = separator_functions(k, el, p[5])
     sh = sy * k
     g = sh - kl * c * ib * ib
     yp = py * rpp
@@ -306,7 +315,7 @@ STEPS = (drift_step, body_step, rotate_step, edge_step, mkick_step, multipole_st
          rfkick_step, crabkick_step, matrix_step, kick_step, sextupole_orbit_step,
          separator_step)
 #: helpers the steps call (compiled first by :mod:`madcrab.tracking._jit`)
-HELPERS = (focus_series, plane_functions, body_transfer)
+HELPERS = (focus_series, plane_functions, body_transfer, separator_functions)
 
 
 class OpsKernel:

@@ -27,7 +27,7 @@ from ._core import (
     rotate_coords,
     rotation_maps,
 )
-from ._steps import SEPARATOR, ops_kernel, rotation_op
+from ._steps import SEPARATOR, ops_kernel, rotation_op, separator_functions
 from .base import register
 from .drift import _FieldFree
 
@@ -111,6 +111,12 @@ class ElSeparator(_AffineMadx):
             tilt = tilt - math.atan2(ex, ey)
         return math.hypot(ex, ey), tilt
 
+    def _strength(self, beam: Beam) -> tuple[float, float]:
+        """``(k0, closed)``: ``E q / (p0 c)`` [1/m] and the branch of
+        :func:`~madcrab.elements._steps.separator_functions` (1 for ``|k0 l| > 0.05``)."""
+        k0 = self._field()[0] * 1e-3 * beam.charge / beam.pc
+        return k0, 1.0 if abs(k0 * float(self.l)) > 0.05 else 0.0
+
     def _tmsep(self, beam: Beam, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """MAD-X's tmsep at each ``delta`` (shape ``(n,)``): ``(kick (n, 6), R (n, 6,
         6))`` in MAD-X's ``(x, x', y, y', t, pt)`` of the off-momentum particle. The
@@ -125,20 +131,11 @@ class ElSeparator(_AffineMadx):
             return ek, r
         efield, tilt = self._field()
         beta = beam.beta / beta_ratio(beam, delta)
-        ekick = efield * 1e-3 * beam.charge / (beam.pc * (1.0 + delta))
+        k0, closed = self._strength(beam)
+        ekick = k0 / (1.0 + delta)
         ekl = ekick * el
-        # series below |ekl| = 0.05 (MAD-X switches at 1e-4, where (cosh - 1)/ekick^2
-        # has already lost ~8 digits)
-        u = ekl * ekl
-        big = np.abs(ekl) > 0.05
-        safe = np.where(big, ekick, 1.0)
-        ch = np.where(big, np.cosh(ekl),
-                      1.0 + u / 2 * (1 + u / 12 * (1 + u / 30 * (1 + u / 56))))
-        sy = np.where(big, np.sinh(ekl) / safe,
-                      el * (1.0 + u / 6 * (1 + u / 20 * (1 + u / 42 * (1 + u / 72)))))
+        ch, sy, dy = separator_functions(ekick, el, closed)
         sh = sy * ekick
-        dy = np.where(big, (ch - 1.0) / safe**2,
-                      el * el / 2 * (1.0 + u / 12 * (1 + u / 30 * (1 + u / 56 * (1 + u / 90)))))
         ek[:, 2] = dy * ekick / beta
         ek[:, 3] = sy * ekick / beta
         r[:, 0, 1] = el
@@ -185,12 +182,12 @@ class ElSeparator(_AffineMadx):
         el = float(self.l)
         if el == 0.0:
             return ops_kernel()
-        efield, tilt = self._field()
-        k0 = efield * 1e-3 * beam.charge / beam.pc
+        _, tilt = self._field()
+        k0, closed = self._strength(beam)
         _, r0 = self._tmsep(beam, np.zeros(1))
         field_r56 = r0[0, 4, 5] * beam.beta**2 - el * float(drift_factor(beam, 0.0))
         step = (SEPARATOR, (el, k0, beam.beta, 1.0 / (beam.beta * beam.gamma) ** 2,
-                            field_r56, 1.0 if abs(k0 * el) > 0.05 else 0.0))
+                            field_r56, closed))
         if not tilt:
             return ops_kernel(step)
         return ops_kernel(rotation_op(tilt), step, rotation_op(-tilt))

@@ -85,7 +85,7 @@ def _compiled(what: str) -> None:
 
 
 #: the compiled steps and helpers (set by :func:`_compiled`; the engine below calls them)
-_focus_series = _plane_functions = _body_transfer = _inside = None
+_focus_series = _plane_functions = _body_transfer = _separator_functions = _inside = None
 _drift_step = _body_step = _rotate_step = _edge_step = _mkick_step = None
 _multipole_step = _rfkick_step = _crabkick_step = _matrix_step = _kick_step = None
 _sextupole_orbit_step = _separator_step = None
