@@ -284,6 +284,7 @@ class FastFrontEnd:
         self.programs: dict = {}  # shape -> its recorded LALR actions (compiled shapes)
         self.recent: list = []  # whole-statement matchers, most recently matched first
         self.matchers: dict = {}  # shape -> its matcher, or None (shape not eligible)
+        self.unkept: set = set()  # shapes whose expression no earlier process kept
         self._pieces = None  # terminal -> its pattern inside a whole-statement expression
         self._skip = None  # the ignored text before a token
 
@@ -500,9 +501,15 @@ class FastFrontEnd:
         return "[ \t]*+".join(pieces[kind] for kind in key)
 
     def _matcher_kept(self, key) -> bool:
-        """Whether an earlier process kept the compiled expression of shape ``key``."""
+        """Whether an earlier process kept the compiled expression of shape ``key``
+        (asked once per shape: the answer is remembered in :attr:`unkept`)."""
+        if key in self.unkept:
+            return False
         pattern = self._matcher_pattern(key)
-        return pattern is not None and self.kept.has_regex(pattern, self.flags | re.ASCII)
+        if pattern is not None and self.kept.has_regex(pattern, self.flags | re.ASCII):
+            return True
+        self.unkept.add(key)
+        return False
 
     def _add_matcher(self, key):
         """Make the whole-statement matcher of shape ``key``: its regular expression and
