@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable
 
 from ..elements import Element
 from ..errors import MadxError
@@ -34,8 +35,16 @@ class ElemDef:
         self.obj = None
 
 
-def _no_owner() -> None:
+def _gone() -> None:
     return None
+
+
+def weak_reference(obj: object | None) -> Callable[[], object | None]:
+    """``weakref.ref(obj)``; for None (an object already gone when its holder was
+    pickled or copied) a reference that gives None. The session's back-references are
+    weak (:class:`OwnerMethod`, ``live.LatticeState``), so that a dropped lattice and its
+    interpreter are freed without the cycle collector."""
+    return weakref.ref(obj) if obj is not None else _gone
 
 
 class OwnerMethod:
@@ -48,7 +57,7 @@ class OwnerMethod:
     __slots__ = ("_owner", "_name")
 
     def __init__(self, owner: object, name: str):
-        self._owner = weakref.ref(owner) if owner is not None else _no_owner
+        self._owner = weak_reference(owner)
         self._name = name
 
     def __call__(self, *args, **kwargs):

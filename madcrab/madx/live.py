@@ -3,7 +3,6 @@ the deferred expressions that read a changed variable and rebuilds what they rea
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import MutableMapping
 from typing import TYPE_CHECKING
 
@@ -13,6 +12,7 @@ from ..errors import (
 )
 from ..lattice import Lattice
 from . import ast as A
+from ._session import weak_reference
 from .evaluator import Deferred, free_names
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -36,10 +36,6 @@ def set_rf_circumference(lat: Lattice) -> None:
             e.circumference = circ  # part of the element's map-cache key
 
 
-def _no_lattice() -> None:
-    return None
-
-
 class LatticeState:
     """What a Lattice needs to re-evaluate itself when a variable changes.
 
@@ -52,7 +48,7 @@ class LatticeState:
 
     def __init__(self, interp: Interpreter, lat: Lattice, name: str, defs: list):
         self.interp = interp
-        self._lat = weakref.ref(lat)
+        self._lat = weak_reference(lat)
         self.name = name
         self._set_defs(defs)
         self._reverse: dict[str, set[str]] | None = None
@@ -68,8 +64,7 @@ class LatticeState:
         return state
 
     def __setstate__(self, state: dict) -> None:
-        lat = state["_lat"]
-        state["_lat"] = weakref.ref(lat) if lat is not None else _no_lattice
+        state["_lat"] = weak_reference(state["_lat"])
         self.__dict__.update(state)
 
     def _set_defs(self, defs: list) -> None:
