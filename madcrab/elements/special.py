@@ -129,7 +129,7 @@ class ElSeparator(_AffineMadx):
         r = eye_maps(n)
         if el == 0.0:
             return ek, r
-        efield, tilt = self._field()
+        _, tilt = self._field()
         beta = beam.beta / beta_ratio(beam, delta)
         k0, closed = self._strength(beam)
         ekick = k0 / (1.0 + delta)

@@ -27,9 +27,8 @@ _COMMENT_IN_TEXT = re.compile(r'("[^"\n]*"|\'[^\'\n]*\')|!.*|//.*|/\*[\s\S]*?\*/
 def clean_text(s: str) -> str:
     """Source text as MAD-X reads a value: comments and ``&`` removed (not inside a
     string), blanks stripped at both ends."""
-    if "!" in s or "/" in s or "&" in s:
-        if "!" in s or "//" in s or "/*" in s or "&" in s:
-            s = _COMMENT_IN_TEXT.sub(lambda m: m.group(1) or " ", s)
+    if "!" in s or "//" in s or "/*" in s or "&" in s:
+        s = _COMMENT_IN_TEXT.sub(lambda m: m.group(1) or " ", s)
     return s.strip()
 
 

@@ -104,9 +104,9 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from .._jit_cache import paused_gc
 from ..errors import MadxFileError, MadxSyntaxError
-from . import _kept
 from ._front_fast import FastFrontEnd, accepted_terminals
 from ._kept import KeptCompilations
+from ._kept import default_path as kept_compilations_path
 from .ast import (
     Arg,
     Array,
@@ -756,7 +756,7 @@ def _build() -> tuple:
         _engines["grammar"] = grammar
         _engines["transformer"] = transformer
         _engines["fast"] = FastFrontEnd(lark_parser, transformer.on_end_token, transformer,
-                                        KeptCompilations(_kept.default_path()))
+                                        KeptCompilations(kept_compilations_path()))
         _name_anonymous_terminals(lark_parser.terminals)
     return _engines["transformer"], _engines["fast"]
 
