@@ -407,6 +407,25 @@ def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
     return t, pt
 
 
+def delta_of_pt(pt: np.ndarray, deltap: float, beam) -> np.ndarray:
+    """``delta`` of orbits whose MAD-X ``pt`` about the probe at ``deltap`` is ``pt``
+    (the inverse of :func:`orbit_t_pt`'s ``pt = (E(delta) - E(deltap)) / (p0 c)``);
+    ``deltap`` exactly where ``pt = 0`` (4-D)."""
+    bg0 = beam.beta * beam.gamma
+    e_s = math.sqrt((1.0 + deltap) ** 2 + 1.0 / (bg0 * bg0))
+    pt = np.asarray(pt, dtype=float)
+    return np.where(pt == 0.0, deltap, np.sqrt((pt + e_s) ** 2 - 1.0 / (bg0 * bg0)) - 1.0)
+
+
+def _line_orbit(lattice: Lattice, start: np.ndarray) -> np.ndarray:
+    """The orbit of a line from ``start`` (6 coordinates), at every element entrance and
+    the end, ``(n + 1, 6)``: tracked in 6-D, as MAD-X's TWISS of a line moves its orbit
+    (``tmtrak``, all six coordinates), so that a cavity off its zero crossing changes
+    the orbit's momentum for the elements after it. (A ring's 4-D orbit is closed at
+    fixed momentum instead: ``closed_orbit_4d``.)"""
+    return track_orbit(lattice, start, fixed_momentum=False)
+
+
 def _base_frame(lattice: Lattice) -> pd.DataFrame:
     def compute():
         elems = lattice.elements
@@ -542,7 +561,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
                           init.get("py", 0.0), lattice.beam.beta * init.get("t", 0.0),
                           deltap])
         from .closed_orbit import ClosedOrbit
-        co = ClosedOrbit(start, track_orbit(lattice, start, fixed_momentum=True), 0.0, 0)
+        co = ClosedOrbit(start, _line_orbit(lattice, start), 0.0, 0)
     maps = co.maps if co.maps is not None else element_maps(lattice,
                                                              orbits=co.entrance[:-1])
     if deltap != 0.0:
@@ -630,7 +649,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     elif chrom:
         start = co.start.copy()
         start[5] = deltap + CHROM_STEP
-        orb = track_orbit(lattice, start, fixed_momentum=True)
+        orb = _line_orbit(lattice, start)
         mp = element_maps(lattice, orbits=orb[:-1])
         mp = _rescale_momenta(mp, deltap + CHROM_STEP)
         cp = madx_propagation_maps(mp, cumulative_maps(mp))
@@ -771,15 +790,19 @@ def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0) -
     the start), for a line the map from the start ``C_i``."""
     from ..elements import to_madx_map
 
+    is_ring = bool(table.attrs.get("ring", True))
+    exits = table[["x", "px", "y", "py", "pt"]].to_numpy(dtype=float)
+    entrance = np.zeros((len(table), 5))
+    entrance[1:] = exits[:-1]
+    if len(table):   # a ring's last exit; a line's first element is its start marker
+        entrance[0] = exits[-1] if is_ring else exits[0]
+    p = 1.0 + deltap   # the table's px, py are per p0 (1 + deltap), as MAD-X's
     orbit = np.zeros((len(lattice.elements), 6))
-    entrance = np.zeros((len(table), 4))
-    entrance[1:] = table[["x", "px", "y", "py"]].to_numpy()[:-1]
-    if len(table):
-        entrance[0] = table[["x", "px", "y", "py"]].to_numpy()[-1]
-    orbit[:, :4] = entrance
-    orbit[:, 5] = deltap
-    cum = cumulative_maps(element_maps(lattice, orbits=orbit))
-    if table.attrs.get("ring", True):
+    orbit[:, :4] = entrance[:, :4] * np.array([1.0, p, 1.0, p])
+    orbit[:, 5] = delta_of_pt(entrance[:, 4], deltap, lattice.beam)
+    # MAD-X's maps at deltap: momenta per the probe's momentum (as the table's optics)
+    cum = cumulative_maps(_rescale_momenta(element_maps(lattice, orbits=orbit), deltap))
+    if is_ring:
         cum = cum @ cum[-1] @ np.linalg.inv(cum)
     rm = to_madx_map(cum, lattice.beam.beta)
     for i in range(6):
@@ -920,12 +943,7 @@ def _centre_t_pt(table: pd.DataFrame, lattice: Lattice,
     prev = np.where(idx > 0, idx - 1, len(table) - 1 if is_ring else 0)
     ent = np.zeros((len(idx), 6))
     ent[:, :4] = orb[prev, :4] * np.array([1.0, p, 1.0, p])
-    # delta from the orbit's pt (0 in 4-D: the probe's deltap)
-    bg0 = beam.beta * beam.gamma
-    e_s = math.sqrt(p * p + 1.0 / (bg0 * bg0))
-    pt = orb[prev, 5]
-    ent[:, 5] = np.where(pt == 0.0, deltap,
-                         np.sqrt((pt + e_s) ** 2 - 1.0 / (bg0 * bg0)) - 1.0)
+    ent[:, 5] = delta_of_pt(orb[prev, 5], deltap, beam)
     dtbyds = madx_dtbyds(lattice, deltap, is_ring)
     whole = Lattice([lattice.elements[i] for i in idx], beam)
     halves = Lattice([entrance_part(lattice.elements[i], 0.5) for i in idx], beam)
@@ -933,7 +951,7 @@ def _centre_t_pt(table: pd.DataFrame, lattice: Lattice,
     t[idx] += (orbit_t_steps(halves, ent, deltap, dtbyds)
                - orbit_t_steps(whole, ent, deltap, dtbyds))
     pt_out = table["pt"].to_numpy(dtype=float).copy()
-    pt_out[idx] = pt          # before the centre kick of a cavity, unchanged elsewhere
+    pt_out[idx] = orb[prev, 5]   # before the centre kick of a cavity, unchanged elsewhere
     return t, pt_out
 
 
