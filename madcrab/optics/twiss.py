@@ -34,6 +34,7 @@ import warnings
 import numpy as np
 import pandas as pd
 
+from ..beam import Beam
 from ..elements._core import fixed_parameters
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
@@ -407,10 +408,11 @@ def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
     return t, pt
 
 
-def delta_of_pt(pt: np.ndarray, deltap: float, beam) -> np.ndarray:
-    """``delta`` of orbits whose MAD-X ``pt`` about the probe at ``deltap`` is ``pt``
-    (the inverse of :func:`orbit_t_pt`'s ``pt = (E(delta) - E(deltap)) / (p0 c)``);
-    ``deltap`` exactly where ``pt = 0`` (4-D)."""
+def delta_of_pt(pt: np.ndarray, deltap: float, beam: Beam) -> np.ndarray:
+    """``delta = (p - p0) / p0`` of orbits whose MAD-X ``pt`` (energy offset over
+    ``p0 c``, about the probe at ``deltap``) is ``pt``: the inverse of
+    :func:`orbit_t_pt`'s ``pt = (E(delta) - E(deltap)) / (p0 c)``; ``deltap`` exactly
+    where ``pt = 0`` (4-D). ``beam`` gives ``beta0 gamma0``."""
     bg0 = beam.beta * beam.gamma
     e_s = math.sqrt((1.0 + deltap) ** 2 + 1.0 / (bg0 * bg0))
     pt = np.asarray(pt, dtype=float)
