@@ -120,6 +120,12 @@ CASES = [
                                  "tilt": 0.3}, ["p2"]),
     ("solenoid", "solenoid", {"l": 1.7, "ks": 0.61}, ["p2", "e0.01", "e18"]),
     ("solenoid_thin", "solenoid", {"l": 0.0, "ks": 0.3, "ksi": 0.21}, ["p2"]),
+    # lrad > 0: MAD-X focuses with ksi / lrad and ignores ks; lrad <= 0: with ks
+    ("solenoid_thin_lrad", "solenoid", {"l": 0.0, "ksi": 0.21, "lrad": 0.4}, ["p2"]),
+    ("solenoid_thin_lrad_ks", "solenoid", {"l": 0.0, "ks": 1.3, "ksi": 0.21, "lrad": 0.4},
+     ["p2", "e18"]),
+    ("solenoid_thin_lrad_neg", "solenoid", {"l": 0.0, "ks": 0.3, "ksi": 0.21, "lrad": -2.0},
+     ["p2"]),
     ("mult_q", "multipole", {"knl": [0.0, 0.05], "ksl": [0.0, 0.01]}, ["p2"]),
     ("mult_dip", "multipole", {"knl": [0.003, 0.05]}, ["p2", "e0.01"]),
     ("mult_skewdip", "multipole", {"knl": [0.0], "ksl": [0.002, 0.01]}, ["p2"]),

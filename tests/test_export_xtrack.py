@@ -217,3 +217,22 @@ def test_bend_k3_is_not_exported_and_says_so():
     with pytest.warns(madcrab.MadcrabWarning, match="k3 = 0.5"):
         line = madcrab.to_xtrack(lat)
     assert not np.any(np.asarray(line["b"].knl)[3:])
+
+
+def test_thin_solenoid_is_exported_as_its_linear_map_and_says_so():
+    """xtrack has no thin solenoid (its own MAD-X loader makes one a drift): to_xtrack
+    exports madcrab's map on momentum, with a warning, instead of a silent marker. The
+    map is MAD-X's tmsol_th: the rotation by ``ksi / 2`` and, with ``lrad > 0``, the
+    focusing ``-(ksi / lrad / 2) (ksi / 2)`` (MAD-X 5.09: ``R21 = -0.0199`` here)."""
+    lat = madcrab.loads("""beam, particle=proton, pc=10;
+    s: solenoid, l=0, ksi=0.2, lrad=0.5;
+    seq: sequence, l=2; s, at=1; endsequence;
+    use, sequence=seq;""")
+    with pytest.warns(madcrab.MadcrabWarning, match="thin SOLENOID"):
+        line = madcrab.to_xtrack(lat)
+    m1 = np.asarray(line["s"].m1)
+    c, s = np.cos(0.1), np.sin(0.1)
+    q = -(0.2 / 0.5 / 2) * 0.1
+    expected = np.array([[c, 0, s, 0], [q * c, c, q * s, s],
+                         [-s, 0, c, 0], [-q * s, -s, q * c, c]])
+    np.testing.assert_allclose(m1[:4, :4], expected, atol=1e-15)

@@ -400,16 +400,18 @@ class Solenoid(MapElement):
     """MAD-X SOLENOID: ``ks`` [1/m] (``B_s / (B rho)``), ``ksi`` [rad] for a thin one.
 
     Map: MAD-X's tmsol0 (thick) and tmsol_th (``l = 0``: uses ``ksi`` for the rotation
-    and ``ks * ksi / 4`` for the focusing, as MAD-X does). Off momentum: the same map in
-    ``x' = px / (1 + delta)`` with ``ks / (1 + delta)``."""
+    and ``ks_thin * ksi / 4`` for the focusing, as MAD-X does, where ``ks_thin = ksi /
+    lrad`` for ``lrad > 0`` and ``ks`` otherwise: measured in MAD-X 5.09, ``ks`` is then
+    ignored). Off momentum: the same map in ``x' = px / (1 + delta)`` with
+    ``ks / (1 + delta)``."""
 
     keyword = "solenoid"
-    parameters: ClassVar[dict[str, object]] = {"ks": 0.0, "ksi": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ("ks", "ksi")
+    parameters: ClassVar[dict[str, object]] = {"ks": 0.0, "ksi": 0.0, "lrad": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("ks", "ksi", "lrad")
     bv_attributes: ClassVar[tuple[str, ...]] = ("ks", "ksi")
 
     @staticmethod
-    def _matrices(ks, ksi, el, d) -> np.ndarray:
+    def _matrices(ks, ksi, lrad, el, d) -> np.ndarray:
         """Transverse 4x4 maps ``(n, 4, 4)`` in ``(x, px, y, py)`` at momentum offset
         ``d`` (real or complex): MAD-X's tmsol0 / tmsol_th in ``x' = px/P`` with
         ``ks/P``, then ``T^-1 R T`` with ``T = diag(1, 1/P, 1, 1/P)``."""
@@ -421,9 +423,10 @@ class Solenoid(MapElement):
         co, si = np.cos(skl), np.sin(skl)
         with np.errstate(all="ignore"):
             sibk = np.where(np.abs(skl) < 1e-5, (1 - skl**2 / 6) * el, si / sk)
+            ks_thin = np.where(lrad > 0.0, ksi / np.where(lrad > 0.0, lrad, 1.0), ks)
         q0 = ksi / 2.0 / P
         ct, st = np.cos(q0), np.sin(q0)
-        q = -(ks / 2.0) * q0
+        q = -(ks_thin / 2.0) * q0
         r = np.zeros((n, 4, 4), dtype=np.result_type(P, float))
         r[:, 0, 0] = np.where(thick, co**2, ct)
         r[:, 1, 1] = r[:, 0, 0]
@@ -446,11 +449,11 @@ class Solenoid(MapElement):
         return r * t[:, None, :] / t[:, :, None]
 
     @classmethod
-    def _transfer(cls, coords, ks, ksi, el, beam):
+    def _transfer(cls, coords, ks, ksi, lrad, el, beam):
         """Exit coordinates: the linear solenoid at each particle's ``delta``; ``z`` gets
         ``l (1 - beta0/beta)`` and the path length of the helix."""
         d = coords[5]
-        r = cls._matrices(ks, ksi, el, d)
+        r = cls._matrices(ks, ksi, lrad, el, d)
         xt = np.einsum("nij,jn->in", r, coords[:4])
         # the kinetic transverse momentum keeps its size along the helix, so the path
         # length term int (x'^2 + y'^2)/2 ds is l |p_kin|^2 / (2 P^2) (exact)
@@ -463,15 +466,15 @@ class Solenoid(MapElement):
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
-        p = cls._gather(elems, ("l", "ks", "ksi"))
+        p = cls._gather(elems, ("l", "ks", "ksi", "lrad"))
         n = len(elems)
         if orbits is None:
             orbits = np.zeros((n, 6))
             orbits[:, 5] = delta
         return complex_step_jacobian(
-            lambda c: cls._transfer(c, p["ks"], p["ksi"], p["l"], beam), orbits)
+            lambda c: cls._transfer(c, p["ks"], p["ksi"], p["lrad"], p["l"], beam), orbits)
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """The linear solenoid at each particle's ``delta``."""
-        coords[:] = self._transfer(coords, float(self.ks), float(self.ksi), float(self.l),
-                                   beam).real
+        coords[:] = self._transfer(coords, float(self.ks), float(self.ksi),
+                                   float(self.lrad), float(self.l), beam).real

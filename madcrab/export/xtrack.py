@@ -28,7 +28,8 @@ CRABCAVITY      ``CrabCavity``: ``crab_voltage = VOLT 1e6 / |q|`` [V], ``frequen
                 the reference particle below, the kick of paper Eq. 1 with
                 ``k_c = 2 pi f/(beta0 c)``, ``lambda = k_c V/(p0 c)``, ``phi_c = -2 pi LAG``
                 (docs/physics.md), as madcrab's.
-SOLENOID        ``UniformSolenoid`` (``ks``).
+SOLENOID        ``UniformSolenoid`` (``ks``); a thin one (``ksi``): ``FirstOrderTaylorMap``
+                of its linear map on momentum, with a warning (xtrack has none).
 NLLENS          ``NonLinearLens`` (``knll cnll``): the elliptic lens, whose linear part
                 is madcrab's model (the thin quadrupole ``k1 = 2 knll / cnll^2``).
 TWCAVITY        ``Drift``, madcrab's (and MAD-X TWISS's) model; CHANGEREF without a
@@ -60,6 +61,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from ..elements import to_madx_map
 from ..errors import MadcrabError, MadcrabWarning
 from ..lattice import Lattice
 
@@ -203,6 +205,15 @@ def _element(xt, e, beam):
                                      frequency=e.freq_mhz(beam) * 1e6,
                                      phase=2.0 * math.pi * _f(e.lag)), _f(e.tilt))
     if kw == "solenoid":
+        if not length and _f(e.ksi):
+            # xtrack has no thin solenoid (its own MAD-X loader makes it a drift): its
+            # linear map on momentum, with the same warning
+            warnings.warn(f"to_xtrack: {e.name}: a thin SOLENOID (ksi = {_f(e.ksi)}) has "
+                          "no xtrack element; exported as its linear map on momentum "
+                          "(FirstOrderTaylorMap: no chromatic terms)", MadcrabWarning,
+                          stacklevel=3)
+            r = to_madx_map(e.linear_map(beam), beam.beta)
+            return xt.FirstOrderTaylorMap(length=0.0, m0=np.zeros(6), m1=r)
         if not length or not _f(e.ks):
             return xt.Drift(length=length) if length else xt.Marker()
         return xt.UniformSolenoid(length=length, ks=_f(e.ks))
