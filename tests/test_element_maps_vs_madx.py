@@ -150,6 +150,9 @@ CASES = [
     ("rcoll", "rcollimator", {"l": 0.5}, ["p2"]),
     ("marker", "marker", {}, ["p2"]),
     ("nllens", "nllens", {"knll": 1e-4, "cnll": 0.01}, ["p2"]),
+    # a TRANSLATION moves the particles through a drift of length ds (s not advanced)
+    ("translation_ds", "translation", {"dx": 1e-3, "ds": 0.4}, ["p2", "e18"]),
+    ("translation_ds_neg", "translation", {"ds": -0.3}, ["p2"]),
     ("rfmult", "rfmultipole", {"volt": 1.0, "freq": 400.0, "lag": 0.1,
                                "knl": [0.0, 0.02], "pnl": [0.0, 0.1]}, ["p2"]),
 ]
@@ -182,6 +185,7 @@ def test_map_matches_madx(keyword, params, beam):
     ("tkicker", {"l": 0.0, "hkick": 1e-4, "vkick": 1e-4}),
     ("matrix", {"kick1": 1e-4, "kick2": -2e-4, "kick5": 3e-4, "rm12": 1.0}),
     ("translation", {"dx": 1e-3, "dy": -2e-3, "ds": 0.0}),
+    ("translation", {"dx": 1e-3, "dy": -2e-3, "ds": 0.3}),
     ("xrotation", {"angle": 2e-3}),
     ("yrotation", {"angle": 2e-3}),
     ("elseparator", {"l": 2.0, "ey": 60.0}),

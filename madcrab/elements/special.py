@@ -29,7 +29,7 @@ from ._core import (
 )
 from ._steps import SEPARATOR, ops_kernel, rotation_op, separator_functions
 from .base import register
-from .drift import _FieldFree
+from .drift import _FieldFree, drift_maps, drift_track
 
 _MATRIX: dict[str, object] = {}
 for _i in range(1, 7):
@@ -309,16 +309,27 @@ class YRotation(_AxisRotation):
 @register
 class Translation(ThinIdentity, MapElement):
     """MAD-X TRANSLATION: shifts the frame by ``dx``, ``dy``, ``ds`` [m] (tmtrans:
-    ``x -= dx``, ``y -= dy``, ``z -= ds``); identity map."""
+    ``x -= dx``, ``y -= dy``, ``z -= ds``) and moves the particles through a drift of
+    length ``ds`` (measured in MAD-X 5.09: ``R12 = R34 = ds``, ``R56 = ds / (beta0
+    gamma0)^2``, ``x += px ds``), ``s`` not advanced: its map is that drift's."""
 
     keyword = "translation"
     parameters: ClassVar[dict[str, object]] = {"dx": 0.0, "dy": 0.0, "ds": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ()
+    map_params: ClassVar[tuple[str, ...]] = ("ds",)
+    orbit_dependent = True
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits):
+        ds = np.array([float(e.ds) for e in elems])
+        if orbits is None:
+            return drift_maps(ds, beam, delta)
+        return drift_maps(ds, beam, delta, orbits[:, 1], orbits[:, 3])
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
-        """Shift the coordinates."""
+        """Shift the coordinates, and the drift of length ``ds``."""
         coords[0] -= float(self.dx)
         coords[2] -= float(self.dy)
+        drift_track(coords, float(self.ds), beam)
         coords[4] -= float(self.ds)
 
 

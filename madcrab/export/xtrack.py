@@ -36,7 +36,7 @@ TWCAVITY        ``Drift``, madcrab's (and MAD-X TWISS's) model; CHANGEREF withou
                 patch ``Marker`` (madcrab's identity; with a patch: refused).
 DIPEDGE         ``DipoleEdge``.
 SROTATION ...   ``Rotation`` (``rot_s_rad``, ``rot_x_rad``, ``rot_y_rad``);
-                TRANSLATION ``Translation``.
+                TRANSLATION ``Translation`` (``shift_s = ds``, as xtrack's MAD-X loader).
 MATRIX, ...     ``FirstOrderTaylorMap`` of madcrab's own affine map in MAD-X's
                 ``(x, px, y, py, t, pt)`` (ELSEPARATOR, XROTATION, YROTATION too).
 drifts, markers, monitors, collimators, inactive BEAMBEAM: ``Drift`` / ``Marker``.
@@ -223,7 +223,8 @@ def _element(xt, e, beam):
     if kw == "srotation":
         return xt.Rotation(rot_s_rad=_f(e.angle))
     if kw == "translation":
-        return xt.Translation(shift_x=_f(e.dx), shift_y=_f(e.dy))
+        # ds as xtrack's own MAD-X loader passes it (convert_translation)
+        return xt.Translation(shift_x=_f(e.dx), shift_y=_f(e.dy), shift_s=_f(e.ds))
     if kw in ("matrix", "elseparator", "xrotation", "yrotation"):
         return _affine(xt, e, beam)
     raise MadcrabError(f"to_xtrack: element {e.name!r} ({e.madx_keyword}) has no xtrack "
