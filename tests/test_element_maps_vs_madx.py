@@ -571,3 +571,29 @@ def test_default_attributes_match_madx(keyword, params):
     el.track(c, b)
     assert np.abs(c[:, 0] - orb * np.array([1, 1, 1, 1, beta0, 1 / beta0])).max() < 1e-15
     assert relerr(el.linear_map(b), from_madx_map(re, beta0)) < 1e-12
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_separator_map_about_an_orbit_matches_madx(seed):
+    """An ELSEPARATOR's map about a transverse orbit (LEP's pretzel orbit through its
+    separators): MAD-X takes it as ``RE + 2 TE X``. Its ``delta`` column and ``z`` row
+    change with the orbit (the drift part's ``-l px / P^2``, the field's terms in
+    ``y``): madcrab's ``dA/ddelta X`` agrees to 1e-7 (measured 5e-8; before, 1e-3
+    apart at a 1 mm, 1 mrad orbit), the symplectic ``z`` row to 1e-5 (measured 1.7e-6;
+    before 1e-3). The transverse block: MAD-X's second-order field terms (a particle
+    off axis in the field has another energy there) that madcrab's affine model at
+    fixed ``delta`` has not, up to 7e-5 at these orbits and fields (measured): checked
+    to 3e-4; the ``z`` row, tied to that block by symplecticity, differs by as much
+    times the ``delta`` column."""
+    rng = np.random.default_rng(seed)
+    params = {"l": float(rng.uniform(0.5, 3)), "ex": float(rng.uniform(-30, 30)),
+              "ey": float(rng.uniform(-30, 30)), "tilt": float(rng.uniform(-1, 1))}
+    orbit = {c: float(rng.uniform(-1e-3, 1e-3)) for c in ("x", "px", "y", "py")}
+    beam = ("p2", "e18")[seed % 2]
+    re, _, beta0, _ = madx_element_map("elseparator", params, beam, orbit=orbit)
+    el, b = ours("elseparator", params, beam)
+    got = el.linear_map(b, orbit=np.array([*orbit.values(), 0.0, 0.0]))
+    expected = from_madx_map(re, beta0)
+    d = np.abs(got - expected)
+    assert d[:5, 5].max() < 1e-7 and d[4, :4].max() < 1e-5, d
+    assert d[:4, :4].max() < 3e-4, d

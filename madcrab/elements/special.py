@@ -18,6 +18,7 @@ from ..beam import Beam
 from ..errors import MadcrabWarning
 from ..symplectic import J6
 from ._core import (
+    CSTEP,
     MapElement,
     ThinIdentity,
     beta_ratio,
@@ -79,13 +80,14 @@ class ElSeparator(_AffineMadx):
     parameters: ClassVar[dict[str, object]] = {"ex": 0.0, "ey": 0.0, "tilt": 0.0,
                                                "ex_l": 0.0, "ey_l": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
+    orbit_dependent = True   # the map about an orbit (see _maps)
 
     @staticmethod
     def _conformal(delta: np.ndarray) -> np.ndarray:
         """``T = diag(1, 1/P, 1, 1/P, 1, 1/P)``, ``P = 1 + delta``, shape ``(n, 6)``:
         MAD-X's tmsep at ``deltap`` is a map in ``x' = px / P``."""
-        p = 1.0 + np.asarray(delta, dtype=float).reshape(-1)
-        t = np.ones((p.size, 6))
+        p = 1.0 + np.asarray(delta).reshape(-1)
+        t = np.ones((p.size, 6), dtype=np.result_type(p, float))
         t[:, 1::2] = 1.0 / p[:, None]
         return t
 
@@ -95,14 +97,33 @@ class ElSeparator(_AffineMadx):
         ``x' = px / (1 + delta)``, carried to ``px`` by ``T^-1 R T`` with the conformal
         ``T = diag(1, 1/P, 1, 1/P, 1, 1/P)`` (keeps it symplectic). Without the
         ``1/(1 + delta)`` of the drift part LEP's 40 separators moved its ``dq1`` by
-        +0.8 from MAD-X."""
+        +0.8 from MAD-X.
+
+        About an orbit ``X`` the transverse map ``A(delta) X`` changes with ``delta``:
+        its ``delta`` column gets ``b = dA/ddelta X`` (MAD-X's second-order terms, ``2 T
+        X``: ``-l px / P^2`` from the drift part, the field's in ``y``), the ``z`` row the
+        terms that keep the map symplectic, ``-A^T J b``, and ``d(M_z X)/ddelta``."""
         out = np.empty((len(elems), 6, 6))
         for i, e in enumerate(elems):
-            d = np.array([float(delta[i])])
-            _, r = e._tmsep(beam, d)
-            t = cls._conformal(d)[0]
-            out[i] = from_madx_map(r[0], beam.beta) * t[None, :] / t[:, None]
+            d = float(delta[i]) if orbits is None else float(orbits[i, 5])
+            m = e._map_at(beam, d)
+            if orbits is not None and np.any(orbits[i, :4]):
+                x = np.asarray(orbits[i, :4], dtype=float)
+                dm = e._map_at(beam, d + 1j * CSTEP).imag / CSTEP   # dM/ddelta
+                b = dm[:4, :4] @ x
+                m[:4, 5] += b
+                m[4, :4] -= m[:4, :4].T @ J6[:4, :4] @ b
+                m[4, 5] += dm[4, :4] @ x
+            out[i] = m
         return out
+
+    def _map_at(self, beam: Beam, delta: float | complex) -> np.ndarray:
+        """The map of :meth:`_maps` about the off-momentum reference orbit at ``delta``
+        (complex for complex-step derivatives)."""
+        d = np.array([delta])
+        _, r = self._tmsep(beam, d)
+        t = self._conformal(d)[0]
+        return from_madx_map(r[0], beam.beta) * t[None, :] / t[:, None]
 
     def _field(self) -> tuple[float, float]:
         ex, ey = float(self.ex), float(self.ey)
@@ -122,11 +143,13 @@ class ElSeparator(_AffineMadx):
         6))`` in MAD-X's ``(x, x', y, y', t, pt)`` of the off-momentum particle. The
         kick ``E q / (p0 c (1 + delta) beta(delta))`` and the energy change across the
         field use the velocity ``beta(delta)`` of that particle, as tmsep at deltap."""
-        delta = np.asarray(delta, dtype=float).reshape(-1)
+        delta = np.asarray(delta).reshape(-1)
+        dtype = np.result_type(delta, float)   # complex for complex-step derivatives
+        delta = delta.astype(dtype)
         n = delta.size
         el = float(self.l)
-        ek = np.zeros((n, 6))
-        r = eye_maps(n)
+        ek = np.zeros((n, 6), dtype=dtype)
+        r = eye_maps(n).astype(dtype)
         if el == 0.0:
             return ek, r
         _, tilt = self._field()
