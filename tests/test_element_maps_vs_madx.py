@@ -271,6 +271,8 @@ def test_madx_bend_series_is_truncated():
     ("sextupole", {"l": 0.4, "k2": 3.0}),
     ("elseparator", {"l": 4.0}),                    # LEP's separators (off: a drift)
     ("elseparator", {"l": 2.0, "ex": 40.0, "ey": 20.0}),
+    # MAD-X's RM at deltap is in the probe's momenta (was R12 (1 + deltap) off)
+    ("matrix", {k: v for k, v in _mat.items() if k.startswith("rm")}),
 ])
 @pytest.mark.parametrize("deltap", [1e-3, -4e-3])
 def test_off_momentum_transverse_map_matches_madx(keyword, params, deltap):
@@ -597,3 +599,30 @@ def test_separator_map_about_an_orbit_matches_madx(seed):
     d = np.abs(got - expected)
     assert d[:5, 5].max() < 1e-7 and d[4, :4].max() < 1e-5, d
     assert d[:4, :4].max() < 3e-4, d
+
+
+def test_matrix_tracks_on_canonical_momenta_as_madx_track():
+    """MAD-X itself treats a MATRIX off momentum two ways: TWISS at ``deltap`` applies
+    RM in the probe's momenta (``test_off_momentum_transverse_map_matches_madx``),
+    TRACK to the canonical ones: a particle at ``pt = 1e-2`` leaves with ``px = RM21 x
+    + RM22 px`` (measured, MAD-X 5.09). madcrab's ``track`` does as TRACK, and its map
+    with ``madx_chromatic=False`` is that tracking's Jacobian."""
+    rm = {"rm11": 1.1, "rm12": 0.5, "rm21": -0.1, "rm33": 1.0, "rm44": 1.0, "rm55": 1.0,
+          "rm66": 1.0}
+    rm["rm22"] = (1.0 + rm["rm12"] * rm["rm21"]) / rm["rm11"]   # det = 1: symplectic
+    m = cpymad.Madx(stdout=False)
+    try:
+        m.input("beam, particle=proton, pc=10;\n"
+                f"x1: matrix, {', '.join(f'{k}={v!r}' for k, v in rm.items())};\n"
+                "ln: sequence, l=1, refer=entry; x1, at=0; endsequence; use, sequence=ln;\n"
+                "track, onepass, onetable; start, x=1e-3, px=2e-4, pt=1e-2;\n"
+                "run, turns=1; endtrack;")
+        px_madx = float(m.table["trackone"].px[-1])
+    finally:
+        m.quit()
+    assert px_madx == pytest.approx(rm["rm21"] * 1e-3 + rm["rm22"] * 2e-4, rel=1e-12)
+    el, b = ours("matrix", rm, "p2")
+    c = np.zeros((6, 1))
+    c[0, 0], c[1, 0], c[5, 0] = 1e-3, 2e-4, 0.01   # any delta: px_out does not see it
+    el.track(c, b)
+    assert c[1, 0] == pytest.approx(px_madx, rel=1e-12)

@@ -103,7 +103,9 @@ def test_kernel_symplectic_and_linear(kind, params, delta, beam):
     ref[5] = delta
     if kind in ("crabcavity", "rfcavity"):
         ref[5] = 0.0        # the cavity map is linearised about the reference
-    lin = e.linear_map(beam, orbit=ref)
+    # madx_chromatic=False: the Jacobian of what is tracked (MATRIX off momentum: its R on
+    # the canonical momenta, as MAD-X's tracking; TWISS takes the probe's)
+    lin = e.linear_map(beam, orbit=ref, madx_chromatic=False)
     m0 = _jacobian(kernel, ref, kind in COMPLEX_SAFE)
     assert np.abs(m0 - lin).max() < 1e-8 * max(1.0, np.abs(lin).max())
 

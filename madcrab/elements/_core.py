@@ -153,8 +153,9 @@ def as_float(value: object, name: str = "value") -> float:
 #: ``madx_chromatic`` (bool, default True): off momentum, bends and dipole edges use
 #: MAD-X's TWISS model of their transverse map (strengths at ``k/(1+delta)`` with
 #: first-order dipole-error terms, edges whose ``x'`` kick does not scale with
-#: ``1/(1+delta)``), so that chromaticities are MAD-X's; False: the exact linearisation
-#: of madcrab's expanded Hamiltonian (the Jacobian of ``track``).
+#: ``1/(1+delta)``), and MATRIX, XROTATION, YROTATION apply their ``R`` in the probe's
+#: momenta ``px/(1+delta)``, so that chromaticities are MAD-X's; False: the exact
+#: linearisation of madcrab's expanded Hamiltonian (the Jacobian of ``track``).
 MAP_OPTIONS: dict[str, object] = {"madx_chromatic": True}
 
 

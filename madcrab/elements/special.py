@@ -52,13 +52,29 @@ class _AffineMadx(MapElement):
         """``(kick (6,), R (6, 6))`` in MAD-X's coordinates."""
         raise NotImplementedError
 
+    @staticmethod
+    def _conformal(delta: np.ndarray) -> np.ndarray:
+        """``T = diag(1, 1/P, 1, 1/P, 1, 1/P)``, ``P = 1 + delta``, shape ``(n, 6)``:
+        MAD-X's map at ``deltap`` is a map in the probe's ``x' = px / P``."""
+        p = 1.0 + np.asarray(delta).reshape(-1)
+        t = np.ones((p.size, 6), dtype=np.result_type(p, float))
+        t[:, 1::2] = 1.0 / p[:, None]
+        return t
+
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
+
     @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
-        # affine in MAD-X's sense: the same map at every delta (no chromatic terms)
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic=True):
+        # affine in MAD-X's sense. MAD-X's TWISS at deltap applies R in the probe's
+        # momenta px / (1 + deltap): T^-1 R T in madcrab's (measured in MAD-X 5.09: a
+        # MATRIX's R12 at deltap = 1e-3 is RM12, not RM12 (1 + deltap)); its tracking
+        # applies R to the canonical momenta (as track does): madx_chromatic=False
         out = np.empty((len(elems), 6, 6))
+        t = cls._conformal(np.asarray(delta, dtype=float) if madx_chromatic
+                           else np.zeros(len(elems)))
         for i, e in enumerate(elems):
             _, r = e.madx_map(beam, 0.0)
-            out[i] = from_madx_map(r, beam.beta)
+            out[i] = from_madx_map(r, beam.beta) * t[i][None, :] / t[i][:, None]
         return out
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
@@ -81,15 +97,7 @@ class ElSeparator(_AffineMadx):
                                                "ex_l": 0.0, "ey_l": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
     orbit_dependent = True   # the map about an orbit (see _maps)
-
-    @staticmethod
-    def _conformal(delta: np.ndarray) -> np.ndarray:
-        """``T = diag(1, 1/P, 1, 1/P, 1, 1/P)``, ``P = 1 + delta``, shape ``(n, 6)``:
-        MAD-X's tmsep at ``deltap`` is a map in ``x' = px / P``."""
-        p = 1.0 + np.asarray(delta).reshape(-1)
-        t = np.ones((p.size, 6), dtype=np.result_type(p, float))
-        t[:, 1::2] = 1.0 / p[:, None]
-        return t
+    map_options: ClassVar[tuple[str, ...]] = ()   # tmsep at each delta, tracked alike
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
