@@ -299,6 +299,42 @@ def test_seqedit(edit):
     assert_same_rows(lat, m, "s")
 
 
+@pytest.mark.parametrize("edit", [
+    "reflect;",
+    "cycle, start=m1;",
+    "cycle, start=q3;",
+    "cycle, start=m1; endedit; seqedit, sequence=s; cycle, start=q3;",
+    "cycle, start=m1; reflect;",
+    "reflect; cycle, start=q2; install, element=k3, class=k, at=3;",
+])
+def test_seqedit_moves_the_boundary_markers_and_copies_a_cycle_start_as_madx(edit):
+    """MAD-X's ``$start``/``$end`` markers are nodes of the sequence: REFLECT puts
+    ``s$end`` first, CYCLE moves both inside. CYCLE links a copy of the start element,
+    ``<sequence><start>_p_``, in front of it (the last node), unless one is there
+    already: for a thick start the ring holds that element twice and is longer by its
+    length (MAD-X's seq_cycle; positions from the start's centre, the table's ``s`` from
+    its entry). Rows compared with the markers (``test_seqedit`` leaves them out)."""
+    text = SEQEDIT_BASE + f"seqedit, sequence=s;\n{edit}\nendedit;\n"
+    lat, m = load_both(text, "s")
+    m.use(sequence="s")
+    tw = m.twiss(betx=1, bety=1)
+    want = [(n.split(":")[0], s, ln) for n, s, ln in zip(tw.name, tw.s, tw.l, strict=True)
+            if not n.startswith("drift_")]
+    tab = lat.table()
+    got = [(n, s, ln) for n, s, ln in zip(tab["name"], tab["s"], tab["l"], strict=True)
+           if not n.startswith("drift_")]
+    assert [g[0] for g in got] == [w[0] for w in want]
+    np.testing.assert_allclose([g[1:] for g in got], [w[1:] for w in want], atol=1e-9)
+    assert lat.length == pytest.approx(float(m.table.summ.length[0]), abs=1e-9)
+
+
+def test_cycle_on_a_thick_element_warns_that_the_ring_grows():
+    with pytest.warns(MadxWarning, match=r"CYCLE start='q3' is not a marker.*1 m longer"):
+        lat = madcrab.loads(SEQEDIT_BASE + "seqedit, sequence=s; cycle, start=q3; "
+                            "endedit;\nbeam;\nuse, sequence=s;\n")
+    assert lat.length == pytest.approx(21.0)
+
+
 def test_seqedit_insertion_place_is_numpys_search_of_the_centres():
     """INSTALL and MOVE put a placement where numpy.searchsorted(centres, at,
     side="right") says, whatever the centres: unsorted ones, repeats, infinities and NaN

@@ -262,37 +262,69 @@ class SeqEditCommands:
         seq.placements = new
         seq.edited()
 
+    def _markers_as_nodes(self, seq) -> None:
+        """Make the ``$start``/``$end`` markers nodes of ``seq``'s list, as MAD-X's are,
+        before CYCLE or REFLECT moves them (once: later edits move them as any node)."""
+        if not seq.boundary_markers:
+            return
+        total = self.eval_length(seq)
+        seq.placements = ([Placement(self._marker(seq, "start"), 0.0, None, seq.pos,
+                                     False, True)]
+                          + seq.placements
+                          + [Placement(self._marker(seq, "end"), total, None, seq.pos,
+                                       False, True)])
+        seq.boundary_markers = False
+        seq.edited()
+
     def edit_cycle(self, st: A.Command) -> None:
         seq = self.edit_seq
         args = self._edit_args(st)
         start = args.get("start")
         self._absolute(seq)
+        self._markers_as_nodes(seq)
         names = [p.name for p in seq.placements]
         if start not in names:
             raise self.error(MadxNameError, f"CYCLE start={start!r} not in {seq.name!r}",
                              st.pos)
         i = names.index(start)
         total = self.eval_length(seq)
-        # MAD-X: the start element's centre becomes s = 0, and a marker
-        # ``<sequence><start>_p_`` closes the ring at s = L (checked with cpymad).
-        origin = seq.placements[i].at
+        first = seq.placements[i]
+        # MAD-X's seq_cycle: positions are counted from the start element's centre (the
+        # table's s from its entry), and unless the node before it is such a copy
+        # already, a copy of the start element named ``<sequence><start>_p_`` is linked
+        # in front of it: the last node, centred at L (for a marker, a marker at L; for
+        # a thick element the ring gets it twice and is longer by its length: measured
+        # in MAD-X 5.09)
+        half = 0.0 if first.is_sequence else 0.5 * self.length_of(first.target)
+        origin = first.at
         rotated = seq.placements[i:] + seq.placements[:i]
         for k, p in enumerate(rotated):
             p.at -= origin
             if k >= len(seq.placements) - i:
                 p.at += total
-        mark_name = f"{seq.name}{start}_p_"
-        mark = self.elements.get(mark_name)
-        if mark is None:
-            mark = ElemDef(mark_name, "marker", None, {}, st.pos)
-            self.elements[mark_name] = mark
-        rotated.append(Placement(mark, total, None, st.pos, False, True))
+        if "_p_" not in rotated[-1].name:
+            mark_name = f"{seq.name}{start}_p_"
+            copy = self.elements.get(mark_name)
+            if copy is None:
+                d = first.target
+                if first.is_sequence or d.base == "marker":
+                    copy = ElemDef(mark_name, "marker", None, {}, st.pos)
+                else:
+                    copy = ElemDef(mark_name, d.base, d.parent, dict(d.attrs), st.pos)
+                self.elements[mark_name] = copy
+            if half:
+                self.warn(f"CYCLE start={start!r} is not a marker: MAD-X puts a copy of it, "
+                          f"{mark_name!r}, at the end of {seq.name!r}, which makes the ring "
+                          f"{2 * half:g} m longer (madcrab does the same; cycle on a marker "
+                          "to keep the ring)", st.pos)
+            rotated.append(Placement(copy, total, None, st.pos, False, True))
         seq.placements = rotated
         seq.edited()
 
     def edit_reflect(self, st: A.Command) -> None:
         seq = self.edit_seq
         self._absolute(seq)
+        self._markers_as_nodes(seq)
         total = self.eval_length(seq)
         for p in seq.placements:
             p.at = total - p.at

@@ -57,6 +57,10 @@ class SeqDef:
     closed: bool = False
     start_marker: object = None
     end_marker: object = None
+    #: the ``$start``/``$end`` markers are added at the ends when the sequence is
+    #: expanded; False once CYCLE or REFLECT has made them nodes of its list (MAD-X's
+    #: markers are nodes: REFLECT puts ``$end`` first, CYCLE moves both inside)
+    boundary_markers: bool = True
     #: every placement holds an absolute centre (after a SEQEDIT): nothing to compute
     all_absolute: bool = False
     #: name -> first placement, built on demand, dropped on every edit
@@ -186,14 +190,16 @@ class Expander:
             out = []
         total = self.eval_length(seq)
         centre, length = self.centres(seq)
-        out.append(Node(self.marker_for(seq, "start"), offset, 0.0, seq.pos))
+        if seq.boundary_markers:
+            out.append(Node(self.marker_for(seq, "start"), offset, 0.0, seq.pos))
         centres = (centre + offset).tolist()
         for p, c, ln in zip(seq.placements, centres, length.tolist(), strict=True):
             if p.is_sequence:
                 self.nodes(p.target, c - 0.5 * ln, out, depth + 1)
             else:
                 out.append(Node(p.target, c, ln, p.pos))
-        out.append(Node(self.marker_for(seq, "end"), offset + total, 0.0, seq.pos))
+        if seq.boundary_markers:
+            out.append(Node(self.marker_for(seq, "end"), offset + total, 0.0, seq.pos))
         return out
 
 
