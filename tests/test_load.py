@@ -14,6 +14,7 @@ import pytest
 
 import madcrab
 from madcrab import MadxWarning
+from madcrab.errors import MadxError, SequenceError
 
 cpymad = pytest.importorskip("cpymad.madx")
 
@@ -333,6 +334,36 @@ def test_cycle_on_a_thick_element_warns_that_the_ring_grows():
         lat = madcrab.loads(SEQEDIT_BASE + "seqedit, sequence=s; cycle, start=q3; "
                             "endedit;\nbeam;\nuse, sequence=s;\n")
     assert lat.length == pytest.approx(21.0)
+
+
+@pytest.mark.parametrize("edit", [
+    "seqedit, sequence=s; extract, sequence=s, from=m1, to=mk4, newname=part; endedit;",
+    "extract, sequence=s, from=m1, to=mk4, newname=part;",   # MAD-X reads it outside too
+    "seqedit, sequence=s; install, element=k9, class=k, at=13; endedit;\n"
+    "extract, sequence=s, from=m1, to=mk4, newname=part;",
+])
+def test_extract_is_madx_extract(edit):
+    """EXTRACT: the nodes from FROM to TO (both kept), positions from FROM's centre,
+    length TO's centre less FROM's; the source sequence is unchanged."""
+    base = SEQEDIT_BASE.replace("q4: q, at=16;", "q4: q, at=16;\nmk4: mk, at=18;")
+    lat, m = load_both(base + edit + "\n", "part")
+    assert_same_rows(lat, m, "part")
+    assert lat.sequence_length == pytest.approx(float(m.sequence.part.length), abs=1e-12)
+    whole, _ = load_both(base + edit + "\n", "s")
+    assert_same_rows(whole, m, "s")
+
+
+@pytest.mark.parametrize(("edit", "error", "match"), [
+    ("extract, sequence=s, from=m1, to=q4, newname=p;", SequenceError, "negative drift"),
+    ("extract, sequence=s, from=q4, to=m1, newname=p;", MadxError, "comes before"),
+    ("extract, sequence=s, from=m1, newname=p;", MadxError, "missing: TO"),
+    ("extract, sequence=s, from=nope, to=m1, newname=p;", MadxError, "'nope' is not in"),
+])
+def test_extract_refuses_what_madx_cannot_build(edit, error, match):
+    """A thick TO reaches past the new end (MAD-X: fatal negative drift); a part across
+    the start, a missing argument or name are named errors."""
+    with pytest.raises(error, match=match):
+        madcrab.loads(SEQEDIT_BASE + edit + "\nbeam;\nuse, sequence=p;\n")
 
 
 def test_seqedit_insertion_place_is_numpys_search_of_the_centres():

@@ -74,8 +74,13 @@ def line_program(seed: int, bends: bool = True) -> str:
             + "\nendsequence;\nuse, sequence=ln;\n")
 
 
-@pytest.mark.parametrize(("seed", "deltap"), [(seed, 0.0) for seed in range(12)]
-                         + [(seed, 1e-3) for seed in range(12, 16)])
+#: half of the lines in the quick subset, all of them in the full suite
+CASES = [pytest.param(seed, deltap, marks=[pytest.mark.slow] if slow else [])
+         for seed, deltap, slow in [(k, 0.0, k >= 6) for k in range(12)]
+         + [(k, 1e-3, k >= 14) for k in range(12, 16)]]
+
+
+@pytest.mark.parametrize(("seed", "deltap"), CASES)
 def test_line_orbit_through_cavities_is_madx_twiss(seed, deltap):
     """Also off momentum (``deltap``: MAD-X's ``RMATRIX`` per the probe's momentum, as
     the optics), there without bends (madcrab's off-momentum bend is exact, MAD-X's a

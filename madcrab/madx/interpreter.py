@@ -614,6 +614,7 @@ _COMMANDS = {
     "sequence": Interpreter.cmd_sequence,
     "endsequence": Interpreter.cmd_endsequence,
     "seqedit": Interpreter.cmd_seqedit,
+    "extract": Interpreter.edit_extract,   # MAD-X reads it outside a SEQEDIT too
     "system": Interpreter.cmd_system,
 }
 

@@ -1,4 +1,4 @@
-"""SEQEDIT (install, remove, move, replace, flatten, cycle, reflect; extract refused):
+"""SEQEDIT (install, remove, move, replace, flatten, cycle, reflect, extract):
 the editing commands of :class:`~madcrab.madx.interpreter.Interpreter`, as a mixin."""
 
 from __future__ import annotations
@@ -332,4 +332,36 @@ class SeqEditCommands:
         seq.edited()
 
     def edit_extract(self, st: A.Command) -> None:
-        raise self.error(MadxUnsupportedError, "SEQEDIT EXTRACT is not supported", st.pos)
+        """EXTRACT, SEQUENCE=s, FROM=a, TO=b, NEWNAME=n (in a SEQEDIT or on its own, as
+        MAD-X reads it): a new flat sequence ``n`` of the nodes of ``s`` from ``a`` to
+        ``b`` (both included), centred as in ``s`` less ``a``'s centre, of length ``b``'s
+        centre less ``a``'s (MAD-X 5.09: from marker to marker the parts keep their
+        positions; a thick ``a`` reaches before ``s = 0``, a negative drift in MAD-X as
+        here). ``s`` is left as it is."""
+        args = {a.name: _name_arg(a) for a in st.args if a.name is not None}
+        missing = [k for k in ("sequence", "from", "to", "newname") if not args.get(k)]
+        if missing:
+            raise self.error(MadxError, "EXTRACT needs SEQUENCE, FROM, TO and NEWNAME "
+                             f"(missing: {', '.join(k.upper() for k in missing)})", st.pos)
+        source = self.sequences.get(args["sequence"])
+        if source is None:
+            raise self.error(MadxNameError, f"EXTRACT: no sequence {args['sequence']!r}",
+                             st.pos)
+        nodes = self._expander().nodes(source)
+        names = [n.target.name for n in nodes]
+        for k in ("from", "to"):
+            if args[k] not in names:
+                raise self.error(MadxNameError, f"EXTRACT {k.upper()}={args[k]!r} is not in "
+                                 f"{source.name!r}", st.pos)
+        i, j = names.index(args["from"]), names.index(args["to"])
+        if j < i:
+            raise self.error(MadxUnsupportedError, f"EXTRACT: TO={args['to']!r} comes "
+                             f"before FROM={args['from']!r} in {source.name!r} (a part "
+                             "across the ring's start is not supported)", st.pos)
+        origin = nodes[i].centre
+        name = args["newname"]
+        self.sequences[name] = SeqDef(
+            name, length=nodes[j].centre - origin, refer="centre",
+            placements=[Placement(n.target, n.centre - origin, None, n.pos, False, True)
+                        for n in nodes[i:j + 1]],
+            pos=st.pos, closed=True, all_absolute=True)
