@@ -325,3 +325,37 @@ def test_a_copied_or_pickled_lattice_writes_its_own_variables(tmp_path):
         assert back["ccb"].volt == pytest.approx(other["ccb"].volt, rel=1e-12)
     lat.to_madx(tmp_path / "orig.madx")
     assert madcrab.load(tmp_path / "orig.madx").vars["dpsi_b"] == lat.vars["dpsi_b"]
+
+
+@pytest.mark.parametrize("edit", ["cycle, start=q3;", "reflect;", "cycle, start=m1; reflect;"])
+def test_an_edited_sequence_is_written_as_madx_lays_it_out(edit, tmp_path):
+    """After CYCLE (on a thick element: MAD-X counts from its centre and adds a copy of
+    it after the end) or REFLECT, the written file gives MAD-X the TWISS that MAD-X
+    computes from the edit itself (names, s, betx, alfx, bety, mux at every row)."""
+    cpymad = pytest.importorskip("cpymad.madx")
+    text = ("beam, particle=proton, pc=2;\nq: quadrupole, l=1, k1=0.1;\nmk: marker;\n"
+            "s: sequence, l=20;\nq1: q, at=2;\nq2: q, at=6;\nm1: mk, at=9;\nq3: q, at=12, "
+            "k1=-0.12;\nq4: q, at=16;\nendsequence;\n"
+            f"seqedit, sequence=s;\n{edit}\nendedit;\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lat = madcrab.loads(text + "use, sequence=s;\n")
+    path = tmp_path / "edited.madx"
+    lat.to_madx(path)
+    tables = []
+    for source in (text, f'call, file="{path}";\n'):
+        m = cpymad.Madx(stdout=False)
+        try:
+            m.input(source + "use, sequence=s;\n")
+            tw = m.twiss(betx=1, bety=1)
+            tables.append({c: np.asarray(tw[c]) for c in ("s", "betx", "alfx", "bety", "mux")}
+                          | {"name": [n.split(":")[0] for n in tw.name]})
+        finally:
+            m.quit()
+    original, written = tables
+    # MAD-X's own markers and the drifts between them are not written
+    keep, keep_w = ([i for i, n in enumerate(t["name"])
+                     if "$" not in n and not n.startswith("drift_")] for t in tables)
+    assert [original["name"][i] for i in keep] == [written["name"][i] for i in keep_w]
+    for c in ("s", "betx", "alfx", "bety", "mux"):
+        np.testing.assert_allclose(original[c][keep], written[c][keep_w], atol=1e-10, err_msg=c)

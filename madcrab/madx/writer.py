@@ -158,9 +158,13 @@ def madx_text(state: LatticeState) -> str:
     if seq_name in interp.sequences:
         # the centres as the expansion computed them (not the sum of the lengths, which
         # drops the gaps below 1e-6 m: they would add up into a drift before $end)
-        for n in interp._expander().nodes(interp.sequences[seq_name]):
+        nodes = interp._expander().nodes(interp.sequences[seq_name])
+        # after a CYCLE on a thick element the first one reaches before s = 0 (MAD-X
+        # counts from its centre): written from its entry, as the lattice lays it out
+        shift = max(0.0, -(nodes[0].centre - 0.5 * nodes[0].length)) if nodes else 0.0
+        for n in nodes:
             if n.target.name not in own_markers:
-                placed.append((n.target, n.centre))
+                placed.append((n.target, n.centre + shift))
     else:  # a LINE: the elements end to end
         by_obj = {id(d.obj): d for d in state.defs if d.obj is not None}
         for e, s_exit in zip(lat.elements, lat.s.tolist(), strict=True):
@@ -187,7 +191,10 @@ def madx_text(state: LatticeState) -> str:
         out.append(_statement(f"{d.name}: {d.base}", parts))
 
     # 4. the sequence
-    length = lat.sequence_length if lat.sequence_length is not None else lat.length
+    # the declared length, unless the elements reach further (a CYCLE on a thick element
+    # puts a copy of it after the end)
+    length = (lat.length if lat.sequence_length is None
+              else max(lat.sequence_length, lat.length))
     out += ["", f"{seq_name}: sequence, l={number_text(length)}, refer=centre;"]
     for d, centre in placed:
         out.append(f"  {d.name}, at={number_text(centre)};")
