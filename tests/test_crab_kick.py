@@ -229,6 +229,36 @@ def test_linear_crab_flag():
     assert np.abs(c2[1] - c[1]).max() <= lam * k**2 * 0.08**3 / 6 * 1.01
 
 
+def _element_in_line_twiss(text: str, init: dict, name: str):
+    """``(MAD-X, madcrab)`` pairs of the exit orbit ``(x, px, y, py, t, pt)`` of element
+    ``name`` and its own RMATRIX (the cumulative one at its exit times the inverse at
+    its entrance), from TWISS of the line ``text`` with start ``init``."""
+    import warnings
+
+    import madcrab
+
+    m = cpymad.Madx(stdout=False)
+    try:
+        m.input(text)
+        tw = m.twiss(rmatrix=True, **init)
+        i = [k for k, n in enumerate(tw.name) if n.startswith(name + ":")][0]
+        want_orbit = np.array([tw[c][i] for c in ("x", "px", "y", "py", "t", "pt")])
+        re = [np.array([[tw[f"re{a}{b}"][k] for b in range(1, 7)] for a in range(1, 7)])
+              for k in (i - 1, i)]
+    finally:
+        m.quit()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lat = madcrab.loads(text)
+        table = madcrab.twiss(lat, rmatrix=True, **init)
+    j = list(table["name"]).index(name)
+    got_orbit = table[["x", "px", "y", "py", "t", "pt"]].to_numpy()[j]
+    got = [np.array([[table[f"re{a}{b}"].iloc[k] for b in range(1, 7)] for a in range(1, 7)])
+           for k in (j - 1, j)]
+    return ((want_orbit, got_orbit),
+            (re[1] @ np.linalg.inv(re[0]), got[1] @ np.linalg.inv(got[0])))
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_crab_cavity_in_twiss_at_both_beam_directions_is_madx(seed):
     """A crab cavity in MAD-X's TWISS of a line, entered off axis and off phase (``x``,
@@ -239,10 +269,6 @@ def test_crab_cavity_in_twiss_at_both_beam_directions_is_madx(seed):
     was taken at ``t = 0``: 8e-5 off at ``t = 1 cm``). Thin cavities for the map: a
     thick one's map about an off-axis orbit differs from MAD-X's by up to 5e-5 in its
     drift halves' ``delta`` terms (its orbit agrees; not investigated further)."""
-    import warnings
-
-    import madcrab
-
     rng = np.random.default_rng(seed)
     bv = (1, -1)[seed % 2]
     lag, tilt = float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-1, 1))
@@ -251,27 +277,31 @@ def test_crab_cavity_in_twiss_at_both_beam_directions_is_madx(seed):
     text = (f"beam, particle=proton, pc=10, bv={bv};\n"
             f"cc: crabcavity, l={(0.0, 0.5)[seed // 3]}, volt=3, freq=400, lag={lag!r}, "
             f"tilt={tilt!r};\nln: sequence, l=2; cc, at=1; endsequence;\nuse, sequence=ln;\n")
-    init = dict(betx=1.0, bety=1.0, x=x, y=y, t=t)
-    m = cpymad.Madx(stdout=False)
-    try:
-        m.input(text)
-        tw = m.twiss(rmatrix=True, **init)
-        i = [k for k, n in enumerate(tw.name) if n.startswith("cc:")][0]
-        want_orbit = np.array([tw[c][i] for c in ("x", "px", "y", "py", "t", "pt")])
-        want_re = [np.array([[tw[f"re{a}{b}"][k] for b in range(1, 7)] for a in range(1, 7)])
-                   for k in (i - 1, i)]
-    finally:
-        m.quit()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        lat = madcrab.loads(text)
-        table = madcrab.twiss(lat, rmatrix=True, **init)
-    j = list(table["name"]).index("cc")
-    got_orbit = table[["x", "px", "y", "py", "t", "pt"]].to_numpy()[j]
-    got_re = [np.array([[table[f"re{a}{b}"].iloc[k] for b in range(1, 7)]
-                        for a in range(1, 7)]) for k in (j - 1, j)]
+    (want_orbit, got_orbit), (expected, element) = _element_in_line_twiss(
+        text, dict(betx=1.0, bety=1.0, x=x, y=y, t=t), "cc")
     np.testing.assert_allclose(got_orbit, want_orbit, atol=1e-13)
     if seed // 3 == 0:   # thin
-        element = got_re[1] @ np.linalg.inv(got_re[0])
-        expected = want_re[1] @ np.linalg.inv(want_re[0])
         np.testing.assert_allclose(element, expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_tilted_rf_multipole_at_both_beam_directions_is_madx(seed):
+    """A tilted RFMULTIPOLE entered off axis and off phase, at both beam directions:
+    MAD-X 5.09 at ``BV = -1`` also turns the tilt (``tilt -> -tilt`` with the rest of
+    tmrfmult's reflection; unturned, a 0.3 rad tilt left the orbit 5.7e-4 off)."""
+    rng = np.random.default_rng(100 + seed)
+    bv = (1, -1)[seed % 2]
+    knl = ", ".join(repr(float(v)) for v in rng.uniform(-0.02, 0.02, 3))
+    pnl = ", ".join(repr(float(v)) for v in rng.uniform(-0.3, 0.3, 3))
+    text = (f"beam, particle=proton, pc=10, bv={bv};\n"
+            f"rm: rfmultipole, volt=1, freq=400, lag={float(rng.uniform(-0.5, 0.5))!r}, "
+            f"knl={{{knl}}}, pnl={{{pnl}}}, ksl={{0, {float(rng.uniform(-0.01, 0.01))!r}}}, "
+            f"tilt={float(rng.uniform(-1, 1))!r};\n"
+            "ln: sequence, l=2; rm, at=1; endsequence;\nuse, sequence=ln;\n")
+    init = dict(betx=1.0, bety=1.0, x=float(rng.uniform(-2e-3, 2e-3)),
+                y=float(rng.uniform(-2e-3, 2e-3)), t=float(rng.uniform(-0.02, 0.02)))
+    (want_orbit, got_orbit), (expected, element) = _element_in_line_twiss(text, init, "rm")
+    # pt: madcrab's energy kick is Delta delta = Delta pt / beta0, MAD-X's Delta pt
+    # exact: they differ by ~ Delta pt^2 / gamma0^2 (2e-10 at Delta pt = 2e-4)
+    np.testing.assert_allclose(got_orbit, want_orbit, atol=1e-9)
+    np.testing.assert_allclose(element, expected, atol=1e-12)

@@ -289,7 +289,9 @@ class RFMultipole(_RFBase):
         ``-KSL`` seen through ``P = diag(-1, 1, 1, -1, -1, 1)`` (``x, py, z`` reversed).
         That is the element with ``knl[n] -> (-1)^(n+1) knl[n]`` (a normal quadrupole
         keeps its sign, unlike a magnet's), ``ksl[n] -> (-1)^n ksl[n]``, ``pnl, psl,
-        lag -> -pnl, -psl, -lag`` and the same VOLT (not the cavities' ``0.5 - lag``)."""
+        lag, tilt -> -pnl, -psl, -lag, -tilt`` and the same VOLT (not the cavities'
+        ``0.5 - lag``; the tilt measured: a 0.3 rad tilt left the orbit 5.7e-4 off
+        unturned)."""
         Element._apply_bv(self, bv)
         if bv == -1.0:
             self.knl = [(-1.0) ** (n + 1) * float(v) for n, v in enumerate(self.knl or [])]
@@ -297,6 +299,7 @@ class RFMultipole(_RFBase):
             self.pnl = [-float(v) for v in (self.pnl or [])]
             self.psl = [-float(v) for v in (self.psl or [])]
             self.lag = -float(self.lag)
+            self.tilt = -float(self.tilt)
 
     def _fields(self, k: float, z: float):
         """Complex cos- and sin-fields ``(fc, fs)`` per order at ``z``, tilted."""
