@@ -46,6 +46,15 @@ def drift_maps(length: np.ndarray, beam: Beam, delta: np.ndarray,
     return m
 
 
+def drift_maps_about(length: np.ndarray, beam: Beam, delta: np.ndarray,
+                     orbits: np.ndarray | None) -> np.ndarray:
+    """:func:`drift_maps` about entrance ``orbits`` ``(n, 6)`` (their ``px``, ``py``),
+    or about the reference orbit at ``delta`` when None (a family's ``_maps``)."""
+    if orbits is None:
+        return drift_maps(length, beam, delta)
+    return drift_maps(length, beam, delta, orbits[:, 1], orbits[:, 3])
+
+
 def drift_kernel(length: float, beam: Beam):
     """:func:`drift_track` of ``length`` [m] with the reference constants evaluated once:
     a function ``coords (6, n) -> None`` (in place). Expanded Hamiltonian
@@ -78,10 +87,7 @@ class _FieldFree(MapElement):
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
-        length = np.array([float(e.l) for e in elems])
-        if orbits is None:
-            return drift_maps(length, beam, delta)
-        return drift_maps(length, beam, delta, orbits[:, 1], orbits[:, 3])
+        return drift_maps_about(np.array([float(e.l) for e in elems]), beam, delta, orbits)
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Drift of length ``l`` (see :func:`drift_track`)."""

@@ -30,7 +30,7 @@ from ._core import (
 )
 from ._steps import SEPARATOR, ops_kernel, rotation_op, separator_functions
 from .base import register
-from .drift import _FieldFree, drift_maps, drift_track
+from .drift import _FieldFree, drift_maps_about, drift_track
 
 _MATRIX: dict[str, object] = {}
 for _i in range(1, 7):
@@ -351,10 +351,7 @@ class Translation(ThinIdentity, MapElement):
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
-        ds = np.array([float(e.ds) for e in elems])
-        if orbits is None:
-            return drift_maps(ds, beam, delta)
-        return drift_maps(ds, beam, delta, orbits[:, 1], orbits[:, 3])
+        return drift_maps_about(np.array([float(e.ds) for e in elems]), beam, delta, orbits)
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Shift the coordinates, and the drift of length ``ds``."""
