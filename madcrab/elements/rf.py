@@ -179,6 +179,9 @@ class CrabCavity(_RFBase):
         **_RF, "tilt": 0.0, "rv1": 0.0, "rv2": 0.0, "rv3": 0.0, "rv4": 0.0, "rph1": 0.0,
         "rph2": 0.0, "lagf": 0.0, "n_bessel": 0.0, "no_cavity_totalpath": False}
     map_params: ClassVar[tuple[str, ...]] = ("volt", "lag", "freq", "tilt", "linear")
+    orbit_dependent = True
+    #: track the linearised kick instead of the sinusoidal one
+    linear: bool = False
 
     def _apply_bv(self, bv: float) -> None:
         """``BEAM, BV = -1`` as MAD-X 5.09's TWISS: the crab cavity at ``lag -> -lag``
@@ -189,9 +192,6 @@ class CrabCavity(_RFBase):
         if bv == -1.0:
             self.lag = -float(self.lag)
             self.tilt = -float(self.tilt)
-    orbit_dependent = True
-    #: track the linearised kick instead of the sinusoidal one
-    linear: bool = False
 
     def __init__(self, name: str, keyword: str | None = None, parent: str | None = None,
                  **params: object):

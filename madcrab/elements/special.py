@@ -52,6 +52,8 @@ class _AffineMadx(MapElement):
         """``(kick (6,), R (6, 6))`` in MAD-X's coordinates."""
         raise NotImplementedError
 
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
+
     @staticmethod
     def _conformal(delta: np.ndarray) -> np.ndarray:
         """``T = diag(1, 1/P, 1, 1/P, 1, 1/P)``, ``P = 1 + delta``, shape ``(n, 6)``:
@@ -60,8 +62,6 @@ class _AffineMadx(MapElement):
         t = np.ones((p.size, 6), dtype=np.result_type(p, float))
         t[:, 1::2] = 1.0 / p[:, None]
         return t
-
-    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits, madx_chromatic=True):

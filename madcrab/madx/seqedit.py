@@ -262,7 +262,7 @@ class SeqEditCommands:
         seq.placements = new
         seq.edited()
 
-    def _markers_as_nodes(self, seq) -> None:
+    def _markers_as_nodes(self, seq: SeqDef) -> None:
         """Make the ``$start``/``$end`` markers nodes of ``seq``'s list, as MAD-X's are,
         before CYCLE or REFLECT moves them (once: later edits move them as any node)."""
         if not seq.boundary_markers:
