@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 from ..errors import MadxError
 from . import ast as A
 from .evaluator import CONSTANTS, Deferred
+from .sequence import ELEMENT_TOLERANCE
 
 if TYPE_CHECKING:  # pragma: no cover
     from .live import LatticeState
@@ -155,6 +156,7 @@ def madx_text(state: LatticeState) -> str:
 
     # 3. elements: those placed, then those an expression reads
     placed = []  # (definition, centre [m])
+    reach = 0.0   # the exit of the last node written [m]
     if seq_name in interp.sequences:
         # the centres as the expansion computed them (not the sum of the lengths, which
         # drops the gaps below 1e-6 m: they would add up into a drift before $end)
@@ -163,6 +165,7 @@ def madx_text(state: LatticeState) -> str:
         # counts from its centre): written from its entry, as the lattice lays it out
         shift = max(0.0, -(nodes[0].centre - 0.5 * nodes[0].length)) if nodes else 0.0
         for n in nodes:
+            reach = max(reach, n.centre + 0.5 * n.length + shift)
             if n.target.name not in own_markers:
                 placed.append((n.target, n.centre + shift))
     else:  # a LINE: the elements end to end
@@ -191,10 +194,11 @@ def madx_text(state: LatticeState) -> str:
         out.append(_statement(f"{d.name}: {d.base}", parts))
 
     # 4. the sequence
-    # the declared length, unless the elements reach further (a CYCLE on a thick element
-    # puts a copy of it after the end)
-    length = (lat.length if lat.sequence_length is None
-              else max(lat.sequence_length, lat.length))
+    # the declared length, unless the nodes reach further than MAD-X's tolerance of an
+    # overlap (a CYCLE on a thick element puts a copy of it after the end)
+    length = lat.length if lat.sequence_length is None else lat.sequence_length
+    if lat.sequence_length is not None and reach > length + ELEMENT_TOLERANCE:
+        length = reach
     out += ["", f"{seq_name}: sequence, l={number_text(length)}, refer=centre;"]
     for d, centre in placed:
         out.append(f"  {d.name}, at={number_text(centre)};")
