@@ -544,9 +544,10 @@ def test_separator_step_is_tmsep_at_each_particles_delta(ex, ey, tilt, length, b
     expected = _separator_by_madx_maps(e, c.copy(), b)
     got = c.copy()
     e.track(got, b)
-    # 1e-13 of each coordinate's size, and in z the rounding of l (1 - beta0/beta) (the
-    # two compute beta0/beta in different orders: ~1e-16 each)
-    tol = 1e-13 * np.abs(expected).max(axis=1, keepdims=True) + 1e-15 * length
+    # 4e-13 of each coordinate's size (the two sum the same terms in other orders:
+    # hypothesis found 1.03e-13 in y, ey = 34 MV/m), and in z the rounding of
+    # l (1 - beta0/beta) (the two compute beta0/beta in different orders: ~1e-16 each)
+    tol = 4e-13 * np.abs(expected).max(axis=1, keepdims=True) + 1e-15 * length
     assert np.all(np.abs(got - expected) <= tol)
     if _jit.AVAILABLE:
         compiled = np.ascontiguousarray(c.copy())
