@@ -504,10 +504,10 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
     with fixed_parameters():
         if method == "6d":
             return _twiss_6d(lattice)
-        table, entrance = _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
+        table, cum = _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
         add_strength_columns(table, lattice)
-        if rmatrix:
-            add_re_columns(table, lattice, float(deltap), orbit=entrance)
+        if rmatrix:   # the optics' own cumulative maps, about the orbit twiss found
+            _set_re_columns(table, cum, lattice.beam.beta, is_ring)
         return centre_table(table, lattice) if centre else table
 
 
@@ -659,7 +659,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         attrs["dq1"] = (float(op["mux"][-1]) - q1) / CHROM_STEP / beta_p
         attrs["dq2"] = (float(op["muy"][-1]) - q2) / CHROM_STEP / beta_p
     df.attrs.update(attrs)
-    return df, co.entrance[:-1]
+    return df, cum
 
 
 def _closed_orbit_6d_checked(lattice: Lattice):
@@ -785,34 +785,37 @@ def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
     return table
 
 
-def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0,
-                   orbit: np.ndarray | None = None) -> pd.DataFrame:
+def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0) -> pd.DataFrame:
     """Add ``re11 ... re66`` as MAD-X's ``TWISS, RMATRIX``, in MAD-X's
-    ``(x, px, y, py, t, pt)``, linearised about the orbit: for a ring the one-turn map
-    at each element's exit ``C_i M C_i^-1`` (``C_i`` the map from the start), for a
-    line the map from the start ``C_i``.
-
-    ``orbit``: the entrance orbit of each element ``(n, 6)`` in ``(x, px, y, py, z,
-    delta)`` (what :func:`twiss` passes); default: the table's ``x px y py pt`` (``z =
-    0``: the cavities then linearised at the reference phase)."""
-    from ..elements import to_madx_map
-
+    ``(x, px, y, py, t, pt)``, linearised about the table's ``x px y py pt`` orbit (``z
+    = 0``: cavities at the reference phase; :func:`twiss` with ``rmatrix=True`` takes
+    the orbit it found, ``z`` included): for a ring the one-turn map at each element's
+    exit ``C_i M C_i^-1`` (``C_i`` the map from the start), for a line the map from the
+    start ``C_i``."""
     is_ring = bool(table.attrs.get("ring", True))
-    if orbit is None:
-        exits = table[["x", "px", "y", "py", "pt"]].to_numpy(dtype=float)
-        entrance = np.zeros((len(table), 5))
-        entrance[1:] = exits[:-1]
-        if len(table):   # a ring's last exit; a line's first element is its start marker
-            entrance[0] = exits[-1] if is_ring else exits[0]
-        p = 1.0 + deltap   # the table's px, py are per p0 (1 + deltap), as MAD-X's
-        orbit = np.zeros((len(lattice.elements), 6))
-        orbit[:, :4] = entrance[:, :4] * np.array([1.0, p, 1.0, p])
-        orbit[:, 5] = delta_of_pt(entrance[:, 4], deltap, lattice.beam)
+    exits = table[["x", "px", "y", "py", "pt"]].to_numpy(dtype=float)
+    entrance = np.zeros((len(table), 5))
+    entrance[1:] = exits[:-1]
+    if len(table):   # a ring's last exit; a line's first element is its start marker
+        entrance[0] = exits[-1] if is_ring else exits[0]
+    p = 1.0 + deltap   # the table's px, py are per p0 (1 + deltap), as MAD-X's
+    orbit = np.zeros((len(lattice.elements), 6))
+    orbit[:, :4] = entrance[:, :4] * np.array([1.0, p, 1.0, p])
+    orbit[:, 5] = delta_of_pt(entrance[:, 4], deltap, lattice.beam)
     # MAD-X's maps at deltap: momenta per the probe's momentum (as the table's optics)
     cum = cumulative_maps(_rescale_momenta(element_maps(lattice, orbits=orbit), deltap))
+    return _set_re_columns(table, cum, lattice.beam.beta, is_ring)
+
+
+def _set_re_columns(table: pd.DataFrame, cum: np.ndarray, beta0: float,
+                    is_ring: bool) -> pd.DataFrame:
+    """The ``re..`` columns of :func:`add_re_columns` from the cumulative maps ``cum``
+    (madcrab's coordinates, momenta per the probe's)."""
+    from ..elements import to_madx_map
+
     if is_ring:
         cum = cum @ cum[-1] @ np.linalg.inv(cum)
-    rm = to_madx_map(cum, lattice.beam.beta)
+    rm = to_madx_map(cum, beta0)
     for i in range(6):
         for j in range(6):
             table[f"re{i + 1}{j + 1}"] = rm[:, i, j]
