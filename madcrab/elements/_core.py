@@ -86,8 +86,9 @@ def eye_maps(n: int) -> np.ndarray:
 
 
 class ThinIdentity:
-    """Mixin of the zero-length elements whose linear map is the identity (MARKER,
-    TRANSLATION): MAD-X ignores an ``l`` given to them."""
+    """Mixin of the zero-length elements whose linear map is the identity (MARKER;
+    TRANSLATION keeps the zero length and gives its own map, the drift of its ``ds``):
+    MAD-X ignores an ``l`` given to them."""
 
     @property
     def length(self) -> float:

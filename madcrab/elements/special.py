@@ -64,17 +64,23 @@ class _AffineMadx(MapElement):
         return t
 
     @classmethod
+    def _in_probe_momenta(cls, r: np.ndarray, beam: Beam, delta: float | complex) -> np.ndarray:
+        """madcrab's map of MAD-X's ``R`` (``(6, 6)``, MAD-X's coordinates) applied in the
+        probe's momenta at ``delta``: ``T^-1 S R S^-1 T`` (``T`` :meth:`_conformal`)."""
+        t = cls._conformal(np.array([delta]))[0]
+        return from_madx_map(r, beam.beta) * t[None, :] / t[:, None]
+
+    @classmethod
     def _maps(cls, elems, beam, delta, orbits, madx_chromatic=True):
         # affine in MAD-X's sense. MAD-X's TWISS at deltap applies R in the probe's
         # momenta px / (1 + deltap): T^-1 R T in madcrab's (measured in MAD-X 5.09: a
         # MATRIX's R12 at deltap = 1e-3 is RM12, not RM12 (1 + deltap)); its tracking
         # applies R to the canonical momenta (as track does): madx_chromatic=False
         out = np.empty((len(elems), 6, 6))
-        t = cls._conformal(np.asarray(delta, dtype=float) if madx_chromatic
-                           else np.zeros(len(elems)))
         for i, e in enumerate(elems):
             _, r = e.madx_map(beam, 0.0)
-            out[i] = from_madx_map(r, beam.beta) * t[i][None, :] / t[i][:, None]
+            out[i] = cls._in_probe_momenta(r, beam, float(delta[i]) if madx_chromatic
+                                           else 0.0)
         return out
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
@@ -128,10 +134,8 @@ class ElSeparator(_AffineMadx):
     def _map_at(self, beam: Beam, delta: float | complex) -> np.ndarray:
         """The map of :meth:`_maps` about the off-momentum reference orbit at ``delta``
         (complex for complex-step derivatives)."""
-        d = np.array([delta])
-        _, r = self._tmsep(beam, d)
-        t = self._conformal(d)[0]
-        return from_madx_map(r[0], beam.beta) * t[None, :] / t[:, None]
+        _, r = self._tmsep(beam, np.array([delta]))
+        return self._in_probe_momenta(r[0], beam, delta)
 
     def _field(self) -> tuple[float, float]:
         ex, ey = float(self.ex), float(self.ey)
