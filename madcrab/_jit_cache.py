@@ -9,7 +9,9 @@ and the folders of earlier sources are removed.
 
 A kernel the optics need in every process (the orbit engine) is also kept as its
 machine code and loaded with llvmlite alone (:func:`save_native`, :func:`load_native`),
-without starting numba.
+without starting numba; where the system has a C compiler, that machine code is also
+linked once into a shared library, which ctypes loads without llvmlite
+(:func:`link_shared`, :func:`load_shared`).
 """
 
 from __future__ import annotations
@@ -17,8 +19,13 @@ from __future__ import annotations
 import gc
 import hashlib
 import os
+import platform
+import shlex
 import shutil
 import struct
+import subprocess
+import sys
+import tempfile
 import types
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -216,3 +223,123 @@ def _undefined_symbols(obj: bytes) -> list[str]:
                 end = obj.index(b"\0", strings + name)
                 names.append(obj[strings + name:end].decode())
     return names
+
+
+# ------------------------------------------------------------------- shared library
+# The same machine code, emitted position-independent and linked once by the system's
+# C compiler into a shared library that ctypes loads: no llvmlite in the process
+# (importing llvmlite.binding and linking the object took 0.04 s of the SPS's first
+# twiss, loading the library 0.2 ms, measured). Without a compiler, or without
+# /proc/cpuinfo to name the processor by, the object file above is the way.
+
+#: the /proc/cpuinfo fields that name a processor and its instruction sets (x86 and
+#: Arm spellings); its clock, cache and microcode lines change without changing the code
+_CPU_FIELDS = frozenset({"vendor_id", "cpu family", "model", "model name", "flags",
+                         "CPU implementer", "CPU architecture", "CPU variant", "CPU part",
+                         "Features", "isa", "uarch", "cpu"})
+#: the shared library's entry point: the address of the kept symbol
+_ENTRY = "madcrab_native_entry"
+_LIBRARIES: list = []   # the loaded shared libraries (never closed)
+
+
+def host_key(version_files: Iterable[str | os.PathLike],
+             cpuinfo: str | os.PathLike = "/proc/cpuinfo") -> str | None:
+    """What a shared library of :func:`link_shared` depends on besides its sources, read
+    without llvmlite: the bytes of ``version_files`` (numba's and llvmlite's
+    ``_version.py``), Python's version, the machine, and the first processor's
+    identity and instruction sets from ``cpuinfo``. None where that file is not, or
+    names no processor (the caller takes the object file of :func:`load_native`)."""
+    try:
+        first = Path(cpuinfo).read_text().split("\n\n", 1)[0]
+    except (OSError, UnicodeDecodeError):
+        return None
+    cpu = [ln for ln in first.splitlines() if ln.split(":", 1)[0].strip() in _CPU_FIELDS]
+    if not cpu:
+        return None
+    h = hashlib.sha1(f"{sys.version}|{platform.machine()}".encode())
+    for f in version_files:
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            h.update(str(f).encode())
+    h.update("\n".join(cpu).encode())
+    return h.hexdigest()[:16]
+
+
+def position_independent_object(library) -> bytes | None:
+    """The machine code of a numba code library (a cfunc's ``_library``), emitted for
+    this processor as numba's JIT does but position-independent (numba's JIT objects
+    are not, and cannot go into a shared library); None if numba's API differs."""
+    try:
+        import llvmlite.binding as llvm
+
+        module = llvm.parse_bitcode(library.serialize_using_bitcode()[2])
+        tm = llvm.Target.from_default_triple().create_target_machine(
+            cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
+            opt=3, reloc="pic", codemodel="default")
+        return tm.emit_object(module)
+    except (AttributeError, RuntimeError, TypeError, ValueError):
+        return None
+
+
+def _stub_source(symbol: str, undefined: Iterable[str]) -> str:
+    """C source of what the shared library adds to the object: :data:`_ENTRY`, and the
+    numba runtime symbols as functions that say why they stop (see
+    :data:`_UNREACHABLE_MESSAGE`) and abort."""
+    message = "".join(f"\\{b:03o}" for b in _UNREACHABLE_MESSAGE)
+    lines = ["#include <stdlib.h>", "#include <unistd.h>",
+             f'static const char message[] = "{message}";',
+             "void madcrab_native_unreachable(void) {",
+             "    if (write(2, message, sizeof message - 1) < 0) {}",
+             "    abort();", "}",
+             f'extern char madcrab_kept_entry[] __asm__("{symbol}");',
+             f"void *{_ENTRY}(void) {{ return (void *)madcrab_kept_entry; }}"]
+    lines += [f"void {n}(void) {{ madcrab_native_unreachable(); }}"
+              for n in sorted(set(undefined)) if n.startswith(_RUNTIME_PREFIXES)]
+    return "\n".join(lines) + "\n"
+
+
+def link_shared(path: str | os.PathLike, symbol: str, obj: bytes | None) -> bool:
+    """Link the position-independent object ``obj`` (entry point ``symbol``) into the
+    shared library ``path`` with the system's C compiler (``$CC``, else ``cc``), written
+    atomically; False (nothing written) without a compiler, or when it fails."""
+    if not obj or not all(c.isalnum() or c in "._$" for c in symbol):
+        return False
+    cc = shlex.split(os.environ.get("CC", "")) or [shutil.which("cc") or ""]
+    if not cc[0]:
+        return False
+    path = Path(path)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        undefined = _undefined_symbols(obj)
+        with tempfile.TemporaryDirectory() as d:
+            (Path(d) / "kept.o").write_bytes(obj)
+            (Path(d) / "stub.c").write_text(_stub_source(symbol, undefined))
+            done = subprocess.run([*cc, "-shared", "-fPIC", "-O1", "-o", str(tmp),
+                                   "kept.o", "stub.c", "-lm"], cwd=d, capture_output=True,
+                                  timeout=300, check=False)
+        if done.returncode != 0:
+            tmp.unlink(missing_ok=True)
+            return False
+        os.replace(tmp, path)
+        return True
+    except (OSError, ValueError, IndexError, struct.error, subprocess.SubprocessError):
+        tmp.unlink(missing_ok=True)
+        return False
+
+
+def load_shared(path: str | os.PathLike) -> int | None:
+    """The address of the entry point of the shared library at ``path`` (written by
+    :func:`link_shared`), loaded by ctypes; None when there is no such file or it does
+    not load (the caller takes the object file)."""
+    import ctypes
+
+    try:
+        lib = ctypes.CDLL(str(path))
+        entry = getattr(lib, _ENTRY)
+    except (OSError, AttributeError):
+        return None
+    entry.restype = ctypes.c_void_p
+    entry.argtypes = []
+    _LIBRARIES.append(lib)
+    return entry() or None

@@ -551,5 +551,5 @@ def test_separator_step_is_tmsep_at_each_particles_delta(ex, ey, tilt, length, b
     assert np.all(np.abs(got - expected) <= tol)
     if _jit.AVAILABLE:
         compiled = np.ascontiguousarray(c.copy())
-        _jit.Program([(e.kernel(b), 0)]).run(compiled, np.inf)
+        _jit.Program([e.kernel(b)], [0]).run(compiled, np.inf)
         assert np.all(np.abs(compiled - expected) <= tol)

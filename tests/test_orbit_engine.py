@@ -179,7 +179,8 @@ def test_native_entry_point_loads_without_numba(ring, tmp_path):
         "from madcrab.tracking.orbit import track_orbit\n"
         f"ring = loads({RING!r})\n"
         f"out = track_orbit(ring, np.array({start!r}), engine='numba')\n"
-        "print(json.dumps({'numba': 'numba' in sys.modules, 'orbit': out.tolist()}))\n")
+        "print(json.dumps({'numba': 'numba' in sys.modules,\n"
+        "                  'llvmlite': 'llvmlite' in sys.modules, 'orbit': out.tolist()}))\n")
     root = Path(madcrab.__file__).resolve().parent.parent
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300, cwd=tmp_path,
@@ -187,7 +188,86 @@ def test_native_entry_point_loads_without_numba(ring, tmp_path):
     assert res.returncode == 0, res.stderr
     got = json.loads(res.stdout.strip().splitlines()[-1])
     assert got["numba"] is False
+    # with the shared library (a C compiler here) llvmlite is not loaded either
+    shared = _jit._shared_path()
+    assert got["llvmlite"] is not (shared is not None and shared.exists())
     assert np.array_equal(np.array(got["orbit"]), here)
+
+
+def _engine_orbits(address, ring, start):
+    """The orbit engine at ``address`` run on every compiled run of ``ring`` at fixed
+    momentum and in 6-D: the exit coordinates and the orbits."""
+    import ctypes
+
+    types = [ctypes.c_int64 if c == "i" else ctypes.c_void_p for c in _jit.ORBIT_ARGTYPES]
+    engine = ctypes.CFUNCTYPE(None, *types)(address)
+    plan = orbit_plan(ring, "numba")
+    got = []
+    for fixed in (True, False):
+        for kind, item in plan.programs(fixed, True):
+            if kind != "ops":
+                continue
+            coords = start.copy()
+            out = np.zeros((len(ring) + 1, 6, start.shape[1]))
+            saved = _jit._orbit_native
+            _jit._orbit_native = engine
+            try:
+                _jit.run_orbit(coords, item, plan.te_of, plan.te, *plan._no_affine, fixed,
+                               coords[4:6].copy(), out)
+            finally:
+                _jit._orbit_native = saved
+            got += [coords, out]
+    return got
+
+
+def test_shared_library_is_the_kept_objects_engine(ring):
+    """The shared library linked by the C compiler (position-independent code emitted
+    from numba's module) and the object file loaded by llvmlite (numba's own machine
+    code) give the same orbits bit for bit."""
+    from madcrab._jit_cache import load_native, load_shared
+
+    _jit.orbit_engine()
+    shared = _jit._shared_path()
+    if shared is None or not shared.exists():
+        pytest.skip("no C compiler or no /proc/cpuinfo: the object file is the engine")
+    rng = np.random.default_rng(7)
+    start = rng.normal(size=(6, 4)) * np.array([1e-3, 1e-4, 1e-3, 1e-4, 1e-2, 3e-4])[:, None]
+    a = _engine_orbits(load_shared(shared), ring, start)
+    b = _engine_orbits(load_native(_jit._native_path()), ring, start)
+    assert len(a) == len(b) > 0
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x, y)
+    assert np.abs(a[1]).max() > 0
+
+
+def test_shared_library_link_and_load_refusals(tmp_path, monkeypatch):
+    """No compiler, a compiler that fails, a symbol that is not a name, no object: no
+    library is written (False); a missing or foreign file does not load (None); the
+    processor's key follows its instruction sets and is None without /proc/cpuinfo."""
+    from madcrab._jit_cache import host_key, link_shared, load_shared
+
+    obj = _jit._native_path()
+    _jit.orbit_engine()
+    data = obj.read_bytes().partition(b"\n")[2]
+    target = tmp_path / "engine.so"
+    monkeypatch.setenv("CC", "false")
+    assert link_shared(target, "cfunc.entry", data) is False
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    assert link_shared(target, "cfunc.entry", data) is False
+    monkeypatch.delenv("CC")
+    assert link_shared(target, 'x"); system("', data) is False
+    assert link_shared(target, "cfunc.entry", None) is False
+    assert not target.exists() and not list(tmp_path.glob("*.tmp"))
+    assert load_shared(tmp_path / "missing.so") is None
+    (tmp_path / "bad.so").write_bytes(b"not a library")
+    assert load_shared(tmp_path / "bad.so") is None
+    cpu = "processor\t: 0\nvendor_id\t: X\nmodel name\t: Y\ncpu MHz\t: 1000\nflags\t: a b\n"
+    for name, text in (("a", cpu), ("b", cpu.replace("1000", "2000")),
+                       ("c", cpu.replace("a b", "a b avx512f"))):
+        (tmp_path / name).write_text(text + "\nprocessor\t: 1\nflags\t: other\n")
+    keys = [host_key([], tmp_path / name) for name in "abc"]
+    assert keys[0] == keys[1] != keys[2]   # the clock does not count, the flags do
+    assert host_key([], tmp_path / "none") is None
 
 
 def test_kept_machine_code_of_other_processors_stays_beside_this_ones():
@@ -300,18 +380,42 @@ def test_native_runtime_stub_says_why_it_stops(tmp_path):
     from pathlib import Path
 
     _jit.orbit_engine()   # the machine code is kept
-    code = (
-        "import ctypes\n"
-        "from madcrab.tracking import _jit\n"
-        "from madcrab._jit_cache import _ENGINE\n"
-        "_jit.orbit_engine()\n"
-        "stub = _ENGINE[0].get_function_address('madcrab_native_unreachable')\n"
-        "assert stub\n"
-        "ctypes.CFUNCTYPE(None)(stub)()\n"
-        "print('not reached')\n")
+    loaders = {"object": (
+        "from madcrab._jit_cache import _ENGINE, load_native\n"
+        "assert load_native(_jit._native_path())\n"
+        "stub = _ENGINE[0].get_function_address('madcrab_native_unreachable')\n")}
+    shared = _jit._shared_path()
+    if shared is not None and shared.exists():   # the C compiler's library, and its stubs
+        loaders["shared library"] = (
+            "lib = ctypes.CDLL(str(_jit._shared_path()))\n"
+            "stub = ctypes.cast(lib.NRT_Free, ctypes.c_void_p).value\n")
     root = Path(madcrab.__file__).resolve().parent.parent
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=300, cwd=tmp_path,
-                         env={**__import__("os").environ, "PYTHONPATH": str(root)})
-    assert res.returncode == -signal.SIGABRT, (res.returncode, res.stderr)
-    assert "called numba's runtime" in res.stderr and "not reached" not in res.stdout
+    for which, load in loaders.items():
+        code = ("import ctypes\nfrom madcrab.tracking import _jit\n" + load
+                + "assert stub\nctypes.CFUNCTYPE(None)(stub)()\nprint('not reached')\n")
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             timeout=300, cwd=tmp_path,
+                             env={**__import__("os").environ, "PYTHONPATH": str(root)})
+        assert res.returncode == -signal.SIGABRT, (which, res.returncode, res.stderr)
+        assert "called numba's runtime" in res.stderr, which
+        assert "not reached" not in res.stdout, which
+
+
+@settings(max_examples=60, deadline=None)
+@given(rows=st.lists(st.tuples(*[st.sampled_from([0.0, -0.0, 1.5, -2.0, 1e-300,
+                                                    float("nan"), float("inf")])] * 4),
+                     max_size=40))
+def test_body_slots_are_numbered_as_a_dict_of_tuples_numbers_them(rows):
+    """The plane-function slots of a program's bodies: each (strength, length) key's
+    number in order of first appearance, keys equal as floats (``-0.0 == 0.0``, a NaN
+    equal to no other key), as numbering them in a dict of tuples does (the rule the
+    vectorised :func:`_jit._first_use_numbers` must keep)."""
+    from madcrab.tracking._jit import _first_use_numbers
+
+    keys = np.array(rows, dtype=float).reshape(-1, 4)
+    numbers: dict = {}   # (tolist makes a float object per entry: no NaN is another)
+    expected = [numbers.setdefault(tuple(r), len(numbers)) for r in keys.tolist()]
+    firsts = [expected.index(k) for k in range(len(numbers))]
+    got, first = _first_use_numbers(keys)
+    assert got.tolist() == expected
+    assert first.tolist() == firsts

@@ -115,7 +115,7 @@ def test_body_program_equals_numpy_kernel(length, k1, angle, tiny, seed):
     ref = c.copy()
     for _ in range(3):
         body(ref)
-    prog = _jit.Program([(body, 0), (body, 1), (body, 2)])
+    prog = _jit.Program([body, body, body], [0, 1, 2])
     lost = prog.run(c, np.inf)
     assert (lost < 0).all()
     scale = np.abs(ref).max(axis=1)[:, None]

@@ -23,7 +23,18 @@ import importlib.util
 
 import numpy as np
 
-from .._jit_cache import load_native, native_key, numba_cache_dir, paused_gc, rebound, save_native
+from .._jit_cache import (
+    host_key,
+    link_shared,
+    load_native,
+    load_shared,
+    native_key,
+    numba_cache_dir,
+    paused_gc,
+    position_independent_object,
+    rebound,
+    save_native,
+)
 from ..elements import _steps
 from ..errors import MadcrabError
 from . import aperture as _aperture
@@ -379,9 +390,32 @@ def _native_path():
     d = numba_cache_dir(Path(__file__).parent, _SOURCES, "", prefix="native")
     if d is None:
         return None
-    spec = importlib.util.find_spec("numba")
-    version = [Path(spec.origin).parent / "_version.py"] if spec and spec.origin else []
-    return Path(d) / f"orbit-{native_key(version)}.o"
+    return Path(d) / f"orbit-{native_key(_version_files('numba'))}.o"
+
+
+def _shared_path():
+    """Where the orbit engine's shared library is kept (a ``Path``), or None: beside
+    :func:`_native_path`'s object, one per processor (``orbit-<host_key>.so``, named
+    without llvmlite)."""
+    from pathlib import Path
+
+    key = host_key(_version_files("numba", "llvmlite"))
+    if key is None:
+        return None
+    d = numba_cache_dir(Path(__file__).parent, _SOURCES, "", prefix="native")
+    return None if d is None else Path(d) / f"orbit-{key}.so"
+
+
+def _version_files(*packages: str) -> list:
+    """The ``_version.py`` of each installed package (found without importing it)."""
+    from pathlib import Path
+
+    found = []
+    for name in packages:
+        spec = importlib.util.find_spec(name)
+        if spec and spec.origin:
+            found.append(Path(spec.origin).parent / "_version.py")
+    return found
 
 
 def run_orbit(coords, program, te_of, te, ea_of, ea, fixed: bool, zd, out) -> None:
@@ -413,30 +447,38 @@ def run_orbit(coords, program, te_of, te, ea_of, ea, fixed: bool, zd, out) -> No
 def orbit_engine():
     """The orbit engine's C entry point :func:`_orbit_entry` as a ctypes function.
 
-    Loaded from its machine code in ``__pycache__/native-*`` (llvmlite alone, numba
-    not started: the first closed orbit of a process then costs ~0.1 s instead of
-    numba's ~0.6 s start, measured on the LHC); else compiled by numba (once per
-    installation, sources and processor) and its machine code written there. It runs
-    the code numba compiled from the same functions, so the orbits are those of
-    :func:`_run_orbit` run by numba."""
+    Loaded from its machine code in ``__pycache__/native-*``, numba not started (the
+    first closed orbit of a process then costs ~0.1 s instead of numba's ~0.6 s start,
+    measured on the LHC): from the shared library linked there by the system's C
+    compiler (ctypes alone), else from the object file (llvmlite alone, ~0.04 s more);
+    else compiled by numba (once per installation, sources and processor) and both
+    written there. It runs the code numba compiled from the same functions, so the
+    orbits are those of :func:`_run_orbit` run by numba."""
     global _orbit_native
     if _orbit_native is not None:
         return _orbit_native
     import ctypes
 
     with paused_gc():
-        path = _native_path()
-        address = load_native(path) if path is not None else None
+        shared = _shared_path()
+        address = load_shared(shared) if shared is not None else None
+        if address is None:
+            path = _native_path()
+            address = load_native(path) if path is not None else None
         if address is None:
             _ensure_compiled("orbit")
             t = numba.types
             sig = t.void(*[{"f": t.CPointer(t.float64), "l": t.CPointer(t.int64),
                             "i": t.int64}[c] for c in ORBIT_ARGTYPES])
             entry = numba.cfunc(sig, error_model="numpy")(_orbit_entry)
+            if shared is not None and link_shared(
+                    shared, entry.native_name, position_independent_object(entry._library)):
+                address = load_shared(shared)
             if path is not None:
                 save_native(path, entry.native_name,
                             entry._library.serialize_using_object_code()[2][0])
-                address = load_native(path)
+                if address is None:
+                    address = load_native(path)
             if address is None:
                 _keep.append(entry)
                 address = entry.address
@@ -454,9 +496,10 @@ _CHANGES_DELTA[list(_steps.CHANGES_DELTA)] = True
 
 
 class Program:
-    """Operations of consecutive kernels ``(kernel, element index[, aperture row])``,
-    checked against the aperture after each kernel (the loss charged to that kernel's
-    element).
+    """Operations of consecutive kernels ``kernels[j]`` (objects with the list of
+    operations ``.ops``) of elements ``elements[j]`` (indices in the lattice), each
+    checked against its aperture row ``apertures[j]`` after its last operation (the
+    loss charged to that kernel's element; ``apertures`` None: no aperture).
 
     The plane functions of the bodies (:func:`~madcrab.elements._steps.plane_functions`,
     functions of ``delta`` alone) are computed once per particle for every distinct
@@ -467,70 +510,72 @@ class Program:
     momentum (``delta`` restored after every element), where they are computed again
     after the element too."""
 
-    def __init__(self, kernels_elements, restore_delta: bool = False):
+    def __init__(self, kernels, elements, apertures=None, restore_delta: bool = False):
         # the operations in order; the last one of each kernel is checked against the
-        # aperture (its element and aperture row), the others are not (element -1)
-        items = list(kernels_elements)
-        kernels = [item[0].ops or _EMPTY_OPS for item in items]
-        codes = [c for ops in kernels for c, _ in ops]
+        # aperture (its element and aperture row), the others are not (element -1).
+        # Elements that act alike share one kernel object: the operations of each
+        # distinct kernel are read once and gathered (``source``: the distinct
+        # operation each operation copies)
+        index: dict[int, int] = {}
+        m = len(kernels)
+        of = np.fromiter(map(index.setdefault, map(id, kernels), range(m)),
+                         dtype=np.int64, count=m)
+        firsts, of = np.unique(of, return_inverse=True)
+        kernels = [kernels[j].ops or _EMPTY_OPS for j in firsts.tolist()]
+        of = of.reshape(-1)
         params = [p for ops in kernels for _, p in ops]
-        last = np.cumsum([len(ops) for ops in kernels], dtype=np.int64) - 1
-        n = len(codes)
-        self.codes = np.array(codes, dtype=np.int64)
+        sizes = np.fromiter(map(len, params), dtype=np.int64, count=len(params))
+        kernel_codes = np.array([c for ops in kernels for c, _ in ops], dtype=np.int64)
+        counts = np.array([len(ops) for ops in kernels], dtype=np.int64)
+        lens = counts[of]
+        last = np.cumsum(lens) - 1
+        n = int(lens.sum())
+        source = np.arange(n) + np.repeat(counts.cumsum()[of] - 1 - last, lens)
+        self.codes = kernel_codes[source]
         self.check = np.full(n, -1, dtype=np.int64)
-        self.check[last] = [item[1] for item in items]
+        self.check[last] = elements
         self.apers = np.empty((n, 7))
         self.apers[:] = _aperture.NO_APERTURE
-        with_rows = [j for j, item in enumerate(items) if len(item) > 2]
-        if with_rows:
-            self.apers[last[with_rows]] = np.array([items[j][2] for j in with_rows],
-                                                   dtype=np.float64)
+        if apertures is not None and m:
+            self.apers[last] = np.array(apertures, dtype=np.float64)
         # the parameter table: row k holds operation k's parameters, zero-padded; a
         # body's row is its 13 parameters and then its two planes' slots (below)
-        sizes = np.fromiter(map(len, params), dtype=np.int64, count=n)
+        width = max(int(sizes.max(initial=1)),
+                    15 if (kernel_codes == _steps.BODY).any() else 1)
+        table = np.zeros((len(params), width))
+        flat = np.concatenate(params, dtype=np.float64) if params else np.zeros(0)
+        # distinct operation k's parameters go to the flat positions k * width + 0, 1, ...
+        shift = np.arange(0, len(params) * width, width) - (sizes.cumsum() - sizes)
+        table.reshape(-1)[np.arange(len(flat)) + shift.repeat(sizes)] = flat
+        self.params = table[source] if n else np.zeros((0, width))
         body = (self.codes == _steps.BODY).nonzero()[0]
-        width = max(int(sizes.max(initial=1)), 15 if len(body) else 1)
-        self.params = np.zeros((n, width))
-        flat = np.concatenate(params, dtype=np.float64) if n else np.zeros(0)
-        # operation k's parameters go to the flat positions k * width + 0, 1, ...
-        shift = np.arange(0, n * width, width) - (sizes.cumsum() - sizes)
-        self.params.reshape(-1)[np.arange(len(flat)) + shift.repeat(sizes)] = flat
         # plane-function slots of the bodies, refreshed where delta has changed: delta
         # changes after an operation of CHANGES_DELTA (and, for the orbit engine at
         # fixed momentum, again at the end of that element, where it is restored)
-        changes = _CHANGES_DELTA[self.codes].nonzero()[0].tolist()
-        resets = [k + 1 for k in changes]
-        if restore_delta and changes:
+        changes = _CHANGES_DELTA[self.codes].nonzero()[0]
+        resets = changes + 1
+        if restore_delta and len(changes):
             ends = last[np.searchsorted(last, changes)]   # of the kernels of those operations
-            resets = sorted(set(resets) | set((ends + 1).tolist()))
-        resets.append(n + 1)   # (none after the end)
-        slot_of: dict[tuple, int] = {}
-        ids: list[int] = []          # the slots of the bodies' x and y planes
-        refresh: list[int] = []      # slots computed, in order of first use ...
-        before: list[int] = []       # ... before these operations
-        fresh: set[int] = set()
-        since, r = 0, 0   # first operation after the last change of delta, next change
-        keys = (self.params[body][:, [6, 7, 8, 0, 9, 10, 11, 0]].reshape(-1, 2, 4).tolist()
-                if len(body) else [])
-        for k, planes in zip(body.tolist(), keys, strict=True):
-            while resets[r] <= k:
-                since = resets[r]
-                fresh.clear()
-                r += 1
-            for key in planes:
-                s = slot_of.setdefault(tuple(key), len(slot_of))
-                if s not in fresh:
-                    fresh.add(s)
-                    refresh.append(s)
-                    before.append(since)
-                ids.append(s)
-        if ids:
+            resets = np.union1d(resets, ends + 1)
+        # each body's x and y plane (two rows per body, in order) and its slot: the
+        # distinct (strength, length) keys, numbered in order of first use
+        keys = (self.params[body][:, [6, 7, 8, 0, 9, 10, 11, 0]].reshape(-1, 4)
+                if len(body) else np.zeros((0, 4)))
+        slot, first = _first_use_numbers(keys)
+        self.slots = np.ascontiguousarray(keys[first], dtype=float).reshape(-1, 4)
+        # a slot is computed before the first operation after the last change of delta
+        # (``since``), at its first use since then, in order of first use
+        at = body.repeat(2)
+        segment = np.searchsorted(resets, at, side="right")
+        since = np.concatenate([[0], resets])[segment]
+        uses = np.unique(segment * (len(first) + 1) + slot, return_index=True)[1]
+        uses.sort()
+        if len(body):
             self.params[body, 13:] = 0.0
-            self.params[body, 13:15] = np.reshape(ids, (-1, 2))
-        self.slots = np.array(list(slot_of), dtype=float).reshape(len(slot_of), 4)
-        counts = np.bincount(np.array(before, dtype=np.int64) + 1, minlength=n + 1)
+            self.params[body, 13:15] = slot.reshape(-1, 2)
+        counts = np.bincount(since[uses] + 1, minlength=n + 1)
         self.ref_ptr = counts.cumsum()
-        self.ref_slots = np.array(refresh, dtype=np.int64)
+        self.ref_slots = slot[uses].astype(np.int64)
 
     def __len__(self) -> int:
         return len(self.codes)
@@ -543,6 +588,25 @@ class Program:
         _run(coords, self.codes, self.params, self.check, self.apers, float(a2), lost, BLOCK,
              self.slots, self.ref_ptr, self.ref_slots)
         return lost
+
+
+def _first_use_numbers(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each row's number among the distinct rows (equal as floats: ``-0.0 == 0.0``, a NaN
+    equal to nothing), numbered in order of first appearance, and the index of each
+    distinct row's first appearance: what numbering them in a dict of tuples gives."""
+    if not len(rows):
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    order = np.lexsort(rows.T[::-1])   # stable: equal rows stay in their order
+    ranked = rows[order]
+    starts = np.ones(len(rows), dtype=bool)
+    starts[1:] = (ranked[1:] != ranked[:-1]).any(axis=1)
+    group = np.empty(len(rows), dtype=np.int64)
+    group[order] = np.cumsum(starts) - 1
+    first = order[starts]              # the first appearance of each group
+    by_first = np.argsort(first, kind="stable")
+    number = np.empty(len(first), dtype=np.int64)
+    number[by_first] = np.arange(len(first))
+    return number[group], first[by_first]
 
 
 def check_engine(engine: str, who: str) -> None:

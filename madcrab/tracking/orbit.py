@@ -45,78 +45,69 @@ class OrbitPlan:
         n = len(lattice.elements)
         self.n = n
         self.te_of = np.full(n, -1, dtype=np.int64)
-        tes: list[np.ndarray] = []
         # elements that act alike (the LHC's thousands of MB, MQ, drifts) share one
         # orbit_ops call, that of the first of them (Lattice.alike)
         alike = lattice.alike()
+        firsts = np.unique(alike)
+        elements = lattice.elements
         families: dict[type, list] = {}
-        for i in np.unique(alike).tolist():
-            e = lattice.elements[i]
+        for i in firsts.tolist():
+            e = elements[i]
             families.setdefault(type(e), []).append(e)
         for cls, elems in families.items():  # what a family's orbit_ops share, at once
             prepare = getattr(cls, "_orbit_prepare", None)
             if prepare is not None:
                 prepare(elems, beam)
-        # {first alike element: (ops, T, on momentum only, has _orbit_affine) or None}
-        shared: dict[int, tuple | None] = {}
-        #: ``{on_momentum: [("ops", ([ops, ...], [i, ...])) or ("call", i), ...]}``: the
-        #: parts for particles on momentum, and for the others (the elements whose
-        #: operations hold on momentum only are called for them); a run keeps its
-        #: operations and elements in two lists (not a pair per element: the cycle
-        #: collector would scan tens of thousands of them in every full collection)
-        self.parts: dict[bool, list[tuple]] = {True: [], False: []}
-        runs: dict[bool, tuple[list, list]] = {True: ([], []), False: ([], [])}
-
-        def call(which: bool, i: int) -> None:
-            if runs[which][0]:
-                self.parts[which].append(("ops", runs[which]))
-                runs[which] = ([], [])
-            self.parts[which].append(("call", i))
-
+        # what the first of each set of alike elements says: its operations (one _Ops
+        # shared by all of them), its second-order terms T, whether its operations hold
+        # on momentum only, whether its family has _orbit_affine; as arrays over the
+        # firsts, gathered for every element by ``alike``
+        ops_of: list = []
+        wrapped: dict[int, _Ops] = {}   # one _Ops per shared list of operations
+        tes_of: list = []
+        has_ops = np.zeros(len(firsts), dtype=bool)
+        on_momentum = np.zeros(len(firsts), dtype=bool)
+        affine = np.zeros(len(firsts), dtype=bool)
+        for j, i in enumerate(firsts.tolist()):
+            e = elements[i]
+            got = e.orbit_ops(beam)   # the operations only read the element's parameters
+            on_momentum[j] = bool(e.orbit_ops_on_momentum)
+            affine[j] = hasattr(type(e), "_orbit_affine")
+            if got is None:
+                ops_of.append(None)
+                tes_of.append(None)
+                continue
+            has_ops[j] = True
+            ops_of.append(wrapped.get(id(got[0]))
+                          or wrapped.setdefault(id(got[0]), _Ops(got[0])))
+            tes_of.append(got[1])
+        u = np.searchsorted(firsts, alike)   # each element's first, as an index of firsts
+        ops = [ops_of[j] for j in u.tolist()]
+        with_ops = has_ops[u]
+        with_te = np.array([t is not None for t in tes_of], dtype=bool)[u]
+        #: ``{on_momentum: [("ops", (ops, elements)) or ("call", i), ...]}``: the parts
+        #: for particles on momentum, and for the others (the elements whose operations
+        #: hold on momentum only are called for them); a run keeps its operations and
+        #: elements in a list and an array (not a pair per element: the cycle collector
+        #: would scan tens of thousands of them in every full collection)
+        self.parts: dict[bool, list[tuple]] = {
+            True: _parts(ops, ~with_ops),
+            False: _parts(ops, ~with_ops | on_momentum[u])}
         #: the elements whose operations hold on momentum only, by family (their
         #: ``_orbit_affine`` gives the orbit off momentum)
         self.affine: dict[type, list[int]] = {}
-        wrapped: dict[int, _Ops] = {}   # one _Ops per shared list of operations
-        te_of: list[int] = []   # the elements with second-order terms
-        for i, (e, first) in enumerate(zip(lattice.elements, alike.tolist(), strict=True)):
-            got = shared.get(first, _MISSING)
-            if got is _MISSING:   # the operations only read the element's parameters
-                got = shared[first] = e.orbit_ops(beam)
-                if got is not None:   # kept with what the element's family says of them
-                    ops, te = got
-                    ops = wrapped.get(id(ops)) or wrapped.setdefault(id(ops), _Ops(ops))
-                    got = shared[first] = (ops, te, e.orbit_ops_on_momentum,
-                                           hasattr(type(e), "_orbit_affine"))
-            if got is None:
-                call(True, i)
-                call(False, i)
-                continue
-            ops, te, on_momentum, affine = got
-            if te is not None:
-                te_of.append(i)
-                tes.append(te)
-            runs[True][0].append(ops)
-            runs[True][1].append(i)
-            if on_momentum:
-                call(False, i)
-                if affine:
-                    self.affine.setdefault(type(e), []).append(i)
-            else:
-                runs[False][0].append(ops)
-                runs[False][1].append(i)
-        for which in (True, False):
-            if runs[which][0]:
-                self.parts[which].append(("ops", runs[which]))
-        self.te_of[te_of] = np.arange(len(te_of))
+        for i in np.flatnonzero(with_ops & on_momentum[u] & affine[u]).tolist():
+            self.affine.setdefault(type(elements[i]), []).append(i)
+        te_at = np.flatnonzero(with_te)   # the elements with second-order terms
+        self.te_of[te_at] = np.arange(len(te_at))
+        tes = [tes_of[j] for j in u[te_at].tolist()]
         self.te = np.ascontiguousarray(np.array(tes, dtype=float).reshape(len(tes), 4, 4, 4))
         self._programs: dict[tuple[bool, bool], list] = {}
         self._no_affine = (np.full(n, -1, dtype=np.int64), np.zeros((0, 20)))
         self._off: dict[float, tuple] = {}
         #: all compiled at fixed momentum off momentum too (no family is only called)
-        self.affine_complete = all(
-            hasattr(type(lattice.elements[i]), "_orbit_affine")
-            for kind, i in self.parts[False] if kind == "call"
-            if lattice.elements[i].orbit_ops_on_momentum)
+        calls_off = ~with_ops | on_momentum[u]
+        self.affine_complete = bool(np.all(affine[u][calls_off & on_momentum[u]]))
 
     def off_momentum_tables(self, lattice: Lattice, delta: float) -> tuple:
         """``(te_of, te, ea_of, ea)`` of :func:`~madcrab.tracking._jit._run_orbit` for a
@@ -151,7 +142,7 @@ class OrbitPlan:
         got = self._programs.get((fixed, on_momentum))
         if got is None:
             with paused_gc():
-                got = [(kind, _jit.Program(zip(*item, strict=True), restore_delta=fixed)
+                got = [(kind, _jit.Program(*item, restore_delta=fixed)
                         if kind == "ops" else item) for kind, item in self.parts[on_momentum]]
             self._programs[(fixed, on_momentum)] = got
         return got
@@ -202,7 +193,20 @@ class OrbitPlan:
                 _jit.run_orbit(coords, item, te_of, te, ea_of, ea, fixed, zd, out)
 
 
-_MISSING = object()
+def _parts(ops: list, called: np.ndarray) -> list[tuple]:
+    """The elements in order as runs ``("ops", (ops, elements))`` of consecutive
+    elements with operations (``ops[i]``; ``elements`` an index array) and
+    ``("call", i)`` for those ``called``."""
+    parts: list[tuple] = []
+    begin = 0
+    for i in np.flatnonzero(called).tolist():
+        if i > begin:
+            parts.append(("ops", (ops[begin:i], np.arange(begin, i))))
+        parts.append(("call", i))
+        begin = i + 1
+    if begin < len(ops):
+        parts.append(("ops", (ops[begin:], np.arange(begin, len(ops)))))
+    return parts
 
 
 class _Ops:

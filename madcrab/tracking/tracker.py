@@ -104,7 +104,8 @@ def _fuse(steps: list[Step]) -> list:
 
     def flush():
         if run:
-            out.append(_jit.Program([(s.kernel, s.element, s.aperture) for s in run]))
+            out.append(_jit.Program([s.kernel for s in run], [s.element for s in run],
+                                    [s.aperture for s in run]))
             run.clear()
     for s in steps:
         if s.kernel is not None and getattr(s.kernel, "ops", None) is not None:
