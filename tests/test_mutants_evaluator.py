@@ -197,8 +197,9 @@ def test_power_of_zero_to_a_negative_exponent_is_infinite():
 
 
 def test_random_functions_have_the_stated_distributions():
-    """madcrab's seeded generator (MAD-X's cannot be reproduced): ``ranf`` uniform in
-    [0, 1), ``gauss`` standard normal, ``tgauss(c)`` normal cut at ``|g| <= c``."""
+    """MAD-X's generator (its numbers themselves: ``tests/test_madx_random.py``):
+    ``ranf`` uniform in [0, 1), ``gauss`` standard normal, ``tgauss(c)`` normal cut at
+    ``|g| <= c``."""
     n = 400
     body = "".join(f"u{i} = ranf(); g{i} = gauss(); t{i} = tgauss(1.5);\n" for i in range(n))
     with warnings.catch_warnings():

@@ -12,18 +12,22 @@ MAD-X semantics, checked against MAD-X 5.09.03 through cpymad:
 - ``round`` rounds half to even (MAD-X: ``round(2.5) = 2``); ``frac(-1.7) = -0.7``.
 - Deferred expressions that depend on each other in a cycle raise
   :class:`~madcrab.MadxCycleError` naming the chain and where it was defined.
+- ``ranf()``, ``gauss()``, ``tgauss(cut)`` draw from MAD-X's own generator
+  (:mod:`madcrab.madx.rng`, seeded as MAD-X and by ``EOPTION, SEED``): immediate
+  expressions get MAD-X's numbers. MAD-X draws again at every evaluation of a deferred
+  one, and in the commands madcrab skips; after those the numbers differ (warned).
 """
 
 from __future__ import annotations
 
 import math
-import random
 from collections.abc import Callable, Iterator
 
 import numpy as np
 
 from ..errors import MadxCycleError, MadxError, MadxNameError
 from .ast import Array, Attr, BinOp, Call, Neg, Var
+from .rng import MadxRandom
 
 #: MAD-X's ``version`` variable: cpymad's MAD-X 5.09.03 reports 50902.
 MADX_VERSION = 50902.0
@@ -115,8 +119,7 @@ FUNCTIONS: dict[str, Callable[..., float]] = {
     "atan2": math.atan2, "max": max, "min": min, "mod": _safe(math.fmod),
 }
 
-#: Random generators: MAD-X's own generator cannot be reproduced; madcrab draws from a
-#: seeded Python generator and warns.
+#: Random functions: drawn from MAD-X's generator (:class:`~madcrab.madx.rng.MadxRandom`)
 RANDOM_FUNCTIONS = ("ranf", "gauss", "tgauss")
 
 _COMPARE = {
@@ -163,6 +166,27 @@ def free_names(expr: object, out: set | None = None) -> set:
     return out
 
 
+def calls_random(expr: object, without_arguments: bool = False) -> bool:
+    """True when an expression calls one of :data:`RANDOM_FUNCTIONS` (``ranf()`` or
+    ``gauss()``, without an argument, if ``without_arguments``)."""
+    todo = [expr]
+    while todo:
+        x = todo.pop()
+        t = type(x)
+        if t is BinOp:
+            todo.append(x.right)
+            todo.append(x.left)
+        elif t is Neg:
+            todo.append(x.operand)
+        elif t is Call:
+            if x.func in RANDOM_FUNCTIONS and not (without_arguments and x.args):
+                return True
+            todo.extend(x.args)
+        elif t is Array:
+            todo.extend(x.items)
+    return False
+
+
 def _where(pos: tuple | None) -> tuple:
     if pos is None:
         return None, None, None
@@ -193,8 +217,8 @@ class Evaluator:
         #: what is being computed (a variable, or ``("qf", "k1")`` for ``qf->k1``),
         #: named in warnings
         self.reader: str | tuple[str, str] | None = None
-        self._random = random.Random(123456789)
-        self._warned_random = False
+        #: MAD-X's random stream (``ranf``, ``gauss``, ``tgauss``; ``EOPTION, SEED``)
+        self.random = MadxRandom()
         self.position_context = False
         self.attr_read = False
 
@@ -387,18 +411,14 @@ class Evaluator:
                 raise MadxError(f"{name}() takes a different number of arguments "
                                 f"than {len(args)}", file, line, col) from None
         if name in RANDOM_FUNCTIONS:
-            if not self._warned_random:
-                self._warned_random = True
-                self.warn(f"random function {name}() draws from madcrab's seeded "
-                          "generator, not MAD-X's", x.pos, MadxError)
             if name == "ranf":
-                return self._random.random()
-            g = self._random.gauss(0.0, 1.0)
-            if name == "tgauss" and x.args:
-                cut = abs(self.eval_number(x.args[0]))
-                while abs(g) > cut:
-                    g = self._random.gauss(0.0, 1.0)
-            return g
+                return self.random.ranf()
+            if name == "gauss":
+                return self.random.gauss()
+            if len(x.args) != 1:
+                raise MadxError("tgauss() takes one argument, the cut in sigmas",
+                                file, line, col)
+            return self.random.tgauss(self.eval_number(x.args[0]))
         if name == "table":
             self.warn("table() reads a table that madcrab does not compute; taken as 0"
                       + self.reader_text(), x.pos, MadxNameError)

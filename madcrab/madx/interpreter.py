@@ -27,6 +27,7 @@ by their content (:mod:`madcrab.madx.parse_cache`); off by default.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import warnings
@@ -62,7 +63,7 @@ from ._session import (
 )
 from .build import LatticeBuilder
 from .commands import MADX_CLASSES, SKIPPED_COMMANDS
-from .evaluator import Deferred, Evaluator
+from .evaluator import Deferred, Evaluator, _first_pos, calls_random
 from .parse_cache import resolve as resolve_cache
 from .seqedit import SeqEditCommands
 from .sequence import Placement, SeqDef
@@ -91,6 +92,8 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
         self.selected: list[dict] = []
         self.warning_list: list[str] = []
         self._warned_commands: set[str] = set()
+        self._warned_random = False
+        self._warned_condition = False
         self._checked_attrs: set[tuple] = set()
         self._depth = 0
         self._drift_count = 0
@@ -180,6 +183,7 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
                       MadxNameError)
             return
         if st.deferred:
+            self._check_random(st.value, st.pos)
             ev.set_deferred(name, st.value, st.pos)
         else:
             if type(st.value) is float:
@@ -198,7 +202,7 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
 
     def do_attr_assign(self, st: A.AttrAssign) -> None:
         obj = st.obj
-        value = Deferred(st.value, st.pos) if (st.deferred and type(st.value) is not float) \
+        value = self._deferred(st.value, st.pos) if (st.deferred and type(st.value) is not float) \
             else (st.value if type(st.value) is float else self.ev.eval(st.value))
         if obj.startswith("beam"):
             key = obj.partition("%")[2] or None
@@ -241,6 +245,14 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
         false if ``simple1`` is false, else ``rest``. ``rest`` must itself be one
         comparison (a second ``&&``/``||`` makes it invalid, i.e. false).
         """
+        if not self._warned_condition and calls_random(cond, without_arguments=True):
+            self._warned_condition = True
+            self.warn("ranf() or gauss() in an IF or WHILE condition: MAD-X 5.09 draws the "
+                      "number there but does not compare it (measured: 'ranf() > 0' is "
+                      "false, 'ranf() == 0' true, '1 + ranf()' neither 1 nor more); madcrab "
+                      "compares the number it draws, so the branch may differ from "
+                      "MAD-X's (the random numbers after it stay MAD-X's)", _first_pos(cond),
+                      MadxUnsupportedError)
         toks: list = []
         _logic_tokens(cond, toks)
         i = next((k for k, t in enumerate(toks) if type(t) is str and t in ("&&", "||")),
@@ -374,7 +386,43 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
             return
         self.warn(f"unknown command or element {name!r}; skipped", st.pos, MadxNameError)
 
+    # ------------------------------------------------------------------ random numbers
+    def _deferred(self, expr: object, pos) -> Deferred:
+        """A deferred expression (``:=``), checked for random functions."""
+        self._check_random(expr, pos)
+        return Deferred(expr, pos)
+
+    def _check_random(self, expr: object, pos, where: str = "a deferred expression") -> None:
+        """Warn (once) where MAD-X draws random numbers that madcrab does not: in a
+        deferred expression (MAD-X draws again at every evaluation) or a skipped command
+        (it evaluates its arguments); MAD-X's stream is then further on than madcrab's."""
+        if self._warned_random or not calls_random(expr):
+            return
+        self._warned_random = True
+        self.warn(f"{where} calls a random function (ranf, gauss, tgauss): MAD-X draws "
+                  "there as many times as it evaluates it, madcrab does not, so the random "
+                  "numbers from here on differ from MAD-X's (immediate expressions before "
+                  "this one have MAD-X's)", pos, MadxUnsupportedError)
+
+    def cmd_eoption(self, st: A.Command) -> None:
+        """EOPTION: ``SEED`` restarts MAD-X's random stream (MAD-X: ``init55`` of the value
+        as a C int); ``ADD`` is for EALIGN and EFCOMP, which madcrab skips."""
+        for a in st.args:
+            if a.name != "seed" or isinstance(a.value, (bool, str)):
+                continue
+            v = a.value if type(a.value) is float else self.ev.eval_number(a.value,
+                                                                           a.pos or st.pos)
+            if not math.isfinite(v):
+                self.warn(f"EOPTION, SEED = {v}: not a number; the seed is unchanged",
+                          a.pos or st.pos, MadxError)
+                continue
+            self.ev.random.seed(math.trunc(v))
+
     def skip(self, st: A.Command) -> None:
+        for a in st.args:
+            if not isinstance(a.value, (float, bool, str)):
+                self._check_random(a.value, a.pos or st.pos,
+                                   f"the skipped command {st.name.upper()}")
         if st.name not in self._warned_commands:
             self._warned_commands.add(st.name)
             self.warn(f"command {st.name.upper()} computes or writes something; madcrab "
@@ -478,7 +526,7 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
         if t is float or t is bool or t is str:
             return v
         if a.deferred:
-            return Deferred(v, a.pos)
+            return self._deferred(v, a.pos)
         return self.ev.eval(v)
 
     def _set_attr(self, d: ElemDef, attr: str, value, pos) -> None:
@@ -536,7 +584,7 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
                 if type(v) is float:
                     at = v
                 elif a.deferred:
-                    at = Deferred(v, a.pos or st.pos)
+                    at = self._deferred(v, a.pos or st.pos)
                 else:
                     at = self.ev.eval_position(v, a.pos or st.pos)
             elif a.name == "from":
@@ -616,6 +664,7 @@ _COMMANDS = {
     "seqedit": Interpreter.cmd_seqedit,
     "extract": Interpreter.edit_extract,   # MAD-X reads it outside a SEQEDIT too
     "system": Interpreter.cmd_system,
+    "eoption": Interpreter.cmd_eoption,
 }
 
 
