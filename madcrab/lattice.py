@@ -65,6 +65,11 @@ class Lattice:
         #: ``madcrab.elements._core.MAP_OPTIONS``: ``{"madx_chromatic": False}`` for
         #: madcrab's exact off-momentum bends); they travel with the lattice
         self.options: dict[str, object] = {}
+        #: MAD-X EALIGN's misalignment of each node, ``(n, 6)``: ``dx, dy, ds`` [m],
+        #: ``dphi, dtheta, dpsi`` [rad] (:data:`~madcrab.elements.misalign.MISALIGNMENTS`),
+        #: or None (none assigned). The elements' own misalignment attributes add to it
+        #: (:meth:`misalignments`); rows follow :attr:`elements`
+        self.align_errors: np.ndarray | None = None
 
     # ------------------------------------------------------------------ derived data
     def parameters_key(self) -> tuple:
@@ -74,10 +79,12 @@ class Lattice:
         :func:`~madcrab.elements._core.fixed_parameters` (one optics computation)."""
         def compute():
             b = self.beam
+            errors = self.align_errors
             return ((b.mass, b.energy, b.charge, float(getattr(b, "bv", 1.0))),
                     tuple(id(e) for e in self.elements),
                     tuple((e._param_key() if hasattr(e, "_param_key") else e._bv_key(),
-                           tuple(e.extra.values())) for e in self.elements))
+                           tuple(e.extra.values())) for e in self.elements),
+                    None if errors is None else np.asarray(errors, dtype=float).tobytes())
         return batch_memo("parameters key", [self], compute)
 
     def derived(self, what: str, compute: Callable[[], object]) -> object:
@@ -101,9 +108,44 @@ class Lattice:
         tens of thousands of tuples the cycle collector would scan again and again)."""
         def compute():
             first: dict[tuple, int] = {}
-            return np.array([first.setdefault((e.physics_key(), e.bv), i)
-                             for i, e in enumerate(self.elements)], dtype=np.int64)
+            alike = np.array([first.setdefault((e.physics_key(), e.bv), i)
+                              for i, e in enumerate(self.elements)], dtype=np.int64)
+            index, _ = self.misalignments()
+            alike[index] = index   # a misaligned node acts like no other
+            return alike
         return self.derived("alike", compute)
+
+    def misalignments(self) -> tuple[np.ndarray, np.ndarray]:
+        """The misaligned nodes and their misalignments, ``(index (k,), errors (k, 6))``
+        (``dx, dy, ds`` [m], ``dphi, dtheta, dpsi`` [rad]): :attr:`align_errors` (MAD-X's
+        EALIGN) plus each element's own attributes of those names, as MAD-X 5.09 adds
+        them. Kept as :meth:`derived` data.
+
+        Raises
+        ------
+        MadcrabError
+            :attr:`align_errors` does not have one row of six per element.
+        """
+        def compute():
+            from .elements.misalign import permanent_misalignment
+
+            n = len(self.elements)
+            total = np.zeros((n, 6))
+            if self.align_errors is not None:
+                errors = np.asarray(self.align_errors, dtype=float)
+                if errors.shape != (n, 6):
+                    raise MadcrabError(
+                        f"lattice {self.name!r}: align_errors has shape {errors.shape}, "
+                        f"not ({n}, 6) (one row per element: were elements added or "
+                        "removed after the errors were assigned?)")
+                total += errors
+            for i, e in enumerate(self.elements):
+                own = permanent_misalignment(e)
+                if own is not None:
+                    total[i] += own
+            index = np.flatnonzero(np.any(total != 0.0, axis=1))
+            return index, total[index]
+        return self.derived("misalignments", compute)
 
     # ------------------------------------------------------------------ geometry
     @property

@@ -69,9 +69,20 @@ def _program(seed: int) -> tuple[str, list[str], list[tuple[str, str]]]:
     return "\n".join(lines) + "\n", names, attrs
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=4, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_immediate_random_expressions_are_madx_numbers(seed):
+    _check_program(seed)
+
+
+@pytest.mark.slow
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_immediate_random_expressions_are_madx_numbers_more(seed):
+    _check_program(seed)
+
+
+def _check_program(seed: int) -> None:
     text, names, attrs = _program(seed)
     m = Madx(stdout=False)
     try:
@@ -113,7 +124,7 @@ def test_stream_restarts_as_madx_at_a_seed():
     ("q: quadrupole, l = 1, k1 := 0.1*ranf();", "deferred expression"),
     ("q: quadrupole, l = 1; q->k1 := tgauss(2);", "deferred expression"),
     ("value, gauss();", "skipped command VALUE"),
-    ("ealign, dx := 1e-4*gauss();", "skipped command EALIGN"),
+    ("efcomp, order=1, radius=0.02, dknr := {0, 1e-4*gauss()};", "skipped command EFCOMP"),
     ("if (ranf() > 0.5) { c = 1; }", "IF or WHILE condition"),
 ])
 def test_draws_madcrab_cannot_follow_are_warned(text, where):

@@ -250,9 +250,20 @@ def to_xtrack(lattice: Lattice, tracker: bool = False):
     Raises
     ------
     MadcrabError
-        xtrack is not installed, or an element has no xtrack counterpart (names it).
+        xtrack is not installed, an element has no xtrack counterpart (names it), or
+        the lattice is misaligned (MAD-X's frame changes have no xtrack counterpart
+        here: export the aligned machine by setting ``lattice.align_errors = None``
+        and removing the elements' ``dx ... dpsi``).
     """
     xt = _import_xtrack()
+    index, _ = lattice.misalignments()
+    if len(index):
+        raise MadcrabError(
+            f"to_xtrack: {len(index)} misaligned element(s) (EALIGN or dx ... dpsi), the "
+            f"first {lattice.elements[int(index[0])].name!r} (element {int(index[0])}): "
+            "their misalignments cannot be exported to xtrack; set "
+            "lattice.align_errors = None (and remove their dx ... dpsi) to export the "
+            "aligned machine")
     beam = lattice.beam
     elements = [_element(xt, e, beam) for e in lattice.elements]
     names = [e.name for e in lattice.elements]

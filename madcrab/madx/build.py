@@ -293,6 +293,7 @@ class LatticeBuilder:
             warnings.warn(MadxWarning(text), stacklevel=3)
         beam = self.beam_for(name)
         lat = Lattice(elements, beam=beam, name=name, warnings=self.warning_list)
+        lat.align_errors = self.lattice_align_errors(name, elements)
         state = LatticeState(self, lat, name, defs)
         lat._vars = VarsMapping(state)
         lat._rebuild = state.rebuild

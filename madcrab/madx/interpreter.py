@@ -63,13 +63,14 @@ from ._session import (
 )
 from .build import LatticeBuilder
 from .commands import MADX_CLASSES, SKIPPED_COMMANDS
+from .ealign import ErrorCommands
 from .evaluator import Deferred, Evaluator, _first_pos, calls_random
 from .parse_cache import resolve as resolve_cache
 from .seqedit import SeqEditCommands
 from .sequence import Placement, SeqDef
 
 
-class Interpreter(SeqEditCommands, LatticeBuilder):
+class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
     """State of one MAD-X session (variables, elements, sequences, beams)."""
 
     def __init__(self, strict: bool = False, cwd: str | os.PathLike | None = None,
@@ -92,6 +93,8 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
         self.selected: list[dict] = []
         self.warning_list: list[str] = []
         self._warned_commands: set[str] = set()
+        self._errors_reset()
+        self._error_add_seen = False
         self._warned_random = False
         self._warned_condition = False
         self._checked_attrs: set[tuple] = set()
@@ -328,10 +331,14 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
         if self.edit_seq is not None and name in _SEQEDIT_COMMANDS:
             getattr(self, "edit_" + name)(st)
             return
-        if name == "select" and any(a.name == "flag" and _name_arg(a) == "seqedit"
-                                    for a in st.args):
-            self.edit_select(st)  # MAD-X keeps the SEQEDIT selection across commands
-            return
+        if name == "select":
+            flag = next((_name_arg(a) for a in st.args if a.name == "flag"), None)
+            if flag == "seqedit":
+                self.edit_select(st)  # MAD-X keeps the SEQEDIT selection across commands
+                return
+            if flag == "error":
+                self.error_select_cmd(st)
+                return
         handler = _COMMANDS.get(name)
         if handler is not None and (label is None or name in ("sequence", "beam")):
             handler(self, st)
@@ -406,7 +413,15 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
 
     def cmd_eoption(self, st: A.Command) -> None:
         """EOPTION: ``SEED`` restarts MAD-X's random stream (MAD-X: ``init55`` of the value
-        as a C int); ``ADD`` is for EALIGN and EFCOMP, which madcrab skips."""
+        as a C int); ``ADD``: EALIGN adds to a node's errors instead of replacing them
+        (MAD-X: set by an EOPTION that names it, else false until one does)."""
+        add = next((a for a in st.args if a.name == "add"), None)
+        if add is not None:
+            v = add.value
+            self.error_add = bool(v if isinstance(v, bool) else self.ev.eval(v))
+            self._error_add_seen = True
+        elif not self._error_add_seen:
+            self.error_add = False
         for a in st.args:
             if a.name != "seed" or isinstance(a.value, (bool, str)):
                 continue
@@ -457,6 +472,7 @@ class Interpreter(SeqEditCommands, LatticeBuilder):
             self.options[a.name] = v
 
     def cmd_use(self, st: A.Command) -> None:
+        self.node_errors = None   # MAD-X expands the sequence again, without its errors
         for a in st.args:
             if a.name in ("sequence", "period") or a.name is None:
                 self.used = _name_arg(a)
@@ -665,6 +681,7 @@ _COMMANDS = {
     "extract": Interpreter.edit_extract,   # MAD-X reads it outside a SEQEDIT too
     "system": Interpreter.cmd_system,
     "eoption": Interpreter.cmd_eoption,
+    "ealign": Interpreter.cmd_ealign,
 }
 
 

@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from ..errors import MadxError
 from . import ast as A
 from .evaluator import CONSTANTS, Deferred
@@ -217,4 +219,21 @@ def madx_text(state: LatticeState) -> str:
             continue
         parts.append(f"{k}={v}" if k == "particle" else _assign(k, v))
     out += ["", _statement("beam", parts), ""]
+
+    # 6. EALIGN's misalignments, node by node (``name[k]``: the k-th node of that name)
+    errors = lat.align_errors
+    if errors is not None and np.any(errors):
+        from ..elements.misalign import MISALIGNMENTS
+
+        out += ["! EALIGN errors", f"use, sequence={seq_name};"]
+        seen: dict[str, int] = {}
+        for e, row in zip(lat.elements, np.asarray(errors, dtype=float).tolist(), strict=True):
+            seen[e.name] = k = seen.get(e.name, 0) + 1
+            if not any(row) or e.name in own_markers:
+                continue
+            values = ", ".join(f"{a}={number_text(v)}" for a, v in zip(MISALIGNMENTS, row,
+                                                                       strict=True) if v)
+            out += ["select, flag=error, clear;",
+                    f"select, flag=error, range={e.name}[{k}];", f"ealign, {values};"]
+        out += ["select, flag=error, clear;", ""]
     return "\n".join(out)

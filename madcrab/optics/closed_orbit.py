@@ -74,8 +74,9 @@ def _is_linear_on_axis(e) -> bool:
 def fast_maps(lattice: Lattice, deltas: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Indices and maps ``(k, m, 6, 6)`` (one set per momentum offset) of the elements
     that :func:`track_orbit` may apply as matrices at fixed momentum."""
-    idx = np.array([i for i, e in enumerate(lattice.elements) if _is_linear_on_axis(e)],
-                   dtype=int)
+    misaligned = set(lattice.misalignments()[0].tolist())
+    idx = np.array([i for i, e in enumerate(lattice.elements)
+                    if _is_linear_on_axis(e) and i not in misaligned], dtype=int)
     if len(idx) == 0:
         return idx, np.zeros((len(deltas), 0, 6, 6))
     sub = Lattice([lattice.elements[i] for i in idx], lattice.beam)

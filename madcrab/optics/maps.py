@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..elements._core import linear_maps
+from ..elements.misalign import node_frame_shifts
 from ..errors import MadcrabError
 from ..lattice import Lattice
 
@@ -39,8 +40,35 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
         orbits = np.asarray(orbits, dtype=float)
         if orbits.shape != (n, 6):
             raise MadcrabError(f"orbits must have shape ({n}, 6), got {orbits.shape}")
-    return linear_maps(elements, lattice.beam, delta, orbits,
-                       **{**getattr(lattice, "options", {}), **options})
+    opts = {**getattr(lattice, "options", {}), **options}
+    maps = linear_maps(elements, lattice.beam, delta, orbits, **opts)
+    shifts = node_frame_shifts(lattice)
+    if shifts:
+        _misaligned_maps(lattice, maps, shifts, delta, orbits, opts)
+    return maps
+
+
+def _misaligned_maps(lattice: Lattice, maps: np.ndarray, shifts: dict, delta: float,
+                     orbits: np.ndarray | None, opts: dict) -> None:
+    """The maps of the misaligned nodes in ``maps``, replaced by MAD-X's ``X M E``: the
+    entrance frame change ``E`` (tmali1), the element's map ``M`` about the orbit
+    ``E`` makes, the exit one ``X`` (tmali2)."""
+    beam = lattice.beam
+    index = list(shifts)
+    inside = np.zeros((len(index), 6))
+    inside[:, 5] = delta
+    if orbits is not None:
+        inside[:] = orbits[index]
+    entrances = [shifts[i][0] for i in index]
+    exits = [shifts[i][1] for i in index]
+    m_in = linear_maps(entrances, beam, delta, inside, **opts)
+    moved = inside.T.copy()
+    for j, e in enumerate(entrances):
+        col = moved[:, j:j + 1]
+        e.track(col, beam)
+    body = linear_maps([lattice.elements[i] for i in index], beam, delta, moved.T, **opts)
+    m_out = linear_maps(exits, beam, delta, moved.T, **opts)
+    maps[index] = m_out @ body @ m_in
 
 
 def cumulative_maps(maps: np.ndarray) -> np.ndarray:

@@ -36,6 +36,7 @@ import pandas as pd
 
 from ..beam import Beam
 from ..elements._core import fixed_parameters
+from ..elements.misalign import node_frame_shifts
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
 from ..symplectic import adjugate2, det2, symplectify_cayley
@@ -297,9 +298,21 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     beta_s = _beta_at(lattice, deltap)
     slip = 1.0 - beam.beta / beta_s
     dt = np.zeros(len(elems))
+    # a misaligned node: the element's own step from the orbit its entrance frame change
+    # makes, and the z of both frame changes (``shifted``: the z they add)
+    shifts = node_frame_shifts(lattice)
+    shifted = np.zeros(len(elems))
+    if shifts:
+        entrance = entrance.copy()
+        for i, (into, _) in shifts.items():
+            c = entrance[i][:, None].copy()
+            into.track(c, beam)
+            shifted[i] = c[4, 0] - entrance[i, 4]
+            entrance[i] = c[:, 0]
     # drifts (most elements of a ring) at once: drift_track's z, whose transverse path
     # -l (px^2 + py^2) / (2 P^2) is MAD-X's TE(5, 2, 2) ... exactly
-    drift_len = [e.drift_length() if _is_linear_on_axis(e) else None for e in elems]
+    drift_len = [e.drift_length() if _is_linear_on_axis(e) and i not in shifts else None
+                 for i, e in enumerate(elems)]
     is_drift = np.array([v is not None for v in drift_len], dtype=bool)
     if np.any(is_drift):
         o = entrance[is_drift]
@@ -321,7 +334,8 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         x0 = entrance[i]
         if e.keyword == "multipole" and e.length == 0.0 and _no_reference_bend(e):
             continue                    # a thin kick without knl[0], ksl[0]: no path
-        if not np.any(x0[:4]) and x0[5] == 0.0 and deltap == 0.0 and _no_path_on_axis(e):
+        if not np.any(x0[:4]) and x0[5] == 0.0 and deltap == 0.0 and _no_path_on_axis(e) \
+                and i not in shifts:
             continue                    # on the axis at p0, no kick: no path length
         bend = e.keyword in ("sbend", "rbend") and e.length != 0.0 and np.any(x0[:4])
         c = np.repeat(x0[:, None], 3 if bend else 1, axis=1)
@@ -332,18 +346,25 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         cols.append(c)
         ncols += c.shape[1]
     if not cols:
-        return dt
+        return dt + shifted / beta_s
     moved = np.concatenate(cols, axis=1)
     for members in groups.values():
         idx = np.concatenate([np.arange(j, j + k) for _, j, k in members])
         c = np.ascontiguousarray(moved[:, idx])
         elems[members[0][0]].orbit_step(c, beam)    # equal parameters: one call
         moved[:, idx] = c
+    for i, (_, out) in shifts.items():    # the exit frame changes of the misaligned
+        for g in groups.get(alike[i], ()):
+            if g[0] == i:
+                c = moved[:, g[1]:g[1] + 1].copy()
+                z0 = c[4, 0]
+                out.track(c, beam)
+                shifted[i] += c[4, 0] - z0
     for members in groups.values():
         path = None                     # the bends' path terms, equal for the group
         for i, j, k in members:
             e, x0 = elems[i], entrance[i]
-            dz = moved[4, j] - x0[4]
+            dz = moved[4, j] - x0[4] + shifted[i]
             if k == 3:
                 if path is None:
                     path = e.path_second_order(beam)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit_cache import paused_gc
+from ..elements.misalign import misaligned_orbit_step, node_frame_shifts
 from ..errors import LostParticleError
 from ..lattice import Lattice
 from . import _jit
@@ -84,7 +85,11 @@ class OrbitPlan:
         u = np.searchsorted(firsts, alike)   # each element's first, as an index of firsts
         ops = [ops_of[j] for j in u.tolist()]
         with_ops = has_ops[u]
-        with_te = np.array([t is not None for t in tes_of], dtype=bool)[u]
+        # a misaligned node is called (its frame changes around its orbit step)
+        with_ops[lattice.misalignments()[0]] = False
+        #: the frame changes of the misaligned nodes (:func:`node_frame_shifts`)
+        self.shifts = node_frame_shifts(lattice)
+        with_te = np.array([t is not None for t in tes_of], dtype=bool)[u] & with_ops
         #: ``{on_momentum: [("ops", (ops, elements)) or ("call", i), ...]}``: the parts
         #: for particles on momentum, and for the others (the elements whose operations
         #: hold on momentum only are called for them); a run keeps its operations and
@@ -183,9 +188,14 @@ class OrbitPlan:
         te_of, te, ea_of, ea = tables or (self.te_of, self.te, *self._no_affine)
         zd = coords[4:6].copy()
         beam = lattice.beam
+        shifts = self.shifts
         for kind, item in self.programs(fixed, on_momentum):
             if kind == "call":
-                lattice.elements[item].orbit_step(coords, beam, fixed)
+                mis = shifts.get(item) if shifts else None
+                if mis is None:
+                    lattice.elements[item].orbit_step(coords, beam, fixed)
+                else:
+                    misaligned_orbit_step(mis, lattice.elements[item], coords, beam, fixed)
                 if fixed:
                     coords[4:6] = zd
                 out[item + 1] = coords
@@ -310,10 +320,15 @@ def _track_numpy(lattice: Lattice, coords: np.ndarray, out: np.ndarray, fixed: b
         lookup = {int(i): j for j, i in enumerate(fast[0])}
         fmaps = fast[1]
         kcols = coords.shape[1]
+    shifts = node_frame_shifts(lattice)
     for i, e in enumerate(lattice.elements):
         j = lookup.get(i)
         if j is None:
-            e.orbit_step(coords, beam, fixed)
+            mis = shifts.get(i) if shifts else None
+            if mis is None:
+                e.orbit_step(coords, beam, fixed)
+            else:
+                misaligned_orbit_step(mis, e, coords, beam, fixed)
         else:
             for c in range(kcols):
                 coords[:, c] = fmaps[c, j] @ coords[:, c]

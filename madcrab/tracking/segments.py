@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..elements._core import linear_maps
 from ..elements._steps import MATRIX, ops_kernel
 from ..elements.drift import drift_maps
+from ..elements.misalign import misaligned_kernel, node_frame_shifts
 from ..lattice import Lattice
 from ..optics.maps import element_maps, map_product
 from .tracker import Step
@@ -56,6 +58,9 @@ def segment_plan(lattice: Lattice, markers, hook_names: set[str], monitor_at: in
         from ..errors import MadcrabError
         raise MadcrabError(f"segments: no element(s) {sorted(missing)} in {lattice.name!r}")
     maps = element_maps(lattice)
+    for i in node_frame_shifts(lattice):   # a drift's misalignment: not in TRACK
+        if lattice.elements[i].keyword == "drift":
+            maps[i] = linear_maps([lattice.elements[i]], beam)[0]
     steps: list[Step] = []
     pending: list[np.ndarray] = []
     last = -1
@@ -65,9 +70,18 @@ def segment_plan(lattice: Lattice, markers, hook_names: set[str], monitor_at: in
             steps.append(Step(matrix_kernel(map_product(np.array(pending))), last, "segment"))
             pending.clear()
 
+    # a misaligned node (not a drift: MAD-X TRACK) is tracked by its own kernel between
+    # its frame changes, which are affine: a matrix would lose their offsets
+    shifts = {i: v for i, v in node_frame_shifts(lattice).items()
+              if lattice.elements[i].keyword != "drift"}
     for i, e in enumerate(lattice.elements):
         kick = None
-        if e.keyword in KICK_KEYWORDS and float(getattr(e, "volt", 0.0) or 0.0):
+        if i in shifts:
+            flush()
+            kernel = e.kernel(beam, crab_linear=crab_linear)
+            steps.append(Step(misaligned_kernel(shifts[i], kernel, beam), i, e.name))
+            last = i
+        elif e.keyword in KICK_KEYWORDS and float(getattr(e, "volt", 0.0) or 0.0):
             kick = e.kick_kernel(beam, crab_linear=crab_linear or getattr(e, "linear", False))
         if kick is not None:
             half = drift_maps(np.array([0.5 * e.length]), beam, np.zeros(1))[0]
@@ -76,7 +90,7 @@ def segment_plan(lattice: Lattice, markers, hook_names: set[str], monitor_at: in
             flush()
             steps.append(Step(kick, i, e.name))
             pending.append(half)
-        else:
+        elif i not in shifts:
             pending.append(maps[i])
             last = i
         if e.name in cut_names or i == monitor_at:

@@ -63,10 +63,14 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
     aperture, the loss charged to it."""
     from ..elements._steps import ops_kernel
     from ..elements.drift import drift_kernel
+    from ..elements.misalign import misaligned_kernel, node_frame_shifts
     beam = lattice.beam
     steps: list[Step] = []
     pending = 0.0     # drift length not yet emitted
     last = -1
+    # misaligned nodes: their frame changes around their kernel (MAD-X TRACK: not a drift's)
+    shifts = {i: v for i, v in node_frame_shifts(lattice).items()
+              if lattice.elements[i].keyword != "drift"}
     for i, e in enumerate(lattice.elements):
         stop = e.name in hook_names or i == monitor_at
         ap = element_aperture(e)
@@ -75,7 +79,8 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
                 steps.append(Step(drift_kernel(pending, beam), last, "drift"))
                 pending = 0.0
             steps.append(Step(ops_kernel(), i, e.name, aperture=ap))
-        dl = e.drift_length()
+        mis = shifts.get(i)
+        dl = e.drift_length() if mis is None else None
         if dl is not None:
             pending += dl
             last = i
@@ -85,7 +90,9 @@ def element_plan(lattice: Lattice, hook_names: set[str], monitor_at: int | None,
             if pending:
                 steps.append(Step(drift_kernel(pending, beam), last, "drift"))
             pending = 0.0
-            steps.append(Step(e.kernel(beam, crab_linear=crab_linear), i, e.name))
+            kernel = e.kernel(beam, crab_linear=crab_linear)
+            steps.append(Step(kernel if mis is None else misaligned_kernel(mis, kernel, beam),
+                              i, e.name))
         if stop:
             if pending:
                 steps.append(Step(drift_kernel(pending, beam), last, "drift"))

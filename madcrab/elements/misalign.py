@@ -1,0 +1,228 @@
+"""Misaligned elements as MAD-X computes them: the frame changes ``tmali1`` at the
+entrance and ``tmali2`` at the exit (twiss.f90) around the element's own map.
+
+A misalignment is six numbers ``(dx, dy, ds, dphi, dtheta, dpsi)`` [m, m, m, rad, rad,
+rad]: the element displaced by ``(dx, dy, ds)`` and turned by MAD-X's survey rotation
+``W(dtheta, dphi, dpsi)`` (``sumtrx``: azimuth ``dtheta`` about ``y``, elevation
+``dphi`` about ``x``, roll ``dpsi`` about ``s``) with respect to its entrance frame.
+MAD-X takes them from EALIGN (per node) plus the element's own attributes of those
+names (its "permanent" misalignment, MAD-X 5.09).
+
+Both frame changes are affine maps in MAD-X's ``(x, px, y, py, t, pt)``, exact as MAD-X
+writes them (no second-order terms). ``tmali2`` also depends on where the exit frame
+lies with respect to the entrance (``suelem``): ``(0, 0, L)`` for a straight element;
+the sector geometry of arc ``L``, ``angle`` and ``tilt`` for SBEND and RBEND (``angle``
+and ``tilt`` as the beam sees them at ``BV = -1``); a thin MULTIPOLE's exit turned by its
+``knl[0]``; XROTATION, YROTATION, SROTATION and TRANSLATION by their own change of frame.
+For a straight element of zero length the exit undoes the entrance exactly.
+
+Where MAD-X applies them (measured in its source): TWISS at every misaligned node, drifts
+included, the element seeing the transformed orbit and the table's row at the exit taken
+after ``tmali2``; TRACK at every node but the drifts.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from ..beam import Beam
+from .special import _AffineMadx
+
+#: the misalignment attributes, in MAD-X's order (EALIGN's first six)
+MISALIGNMENTS = ("dx", "dy", "ds", "dphi", "dtheta", "dpsi")
+
+
+def survey_rotation(dtheta: float, dphi: float, dpsi: float) -> np.ndarray:
+    """MAD-X's ``sumtrx(theta, phi, psi)``: ``W = Ry(theta) Rx(-phi) Rz(psi)`` in
+    ``(x, y, s)``."""
+    ct, cp, cs = math.cos(dtheta), math.cos(dphi), math.cos(dpsi)
+    st, sp, ss = math.sin(dtheta), math.sin(dphi), math.sin(dpsi)
+    return np.array([
+        [ct * cs - st * sp * ss, -ct * ss - st * sp * cs, st * cp],
+        [cp * ss, cp * cs, sp],
+        [-st * cs - ct * sp * ss, st * ss - ct * sp * cs, ct * cp]])
+
+
+def exit_frame(element, beam: Beam) -> tuple[np.ndarray, np.ndarray]:
+    """``(VE, WE)``: the exit frame's displacement ``(3,)`` and rotation ``(3, 3)`` with
+    respect to the entrance frame, as MAD-X's ``suelem`` (survey.f90) gives them."""
+    e = element.seen_by(beam)
+    el = float(e.length)
+    ve = np.array([0.0, 0.0, el])
+    we = np.eye(3)
+    kind = getattr(e, "keyword", "")
+    if kind in ("sbend", "rbend", "multipole"):
+        if kind == "multipole":
+            # its ANGLE (an attribute madcrab keeps aside), else knl[0] (MAD-X issue 872)
+            knl = list(getattr(e, "knl", None) or [0.0])
+            angle = float(getattr(e, "angle", None) or e.extra.get("angle", 0.0) or 0.0) \
+                or float(knl[0] if knl else 0.0)
+        else:
+            angle = float(e.angle)
+        tilt = float(getattr(e, "tilt", 0.0) or 0.0)
+        if kind != "multipole":
+            if abs(angle) >= 1e-13:
+                dx, ds = el * (math.cos(angle) - 1.0) / angle, el * math.sin(angle) / angle
+            else:
+                dx, ds = 0.0, el
+            ve = np.array([dx * math.cos(tilt), dx * math.sin(tilt), ds])
+        cp, sp = math.cos(tilt), math.sin(tilt)
+        ca, sa = math.cos(angle), math.sin(angle)
+        we = np.array([[ca * cp * cp + sp * sp, (ca - 1.0) * cp * sp, -sa * cp],
+                       [(ca - 1.0) * cp * sp, ca * sp * sp + cp * cp, -sa * sp],
+                       [sa * cp, sa * sp, ca]])
+    elif kind == "xrotation":
+        a = float(e.angle)
+        we[1, 1], we[2, 1], we[1, 2], we[2, 2] = math.cos(a), math.sin(a), -math.sin(a), \
+            math.cos(a)
+    elif kind == "yrotation":
+        a = float(e.angle)
+        we[0, 0], we[2, 0], we[0, 2], we[2, 2] = math.cos(a), -math.sin(a), math.sin(a), \
+            math.cos(a)
+    elif kind == "srotation":
+        a = float(e.angle)
+        we[0, 0], we[1, 0], we[0, 1], we[1, 1] = math.cos(a), math.sin(a), -math.sin(a), \
+            math.cos(a)
+    elif kind == "translation":
+        ve = np.array([float(e.dx), float(e.dy), float(e.ds)])
+    return ve, we
+
+
+def entrance_shift(errors, beam: Beam) -> tuple[np.ndarray, np.ndarray]:
+    """MAD-X's ``tmali1``: ``(k, R)`` of ``x -> R x + k`` in ``(x, px, y, py, t, pt)``
+    (``errors``: the six of :data:`MISALIGNMENTS`)."""
+    dx, dy, ds, dphi, dtheta, dpsi = (float(v) for v in errors)
+    b, g = beam.beta, beam.gamma
+    w = survey_rotation(dtheta, dphi, dpsi)
+    s2 = (w[0, 2] * dx + w[1, 2] * dy + w[2, 2] * ds) / w[2, 2]
+    r = np.eye(6)
+    r[1, 1], r[1, 3], r[1, 5] = w[0, 0], w[1, 0], w[2, 0] / b
+    r[3, 1], r[3, 3], r[3, 5] = w[0, 1], w[1, 1], w[2, 1] / b
+    r[0, 0] = w[1, 1] / w[2, 2]
+    r[0, 1] = r[0, 0] * s2
+    r[0, 2] = -w[0, 1] / w[2, 2]
+    r[0, 3] = r[0, 2] * s2
+    r[2, 0] = -w[1, 0] / w[2, 2]
+    r[2, 1] = r[2, 0] * s2
+    r[2, 2] = w[0, 0] / w[2, 2]
+    r[2, 3] = r[2, 2] * s2
+    r[4, 0] = w[0, 2] / (w[2, 2] * b)
+    r[4, 1] = r[4, 0] * s2
+    r[4, 2] = w[1, 2] / (w[2, 2] * b)
+    r[4, 3] = r[4, 2] * s2
+    r[4, 5] = -s2 / (b * g) ** 2
+    k = np.array([-(w[1, 1] * dx - w[0, 1] * dy) / w[2, 2], w[2, 0],
+                  -(w[0, 0] * dy - w[1, 0] * dx) / w[2, 2], w[2, 1], -s2 / b, 0.0])
+    return k, r
+
+
+def exit_shift(errors, ve: np.ndarray, we: np.ndarray,
+               beam: Beam) -> tuple[np.ndarray, np.ndarray]:
+    """MAD-X's ``tmali2``: ``(k, R)`` of ``x -> R x + k`` in ``(x, px, y, py, t, pt)``
+    (MAD-X: ``R (x + c)``, so ``k = R c``), for the exit frame ``(ve, we)`` of
+    :func:`exit_frame`."""
+    dx, dy, ds, dphi, dtheta, dpsi = (float(v) for v in errors)
+    b, g = beam.beta, beam.gamma
+    w = survey_rotation(dtheta, dphi, dpsi)
+    v = np.array([dx, dy, ds]) + w @ ve - ve     # the exit's displacement, entrance frame
+    v = we.T @ v                                 # ... and in the exit frame
+    w = we.T @ w @ we
+    s2 = -(w[0, 2] * v[0] + w[1, 2] * v[1] + w[2, 2] * v[2]) / w[2, 2]
+    r = np.eye(6)
+    r[0, 0], r[2, 0], r[4, 0] = w[0, 0], w[1, 0], w[2, 0] / b
+    r[0, 2], r[2, 2], r[4, 2] = w[0, 1], w[1, 1], w[2, 1] / b
+    r[1, 1] = w[1, 1] / w[2, 2]
+    r[0, 1] = r[1, 1] * s2
+    r[3, 1] = -w[0, 1] / w[2, 2]
+    r[2, 1] = r[3, 1] * s2
+    r[1, 3] = -w[1, 0] / w[2, 2]
+    r[0, 3] = r[1, 3] * s2
+    r[3, 3] = w[0, 0] / w[2, 2]
+    r[2, 3] = r[3, 3] * s2
+    r[1, 5] = w[0, 2] / (w[2, 2] * b)
+    r[0, 5] = r[1, 5] * s2
+    r[3, 5] = w[1, 2] / (w[2, 2] * b)
+    r[2, 5] = r[3, 5] * s2
+    r[4, 5] = -s2 / (b * g) ** 2
+    c = np.array([(w[1, 1] * v[0] - w[0, 1] * v[1]) / w[2, 2], -w[2, 0],
+                  (w[0, 0] * v[1] - w[1, 0] * v[0]) / w[2, 2], -w[2, 1], -s2 / b, 0.0])
+    return r @ c, r
+
+
+class FrameShift(_AffineMadx):
+    """One of a misaligned element's two frame changes (``tmali1`` or ``tmali2``) as an
+    affine element: its linear map, orbit step and tracking are those of every MAD-X
+    affine map here (:class:`~madcrab.elements.special._AffineMadx`: ``R`` applied in
+    the probe's momenta by the optics at ``deltap``, to the canonical ones in tracking,
+    ``(t, pt)`` converted to first order). Not a MAD-X element: not registered."""
+
+    keyword = "misalignment"
+    parameters: ClassVar[dict[str, object]] = {}
+    map_params: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, name: str, kick: np.ndarray, r: np.ndarray):
+        super().__init__(name, l=0.0)
+        self._kick, self._r = np.asarray(kick, dtype=float), np.asarray(r, dtype=float)
+
+    @property
+    def length(self) -> float:
+        """Thin."""
+        return 0.0
+
+    def madx_map(self, beam: Beam, delta: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        return self._kick, self._r
+
+
+def frame_shifts(element, errors, beam: Beam) -> tuple[FrameShift, FrameShift]:
+    """The entrance and exit :class:`FrameShift` of ``element`` misaligned by ``errors``
+    (the six of :data:`MISALIGNMENTS`)."""
+    ve, we = exit_frame(element, beam)
+    return (FrameShift(f"{element.name}$entrance", *entrance_shift(errors, beam)),
+            FrameShift(f"{element.name}$exit", *exit_shift(errors, ve, we, beam)))
+
+
+def permanent_misalignment(element) -> np.ndarray | None:
+    """The element's own misalignment attributes (MAD-X 5.09's permanent misalignment:
+    ``q: quadrupole, dx = 1e-3``), or None when it has none; a family whose parameters
+    carry those names (TRANSLATION's ``dx, dy, ds``) has none."""
+    extra = getattr(element, "extra", None)
+    if not extra:
+        return None
+    params = getattr(element, "parameters", {})
+    values = [0.0 if k in params else float(extra.get(k, 0.0) or 0.0) for k in MISALIGNMENTS]
+    return np.array(values) if any(values) else None
+
+
+def node_frame_shifts(lattice) -> dict[int, tuple[FrameShift, FrameShift]]:
+    """``{node: (entrance, exit)}`` for every misaligned node of ``lattice``
+    (:meth:`~madcrab.lattice.Lattice.misalignments`), kept as its derived data."""
+    def compute():
+        index, errors = lattice.misalignments()
+        return {int(i): frame_shifts(lattice.elements[i], err, lattice.beam)
+                for i, err in zip(index.tolist(), errors, strict=True)}
+    return lattice.derived("frame shifts", compute)
+
+
+def misaligned_orbit_step(shifts: tuple[FrameShift, FrameShift], element,
+                          coords: np.ndarray, beam: Beam, fixed_momentum: bool) -> None:
+    """:meth:`~madcrab.elements.base.Element.orbit_step` of a misaligned element: its
+    entrance frame change, the element in its own frame, the exit frame change."""
+    entrance, exit_ = shifts
+    entrance.track(coords, beam)
+    element.orbit_step(coords, beam, fixed_momentum)
+    exit_.track(coords, beam)
+
+
+def misaligned_kernel(shifts: tuple[FrameShift, FrameShift], kernel, beam: Beam):
+    """A tracking kernel (a function of ``coords (6, n)``, in place) of a misaligned
+    element, from the element's own ``kernel``."""
+    entrance, exit_ = shifts
+
+    def run(coords: np.ndarray) -> None:
+        entrance.track(coords, beam)
+        kernel(coords)
+        exit_.track(coords, beam)
+    return run

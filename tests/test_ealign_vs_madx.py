@@ -1,0 +1,264 @@
+"""Misalignments (EALIGN, and the elements' own ``dx ... dpsi``) against MAD-X.
+
+Oracle: MAD-X 5.09 (cpymad) on seeded random rings and lines: FODO cells of thick
+quadrupoles, sector and rectangular bends (some tilted), thick sextupoles, thin
+multipoles (some with a dipole ``knl[0]``, whose exit frame MAD-X turns), kickers and
+solenoids; SELECT, FLAG=ERROR by pattern, class, range and FULL; EALIGN with deferred
+random values (MAD-X's generator, drawn per node in MAD-X's order), fixed ones and
+EOPTION, ADD; permanent misalignments on some definitions. Every TWISS column of the
+orbit and the optics, the tunes and (with CHROM) the chromaticities are compared, and a
+one-pass TRACK of a few particles.
+"""
+
+from __future__ import annotations
+
+import random
+import warnings
+
+import numpy as np
+import pytest
+
+import madcrab
+from madcrab.errors import MadcrabError, MadxWarning
+from madcrab.optics.twiss import delta_of_pt
+
+pytest.importorskip("cpymad.madx")
+from cpymad.madx import Madx  # noqa: E402
+
+COLUMNS = ("x", "px", "y", "py", "t", "betx", "bety", "alfx", "alfy", "mux", "muy", "dx",
+           "dpx", "dy", "dpy")
+
+
+def _ring(seed: int) -> str:
+    """A random misaligned ring as a MAD-X program (a line: the same, from initial
+    conditions)."""
+    rng = random.Random(seed)
+    u = rng.uniform
+    ncell = rng.randint(2, 4)
+    k = u(0.08, 0.14)
+    defs = [f"beam, particle={rng.choice(['proton', 'electron'])}, energy={u(2, 20):.3f};",
+            f"qf: quadrupole, l=1, k1={k:.5f};", f"qd: quadrupole, l=1, k1={-k:.5f};",
+            f"mb: sbend, l=2, angle={u(0.01, 0.05):.5f}, "
+            f"tilt={rng.choice([0, 0, u(-0.5, 0.5)]):.4f};",
+            f"rb: rbend, l=1.5, angle={u(0.005, 0.03):.5f};",
+            f"sx: sextupole, l=0.3, k2={u(-2, 2):.4f};",
+            f"mp: multipole, knl={{{rng.choice([0.0, u(-2e-3, 2e-3)]):.6f}, {u(-0.02, 0.02):.5f}, "
+            f"{u(-0.5, 0.5):.4f}}}, ksl={{0, {u(-0.01, 0.01):.5f}}};",
+            f"kk: kicker, l=0.4, hkick={u(-1e-4, 1e-4):.3e}, vkick={u(-1e-4, 1e-4):.3e};",
+            f"so: solenoid, l=0.5, ks={u(-0.05, 0.05):.4f};",
+            # permanent misalignments (MAD-X 5.09: the definition's own attributes)
+            f"qp: qf, dx={u(-2e-4, 2e-4):.3e}, dpsi={u(-2e-3, 2e-3):.3e};",
+            f"mbp: mb, dy={u(-2e-4, 2e-4):.3e}, dtheta={u(-2e-4, 2e-4):.3e};"]
+    body, at = [], 0.0
+    for c in range(ncell):
+        parts = [("qp" if c == 1 else "qf", 1.0), ("sx", 0.3), ("mbp" if c == 0 else "mb", 2.0),
+                 ("mp", 0.0), ("kk", 0.4), ("qd", 1.0), ("rb", rng.choice([0.0, 1.5])),
+                 ("so", 0.5), ("mb", 2.0)]
+        for name, length in parts:
+            if name == "rb" and length == 0.0:
+                continue
+            at += u(0.3, 1.2) + length / 2
+            body.append(f"{name}, at={at:.6f};")
+            at += length / 2
+    total = at + 1.0
+    errors = [f"eoption, seed={rng.randint(1, 10**6)};"]
+    for _ in range(rng.randint(1, 3)):
+        kind = rng.random()
+        if kind < 0.3:
+            sel = f'select, flag=error, pattern="^{rng.choice(["q", "m", "s", "k"])}";'
+        elif kind < 0.55:
+            cls = rng.choice(["quadrupole", "sbend", "multipole", "qf", "solenoid"])
+            sel = f"select, flag=error, class={cls};"
+        elif kind < 0.75:
+            a, b = rng.randint(1, ncell), rng.randint(1, ncell)
+            sel = f"select, flag=error, range=qd[{a}]/mb[{b}];"
+        elif kind < 0.85:
+            sel = "select, flag=error, full;"
+        else:
+            sel = "select, flag=error, range=#s/#e, class=kicker;"
+        values = []
+        for att, scale in (("dx", 2e-4), ("dy", 2e-4), ("ds", 1e-3), ("dphi", 2e-4),
+                           ("dtheta", 2e-4), ("dpsi", 2e-3)):
+            r = rng.random()
+            if r < 0.5:
+                values.append(f"{att} := {scale:.1e}*gauss()")
+            elif r < 0.7:
+                values.append(f"{att} = {rng.uniform(-scale, scale):.3e}")
+        if rng.random() < 0.3:
+            errors.append("eoption, add;")
+        errors += ["select, flag=error, clear;", sel,
+                   "ealign, " + ", ".join(values or ["dx := 1e-4*ranf()"]) + ";"]
+    return "\n".join(defs + [f"ring: sequence, l={total:.6f};"] + body
+                     + ["endsequence;", "use, sequence=ring;"] + errors) + "\n"
+
+
+def _compare(text: str, line: bool) -> None:
+    init = dict(betx=12.0, bety=7.0, alfx=0.3, alfy=-0.2, dx=0.4, x=1e-4) if line else {}
+    m = Madx(stdout=False)
+    try:
+        m.input(text)
+        try:
+            want = m.twiss(**init)
+            chrom = m.twiss(chrom=True, **init) if not line else None
+        except Exception:    # noqa: BLE001 - an unstable draw: not a test case
+            pytest.skip("MAD-X finds no optics for this draw")
+        want = {c: np.asarray(want[c]) for c in COLUMNS} | {
+            "q1": want.summary.q1, "q2": want.summary.q2,
+            "dq1": chrom.summary.dq1 if chrom else None,
+            "dq2": chrom.summary.dq2 if chrom else None}
+    finally:
+        m.quit()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(text)
+    assert lat.align_errors is not None and np.any(lat.align_errors)
+    if line:
+        got = madcrab.twiss(lat, ring=False, chrom=False, **init)
+    else:
+        got = madcrab.twiss(lat)
+    for c in COLUMNS:
+        w, g = want[c], np.asarray(got[c])
+        assert g.shape == w.shape, c
+        orbit = c in ("x", "px", "y", "py", "t")
+        scale = max(float(np.abs(w).max()), 1e-6 if orbit else 1e-3)
+        err = float(np.abs(g - w).max())
+        # measured on 12 rings: the optics within 1.2e-10 of their size, the orbit
+        # within 1.6e-8 (MAD-X's closed-orbit search stops there)
+        assert err <= (1e-7 if orbit else 1e-9) * scale, (c, err, scale, text)
+    if not line:
+        for c in ("q1", "q2"):
+            assert got.attrs[c] == pytest.approx(want[c], abs=1e-9), c
+        for c in ("dq1", "dq2"):   # MAD-X's CHROM: finite differences of 1e-6 in deltap
+            assert got.attrs[c] == pytest.approx(want[c], abs=1e-6), c
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_misaligned_ring_twiss_is_madx(seed):
+    _compare(_ring(seed), line=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(3, 16))
+def test_misaligned_ring_twiss_is_madx_more(seed):
+    _compare(_ring(seed), line=False)
+
+
+@pytest.mark.parametrize("seed", range(100, 103))
+def test_misaligned_line_twiss_is_madx(seed):
+    _compare(_ring(seed), line=True)
+
+
+def test_one_pass_track_is_madx():
+    """MAD-X TRACK, ONEPASS through a misaligned line (thick quadrupoles and bends, thin
+    multipoles, kickers): each particle's end coordinates. MAD-X TRACK leaves drifts
+    aligned (a drift's errors are not applied), as madcrab's tracker."""
+    text = """beam, particle=proton, energy=7;
+qf: quadrupole, l=1, k1=0.1; qd: quadrupole, l=1, k1=-0.1;
+mb: sbend, l=2, angle=0.02; mp: multipole, knl={0.001, 0.01, 0.3}, ksl={0, 0.002};
+kk: kicker, l=0, hkick=2e-5;
+lin: sequence, l=30; qf, at=2; mb, at=5; mp, at=7; kk, at=8; qd, at=10; mb, at=14;
+qf, at=18; mp, at=20; qd, at=25; endsequence;
+use, sequence=lin;
+eoption, seed=4;
+select, flag=error, full;
+ealign, dx := 2e-4*gauss(), dy := 2e-4*gauss(), ds := 1e-3*gauss(),
+        dphi := 3e-4*gauss(), dtheta := 3e-4*gauss(), dpsi := 2e-3*gauss();
+"""
+    starts = [(1e-3, 0.0, -5e-4, 1e-5, 0.0, 0.0), (0.0, 2e-5, 3e-4, 0.0, 1e-3, 1e-3),
+              (-2e-3, -1e-5, 0.0, 2e-5, -2e-3, -5e-4)]
+    m = Madx(stdout=False)
+    try:
+        m.input(text)
+        m.command.track(onepass=True, dump=False)
+        for x, px, y, py, t, pt in starts:
+            m.command.start(x=x, px=px, y=y, py=py, t=t, pt=pt)
+        m.command.run(turns=1)
+        m.command.endtrack()
+        tab = m.table["tracksumm"]
+        end = np.array([[tab[c][i] for c in ("x", "px", "y", "py", "t", "pt")]
+                        for i in range(len(tab["x"])) if tab["turn"][i] == 1])
+    finally:
+        m.quit()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(text)
+    beam = lat.beam
+    coords = np.array(starts, dtype=float).T
+
+    def track(lattice):
+        p = madcrab.Particles(beam, x=coords[0], px=coords[1], y=coords[2], py=coords[3],
+                              z=coords[4] * beam.beta, delta=delta_of_pt(coords[5], 0.0, beam))
+        madcrab.Tracker(lattice).track(p, turns=1, monitor=False)
+        return np.array([p.x, p.px, p.y, p.py]).T
+
+    got = track(lat)
+    # the aligned line's tracking agrees with MAD-X's to ~1e-8 of the coordinates (its
+    # thick maps): the same bound here, far below what the misalignments move
+    tol = 1e-7 * np.abs(end[:, :4]).max()
+    assert np.abs(got - end[:, :4]).max() <= tol, (got, end[:, :4])
+    lat.align_errors = None
+    assert np.abs(track(lat) - end[:, :4]).max() > 100 * tol
+
+
+def test_use_discards_errors_and_clear_keeps_them():
+    """A new USE discards the errors (MAD-X expands the sequence again); SELECT, CLEAR
+    forgets the selection only; the ``$end`` marker is never selected; monitor errors
+    (MREX ...) are warned about."""
+    head = ("beam; q: quadrupole, l=1, k1=0.1; s: sequence, l=10; q, at=2; q, at=6; "
+            "endsequence; use, sequence=s;\n")
+    lat = madcrab.loads(head + "select, flag=error, full; ealign, dx=1e-3;"
+                        "select, flag=error, clear; ealign, dy=1e-3;")
+    errors = lat.align_errors
+    assert errors[:, 0].tolist() == [1e-3] * (len(lat) - 1) + [0.0]   # all but $end
+    assert not errors[:, 1].any()
+    lat = madcrab.loads(head + "select, flag=error, full; ealign, dx=1e-3; use, sequence=s;")
+    assert lat.align_errors is None
+    with pytest.warns(MadxWarning, match="MREX"):
+        madcrab.loads(head + "select, flag=error, full; ealign, dx=1e-3, mrex=1e-4;")
+    lat = madcrab.loads(head + 'select, flag=error, range="q[2]"; ealign, dx=1e-3;')
+    assert np.flatnonzero(lat.align_errors[:, 0]).tolist() == [lat.index("q:2")]
+
+
+def test_errors_that_no_longer_fit_the_lattice_are_refused():
+    """``align_errors`` has a row per element: after elements were added the misaligned
+    nodes cannot be known, a clear error (not a wrong optics)."""
+    lat = madcrab.loads("beam; q: quadrupole, l=1, k1=0.1; s: sequence, l=10; q, at=2; "
+                        "endsequence; use, sequence=s; select, flag=error, full; "
+                        "ealign, dx=1e-3;")
+    lat.elements.append(lat.elements[1])
+    with pytest.raises(MadcrabError, match="align_errors"):
+        madcrab.twiss(lat, ring=False, betx=1, bety=1)
+
+
+def test_written_errors_are_read_back_by_madx(tmp_path):
+    """``to_madx`` writes the EALIGN errors node by node (``range = name[k]``): MAD-X
+    reading the written file finds madcrab's orbit, and madcrab reading it back its own
+    errors."""
+    text = _ring(3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(text)
+        path = tmp_path / "written.madx"
+        lat.to_madx(path)
+        again = madcrab.loads(path.read_text())
+    assert np.array_equal(again.align_errors, lat.align_errors)
+    got = madcrab.twiss(lat)
+    m = Madx(stdout=False)
+    try:
+        m.call(str(path))
+        want = m.twiss()
+        x, y = np.asarray(want["x"]), np.asarray(want["y"])
+    finally:
+        m.quit()
+    assert np.abs(x).max() > 1e-6
+    assert np.abs(np.asarray(got["x"]) - x).max() <= 1e-7 * np.abs(x).max()
+    assert np.abs(np.asarray(got["y"]) - y).max() <= 1e-7 * max(np.abs(y).max(), 1e-6)
+
+
+def test_xtrack_export_refuses_misalignments():
+    """xtrack gets no silently aligned copy of a misaligned lattice."""
+    pytest.importorskip("xtrack")
+    lat = madcrab.loads("beam; q: quadrupole, l=1, k1=0.1, dy=1e-4; s: sequence, l=10; "
+                        "q, at=2; endsequence;")
+    with pytest.raises(MadcrabError, match="misaligned"):
+        madcrab.to_xtrack(lat)
