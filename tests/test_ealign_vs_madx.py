@@ -262,3 +262,29 @@ def test_xtrack_export_refuses_misalignments():
                         "q, at=2; endsequence;")
     with pytest.raises(MadcrabError, match="misaligned"):
         madcrab.to_xtrack(lat)
+
+
+def test_centre_of_a_misaligned_quadrupole_is_madx():
+    """TWISS, CENTRE inside a displaced and turned thick quadrupole: MAD-X takes the
+    centre after the entrance frame change (the orbit ``x - dx`` there, not the
+    aligned element's)."""
+    text = """beam, particle=proton, energy=10;
+qf: quadrupole, l=1, k1=0.12; qd: quadrupole, l=1, k1=-0.12; mb: sbend, l=2, angle=0.04;
+ring: sequence, l=20; qf, at=1; mb, at=3.5; qd, at=6; qf, at=11; mb, at=15; qd, at=17.5;
+endsequence; use, sequence=ring;
+eoption, seed=7; select, flag=error, class=quadrupole;
+ealign, dx := 3e-4*gauss(), dy := 2e-4*gauss(), dtheta := 1e-4*gauss();
+"""
+    m = Madx(stdout=False)
+    try:
+        m.input(text)
+        want = m.twiss(centre=True)
+        want = {c: np.asarray(want[c]) for c in ("x", "y", "betx", "bety", "dx")}
+    finally:
+        m.quit()
+    lat = madcrab.loads(text)
+    got = madcrab.twiss(lat, centre=True)
+    quads = [i for i, e in enumerate(lat.elements) if e.keyword == "quadrupole"]
+    for c, w in want.items():
+        err = np.abs(np.asarray(got[c])[quads] - w[quads]).max()
+        assert err <= 1e-9 * np.abs(w).max(), (c, err)

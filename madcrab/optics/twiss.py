@@ -935,14 +935,22 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
     if not parts:
         return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
                                            "fraction"])
-    maps = linear_maps(parts, beam, 0.0)
     values = table[list(cols)].to_numpy(dtype=float)
     is_ring = bool(table.attrs.get("ring", True))
     start = values[-1].copy() if is_ring else values[0].copy()
     start[2] = start[5] = 0.0  # phase at the start
-    for (i, f), m in zip(points, maps, strict=True):
-        e = lattice.elements[i]
+    shifts = node_frame_shifts(lattice)   # a misaligned element: inside its own frame
+    entering = []
+    for i, _ in points:
         prev = dict(zip(cols, start if i == 0 else values[i - 1], strict=True))
+        entering.append(_into_frame(prev, shifts[i][0], beam) if i in shifts else prev)
+    # each part's map about the orbit it enters with (its feed-down: a quadrupole
+    # displaced by EALIGN shifts the dispersion at its centre, as in MAD-X)
+    orbits = np.zeros((len(parts), 6))
+    orbits[:, :4] = [[p["x"], p["px"], p["y"], p["py"]] for p in entering]
+    maps = linear_maps(parts, beam, 0.0, orbits)
+    for (i, f), m, prev in zip(points, maps, entering, strict=True):
+        e = lattice.elements[i]
         row = {"name": e.name, "keyword": getattr(e, "madx_keyword", e.keyword),
                "s": s_vals[i] - e.length * (1.0 - f), "l": e.length,
                "index": i, "fraction": f}
@@ -960,6 +968,28 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
         rows.append(row)
     return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
                                        "fraction"])
+
+
+def _into_frame(prev: dict, entrance, beam: Beam) -> dict:
+    """The optics and orbit of a table row (``prev``) carried into a misaligned
+    element's own frame by its entrance frame change (MAD-X's ``tmali1``, as TWISS,
+    CENTRE takes it): the Courant-Snyder functions by the planes' 2x2 blocks of its
+    map, the dispersion by the map, the orbit by the affine change itself."""
+    from ..elements import linear_maps
+
+    m = linear_maps([entrance], beam, 0.0)[0]
+    out = dict(prev)
+    for p, (b, a) in ((0, ("betx", "alfx")), (2, ("bety", "alfy"))):
+        b0, a0 = prev[b], prev[a]
+        m11, m12, m21, m22 = m[p, p], m[p, p + 1], m[p + 1, p], m[p + 1, p + 1]
+        out[b] = ((m11 * b0 - m12 * a0) ** 2 + m12 * m12) / b0
+        out[a] = -((m11 * b0 - m12 * a0) * (m21 * b0 - m22 * a0) + m12 * m22) / b0
+    d = m @ np.array([prev["dx"], prev["dpx"], prev["dy"], prev["dpy"], 0.0, 1.0 / beam.beta])
+    out.update(dx=d[0], dpx=d[1], dy=d[2], dpy=d[3])
+    c = np.array([[prev["x"]], [prev["px"]], [prev["y"]], [prev["py"]], [0.0], [0.0]])
+    entrance.track(c, beam)
+    out.update(x=c[0, 0], px=c[1, 0], y=c[2, 0], py=c[3, 0])
+    return out
 
 
 def _centre_t_pt(table: pd.DataFrame, lattice: Lattice,
