@@ -532,3 +532,32 @@ def test_rfmultipole_with_volt_vs_madx(bv):
     assert dev is not None
     assert max(dev["betx"], dev["bety"], dev["alfx"], dev["alfy"]) < 1e-12
     assert max(dev["q1"], dev["q2"]) < 1e-12
+
+
+@pytest.mark.parametrize("knl0, angle, lrad, tilt", [
+    (0.002, 0.003, 0.0, 0.0), (-0.001, 0.002, 0.5, 0.0),
+    pytest.param(0.0, 0.003, 0.0, 0.0, marks=pytest.mark.slow),
+    pytest.param(0.003, 0.0, 0.0, 0.0, marks=pytest.mark.slow),
+    pytest.param(0.002, 0.002, 0.5, 0.0, marks=pytest.mark.slow),
+    # tilted: a residual along knl[0]'s direction (MAD-X's TWISS keeps its magnitude only)
+    (0.003, 0.001, 0.4, -0.3), pytest.param(0.003, 0.001, 0.0, 0.2, marks=pytest.mark.slow)])
+def test_thin_multipole_angle_is_the_reference_bend_vs_madx(knl0, angle, lrad, tilt):
+    """MULTIPOLE, ANGLE (MAD-X 5.09 tmmult): the reference bend; ``knl[0]`` the field, so
+    a particle gets ``-(knl[0] - angle)``, the momentum and path terms follow ``knl[0]``,
+    the weak focusing with LRAD is ``angle knl[0] / lrad``. Orbit, dispersion and the
+    RMATRIX after it, against MAD-X's TWISS of a line."""
+    text = (f"beam, particle=proton, energy=10;\nmp: multipole, knl={{{knl0}, 0.01}}, "
+            f"angle={angle}, lrad={lrad}, tilt={tilt};\nlin: sequence, l=2; mp, at=1; "
+            "endsequence;\nuse, sequence=lin;\n")
+    init = dict(betx=10, bety=10, x=1e-3, dx=0.5)
+    m = cpymad.Madx(stdout=False)
+    try:
+        m.input(text)
+        w = m.twiss(rmatrix=True, **init)
+        want = {c: float(w[c][-1]) for c in ("x", "px", "t", "dx", "dpx", "betx", "alfx",
+                                             "re16", "re21", "re26", "re51")}
+    finally:
+        m.quit()
+    g = madcrab.twiss(madcrab.loads(text), ring=False, chrom=False, rmatrix=True, **init)
+    for c, v in want.items():
+        assert float(g[c].iloc[-1]) == pytest.approx(v, rel=1e-9, abs=1e-15), c

@@ -23,7 +23,7 @@ from ._core import (
     thick_linear_maps,
     tilted,
 )
-from ._steps import MKICK, MULTIPOLE, SXORBIT, drift_step, ops_kernel, rotation_op
+from ._steps import KICK, MKICK, MULTIPOLE, SXORBIT, drift_step, ops_kernel, rotation_op
 from .base import register
 from .drift import drift_kernel, drift_maps, drift_parameters, drift_track
 
@@ -318,19 +318,55 @@ class Multipole(MapElement):
     With ``lrad > 0`` MAD-X adds the weak focusing ``-knl[0]^2 / lrad`` (option
     ``thin_foc``, on by default).
     Higher orders kick as ``Delta px - i Delta py = -sum (knl + i ksl)(x + i y)^n / n!``.
+
+    ``angle`` (MAD-X 5.09's tmmult, ttmult): when nonzero it is the reference bend and
+    ``knl[0]`` the field, so every particle gets the residual kick
+    ``Delta px = -(knl[0] - angle)`` (turned by the tilt as ``knl[0]``), while the
+    momentum and path-length terms above keep ``knl[0]``; the weak focusing becomes
+    ``-angle knl[0] / lrad`` (TWISS's; MAD-X's TRACK keeps ``knl[0]^2``). MAD-X's TWISS
+    takes a tilted residual along ``knl[0]``'s direction with its magnitude only (its
+    TRACK, as madcrab, keeps the sign).
     """
 
     track_is_kernel = True
 
     keyword = "multipole"
     parameters: ClassVar[dict[str, object]] = {"knl": [0.0], "ksl": [0.0], "tilt": 0.0,
-                                               "ktap": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ("knl", "ksl", "tilt", "ktap")
-    bv_attributes: ClassVar[tuple[str, ...]] = ("knl", "ksl")
+                                               "ktap": 0.0, "angle": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("knl", "ksl", "tilt", "ktap", "angle")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("knl", "ksl", "angle")
     orbit_dependent = True
 
     def _coeffs(self) -> np.ndarray:
         return multipole_coefficients(self.knl, self.ksl, float(self.tilt)) * (1 + self.ktap)
+
+    def _residual(self) -> complex:
+        """The dipole kick left where ``angle`` is not ``knl[0]``: ``(knl[0] (1 + ktap) -
+        angle) exp(-i tilt)`` (0 without ``angle``)."""
+        a = float(self.angle)
+        if a == 0.0:
+            return 0j
+        k0 = float((self.knl or [0.0])[0]) * (1 + float(self.ktap))
+        return (k0 - a) * complex(math.cos(float(self.tilt)), -math.sin(float(self.tilt)))
+
+    def _focusing(self, c0: complex, lrad: float) -> tuple[float, float]:
+        """``thin_foc``'s weak focusing ``(fx, fy)`` [1/m] for ``lrad > 0``: ``b0^2 /
+        lrad``, ``a0^2 / lrad``; with ``angle``, MAD-X's ``anr dipr / lrad``, ``ani dipi /
+        lrad`` (tmmult): untilted ``anr = angle``, ``ani = 0``, both without the beam's
+        direction (``BV``); tilted, ``angle`` along the dipole's turned direction. Written
+        for the element as the beam sees it (``self.bv``, ``c0`` turned)."""
+        if not lrad > 0.0:
+            return 0.0, 0.0
+        b0, a0 = c0.real, c0.imag
+        a = float(self.angle) * float(self.bv)   # MAD-X's ANGLE, before BV
+        if a == 0.0:
+            return b0 * b0 / lrad, a0 * a0 / lrad
+        if not float(self.tilt):
+            return a * b0 / lrad, 0.0
+        mag = abs(c0)
+        if not mag:
+            return 0.0, 0.0
+        return a * b0 * b0 / (mag * lrad), a * a0 * a0 / (mag * lrad)
 
     def _lrad(self) -> float:
         v = self.extra.get("lrad", 0.0)
@@ -348,13 +384,15 @@ class Multipole(MapElement):
             c = np.zeros((len(elems), max(len(c) for c in coeffs)), dtype=complex)
             for i, ci in enumerate(coeffs):
                 c[i, :len(ci)] = ci
-            return c, np.array([e._lrad() for e in elems])
+            foc = np.array([e._focusing(complex(c[i, 0]), e._lrad())
+                            for i, e in enumerate(elems)]).reshape(len(elems), 2)
+            return c, foc
         return batch_memo((cls, "parameters"), elems, compute)
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
         n = len(elems)
-        c, lrad = cls._parameters(elems)
+        c, foc = cls._parameters(elems)
         nmax = c.shape[1]
         delta = np.asarray(delta, dtype=float)
         w = np.zeros(n, dtype=complex) if orbits is None else orbits[:, 0] + 1j * orbits[:, 2]
@@ -364,9 +402,7 @@ class Multipole(MapElement):
             g = g * w / k + c[:, k]
         b0, a0 = c[:, 0].real, c[:, 0].imag
         m = eye_maps(n)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            foc_x = np.where(lrad > 0, b0 * b0 / np.where(lrad > 0, lrad, 1.0), 0.0)
-            foc_y = np.where(lrad > 0, a0 * a0 / np.where(lrad > 0, lrad, 1.0), 0.0)
+        foc_x, foc_y = foc[:, 0], foc[:, 1]
         m[:, 1, 0] = -g.real - foc_x
         m[:, 1, 2] = g.imag
         m[:, 3, 0] = g.imag
@@ -386,12 +422,13 @@ class Multipole(MapElement):
         evaluated once; Horner's rule in ``w = x + iy``."""
         c = self._coeffs()
         b0, a0 = float(c[0].real), float(c[0].imag)
-        lrad = self._lrad()
-        fx = b0 * b0 / lrad if lrad > 0.0 else 0.0
-        fy = a0 * a0 / lrad if lrad > 0.0 else 0.0
+        fx, fy = self._focusing(complex(c[0]), self._lrad())
         p = [float(len(c)), b0, a0, fx, fy]
         for v in c[1:]:
             p += [float(v.real), float(v.imag)]
+        r = self._residual()
+        if r:
+            return ops_kernel((MULTIPOLE, p), (KICK, (-r.real, r.imag)))
         return ops_kernel((MULTIPOLE, p))
 
 

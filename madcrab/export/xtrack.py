@@ -16,8 +16,8 @@ RBEND           the same ``Bend``, as madcrab and MAD-X convert it: arc length,
                 edges ``e1 + angle/2``, ``e2 + angle/2``.
 QUADRUPOLE      ``Quadrupole`` (``k1 k1s``), SEXTUPOLE ``Sextupole``, OCTUPOLE
                 ``Octupole``; thin ones (``l = 0``, no field in MAD-X) ``Marker``.
-MULTIPOLE       ``Multipole`` (``knl ksl``, ``hxl = knl[0]``: MAD-X's ``knl[0]`` bends
-                the reference, ``length = lrad``).
+MULTIPOLE       ``Multipole`` (``knl ksl``, ``length = lrad``, ``hxl`` the reference bend:
+                MAD-X's ``angle`` where given, ``knl[0]`` the field, else ``knl[0]``).
 KICKER ...      ``Multipole`` with ``knl = [-hkick]``, ``ksl = [vkick]`` (thick: ``isthick``).
 RFCAVITY        ``Cavity``: ``voltage = VOLT 1e6 / |q|`` [V], ``frequency`` [Hz] (madcrab's
                 ``freq_mhz``: ``harmon`` resolved as MAD-X), ``phase = 2 pi LAG``.
@@ -176,7 +176,8 @@ def _element(xt, e, beam):
         if ksl[0]:
             raise MadcrabError(f"to_xtrack: {e.name}: a MULTIPOLE with ksl[0] = {ksl[0]} "
                                "(vertical reference bend) has no xtrack counterpart")
-        el = xt.Multipole(knl=knl, ksl=ksl, order=n - 1, hxl=knl[0],
+        # the reference bend: ANGLE where given (knl[0] is then the field), else knl[0]
+        el = xt.Multipole(knl=knl, ksl=ksl, order=n - 1, hxl=_f(e.angle) or knl[0],
                           length=e._lrad())
         return _tilted(el, _f(e.tilt))
     if kw == "kicker":
