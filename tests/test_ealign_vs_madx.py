@@ -288,3 +288,30 @@ ealign, dx := 3e-4*gauss(), dy := 2e-4*gauss(), dtheta := 1e-4*gauss();
     for c, w in want.items():
         err = np.abs(np.asarray(got[c])[quads] - w[quads]).max()
         assert err <= 1e-9 * np.abs(w).max(), (c, err)
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_compiled_orbit_of_a_misaligned_ring_is_numpys(seed, monkeypatch):
+    """The compiled orbit engine runs a misaligned node's frame changes as affine
+    operations around its own (the small rings above take the NumPy engine): the same
+    orbits as the NumPy engine, at fixed momentum and in 6-D, and the same twiss."""
+    from madcrab.tracking import orbit
+    from madcrab.tracking.orbit import track_orbit
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(_ring(seed))
+    start = np.array([1e-3, 2e-5, -5e-4, 1e-5, 1e-3, 3e-4])
+    for fixed in (True, False):
+        a = track_orbit(lat, start, fixed_momentum=fixed, engine="numba")
+        b = track_orbit(lat, start, fixed_momentum=fixed, engine="numpy")
+        assert np.allclose(a, b, rtol=0, atol=1e-14), fixed
+    plan = orbit.orbit_plan(lat, "numba")
+    compiled = {i for kind, item in plan.parts[True] if kind == "ops" for i in item[1]}
+    assert compiled & set(lat.misalignments()[0].tolist())   # not all called
+    monkeypatch.setattr(orbit, "COMPILED_MIN_ELEMENTS", 0)
+    fast = madcrab.twiss(lat)
+    monkeypatch.setattr(orbit, "COMPILED_MIN_ELEMENTS", 10**9)
+    slow = madcrab.twiss(lat)
+    for c in ("x", "px", "y", "py", "betx", "bety", "dx"):
+        assert np.allclose(fast[c], slow[c], rtol=1e-10, atol=1e-15), c

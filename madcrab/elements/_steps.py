@@ -209,7 +209,9 @@ def crabkick_step(x, px, y, py, z, d, p):
 
 
 def matrix_step(x, px, y, py, z, d, p):
-    """Linear map, ``p`` the 36 entries of a 6x6 matrix (row major)."""
+    """Linear map, ``p`` the 36 entries of a 6x6 matrix (row major); an affine one when
+    ``p`` goes on with 6 offsets (a misaligned element's frame changes; a program's
+    zero padding of the shorter rows adds nothing)."""
     v = (x, px, y, py, z, d)
     o0 = p[0] * v[0] + p[1] * v[1] + p[2] * v[2] + p[3] * v[3] + p[4] * v[4] + p[5] * v[5]
     o1 = p[6] * v[0] + p[7] * v[1] + p[8] * v[2] + p[9] * v[3] + p[10] * v[4] + p[11] * v[5]
@@ -221,6 +223,8 @@ def matrix_step(x, px, y, py, z, d, p):
           + p[29] * v[5])
     o5 = (p[30] * v[0] + p[31] * v[1] + p[32] * v[2] + p[33] * v[3] + p[34] * v[4]
           + p[35] * v[5])
+    if p.shape[0] >= 42:
+        return o0 + p[36], o1 + p[37], o2 + p[38], o3 + p[39], o4 + p[40], o5 + p[41]
     return o0, o1, o2, o3, o4, o5
 
 

@@ -29,6 +29,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..beam import Beam
+from ._steps import MATRIX, ops_kernel
 from .special import _AffineMadx
 
 #: the misalignment attributes, in MAD-X's order (EALIGN's first six)
@@ -175,6 +176,14 @@ class FrameShift(_AffineMadx):
     def madx_map(self, beam: Beam, delta: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         return self._kick, self._r
 
+    def ops(self, beam: Beam) -> list:
+        """The change as one affine :data:`~madcrab.elements._steps.MATRIX` operation in
+        madcrab's coordinates: ``S R S^-1`` and the offsets ``S k`` (what :meth:`track`
+        applies)."""
+        s = np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
+        m = self._r * s[:, None] / s[None, :]
+        return [(MATRIX, np.concatenate([m.ravel(), self._kick * s]))]
+
 
 def frame_shifts(element, errors, beam: Beam) -> tuple[FrameShift, FrameShift]:
     """The entrance and exit :class:`FrameShift` of ``element`` misaligned by ``errors``
@@ -216,9 +225,17 @@ def misaligned_orbit_step(shifts: tuple[FrameShift, FrameShift], element,
     exit_.track(coords, beam)
 
 
+def misaligned_ops(shifts: tuple[FrameShift, FrameShift], ops: list, beam: Beam) -> list:
+    """The operations of a misaligned element: its frame changes around its own."""
+    return [*shifts[0].ops(beam), *ops, *shifts[1].ops(beam)]
+
+
 def misaligned_kernel(shifts: tuple[FrameShift, FrameShift], kernel, beam: Beam):
     """A tracking kernel (a function of ``coords (6, n)``, in place) of a misaligned
-    element, from the element's own ``kernel``."""
+    element, from the element's own ``kernel``: operations where it is made of them
+    (compiled with the rest), else a function around it."""
+    if getattr(kernel, "ops", None) is not None:
+        return ops_kernel(*misaligned_ops(shifts, kernel.ops, beam))
     entrance, exit_ = shifts
 
     def run(coords: np.ndarray) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..elements._core import linear_maps
+from ..elements._core import linear_maps, map_options
 from ..elements.misalign import node_frame_shifts
 from ..errors import MadcrabError
 from ..lattice import Lattice
@@ -52,22 +52,29 @@ def _misaligned_maps(lattice: Lattice, maps: np.ndarray, shifts: dict, delta: fl
                      orbits: np.ndarray | None, opts: dict) -> None:
     """The maps of the misaligned nodes in ``maps``, replaced by MAD-X's ``X M E``: the
     entrance frame change ``E`` (tmali1), the element's map ``M`` about the orbit
-    ``E`` makes, the exit one ``X`` (tmali2)."""
+    ``E`` makes, the exit one ``X`` (tmali2). The frame changes of all nodes at once,
+    as :class:`~madcrab.elements.misalign.FrameShift` computes one: ``S R S^-1`` in the
+    probe's momenta at the orbit's ``delta`` (MAD-X's TWISS at ``deltap``, option
+    ``madx_chromatic``), the orbit moved by ``S (k + R S^-1 x)``."""
     beam = lattice.beam
-    index = list(shifts)
+    index = np.fromiter(shifts, dtype=np.int64, count=len(shifts))
     inside = np.zeros((len(index), 6))
     inside[:, 5] = delta
     if orbits is not None:
         inside[:] = orbits[index]
-    entrances = [shifts[i][0] for i in index]
-    exits = [shifts[i][1] for i in index]
-    m_in = linear_maps(entrances, beam, delta, inside, **opts)
-    moved = inside.T.copy()
-    for j, e in enumerate(entrances):
-        col = moved[:, j:j + 1]
-        e.track(col, beam)
-    body = linear_maps([lattice.elements[i] for i in index], beam, delta, moved.T, **opts)
-    m_out = linear_maps(exits, beam, delta, moved.T, **opts)
+    s = np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
+    pairs = [shifts[i] for i in index.tolist()]
+    m_in, m_out = (np.stack([p[j]._r for p in pairs]) * s[None, :, None] / s[None, None, :]
+                   for j in (0, 1))
+    k_in = np.stack([p[0]._kick for p in pairs]) * s
+    moved = np.einsum("kij,kj->ki", m_in, inside) + k_in
+    if map_options(opts)["madx_chromatic"]:
+        t = np.ones((len(index), 6))
+        t[:, 1::2] = 1.0 / (1.0 + moved[:, 5:6])
+        probe = t[:, None, :] / t[:, :, None]
+        m_in, m_out = m_in * probe, m_out * probe
+    body = linear_maps([lattice.elements[i] for i in index.tolist()], beam, delta, moved,
+                       **opts)
     maps[index] = m_out @ body @ m_in
 
 

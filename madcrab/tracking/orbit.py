@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit_cache import paused_gc
-from ..elements.misalign import misaligned_orbit_step, node_frame_shifts
+from ..elements.misalign import misaligned_ops, misaligned_orbit_step, node_frame_shifts
 from ..errors import LostParticleError
 from ..lattice import Lattice
 from . import _jit
@@ -69,11 +69,19 @@ class OrbitPlan:
         has_ops = np.zeros(len(firsts), dtype=bool)
         on_momentum = np.zeros(len(firsts), dtype=bool)
         affine = np.zeros(len(firsts), dtype=bool)
+        #: the frame changes of the misaligned nodes (:func:`node_frame_shifts`)
+        self.shifts = node_frame_shifts(lattice)
         for j, i in enumerate(firsts.tolist()):
             e = elements[i]
             got = e.orbit_ops(beam)   # the operations only read the element's parameters
             on_momentum[j] = bool(e.orbit_ops_on_momentum)
             affine[j] = hasattr(type(e), "_orbit_affine")
+            mis = self.shifts.get(i)   # a misaligned node is one of its own (alike)
+            if mis is not None and got is not None:
+                # its frame changes compiled around its operations; called where second-
+                # order terms (taken about the entrance) or off-momentum tables come in
+                got = (None if got[1] is not None or on_momentum[j]
+                       else (misaligned_ops(mis, got[0], beam), None))
             if got is None:
                 ops_of.append(None)
                 tes_of.append(None)
@@ -85,11 +93,7 @@ class OrbitPlan:
         u = np.searchsorted(firsts, alike)   # each element's first, as an index of firsts
         ops = [ops_of[j] for j in u.tolist()]
         with_ops = has_ops[u]
-        # a misaligned node is called (its frame changes around its orbit step)
-        with_ops[lattice.misalignments()[0]] = False
-        #: the frame changes of the misaligned nodes (:func:`node_frame_shifts`)
-        self.shifts = node_frame_shifts(lattice)
-        with_te = np.array([t is not None for t in tes_of], dtype=bool)[u] & with_ops
+        with_te = np.array([t is not None for t in tes_of], dtype=bool)[u]
         #: ``{on_momentum: [("ops", (ops, elements)) or ("call", i), ...]}``: the parts
         #: for particles on momentum, and for the others (the elements whose operations
         #: hold on momentum only are called for them); a run keeps its operations and
