@@ -123,6 +123,15 @@ _RUNTIME_PREFIXES = ("numba_", "NRT_")
 _ENGINE: list = []   # the llvmlite MCJIT engine holding the loaded objects (and the message)
 
 
+def _hash_files(h, files: Iterable[str | os.PathLike]) -> None:
+    """Feed each file's bytes to the hash ``h`` (its name where it cannot be read)."""
+    for f in files:
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            h.update(str(f).encode())
+
+
 def native_key(version_files: Iterable[str | os.PathLike]) -> str:
     """What a native object depends on besides its sources (see
     :func:`numba_cache_dir`): the bytes of ``version_files`` (numba's ``_version.py``),
@@ -132,11 +141,7 @@ def native_key(version_files: Iterable[str | os.PathLike]) -> str:
     import llvmlite.binding as llvm
 
     h = hashlib.sha1(llvmlite.__version__.encode())
-    for f in version_files:
-        try:
-            h.update(Path(f).read_bytes())
-        except OSError:
-            h.update(str(f).encode())
+    _hash_files(h, version_files)
     h.update(llvm.get_host_cpu_name().encode())
     h.update(llvm.get_host_cpu_features().flatten().encode())
     return h.hexdigest()[:16]
@@ -257,11 +262,7 @@ def host_key(version_files: Iterable[str | os.PathLike],
     if not cpu:
         return None
     h = hashlib.sha1(f"{sys.version}|{platform.machine()}".encode())
-    for f in version_files:
-        try:
-            h.update(Path(f).read_bytes())
-        except OSError:
-            h.update(str(f).encode())
+    _hash_files(h, version_files)
     h.update("\n".join(cpu).encode())
     return h.hexdigest()[:16]
 

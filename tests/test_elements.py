@@ -507,12 +507,11 @@ def _separator_by_madx_maps(e, coords: np.ndarray, beam) -> np.ndarray:
     its own ``delta`` (``_tmsep``, which the MAD-X map tests check), carried to
     ``(x, px, ...)`` by ``S T^-1`` (``S = diag(1, 1, 1, 1, beta0, 1/beta0)``, ``T``
     conformal), plus the reference orbit's own slip ``l (1 - beta0/beta) + r56 delta``."""
-    from madcrab.elements._core import drift_factor
-    from madcrab.elements.special import _scales
+    from madcrab.elements._core import drift_factor, madx_scales
 
     d = coords[5].copy()
     ek, r = e._tmsep(beam, d)
-    st = _scales(beam)[None, :] / e._conformal(d)
+    st = madx_scales(beam.beta)[None, :] / e._conformal(d)
     dev = coords.T.copy()
     dev[:, 5] = 0.0
     out = st * (ek + np.einsum("nij,nj->ni", r, dev / st))

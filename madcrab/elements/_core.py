@@ -67,16 +67,22 @@ def batch_memo(what: object, elems: list, compute: Callable[[], object]) -> obje
     return got
 
 
+def madx_scales(beta0: float) -> np.ndarray:
+    """``S = diag(1, 1, 1, 1, beta0, 1/beta0)``: MAD-X's ``(x, px, y, py, t, pt)`` to
+    madcrab's ``(x, px, y, py, z, delta)`` to first order (a vector: ``S v``)."""
+    return np.array([1.0, 1.0, 1.0, 1.0, beta0, 1.0 / beta0])
+
+
 def from_madx_map(r: np.ndarray, beta0: float) -> np.ndarray:
     """A 6x6 (or ``(..., 6, 6)``) map in MAD-X ``(x, px, y, py, t, pt)`` converted to
-    ``(x, px, y, py, z, delta)``: ``S R S^-1``."""
-    s = np.array([1.0, 1.0, 1.0, 1.0, beta0, 1.0 / beta0])
+    ``(x, px, y, py, z, delta)``: ``S R S^-1`` (:func:`madx_scales`)."""
+    s = madx_scales(beta0)
     return r * s[:, None] / s[None, :]
 
 
 def to_madx_map(m: np.ndarray, beta0: float) -> np.ndarray:
     """Inverse of :func:`from_madx_map`: ``S^-1 M S``."""
-    s = np.array([1.0, 1.0, 1.0, 1.0, beta0, 1.0 / beta0])
+    s = madx_scales(beta0)
     return m / s[:, None] * s[None, :]
 
 

@@ -29,6 +29,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..beam import Beam
+from ._core import from_madx_map, madx_scales
 from ._steps import MATRIX, ops_kernel
 from .special import _AffineMadx
 
@@ -56,11 +57,8 @@ def exit_frame(element, beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     we = np.eye(3)
     kind = getattr(e, "keyword", "")
     if kind in ("sbend", "rbend", "multipole"):
-        if kind == "multipole":
-            # its ANGLE (an attribute madcrab keeps aside), else knl[0] (MAD-X issue 872)
-            knl = list(getattr(e, "knl", None) or [0.0])
-            angle = float(getattr(e, "angle", None) or e.extra.get("angle", 0.0) or 0.0) \
-                or float(knl[0] if knl else 0.0)
+        if kind == "multipole":   # its ANGLE, else knl[0] (MAD-X issue 872)
+            angle = float(e.angle) or float((e.knl or [0.0])[0])
         else:
             angle = float(e.angle)
         tilt = float(getattr(e, "tilt", 0.0) or 0.0)
@@ -180,9 +178,8 @@ class FrameShift(_AffineMadx):
         """The change as one affine :data:`~madcrab.elements._steps.MATRIX` operation in
         madcrab's coordinates: ``S R S^-1`` and the offsets ``S k`` (what :meth:`track`
         applies)."""
-        s = np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
-        m = self._r * s[:, None] / s[None, :]
-        return [(MATRIX, np.concatenate([m.ravel(), self._kick * s]))]
+        m = from_madx_map(self._r, beam.beta)
+        return [(MATRIX, np.concatenate([m.ravel(), self._kick * madx_scales(beam.beta)]))]
 
 
 def frame_shifts(element, errors, beam: Beam) -> tuple[FrameShift, FrameShift]:

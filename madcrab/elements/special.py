@@ -25,6 +25,7 @@ from ._core import (
     drift_factor,
     eye_maps,
     from_madx_map,
+    madx_scales,
     rotate_coords,
     rotation_maps,
 )
@@ -39,10 +40,6 @@ for _i in range(1, 7):
         _MATRIX[f"rm{_i}{_j}"] = 1.0 if _i == _j else 0.0
         for _k in range(1, 7):
             _MATRIX[f"tm{_i}{_j}{_k}"] = 0.0
-
-
-def _scales(beam: Beam) -> np.ndarray:
-    return np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
 
 
 class _AffineMadx(MapElement):
@@ -85,7 +82,7 @@ class _AffineMadx(MapElement):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """The affine map, with the first-order conversion of ``(z, delta)``."""
-        s = _scales(beam)
+        s = madx_scales(beam.beta)
         ek, r = self.madx_map(beam, 0.0)
         xm = coords / s[:, None]
         out = ek[:, None] + r @ xm

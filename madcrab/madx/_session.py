@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import re
 import weakref
 from collections.abc import Callable
 
@@ -125,3 +126,22 @@ def _string_arg(a: A.Arg) -> str | None:
     if isinstance(v, A.Var):
         return v.name
     return None
+
+
+def select_criteria(args: dict, error: Callable[[str], Exception]) -> dict:
+    """What a SELECT (``args``: name -> argument) chooses by: ``class``, ``pattern`` (a
+    regular expression of the lower-case text; ``error(message)`` is raised when it is
+    none) and ``range_text`` (``a/b``, lower case), those it names."""
+    sel: dict = {}
+    if "class" in args:
+        sel["class"] = _name_arg(args["class"])
+    if "pattern" in args:
+        text = (_string_arg(args["pattern"]) or "").lower()
+        try:
+            sel["pattern"] = re.compile(text)
+        except re.error as exc:
+            raise error(f"select pattern {text!r} is not a regular expression: "
+                        f"{exc}") from None
+    if "range" in args:
+        sel["range_text"] = (_string_arg(args["range"]) or "").lower()
+    return sel

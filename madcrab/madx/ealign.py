@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import MadxError, MadxNameError, MadxUnsupportedError
 from . import ast as A
-from ._session import _name_arg, _string_arg
+from ._session import select_criteria
 from .evaluator import Deferred
 
 #: EALIGN's attributes in MAD-X's order (``att`` of error_ealign): the first six move
@@ -40,9 +40,12 @@ class ErrorCommands:
     def _errors_reset(self) -> None:
         #: the ERROR selections (dicts of class, pattern, range, full)
         self.error_select: list[dict] = []
-        #: ``(sequence, node names, {node: six misalignments})`` of the last USE
-        self.node_errors: tuple[str, list[str], dict[int, np.ndarray]] | None = None
+        #: ``(sequence, its nodes' elements, their definitions, {node: six
+        #: misalignments})`` of the last USE, the nodes as the first EALIGN expanded them
+        self.node_errors: tuple[str, list, list, dict[int, np.ndarray]] | None = None
         self.error_add = False
+        self._error_add_seen = False
+        self._warned_monitor_errors = False
 
     def error_select_cmd(self, st: A.Command) -> None:
         """SELECT, FLAG=ERROR (MAD-X store_select)."""
@@ -50,20 +53,10 @@ class ErrorCommands:
         if "clear" in args and args["clear"].value is not False:
             self.error_select = []
             return
-        sel: dict = {"pos": st.pos}
+        sel = select_criteria(args, lambda msg: self.error(MadxError, msg, st.pos))
+        sel["pos"] = st.pos
         if "full" in args and args["full"].value is not False:
             sel["full"] = True
-        if "class" in args:
-            sel["class"] = _name_arg(args["class"])
-        if "pattern" in args:
-            text = (_string_arg(args["pattern"]) or "").lower()
-            try:
-                sel["pattern"] = re.compile(text)
-            except re.error as exc:
-                raise self.error(MadxError, f"select pattern {text!r} is not a regular "
-                                 f"expression: {exc}", st.pos) from None
-        if "range" in args:
-            sel["range"] = (_string_arg(args["range"]) or "").lower()
         self.error_select.append(sel)
 
     def cmd_ealign(self, st: A.Command) -> None:
@@ -78,9 +71,8 @@ class ErrorCommands:
                 elements, defs = self.expand(self.used)
             finally:
                 self._drift_count = saved
-            self._error_nodes = (elements, defs)
-            self.node_errors = (self.used, [e.name for e in elements], {})
-        elements, defs = self._error_nodes
+            self.node_errors = (self.used, elements, defs, {})
+        _, elements, defs, errors = self.node_errors
         args = {a.name: a for a in st.args if a.name}
         for name in args:
             if name not in EALIGN_ATTRIBUTES:
@@ -91,7 +83,6 @@ class ErrorCommands:
                  and not isinstance(a.value, (bool, str))}
         deferred = {k: Deferred(a.value, a.pos or st.pos) for k, a in args.items()
                     if k in EALIGN_ATTRIBUTES and a.deferred}
-        errors = self.node_errors[2]
         for i in self._error_selected(elements, defs):
             values = np.zeros(len(EALIGN_ATTRIBUTES))
             for j, k in enumerate(EALIGN_ATTRIBUTES):
@@ -99,7 +90,7 @@ class ErrorCommands:
                     values[j] = self.ev.eval_number(deferred[k].expr, deferred[k].pos)
                 else:
                     values[j] = fixed.get(k, 0.0)
-            if np.any(values[6:]) and not getattr(self, "_warned_monitor_errors", False):
+            if np.any(values[6:]) and not self._warned_monitor_errors:
                 self._warned_monitor_errors = True
                 self.warn("EALIGN's monitor and aperture errors (MREX ... MSCALY) do not "
                           "enter madcrab's optics or tracking; kept only as given",
@@ -116,12 +107,13 @@ class ErrorCommands:
         for sel in self.error_select:
             if sel.get("full"):
                 return list(range(n))
-            for i in (self._error_range(sel, elements) if "range" in sel else range(n)):
+            for i in (self._error_range(sel, elements) if "range_text" in sel
+                      else range(n)):
                 if i >= n:
                     continue
                 d = defs[i]
                 cls = sel.get("class")
-                if cls is not None and not self._error_class(d, elements[i], cls):
+                if cls is not None and not self._error_class(d, cls):
                     continue
                 pat = sel.get("pattern")
                 if pat is not None and not pat.search(elements[i].name):
@@ -129,7 +121,7 @@ class ErrorCommands:
                 chosen.add(i)
         return sorted(chosen)
 
-    def _error_class(self, d, element, cls: str) -> bool:
+    def _error_class(self, d, cls: str) -> bool:
         """MAD-X's belongs_to_class for a node's element."""
         if d is None:   # an implicit drift
             return cls == "drift"
@@ -157,10 +149,10 @@ class ErrorCommands:
                     seen += 1
                     if seen == k:
                         return i
-            self.warn(f"select range {sel['range']!r}: no {text!r} in the sequence",
+            self.warn(f"select range {sel['range_text']!r}: no {text!r} in the sequence",
                       sel.get("pos"), MadxNameError)
             return -1
-        a, _, b = sel["range"].partition("/")
+        a, _, b = sel["range_text"].partition("/")
         i, j = find(a), find(b or a)
         if i < 0 or j < 0:
             return []
@@ -171,9 +163,10 @@ class ErrorCommands:
     def lattice_align_errors(self, name: str, elements: list) -> np.ndarray | None:
         """The EALIGN errors of the lattice of sequence ``name`` (its ``elements``), as
         :attr:`~madcrab.lattice.Lattice.align_errors`, or None."""
-        if self.node_errors is None or self.node_errors[0] != name or not self.node_errors[2]:
+        if self.node_errors is None or self.node_errors[0] != name or not self.node_errors[3]:
             return None
-        _, names, errors = self.node_errors
+        _, nodes, _, errors = self.node_errors
+        names = [e.name for e in nodes]
         if names != [e.name for e in elements]:
             self.warn(f"the EALIGN errors of {name!r} were assigned to {len(names)} nodes "
                       f"that are not this lattice's {len(elements)} (an edit or a "

@@ -94,7 +94,6 @@ class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
         self.warning_list: list[str] = []
         self._warned_commands: set[str] = set()
         self._errors_reset()
-        self._error_add_seen = False
         self._warned_random = False
         self._warned_condition = False
         self._checked_attrs: set[tuple] = set()

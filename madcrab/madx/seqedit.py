@@ -4,7 +4,6 @@ the editing commands of :class:`~madcrab.madx.interpreter.Interpreter`, as a mix
 from __future__ import annotations
 
 import bisect
-import re
 
 from ..errors import (
     MadxError,
@@ -15,7 +14,7 @@ from . import ast as A
 from ._session import (
     ElemDef,
     _name_arg,
-    _string_arg,
+    select_criteria,
 )
 from .sequence import Placement, SeqDef
 
@@ -144,19 +143,8 @@ class SeqEditCommands:
         if "clear" in args:
             self.selected = []
             return
-        sel: dict = {}
-        if "class" in args:
-            sel["class"] = _name_arg(args["class"])
-        if "pattern" in args:
-            text = _string_arg(args["pattern"]) or ""
-            try:
-                sel["pattern"] = re.compile(text.lower())
-            except re.error as exc:
-                raise self.error(MadxError, f"select pattern {text!r} is not a regular "
-                                 f"expression: {exc}", st.pos) from None
-        if "range" in args:
-            sel["range_text"] = (_string_arg(args["range"]) or "").lower()
-            sel["pos"] = st.pos
+        sel = select_criteria(args, lambda msg: self.error(MadxError, msg, st.pos))
+        sel["pos"] = st.pos
         self.selected.append(sel)
 
     def edit_install(self, st: A.Command) -> None:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..elements._core import linear_maps, map_options
-from ..elements.misalign import node_frame_shifts
+from ..elements._core import from_madx_map, linear_maps, madx_scales, map_options
+from ..elements.misalign import FrameShift, node_frame_shifts
 from ..errors import MadcrabError
 from ..lattice import Lattice
 
@@ -62,15 +62,14 @@ def _misaligned_maps(lattice: Lattice, maps: np.ndarray, shifts: dict, delta: fl
     inside[:, 5] = delta
     if orbits is not None:
         inside[:] = orbits[index]
-    s = np.array([1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta])
-    pairs = [shifts[i] for i in index.tolist()]
-    m_in, m_out = (np.stack([p[j]._r for p in pairs]) * s[None, :, None] / s[None, None, :]
-                   for j in (0, 1))
-    k_in = np.stack([p[0]._kick for p in pairs]) * s
+    entrances = [shifts[i][0].madx_map(beam) for i in index.tolist()]
+    exits = [shifts[i][1].madx_map(beam) for i in index.tolist()]
+    m_in = from_madx_map(np.stack([r for _, r in entrances]), beam.beta)
+    m_out = from_madx_map(np.stack([r for _, r in exits]), beam.beta)
+    k_in = np.stack([k for k, _ in entrances]) * madx_scales(beam.beta)
     moved = np.einsum("kij,kj->ki", m_in, inside) + k_in
     if map_options(opts)["madx_chromatic"]:
-        t = np.ones((len(index), 6))
-        t[:, 1::2] = 1.0 / (1.0 + moved[:, 5:6])
+        t = FrameShift._conformal(moved[:, 5])
         probe = t[:, None, :] / t[:, :, None]
         m_in, m_out = m_in * probe, m_out * probe
     body = linear_maps([lattice.elements[i] for i in index.tolist()], beam, delta, moved,

@@ -954,15 +954,7 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
         row = {"name": e.name, "keyword": getattr(e, "madx_keyword", e.keyword),
                "s": s_vals[i] - e.length * (1.0 - f), "l": e.length,
                "index": i, "fraction": f}
-        for p, (b, a, mu) in ((0, ("betx", "alfx", "mux")), (2, ("bety", "alfy", "muy"))):
-            b0, a0 = prev[b], prev[a]
-            m11, m12, m21, m22 = m[p, p], m[p, p + 1], m[p + 1, p], m[p + 1, p + 1]
-            row[b] = ((m11 * b0 - m12 * a0) ** 2 + m12 * m12) / b0
-            row[a] = -((m11 * b0 - m12 * a0) * (m21 * b0 - m22 * a0) + m12 * m22) / b0
-            row[mu] = prev[mu] + math.atan2(m12, m11 * b0 - m12 * a0) / (2 * math.pi)
-        d = m @ np.array([prev["dx"] * beta_p, prev["dpx"] * beta_p, prev["dy"] * beta_p,
-                          prev["dpy"] * beta_p, 0.0, 1.0])
-        row.update(dx=d[0] / beta_p, dpx=d[1] / beta_p, dy=d[2] / beta_p, dpy=d[3] / beta_p)
+        row.update(_carried_optics(prev, m, beta_p))
         o = m[:4, :4] @ np.array([prev["x"], prev["px"], prev["y"], prev["py"]])
         row.update(x=o[0], px=o[1], y=o[2], py=o[3])
         rows.append(row)
@@ -970,22 +962,33 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
                                        "fraction"])
 
 
-def _into_frame(prev: dict, entrance, beam: Beam) -> dict:
-    """The optics and orbit of a table row (``prev``) carried into a misaligned
-    element's own frame by its entrance frame change (MAD-X's ``tmali1``, as TWISS,
-    CENTRE takes it): the Courant-Snyder functions by the planes' 2x2 blocks of its
-    map, the dispersion by the map, the orbit by the affine change itself."""
-    from ..elements import linear_maps
-
-    m = linear_maps([entrance], beam, 0.0)[0]
-    out = dict(prev)
-    for p, (b, a) in ((0, ("betx", "alfx")), (2, ("bety", "alfy"))):
+def _carried_optics(prev: dict, m: np.ndarray, beta_p: float) -> dict:
+    """The Courant-Snyder functions, phases and dispersion of a table row (``prev``)
+    carried by the map ``m`` (6x6, madcrab's coordinates): each plane by its own 2x2
+    block (the uncoupled approximation), the dispersion (MAD-X's, per ``pt``) by ``m``."""
+    out = {}
+    for p, (b, a, mu) in ((0, ("betx", "alfx", "mux")), (2, ("bety", "alfy", "muy"))):
         b0, a0 = prev[b], prev[a]
         m11, m12, m21, m22 = m[p, p], m[p, p + 1], m[p + 1, p], m[p + 1, p + 1]
         out[b] = ((m11 * b0 - m12 * a0) ** 2 + m12 * m12) / b0
         out[a] = -((m11 * b0 - m12 * a0) * (m21 * b0 - m22 * a0) + m12 * m22) / b0
-    d = m @ np.array([prev["dx"], prev["dpx"], prev["dy"], prev["dpy"], 0.0, 1.0 / beam.beta])
-    out.update(dx=d[0], dpx=d[1], dy=d[2], dpy=d[3])
+        out[mu] = prev[mu] + math.atan2(m12, m11 * b0 - m12 * a0) / (2 * math.pi)
+    d = m @ np.array([prev["dx"] * beta_p, prev["dpx"] * beta_p, prev["dy"] * beta_p,
+                      prev["dpy"] * beta_p, 0.0, 1.0])
+    out.update(dx=d[0] / beta_p, dpx=d[1] / beta_p, dy=d[2] / beta_p, dpy=d[3] / beta_p)
+    return out
+
+
+def _into_frame(prev: dict, entrance, beam: Beam) -> dict:
+    """The optics and orbit of a table row (``prev``) carried into a misaligned
+    element's own frame by its entrance frame change (MAD-X's ``tmali1``, as TWISS,
+    CENTRE takes it): the optics by its map (:func:`_carried_optics`, the phases kept:
+    a change of frame, no element), the orbit by the affine change itself."""
+    from ..elements import linear_maps
+
+    m = linear_maps([entrance], beam, 0.0)[0]
+    out = {**prev, **_carried_optics(prev, m, beam.beta), "mux": prev["mux"],
+           "muy": prev["muy"]}
     c = np.array([[prev["x"]], [prev["px"]], [prev["y"]], [prev["py"]], [0.0], [0.0]])
     entrance.track(c, beam)
     out.update(x=c[0, 0], px=c[1, 0], y=c[2, 0], py=c[3, 0])
