@@ -143,7 +143,8 @@ def test_misaligned_ring_twiss_is_madx_more(seed):
     _compare(_ring(seed), line=False)
 
 
-@pytest.mark.parametrize("seed", range(100, 103))
+@pytest.mark.parametrize("seed", [100, pytest.param(101, marks=pytest.mark.slow),
+                                  pytest.param(102, marks=pytest.mark.slow)])
 def test_misaligned_line_twiss_is_madx(seed):
     _compare(_ring(seed), line=True)
 
@@ -290,7 +291,7 @@ ealign, dx := 3e-4*gauss(), dy := 2e-4*gauss(), dtheta := 1e-4*gauss();
         assert err <= 1e-9 * np.abs(w).max(), (c, err)
 
 
-@pytest.mark.parametrize("seed", [0, 4])
+@pytest.mark.parametrize("seed", [0, pytest.param(4, marks=pytest.mark.slow)])
 def test_compiled_orbit_of_a_misaligned_ring_is_numpys(seed, monkeypatch):
     """The compiled orbit engine runs a misaligned node's frame changes as affine
     operations around its own (the small rings above take the NumPy engine): the same
