@@ -16,7 +16,7 @@ import pandas as pd
 
 from .beam import Beam
 from .elements._core import batch_memo
-from .elements.base import Element
+from .elements.base import Element, physics_keys
 from .errors import MadcrabError
 
 
@@ -108,8 +108,9 @@ class Lattice:
         tens of thousands of tuples the cycle collector would scan again and again)."""
         def compute():
             first: dict[tuple, int] = {}
-            alike = np.array([first.setdefault((e.physics_key(), e.bv), i)
-                              for i, e in enumerate(self.elements)], dtype=np.int64)
+            keys = physics_keys(self.elements)
+            alike = np.array([first.setdefault((k, e.bv), i) for i, (k, e) in
+                              enumerate(zip(keys, self.elements, strict=True))], dtype=np.int64)
             index, _ = self.misalignments()
             alike[index] = index   # a misaligned node acts like no other
             return alike

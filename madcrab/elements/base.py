@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 import functools
 import operator
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import ClassVar
 
 import numpy as np
@@ -192,17 +192,9 @@ class Element:
     def physics_key(self) -> tuple:
         """Class, length, parameters and the extra attributes that are not
         :data:`BOOKKEEPING_ATTRIBUTES`: elements with equal keys act alike on any
-        particle (their maps and tracking can be computed once for all of them)."""
-        values = _parameter_values(self)
-        try:
-            hash(values)    # numbers, flags, lists as tuples (_frozen would not change them)
-        except TypeError:   # a list where the family's default is not one, nested lists
-            values = tuple(_frozen(v) for v in values)
-        if BOOKKEEPING_ATTRIBUTES.issuperset(self.extra):   # mostly (no set is built)
-            return (type(self), float(self.l), values, ())
-        extra = self.extra.keys() - BOOKKEEPING_ATTRIBUTES
-        return (type(self), float(self.l), values,
-                tuple(sorted((k, _frozen(self.extra[k])) for k in extra)))
+        particle (their maps and tracking can be computed once for all of them).
+        :func:`physics_keys` gives those of many elements."""
+        return physics_keys([self])[0]
 
     def seen_by(self, beam: Beam) -> Element:
         """The element as a beam with ``beam.bv`` sees it.
@@ -330,14 +322,29 @@ def values_getter(cls: type[Element], names: tuple[str, ...]) -> Callable[[Eleme
     return getter
 
 
-def _parameter_values(e: Element) -> tuple:
-    """The values of ``e``'s :attr:`~Element.parameters`, in their order
-    (:func:`values_getter`)."""
-    cls = type(e)
-    getter = _PARAMETER_GETTERS.get(cls)
-    if getter is None:
-        getter = _PARAMETER_GETTERS[cls] = values_getter(cls, tuple(cls.parameters))
-    return getter(e)
+def physics_keys(elements: Iterable[Element]) -> list[tuple]:
+    """:meth:`Element.physics_key` of each of ``elements``, in order (a lattice asks
+    for all of its elements' at once: :meth:`~madcrab.lattice.Lattice.alike`)."""
+    getters = _PARAMETER_GETTERS
+    bookkeeping = BOOKKEEPING_ATTRIBUTES
+    keys = []
+    for e in elements:
+        cls = type(e)
+        getter = getters.get(cls)
+        if getter is None:
+            getter = getters[cls] = values_getter(cls, tuple(cls.parameters))
+        values = getter(e)
+        try:
+            hash(values)    # numbers, flags, lists as tuples (_frozen would not change them)
+        except TypeError:   # a list where the family's default is not one, nested lists
+            values = tuple(_frozen(v) for v in values)
+        extra = e.extra
+        if bookkeeping.issuperset(extra):   # mostly (no set is built)
+            keys.append((cls, float(e.l), values, ()))
+        else:
+            keys.append((cls, float(e.l), values,
+                         tuple(sorted((k, _frozen(extra[k])) for k in extra.keys() - bookkeeping))))
+    return keys
 
 
 _PARAMETER_GETTERS: dict[type, Callable[[Element], tuple]] = {}

@@ -195,7 +195,7 @@ def permanent_misalignment(element) -> np.ndarray | None:
     ``q: quadrupole, dx = 1e-3``), or None when it has none; a family whose parameters
     carry those names (TRANSLATION's ``dx, dy, ds``) has none."""
     extra = getattr(element, "extra", None)
-    if not extra:
+    if not extra or extra.keys().isdisjoint(MISALIGNMENTS):   # mostly: no array made
         return None
     params = getattr(element, "parameters", {})
     values = [0.0 if k in params else float(extra.get(k, 0.0) or 0.0) for k in MISALIGNMENTS]
