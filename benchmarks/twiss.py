@@ -5,7 +5,7 @@ same run.
 Usage::
 
     python benchmarks/twiss.py [NAME ...] [--repeat N] [--six-d NAME ...] [--no-xtrack]
-                               [--no-4d]
+                               [--no-4d] [--fresh] [--misaligned]
 
 Part 1 (rings ``NAME``, default the five of :data:`DEFAULT`): each code computes the
 corpus recipe's lattice; madcrab's ``twiss`` (with the chromaticity: the closed orbits
@@ -16,6 +16,9 @@ the first in the process; numba's compile of the orbit engine, once per
 installation and cached on disk with its machine code, is done before in another
 process, so that the first twiss loads that code without starting numba),
 ``1st/later`` its ratio to the best later one.
+
+With ``--misaligned`` every quadrupole and dipole of the rings of part 1 is misaligned by
+MAD-X's EALIGN in both codes (:data:`MISALIGNED`: an error study's machine).
 
 With ``--fresh`` each ring of part 1 is measured in a process of its own, so that every
 ring's ``1st`` is the first twiss of a process (what a user who loads one ring sees;
@@ -67,6 +70,16 @@ RF_ON = {"xt_lhc_2024": ([f"acsca.{c}{n}.b1" for c in "abcd" for n in ("5l4", "5
                          1.0, 0.5)}
 
 
+#: ``--misaligned``: every quadrupole and dipole misaligned by MAD-X's EALIGN (an error
+#: study's machine), the same random numbers in both codes
+MISALIGNED = """
+select, flag=error, clear;
+select, flag=error, class=quadrupole; select, flag=error, class=sbend;
+select, flag=error, class=rbend;
+eoption, seed=1;
+ealign, dx := 1e-5 * tgauss(3), dy := 1e-5 * tgauss(3), dpsi := 1e-4 * tgauss(3);
+"""
+
 _WARM_NUMBA = """
 import numpy as np
 import madcrab
@@ -91,17 +104,20 @@ def timed(fn) -> float:
     return time.perf_counter() - t0
 
 
-def bench_4d(name: str, repeat: int) -> dict:
-    """madcrab's twiss and MAD-X's twiss, chrom of ring ``name``, taking turns."""
+def bench_4d(name: str, repeat: int, errors: str = "") -> dict:
+    """madcrab's twiss and MAD-X's twiss, chrom of ring ``name``, taking turns; the
+    MAD-X statements ``errors`` (:data:`MISALIGNED`) run after the recipe in both."""
     r = recipe(name)
     out: dict = {"name": name}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        lat = madcrab.loads(r.text, cwd=r.cwd)
+        lat = madcrab.loads(r.text + errors, cwd=r.cwd)
         out["n"] = len(lat)
         out["first"] = timed(lambda: madcrab.twiss(lat))
         mc, mx = [], []
         with madx(r) as m:
+            if errors:
+                m.input(errors)
             m.twiss(chrom=True, **r.twiss_init)  # MAD-X's own first call, not timed
             for _ in range(repeat):
                 mc.append(timed(lambda: madcrab.twiss(lat)))
@@ -168,10 +184,10 @@ def _xtrack_line(r, cavities, volt: float, lag: float, out: dict, tmp: str):
         return None
 
 
-def _fresh_row(name: str, repeat: int) -> str:
+def _fresh_row(name: str, repeat: int, extra: tuple[str, ...] = ()) -> str:
     """Part 1's row of ring ``name``, measured by this script in a new process."""
     proc = subprocess.run([sys.executable, __file__, name, "--repeat", str(repeat),
-                           "--six-d"], capture_output=True, text=True, check=False)
+                           "--six-d", *extra], capture_output=True, text=True, check=False)
     rows = [ln for ln in proc.stdout.splitlines() if ln.startswith(name + " ")]
     if rows:
         return rows[-1]
@@ -191,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="rings of part 2 (none: skip it)")
     p.add_argument("--no-xtrack", action="store_true")
     p.add_argument("--no-4d", action="store_true", help="skip part 1")
+    p.add_argument("--misaligned", action="store_true",
+                   help="part 1: every quadrupole and dipole misaligned (MISALIGNED)")
     p.add_argument("--fresh", action="store_true",
                    help="part 1: each ring in its own process (its first twiss is the "
                         "first of a process)")
@@ -202,14 +220,16 @@ def main(argv: list[str] | None = None) -> int:
                    env=dict(os.environ, PYTHONPATH=str(ROOT)))
     print(f"{os.cpu_count()} cores; wall-clock seconds, best of {args.repeat}")
     if args.names:
-        print("\nPart 1: madcrab.twiss (4-D, chromaticity) vs MAD-X TWISS, CHROM")
+        print("\nPart 1: madcrab.twiss (4-D, chromaticity) vs MAD-X TWISS, CHROM"
+              + (", quadrupoles and dipoles misaligned" if args.misaligned else ""))
         print(f"{'ring':16s} {'elements':>8s} {'madcrab':>8s} {'MAD-X':>8s} {'mc/MAD-X':>8s}"
               f" {'1st':>8s} {'1st/later':>9s}   load average")
         for name in args.names:
             if args.fresh:
-                print(_fresh_row(name, args.repeat), flush=True)
+                print(_fresh_row(name, args.repeat,
+                                 ("--misaligned",) if args.misaligned else ()), flush=True)
                 continue
-            r = bench_4d(name, args.repeat)
+            r = bench_4d(name, args.repeat, MISALIGNED if args.misaligned else "")
             print(f"{name:16s} {r['n']:>8d} {_f(r['madcrab'])} {_f(r['madx'])} "
                   f"{r['madcrab'] / r['madx']:8.2f} {_f(r['first'])} "
                   f"{r['first'] / r['madcrab']:9.2f}   {r['load']}", flush=True)

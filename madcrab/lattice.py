@@ -100,18 +100,29 @@ class Lattice:
         store[what] = (key, value)
         return value
 
-    def alike(self) -> np.ndarray:
+    def alike(self, misaligned_apart: bool = True) -> np.ndarray:
         """For each element, the index of the first element that acts alike on any
         particle (equal :meth:`~madcrab.elements.base.Element.physics_key` and beam
         direction ``bv``): the elements whose orbit operations and tables can be
-        computed once. Kept as :meth:`derived` data (the keys themselves are not kept:
+        computed once. A misaligned node (:meth:`misalignments`) acts like no other;
+        with ``misaligned_apart=False`` it is grouped by its element alone (what the
+        element does in its own frame: its strengths, its step between the frame
+        changes). Kept as :meth:`derived` data (the keys themselves are not kept:
         tens of thousands of tuples the cycle collector would scan again and again)."""
-        def compute():
+        def by_element():
             first: dict[tuple, int] = {}
             keys = physics_keys(self.elements)
-            alike = np.array([first.setdefault((k, e.bv), i) for i, (k, e) in
-                              enumerate(zip(keys, self.elements, strict=True))], dtype=np.int64)
+            return np.array([first.setdefault((k, e.bv), i) for i, (k, e) in
+                             enumerate(zip(keys, self.elements, strict=True))], dtype=np.int64)
+        own = self.derived("alike elements", by_element)
+        if not misaligned_apart:
+            return own
+
+        def compute():
             index, _ = self.misalignments()
+            if not len(index):
+                return own
+            alike = own.copy()
             alike[index] = index   # a misaligned node acts like no other
             return alike
         return self.derived("alike", compute)

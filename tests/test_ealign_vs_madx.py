@@ -310,6 +310,10 @@ def test_compiled_orbit_of_a_misaligned_ring_is_numpys(seed, monkeypatch):
     plan = orbit.orbit_plan(lat, "numba")
     compiled = {i for kind, item in plan.parts[True] if kind == "ops" for i in item[1]}
     assert compiled & set(lat.misalignments()[0].tolist())   # not all called
+    # called only where the family has no operations (a solenoid), misaligned or not:
+    # the bends' second-order terms and off-momentum maps are taken in the engine too
+    called = [item for kind, item in plan.parts[True] if kind == "call"]
+    assert all(lat.elements[i].orbit_ops(lat.beam) is None for i in called), called
     monkeypatch.setattr(orbit, "COMPILED_MIN_ELEMENTS", 0)
     fast = madcrab.twiss(lat)
     monkeypatch.setattr(orbit, "COMPILED_MIN_ELEMENTS", 10**9)

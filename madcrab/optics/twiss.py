@@ -325,7 +325,9 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     # axis: the quadratic part of the linear body's z, which MAD-X's second-order map
     # replaces by its own), stepped together for all elements of equal parameters
     groups: dict[int, list[tuple[int, int, int]]] = {}   # (element, column, columns)
-    alike = lattice.alike().tolist()    # by the first element that acts alike
+    # by the first element that acts alike in its own frame (a misaligned node's frame
+    # changes are made node by node, before and after)
+    alike = lattice.alike(misaligned_apart=False).tolist()
     cols: list[np.ndarray] = []
     ncols = 0
     for i, e in enumerate(elems):
@@ -353,13 +355,14 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         c = np.ascontiguousarray(moved[:, idx])
         elems[members[0][0]].orbit_step(c, beam)    # equal parameters: one call
         moved[:, idx] = c
+    if shifts:
+        column = {i: j for members in groups.values() for i, j, _ in members}
     for i, (_, out) in shifts.items():    # the exit frame changes of the misaligned
-        for g in groups.get(alike[i], ()):
-            if g[0] == i:
-                c = moved[:, g[1]:g[1] + 1].copy()
-                z0 = c[4, 0]
-                out.track(c, beam)
-                shifted[i] += c[4, 0] - z0
+        if i in column:
+            c = moved[:, column[i]:column[i] + 1].copy()
+            z0 = c[4, 0]
+            out.track(c, beam)
+            shifted[i] += c[4, 0] - z0
     for members in groups.values():
         path = None                     # the bends' path terms, equal for the group
         for i, j, k in members:
@@ -797,7 +800,8 @@ def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
     """Add MAD-X's strength columns (:data:`STRENGTH_COLUMNS`) to a twiss table."""
     def compute():
         # elements that act alike (Lattice.alike) have equal strengths: once each
-        firsts, which = np.unique(lattice.alike(), return_inverse=True)
+        firsts, which = np.unique(lattice.alike(misaligned_apart=False),
+                                  return_inverse=True)
         rows = [element_strengths(lattice.elements[i]) for i in firsts.tolist()]
         return {c: np.array([r[c] for r in rows], dtype=float)[which]
                 for c in STRENGTH_COLUMNS}

@@ -88,7 +88,7 @@ def _compiled(what: str) -> None:
             for name in ("_body_block", "_refresh", "_run"):
                 glob[name] = jit(glob[name])
         else:
-            for name in ("_orbit_term", "_orbit_terms", "_run_orbit"):
+            for name in ("_orbit_term", "_orbit_terms", "_element_terms", "_run_orbit"):
                 glob[name] = jit(glob[name])
             glob["_carray"] = numba.carray
     finally:
@@ -109,6 +109,12 @@ DRIFT, BODY, ROTATE, EDGE = _steps.DRIFT, _steps.BODY, _steps.ROTATE, _steps.EDG
 MKICK, MULTIPOLE, RFKICK = _steps.MKICK, _steps.MULTIPOLE, _steps.RFKICK
 CRABKICK, MATRIX, KICK = _steps.CRABKICK, _steps.MATRIX, _steps.KICK
 SXORBIT, SEPARATOR = _steps.SXORBIT, _steps.SEPARATOR
+#: operations of the orbit engine alone (a misaligned element's second-order terms,
+#: taken in its own frame, :class:`~madcrab.tracking.orbit.OrbitPlan`): ``ORBIT_MARK``
+#: keeps the transverse orbit there (the element's entrance in its frame);
+#: ``ORBIT_TERMS`` (``p = (e,)``) adds element ``e``'s second-order terms about it (or
+#: takes its off-momentum map), which its end then does not
+ORBIT_MARK, ORBIT_TERMS = len(_steps.STEPS), len(_steps.STEPS) + 1
 
 
 def _apply(coords, p, j0, j1, lost, e, a2, ap):  # pragma: no cover - compiled
@@ -233,6 +239,19 @@ def _orbit_term(ea, a_, te, t, x0, a):  # pragma: no cover - compiled
     return acc
 
 
+def _element_terms(x, px, y, py, x0, t, a_, ea, te):  # pragma: no cover - compiled
+    """The transverse orbit after an element's operations ``(x, px, y, py)`` with its
+    second-order terms ``te[t]`` about its entrance orbit ``x0`` added where
+    ``max |x0| > 1e-7`` (``t >= 0``), or its off-momentum map ``E + A x0 + T x0 x0``
+    (``a_ >= 0``) instead (see :func:`_run_orbit`)."""
+    if a_ >= 0:
+        return _orbit_terms(ea, a_, te, t, x0)
+    if t >= 0 and max(abs(x0[0]), abs(x0[1]), abs(x0[2]), abs(x0[3])) > 1e-7:
+        dv = _orbit_terms(ea, -1, te, t, x0)
+        return x + dv[0], px + dv[1], y + dv[2], py + dv[3]
+    return x, px, y, py
+
+
 def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te,
                ea_of, ea, fixed, zd, out, tab):  # pragma: no cover - compiled
     """The orbit engine (:func:`madcrab.tracking.orbit.track_orbit`): the program on
@@ -245,9 +264,11 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
       :meth:`~madcrab.elements.bends.SBend.track`); where ``ea_of[e] >= 0`` the
       transverse coordinates are instead ``E + A x0 + T x0 x0`` (``E = ea[.., :4]``,
       ``A = ea[.., 4:]`` row major, ``T = te[te_of[e]]``: an element's orbit off
-      momentum), then with ``fixed`` the particle's
-      ``z, delta`` restored to ``zd``, then its coordinates stored in ``out[e + 1]``
-      (the entrance of the next element);
+      momentum) (:func:`_element_terms`); a misaligned element has them at its
+      :data:`ORBIT_TERMS` operation instead, about the orbit its :data:`ORBIT_MARK`
+      kept (in its own frame, before its exit frame change); then with ``fixed`` the
+      particle's ``z, delta`` restored to ``zd``, then its coordinates stored in
+      ``out[e + 1]`` (the entrance of the next element);
     - the plane functions of slots ``ref_slots[ref_ptr[k]:ref_ptr[k+1]]`` computed
       before operation ``k`` at the particle's ``delta`` (into the scratch ``tab``,
       one row of 6 per slot)."""
@@ -259,6 +280,8 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
         py = coords[3, j]
         z = coords[4, j]
         d = coords[5, j]
+        m0 = m1 = m2 = m3 = 0.0
+        done = -1   # the element whose terms ORBIT_TERMS has added
         for k in range(nops):
             for q in range(ref_ptr[k], ref_ptr[k + 1]):
                 s = ref_slots[q]
@@ -298,25 +321,23 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
                 x, px, y, py, z, d = _sextupole_orbit_step(x, px, y, py, z, d, p)
             elif c == SEPARATOR:
                 x, px, y, py, z, d = _separator_step(x, px, y, py, z, d, p)
+            elif c == ORBIT_MARK:
+                m0 = x
+                m1 = px
+                m2 = y
+                m3 = py
+            elif c == ORBIT_TERMS:
+                done = int(p[0])
+                x, px, y, py = _element_terms(x, px, y, py, (m0, m1, m2, m3),
+                                              te_of[done], ea_of[done], ea, te)
             e = ends[k]
             if e < 0:
                 continue
-            t = te_of[e]
-            a_ = ea_of[e]
-            if a_ >= 0:
-                dv = _orbit_terms(ea, a_, te, t, out[e, 0:4, j])
-                x = dv[0]
-                px = dv[1]
-                y = dv[2]
-                py = dv[3]
-            elif t >= 0:
-                x0 = out[e, 0:4, j]
-                if max(abs(x0[0]), abs(x0[1]), abs(x0[2]), abs(x0[3])) > 1e-7:
-                    dv = _orbit_terms(ea, -1, te, t, x0)
-                    x += dv[0]
-                    px += dv[1]
-                    y += dv[2]
-                    py += dv[3]
+            if done != e:
+                x, px, y, py = _element_terms(
+                    x, px, y, py, (out[e, 0, j], out[e, 1, j], out[e, 2, j], out[e, 3, j]),
+                    te_of[e], ea_of[e], ea, te)
+            done = -1
             if fixed:
                 z = zd[0, j]
                 d = zd[1, j]
@@ -491,7 +512,7 @@ def orbit_engine():
 _EMPTY_OPS = ((_steps.KICK, np.zeros(2)),)
 #: by operation code (an index of :data:`~madcrab.elements._steps.STEPS`): True for
 #: those of :data:`~madcrab.elements._steps.CHANGES_DELTA`
-_CHANGES_DELTA = np.zeros(len(_steps.STEPS), dtype=bool)
+_CHANGES_DELTA = np.zeros(ORBIT_TERMS + 1, dtype=bool)
 _CHANGES_DELTA[list(_steps.CHANGES_DELTA)] = True
 
 

@@ -78,10 +78,14 @@ class OrbitPlan:
             affine[j] = hasattr(type(e), "_orbit_affine")
             mis = self.shifts.get(i)   # a misaligned node is one of its own (alike)
             if mis is not None and got is not None:
-                # its frame changes compiled around its operations; called where second-
-                # order terms (taken about the entrance) or off-momentum tables come in
-                got = (None if got[1] is not None or on_momentum[j]
-                       else (misaligned_ops(mis, got[0], beam), None))
+                # its frame changes compiled around its operations; its second-order
+                # terms or off-momentum map where it has them, about its entrance in its
+                # own frame (marked there) and before the exit change
+                inner = got[0]
+                if got[1] is not None or on_momentum[j]:
+                    inner = [(_jit.ORBIT_MARK, np.zeros(1)), *inner,
+                             (_jit.ORBIT_TERMS, np.array([float(i)]))]
+                got = (misaligned_ops(mis, inner, beam), got[1])
             if got is None:
                 ops_of.append(None)
                 tes_of.append(None)
