@@ -70,6 +70,62 @@ class Lattice:
         #: or None (none assigned). The elements' own misalignment attributes add to it
         #: (:meth:`misalignments`); rows follow :attr:`elements`
         self.align_errors: np.ndarray | None = None
+        self._field_errors: np.ndarray | None = None
+        self._nominal: list[Element] | None = None
+
+    # ------------------------------------------------------------------ field errors
+    @property
+    def field_errors(self) -> np.ndarray | None:
+        """MAD-X EFCOMP's field errors of each node, ``(n, 2, m)``: ``[i, 0, j]`` the
+        normal and ``[i, 1, j]`` the skew integrated strength error of order ``j``
+        (``knl`` units, 1/m^j), or None (none assigned). Rows follow :attr:`elements`.
+
+        They are applied: a node with errors is, in :attr:`elements`, a copy of its
+        element with the strengths MAD-X's TWISS gives it
+        (:func:`~madcrab.elements.field_errors.with_field_errors`), so every map, orbit
+        search and tracker sees them; :attr:`nominal_elements` are the elements without
+        them. Setting this attribute (None removes the errors) applies the new errors to
+        the nominal elements.
+
+        Raises
+        ------
+        MadcrabError
+            (on setting) not one row per element.
+        """
+        return self._field_errors
+
+    @field_errors.setter
+    def field_errors(self, errors: np.ndarray | None) -> None:
+        nominal = self.nominal_elements
+        if errors is not None:
+            errors = np.array(errors, dtype=float)
+            if errors.ndim != 3 or errors.shape[:2] != (len(nominal), 2):
+                raise MadcrabError(
+                    f"lattice {self.name!r}: field_errors has shape {errors.shape}, not "
+                    f"({len(nominal)}, 2, m) (one row per element, normal and skew: were "
+                    "elements added or removed after the errors were assigned?)")
+            if not np.any(errors):
+                errors = None
+        self._field_errors = errors
+        self._set_nominal(nominal)
+
+    @property
+    def nominal_elements(self) -> list[Element]:
+        """The elements without the :attr:`field_errors` (:attr:`elements` when there
+        are none)."""
+        return self.elements if self._nominal is None else self._nominal
+
+    def _set_nominal(self, nominal: list[Element]) -> None:
+        """Make :attr:`elements` the ``nominal`` elements with :attr:`field_errors`
+        applied (after the nominal ones were rebuilt or changed)."""
+        if self._field_errors is None:
+            self._nominal = None
+            self.elements = list(nominal)
+            return
+        from .elements.field_errors import apply_field_errors
+
+        self._nominal = list(nominal)
+        self.elements = apply_field_errors(self._nominal, self._field_errors)
 
     # ------------------------------------------------------------------ derived data
     def parameters_key(self) -> tuple:

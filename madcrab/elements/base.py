@@ -204,6 +204,18 @@ class Element:
         return (type(self), float(self.l), values,
                 tuple(sorted((k, _frozen(self.extra[k])) for k in extra)))
 
+    def copy(self) -> Element:
+        """An independent copy (its own lists and extra attributes, none of the caches
+        of this element): changing one's attributes leaves the other alone."""
+        out = copy.copy(self)
+        for attr in ("_bv_view", "_mcache", "_te_cache"):
+            out.__dict__.pop(attr, None)
+        out.extra = dict(self.extra)
+        for k, v in self.__dict__.items():
+            if isinstance(v, list):
+                setattr(out, k, list(v))
+        return out
+
     def seen_by(self, beam: Beam) -> Element:
         """The element as a beam with ``beam.bv`` sees it.
 
@@ -228,13 +240,7 @@ class Element:
         cached = self.__dict__.get("_bv_view")
         if cached is not None and cached[0] == key:
             return cached[1]
-        view = copy.copy(self)
-        for attr in ("_bv_view", "_mcache", "_te_cache"):
-            view.__dict__.pop(attr, None)
-        view.extra = dict(self.extra)
-        for k, v in self.__dict__.items():
-            if isinstance(v, list):
-                setattr(view, k, list(v))
+        view = self.copy()
         view._apply_bv(bv)
         view.bv = bv
         self._bv_view = (key, view)

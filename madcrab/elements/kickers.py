@@ -24,15 +24,22 @@ from .drift import drift_kernel, drift_maps
 
 @register
 class Kicker(MapElement):
-    """MAD-X KICKER/HKICKER/VKICKER/TKICKER (see the module docstring)."""
+    """MAD-X KICKER/HKICKER/VKICKER/TKICKER (see the module docstring).
+
+    ``dkn0``, ``dks0`` (not MAD-X attributes: madcrab's record of EFCOMP's ``DKN(0)``,
+    ``DKS(0)`` on this node, see :mod:`~madcrab.elements.field_errors`): added to the
+    horizontal and the vertical kick of every corrector class before the tilt, not
+    divided by the length (MAD-X 5.09's tmcorr, measured)."""
 
     keyword = "kicker"
     aliases = ("hkicker", "vkicker", "tkicker")
     parameters: ClassVar[dict[str, object]] = {"hkick": 0.0, "vkick": 0.0, "kick": 0.0,
                                                "tilt": 0.0, "sinkick": 0.0, "sinpeak": 0.0,
-                                               "sintune": 0.0, "sinphase": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick", "tilt")
-    bv_attributes: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick")
+                                               "sintune": 0.0, "sinphase": 0.0, "dkn0": 0.0,
+                                               "dks0": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick", "tilt", "dkn0",
+                                             "dks0")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick", "dkn0", "dks0")
     orbit_dependent = True
     track_is_kernel = True
 
@@ -45,6 +52,7 @@ class Kicker(MapElement):
             xk, yk = 0.0, float(self.kick)
         else:
             xk, yk = float(self.hkick), float(self.vkick)
+        xk, yk = xk + float(self.dkn0), yk + float(self.dks0)
         t = float(self.tilt)
         if t:
             c, s = math.cos(t), math.sin(t)

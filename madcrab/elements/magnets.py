@@ -326,15 +326,23 @@ class Multipole(MapElement):
     ``-angle knl[0] / lrad`` (TWISS's; MAD-X's TRACK keeps ``knl[0]^2``). MAD-X's TWISS
     takes a tilted residual along ``knl[0]``'s direction with its magnitude only (its
     TRACK, as madcrab, keeps the sign).
+
+    ``dkn0``, ``dks0`` (not MAD-X attributes of MULTIPOLE: madcrab's record of EFCOMP's
+    ``DKN(0)``, ``DKS(0)`` on this node, see :mod:`~madcrab.elements.field_errors`): the
+    dipole field errors, a kick ``Delta px = -dkn0``, ``Delta py = +dks0`` (turned by the
+    tilt) that leaves the momentum and path-length terms and the weak focusing alone, as
+    MAD-X's tmmult applies them.
     """
 
     track_is_kernel = True
 
     keyword = "multipole"
     parameters: ClassVar[dict[str, object]] = {"knl": [0.0], "ksl": [0.0], "tilt": 0.0,
-                                               "ktap": 0.0, "angle": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ("knl", "ksl", "tilt", "ktap", "angle")
-    bv_attributes: ClassVar[tuple[str, ...]] = ("knl", "ksl", "angle")
+                                               "ktap": 0.0, "angle": 0.0, "dkn0": 0.0,
+                                               "dks0": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("knl", "ksl", "tilt", "ktap", "angle", "dkn0",
+                                             "dks0")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("knl", "ksl", "angle", "dkn0", "dks0")
     orbit_dependent = True
 
     def _coeffs(self) -> np.ndarray:
@@ -342,12 +350,14 @@ class Multipole(MapElement):
 
     def _residual(self) -> complex:
         """The dipole kick left where ``angle`` is not ``knl[0]``: ``(knl[0] (1 + ktap) -
-        angle) exp(-i tilt)`` (0 without ``angle``)."""
+        angle) exp(-i tilt)`` (0 without ``angle``), plus the field errors ``(dkn0 + i
+        dks0) exp(-i tilt)``."""
         a = float(self.angle)
-        if a == 0.0:
+        err = complex(float(self.dkn0), float(self.dks0))
+        if a == 0.0 and not err:
             return 0j
-        k0 = float((self.knl or [0.0])[0]) * (1 + float(self.ktap))
-        return (k0 - a) * complex(math.cos(float(self.tilt)), -math.sin(float(self.tilt)))
+        k0 = float((self.knl or [0.0])[0]) * (1 + float(self.ktap)) if a else 0.0
+        return (k0 - a + err) * complex(math.cos(float(self.tilt)), -math.sin(float(self.tilt)))
 
     def _focusing(self, c0: complex, lrad: float) -> tuple[float, float]:
         """``thin_foc``'s weak focusing ``(fx, fy)`` [1/m] for ``lrad > 0``: ``b0^2 /

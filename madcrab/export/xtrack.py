@@ -17,7 +17,9 @@ RBEND           the same ``Bend``, as madcrab and MAD-X convert it: arc length,
 QUADRUPOLE      ``Quadrupole`` (``k1 k1s``), SEXTUPOLE ``Sextupole``, OCTUPOLE
                 ``Octupole``; thin ones (``l = 0``, no field in MAD-X) ``Marker``.
 MULTIPOLE       ``Multipole`` (``knl ksl``, ``length = lrad``, ``hxl`` the reference bend:
-                MAD-X's ``angle`` where given, ``knl[0]`` the field, else ``knl[0]``).
+                MAD-X's ``angle`` where given, ``knl[0]`` the field, else ``knl[0]``;
+                EFCOMP's dipole errors ``dkn0``, ``dks0`` add to ``knl[0]``, ``ksl[0]``
+                beside ``hxl``). Field errors on other families are in their strengths.
 KICKER ...      ``Multipole`` with ``knl = [-hkick]``, ``ksl = [vkick]`` (thick: ``isthick``).
 RFCAVITY        ``Cavity``: ``voltage = VOLT 1e6 / |q|`` [V], ``frequency`` [Hz] (madcrab's
                 ``freq_mhz``: ``harmon`` resolved as MAD-X), ``phase = 2 pi LAG``.
@@ -176,9 +178,12 @@ def _element(xt, e, beam):
         if ksl[0]:
             raise MadcrabError(f"to_xtrack: {e.name}: a MULTIPOLE with ksl[0] = {ksl[0]} "
                                "(vertical reference bend) has no xtrack counterpart")
-        # the reference bend: ANGLE where given (knl[0] is then the field), else knl[0]
-        el = xt.Multipole(knl=knl, ksl=ksl, order=n - 1, hxl=_f(e.angle) or knl[0],
-                          length=e._lrad())
+        # the reference bend: ANGLE where given (knl[0] is then the field), else knl[0];
+        # EFCOMP's dipole errors are fields beside it (kicks without momentum terms)
+        hxl = _f(e.angle) or knl[0]
+        knl[0] += _f(e.dkn0)
+        ksl[0] += _f(e.dks0)
+        el = xt.Multipole(knl=knl, ksl=ksl, order=n - 1, hxl=hxl, length=e._lrad())
         return _tilted(el, _f(e.tilt))
     if kw == "kicker":
         xk, yk = e.kicks()

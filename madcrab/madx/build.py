@@ -294,6 +294,7 @@ class LatticeBuilder:
         beam = self.beam_for(name)
         lat = Lattice(elements, beam=beam, name=name, warnings=self.warning_list)
         lat.align_errors = self.lattice_align_errors(name, elements)
+        lat.field_errors = self.lattice_field_errors(name, elements)
         state = LatticeState(self, lat, name, defs)
         lat._vars = VarsMapping(state)
         lat._rebuild = state.rebuild

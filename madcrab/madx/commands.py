@@ -29,7 +29,7 @@ survey select deselect plot setplot resplot value print printf show makethin sav
 save assign esave emit track run endtrack observe start dynap aperture sodd touschek ibs
 coguess correct usemonitor usekick csave sxfread sxfwrite write readtable readmytable
 create fill setvars setvars_lin setvars_const setvars_knob fill_knob sixtrack set
-title help echo efcomp seterr delete dumpsequ shrink tabstring
+title help echo seterr delete dumpsequ shrink tabstring
 copyfile removefile renamefile seqedit_select lmdif_old dumpseq sequence_select
 """.split())
 

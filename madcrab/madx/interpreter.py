@@ -681,6 +681,7 @@ _COMMANDS = {
     "system": Interpreter.cmd_system,
     "eoption": Interpreter.cmd_eoption,
     "ealign": Interpreter.cmd_ealign,
+    "efcomp": Interpreter.cmd_efcomp,
 }
 
 

@@ -3,12 +3,14 @@ the deferred expressions that read a changed variable and rebuilds what they rea
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import MutableMapping
 from typing import TYPE_CHECKING
 
 from ..errors import (
     MadxError,
     MadxSyntaxError,
+    MadxWarning,
 )
 from ..lattice import Lattice
 from . import ast as A
@@ -138,6 +140,8 @@ class LatticeState:
             positions = self._positions_read(hit)
         if positions:
             self.rebuild()
+        elif lat.field_errors is not None and todo:
+            lat._set_nominal(lat.nominal_elements)   # the errors on the changed elements
         if any(type(v) is Deferred for b in self.interp.beams.values() for v in b.values()):
             lat.beam = self.interp.beam_for(self.name)
 
@@ -158,7 +162,12 @@ class LatticeState:
         # Keep the element objects: only positions and drifts change.
         interp._drift_count = 0
         elements, defs = interp.expand(self.name)
-        lat.elements = elements
+        if lat.field_errors is not None and len(elements) != len(lat.nominal_elements):
+            lat.field_errors = None
+            lat.warnings.append("the lattice's nodes changed (positions): its EFCOMP field "
+                                "errors no longer fit them and are dropped")
+            warnings.warn(MadxWarning(lat.warnings[-1]), stacklevel=3)
+        lat._set_nominal(elements)
         self._set_defs(defs)
         lat.sequence_length = interp.sequence_length_of(self.name, lat)
         set_rf_circumference(lat)

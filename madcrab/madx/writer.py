@@ -172,7 +172,7 @@ def madx_text(state: LatticeState) -> str:
                 placed.append((n.target, n.centre + shift))
     else:  # a LINE: the elements end to end
         by_obj = {id(d.obj): d for d in state.defs if d.obj is not None}
-        for e, s_exit in zip(lat.elements, lat.s.tolist(), strict=True):
+        for e, s_exit in zip(lat.nominal_elements, lat.s.tolist(), strict=True):
             d = by_obj.get(id(e))
             if d is not None and d.name not in own_markers:  # not an implicit drift
                 placed.append((d, s_exit - 0.5 * e.length))
@@ -235,5 +235,22 @@ def madx_text(state: LatticeState) -> str:
                                                                        strict=True) if v)
             out += ["select, flag=error, clear;",
                     f"select, flag=error, range={e.name}[{k}];", f"ealign, {values};"]
+        out += ["select, flag=error, clear;", ""]
+
+    # 7. EFCOMP's field errors, node by node, as absolute integrated errors
+    field = lat.field_errors
+    if field is not None and np.any(field):
+        out += ["! EFCOMP errors", f"use, sequence={seq_name};"] if errors is None or \
+            not np.any(errors) else ["! EFCOMP errors"]
+        seen = {}
+        for e, row in zip(lat.elements, np.asarray(field, dtype=float), strict=True):
+            seen[e.name] = k = seen.get(e.name, 0) + 1
+            if not np.any(row) or e.name in own_markers:
+                continue
+            parts = [f"{a}={{{', '.join(number_text(v) for v in row[p])}}}"
+                     for p, a in enumerate(("dkn", "dks")) if np.any(row[p])]
+            out += ["select, flag=error, clear;",
+                    f"select, flag=error, range={e.name}[{k}];",
+                    f"efcomp, {', '.join(parts)};"]
         out += ["select, flag=error, clear;", ""]
     return "\n".join(out)
