@@ -124,7 +124,7 @@ def test_stream_restarts_as_madx_at_a_seed():
     ("q: quadrupole, l = 1, k1 := 0.1*ranf();", "deferred expression"),
     ("q: quadrupole, l = 1; q->k1 := tgauss(2);", "deferred expression"),
     ("value, gauss();", "skipped command VALUE"),
-    ("efcomp, order=1, radius=0.02, dknr := {0, 1e-4*gauss()};", "skipped command EFCOMP"),
+    ("emit, deltap := 1e-4*gauss();", "skipped command EMIT"),
     ("if (ranf() > 0.5) { c = 1; }", "IF or WHILE condition"),
 ])
 def test_draws_madcrab_cannot_follow_are_warned(text, where):
