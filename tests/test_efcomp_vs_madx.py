@@ -35,7 +35,7 @@ def _ring(seed: int) -> str:
     ncell = rng.randint(2, 3)
     k = u(0.08, 0.14)
     defs = [f"beam, particle={rng.choice(['proton', 'electron'])}, energy={u(2, 20):.3f};",
-            f"qf: quadrupole, l=1, k1={k:.5f};", f"qd: quadrupole, l=1, k1={-k:.5f};",
+            f"qf: quadrupole, l=1.2, k1={k:.5f};", f"qd: quadrupole, l=0.8, k1={-k:.5f};",
             f"mb: sbend, l=2, angle={u(0.01, 0.05):.5f};",
             f"rb: rbend, l=1.5, angle={u(0.005, 0.03):.5f};",
             f"sx: sextupole, l=0.3, k2={u(-2, 2):.4f};",
@@ -48,8 +48,8 @@ def _ring(seed: int) -> str:
             f"so: solenoid, l=0.5, ks={u(-0.05, 0.05):.4f};"]
     body, at = [], 0.0
     for _ in range(ncell):
-        for name, length in [("qf", 1.0), ("sx", 0.3), ("mb", 2.0), ("mp", 0.0),
-                             ("hk", 0.2), ("oc", 0.3), ("qd", 1.0), ("rb", 1.5),
+        for name, length in [("qf", 1.2), ("sx", 0.3), ("mb", 2.0), ("mp", 0.0),
+                             ("hk", 0.2), ("oc", 0.3), ("qd", 0.8), ("rb", 1.5),
                              ("vk", 0.2), ("kk", 0.4), ("so", 0.5), ("mb", 2.0)]:
             at += u(0.3, 1.0) + length / 2
             body.append(f"{name}, at={at:.6f};")
@@ -72,8 +72,10 @@ def _ring(seed: int) -> str:
         parts = []
         relative = rng.random() < 0.5
         if relative:
-            parts += [f"order={rng.randint(1, 3)}",
-                      f"radius={rng.choice([1, -1]) * u(0.02, 0.05):.4f}"]
+            radius = f"{rng.choice([1, -1]) * u(0.02, 0.05):.4f}"
+            # a deferred radius draws per node, before the coefficients (MAD-X's order)
+            parts += [f"order={rng.randint(1, 3)}", f"radius={radius}" if rng.random() < 0.5
+                      else f"radius:={radius}*(1 + 0.1*ranf())"]
         for att in (("dknr", "dksr") if relative else ()) + ("dkn", "dks"):
             if rng.random() < 0.35:
                 continue
@@ -144,9 +146,9 @@ def _compare(text: str) -> None:
         orbit = c in ("x", "px", "y", "py")
         scale = max(float(np.abs(w).max()), 1e-6 if orbit else 1e-3)
         err = float(np.abs(g - w).max())
-        # measured on 10 rings: the orbit within 4e-9 of its size (MAD-X's closed-orbit
+        # measured on 10 rings: the orbit within 1e-8 of its size (MAD-X's closed-orbit
         # search stops there), the vertical dispersion (made by the errors only) within
-        # 1e-9 of its size, the other optics within 3e-11
+        # 8e-9 of its size, the other optics within 1e-10
         rel = 1e-7 if orbit else 1e-8 if c in ("dy", "dpy") else 1e-9
         assert err <= rel * scale, (c, err, scale, text)
     for c in ("q1", "q2"):
@@ -155,13 +157,14 @@ def _compare(text: str) -> None:
         assert got.attrs[c] == pytest.approx(want[c], abs=1e-6), c
 
 
-@pytest.mark.parametrize("seed", range(2))
+# the seeds whose draw MAD-X finds optics for (6: a deferred RADIUS drawn per node)
+@pytest.mark.parametrize("seed", [0, 6])
 def test_field_errors_ring_twiss_is_madx(seed):
     _compare(_ring(seed))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(2, 14))
+@pytest.mark.parametrize("seed", [3, 4, 5, 7, 8, 10, 11, 14, 15, 16])
 def test_field_errors_ring_twiss_is_madx_more(seed):
     _compare(_ring(seed))
 
@@ -222,7 +225,7 @@ def test_errors_follow_a_changed_variable_and_can_be_removed():
 def test_written_errors_are_read_back_by_madx(tmp_path):
     """``to_madx`` writes the errors node by node as absolute DKN, DKS: MAD-X reading
     the written file finds madcrab's orbit and optics, madcrab its own errors."""
-    text = _ring(1)
+    text = _ring(3)
     lat = _load(text)
     path = tmp_path / "written.madx"
     lat.to_madx(path)
