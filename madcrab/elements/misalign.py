@@ -31,7 +31,7 @@ import numpy as np
 from ..beam import Beam
 from ._core import from_madx_map, madx_scales
 from ._steps import MATRIX, ops_kernel
-from .special import _AffineMadx
+from .special import _AffineMadx, madx_affine_track
 
 #: the misalignment attributes, in MAD-X's order (EALIGN's first six)
 MISALIGNMENTS = ("dx", "dy", "ds", "dphi", "dtheta", "dpsi")
@@ -180,6 +180,15 @@ class FrameShift(_AffineMadx):
         applies)."""
         m = from_madx_map(self._r, beam.beta)
         return [(MATRIX, np.concatenate([m.ravel(), self._kick * madx_scales(beam.beta)]))]
+
+
+def track_each_frame_change(changes: list[FrameShift], coords: np.ndarray,
+                            beam: Beam) -> None:
+    """Each of ``changes`` on its own column of ``coords`` ``(6, k)``, in place (what
+    their :meth:`FrameShift.track` does, at once)."""
+    if changes:
+        madx_affine_track(np.array([c._kick for c in changes]),
+                          np.array([c._r for c in changes]), coords, beam)
 
 
 def frame_shifts(element, errors, beam: Beam) -> tuple[FrameShift, FrameShift]:

@@ -82,11 +82,22 @@ class _AffineMadx(MapElement):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """The affine map, with the first-order conversion of ``(z, delta)``."""
-        s = madx_scales(beam.beta)
-        ek, r = self.madx_map(beam, 0.0)
-        xm = coords / s[:, None]
-        out = ek[:, None] + r @ xm
-        coords[:] = out * s[:, None]
+        madx_affine_track(*self.madx_map(beam, 0.0), coords, beam)
+
+
+def madx_affine_track(kick: np.ndarray, r: np.ndarray, coords: np.ndarray,
+                      beam: Beam) -> None:
+    """MAD-X's affine map ``X -> kick + R X`` in ``(x, px, y, py, t, pt)`` on particles
+    ``coords`` ``(6, n)`` in madcrab's coordinates, in place, ``(t, pt)`` converted to
+    first order (:func:`madx_scales`): one map, ``kick (6,)`` and ``r (6, 6)``, for all
+    of them, or one per particle, ``kick (n, 6)`` and ``r (n, 6, 6)``."""
+    s = madx_scales(beam.beta)
+    xm = coords / s[:, None]
+    if np.ndim(r) == 3:
+        out = np.asarray(kick).T + np.einsum("kij,jk->ik", r, xm)
+    else:
+        out = np.asarray(kick)[:, None] + r @ xm
+    coords[:] = out * s[:, None]
 
 
 @register

@@ -36,7 +36,7 @@ import pandas as pd
 
 from ..beam import Beam
 from ..elements._core import fixed_parameters
-from ..elements.misalign import node_frame_shifts
+from ..elements.misalign import node_frame_shifts, track_each_frame_change
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
 from ..symplectic import adjugate2, det2, symplectify_cayley
@@ -304,11 +304,11 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     shifted = np.zeros(len(elems))
     if shifts:
         entrance = entrance.copy()
-        for i, (into, _) in shifts.items():
-            c = entrance[i][:, None].copy()
-            into.track(c, beam)
-            shifted[i] = c[4, 0] - entrance[i, 4]
-            entrance[i] = c[:, 0]
+        nodes = list(shifts)
+        c = np.ascontiguousarray(entrance[nodes].T)
+        track_each_frame_change([shifts[i][0] for i in nodes], c, beam)
+        shifted[nodes] = c[4] - entrance[nodes, 4]
+        entrance[nodes] = c.T
     # drifts (most elements of a ring) at once: drift_track's z, whose transverse path
     # -l (px^2 + py^2) / (2 P^2) is MAD-X's TE(5, 2, 2) ... exactly
     drift_len = [e.drift_length() if _is_linear_on_axis(e) and i not in shifts else None
@@ -355,14 +355,13 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         c = np.ascontiguousarray(moved[:, idx])
         elems[members[0][0]].orbit_step(c, beam)    # equal parameters: one call
         moved[:, idx] = c
-    if shifts:
+    if shifts:   # the exit frame changes of the misaligned nodes that were stepped
         column = {i: j for members in groups.values() for i, j, _ in members}
-    for i, (_, out) in shifts.items():    # the exit frame changes of the misaligned
-        if i in column:
-            c = moved[:, column[i]:column[i] + 1].copy()
-            z0 = c[4, 0]
-            out.track(c, beam)
-            shifted[i] += c[4, 0] - z0
+        nodes = [i for i in shifts if i in column]
+        c = np.ascontiguousarray(moved[:, [column[i] for i in nodes]])
+        z0 = c[4].copy()
+        track_each_frame_change([shifts[i][1] for i in nodes], c, beam)
+        shifted[nodes] += c[4] - z0
     for members in groups.values():
         path = None                     # the bends' path terms, equal for the group
         for i, j, k in members:
