@@ -50,9 +50,12 @@ class OrbitPlan:
         # orbit_ops call, that of the first of them (Lattice.alike)
         alike = lattice.alike()
         firsts = np.unique(alike)
+        # a misaligned node is its own first, its element's operations those of the
+        # elements that act alike in their own frame (asked once)
+        own = lattice.alike(misaligned_apart=False)
         elements = lattice.elements
         families: dict[type, list] = {}
-        for i in firsts.tolist():
+        for i in np.unique(own[firsts]).tolist():
             e = elements[i]
             families.setdefault(type(e), []).append(e)
         for cls, elems in families.items():  # what a family's orbit_ops share, at once
@@ -71,9 +74,13 @@ class OrbitPlan:
         affine = np.zeros(len(firsts), dtype=bool)
         #: the frame changes of the misaligned nodes (:func:`node_frame_shifts`)
         self.shifts = node_frame_shifts(lattice)
+        asked: dict[int, tuple | None] = {}
         for j, i in enumerate(firsts.tolist()):
             e = elements[i]
-            got = e.orbit_ops(beam)   # the operations only read the element's parameters
+            k = int(own[i])
+            if k not in asked:   # the operations only read the element's parameters
+                asked[k] = elements[k].orbit_ops(beam)
+            got = asked[k]
             on_momentum[j] = bool(e.orbit_ops_on_momentum)
             affine[j] = hasattr(type(e), "_orbit_affine")
             mis = self.shifts.get(i)   # a misaligned node is one of its own (alike)
@@ -132,7 +139,7 @@ class OrbitPlan:
             te_of = np.full(n, -1, dtype=np.int64)
             ea_of = np.full(n, -1, dtype=np.int64)
             tes, eas = [], []
-            alike = lattice.alike()
+            alike = lattice.alike(misaligned_apart=False)   # in their own frames
             for cls, idx in self.affine.items():
                 # elements that act alike once: their rows are equal
                 firsts, which = np.unique(alike[idx], return_inverse=True)
