@@ -5,7 +5,7 @@ same run.
 Usage::
 
     python benchmarks/twiss.py [NAME ...] [--repeat N] [--six-d NAME ...] [--no-xtrack]
-                               [--no-4d] [--fresh] [--misaligned]
+                               [--no-4d] [--fresh] [--misaligned] [--field-errors]
 
 Part 1 (rings ``NAME``, default the five of :data:`DEFAULT`): each code computes the
 corpus recipe's lattice; madcrab's ``twiss`` (with the chromaticity: the closed orbits
@@ -18,7 +18,8 @@ process, so that the first twiss loads that code without starting numba),
 ``1st/later`` its ratio to the best later one.
 
 With ``--misaligned`` every quadrupole and dipole of the rings of part 1 is misaligned by
-MAD-X's EALIGN in both codes (:data:`MISALIGNED`: an error study's machine).
+MAD-X's EALIGN in both codes (:data:`MISALIGNED`: an error study's machine); with
+``--field-errors`` they get EFCOMP's field errors (:data:`FIELD_ERRORS`).
 
 With ``--fresh`` each ring of part 1 is measured in a process of its own, so that every
 ring's ``1st`` is the first twiss of a process (what a user who loads one ring sees;
@@ -78,6 +79,17 @@ select, flag=error, class=quadrupole; select, flag=error, class=sbend;
 select, flag=error, class=rbend;
 eoption, seed=1;
 ealign, dx := 1e-5 * tgauss(3), dy := 1e-5 * tgauss(3), dpsi := 1e-4 * tgauss(3);
+"""
+
+#: ``--field-errors``: every quadrupole and dipole with MAD-X EFCOMP field errors
+#: (relative, orders 0-2 normal and 0-1 skew at 17 mm)
+FIELD_ERRORS = """
+select, flag=error, clear;
+select, flag=error, class=quadrupole; select, flag=error, class=sbend;
+select, flag=error, class=rbend;
+eoption, seed=2;
+efcomp, order=1, radius=0.017, dknr:={1e-4*tgauss(3), 1e-4*tgauss(3), 1e-4*tgauss(3)},
+        dksr:={1e-4*tgauss(3), 1e-4*tgauss(3)};
 """
 
 _WARM_NUMBA = """
@@ -209,6 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-4d", action="store_true", help="skip part 1")
     p.add_argument("--misaligned", action="store_true",
                    help="part 1: every quadrupole and dipole misaligned (MISALIGNED)")
+    p.add_argument("--field-errors", action="store_true",
+                   help="part 1: every quadrupole and dipole with field errors "
+                        "(FIELD_ERRORS)")
     p.add_argument("--fresh", action="store_true",
                    help="part 1: each ring in its own process (its first twiss is the "
                         "first of a process)")
@@ -220,16 +235,21 @@ def main(argv: list[str] | None = None) -> int:
                    env=dict(os.environ, PYTHONPATH=str(ROOT)))
     print(f"{os.cpu_count()} cores; wall-clock seconds, best of {args.repeat}")
     if args.names:
+        errors = (MISALIGNED if args.misaligned else "") + (
+            FIELD_ERRORS if args.field_errors else "")
+        flags = tuple(f for f, on in (("--misaligned", args.misaligned),
+                                      ("--field-errors", args.field_errors)) if on)
         print("\nPart 1: madcrab.twiss (4-D, chromaticity) vs MAD-X TWISS, CHROM"
-              + (", quadrupoles and dipoles misaligned" if args.misaligned else ""))
+              + (", quadrupoles and dipoles misaligned" if args.misaligned else "")
+              + (", quadrupoles and dipoles with field errors" if args.field_errors
+                 else ""))
         print(f"{'ring':16s} {'elements':>8s} {'madcrab':>8s} {'MAD-X':>8s} {'mc/MAD-X':>8s}"
               f" {'1st':>8s} {'1st/later':>9s}   load average")
         for name in args.names:
             if args.fresh:
-                print(_fresh_row(name, args.repeat,
-                                 ("--misaligned",) if args.misaligned else ()), flush=True)
+                print(_fresh_row(name, args.repeat, flags), flush=True)
                 continue
-            r = bench_4d(name, args.repeat, MISALIGNED if args.misaligned else "")
+            r = bench_4d(name, args.repeat, errors)
             print(f"{name:16s} {r['n']:>8d} {_f(r['madcrab'])} {_f(r['madx'])} "
                   f"{r['madcrab'] / r['madx']:8.2f} {_f(r['first'])} "
                   f"{r['first'] / r['madcrab']:9.2f}   {r['load']}", flush=True)

@@ -82,13 +82,21 @@ def symplectify_cayley(m: np.ndarray) -> np.ndarray:
     """Nearest-symplectic version of a 6x6 map by MAD-X's ``tmsymp`` (Healey's Cayley
     transform): ``V = (1 - M)(1 + M)^-1``, ``W = (V^s - V) / 2`` with the symplectic
     inverse ``V^s = J^T V^T J``, ``M' = (1 + W)(1 - W)^-1``. Identity on symplectic
-    maps; MAD-X's TWISS applies it to the one-turn map before the periodic solution."""
-    eye = np.eye(len(m))
+    maps; MAD-X's TWISS applies it to the one-turn map before the periodic solution.
+    ``m`` may be a stack ``(k, 6, 6)``: each map on its own."""
+    m = np.asarray(m)
+    eye = np.eye(m.shape[-1])
     try:
         v = (eye - m) @ np.linalg.inv(eye + m)
         vs = symplectic_inverse(v)
         w = 0.5 * (vs - v)
         out = (eye + w) @ np.linalg.inv(eye - w)
     except np.linalg.LinAlgError:
+        if m.ndim > 2:   # a singular one in the stack: each on its own
+            return np.array([symplectify_cayley(x) for x in m]).reshape(m.shape)
         return m  # an eigenvalue -1 (half-integer tune or unstable): leave it as it is
-    return out if np.isfinite(out).all() else m
+    if m.ndim == 2:
+        return out if np.isfinite(out).all() else m
+    bad = ~np.isfinite(out).all(axis=(-2, -1))
+    out[bad] = m[bad]
+    return out

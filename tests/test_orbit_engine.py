@@ -42,6 +42,8 @@ mp: multipole, knl = {0.0, 0.01, 0.5, 3.0}, ksl = {0.0, 0.002};
 b: sbend, l = 2.0, angle = 0.1, e1 = 0.02, e2 = 0.03, k1 = 0.01, hgap = 0.02, fint = 0.5;
 bt: sbend, l = 1.0, angle = 0.02, tilt = 0.05, k2 = 0.3;
 rb: rbend, l = 1.0, angle = 0.03;
+bk: sbend, l = 1.0, angle = 0.02, ktap = 0.003, e1 = 0.01;
+bz: rbend, l = 1.0, angle = 0.02, k0 = 0.021, tilt = 0.02;
 hk: hkicker, l = 0.2, kick = 1e-4;
 vk: vkicker, kick = -2e-4;
 sol: solenoid, l = 0.5, ks = 0.05;
@@ -55,7 +57,7 @@ qf, at = 2; sf, at = 3; b, at = 4; qd, at = 10; b, at = 12; qt, at = 15;
 cc, at = 16; oc, at = 17; mp, at = 18;
 qf, at = 20; sk, at = 21; b, at = 22; qd, at = 28; b, at = 30; hk, at = 33;
 rf, at = 34; qf, at = 35; qd, at = 36; vk, at = 37; bt, at = 38; rb, at = 40;
-sol, at = 42; mx, at = 43; qf, at = 44; cc, at = 47;
+sol, at = 42; mx, at = 43; qf, at = 44; bk, at = 45; cc, at = 47; bz, at = 48;
 endsequence;
 """
 
@@ -72,6 +74,7 @@ mp: multipole, knl = {0.0, 0.001, 0.5, 3.0}, ksl = {0.0, 0.0002};
 b: sbend, l = 1.0, angle = 0.02, e1 = 0.01, e2 = 0.005, k1 = 0.001, k2 = 0.1, hgap = 0.02,
    fint = 0.5;
 rb: rbend, l = 1.0, angle = 0.01, tilt = 0.05;
+bk: sbend, l = 1.0, angle = 0.01, ktap = 0.002;
 kk: kicker, hkick = 8e-4, vkick = 8e-4;
 sol: solenoid, l = 0.5, ks = 0.01;
 mx: matrix, rm11 = 1, rm22 = 1, rm33 = 1, rm44 = 1, rm55 = 1, rm66 = 1, rm12 = 0.1,
@@ -80,7 +83,7 @@ rf: rfcavity, freq = 500, volt = 10.0, lag = 0.45, l = 0.4;
 ring: sequence, l = 40, refer = entry;
 qf, at = 0; b, at = 2; sx, at = 6; oc, at = 7; mp, at = 8; qd, at = 10; qt, at = 12;
 rb, at = 14; sol, at = 16; qf, at = 20; kk, at = 23; mx, at = 25; rf, at = 27;
-qd, at = 30; b, at = 33;
+qd, at = 30; b, at = 33; bk, at = 36;
 endsequence;
 """
 
@@ -91,6 +94,8 @@ def ring():
 
 
 def test_plan_calls_the_families_without_operations(ring):
+    """Only the families without operations are called on momentum: bends with a field
+    error (KTAP, K0) too are compiled, their MAD-X orbit map taken from a table."""
     plan = orbit_plan(ring, "numba")
     called = {ring.elements[i].keyword for kind, i in plan.parts[True] if kind == "call"}
     assert called == {"solenoid", "matrix"}

@@ -85,6 +85,13 @@ class Element:
     #: :meth:`orbit_step`
     orbit_ops_on_momentum: ClassVar[bool] = False
 
+    @property
+    def orbit_affine_on_momentum(self) -> bool:
+        """True when, at fixed momentum, the orbit after :meth:`orbit_ops` is its
+        family's ``_orbit_affine`` map on momentum too (see
+        :attr:`orbit_ops_on_momentum`; a bend whose field is not its curvature)."""
+        return False
+
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)
         if "linear_map" in cls.__dict__:

@@ -210,10 +210,10 @@ class SBend(MapElement):
         if np.any(fix):
             # MAD-X's truncated maps are symplectic to first order only
             m[fix] = symplectify_first_order(m[fix])
-        for i in np.flatnonzero(error_only):
+        if np.any(error_only):
             # measured: MAD-X's RE of a bend with a dipole error is its truncated map
             # made symplectic by tmsymp (the transverse 4x4 agrees to 1e-16)
-            m[i] = symplectify_cayley(m[i])
+            m[error_only] = symplectify_cayley(m[error_only])
         zero_len = length == 0.0
         if np.any(zero_len):
             m[zero_len] = np.eye(6)
@@ -421,12 +421,18 @@ class SBend(MapElement):
 
     orbit_ops_on_momentum = True
 
+    @property
+    def orbit_affine_on_momentum(self) -> bool:
+        """A field other than the curvature (``K0``, ``KTAP``): at fixed momentum the
+        orbit is MAD-X's map (:meth:`_orbit_affine`, its first-order dipole error) on
+        momentum too, as :meth:`orbit_step` takes it."""
+        return self._has_field_error()
+
     def orbit_ops(self, beam: Beam) -> tuple[list, np.ndarray | None]:
         """:meth:`orbit_step` on momentum (:meth:`track`) as a compiled orbit search runs
         it: the operations of :meth:`kernel` and the transverse second-order terms
-        (:meth:`_transverse_te`)."""
-        if self._has_field_error():
-            return None   # orbit_step, which has MAD-X's first-order dipole error
+        (:meth:`_transverse_te`); at fixed momentum, with a field error, the transverse
+        orbit is then :meth:`_orbit_affine`'s (:attr:`orbit_affine_on_momentum`)."""
         ops = getattr(self.kernel(beam), "ops", [])
         if self._geometry()[0] == 0.0:
             return ops, None

@@ -72,6 +72,7 @@ class OrbitPlan:
         has_ops = np.zeros(len(firsts), dtype=bool)
         on_momentum = np.zeros(len(firsts), dtype=bool)
         affine = np.zeros(len(firsts), dtype=bool)
+        affine_always = np.zeros(len(firsts), dtype=bool)
         #: the frame changes of the misaligned nodes (:func:`node_frame_shifts`)
         self.shifts = node_frame_shifts(lattice)
         asked: dict[int, tuple | None] = {}
@@ -83,6 +84,9 @@ class OrbitPlan:
             got = asked[k]
             on_momentum[j] = bool(e.orbit_ops_on_momentum)
             affine[j] = hasattr(type(e), "_orbit_affine")
+            affine_always[j] = bool(e.orbit_affine_on_momentum)
+            if affine_always[j] and not affine[j]:
+                got = None   # no map to take on momentum: called
             mis = self.shifts.get(i)   # a misaligned node is one of its own (alike)
             if mis is not None and got is not None:
                 # its frame changes compiled around its operations; its second-order
@@ -118,6 +122,12 @@ class OrbitPlan:
         self.affine: dict[type, list[int]] = {}
         for i in np.flatnonzero(with_ops & on_momentum[u] & affine[u]).tolist():
             self.affine.setdefault(type(elements[i]), []).append(i)
+        #: those of them whose orbit at fixed momentum is that map on momentum too
+        #: (:attr:`~madcrab.elements.base.Element.orbit_affine_on_momentum`)
+        self.affine_on_momentum: dict[type, list[int]] = {}
+        for i in np.flatnonzero(with_ops & on_momentum[u] & affine[u]
+                                & affine_always[u]).tolist():
+            self.affine_on_momentum.setdefault(type(elements[i]), []).append(i)
         te_at = np.flatnonzero(with_te)   # the elements with second-order terms
         self.te_of[te_at] = np.arange(len(te_at))
         tes = [tes_of[j] for j in u[te_at].tolist()]
@@ -131,30 +141,38 @@ class OrbitPlan:
 
     def off_momentum_tables(self, lattice: Lattice, delta: float) -> tuple:
         """``(te_of, te, ea_of, ea)`` of :func:`~madcrab.tracking._jit._run_orbit` for a
-        particle at fixed ``delta != 0``: the ``_orbit_affine`` maps of the elements
-        whose operations hold on momentum only (the last ``delta`` asked is kept)."""
+        particle at fixed ``delta``: the ``_orbit_affine`` maps of the elements whose
+        operations hold on momentum only (at ``delta = 0``: of those whose orbit is that
+        map on momentum too, :attr:`affine_on_momentum`; the other elements keep their
+        second-order terms). The tables of ``delta = 0`` and of the last other ``delta``
+        asked are kept."""
         got = self._off.get(delta)
         if got is None:
             n, beam = self.n, lattice.beam
-            te_of = np.full(n, -1, dtype=np.int64)
+            te_of = self.te_of.copy() if delta == 0.0 else np.full(n, -1, dtype=np.int64)
             ea_of = np.full(n, -1, dtype=np.int64)
             tes, eas = [], []
+            if delta == 0.0:
+                tes.append(self.te)
             alike = lattice.alike(misaligned_apart=False)   # in their own frames
-            for cls, idx in self.affine.items():
+            families = self.affine if delta != 0.0 else self.affine_on_momentum
+            for cls, idx in families.items():
                 # elements that act alike once: their rows are equal
                 firsts, which = np.unique(alike[idx], return_inverse=True)
                 reps = [lattice.elements[i] for i in firsts]
                 e, a, t = cls._orbit_affine(reps, beam, delta)
                 e, a, t = e[which], a[which], t[which]
-                k = sum(len(x) for x in tes)
-                te_of[idx] = ea_of[idx] = np.arange(k, k + len(idx))
+                nte, nea = sum(len(x) for x in tes), sum(len(x) for x in eas)
+                te_of[idx] = np.arange(nte, nte + len(idx))
+                ea_of[idx] = np.arange(nea, nea + len(idx))
                 tes.append(t)
                 eas.append(np.concatenate([e, a.reshape(len(idx), 16)], axis=1))
             got = (te_of, np.ascontiguousarray(np.concatenate(tes) if tes else
                                                np.zeros((0, 4, 4, 4))),
                    ea_of, np.ascontiguousarray(np.concatenate(eas) if eas else
                                                np.zeros((0, 20))))
-            self._off = {delta: got}
+            self._off = {d: v for d, v in self._off.items() if d == 0.0}
+            self._off[delta] = got
         return got
 
     def programs(self, fixed: bool, on_momentum: bool) -> list:
@@ -182,7 +200,8 @@ class OrbitPlan:
         for d in np.unique(coords[5]):
             mask = coords[5] == d
             if d == 0.0:
-                groups.append((mask, True, None))
+                groups.append((mask, True, self.off_momentum_tables(lattice, 0.0)
+                               if self.affine_on_momentum else None))
             elif self.affine_complete:
                 groups.append((mask, True, self.off_momentum_tables(lattice, float(d))))
             else:
