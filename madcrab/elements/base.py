@@ -172,6 +172,62 @@ class Element:
         orbit moves in ``z`` (MAD-X's 6-D orbit search)."""
         return False
 
+    # ------------------------------------------------------------------ parts
+    #: True when the element from its entrance to a fraction ``f`` of its length is the
+    #: same element made ``f`` times shorter (drifts, straight magnets, solenoids: MAD-X's
+    #: ``tmdrf, tmquad, tmsext, tmsol, tmsep`` at the slice length ``dl``)
+    cuttable: ClassVar[bool] = False
+
+    def _fresh_copy(self, **values: object) -> Element:
+        """A copy with its own ``extra`` and lists, no cached maps or views, and
+        ``values`` set (the beam-direction view and the parts of an element)."""
+        part = copy.copy(self)
+        for attr in ("_bv_view", "_mcache", "_te_cache"):
+            part.__dict__.pop(attr, None)
+        part.extra = dict(self.extra)
+        for k, v in self.__dict__.items():
+            if isinstance(v, list):
+                setattr(part, k, list(v))
+        part.__dict__.update(values)
+        return part
+
+    def _part(self, **values: object) -> Element:
+        """:meth:`_fresh_copy` without the misalignment attributes: a part of an element
+        lives in the element's own frame (the frame change is the element's)."""
+        from .misalign import MISALIGNMENTS
+
+        part = self._fresh_copy(**values)
+        for k in MISALIGNMENTS:
+            if k not in self.parameters:
+                part.extra.pop(k, None)
+        return part
+
+    def entrance_part(self, fraction: float) -> Element | None:
+        """The element from its entrance to ``fraction`` of its length, as an element
+        (:func:`madcrab.optics.twiss.optics_inside`), or None when the family cannot be
+        cut (thin elements, MATRIX: their optics are known at the ends only). The
+        default: a :attr:`cuttable` thick element with ``l`` scaled."""
+        if not self.cuttable or not self.length:
+            return None
+        return self._part(l=float(self.l) * fraction)
+
+    def centre_pieces(self) -> list[Element] | None:
+        """What MAD-X's ``TWISS, CENTRE`` puts between the entrance and the centre row
+        of this element (twiss.f90: ``tmmap(..., fcentre=.true., el/2)``, the element
+        routine at half length with the exit effects dropped), as elements to apply
+        in order; None where MAD-X does not cut the element (its centre row is its exit
+        row: thin elements, MATRIX, WIRE). The default: :meth:`entrance_part` at 0.5."""
+        part = self.entrance_part(0.5)
+        return None if part is None else [part]
+
+    def centre_orbit_tilt(self) -> float:
+        """The angle [rad] by which MAD-X's ``TWISS, CENTRE`` orbit at this element's
+        centre is turned: tmquad, tmsext and tmsep turn the orbit into the element's
+        tilted frame at the entrance and return at the centre before turning it back,
+        so MAD-X prints the centre orbit in that frame (the optics stay in the lab's:
+        their maps are tilted). 0 for the other families."""
+        return 0.0
+
     # ------------------------------------------------------------------ beam direction
     def _apply_bv(self, bv: float) -> None:
         """Turn this (copied) element into what a beam with ``BV = bv`` sees: MAD-X
@@ -220,13 +276,7 @@ class Element:
         cached = self.__dict__.get("_bv_view")
         if cached is not None and cached[0] == key:
             return cached[1]
-        view = copy.copy(self)
-        for attr in ("_bv_view", "_mcache", "_te_cache"):
-            view.__dict__.pop(attr, None)
-        view.extra = dict(self.extra)
-        for k, v in self.__dict__.items():
-            if isinstance(v, list):
-                setattr(view, k, list(v))
+        view = self._fresh_copy()
         view._apply_bv(bv)
         view.bv = bv
         self._bv_view = (key, view)

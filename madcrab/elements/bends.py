@@ -155,6 +155,23 @@ class SBend(MapElement):
             self._warned_k1s = True
         return length, h, k0, k1, fintx, hk
 
+    def entrance_part(self, fraction: float) -> SBend | None:
+        """The bend from its entrance to ``fraction`` of its length: MAD-X's tmbend
+        with the slice length ``dl`` (and with ``fcentre``, TWISS, CENTRE): the body of
+        that length at the same curvature (``angle`` scaled, ``k0 k1 k2`` kept), the
+        entrance edge and fringe (``e1 h1 fint hgap``), the exit edge and fringe
+        dropped. An RBEND's part is the sector bend MAD-X makes of it (``e1 +
+        angle/2`` of the whole bend, over the arc length)."""
+        if not self.length:
+            return None
+        e1, _ = self._edge_angles()
+        sector = SBend(self.name, **{k: getattr(self, k) for k in SBend.parameters})
+        sector.extra = self.extra
+        part = sector._part(l=self.length * fraction, angle=float(self.angle) * fraction,
+                            e1=e1, e2=0.0, h2=0.0)
+        part.extra["kill_exi_fringe"] = True
+        return part
+
     def _has_field_error(self) -> bool:
         """Body field ``k0`` different from the curvature ``h`` (``K0`` or ``KTAP``)."""
         length, h, k0 = self._geometry()[:3]

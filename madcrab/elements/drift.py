@@ -84,6 +84,7 @@ class _FieldFree(MapElement):
     map_params: ClassVar[tuple[str, ...]] = ()
     orbit_dependent = True
     track_is_kernel = True
+    cuttable = True   # MAD-X's tmdrf at the slice length
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):

@@ -18,8 +18,8 @@ import numpy as np
 from ..beam import Beam
 from ._core import MapElement
 from ._steps import KICK, ops_kernel
-from .base import register
-from .drift import drift_kernel, drift_maps
+from .base import Element, register
+from .drift import Drift, drift_kernel, drift_maps
 
 
 @register
@@ -35,6 +35,16 @@ class Kicker(MapElement):
     bv_attributes: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick")
     orbit_dependent = True
     track_is_kernel = True
+    cuttable = True
+
+    def centre_pieces(self) -> list[Element] | None:
+        """MAD-X's tmcorr with ``fcentre``: the half kick at the entrance, then the
+        drift of half the length (the exit's half kick dropped)."""
+        if not self.length:
+            return None
+        half = self._part(l=0.0, hkick=0.5 * float(self.hkick), vkick=0.5 * float(self.vkick),
+                          kick=0.5 * float(self.kick))
+        return [half, Drift(self.name, l=0.5 * float(self.l))]
 
     def kicks(self) -> tuple[float, float]:
         """``(Delta px, Delta py)`` of the whole corrector [rad], tilt applied."""

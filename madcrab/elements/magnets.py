@@ -25,7 +25,7 @@ from ._core import (
 )
 from ._steps import KICK, MKICK, MULTIPOLE, SXORBIT, drift_step, ops_kernel, rotation_op
 from .base import register
-from .drift import drift_kernel, drift_maps, drift_parameters, drift_track
+from .drift import Drift, drift_kernel, drift_maps, drift_parameters, drift_track
 
 
 def skew_to_tilt(k: np.ndarray, ks: np.ndarray, tilt: np.ndarray, order: int):
@@ -71,6 +71,11 @@ class Quadrupole(MapElement):
     map_params: ClassVar[tuple[str, ...]] = ("k1", "k1s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k1", "k1s")
     track_is_kernel = True
+    cuttable = True   # MAD-X's tmquad at the slice length
+
+    def centre_orbit_tilt(self) -> float:
+        """The quadrupole's frame, ``tilt - atan2(k1s, k1) / 2`` (tmquad)."""
+        return float(skew_to_tilt(self.k1, self.k1s, self.tilt, 1)[1])
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -118,6 +123,7 @@ class _ThickMultipole(MapElement):
     nslice: ClassVar[int] = 2
     orbit_dependent = True
     track_is_kernel = True
+    cuttable = True
 
     def _strengths(self):
         k = getattr(self, f"k{self.order}") * (1 + getattr(self, "ktap", 0.0))
@@ -181,6 +187,11 @@ class Sextupole(_ThickMultipole):
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k2", "k2s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k2", "k2s")
+
+    def centre_orbit_tilt(self) -> float:
+        """The sextupole's frame, ``tilt - atan2(k2s, k2) / 3`` (tmsext)."""
+        k, ks = self._strengths()
+        return float(skew_to_tilt(k, ks, self.tilt, 2)[1])
 
     def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
         """MAD-X TWISS's orbit through a thick sextupole (``sxbody``, then ``tmtrak``,
@@ -251,6 +262,17 @@ class Octupole(_ThickMultipole):
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k3", "k3s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k3", "k3s")
+
+    def centre_pieces(self) -> list | None:
+        """MAD-X's tmoct with ``fcentre``: the half kick at the entrance (a thin
+        MULTIPOLE of ``k3 l / 2``), then the drift of half the length."""
+        if not self.length:
+            return None
+        k, ks = self._strengths()
+        half = 0.5 * float(self.l)
+        kick = Multipole(self.name, knl=[0.0, 0.0, 0.0, k * half],
+                         ksl=[0.0, 0.0, 0.0, ks * half], tilt=float(self.tilt))
+        return [kick, Drift(self.name, l=half)]
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -446,6 +468,7 @@ class Solenoid(MapElement):
     parameters: ClassVar[dict[str, object]] = {"ks": 0.0, "ksi": 0.0, "lrad": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ks", "ksi", "lrad")
     bv_attributes: ClassVar[tuple[str, ...]] = ("ks", "ksi")
+    cuttable = True   # MAD-X's tmsol at the slice length
 
     @staticmethod
     def _matrices(ks, ksi, lrad, el, d) -> np.ndarray:

@@ -18,7 +18,7 @@ from ..errors import MadcrabWarning
 from ._core import MapElement
 from ._steps import CRABKICK, RFKICK, ops_kernel, rotation_op
 from .base import Element, register
-from .drift import _FieldFree, drift_kernel, drift_maps, drift_track
+from .drift import Drift, _FieldFree, drift_kernel, drift_maps, drift_track
 
 _RF = {"volt": 0.0, "lag": 0.0, "freq": 0.0, "harmon": 0.0}
 
@@ -109,6 +109,21 @@ class RFCavity(_RFBase):
     @property
     def kicks_reference(self) -> bool:
         return self.is_active_cavity and abs(math.sin(2.0 * math.pi * float(self.lag))) > 1e-9
+
+    def entrance_part(self, fraction: float) -> Element | None:
+        """Up to its centre (``fraction <= 0.5``) a thick cavity is the drift before
+        its kick; None beyond (the kick is thin)."""
+        if not self.length or fraction > 0.5:
+            return None
+        return Drift(self.name, l=float(self.l) * fraction)
+
+    def centre_pieces(self) -> list[Element] | None:
+        """MAD-X's tmrf with ``fcentre``: the drift of half the length, then the kick
+        (the centre row is after it: its ``pt`` has the energy gain), the second drift
+        dropped."""
+        if not self.length:
+            return None
+        return [Drift(self.name, l=0.5 * float(self.l)), self._part(l=0.0)]
 
     def energy_kick(self, z: np.ndarray | float, beam: Beam) -> np.ndarray | float:
         """``Delta delta`` of a particle at ``z`` [m]."""
@@ -207,6 +222,17 @@ class CrabCavity(_RFBase):
     @property
     def is_active_crab_cavity(self) -> bool:
         return float(self.volt) != 0.0
+
+    entrance_part = RFCavity.entrance_part
+
+    def centre_pieces(self) -> list[Element] | None:
+        """MAD-X's TWISS, CENTRE calls tmcrab with the slice length ``l/2`` as the
+        cavity's length (tmcrab has no ``fcentre``): a crab cavity of half the length,
+        drift ``l/4``, the whole kick, drift ``l/4``."""
+        if not self.length:
+            return None
+        quarter = Drift(self.name, l=0.25 * float(self.l))
+        return [quarter, self._part(l=0.0), quarter]
 
     def freq_mhz(self, beam: Beam) -> float:
         """``freq`` [MHz]; ``harmon`` is ignored, as in MAD-X."""

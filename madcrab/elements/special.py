@@ -100,6 +100,7 @@ class ElSeparator(_AffineMadx):
                                                "ex_l": 0.0, "ey_l": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
     orbit_dependent = True   # the map about an orbit (see _maps)
+    cuttable = True          # MAD-X's tmsep at the slice length
     map_options: ClassVar[tuple[str, ...]] = ()   # tmsep at each delta, tracked alike
 
     @classmethod
@@ -140,6 +141,11 @@ class ElSeparator(_AffineMadx):
         if ex != 0.0:
             tilt = tilt - math.atan2(ex, ey)
         return math.hypot(ex, ey), tilt
+
+    def centre_orbit_tilt(self) -> float:
+        """The field's frame, ``tilt - atan2(ex, ey)`` (tmsep returns at the centre
+        before turning the orbit back)."""
+        return self._field()[1]
 
     def _strength(self, beam: Beam) -> tuple[float, float]:
         """``(k0, closed)``: ``E q / (p0 c)`` [1/m] and the branch of
@@ -401,6 +407,11 @@ class Wire(_Inert):
     parameters: ClassVar[dict[str, object]] = {"current": [0.0], "l_int": [0.0],
                                                "l_phy": [0.0], "xma": [0.0], "yma": [0.0]}
     strength_params = ("current",)
+
+    def centre_pieces(self) -> None:
+        """None: MAD-X's TWISS, CENTRE calls tmwire with the whole length (it takes no
+        slice length), so the centre row of a WIRE is its exit row."""
+        return None
 
 
 @register

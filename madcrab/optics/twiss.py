@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from ..beam import Beam
-from ..elements._core import fixed_parameters
+from ..elements._core import fixed_parameters, linear_maps
 from ..elements.misalign import node_frame_shifts
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
@@ -140,7 +140,7 @@ def periodic_dispersion(m: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------- propagation
 def propagate_edwards_teng(cum: np.ndarray, init: dict[str, float],
-                           r0: np.ndarray) -> dict[str, np.ndarray]:
+                           r0: np.ndarray, independent: bool = False) -> dict[str, np.ndarray]:
     """Edwards-Teng functions at each element exit from the cumulative maps.
 
     The mode-1 subspace ``{(u, -R u)}`` and the mode-2 subspace ``{(R^+ v, v)}`` are
@@ -148,6 +148,10 @@ def propagate_edwards_teng(cum: np.ndarray, init: dict[str, float],
     ``E = A - B R0`` and of mode 2 ``F = D + C R0^+`` (blocks of the cumulative map), and
     ``R = -(C - D R0) E^-1``: MAD-X's ``twcptk`` recursion in closed form (without its
     mode flips, which only strongly coupled lattices need).
+
+    ``independent``: each map ``cum[k]`` carries its own start, ``init`` values
+    ``(n,)`` and ``r0`` ``(n, 2, 2)`` (one step of ``twcptk`` each, the phase added to
+    the start's without unwrapping across rows: the optics inside elements).
     """
     a, b = cum[:, 0:2, 0:2], cum[:, 0:2, 2:4]
     c, d = cum[:, 2:4, 0:2], cum[:, 2:4, 2:4]
@@ -163,8 +167,9 @@ def propagate_edwards_teng(cum: np.ndarray, init: dict[str, float],
         out[f"bet{plane}"] = (tb * tb + blk[:, 0, 1] ** 2) / (dete * bet0)
         out[f"alf{plane}"] = -(ta * tb + blk[:, 0, 1] * blk[:, 1, 1]) / (dete * bet0)
         phase = np.arctan2(blk[:, 0, 1], tb)
-        out[f"mu{plane}"] = (np.unwrap(np.concatenate([[0.0], phase]))[1:] / (2 * np.pi)
-                             + init.get(f"mu{plane}", 0.0))
+        if not independent:
+            phase = np.unwrap(np.concatenate([[0.0], phase]))[1:]
+        out[f"mu{plane}"] = phase / (2 * np.pi) + init.get(f"mu{plane}", 0.0)
     r = -(c - d @ r0) @ _inv2(e)
     for i in range(2):
         for j in range(2):
@@ -745,10 +750,6 @@ def _twiss_6d(lattice: Lattice) -> pd.DataFrame:
 # --------------------------------------------------------------------------- table extras
 #: MAD-X's TWISS strength columns (integrated strengths of each element)
 STRENGTH_COLUMNS = ("angle", "k0l", "k1l", "k2l", "k3l", "k1sl", "tilt")
-#: element families whose map from the entrance to a fraction of the length is the map of
-#: the same element made shorter (bends: with the angle scaled, no exit edge)
-_SLICEABLE = frozenset({"drift", "marker", "monitor", "collimator", "kicker", "quadrupole",
-                        "sextupole", "octupole", "sbend", "rbend", "solenoid"})
 
 
 def element_strengths(e) -> dict[str, float]:
@@ -843,37 +844,100 @@ def _set_re_columns(table: pd.DataFrame, cum: np.ndarray, beta0: float,
     return table
 
 
-def entrance_part(e, fraction: float):
-    """A copy of thick element ``e`` cut to ``fraction`` of its length, from the
-    entrance (bends: angle scaled, exit edge and fringe off; RF and crab cavities up to
-    their centre: the drift before the kick), or None when the family cannot be cut that
-    way (matrices ...: their optics are only known at the ends).
+#: the optics columns carried inside the elements (MAD-X's names)
+_INSIDE_COLUMNS = ("betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
+                   "x", "px", "y", "py")
+
+
+def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
+                    pieces: list[list], centre: bool = False) -> dict[str, np.ndarray]:
+    """The optics, orbit and ``t`` after ``pieces[k]`` (elements applied in order from
+    the entrance of element ``rows[k]``, inside its own frame when it is misaligned),
+    from the table row before it, as MAD-X's TWISS carries them through an element:
+
+    - the orbit ``(x, px, y, py, t, pt)`` by the pieces' own orbit steps (MAD-X's
+      ``tmtrak`` in each element routine), after the entrance frame change
+      (``tmali1``) of a misaligned element; with ``centre``, turned into the tilted
+      frame where MAD-X leaves it at the centre (:meth:`~madcrab.elements.base.Element.
+      centre_orbit_tilt`);
+    - the maps of the pieces about that orbit (the frame change first), multiplied into
+      one map per row, in the probe's momenta at ``deltap``; its ``z`` column and
+      ``delta`` row dropped (MAD-X resets its dispersion vector to ``(D, 0, 1)`` at the
+      ends of an element, :func:`madx_dispersion_maps`), the dispersion carried by it;
+    - the Edwards-Teng functions (with the coupling matrix ``r11 .. r22`` of the row
+      before) by one step of MAD-X's ``twcptk`` (:func:`propagate_edwards_teng`).
     """
-    import copy
-
-    if e.keyword in ("rfcavity", "crabcavity") and e.length and fraction <= 0.5:
-        # madcrab's thick cavity: drift, kick at the centre, drift
-        from ..elements import Drift
-
-        return Drift(e.name, l=e.length * fraction)
-    if e.keyword not in _SLICEABLE or not e.length:
-        return None
-    part = copy.copy(e)
-    part.extra = dict(e.extra)
-    if e.keyword in ("sbend", "rbend"):
-        from ..elements import SBend
-
-        part = SBend(e.name, **{k: getattr(e, k) for k in SBend.parameters})
-        part.extra = dict(e.extra)
-        e1, _ = e._edge_angles()
-        part.l = e.length * fraction
-        part.angle = float(e.angle) * fraction
-        part.e1, part.e2 = e1, 0.0
-        part.h2 = 0.0
-        part.extra["kill_exi_fringe"] = True
-    else:
-        part.l = float(e.l) * fraction
-    return part
+    beam = lattice.beam
+    deltap = float(table.attrs.get("deltap", 0.0))
+    is_ring = bool(table.attrs.get("ring", True))
+    beta_p = _beta_at(lattice, deltap)
+    p = 1.0 + deltap
+    n = len(rows)
+    rows_a = np.asarray(rows, dtype=int)
+    before = np.where(rows_a > 0, rows_a - 1, len(table) - 1 if is_ring else 0)
+    cols = [*_INSIDE_COLUMNS, "r11", "r12", "r21", "r22"]
+    prev = {c: table[c].to_numpy(dtype=float)[before] if c in table else np.zeros(n)
+            for c in cols}
+    if is_ring:   # the start of a ring: its end with the phases at 0
+        for c in ("mux", "muy"):
+            prev[c] = np.where(rows_a > 0, prev[c], 0.0)
+    pt = table["pt"].to_numpy(dtype=float)[before] if "pt" in table else np.zeros(n)
+    # the pieces of each row, with the entrance frame change of a misaligned element
+    shifts = node_frame_shifts(lattice)
+    chains = [([shifts[i][0]] if i in shifts else []) + list(parts)
+              for i, parts in zip(rows, pieces, strict=True)]
+    # the orbit through the pieces, madcrab's coordinates (px per p0)
+    flat: list = []
+    entrance: list[np.ndarray] = []
+    inside = np.zeros((n, 6))
+    starts = np.stack([prev["x"], prev["px"] * p, prev["y"], prev["py"] * p, np.zeros(n),
+                       delta_of_pt(pt, deltap, beam) * np.ones(n)], axis=1)
+    for k, chain in enumerate(chains):
+        c = starts[k][:, None].copy()
+        for piece in chain:
+            flat.append(piece)
+            entrance.append(c[:, 0].copy())
+            piece.orbit_step(c, beam, fixed_momentum=False)
+        inside[k] = c[:, 0]
+    # one map per row, about the orbit each piece enters with
+    opts = getattr(lattice, "options", {})
+    maps = linear_maps(flat, beam, 0.0, np.array(entrance), **opts) if flat else []
+    m = np.repeat(np.eye(6)[None], n, axis=0)
+    j = 0
+    for k, chain in enumerate(chains):
+        for _ in chain:
+            m[k] = maps[j] @ m[k]
+            j += 1
+    m = madx_dispersion_maps(_rescale_momenta(m, deltap))
+    init = {k: prev[k] for k in ("betx", "alfx", "mux", "bety", "alfy", "muy")}
+    r0 = np.stack([prev["r11"], prev["r12"], prev["r21"], prev["r22"]], axis=1)
+    out = propagate_edwards_teng(m, init, r0.reshape(n, 2, 2), independent=True)
+    d0 = np.stack([prev["dx"], prev["dpx"], prev["dy"], prev["dpy"],
+                   np.zeros(n), np.ones(n) / beta_p], axis=1) * beta_p
+    disp = np.einsum("kij,kj->ki", m, d0)[:, :4] / beta_p
+    for i, c in enumerate(("dx", "dpx", "dy", "dpy")):
+        out[c] = disp[:, i]
+    orbit = inside[:, :4] * np.array([1.0, 1.0 / p, 1.0, 1.0 / p])
+    if centre:
+        tilt = np.array([lattice.elements[i].centre_orbit_tilt() for i in rows])
+        c, s = np.cos(tilt), np.sin(tilt)
+        for a in (0, 1):
+            u, v = orbit[:, a].copy(), orbit[:, a + 2].copy()
+            orbit[:, a], orbit[:, a + 2] = c * u + s * v, c * v - s * u
+    for i, c in enumerate(("x", "px", "y", "py")):
+        out[c] = orbit[:, i]
+    if "t" in table and flat:
+        # t: the row before's, plus the pieces' steps (a ring's first element: its
+        # exit's less the whole element's)
+        dtbyds = madx_dtbyds(lattice, deltap, is_ring)
+        steps = orbit_t_steps(Lattice(flat, beam), np.array(entrance), deltap, dtbyds)
+        t_prev = table["t"].to_numpy(dtype=float)[before]
+        if rows_a[0] == 0:
+            t_prev[0] = table["t"].to_numpy(dtype=float)[0] - orbit_t_steps(
+                Lattice(lattice.elements[:1], beam), starts[:1], deltap, dtbyds)[0]
+        sizes = np.array([len(ch) for ch in chains])
+        out["t"] = t_prev + np.add.reduceat(steps, np.cumsum(sizes) - sizes)
+    return out
 
 
 def optics_inside(table: pd.DataFrame, lattice: Lattice,
@@ -882,10 +946,12 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
                   s_range: tuple[float, float] | None = None) -> pd.DataFrame:
     """4-D optics at points inside the thick elements, from a :func:`twiss` table.
 
-    The Courant-Snyder functions at the element entrance (the previous row) are carried
-    by the map of the element cut at each point (:func:`entrance_part`, on the
-    reference orbit); for a coupled lattice the planes' own 2x2 blocks are used, so the
-    values are those of the uncoupled approximation between the element ends.
+    The optics and orbit at the element entrance (the previous row) are carried by the
+    element cut at each point (:meth:`~madcrab.elements.base.Element.entrance_part`:
+    the same element made shorter; a bend without its exit edge), its map taken about
+    the orbit it enters with, as MAD-X's TWISS carries them through an element: the
+    Edwards-Teng functions with the coupling matrix ``r11 .. r22`` (as the table's), the
+    dispersion, the orbit by the part's own orbit step.
 
     Parameters
     ----------
@@ -893,7 +959,8 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
         A 4-D twiss table of ``lattice``.
     lattice : Lattice
     fractions : sequence of float, optional
-        Points as fractions of each element's length (``[0.5]``: the centres).
+        Points as fractions of each element's length (``[0.5]``: the middles; MAD-X's
+        ``TWISS, CENTRE`` is :func:`centre_table`).
     step : float, optional
         Instead of ``fractions``: points every ``step`` metres inside each element, at
         most ``max_points`` per element.
@@ -908,16 +975,10 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
         point inside (rows in ``s`` order, element ends excluded unless a fraction is 1),
         ``index`` the element's row in ``table``, ``fraction``.
     """
-    from ..elements import linear_maps
-
-    beam = lattice.beam
-    beta_p = beam.beta
-    cols = ("betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
-            "x", "px", "y", "py")
+    columns = ["name", "keyword", "s", "l", *_INSIDE_COLUMNS, "index", "fraction"]
     s_vals = table["s"].to_numpy()
-    # the cut elements first, so that their maps are built in one vectorised call
     points: list[tuple[int, float]] = []
-    parts = []
+    parts: list[list] = []
     for i, e in enumerate(lattice.elements):
         if s_range is not None and not (s_vals[i] >= s_range[0]
                                         and s_vals[i] - e.length <= s_range[1]):
@@ -927,114 +988,57 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
             n = min(int(e.length // step), max_points)
             fr = (np.arange(1, n + 1) / (n + 1)) if n else []
         for f in (fr if fr is not None else []):
-            part = entrance_part(e, float(f))
+            part = e.entrance_part(float(f))
             if part is not None:
                 points.append((i, float(f)))
-                parts.append(part)
-    rows: list[dict] = []
+                parts.append([part])
     if not parts:
-        return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
-                                           "fraction"])
-    values = table[list(cols)].to_numpy(dtype=float)
-    is_ring = bool(table.attrs.get("ring", True))
-    start = values[-1].copy() if is_ring else values[0].copy()
-    start[2] = start[5] = 0.0  # phase at the start
-    shifts = node_frame_shifts(lattice)   # a misaligned element: inside its own frame
-    entering = []
-    for i, _ in points:
-        prev = dict(zip(cols, start if i == 0 else values[i - 1], strict=True))
-        entering.append(_into_frame(prev, shifts[i][0], beam) if i in shifts else prev)
-    # each part's map about the orbit it enters with (its feed-down: a quadrupole
-    # displaced by EALIGN shifts the dispersion at its centre, as in MAD-X)
-    orbits = np.zeros((len(parts), 6))
-    orbits[:, :4] = [[p["x"], p["px"], p["y"], p["py"]] for p in entering]
-    maps = linear_maps(parts, beam, 0.0, orbits)
-    for (i, f), m, prev in zip(points, maps, entering, strict=True):
-        e = lattice.elements[i]
-        row = {"name": e.name, "keyword": getattr(e, "madx_keyword", e.keyword),
-               "s": s_vals[i] - e.length * (1.0 - f), "l": e.length,
-               "index": i, "fraction": f}
-        row.update(_carried_optics(prev, m, beta_p))
-        o = m[:4, :4] @ np.array([prev["x"], prev["px"], prev["y"], prev["py"]])
-        row.update(x=o[0], px=o[1], y=o[2], py=o[3])
-        rows.append(row)
-    return pd.DataFrame(rows, columns=["name", "keyword", "s", "l", *cols, "index",
-                                       "fraction"])
-
-
-def _carried_optics(prev: dict, m: np.ndarray, beta_p: float) -> dict:
-    """The Courant-Snyder functions, phases and dispersion of a table row (``prev``)
-    carried by the map ``m`` (6x6, madcrab's coordinates): each plane by its own 2x2
-    block (the uncoupled approximation), the dispersion (MAD-X's, per ``pt``) by ``m``."""
-    out = {}
-    for p, (b, a, mu) in ((0, ("betx", "alfx", "mux")), (2, ("bety", "alfy", "muy"))):
-        b0, a0 = prev[b], prev[a]
-        m11, m12, m21, m22 = m[p, p], m[p, p + 1], m[p + 1, p], m[p + 1, p + 1]
-        out[b] = ((m11 * b0 - m12 * a0) ** 2 + m12 * m12) / b0
-        out[a] = -((m11 * b0 - m12 * a0) * (m21 * b0 - m22 * a0) + m12 * m22) / b0
-        out[mu] = prev[mu] + math.atan2(m12, m11 * b0 - m12 * a0) / (2 * math.pi)
-    d = m @ np.array([prev["dx"] * beta_p, prev["dpx"] * beta_p, prev["dy"] * beta_p,
-                      prev["dpy"] * beta_p, 0.0, 1.0])
-    out.update(dx=d[0] / beta_p, dpx=d[1] / beta_p, dy=d[2] / beta_p, dpy=d[3] / beta_p)
-    return out
-
-
-def _into_frame(prev: dict, entrance, beam: Beam) -> dict:
-    """The optics and orbit of a table row (``prev``) carried into a misaligned
-    element's own frame by its entrance frame change (MAD-X's ``tmali1``, as TWISS,
-    CENTRE takes it): the optics by its map (:func:`_carried_optics`, the phases kept:
-    a change of frame, no element), the orbit by the affine change itself."""
-    from ..elements import linear_maps
-
-    m = linear_maps([entrance], beam, 0.0)[0]
-    out = {**prev, **_carried_optics(prev, m, beam.beta), "mux": prev["mux"],
-           "muy": prev["muy"]}
-    c = np.array([[prev["x"]], [prev["px"]], [prev["y"]], [prev["py"]], [0.0], [0.0]])
-    entrance.track(c, beam)
-    out.update(x=c[0, 0], px=c[1, 0], y=c[2, 0], py=c[3, 0])
-    return out
-
-
-def _centre_t_pt(table: pd.DataFrame, lattice: Lattice,
-                 idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``t pt`` columns of :func:`centre_table`: at the centre of the elements ``idx``
-    (the ``t`` of their first half, :func:`entrance_part`, on the orbit at their
-    entrance), at the exit elsewhere."""
-    beam = lattice.beam
-    deltap = float(table.attrs.get("deltap", 0.0))
-    is_ring = bool(table.attrs.get("ring", True))
-    p = 1.0 + deltap
-    orb = table[["x", "px", "y", "py", "t", "pt"]].to_numpy(dtype=float)
-    prev = np.where(idx > 0, idx - 1, len(table) - 1 if is_ring else 0)
-    ent = np.zeros((len(idx), 6))
-    ent[:, :4] = orb[prev, :4] * np.array([1.0, p, 1.0, p])
-    ent[:, 5] = delta_of_pt(orb[prev, 5], deltap, beam)
-    dtbyds = madx_dtbyds(lattice, deltap, is_ring)
-    whole = Lattice([lattice.elements[i] for i in idx], beam)
-    halves = Lattice([entrance_part(lattice.elements[i], 0.5) for i in idx], beam)
-    t = table["t"].to_numpy(dtype=float).copy()
-    t[idx] += (orbit_t_steps(halves, ent, deltap, dtbyds)
-               - orbit_t_steps(whole, ent, deltap, dtbyds))
-    pt_out = table["pt"].to_numpy(dtype=float).copy()
-    pt_out[idx] = orb[prev, 5]   # before the centre kick of a cavity, unchanged elsewhere
-    return t, pt_out
+        return pd.DataFrame([], columns=columns)
+    got = _optics_through(table, lattice, [i for i, _ in points], parts)
+    elems = lattice.elements
+    out = pd.DataFrame({
+        "name": [elems[i].name for i, _ in points],
+        "keyword": [getattr(elems[i], "madx_keyword", elems[i].keyword) for i, _ in points],
+        "s": [s_vals[i] - elems[i].length * (1.0 - f) for i, f in points],
+        "l": [elems[i].length for i, _ in points],
+        **{c: got[c] for c in _INSIDE_COLUMNS},
+        "index": [i for i, _ in points], "fraction": [f for _, f in points]})
+    return out[columns]
 
 
 def centre_table(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
-    """MAD-X's ``TWISS, CENTRE``: the optics at each element's centre instead of its
-    exit (``s`` there too); thin elements and families that cannot be cut
-    (:func:`entrance_part`) keep their exit values."""
-    mid = optics_inside(table, lattice, fractions=[0.5])
+    """MAD-X's ``TWISS, CENTRE``: each row at its element's centre instead of its exit.
+
+    MAD-X (twiss.f90, ``twcpgo``) calls each element routine once more with
+    ``fcentre`` and half the length (``tmmap(..., .true., el/2)``), from the optics and
+    orbit at the entrance (after a misaligned element's entrance frame change), and
+    prints what that gives; the rule of each family is its
+    :meth:`~madcrab.elements.base.Element.centre_pieces` (a kicker: half its kick, then
+    half its length of drift; an octupole: half its kick, half its drift; a bend: half
+    its body after the entrance edge and fringe; an RF cavity: half its drift, then its
+    kick; a crab cavity: a quarter of drift, its kick, a quarter; quadrupoles,
+    sextupoles, separators, solenoids, drifts: the element at half length) and
+    :meth:`~madcrab.elements.base.Element.centre_orbit_tilt` (the orbit of a tilted
+    quadrupole, sextupole or separator in its own frame). Rows of the elements MAD-X
+    does not cut (thin elements, MATRIX, WIRE) keep their exit values, ``pt`` is the
+    exit's everywhere (nothing after the centre changes it); ``s`` is the centre's
+    for every row. The optics as :func:`_optics_through` carries them (the
+    Edwards-Teng functions of a coupled ring included).
+    """
+    rows, pieces = [], []
+    for i, e in enumerate(lattice.elements):
+        parts = e.centre_pieces()
+        if parts is not None:
+            rows.append(i)
+            pieces.append(parts)
     out = table.copy()
     out.attrs = dict(table.attrs)
-    idx = mid["index"].to_numpy()
-    for c in ("s", "betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
-              "x", "px", "y", "py"):
-        col = out[c].to_numpy(dtype=float).copy()
-        col[idx] = mid[c].to_numpy()
-        out[c] = col
-    if "t" in table and len(idx):
-        out["t"], out["pt"] = _centre_t_pt(table, lattice, idx)
+    if rows:
+        got = _optics_through(table, lattice, rows, pieces, centre=True)
+        for c, v in got.items():
+            col = out[c].to_numpy(dtype=float).copy()
+            col[rows] = v
+            out[c] = col
     thick = out["l"].to_numpy() > 0
     s_mid = table["s"].to_numpy() - 0.5 * table["l"].to_numpy()
     out.loc[thick, "s"] = s_mid[thick]
