@@ -422,16 +422,20 @@ def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
     beam = lattice.beam
     dt = orbit_t_steps(lattice, entrance[:-1], deltap, madx_dtbyds(lattice, deltap, ring))
     t = t0 + np.cumsum(dt)
-    # pt = (E(delta) - E(deltap)) / (p0 c), relative to the probe (0 at fixed momentum),
-    # written without the cancellation of E - E0
-    d = entrance[1:, 5]
+    return t, pt_of_delta(entrance[1:, 5], deltap, beam)
+
+
+def pt_of_delta(delta: np.ndarray, deltap: float, beam: Beam) -> np.ndarray:
+    """MAD-X's ``pt = (E(delta) - E(deltap)) / (p0 c)`` of orbits at momentum offset
+    ``delta``, relative to the probe at ``deltap`` (0 at fixed momentum), written
+    without the cancellation of ``E - E0``; :func:`delta_of_pt` is its inverse."""
     bg0 = beam.beta * beam.gamma
 
     def energy(v):
         return np.sqrt((1.0 + v) ** 2 + 1.0 / (bg0 * bg0))
 
-    pt = (d - deltap) * (2.0 + d + deltap) / (energy(d) + energy(deltap))
-    return t, pt
+    d = np.asarray(delta, dtype=float)
+    return (d - deltap) * (2.0 + d + deltap) / (energy(d) + energy(deltap))
 
 
 def delta_of_pt(pt: np.ndarray, deltap: float, beam: Beam) -> np.ndarray:
@@ -890,8 +894,12 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
     flat: list = []
     entrance: list[np.ndarray] = []
     inside = np.zeros((n, 6))
-    starts = np.stack([prev["x"], prev["px"] * p, prev["y"], prev["py"] * p, np.zeros(n),
-                       delta_of_pt(pt, deltap, beam) * np.ones(n)], axis=1)
+    # z = beta0 t: the phase of a cavity's kick is MAD-X's (t is the orbit's, about a
+    # 6-D orbit, where cavities kick it)
+    t_prev = (table["t"].to_numpy(dtype=float)[before] if "t" in table else np.zeros(n))
+    starts = np.stack([prev["x"], prev["px"] * p, prev["y"], prev["py"] * p,
+                       beam.beta * t_prev, delta_of_pt(pt, deltap, beam) * np.ones(n)],
+                      axis=1)
     for k, chain in enumerate(chains):
         c = starts[k][:, None].copy()
         for piece in chain:
@@ -926,12 +934,13 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
             orbit[:, a], orbit[:, a + 2] = c * u + s * v, c * v - s * u
     for i, c in enumerate(("x", "px", "y", "py")):
         out[c] = orbit[:, i]
+    out["pt"] = pt_of_delta(inside[:, 5], deltap, beam)   # after a cavity's kick
     if "t" in table and flat:
         # t: the row before's, plus the pieces' steps (a ring's first element: its
         # exit's less the whole element's)
         dtbyds = madx_dtbyds(lattice, deltap, is_ring)
         steps = orbit_t_steps(Lattice(flat, beam), np.array(entrance), deltap, dtbyds)
-        t_prev = table["t"].to_numpy(dtype=float)[before]
+        t_prev = t_prev.copy()
         if rows_a[0] == 0:
             t_prev[0] = table["t"].to_numpy(dtype=float)[0] - orbit_t_steps(
                 Lattice(lattice.elements[:1], beam), starts[:1], deltap, dtbyds)[0]
