@@ -107,37 +107,44 @@ def random_ring(seed: int, ncell: int = 8, families=tuple(FAMILIES)) -> str:
             "endsequence;\nbeam, particle=proton, energy=10;\nuse, sequence=ring;\n")
 
 
-def _madx(text: str, **twiss) -> dict[str, np.ndarray] | None:
+def _madx(text: str, **twiss) -> tuple[dict, dict] | None:
+    """MAD-X's TWISS without and with CENTRE (one process), None when it fails."""
+    if "deltap" in twiss:   # cpymad takes it as an expression
+        twiss = {**twiss, "deltap": repr(float(twiss["deltap"]))}
     m = cpymad.Madx(stdout=False)
     try:
         m.input(text)
-        try:
-            tw = m.twiss(tolerance=1e-15, **twiss)
-        except cpymad.TwissFailed:
-            return None
-        return {c: np.asarray(tw[c]) for c in ("keyword", "l", "s", *COLUMNS)}
+        out = []
+        for centre in (False, True):
+            try:
+                tw = m.twiss(tolerance=1e-15, centre=centre, **twiss)
+            except cpymad.TwissFailed:
+                return None
+            out.append({c: np.asarray(tw[c]) for c in ("keyword", "l", "s", *COLUMNS)})
+        return out[0], out[1]
     finally:
         m.quit()
 
 
 def _madcrab(text: str, **twiss):
+    """madcrab's twiss without and with ``centre``."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", madcrab.MadxWarning)
         warnings.simplefilter("ignore", madcrab.MadcrabWarning)
         lat = madcrab.loads(text)
-        return madcrab.twiss(lat, chrom=False, **twiss)
+        return (madcrab.twiss(lat, chrom=False, **twiss),
+                madcrab.twiss(lat, chrom=False, centre=True, **twiss))
 
 
 def centre_deviations(text: str, **init) -> dict[str, np.ndarray] | None:
     """Per column, at every thick element: how far madcrab's centre row is from MAD-X's
     beyond the tolerance (``|dev| - tol``: > 0 fails), and the keywords; None when
     MAD-X finds no optics."""
-    exits = _madx(text, **init)
-    centres = _madx(text, centre=True, **init)
-    if exits is None or centres is None:
+    ref = _madx(text, **init)
+    if ref is None:
         return None
-    mine_exit = _madcrab(text, **init)
-    mine = _madcrab(text, centre=True, **init)
+    exits, centres = ref
+    mine_exit, mine = _madcrab(text, **init)
     thick = exits["l"] > 0
     out: dict[str, np.ndarray] = {"keyword": np.asarray(exits["keyword"])[thick]}
     np.testing.assert_allclose(mine["s"], centres["s"], rtol=0, atol=1e-9)
@@ -167,13 +174,22 @@ QUICK_SEEDS = [1]
 SLOW_SEEDS = [2, 4, 5, 7, 8, 9, 10, 12, 13]
 
 
-@pytest.mark.parametrize("seed", QUICK_SEEDS + [pytest.param(s, marks=pytest.mark.slow)
-                                                for s in SLOW_SEEDS])
-def test_centre_of_every_family_in_a_random_ring_is_madx(seed):
+@pytest.mark.parametrize(("seed", "bv", "deltap"), [
+    *((s, 1, 0.0) for s in QUICK_SEEDS),
+    *(pytest.param(s, 1, 0.0, marks=pytest.mark.slow) for s in SLOW_SEEDS),
+    pytest.param(1, -1, 0.0, marks=pytest.mark.slow),
+    pytest.param(2, -1, 0.0, marks=pytest.mark.slow),
+    pytest.param(1, 1, 1e-3, marks=pytest.mark.slow)])
+def test_centre_of_every_family_in_a_random_ring_is_madx(seed, bv, deltap):
     """Every family of :data:`RING_FAMILIES` at least once per ring, with an orbit from
-    the kickers: every column at every thick element's centre is MAD-X's."""
+    the kickers: every column at every thick element's centre is MAD-X's; also for
+    ``BEAM, BV = -1`` (a skew quadrupole's frame turns by 90 degrees: MAD-X's
+    ``atan2(-k1s, -k1)``) and off momentum (where the exits themselves differ by up to
+    1e-5 in ``beta``, the tolerance follows)."""
     text = random_ring(seed, families=RING_FAMILIES)
-    dev = centre_deviations(text)
+    if bv != 1:
+        text = text.replace("energy=10;", f"energy=10, bv={bv};")
+    dev = centre_deviations(text, **({"deltap": deltap} if deltap else {}))
     assert dev is not None, "MAD-X finds no optics for this ring"
     seen = set(np.char.lower(dev["keyword"].astype(str)))
     assert {KEYWORD.get(f, f) for f in RING_FAMILIES} <= seen

@@ -216,7 +216,9 @@ class Element:
         of this element (twiss.f90: ``tmmap(..., fcentre=.true., el/2)``, the element
         routine at half length with the exit effects dropped), as elements to apply
         in order; None where MAD-X does not cut the element (its centre row is its exit
-        row: thin elements, MATRIX, WIRE). The default: :meth:`entrance_part` at 0.5."""
+        row: thin elements, MATRIX, WIRE). The default: :meth:`entrance_part` at 0.5.
+        Asked of the element as the beam sees it (:meth:`seen_by`), so that the pieces
+        of a ``BV = -1`` view are views too."""
         part = self.entrance_part(0.5)
         return None if part is None else [part]
 

@@ -164,9 +164,11 @@ class SBend(MapElement):
         angle/2`` of the whole bend, over the arc length)."""
         if not self.length:
             return None
-        e1, _ = self._edge_angles()
         sector = SBend(self.name, **{k: getattr(self, k) for k in SBend.parameters})
         sector.extra = self.extra
+        sector.bv = self.bv   # the part of a beam-direction view is one itself
+        # the entrance edge the whole bend's maps see (_edge_angles of the part: the same)
+        e1 = self._edge_angles()[0] * (self.bv if float(self.k0) != 0.0 else 1.0)
         part = sector._part(l=self.length * fraction, angle=float(self.angle) * fraction,
                             e1=e1, e2=0.0, h2=0.0)
         part.extra["kill_exi_fringe"] = True

@@ -272,6 +272,7 @@ class Octupole(_ThickMultipole):
         half = 0.5 * float(self.l)
         kick = Multipole(self.name, knl=[0.0, 0.0, 0.0, k * half],
                          ksl=[0.0, 0.0, 0.0, ks * half], tilt=float(self.tilt))
+        kick.bv = self.bv   # the part of a beam-direction view is one itself
         return [kick, Drift(self.name, l=half)]
 
     @classmethod

@@ -890,32 +890,45 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
     shifts = node_frame_shifts(lattice)
     chains = [([shifts[i][0]] if i in shifts else []) + list(parts)
               for i, parts in zip(rows, pieces, strict=True)]
-    # the orbit through the pieces, madcrab's coordinates (px per p0)
-    flat: list = []
-    entrance: list[np.ndarray] = []
-    inside = np.zeros((n, 6))
-    # z = beta0 t: the phase of a cavity's kick is MAD-X's (t is the orbit's, about a
-    # 6-D orbit, where cavities kick it)
+    # the orbit through the pieces, madcrab's coordinates (px per p0), from z = beta0 t
+    # (the phase of a cavity's kick is MAD-X's: t is the orbit's, about a 6-D orbit,
+    # where cavities kick it), level by level (the k-th piece of every row), equal
+    # pieces stepped together
     t_prev = (table["t"].to_numpy(dtype=float)[before] if "t" in table else np.zeros(n))
     starts = np.stack([prev["x"], prev["px"] * p, prev["y"], prev["py"] * p,
                        beam.beta * t_prev, delta_of_pt(pt, deltap, beam) * np.ones(n)],
                       axis=1)
-    for k, chain in enumerate(chains):
-        c = starts[k][:, None].copy()
-        for piece in chain:
-            flat.append(piece)
-            entrance.append(c[:, 0].copy())
-            piece.orbit_step(c, beam, fixed_momentum=False)
-        inside[k] = c[:, 0]
+    from ..elements.base import physics_keys
+    from ..elements.misalign import FrameShift
+
+    coords = np.ascontiguousarray(starts.T)
+    flat: list = []
+    owner: list[np.ndarray] = []          # the row of each piece of flat
+    entrance: list[np.ndarray] = []       # the orbit each piece enters with
+    for level in range(max(len(ch) for ch in chains)):
+        ks = np.array([k for k, ch in enumerate(chains) if len(ch) > level])
+        here = [chains[k][level] for k in ks]
+        entrance.append(coords[:, ks].T.copy())
+        groups: dict[object, list[int]] = {}
+        for k, piece, key in zip(ks.tolist(), here, physics_keys(here), strict=True):
+            # a frame change's matrix is not among its parameters
+            group = id(piece) if isinstance(piece, FrameShift) else (key, piece.bv)
+            groups.setdefault(group, []).append(k)
+        for members in groups.values():
+            sub = coords[:, members]
+            chains[members[0]][level].orbit_step(sub, beam, fixed_momentum=False)
+            coords[:, members] = sub
+        flat += here
+        owner.append(ks)
+    inside = coords.T
     # one map per row, about the orbit each piece enters with
     opts = getattr(lattice, "options", {})
-    maps = linear_maps(flat, beam, 0.0, np.array(entrance), **opts) if flat else []
+    maps = linear_maps(flat, beam, 0.0, np.concatenate(entrance), **opts)
     m = np.repeat(np.eye(6)[None], n, axis=0)
     j = 0
-    for k, chain in enumerate(chains):
-        for _ in chain:
-            m[k] = maps[j] @ m[k]
-            j += 1
+    for ks in owner:
+        m[ks] = maps[j:j + len(ks)] @ m[ks]
+        j += len(ks)
     m = madx_dispersion_maps(_rescale_momenta(m, deltap))
     init = {k: prev[k] for k in ("betx", "alfx", "mux", "bety", "alfy", "muy")}
     r0 = np.stack([prev["r11"], prev["r12"], prev["r21"], prev["r22"]], axis=1)
@@ -927,7 +940,8 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
         out[c] = disp[:, i]
     orbit = inside[:, :4] * np.array([1.0, 1.0 / p, 1.0, 1.0 / p])
     if centre:
-        tilt = np.array([lattice.elements[i].centre_orbit_tilt() for i in rows])
+        tilt = np.array([lattice.elements[i].seen_by(beam).centre_orbit_tilt()
+                         for i in rows])
         c, s = np.cos(tilt), np.sin(tilt)
         for a in (0, 1):
             u, v = orbit[:, a].copy(), orbit[:, a + 2].copy()
@@ -935,17 +949,17 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
     for i, c in enumerate(("x", "px", "y", "py")):
         out[c] = orbit[:, i]
     out["pt"] = pt_of_delta(inside[:, 5], deltap, beam)   # after a cavity's kick
-    if "t" in table and flat:
+    if "t" in table:
         # t: the row before's, plus the pieces' steps (a ring's first element: its
         # exit's less the whole element's)
         dtbyds = madx_dtbyds(lattice, deltap, is_ring)
-        steps = orbit_t_steps(Lattice(flat, beam), np.array(entrance), deltap, dtbyds)
+        steps = orbit_t_steps(Lattice(flat, beam), np.concatenate(entrance), deltap, dtbyds)
         t_prev = t_prev.copy()
         if rows_a[0] == 0:
             t_prev[0] = table["t"].to_numpy(dtype=float)[0] - orbit_t_steps(
                 Lattice(lattice.elements[:1], beam), starts[:1], deltap, dtbyds)[0]
-        sizes = np.array([len(ch) for ch in chains])
-        out["t"] = t_prev + np.add.reduceat(steps, np.cumsum(sizes) - sizes)
+        np.add.at(t_prev, np.concatenate(owner), steps)
+        out["t"] = t_prev
     return out
 
 
@@ -997,7 +1011,7 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
             n = min(int(e.length // step), max_points)
             fr = (np.arange(1, n + 1) / (n + 1)) if n else []
         for f in (fr if fr is not None else []):
-            part = e.entrance_part(float(f))
+            part = e.seen_by(lattice.beam).entrance_part(float(f))
             if part is not None:
                 points.append((i, float(f)))
                 parts.append([part])
@@ -1036,7 +1050,7 @@ def centre_table(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
     """
     rows, pieces = [], []
     for i, e in enumerate(lattice.elements):
-        parts = e.centre_pieces()
+        parts = e.seen_by(lattice.beam).centre_pieces()
         if parts is not None:
             rows.append(i)
             pieces.append(parts)
