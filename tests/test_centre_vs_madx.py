@@ -241,3 +241,30 @@ def test_centre_of_cavities_in_a_line_is_madx(seed):
     dev = centre_deviations(text, **init)
     assert dev is not None
     assert not _failures(dev), _failures(dev)
+
+
+MISALIGNED = """beam, particle=proton, energy=10;
+qf: quadrupole, l=1, k1=0.12; qd: quadrupole, l=1, k1=-0.12; mb: sbend, l=2, angle=0.04;
+mq: multipole, knl={0, 0.02, 0.1}, ksl={0, 0.01}; hk: hkicker, l=0.4, kick=1e-4;
+mx: matrix, l=0.5, rm11=1, rm12=0.5, rm22=1, rm33=1, rm34=0.5, rm44=1, rm55=1, rm66=1;
+ring: sequence, l=20; qf, at=1; hk, at=2; mb, at=3.6; mq, at=5; qd, at=6; qf, at=11;
+mx, at=13; mb, at=15; qd, at=17.5;
+endsequence; use, sequence=ring;
+eoption, seed={seed};
+select, flag=error, class=multipole; select, flag=error, class=hkicker;
+select, flag=error, class=matrix; select, flag=error, class=sbend;
+ealign, dx := 3e-4*gauss(), dy := 2e-4*gauss(), dpsi := 1e-2*gauss(),
+        dtheta := 1e-4*gauss();
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [7, 8])
+def test_centre_of_misaligned_elements_is_madx(seed):
+    """EALIGN on a kicker, bends, a thin MULTIPOLE and a thick MATRIX: MAD-X's centre
+    row is after the entrance frame change (tmali1), then the element's centre rule; an
+    element it does not cut (the thin multipole, the matrix) whole, before the exit
+    frame change, ``t`` with the frame change's own."""
+    dev = centre_deviations(MISALIGNED.replace("{seed}", str(seed)))
+    assert dev is not None
+    assert not _failures(dev), _failures(dev)

@@ -374,8 +374,10 @@ def test_equal_tunes_uncoupled_and_unstable_cos_mu():
 
 
 def test_optics_inside_a_coupled_ring_ends_on_the_table():
-    """With a tilted doublet quadrupole (vertical dispersion): at f = 1 ``optics_inside``
-    gives the table's dx, dpx, dy, dpy (exact: the same map, cut at its end)."""
+    """With a tilted doublet quadrupole (vertical dispersion, coupling): at f = 1
+    ``optics_inside`` gives the table's dispersion, orbit and Edwards-Teng functions
+    (the same map, cut at its end; the Edwards-Teng step from the row before with its
+    coupling matrix against the table's closed form from the start)."""
     from madcrab.optics.twiss import optics_inside
     text = ((LATTICES / "fodo_ring.seq").read_text()
             + "\nqx2, tilt=0.03;\nuse, sequence=fodo_ring;\n")
@@ -386,6 +388,8 @@ def test_optics_inside_a_coupled_ring_ends_on_the_table():
     assert np.abs(tw["dy"]).max() > 1e-3
     ins = optics_inside(tw, lat, fractions=[1.0])
     idx = ins["index"].to_numpy()
-    for c in ("dx", "dpx", "dy", "dpy"):
+    assert np.abs(tw["r11"]).max() > 1e-3
+    for c in ("dx", "dpx", "dy", "dpy", "x", "px", "y", "py", "betx", "alfx", "mux",
+              "bety", "alfy", "muy"):
         np.testing.assert_allclose(ins[c], tw[c].to_numpy()[idx], rtol=1e-9, atol=1e-12,
                                    err_msg=c)

@@ -494,8 +494,10 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
     ring : bool, optional
         Periodic solution; default: a ring unless ``betx``/``bety`` are given.
     centre : bool
-        As MAD-X's ``TWISS, CENTRE``: the 4-D optics at the middle of each element
-        (:func:`centre_table`), ``s`` at the middle.
+        As MAD-X's ``TWISS, CENTRE``: the 4-D optics and orbit at the middle of each
+        element by each family's own rule (MAD-X 5.09's element routines with
+        ``fcentre``: a kicker's half kick, a cavity's kick, a bend without its exit
+        edge, see :func:`centre_table`), ``s`` at the middle.
     rmatrix : bool
         Add ``re11 ... re66``, the cumulative map in MAD-X's ``(x, px, y, py, t, pt)``
         (MAD-X's ``TWISS, RMATRIX``; 4-D only).
@@ -902,6 +904,7 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
     from ..elements.misalign import FrameShift
 
     coords = np.ascontiguousarray(starts.T)
+    frame_t = np.zeros(n)                 # the z the entrance frame changes add
     flat: list = []
     owner: list[np.ndarray] = []          # the row of each piece of flat
     entrance: list[np.ndarray] = []       # the orbit each piece enters with
@@ -916,7 +919,12 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
             groups.setdefault(group, []).append(k)
         for members in groups.values():
             sub = coords[:, members]
-            chains[members[0]][level].orbit_step(sub, beam, fixed_momentum=False)
+            first = chains[members[0]][level]
+            if isinstance(first, FrameShift):   # its t: its z change (no length)
+                frame_t[members] += -sub[4]
+            first.orbit_step(sub, beam, fixed_momentum=False)
+            if isinstance(first, FrameShift):
+                frame_t[members] += sub[4]
             coords[:, members] = sub
         flat += here
         owner.append(ks)
@@ -953,12 +961,14 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
         # t: the row before's, plus the pieces' steps (a ring's first element: its
         # exit's less the whole element's)
         dtbyds = madx_dtbyds(lattice, deltap, is_ring)
-        steps = orbit_t_steps(Lattice(flat, beam), np.concatenate(entrance), deltap, dtbyds)
-        t_prev = t_prev.copy()
+        body = np.array([not isinstance(e, FrameShift) for e in flat])
+        steps = orbit_t_steps(Lattice([e for e, b in zip(flat, body, strict=True) if b],
+                                      beam), np.concatenate(entrance)[body], deltap, dtbyds)
+        t_prev = t_prev + frame_t / beta_p
         if rows_a[0] == 0:
             t_prev[0] = table["t"].to_numpy(dtype=float)[0] - orbit_t_steps(
                 Lattice(lattice.elements[:1], beam), starts[:1], deltap, dtbyds)[0]
-        np.add.at(t_prev, np.concatenate(owner), steps)
+        np.add.at(t_prev, np.concatenate(owner)[body], steps)
         out["t"] = t_prev
     return out
 
@@ -1043,14 +1053,21 @@ def centre_table(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
     sextupoles, separators, solenoids, drifts: the element at half length) and
     :meth:`~madcrab.elements.base.Element.centre_orbit_tilt` (the orbit of a tilted
     quadrupole, sextupole or separator in its own frame). Rows of the elements MAD-X
-    does not cut (thin elements, MATRIX, WIRE) keep their exit values, ``pt`` is the
-    exit's everywhere (nothing after the centre changes it); ``s`` is the centre's
-    for every row. The optics as :func:`_optics_through` carries them (the
-    Edwards-Teng functions of a coupled ring included).
+    does not cut (thin elements, MATRIX, WIRE) keep their exit values (misaligned:
+    the values after the entrance frame change and the whole element, before the exit
+    one); ``s`` is the centre's for every row. The optics, orbit ``x px y py t pt``
+    (``pt`` after a cavity's kick) and ``r11 .. r22`` as :func:`_optics_through`
+    carries them (the Edwards-Teng functions of a coupled ring included).
     """
     rows, pieces = [], []
+    shifts = node_frame_shifts(lattice)
     for i, e in enumerate(lattice.elements):
-        parts = e.seen_by(lattice.beam).centre_pieces()
+        view = e.seen_by(lattice.beam)
+        parts = view.centre_pieces()
+        if parts is None and i in shifts:
+            # not cut, but misaligned: MAD-X's centre row is after the entrance frame
+            # change and the whole element, before the exit frame change
+            parts = [view._part()]
         if parts is not None:
             rows.append(i)
             pieces.append(parts)
