@@ -178,25 +178,14 @@ class Element:
     #: ``tmdrf, tmquad, tmsext, tmsol, tmsep`` at the slice length ``dl``)
     cuttable: ClassVar[bool] = False
 
-    def _fresh_copy(self, **values: object) -> Element:
-        """A copy with its own ``extra`` and lists, no cached maps or views, and
-        ``values`` set (the beam-direction view and the parts of an element)."""
-        part = copy.copy(self)
-        for attr in ("_bv_view", "_mcache", "_te_cache"):
-            part.__dict__.pop(attr, None)
-        part.extra = dict(self.extra)
-        for k, v in self.__dict__.items():
-            if isinstance(v, list):
-                setattr(part, k, list(v))
-        part.__dict__.update(values)
-        return part
-
     def _part(self, **values: object) -> Element:
-        """:meth:`_fresh_copy` without the misalignment attributes: a part of an element
-        lives in the element's own frame (the frame change is the element's)."""
+        """A :meth:`copy` with ``values`` set, without the misalignment attributes: a
+        part of an element lives in the element's own frame (the frame change is the
+        element's)."""
         from .misalign import MISALIGNMENTS
 
-        part = self._fresh_copy(**values)
+        part = self.copy()
+        part.__dict__.update(values)
         for k in MISALIGNMENTS:
             if k not in self.parameters:
                 part.extra.pop(k, None)
@@ -254,6 +243,18 @@ class Element:
         :func:`physics_keys` gives those of many elements."""
         return physics_keys([self])[0]
 
+    def copy(self) -> Element:
+        """An independent copy (its own lists and extra attributes, none of the caches
+        of this element): changing one's attributes leaves the other alone."""
+        out = copy.copy(self)
+        for attr in ("_bv_view", "_mcache", "_te_cache"):
+            out.__dict__.pop(attr, None)
+        out.extra = dict(self.extra)
+        for k, v in self.__dict__.items():
+            if isinstance(v, list):
+                setattr(out, k, list(v))
+        return out
+
     def seen_by(self, beam: Beam) -> Element:
         """The element as a beam with ``beam.bv`` sees it.
 
@@ -278,7 +279,7 @@ class Element:
         cached = self.__dict__.get("_bv_view")
         if cached is not None and cached[0] == key:
             return cached[1]
-        view = self._fresh_copy()
+        view = self.copy()
         view._apply_bv(bv)
         view.bv = bv
         self._bv_view = (key, view)

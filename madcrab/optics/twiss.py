@@ -36,7 +36,7 @@ import pandas as pd
 
 from ..beam import Beam
 from ..elements._core import fixed_parameters, linear_maps
-from ..elements.misalign import node_frame_shifts
+from ..elements.misalign import node_frame_shifts, track_each_frame_change
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
 from ..symplectic import adjugate2, det2, symplectify_cayley
@@ -309,11 +309,11 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     shifted = np.zeros(len(elems))
     if shifts:
         entrance = entrance.copy()
-        for i, (into, _) in shifts.items():
-            c = entrance[i][:, None].copy()
-            into.track(c, beam)
-            shifted[i] = c[4, 0] - entrance[i, 4]
-            entrance[i] = c[:, 0]
+        nodes = list(shifts)
+        c = np.ascontiguousarray(entrance[nodes].T)
+        track_each_frame_change([shifts[i][0] for i in nodes], c, beam)
+        shifted[nodes] = c[4] - entrance[nodes, 4]
+        entrance[nodes] = c.T
     # drifts (most elements of a ring) at once: drift_track's z, whose transverse path
     # -l (px^2 + py^2) / (2 P^2) is MAD-X's TE(5, 2, 2) ... exactly
     drift_len = [e.drift_length() if _is_linear_on_axis(e) and i not in shifts else None
@@ -330,7 +330,9 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     # axis: the quadratic part of the linear body's z, which MAD-X's second-order map
     # replaces by its own), stepped together for all elements of equal parameters
     groups: dict[int, list[tuple[int, int, int]]] = {}   # (element, column, columns)
-    alike = lattice.alike().tolist()    # by the first element that acts alike
+    # by the first element that acts alike in its own frame (a misaligned node's frame
+    # changes are made node by node, before and after)
+    alike = lattice.alike(misaligned_apart=False).tolist()
     cols: list[np.ndarray] = []
     ncols = 0
     for i, e in enumerate(elems):
@@ -358,13 +360,13 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         c = np.ascontiguousarray(moved[:, idx])
         elems[members[0][0]].orbit_step(c, beam)    # equal parameters: one call
         moved[:, idx] = c
-    for i, (_, out) in shifts.items():    # the exit frame changes of the misaligned
-        for g in groups.get(alike[i], ()):
-            if g[0] == i:
-                c = moved[:, g[1]:g[1] + 1].copy()
-                z0 = c[4, 0]
-                out.track(c, beam)
-                shifted[i] += c[4, 0] - z0
+    if shifts:   # the exit frame changes of the misaligned nodes that were stepped
+        column = {i: j for members in groups.values() for i, j, _ in members}
+        nodes = [i for i in shifts if i in column]
+        c = np.ascontiguousarray(moved[:, [column[i] for i in nodes]])
+        z0 = c[4].copy()
+        track_each_frame_change([shifts[i][1] for i in nodes], c, beam)
+        shifted[nodes] += c[4] - z0
     for members in groups.values():
         path = None                     # the bends' path terms, equal for the group
         for i, j, k in members:
@@ -804,7 +806,8 @@ def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
     """Add MAD-X's strength columns (:data:`STRENGTH_COLUMNS`) to a twiss table."""
     def compute():
         # elements that act alike (Lattice.alike) have equal strengths: once each
-        firsts, which = np.unique(lattice.alike(), return_inverse=True)
+        firsts, which = np.unique(lattice.alike(misaligned_apart=False),
+                                  return_inverse=True)
         rows = [element_strengths(lattice.elements[i]) for i in firsts.tolist()]
         return {c: np.array([r[c] for r in rows], dtype=float)[which]
                 for c in STRENGTH_COLUMNS}
