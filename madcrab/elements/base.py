@@ -192,24 +192,32 @@ class Element:
         return part
 
     def entrance_part(self, fraction: float) -> Element | None:
-        """The element from its entrance to ``fraction`` of its length, as an element
-        (:func:`madcrab.optics.twiss.optics_inside`), or None when the family cannot be
-        cut (thin elements, MATRIX: their optics are known at the ends only). The
-        default: a :attr:`cuttable` thick element with ``l`` scaled."""
+        """The element from its entrance to ``fraction`` of its length as one element
+        of the same family, or None when the family cannot be cut so (thin elements,
+        MATRIX: their optics are known at the ends only). The default: a
+        :attr:`cuttable` thick element with ``l`` scaled."""
         if not self.cuttable or not self.length:
             return None
         return self._part(l=float(self.l) * fraction)
+
+    def entrance_pieces(self, fraction: float) -> list[Element] | None:
+        """What lies between the entrance and ``fraction`` of the length, as elements
+        to apply in order (:func:`madcrab.optics.twiss.optics_inside`), or None when
+        the element cannot be cut. The default: :meth:`entrance_part`; families whose
+        thin kicks sit at the ends or the middle (kickers, octupoles, cavities) put
+        them where they act. Asked of the element as the beam sees it
+        (:meth:`seen_by`), so that the pieces of a ``BV = -1`` view are views too."""
+        part = self.entrance_part(fraction)
+        return None if part is None else [part]
 
     def centre_pieces(self) -> list[Element] | None:
         """What MAD-X's ``TWISS, CENTRE`` puts between the entrance and the centre row
         of this element (twiss.f90: ``tmmap(..., fcentre=.true., el/2)``, the element
         routine at half length with the exit effects dropped), as elements to apply
         in order; None where MAD-X does not cut the element (its centre row is its exit
-        row: thin elements, MATRIX, WIRE). The default: :meth:`entrance_part` at 0.5.
-        Asked of the element as the beam sees it (:meth:`seen_by`), so that the pieces
-        of a ``BV = -1`` view are views too."""
-        part = self.entrance_part(0.5)
-        return None if part is None else [part]
+        row: thin elements, MATRIX, WIRE). The default: :meth:`entrance_pieces` at
+        0.5 (a crab cavity has MAD-X's own rule)."""
+        return self.entrance_pieces(0.5)
 
     def centre_orbit_tilt(self) -> float:
         """The angle [rad] by which MAD-X's ``TWISS, CENTRE`` orbit at this element's

@@ -44,14 +44,16 @@ class Kicker(MapElement):
     track_is_kernel = True
     cuttable = True
 
-    def centre_pieces(self) -> list[Element] | None:
-        """MAD-X's tmcorr with ``fcentre``: the half kick at the entrance, then the
-        drift of half the length (the exit's half kick dropped)."""
+    def entrance_pieces(self, fraction: float) -> list[Element] | None:
+        """The half kick at the entrance, the drift of ``fraction`` of the length, and
+        at ``fraction = 1`` the exit's half kick. At 0.5: MAD-X's tmcorr with
+        ``fcentre`` (TWISS, CENTRE: the exit's half kick dropped)."""
         if not self.length:
             return None
         half = self._part(l=0.0, hkick=0.5 * float(self.hkick), vkick=0.5 * float(self.vkick),
                           kick=0.5 * float(self.kick))
-        return [half, Drift(self.name, l=0.5 * float(self.l))]
+        drift = Drift(self.name, l=float(self.l) * fraction)
+        return [half, drift, half] if fraction >= 1.0 else [half, drift]
 
     def kicks(self) -> tuple[float, float]:
         """``(Delta px, Delta py)`` of the whole corrector [rad], tilt applied."""

@@ -263,9 +263,10 @@ class Octupole(_ThickMultipole):
     map_params: ClassVar[tuple[str, ...]] = ("k3", "k3s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k3", "k3s")
 
-    def centre_pieces(self) -> list | None:
-        """MAD-X's tmoct with ``fcentre``: the half kick at the entrance (a thin
-        MULTIPOLE of ``k3 l / 2``), then the drift of half the length."""
+    def entrance_pieces(self, fraction: float) -> list | None:
+        """tmoct's half kick at the entrance (a thin MULTIPOLE of ``k3 l / 2``), the
+        drift of ``fraction`` of the length, and at ``fraction = 1`` the exit's half
+        kick. At 0.5: MAD-X's tmoct with ``fcentre`` (TWISS, CENTRE)."""
         if not self.length:
             return None
         k, ks = self._strengths()
@@ -273,7 +274,8 @@ class Octupole(_ThickMultipole):
         kick = Multipole(self.name, knl=[0.0, 0.0, 0.0, k * half],
                          ksl=[0.0, 0.0, 0.0, ks * half], tilt=float(self.tilt))
         kick.bv = self.bv   # the part of a beam-direction view is one itself
-        return [kick, Drift(self.name, l=half)]
+        drift = Drift(self.name, l=float(self.l) * fraction)
+        return [kick, drift, kick] if fraction >= 1.0 else [kick, drift]
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):

@@ -110,20 +110,20 @@ class RFCavity(_RFBase):
     def kicks_reference(self) -> bool:
         return self.is_active_cavity and abs(math.sin(2.0 * math.pi * float(self.lag))) > 1e-9
 
-    def entrance_part(self, fraction: float) -> Element | None:
-        """Up to its centre (``fraction <= 0.5``) a thick cavity is the drift before
-        its kick; None beyond (the kick is thin)."""
-        if not self.length or fraction > 0.5:
-            return None
-        return Drift(self.name, l=float(self.l) * fraction)
-
-    def centre_pieces(self) -> list[Element] | None:
-        """MAD-X's tmrf with ``fcentre``: the drift of half the length, then the kick
-        (the centre row is after it: its ``pt`` has the energy gain), the second drift
-        dropped."""
+    def entrance_pieces(self, fraction: float) -> list[Element] | None:
+        """A thick cavity up to ``fraction`` of its length: the drift before the kick,
+        from the middle on the kick (a thin copy) and the drift after it. At 0.5 the
+        kick is in: MAD-X's tmrf with ``fcentre`` (TWISS, CENTRE's ``pt`` has the
+        energy gain, the second drift dropped)."""
         if not self.length:
             return None
-        return [Drift(self.name, l=0.5 * float(self.l)), self._part(l=0.0)]
+        el = float(self.l)
+        if fraction < 0.5:
+            return [Drift(self.name, l=el * fraction)]
+        pieces = [Drift(self.name, l=0.5 * el), self._part(l=0.0)]
+        if fraction > 0.5:
+            pieces.append(Drift(self.name, l=el * (fraction - 0.5)))
+        return pieces
 
     def energy_kick(self, z: np.ndarray | float, beam: Beam) -> np.ndarray | float:
         """``Delta delta`` of a particle at ``z`` [m]."""
@@ -223,7 +223,7 @@ class CrabCavity(_RFBase):
     def is_active_crab_cavity(self) -> bool:
         return float(self.volt) != 0.0
 
-    entrance_part = RFCavity.entrance_part
+    entrance_pieces = RFCavity.entrance_pieces
 
     def centre_pieces(self) -> list[Element] | None:
         """MAD-X's TWISS, CENTRE calls tmcrab with the slice length ``l/2`` as the

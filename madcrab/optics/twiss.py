@@ -983,9 +983,10 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
     """4-D optics at points inside the thick elements, from a :func:`twiss` table.
 
     The optics and orbit at the element entrance (the previous row) are carried by the
-    element cut at each point (:meth:`~madcrab.elements.base.Element.entrance_part`:
-    the same element made shorter; a bend without its exit edge), its map taken about
-    the orbit it enters with, as MAD-X's TWISS carries them through an element: the
+    element cut at each point (:meth:`~madcrab.elements.base.Element.entrance_pieces`:
+    the same element made shorter, a bend without its exit edge, the thin kicks of
+    kickers, octupoles and cavities where they act), its maps taken about the orbit
+    it enters with, as MAD-X's TWISS carries them through an element: the
     Edwards-Teng functions with the coupling matrix ``r11 .. r22`` (as the table's), the
     dispersion, the orbit by the part's own orbit step.
 
@@ -1024,10 +1025,10 @@ def optics_inside(table: pd.DataFrame, lattice: Lattice,
             n = min(int(e.length // step), max_points)
             fr = (np.arange(1, n + 1) / (n + 1)) if n else []
         for f in (fr if fr is not None else []):
-            part = e.seen_by(lattice.beam).entrance_part(float(f))
-            if part is not None:
+            here = e.seen_by(lattice.beam).entrance_pieces(float(f))
+            if here is not None:
                 points.append((i, float(f)))
-                parts.append([part])
+                parts.append(here)
     if not parts:
         return pd.DataFrame([], columns=columns)
     got = _optics_through(table, lattice, [i for i, _ in points], parts)
