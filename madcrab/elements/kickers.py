@@ -18,8 +18,8 @@ import numpy as np
 from ..beam import Beam
 from ._core import MapElement
 from ._steps import KICK, ops_kernel
-from .base import register
-from .drift import drift_kernel, drift_maps
+from .base import Element, register
+from .drift import Drift, drift_kernel, drift_maps
 
 
 @register
@@ -42,6 +42,18 @@ class Kicker(MapElement):
     bv_attributes: ClassVar[tuple[str, ...]] = ("hkick", "vkick", "kick", "dkn0", "dks0")
     orbit_dependent = True
     track_is_kernel = True
+    cuttable = True
+
+    def entrance_pieces(self, fraction: float) -> list[Element] | None:
+        """The half kick at the entrance, the drift of ``fraction`` of the length, and
+        at ``fraction = 1`` the exit's half kick. At 0.5: MAD-X's tmcorr with
+        ``fcentre`` (TWISS, CENTRE: the exit's half kick dropped)."""
+        if not self.length:
+            return None
+        half = self._part(l=0.0, hkick=0.5 * float(self.hkick), vkick=0.5 * float(self.vkick),
+                          kick=0.5 * float(self.kick))
+        drift = Drift(self.name, l=float(self.l) * fraction)
+        return [half, drift, half] if fraction >= 1.0 else [half, drift]
 
     def kicks(self) -> tuple[float, float]:
         """``(Delta px, Delta py)`` of the whole corrector [rad], tilt applied."""
