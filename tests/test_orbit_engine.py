@@ -161,7 +161,7 @@ def test_native_entry_point_is_numbas_engine(ring, scale, fixed, seed):
             else:
                 _jit._run_orbit(coords, item.codes, item.params, item.check, item.slots,
                                 item.ref_ptr, item.ref_slots, *args,
-                                np.empty((max(len(item.slots), 1), 6)))
+                                np.empty((max(len(item.slots), 1), 6)), out, -1)
             got.append((coords, out))
         assert np.array_equal(got[0][0], got[1][0])
         assert np.array_equal(got[0][1], got[1][1])
@@ -424,3 +424,25 @@ def test_body_slots_are_numbered_as_a_dict_of_tuples_numbers_them(rows):
     got, first = _first_use_numbers(keys)
     assert got.tolist() == expected
     assert first.tolist() == firsts
+
+
+@settings(max_examples=10, deadline=None)
+@given(scale=st.sampled_from([1e-9, 1e-5, 3e-3]), delta=st.sampled_from([0.0, 1e-6, -3e-4]),
+       seed=st.integers(0, 2**32 - 1))
+def test_each_element_from_its_own_entrance_is_its_orbit_step(ring, scale, delta, seed):
+    """OrbitPlan.step_each (the t column's steps): each element from its own entrance,
+    compiled, equals the element's orbit_step at fixed momentum, z included."""
+    plan = orbit_plan(ring, "numba")
+    rng = np.random.default_rng(seed)
+    n = len(ring)
+    inp = rng.normal(size=(n, 6, 3)) * np.array([1, 0.1, 1, 0.1, 10, 0])[None, :, None] * scale
+    inp[:, 5] = delta
+    got = plan.step_each(ring, inp)
+    for i, e in enumerate(ring.elements):
+        c = inp[i].copy()
+        e.orbit_step(c, ring.beam, True)
+        tol = 1e-13 * np.abs(c).max() + 1e-300
+        assert np.abs(got[i + 1] - c).max() <= tol, (i, e.name)
+    inp[5, 5] += 1e-3
+    with pytest.raises(MadcrabError, match="delta"):
+        plan.step_each(ring, inp)

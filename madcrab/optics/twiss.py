@@ -40,6 +40,7 @@ from ..elements.misalign import node_frame_shifts, track_each_frame_change
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
 from ..symplectic import adjugate2, det2, symplectify_cayley
+from ..tracking.orbit import orbit_plan
 from .closed_orbit import (
     closed_orbit_4d,
     closed_orbit_6d,
@@ -307,6 +308,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     # makes, and the z of both frame changes (``shifted``: the z they add)
     shifts = node_frame_shifts(lattice)
     shifted = np.zeros(len(elems))
+    stepped = _stepped_by_plan(lattice, entrance)
     if shifts:
         entrance = entrance.copy()
         nodes = list(shifts)
@@ -356,6 +358,13 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         return dt + shifted / beta_s
     moved = np.concatenate(cols, axis=1)
     for members in groups.values():
+        if stepped is not None:   # the compiled plan's steps, the misaligned nodes apart
+            for i, j, k in members:
+                if i not in shifts:
+                    moved[:, j:j + k] = stepped[i + 1, :, :k]
+            members = [m for m in members if m[0] in shifts]
+            if not members:
+                continue
         idx = np.concatenate([np.arange(j, j + k) for _, j, k in members])
         c = np.ascontiguousarray(moved[:, idx])
         elems[members[0][0]].orbit_step(c, beam)    # equal parameters: one call
@@ -382,6 +391,21 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
             else:
                 dt[i] = e.length * dtbyds + (dz - e.length * slip) / beta_s
     return dt
+
+
+def _stepped_by_plan(lattice: Lattice, entrance: np.ndarray) -> np.ndarray | None:
+    """:func:`orbit_t_steps`' element steps by the lattice's compiled orbit plan
+    (:meth:`~madcrab.tracking.orbit.OrbitPlan.step_each`), or None where there is none
+    or the orbit's ``delta`` changes along the lattice (a line with RF): ``(n + 1, 6,
+    3)``, ``[i + 1]`` element ``i``'s exit from its entrance ``entrance[i]``, from it
+    mirrored and from it on the axis (``x, px, y, py`` zero)."""
+    plan = orbit_plan(lattice)
+    if plan is None or np.any(entrance[:, 5] != entrance[0, 5]):
+        return None
+    inp = np.repeat(entrance[:, :, None], 3, axis=2)
+    inp[:, :4, 1] *= -1.0
+    inp[:, :4, 2] = 0.0
+    return plan.step_each(lattice, inp)
 
 
 def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,

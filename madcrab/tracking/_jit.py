@@ -253,7 +253,7 @@ def _element_terms(x, px, y, py, x0, t, a_, ea, te):  # pragma: no cover - compi
 
 
 def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te,
-               ea_of, ea, fixed, zd, out, tab):  # pragma: no cover - compiled
+               ea_of, ea, fixed, zd, out, tab, inp, first):  # pragma: no cover - compiled
     """The orbit engine (:func:`madcrab.tracking.orbit.track_orbit`): the program on
     each particle (column of ``coords``) in turn, as the tracking engine but with no
     aperture and
@@ -271,15 +271,30 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
       ``out[e + 1]`` (the entrance of the next element);
     - the plane functions of slots ``ref_slots[ref_ptr[k]:ref_ptr[k+1]]`` computed
       before operation ``k`` at the particle's ``delta`` (into the scratch ``tab``,
-      one row of 6 per slot)."""
+      one row of 6 per slot).
+
+    With ``first >= 0`` (each element on its own, the program's elements consecutive
+    from ``first``): every element starts from its entrance ``inp[e]`` instead of the
+    particle the element before left, its terms are taken about that entrance, and
+    ``out[e + 1]`` gets what the element made of it, ``z, delta`` included (not
+    restored); ``coords`` is not read."""
     nops = codes.shape[0]
+    each = first >= 0
     for j in range(coords.shape[1]):
-        x = coords[0, j]
-        px = coords[1, j]
-        y = coords[2, j]
-        py = coords[3, j]
-        z = coords[4, j]
-        d = coords[5, j]
+        if each:
+            x = inp[first, 0, j]
+            px = inp[first, 1, j]
+            y = inp[first, 2, j]
+            py = inp[first, 3, j]
+            z = inp[first, 4, j]
+            d = inp[first, 5, j]
+        else:
+            x = coords[0, j]
+            px = coords[1, j]
+            y = coords[2, j]
+            py = coords[3, j]
+            z = coords[4, j]
+            d = coords[5, j]
         m0 = m1 = m2 = m3 = 0.0
         done = -1   # the element whose terms ORBIT_TERMS has added
         for k in range(nops):
@@ -333,12 +348,13 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
             e = ends[k]
             if e < 0:
                 continue
+            src = inp if each else out
             if done != e:
                 x, px, y, py = _element_terms(
-                    x, px, y, py, (out[e, 0, j], out[e, 1, j], out[e, 2, j], out[e, 3, j]),
+                    x, px, y, py, (src[e, 0, j], src[e, 1, j], src[e, 2, j], src[e, 3, j]),
                     te_of[e], ea_of[e], ea, te)
             done = -1
-            if fixed:
+            if fixed and not each:
                 z = zd[0, j]
                 d = zd[1, j]
             out[e + 1, 0, j] = x
@@ -347,6 +363,13 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
             out[e + 1, 3, j] = py
             out[e + 1, 4, j] = z
             out[e + 1, 5, j] = d
+            if each and e + 1 < inp.shape[0]:   # the next element from its entrance
+                x = inp[e + 1, 0, j]
+                px = inp[e + 1, 1, j]
+                y = inp[e + 1, 2, j]
+                py = inp[e + 1, 3, j]
+                z = inp[e + 1, 4, j]
+                d = inp[e + 1, 5, j]
         coords[0, j] = x
         coords[1, j] = px
         coords[2, j] = y
@@ -379,7 +402,8 @@ def _ensure_compiled(what: str = "tracking") -> None:
 
 def _orbit_entry(coords_p, k, codes_p, params_p, nops, width, ends_p, slots_p, nslots,
                  ref_ptr_p, ref_slots_p, nref, te_of_p, n, te_p, nte, ea_of_p, ea_p, nea,
-                 fixed, zd_p, out_p, nout, tab_p):  # pragma: no cover - compiled
+                 fixed, zd_p, out_p, nout, tab_p, inp_p, nin,
+                 first):  # pragma: no cover - compiled
     """:func:`_run_orbit` on C arrays (pointers and sizes, see :data:`ORBIT_ARGTYPES`):
     the C entry point of the orbit engine, kept as machine code (:func:`orbit_engine`)."""
     _run_orbit(_carray(coords_p, (6, k)), _carray(codes_p, (nops,)),
@@ -388,13 +412,14 @@ def _orbit_entry(coords_p, k, codes_p, params_p, nops, width, ends_p, slots_p, n
                _carray(ref_slots_p, (nref,)), _carray(te_of_p, (n,)),
                _carray(te_p, (nte, 4, 4, 4)), _carray(ea_of_p, (n,)),
                _carray(ea_p, (nea, 20)), fixed != 0, _carray(zd_p, (2, k)),
-               _carray(out_p, (nout, 6, k)), _carray(tab_p, (max(nslots, 1), 6)))
+               _carray(out_p, (nout, 6, k)), _carray(tab_p, (max(nslots, 1), 6)),
+               _carray(inp_p, (nin, 6, k)), first)
 
 
 _carray = None   # numba.carray, set by _compiled("orbit")
 #: the C types of :func:`_orbit_entry`'s arguments (``f``: pointer to float64, ``l``:
 #: pointer to int64, ``i``: int64)
-ORBIT_ARGTYPES = "filfiilfillilifilfiiffif"
+ORBIT_ARGTYPES = "filfiilfillilifilfiiffiffii"
 _orbit_native = None   # the ctypes function of _orbit_entry, once loaded
 _keep: list = []       # numba's cfunc, where its machine code could not be kept
 
@@ -439,13 +464,18 @@ def _version_files(*packages: str) -> list:
     return found
 
 
-def run_orbit(coords, program, te_of, te, ea_of, ea, fixed: bool, zd, out) -> None:
+def run_orbit(coords, program, te_of, te, ea_of, ea, fixed: bool, zd, out,
+              inp: np.ndarray | None = None, first: int = -1) -> None:
     """:func:`_run_orbit` of ``program`` (a :class:`Program`) by the C entry point of
     :func:`orbit_engine`; the arrays as :func:`_run_orbit` takes them, C-ordered
-    (``coords``, ``out`` are written in place)."""
-    for a in (coords, out):
+    (``coords``, ``out`` are written in place; ``inp`` and ``first >= 0``: each element
+    from its own entrance ``inp[e]``)."""
+    inp = out if inp is None else inp
+    for a in (coords, out, inp):
         if not (a.flags.c_contiguous and a.dtype == np.float64):
-            raise MadcrabError("run_orbit: coords and out must be C-ordered float64")
+            raise MadcrabError("run_orbit: coords, out and inp must be C-ordered float64")
+    if first >= 0 and (inp.shape[1:] != out.shape[1:] or inp.shape[0] < out.shape[0] - 1):
+        raise MadcrabError("run_orbit: inp must hold an entrance per element of out")
     f64 = [np.ascontiguousarray(a, dtype=np.float64)
            for a in (program.params, program.slots, te, ea, zd)]
     i64 = [np.ascontiguousarray(a, dtype=np.int64)
@@ -462,7 +492,7 @@ def run_orbit(coords, program, te_of, te, ea_of, ea, fixed: bool, zd, out) -> No
                    ref_slots.ctypes.data, len(ref_slots), te_of.ctypes.data, len(te_of),
                    te.ctypes.data, len(te), ea_of.ctypes.data, ea.ctypes.data, len(ea),
                    int(bool(fixed)), zd.ctypes.data, out.ctypes.data, out.shape[0],
-                   tab.ctypes.data)
+                   tab.ctypes.data, inp.ctypes.data, inp.shape[0], int(first))
 
 
 def orbit_engine():

@@ -19,7 +19,7 @@ import numpy as np
 
 from .._jit_cache import paused_gc
 from ..elements.misalign import misaligned_ops, misaligned_orbit_step, node_frame_shifts
-from ..errors import LostParticleError
+from ..errors import LostParticleError, MadcrabError
 from ..lattice import Lattice
 from . import _jit
 
@@ -216,6 +216,54 @@ class OrbitPlan:
             self._run(lattice, c, o, fixed, which, tables)
             coords[:, mask] = c
             out[:, :, mask] = o
+
+    def step_each(self, lattice: Lattice, inp: np.ndarray) -> np.ndarray:
+        """Each element on its own at fixed momentum, from its entrance ``inp[i]``
+        ``(n, 6, k)`` (each particle's ``delta`` the same at every entrance, the 4-D
+        orbit of a ring): ``out`` ``(n + 1, 6, k)`` with ``out[i + 1]`` what element
+        ``i``'s :meth:`~madcrab.elements.base.Element.orbit_step` makes of ``inp[i]``,
+        its ``z`` and ``delta`` included (``out[0]`` is zero).
+
+        Raises
+        ------
+        MadcrabError
+            ``inp`` not one entrance per element, or a particle's ``delta`` changes.
+        """
+        inp = np.ascontiguousarray(inp, dtype=float)
+        if inp.ndim != 3 or inp.shape[:2] != (self.n, 6) or \
+                np.any(inp[:, 5] != inp[:1, 5]):
+            raise MadcrabError(f"step_each: inp must be ({self.n}, 6, k) with each "
+                               f"particle's delta fixed, got {inp.shape}")
+        out = np.zeros((self.n + 1, 6, inp.shape[2]))
+        beam, shifts = lattice.beam, self.shifts
+        for d in np.unique(inp[0, 5]):
+            mask = inp[0, 5] == d
+            if d == 0.0:
+                which, tables = True, (self.off_momentum_tables(lattice, 0.0)
+                                       if self.affine_on_momentum else None)
+            elif self.affine_complete:
+                which, tables = True, self.off_momentum_tables(lattice, float(d))
+            else:
+                which, tables = False, None
+            te_of, te, ea_of, ea = tables or (self.te_of, self.te, *self._no_affine)
+            src = np.ascontiguousarray(inp[:, :, mask])
+            dst = np.zeros((self.n + 1, 6, src.shape[2]))
+            for kind, item in self.programs(True, which):
+                if kind == "call":
+                    c = src[item].copy()
+                    mis = shifts.get(item) if shifts else None
+                    if mis is None:
+                        lattice.elements[item].orbit_step(c, beam, True)
+                    else:
+                        misaligned_orbit_step(mis, lattice.elements[item], c, beam, True)
+                    dst[item + 1] = c
+                else:
+                    first = int(item.check[item.check >= 0][0])
+                    _jit.run_orbit(np.zeros((6, src.shape[2])), item, te_of, te, ea_of, ea,
+                                   True, np.ascontiguousarray(src[first, 4:6]), dst,
+                                   inp=src, first=first)
+            out[:, :, mask] = dst
+        return out
 
     def _run(self, lattice: Lattice, coords: np.ndarray, out: np.ndarray, fixed: bool,
              on_momentum: bool, tables: tuple | None) -> None:
