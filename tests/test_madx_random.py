@@ -122,7 +122,6 @@ def test_stream_restarts_as_madx_at_a_seed():
 @pytest.mark.parametrize("text, where", [
     ("a := 1 + 1e-3*gauss();", "deferred expression"),
     ("q: quadrupole, l = 1, k1 := 0.1*ranf();", "deferred expression"),
-    ("q: quadrupole, l = 1; q->k1 := tgauss(2);", "deferred expression"),
     ("value, gauss();", "skipped command VALUE"),
     ("efcomp, order=1, radius=0.02, dknr := {0, 1e-4*gauss()};", "skipped command EFCOMP"),
     ("if (ranf() > 0.5) { c = 1; }", "IF or WHILE condition"),

@@ -132,6 +132,25 @@ RULES = {
         "pn = 0; while ((pn < 3)) { pn = pn + 1; }\n"
         "pm = 0; while (pm < 3 && (1 < 2)) { pm = pm + 1; }\n" + SEQ,
         ["pa", "pb", "pc", "pd", "pe", "pn", "pm"], {}, "rs"),
+    # expand_line (mad_seq.c): a LINE's tokens other than names, brackets and `n*` are
+    # dropped, so `+`, `/` and blanks separate members as `,` does (ALS's file)
+    "line members without commas": (
+        "na: marker; nb: drift, l=1; nc: quadrupole, l=1, k1=0.1; ns: line=(na, nc);\n"
+        "n1: line=(na+nb+2*nc, ,, -(nb+nc));\nn2: line=(n1 2*ns nb/nc -ns,);\n",
+        [], {}, "n2"),
+    # decode_par, string case (mad_cmdpar.c): a string value ends at the next parameter
+    # name, so the comma after a quoted string may be missing (`TYPE="H20"E1:=0`)
+    "string value then the next argument": (
+        'qa = 0.5;\nsb: sbend, l=2, angle=0.01, type="H20"e1:=0.003, fint=0.5;\n'
+        "sq: quadrupole, l=1, type='D20'k1:=qa, tilt=0.1;\nqa = 0.7;\n"
+        + SEQ.replace("m0: marker, at=1", "sb, at=2; sq, at=6"),
+        ["qa"], {"sb": ["e1", "fint", "angle"], "sq": ["k1", "tilt"]}, "rs"),
+    # enter_variable -> set_sub_variable (mad_var.c): `obj->attr := expr` stores the
+    # value of expr now, as `=` does (the random stream then stays MAD-X's)
+    "arrow assignment is evaluated at once": (
+        "wa = 0.1; wq: quadrupole, l=1; wq->k1 := wa; wq->tilt := ranf();\n"
+        "wa = 0.3; wb = ranf();\n" + SEQ.replace("m0: marker", "wq"),
+        ["wa", "wb"], {"wq": ["k1", "tilt"]}, "rs"),
     # comparisons in conditions (mad_eval.c, polish_expr): <= is not <
     "comparisons": (
         "ca = 0; cb = 0; cc = 0; cd = 0;\nif (1 <= 1) { ca = 1; }\nif (2 >= 2) { cb = 1; }\n"

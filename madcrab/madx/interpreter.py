@@ -203,9 +203,12 @@ class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
             ev.const.add(name)
 
     def do_attr_assign(self, st: A.AttrAssign) -> None:
+        """``obj->attr = expr`` and ``obj->attr := expr``: both evaluated now. MAD-X's
+        ``enter_variable`` hands a name with ``->`` to ``set_sub_variable`` (mad_var.c),
+        which computes the expression's value and stores only the value, for ``:=`` as
+        well (``q->k1 := a; a = 2;`` leaves k1 at the old ``a``)."""
         obj = st.obj
-        value = self._deferred(st.value, st.pos) if (st.deferred and type(st.value) is not float) \
-            else (st.value if type(st.value) is float else self.ev.eval(st.value))
+        value = st.value if type(st.value) is float else self.ev.eval(st.value)
         if obj.startswith("beam"):
             key = obj.partition("%")[2] or None
             self._beam_update(key, {st.attr: value})

@@ -1425,6 +1425,9 @@ def _recover(text: str, where: int, filename: str):
                 not (name == "select" and "seqedit" in text[head.end(1):stop].lower()):
             return (text[:head.end(1)] + _NOT_NEWLINE.sub(" ", text[head.end(1):stop])
                     + text[stop:]), None
+    # a quoted string value ends where the next argument begins, comma or not
+    if (fixed := _after_string_value(text, start, where)) is not None:
+        return fixed, None
     # an assignment whose value is not an expression: MAD-X's "NOT updated"
     assign = _ASSIGN_HEAD.match(text, head_at)
     if assign is not None and assign.end() <= where:
@@ -1434,6 +1437,34 @@ def _recover(text: str, where: int, filename: str):
             return (text[:head_at] + _NOT_NEWLINE.sub(" ", text[head_at:stop]) + text[stop:],
                     Ignored(_not_updated(text[head_at:stop]), (filename, line, col)))
     return None, None
+
+
+#: ``name = "string"`` (or ``:=``) ending right before offset ``where``: a string-valued
+#: argument, then what follows it (anchored at the end by :func:`_after_string_value`)
+_STRING_ARG_BEFORE = re.compile(
+    r"[,\s][a-z_][a-z0-9_.$%]*\s*:?\s*=\s*(?:\"[^\"\n]*\"|'[^'\n]*')\s*$", re.IGNORECASE)
+#: the argument after it: ``name =`` or ``name :=``
+_NAMED_ARG_AT = re.compile(r"[a-z_][a-z0-9_.$%]*\s*(?::\s*)?=(?!=)", re.IGNORECASE)
+
+
+def _after_string_value(text: str, start: int, where: int) -> str | None:
+    """``text`` with a comma put before offset ``where`` when a quoted string value ends
+    there and the next argument (``name =`` or ``name :=``) follows without a comma
+    (``type="H20"E1:=0``), or None.
+
+    MAD-X reads a string parameter's value up to the next token that is one of the
+    command's parameter names, dropping the commas before it (``decode_par``, string
+    case, mad_cmdpar.c); the commas between parameters are optional (``scan_in_cmd``,
+    mad_cmdin.c). A number parameter's value must end at a comma (``l=1 k1=2`` is
+    MAD-X's "illegal format"), so only a string value ends this way. madcrab knows no
+    command's parameters here: it takes ``name =`` after the closing quote for one (a
+    name that is no parameter MAD-X would append to the string: left an error).
+    """
+    if not _NAMED_ARG_AT.match(text, where):
+        return None
+    if not _STRING_ARG_BEFORE.search(text, start, where):
+        return None
+    return text[:where] + "," + text[where:]
 
 
 def _parse_once(text: str, filename: str, engine: str, original: str | None = None) -> list:
