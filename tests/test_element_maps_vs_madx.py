@@ -120,10 +120,14 @@ CASES = [
                                  "tilt": 0.3}, ["p2"]),
     ("solenoid", "solenoid", {"l": 1.7, "ks": 0.61}, ["p2", "e0.01", "e18"]),
     ("solenoid_thin", "solenoid", {"l": 0.0, "ks": 0.3, "ksi": 0.21}, ["p2"]),
-    # lrad > 0: MAD-X focuses with ksi / lrad and ignores ks; lrad <= 0: with ks
-    ("solenoid_thin_lrad", "solenoid", {"l": 0.0, "ksi": 0.21, "lrad": 0.4}, ["p2"]),
-    ("solenoid_thin_lrad_ks", "solenoid", {"l": 0.0, "ks": 1.3, "ksi": 0.21, "lrad": 0.4},
-     ["p2", "e18"]),
+    # lrad > 0: MAD-X's definition sets ks = ksi / lrad (a given ks is replaced), its map
+    # then focuses with ks; madcrab's element takes ks as given (the MAD-X reader makes
+    # the definition's ks: tests/test_other_labs.py), so ks here is MAD-X's ksi / lrad;
+    # lrad <= 0: ks as given
+    ("solenoid_thin_lrad", "solenoid", {"l": 0.0, "ks": 0.21 / 0.4, "ksi": 0.21, "lrad": 0.4},
+     ["p2"]),
+    ("solenoid_thin_lrad_ks", "solenoid", {"l": 0.0, "ks": 0.13 / 0.1, "ksi": 0.13,
+                                           "lrad": 0.1}, ["p2", "e18"]),
     ("solenoid_thin_lrad_neg", "solenoid", {"l": 0.0, "ks": 0.3, "ksi": 0.21, "lrad": -2.0},
      ["p2"]),
     ("mult_q", "multipole", {"knl": [0.0, 0.05], "ksl": [0.0, 0.01]}, ["p2"]),

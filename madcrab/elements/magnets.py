@@ -437,10 +437,13 @@ class Solenoid(MapElement):
     """MAD-X SOLENOID: ``ks`` [1/m] (``B_s / (B rho)``), ``ksi`` [rad] for a thin one.
 
     Map: MAD-X's tmsol0 (thick) and tmsol_th (``l = 0``: uses ``ksi`` for the rotation
-    and ``ks_thin * ksi / 4`` for the focusing, as MAD-X does, where ``ks_thin = ksi /
-    lrad`` for ``lrad > 0`` and ``ks`` otherwise: measured in MAD-X 5.09, ``ks`` is then
-    ignored). Off momentum: the same map in ``x' = px / (1 + delta)`` with
-    ``ks / (1 + delta)``."""
+    and ``ks * ksi / 4`` for the focusing, as MAD-X does). ``lrad`` is not read by the
+    map: MAD-X relates ``ks``, ``ksi`` and ``lrad`` once, when a solenoid is defined
+    (``ks = ksi / lrad``, or ``lrad = ksi / ks``; the MAD-X reader does it, see
+    ``Interpreter._solenoid_as_defined``), and its map takes ``ks`` as it then is
+    (measured in MAD-X 5.09: a later ``s, ksi = ...`` or ``s, ks := ...`` changes the
+    map through ``ksi`` and ``ks`` only). Off momentum: the same map in
+    ``x' = px / (1 + delta)`` with ``ks / (1 + delta)``."""
 
     keyword = "solenoid"
     parameters: ClassVar[dict[str, object]] = {"ks": 0.0, "ksi": 0.0, "lrad": 0.0}
@@ -460,10 +463,9 @@ class Solenoid(MapElement):
         co, si = np.cos(skl), np.sin(skl)
         with np.errstate(all="ignore"):
             sibk = np.where(np.abs(skl) < 1e-5, (1 - skl**2 / 6) * el, si / sk)
-            ks_thin = np.where(lrad > 0.0, ksi / np.where(lrad > 0.0, lrad, 1.0), ks)
         q0 = ksi / 2.0 / P
         ct, st = np.cos(q0), np.sin(q0)
-        q = -(ks_thin / 2.0) * q0
+        q = -(ks / 2.0) * q0
         r = np.zeros((n, 4, 4), dtype=np.result_type(P, float))
         r[:, 0, 0] = np.where(thick, co**2, ct)
         r[:, 1, 1] = r[:, 0, 0]

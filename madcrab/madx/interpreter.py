@@ -585,10 +585,48 @@ class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
                     d.attrs[a.name] = self._attr_arg(a)
                 else:
                     self._set_attr(d, a.name, self._attr_arg(a), a.pos or st.pos)
+            if d.base == "solenoid" and d is not parent:
+                self._solenoid_as_defined(d)
             self.elements[label] = d
             self.ev.invalidate()
         if seq is not None:
             self.place(seq, d, st, args=place_args)
+
+    def _solenoid_as_defined(self, d: ElemDef) -> None:
+        """What MAD-X 5.09 makes of a SOLENOID when it is defined (``make_element``'s
+        ``check_set_consistent_solenoid``, mad_elem.c, MAD-X pull request 1179), from
+        the values at the definition (a parent's included):
+
+        - thick (``l != 0``): ``ks`` becomes a value, its ``:=`` expression is dropped
+          (``s: solenoid, l=1, ks:=a; a=2;`` keeps the old ``a``); ``ks = ksi / l`` when
+          ``ks`` is 0 (``l=2, ksi=0.4`` is ``ks = 0.2``);
+        - thin (``l = 0``) with ``ksi``: ``ks = ksi / lrad`` when ``lrad > 0`` (a given
+          ``ks`` is replaced), ``lrad = ksi / ks`` when ``lrad`` is 0 (``ks`` keeps its
+          expression), nothing for ``lrad < 0``; the thin map reads ``ks`` and ``ksi``.
+
+        Measured with MAD-X 5.09.03 (cpymad): the values of ``ks``, ``ksi``, ``lrad``
+        and the tunes (tests/test_other_labs.py). A later update (``s, ks:=a;``) keeps
+        its expression: it is no definition.
+        """
+        attrs = d.attrs
+        ev = self.ev
+
+        def value(name: str) -> float:
+            v = attrs.get(name, 0.0)
+            v = ev.eval(v.expr) if type(v) is Deferred else v
+            return float(v) if isinstance(v, (int, float)) else 0.0
+
+        length, ks, ksi, lrad = value("l"), value("ks"), value("ksi"), value("lrad")
+        if length != 0.0:
+            if type(attrs.get("ks")) is Deferred:
+                self.warn(f"SOLENOID {d.name!r}: its ks := expression is taken at its value "
+                          f"at the definition ({ks:g}), as MAD-X 5.09 does (a later "
+                          f"'{d.name}, ks := ...' keeps an expression)", d.pos, MadxElementError)
+            attrs["ks"] = ks if ks != 0.0 else ksi / length
+        elif ksi != 0.0 and lrad > 0.0:
+            attrs["ks"] = ksi / lrad
+        elif ksi != 0.0 and ks != 0.0 and lrad == 0.0:
+            attrs["lrad"] = ksi / ks
 
     def place(self, seq: SeqDef, target, st: A.Command, is_sequence: bool = False,
               args: list | None = None) -> None:
