@@ -40,9 +40,11 @@ SOLENOIDS = {
     "thin, ks, ksi and lrad": ("s1: solenoid, l=0, ks=0.5, ksi=0.02, lrad=0.5;", ""),
     "thin, ksi changed after": ("s1: solenoid, l=0, ks=0.1, ksi=0.02;", "s1, ksi=0.04;"),
     "thin, negative ks": ("s1: solenoid, l=0, ks=-0.3, ksi=0.02;", ""),
+    "thin, lrad and ksi, ks changed after": ("s1: solenoid, l=0, lrad=0.5, ksi=0.1;",
+                                             "s1, ks=0.5;"),
 }
 #: the cases of the quick subset (each runs MAD-X: about 1 s); the others are slow
-QUICK = ("thick, ks := a, a changed after", "thin, ks, ksi and lrad")
+QUICK = ("thick, ks := a, a changed after", "thin, lrad and ksi, ks changed after")
 
 
 @pytest.mark.parametrize("case", [c if c in QUICK else pytest.param(c, marks=pytest.mark.slow)
