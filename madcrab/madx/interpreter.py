@@ -96,6 +96,7 @@ class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
         self._errors_reset()
         self._warned_random = False
         self._warned_condition = False
+        self._warned_solenoid_ks = False
         self._checked_attrs: set[tuple] = set()
         self._depth = 0
         self._drift_count = 0
@@ -618,10 +619,12 @@ class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
 
         length, ks, ksi, lrad = value("l"), value("ks"), value("ksi"), value("lrad")
         if length != 0.0:
-            if type(attrs.get("ks")) is Deferred:
+            if type(attrs.get("ks")) is Deferred and not self._warned_solenoid_ks:
+                self._warned_solenoid_ks = True
                 self.warn(f"SOLENOID {d.name!r}: its ks := expression is taken at its value "
                           f"at the definition ({ks:g}), as MAD-X 5.09 does (a later "
-                          f"'{d.name}, ks := ...' keeps an expression)", d.pos, MadxElementError)
+                          f"'{d.name}, ks := ...' keeps an expression; warned once)", d.pos,
+                          MadxElementError)
             attrs["ks"] = ks if ks != 0.0 else ksi / length
         elif ksi != 0.0 and lrad > 0.0:
             attrs["ks"] = ksi / lrad
