@@ -555,7 +555,7 @@ class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
             return
         self._checked_attrs.add(key)
         cls = element_class(d.base)
-        if cls is not None and not cls.accepts(attr):
+        if cls is not None and not cls.accepts(attr, d.base):
             self.warn(f"unknown attribute {attr!r} of {d.base.upper()} {d.name!r} "
                       "(warned once per class and attribute)", pos, MadxElementError)
 
