@@ -148,3 +148,18 @@ def test_twiss_silent_attributes_do_not_change_madx_twiss(cls):
             assert np.allclose(chrom, ref_chrom, rtol=0, atol=1e-9), (cls, attr)
     finally:
         m.quit()
+
+
+def test_a_labelled_beta0_is_a_skipped_command():
+    """``TWSS0: BETA0, BETX=...;`` (the ILC beam delivery file) stores TWISS's initial
+    conditions in MAD-X (a stored command, ``beta0_list``): madcrab skips it as a
+    command, it is no element (it was taken for an unknown marker-like element)."""
+    import madcrab
+
+    with pytest.warns(madcrab.MadxWarning) as got:
+        lat = madcrab.loads("tw0: beta0, betx=50, alfx=-2.4;\nd: drift, l=1;\n"
+                            "ln: line=(d);\nbeam;\nuse, period=ln;\n")
+    messages = [str(w.message) for w in got]
+    assert any("BETA0" in m and "skips" in m for m in messages), messages
+    assert not any("unknown element class" in m for m in messages), messages
+    assert [e.name for e in lat.elements if e.name == "tw0"] == []

@@ -31,6 +31,7 @@ coguess correct usemonitor usekick csave sxfread sxfwrite write readtable readmy
 create fill setvars setvars_lin setvars_const setvars_knob fill_knob sixtrack set
 title help echo efcomp seterr delete dumpsequ shrink tabstring
 copyfile removefile renamefile seqedit_select lmdif_old dumpseq sequence_select
+beta0
 """.split())
 
 
