@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 import functools
 import operator
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import ClassVar
 
 import numpy as np
@@ -124,6 +124,13 @@ class Element:
     #: :meth:`orbit_step`
     orbit_ops_on_momentum: ClassVar[bool] = False
 
+    @property
+    def orbit_affine_on_momentum(self) -> bool:
+        """True when, at fixed momentum, the orbit after :meth:`orbit_ops` is its
+        family's ``_orbit_affine`` map on momentum too (see
+        :attr:`orbit_ops_on_momentum`; a bend whose field is not its curvature)."""
+        return False
+
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)
         if "linear_map" in cls.__dict__:
@@ -214,6 +221,61 @@ class Element:
         orbit moves in ``z`` (MAD-X's 6-D orbit search)."""
         return False
 
+    # ------------------------------------------------------------------ parts
+    #: True when the element from its entrance to a fraction ``f`` of its length is the
+    #: same element made ``f`` times shorter (drifts, straight magnets, solenoids: MAD-X's
+    #: ``tmdrf, tmquad, tmsext, tmsol, tmsep`` at the slice length ``dl``)
+    cuttable: ClassVar[bool] = False
+
+    def _part(self, **values: object) -> Element:
+        """A :meth:`copy` with ``values`` set, without the misalignment attributes: a
+        part of an element lives in the element's own frame (the frame change is the
+        element's)."""
+        from .misalign import MISALIGNMENTS
+
+        part = self.copy()
+        part.__dict__.update(values)
+        for k in MISALIGNMENTS:
+            if k not in self.parameters:
+                part.extra.pop(k, None)
+        return part
+
+    def entrance_part(self, fraction: float) -> Element | None:
+        """The element from its entrance to ``fraction`` of its length as one element
+        of the same family, or None when the family cannot be cut so (thin elements,
+        MATRIX: their optics are known at the ends only). The default: a
+        :attr:`cuttable` thick element with ``l`` scaled."""
+        if not self.cuttable or not self.length:
+            return None
+        return self._part(l=float(self.l) * fraction)
+
+    def entrance_pieces(self, fraction: float) -> list[Element] | None:
+        """What lies between the entrance and ``fraction`` of the length, as elements
+        to apply in order (:func:`madcrab.optics.twiss.optics_inside`), or None when
+        the element cannot be cut. The default: :meth:`entrance_part`; families whose
+        thin kicks sit at the ends or the middle (kickers, octupoles, cavities) put
+        them where they act. Asked of the element as the beam sees it
+        (:meth:`seen_by`), so that the pieces of a ``BV = -1`` view are views too."""
+        part = self.entrance_part(fraction)
+        return None if part is None else [part]
+
+    def centre_pieces(self) -> list[Element] | None:
+        """What MAD-X's ``TWISS, CENTRE`` puts between the entrance and the centre row
+        of this element (twiss.f90: ``tmmap(..., fcentre=.true., el/2)``, the element
+        routine at half length with the exit effects dropped), as elements to apply
+        in order; None where MAD-X does not cut the element (its centre row is its exit
+        row: thin elements, MATRIX, WIRE). The default: :meth:`entrance_pieces` at
+        0.5 (a crab cavity has MAD-X's own rule)."""
+        return self.entrance_pieces(0.5)
+
+    def centre_orbit_tilt(self) -> float:
+        """The angle [rad] by which MAD-X's ``TWISS, CENTRE`` orbit at this element's
+        centre is turned: tmquad, tmsext and tmsep turn the orbit into the element's
+        tilted frame at the entrance and return at the centre before turning it back,
+        so MAD-X prints the centre orbit in that frame (the optics stay in the lab's:
+        their maps are tilted). 0 for the other families."""
+        return 0.0
+
     # ------------------------------------------------------------------ beam direction
     def _apply_bv(self, bv: float) -> None:
         """Turn this (copied) element into what a beam with ``BV = bv`` sees: MAD-X
@@ -234,17 +296,21 @@ class Element:
     def physics_key(self) -> tuple:
         """Class, length, parameters and the extra attributes that are not
         :data:`BOOKKEEPING_ATTRIBUTES`: elements with equal keys act alike on any
-        particle (their maps and tracking can be computed once for all of them)."""
-        values = _parameter_values(self)
-        try:
-            hash(values)    # numbers, flags, lists as tuples (_frozen would not change them)
-        except TypeError:   # a list where the family's default is not one, nested lists
-            values = tuple(_frozen(v) for v in values)
-        if BOOKKEEPING_ATTRIBUTES.issuperset(self.extra):   # mostly (no set is built)
-            return (type(self), float(self.l), values, ())
-        extra = self.extra.keys() - BOOKKEEPING_ATTRIBUTES
-        return (type(self), float(self.l), values,
-                tuple(sorted((k, _frozen(self.extra[k])) for k in extra)))
+        particle (their maps and tracking can be computed once for all of them).
+        :func:`physics_keys` gives those of many elements."""
+        return physics_keys([self])[0]
+
+    def copy(self) -> Element:
+        """An independent copy (its own lists and extra attributes, none of the caches
+        of this element): changing one's attributes leaves the other alone."""
+        out = copy.copy(self)
+        for attr in ("_bv_view", "_mcache", "_te_cache"):
+            out.__dict__.pop(attr, None)
+        out.extra = dict(self.extra)
+        for k, v in self.__dict__.items():
+            if isinstance(v, list):
+                setattr(out, k, list(v))
+        return out
 
     def seen_by(self, beam: Beam) -> Element:
         """The element as a beam with ``beam.bv`` sees it.
@@ -270,13 +336,7 @@ class Element:
         cached = self.__dict__.get("_bv_view")
         if cached is not None and cached[0] == key:
             return cached[1]
-        view = copy.copy(self)
-        for attr in ("_bv_view", "_mcache", "_te_cache"):
-            view.__dict__.pop(attr, None)
-        view.extra = dict(self.extra)
-        for k, v in self.__dict__.items():
-            if isinstance(v, list):
-                setattr(view, k, list(v))
+        view = self.copy()
         view._apply_bv(bv)
         view.bv = bv
         self._bv_view = (key, view)
@@ -372,14 +432,29 @@ def values_getter(cls: type[Element], names: tuple[str, ...]) -> Callable[[Eleme
     return getter
 
 
-def _parameter_values(e: Element) -> tuple:
-    """The values of ``e``'s :attr:`~Element.parameters`, in their order
-    (:func:`values_getter`)."""
-    cls = type(e)
-    getter = _PARAMETER_GETTERS.get(cls)
-    if getter is None:
-        getter = _PARAMETER_GETTERS[cls] = values_getter(cls, tuple(cls.parameters))
-    return getter(e)
+def physics_keys(elements: Iterable[Element]) -> list[tuple]:
+    """:meth:`Element.physics_key` of each of ``elements``, in order (a lattice asks
+    for all of its elements' at once: :meth:`~madcrab.lattice.Lattice.alike`)."""
+    getters = _PARAMETER_GETTERS
+    bookkeeping = BOOKKEEPING_ATTRIBUTES
+    keys = []
+    for e in elements:
+        cls = type(e)
+        getter = getters.get(cls)
+        if getter is None:
+            getter = getters[cls] = values_getter(cls, tuple(cls.parameters))
+        values = getter(e)
+        try:
+            hash(values)    # numbers, flags, lists as tuples (_frozen would not change them)
+        except TypeError:   # a list where the family's default is not one, nested lists
+            values = tuple(_frozen(v) for v in values)
+        extra = e.extra
+        if bookkeeping.issuperset(extra):   # mostly (no set is built)
+            keys.append((cls, float(e.l), values, ()))
+        else:
+            keys.append((cls, float(e.l), values,
+                         tuple(sorted((k, _frozen(extra[k])) for k in extra.keys() - bookkeeping))))
+    return keys
 
 
 _PARAMETER_GETTERS: dict[type, Callable[[Element], tuple]] = {}
