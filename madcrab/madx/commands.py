@@ -25,7 +25,7 @@ ptc_setswitch ptc_select ptc_knob ptc_printframes ptc_script ptc_observe ptc_sta
 ptc_track_end ptc_trackline ptc_dumpmaptable ptc_eplacement ptc_moments ptc_printparametric
 ptc_setcavities ptc_setdebuglevel ptc_setaccel_method ptc_setexactmis ptc_setfringe
 ptc_varyknob ptc_madx_interface ptc_read_errors ptc_refresh_k ptc_select_moment
-survey select deselect plot setplot resplot value print printf show makethin savebeta
+survey select deselect plot setplot resplot value print printf show savebeta
 save assign esave emit track run endtrack observe start dynap aperture sodd touschek ibs
 coguess correct usemonitor usekick csave sxfread sxfwrite write readtable readmytable
 create fill setvars setvars_lin setvars_const setvars_knob fill_knob sixtrack set

@@ -65,12 +65,13 @@ from .build import LatticeBuilder
 from .commands import MADX_CLASSES, SKIPPED_COMMANDS
 from .ealign import ErrorCommands
 from .evaluator import Deferred, Evaluator, _first_pos, calls_random
+from .makethin import MakethinCommands
 from .parse_cache import resolve as resolve_cache
 from .seqedit import SeqEditCommands
 from .sequence import Placement, SeqDef
 
 
-class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
+class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuilder):
     """State of one MAD-X session (variables, elements, sequences, beams)."""
 
     def __init__(self, strict: bool = False, cwd: str | os.PathLike | None = None,
@@ -94,6 +95,7 @@ class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
         self.warning_list: list[str] = []
         self._warned_commands: set[str] = set()
         self._errors_reset()
+        self._makethin_reset()
         self._warned_random = False
         self._warned_condition = False
         self._checked_attrs: set[tuple] = set()
@@ -337,6 +339,9 @@ class Interpreter(SeqEditCommands, ErrorCommands, LatticeBuilder):
                 return
             if flag == "error":
                 self.error_select_cmd(st)
+                return
+            if flag == "makethin":
+                self.makethin_select_cmd(st)
                 return
         handler = _COMMANDS.get(name)
         if handler is not None and (label is None or name in ("sequence", "beam")):
@@ -681,6 +686,7 @@ _COMMANDS = {
     "system": Interpreter.cmd_system,
     "eoption": Interpreter.cmd_eoption,
     "ealign": Interpreter.cmd_ealign,
+    "makethin": Interpreter.cmd_makethin,
 }
 
 
