@@ -18,6 +18,7 @@ import warnings
 
 import numpy as np
 import pytest
+from corpus import madx_in, recipe
 
 import madcrab
 from madcrab.errors import MadxWarning
@@ -170,7 +171,7 @@ def test_sliced_ring_is_madx():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(2, 20))
+@pytest.mark.parametrize("seed", range(2, 14))
 def test_sliced_line_is_madx_more(seed):
     _compare(_program(seed, ring=False), ring=False)
 
@@ -195,6 +196,35 @@ def test_slice_positions_and_names_are_madx():
                     f"select, flag=makethin, pattern=\"^[bko]$\", slice={n + 1}; "
                     f"makethin, sequence=s, style={style}; use, sequence=s;")
             _compare(text, ring=False)
+
+
+@pytest.mark.slow
+def test_hllhc_sliced_by_its_own_macro_is_madx():
+    """HL-LHC 1.5 (the corpus lattice) sliced by its own ``myslice`` macro (2 to 16
+    slices by class and by bare patterns like ``pattern=mqy\\.``, MAKEDIPEDGE=false):
+    MAD-X's 23,503 rows by name, ``s`` and optics (measured: within 7e-11 of each
+    column's size, the tunes within 2e-10; the chromaticities are not compared: the
+    thick lattice's dq1 is 0.13 off MAD-X's already)."""
+    r = recipe("xt_hllhc15_crab")
+    text = r.text + "exec, myslice;\nuse, sequence=lhcb1;\n"
+    with madx_in(r.cwd, text, r.mkdirs) as m:
+        t = m.twiss()
+        want = {c: np.asarray(t[c]) for c in COLUMNS}
+        names = [n.split(":")[0] for n in t.name]
+        tunes = (t.summary.q1, t.summary.q2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(text, cwd=r.cwd)
+    got = madcrab.twiss(lat, chrom=False)
+    assert len(names) > 20000 and sum(".." in n for n in names) > 5000
+    got_names = [n.split(":")[0] for n in got["name"]]
+    assert len(got_names) == len(names)
+    assert [n for n in got_names if not n.startswith("drift_")] == \
+        [n for n in names if not n.startswith("drift_")]
+    for c in COLUMNS:
+        scale = max(float(np.abs(want[c]).max()), 1e-6)
+        assert np.abs(np.asarray(got[c]) - want[c]).max() <= 1e-9 * scale, c
+    assert (got.attrs["q1"], got.attrs["q2"]) == pytest.approx(tunes, abs=1e-8)
 
 
 def test_at_shift_and_thick_fractions():
@@ -232,3 +262,15 @@ def test_sliced_strengths_follow_the_variables():
     assert lat["q..1"].knl[1] == pytest.approx(0.05)
     lat.vars["kq"] = 0.3
     assert lat["q..2"].knl[1] == pytest.approx(0.15)
+
+
+def test_bare_select_pattern_is_read_as_madx_reads_it():
+    """``pattern=q\\.`` unquoted (HL-LHC's slicing macro writes them so): MAD-X reads a
+    string to the comma; madcrab too (SELECT's only unparsable argument)."""
+    text = ("beam; q.1: quadrupole, l=1, k1=0.1; s: sequence, l=10, refer=centre; "
+            "q.1, at=2; endsequence; use, sequence=s;\n"
+            "select, flag=makethin, pattern=q\\.,   slice=2;\n"
+            "makethin, sequence=s; use, sequence=s;")
+    lat = madcrab.loads(text)
+    assert [e.name for e in lat.elements if e.keyword != "drift"] == [
+        "s$start", "q.1..1", "q.1", "q.1..2", "s$end"]

@@ -1412,6 +1412,28 @@ def _fill_holes(node):
     return node
 
 
+_BARE_PATTERN = re.compile(r"(pattern\s*=\s*)([^\"'\s,;][^,;\s]*)", re.IGNORECASE)
+_BLANKS = re.compile(r"[ \t]")
+
+
+def _quoted_pattern(args: str) -> str | None:
+    """The arguments of a SELECT whose PATTERN is a bare regular expression (``pattern=
+    mqy\\.``, as MAD-X reads it: a string to the comma) with the pattern quoted, two
+    blanks after it dropped so that the text keeps its length (offsets and lines), or
+    None (no bare pattern, or no two blanks to drop). SELECT, FLAG=MAKETHIN and
+    FLAG=ERROR execute it."""
+    m = _BARE_PATTERN.search(args)
+    if m is None:
+        return None
+    rest = args[m.end():]
+    blanks = [b.start() for b in _BLANKS.finditer(rest)][:2]
+    if len(blanks) < 2:
+        return None
+    for i in reversed(blanks):
+        rest = rest[:i] + rest[i + 1:]
+    return args[:m.start()] + m.group(1) + '"' + m.group(2) + '"' + rest
+
+
 def _recover(text: str, where: int, filename: str):
     """The text MAD-X's reading rules make of ``text`` with a syntax error at offset
     ``where`` (or None: the error stands), and the ``Ignored`` statement it makes."""
@@ -1421,6 +1443,9 @@ def _recover(text: str, where: int, filename: str):
     if head is not None and head.end(1) <= where:
         name = head.group(1).lower()
         stop = _statement_end(text, head.end(1))
+        if name == "select" and stop is not None and \
+                (quoted := _quoted_pattern(text[head.end(1):stop])) is not None:
+            return text[:head.end(1)] + quoted + text[stop:], None
         if is_skipped_command(name) and stop is not None and \
                 not (name == "select" and "seqedit" in text[head.end(1):stop].lower()):
             return (text[:head.end(1)] + _NOT_NEWLINE.sub(" ", text[head.end(1):stop])
