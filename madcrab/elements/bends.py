@@ -155,6 +155,25 @@ class SBend(MapElement):
             self._warned_k1s = True
         return length, h, k0, k1, fintx, hk
 
+    def entrance_part(self, fraction: float) -> SBend | None:
+        """The bend from its entrance to ``fraction`` of its length: MAD-X's tmbend
+        with the slice length ``dl`` (and with ``fcentre``, TWISS, CENTRE): the body of
+        that length at the same curvature (``angle`` scaled, ``k0 k1 k2`` kept), the
+        entrance edge and fringe (``e1 h1 fint hgap``), the exit edge and fringe
+        dropped. An RBEND's part is the sector bend MAD-X makes of it (``e1 +
+        angle/2`` of the whole bend, over the arc length)."""
+        if not self.length:
+            return None
+        sector = SBend(self.name, **{k: getattr(self, k) for k in SBend.parameters})
+        sector.extra = self.extra
+        sector.bv = self.bv   # the part of a beam-direction view is one itself
+        # the entrance edge the whole bend's maps see (_edge_angles of the part: the same)
+        e1 = self._edge_angles()[0] * (self.bv if float(self.k0) != 0.0 else 1.0)
+        part = sector._part(l=self.length * fraction, angle=float(self.angle) * fraction,
+                            e1=e1, e2=0.0, h2=0.0)
+        part.extra["kill_exi_fringe"] = True
+        return part
+
     def _has_field_error(self) -> bool:
         """Body field ``k0`` different from the curvature ``h`` (``K0`` or ``KTAP``)."""
         length, h, k0 = self._geometry()[:3]
@@ -210,10 +229,10 @@ class SBend(MapElement):
         if np.any(fix):
             # MAD-X's truncated maps are symplectic to first order only
             m[fix] = symplectify_first_order(m[fix])
-        for i in np.flatnonzero(error_only):
+        if np.any(error_only):
             # measured: MAD-X's RE of a bend with a dipole error is its truncated map
             # made symplectic by tmsymp (the transverse 4x4 agrees to 1e-16)
-            m[i] = symplectify_cayley(m[i])
+            m[error_only] = symplectify_cayley(m[error_only])
         zero_len = length == 0.0
         if np.any(zero_len):
             m[zero_len] = np.eye(6)
@@ -421,12 +440,18 @@ class SBend(MapElement):
 
     orbit_ops_on_momentum = True
 
+    @property
+    def orbit_affine_on_momentum(self) -> bool:
+        """A field other than the curvature (``K0``, ``KTAP``): at fixed momentum the
+        orbit is MAD-X's map (:meth:`_orbit_affine`, its first-order dipole error) on
+        momentum too, as :meth:`orbit_step` takes it."""
+        return self._has_field_error()
+
     def orbit_ops(self, beam: Beam) -> tuple[list, np.ndarray | None]:
         """:meth:`orbit_step` on momentum (:meth:`track`) as a compiled orbit search runs
         it: the operations of :meth:`kernel` and the transverse second-order terms
-        (:meth:`_transverse_te`)."""
-        if self._has_field_error():
-            return None   # orbit_step, which has MAD-X's first-order dipole error
+        (:meth:`_transverse_te`); at fixed momentum, with a field error, the transverse
+        orbit is then :meth:`_orbit_affine`'s (:attr:`orbit_affine_on_momentum`)."""
         ops = getattr(self.kernel(beam), "ops", [])
         if self._geometry()[0] == 0.0:
             return ops, None

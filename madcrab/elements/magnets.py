@@ -25,7 +25,7 @@ from ._core import (
 )
 from ._steps import KICK, MKICK, MULTIPOLE, SXORBIT, drift_step, ops_kernel, rotation_op
 from .base import register
-from .drift import drift_kernel, drift_maps, drift_parameters, drift_track
+from .drift import Drift, drift_kernel, drift_maps, drift_parameters, drift_track
 
 
 def skew_to_tilt(k: np.ndarray, ks: np.ndarray, tilt: np.ndarray, order: int):
@@ -71,6 +71,11 @@ class Quadrupole(MapElement):
     map_params: ClassVar[tuple[str, ...]] = ("k1", "k1s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k1", "k1s")
     track_is_kernel = True
+    cuttable = True   # MAD-X's tmquad at the slice length
+
+    def centre_orbit_tilt(self) -> float:
+        """The quadrupole's frame, ``tilt - atan2(k1s, k1) / 2`` (tmquad)."""
+        return float(skew_to_tilt(self.k1, self.k1s, self.tilt, 1)[1])
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -118,6 +123,7 @@ class _ThickMultipole(MapElement):
     nslice: ClassVar[int] = 2
     orbit_dependent = True
     track_is_kernel = True
+    cuttable = True
 
     def _strengths(self):
         k = getattr(self, f"k{self.order}") * (1 + getattr(self, "ktap", 0.0))
@@ -181,6 +187,11 @@ class Sextupole(_ThickMultipole):
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k2", "k2s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k2", "k2s")
+
+    def centre_orbit_tilt(self) -> float:
+        """The sextupole's frame, ``tilt - atan2(k2s, k2) / 3`` (tmsext)."""
+        k, ks = self._strengths()
+        return float(skew_to_tilt(k, ks, self.tilt, 2)[1])
 
     def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
         """MAD-X TWISS's orbit through a thick sextupole (``sxbody``, then ``tmtrak``,
@@ -251,6 +262,20 @@ class Octupole(_ThickMultipole):
                                                "ktap": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("k3", "k3s", "tilt", "ktap")
     bv_attributes: ClassVar[tuple[str, ...]] = ("k3", "k3s")
+
+    def entrance_pieces(self, fraction: float) -> list | None:
+        """tmoct's half kick at the entrance (a thin MULTIPOLE of ``k3 l / 2``), the
+        drift of ``fraction`` of the length, and at ``fraction = 1`` the exit's half
+        kick. At 0.5: MAD-X's tmoct with ``fcentre`` (TWISS, CENTRE)."""
+        if not self.length:
+            return None
+        k, ks = self._strengths()
+        half = 0.5 * float(self.l)
+        kick = Multipole(self.name, knl=[0.0, 0.0, 0.0, k * half],
+                         ksl=[0.0, 0.0, 0.0, ks * half], tilt=float(self.tilt))
+        kick.bv = self.bv   # the part of a beam-direction view is one itself
+        drift = Drift(self.name, l=float(self.l) * fraction)
+        return [kick, drift, kick] if fraction >= 1.0 else [kick, drift]
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits):
@@ -326,15 +351,23 @@ class Multipole(MapElement):
     ``-angle knl[0] / lrad`` (TWISS's; MAD-X's TRACK keeps ``knl[0]^2``). MAD-X's TWISS
     takes a tilted residual along ``knl[0]``'s direction with its magnitude only (its
     TRACK, as madcrab, keeps the sign).
+
+    ``dkn0``, ``dks0`` (not MAD-X attributes of MULTIPOLE: madcrab's record of EFCOMP's
+    ``DKN(0)``, ``DKS(0)`` on this node, see :mod:`~madcrab.elements.field_errors`): the
+    dipole field errors, a kick ``Delta px = -dkn0``, ``Delta py = +dks0`` (turned by the
+    tilt) that leaves the momentum and path-length terms and the weak focusing alone, as
+    MAD-X's tmmult applies them.
     """
 
     track_is_kernel = True
 
     keyword = "multipole"
     parameters: ClassVar[dict[str, object]] = {"knl": [0.0], "ksl": [0.0], "tilt": 0.0,
-                                               "ktap": 0.0, "angle": 0.0}
-    map_params: ClassVar[tuple[str, ...]] = ("knl", "ksl", "tilt", "ktap", "angle")
-    bv_attributes: ClassVar[tuple[str, ...]] = ("knl", "ksl", "angle")
+                                               "ktap": 0.0, "angle": 0.0, "dkn0": 0.0,
+                                               "dks0": 0.0}
+    map_params: ClassVar[tuple[str, ...]] = ("knl", "ksl", "tilt", "ktap", "angle", "dkn0",
+                                             "dks0")
+    bv_attributes: ClassVar[tuple[str, ...]] = ("knl", "ksl", "angle", "dkn0", "dks0")
     orbit_dependent = True
 
     def _coeffs(self) -> np.ndarray:
@@ -342,12 +375,14 @@ class Multipole(MapElement):
 
     def _residual(self) -> complex:
         """The dipole kick left where ``angle`` is not ``knl[0]``: ``(knl[0] (1 + ktap) -
-        angle) exp(-i tilt)`` (0 without ``angle``)."""
+        angle) exp(-i tilt)`` (0 without ``angle``), plus the field errors ``(dkn0 + i
+        dks0) exp(-i tilt)``."""
         a = float(self.angle)
-        if a == 0.0:
+        err = complex(float(self.dkn0), float(self.dks0))
+        if a == 0.0 and not err:
             return 0j
-        k0 = float((self.knl or [0.0])[0]) * (1 + float(self.ktap))
-        return (k0 - a) * complex(math.cos(float(self.tilt)), -math.sin(float(self.tilt)))
+        k0 = float((self.knl or [0.0])[0]) * (1 + float(self.ktap)) if a else 0.0
+        return (k0 - a + err) * complex(math.cos(float(self.tilt)), -math.sin(float(self.tilt)))
 
     def _focusing(self, c0: complex, lrad: float) -> tuple[float, float]:
         """``thin_foc``'s weak focusing ``(fx, fy)`` [1/m] for ``lrad > 0``: ``b0^2 /
@@ -446,6 +481,7 @@ class Solenoid(MapElement):
     parameters: ClassVar[dict[str, object]] = {"ks": 0.0, "ksi": 0.0, "lrad": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ks", "ksi", "lrad")
     bv_attributes: ClassVar[tuple[str, ...]] = ("ks", "ksi")
+    cuttable = True   # MAD-X's tmsol at the slice length
 
     @staticmethod
     def _matrices(ks, ksi, lrad, el, d) -> np.ndarray:

@@ -82,11 +82,22 @@ class _AffineMadx(MapElement):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """The affine map, with the first-order conversion of ``(z, delta)``."""
-        s = madx_scales(beam.beta)
-        ek, r = self.madx_map(beam, 0.0)
-        xm = coords / s[:, None]
-        out = ek[:, None] + r @ xm
-        coords[:] = out * s[:, None]
+        madx_affine_track(*self.madx_map(beam, 0.0), coords, beam)
+
+
+def madx_affine_track(kick: np.ndarray, r: np.ndarray, coords: np.ndarray,
+                      beam: Beam) -> None:
+    """MAD-X's affine map ``X -> kick + R X`` in ``(x, px, y, py, t, pt)`` on particles
+    ``coords`` ``(6, n)`` in madcrab's coordinates, in place, ``(t, pt)`` converted to
+    first order (:func:`madx_scales`): one map, ``kick (6,)`` and ``r (6, 6)``, for all
+    of them, or one per particle, ``kick (n, 6)`` and ``r (n, 6, 6)``."""
+    s = madx_scales(beam.beta)
+    xm = coords / s[:, None]
+    if np.ndim(r) == 3:
+        out = np.asarray(kick).T + np.einsum("kij,jk->ik", r, xm)
+    else:
+        out = np.asarray(kick)[:, None] + r @ xm
+    coords[:] = out * s[:, None]
 
 
 @register
@@ -100,6 +111,7 @@ class ElSeparator(_AffineMadx):
                                                "ex_l": 0.0, "ey_l": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
     orbit_dependent = True   # the map about an orbit (see _maps)
+    cuttable = True          # MAD-X's tmsep at the slice length
     map_options: ClassVar[tuple[str, ...]] = ()   # tmsep at each delta, tracked alike
 
     @classmethod
@@ -140,6 +152,11 @@ class ElSeparator(_AffineMadx):
         if ex != 0.0:
             tilt = tilt - math.atan2(ex, ey)
         return math.hypot(ex, ey), tilt
+
+    def centre_orbit_tilt(self) -> float:
+        """The field's frame, ``tilt - atan2(ex, ey)`` (tmsep returns at the centre
+        before turning the orbit back)."""
+        return self._field()[1]
 
     def _strength(self, beam: Beam) -> tuple[float, float]:
         """``(k0, closed)``: ``E q / (p0 c)`` [1/m] and the branch of
@@ -401,6 +418,11 @@ class Wire(_Inert):
     parameters: ClassVar[dict[str, object]] = {"current": [0.0], "l_int": [0.0],
                                                "l_phy": [0.0], "xma": [0.0], "yma": [0.0]}
     strength_params = ("current",)
+
+    def centre_pieces(self) -> None:
+        """None: MAD-X's TWISS, CENTRE calls tmwire with the whole length (it takes no
+        slice length), so the centre row of a WIRE is its exit row."""
+        return None
 
 
 @register

@@ -686,6 +686,7 @@ _COMMANDS = {
     "system": Interpreter.cmd_system,
     "eoption": Interpreter.cmd_eoption,
     "ealign": Interpreter.cmd_ealign,
+    "efcomp": Interpreter.cmd_efcomp,
     "makethin": Interpreter.cmd_makethin,
 }
 
