@@ -63,6 +63,7 @@ from ..errors import MadxError, MadxNameError, MadxUnsupportedError
 from . import ast as A
 from ._session import ElemDef, _name_arg, select_criteria
 from .evaluator import Deferred
+from .sequence import Placement
 
 #: the classes MAD-X slices into thin magnets (``element_to_slice_and_tanslate``)
 TRANSLATED = frozenset({"elseparator", "octupole", "quadrupole", "rbend", "sbend",
@@ -329,8 +330,6 @@ class _Slicer:
             nodes = nodes[1:-1]
         for node in nodes:
             self.node(node)
-        from .sequence import Placement
-
         seq.placements = [Placement(d, c, None, self.pos, False, True) for d, c in self.out]
         seq.all_absolute = True
         seq.edited()
