@@ -203,8 +203,9 @@ def test_hllhc_sliced_by_its_own_macro_is_madx():
     """HL-LHC 1.5 (the corpus lattice) sliced by its own ``myslice`` macro (2 to 16
     slices by class and by bare patterns like ``pattern=mqy\\.``, MAKEDIPEDGE=false):
     MAD-X's 23,503 rows by name, ``s`` and optics (measured: within 7e-11 of each
-    column's size, the tunes within 2e-10; the chromaticities are not compared: the
-    thick lattice's dq1 is 0.13 off MAD-X's already)."""
+    column's size, the tunes within 2e-10; the chromaticities are not compared: this
+    TWISS is without CHROM, whose dq1 MAD-X gives from its first-order sums, 1.868 on
+    the thick lattice against 1.9994 with CHROM, madcrab's)."""
     r = recipe("xt_hllhc15_crab")
     text = r.text + "exec, myslice;\nuse, sequence=lhcb1;\n"
     with madx_in(r.cwd, text, r.mkdirs) as m:

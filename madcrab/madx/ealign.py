@@ -78,9 +78,11 @@ class ErrorCommands:
             sel["full"] = True
         self.error_select.append(sel)
 
-    def _error_nodes(self, command: str, st: A.Command):
-        """The USEd sequence's node state (:attr:`node_errors`), expanded at the first
-        error command; None (warned) when no sequence is USEd."""
+    def _error_nodes(self, command: str, st: A.Command, known: tuple[str, ...]):
+        """``(node state, arguments by name)`` of error command ``command``: the USEd
+        sequence's node state (:attr:`node_errors`), expanded at the first error
+        command, and the command's named arguments, those not in ``known`` warned
+        about; None (warned) when no sequence is USEd."""
         if self.used is None:
             self.warn(f"{command}, but no sequence is USEd: ignored (as MAD-X does)",
                       st.pos, MadxNameError)
@@ -92,18 +94,19 @@ class ErrorCommands:
             finally:
                 self._drift_count = saved
             self.node_errors = (self.used, elements, defs, {}, {})
-        return self.node_errors
+        args = {a.name: a for a in st.args if a.name}
+        for name in args:
+            if name not in known:
+                self.warn(f"{command}: unknown attribute {name!r} ignored", st.pos,
+                          MadxError)
+        return self.node_errors, args
 
     def cmd_ealign(self, st: A.Command) -> None:
         """EALIGN: misalign the selected nodes of the USEd sequence."""
-        state = self._error_nodes("EALIGN", st)
-        if state is None:
+        got = self._error_nodes("EALIGN", st, EALIGN_ATTRIBUTES)
+        if got is None:
             return
-        _, elements, defs, errors, _ = state
-        args = {a.name: a for a in st.args if a.name}
-        for name in args:
-            if name not in EALIGN_ATTRIBUTES:
-                self.warn(f"EALIGN: unknown attribute {name!r} ignored", st.pos, MadxError)
+        (_, elements, defs, errors, _), args = got
         # '=' values are taken now (once), ':=' ones for every node (MAD-X's order)
         fixed = {k: self.ev.eval_number(a.value, a.pos or st.pos)
                  for k, a in args.items() if k in EALIGN_ATTRIBUTES and not a.deferred
@@ -147,14 +150,10 @@ class ErrorCommands:
         after ``EOPTION, ADD``. HYSTER (with HCOEFFN, HCOEFFS) adds its correction to the
         relative errors; the RF phases DPN, DPS and RFM_* are read and not applied
         (warned)."""
-        state = self._error_nodes("EFCOMP", st)
-        if state is None:
+        got = self._error_nodes("EFCOMP", st, EFCOMP_ATTRIBUTES)
+        if got is None:
             return
-        _, elements, defs, _, errors = state
-        args = {a.name: a for a in st.args if a.name}
-        for name in args:
-            if name not in EFCOMP_ATTRIBUTES:
-                self.warn(f"EFCOMP: unknown attribute {name!r} ignored", st.pos, MadxError)
+        (_, elements, defs, _, errors), args = got
         for name in ("dpn", "dps", "rfm_freq", "rfm_harmon", "rfm_lag"):
             if name in args:
                 self.warn(f"EFCOMP: {name.upper()} (RF multipole phases) is not applied by "
