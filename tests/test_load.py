@@ -72,14 +72,20 @@ EXPRESSIONS = ["2^3^2", "-2^2", "floor(-1.5)", "ceil(1.2)", "round(2.5)", "round
                "version", "1e3*2.5e-2", "1/0", "3 - (-2)", "4*(-1)"]
 
 
-@pytest.mark.parametrize("expr", EXPRESSIONS)
-def test_expression_matches_madx(expr):
-    m = madx_session(f"zz = {expr};")
-    want = m.globals["zz"]
+@pytest.fixture(scope="module")
+def madx_expressions() -> list[float]:
+    """MAD-X's values of :data:`EXPRESSIONS`, ``zz<i> = expr;`` in one session (the
+    same values as one session each, measured)."""
+    m = madx_session("\n".join(f"zz{i} = {e};" for i, e in enumerate(EXPRESSIONS)))
+    return [m.globals[f"zz{i}"] for i in range(len(EXPRESSIONS))]
+
+
+@pytest.mark.parametrize("i", range(len(EXPRESSIONS)), ids=EXPRESSIONS)
+def test_expression_matches_madx(i, madx_expressions):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MadxWarning)
-        lat = madcrab.loads(f"zz = {expr};\ns: sequence, l=1;\nendsequence;\n")
-    assert lat.vars["zz"] == pytest.approx(want, rel=1e-15, abs=1e-300)
+        lat = madcrab.loads(f"zz = {EXPRESSIONS[i]};\ns: sequence, l=1;\nendsequence;\n")
+    assert lat.vars["zz"] == pytest.approx(madx_expressions[i], rel=1e-15, abs=1e-300)
 
 
 def test_undefined_variable_warns_and_is_zero():

@@ -32,7 +32,10 @@ HERE = Path(__file__).resolve().parent
 LATTICES = HERE.parent / "lattices"
 SMALL = ["crab_ir_ideal.seq", "crab_ir_phase.seq", "eic_like_ring.seq", "fodo_ring.seq"]
 QUICK_CORPUS = ["xt_pimms", "xt_elena"]
-CASES = ([pytest.param(f, id=f) for f in SMALL]
+#: in the quick subset: two of the example files and the quick corpus lattices
+QUICK_SMALL = ["crab_ir_ideal.seq", "fodo_ring.seq"]
+CASES = ([pytest.param(f, id=f, marks=() if f in QUICK_SMALL else pytest.mark.slow)
+          for f in SMALL]
          + [pytest.param(n, id=n) for n in QUICK_CORPUS]
          + [pytest.param(n, id=n, marks=pytest.mark.slow)
             for n in NAMES if n not in QUICK_CORPUS])

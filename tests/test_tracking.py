@@ -265,6 +265,7 @@ Tracker(lat, elements_at={{"ip": [_Kick()]}}).track(
 """
 
 
+@pytest.mark.slow   # two processes, one killed (8 s)
 def test_resume_after_kill_is_bit_identical(tmp_path):
     """A run killed by its PID after a checkpoint and resumed gives monitors identical
     bit for bit to an uninterrupted run (hook RNG state included)."""
