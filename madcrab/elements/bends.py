@@ -585,7 +585,18 @@ class RBend(SBend):
 @register
 class DipEdge(MapElement):
     """MAD-X DIPEDGE: thin edge of curvature ``h`` [1/m], angle ``e1``, fringe ``fint``,
-    ``hgap`` [m], ``tilt`` (tmdpdg)."""
+    ``hgap`` [m], ``tilt`` (tmdpdg).
+
+    MAD-X's TWISS takes the edge as tmfrng's first-order map only (tmdpdg calls it
+    without second-order terms, ``sk1 = h1 = 0``, and tilts it), so about an orbit the
+    map is the same linear kick; madcrab does the same. Off momentum, at ``deltap =
+    delta``, MAD-X's kick ``Delta x' = h tan(e) x`` in ``x' = px/(1+delta)`` is not
+    divided by ``1 + delta``: in madcrab's ``px`` it is ``(1 + delta) h tan(e) x``,
+    in the map (option ``madx_chromatic``) and in MAD-X's TWISS orbit at fixed momentum
+    (:meth:`orbit_step`); the physical edge of :meth:`track` (a 6-D orbit, tracking)
+    kicks ``px`` by ``h tan(e) x`` at any ``delta``. Measured in MAD-X 5.09: a ring
+    sliced by MAKETHIN with an 8 mm orbit and sextupoles had ``dq1``, ``dq2`` 8e-5,
+    1.1e-4 off MAD-X's with the orbit taken through the edges by :meth:`track`."""
 
     keyword = "dipedge"
     parameters: ClassVar[dict[str, object]] = {"h": 0.0, "e1": 0.0, "fint": 0.0,
@@ -611,7 +622,36 @@ class DipEdge(MapElement):
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Thin linear edge kick in the tilted frame."""
+        ops_kernel(*self.orbit_ops(beam)[0])(coords)
+
+    orbit_ops_on_momentum = True
+
+    def orbit_ops(self, beam: Beam) -> tuple[list, None]:
+        """:meth:`track` as operations (the edge kick of :func:`edge_ops` in the tilted
+        frame), which is :meth:`orbit_step` on momentum; off momentum the compiled
+        orbit takes :meth:`_orbit_affine`."""
         tilt = float(self.tilt)
-        rotate_coords(coords, tilt)
-        edge_track(coords, float(self.h), float(self.e1), float(self.hgap), float(self.fint))
-        rotate_coords(coords, -tilt)
+        ops = edge_ops(float(self.h), float(self.e1), float(self.hgap), float(self.fint))
+        if tilt and ops:
+            ops = [rotation_op(tilt), *ops, rotation_op(-tilt)]
+        return ops, None
+
+    @classmethod
+    def _orbit_affine(cls, elems, beam: Beam, delta: float):
+        """MAD-X's TWISS orbit through the edges at fixed ``delta`` (tmdpdg, tmtrak):
+        ``X -> A X`` with ``A`` the transverse map of :meth:`_maps` at ``delta``
+        (``E = 0``, ``T = 0``)."""
+        n = len(elems)
+        a = cls._maps(elems, beam, np.full(n, float(delta)), None)[:, :4, :4]
+        return np.zeros((n, 4)), a, np.zeros((n, 4, 4, 4))
+
+    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
+        """MAD-X TWISS's orbit through the edge: at fixed momentum (a 4-D search at
+        ``deltap = delta``) :meth:`_orbit_affine`, in a 6-D search :meth:`track`."""
+        if not fixed_momentum:
+            self.track(coords, beam)
+            return
+        for d in np.unique(coords[5]):
+            cols = coords[5] == d
+            a = type(self)._orbit_affine([self], beam, float(d))[1][0]
+            coords[:4, cols] = a @ coords[:4, cols]

@@ -478,13 +478,27 @@ class Solenoid(MapElement):
     ``Interpreter._solenoid_as_defined``), and its map takes ``ks`` as it then is
     (measured in MAD-X 5.09: a later ``s, ksi = ...`` or ``s, ks := ...`` changes the
     map through ``ksi`` and ``ks`` only). Off momentum: the same map in
-    ``x' = px / (1 + delta)`` with ``ks / (1 + delta)``."""
+    ``x' = px / (1 + delta)`` with ``ks / (1 + delta)``.
+
+    About an orbit off the axis the Jacobian of :meth:`track` has a ``delta`` column
+    (the kick ``ks/(1+delta)`` times the orbit changes with ``delta``; the thin
+    solenoid's ``z`` row is zero, so that Jacobian is not symplectic there). MAD-X's
+    thin solenoid (tmsol_th) has no ``delta`` column: its RE is
+    the rotation and focusing at the command's ``deltap`` with ``RE(1:4, 6) = 0`` and
+    no second-order terms, so that its TWISS dispersion does not see them (measured in
+    MAD-X 5.09: ``dy`` 3e-4 m off with a 1 cm orbit). With the map option
+    ``madx_chromatic`` (the default) the thin solenoid's map is MAD-X's; without it, the
+    Jacobian of :meth:`track`. The thick solenoid's map is the exact Jacobian (MAD-X's tmsol0
+    feeds its second-order terms about the orbit into RE)."""
 
     keyword = "solenoid"
     parameters: ClassVar[dict[str, object]] = {"ks": 0.0, "ksi": 0.0, "lrad": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ks", "ksi", "lrad")
     bv_attributes: ClassVar[tuple[str, ...]] = ("ks", "ksi")
     cuttable = True   # MAD-X's tmsol at the slice length
+    #: the thick map's delta column depends on the orbit (see the class docstring)
+    orbit_dependent = True
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
 
     @staticmethod
     def _matrices(ks, ksi, lrad, el, d) -> np.ndarray:
@@ -540,14 +554,19 @@ class Solenoid(MapElement):
         return np.concatenate([xt, z[None], d[None] + 0.0 * z[None]])
 
     @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         p = cls._gather(elems, ("l", "ks", "ksi", "lrad"))
         n = len(elems)
         if orbits is None:
             orbits = np.zeros((n, 6))
             orbits[:, 5] = delta
-        return complex_step_jacobian(
+        m = complex_step_jacobian(
             lambda c: cls._transfer(c, p["ks"], p["ksi"], p["lrad"], p["l"], beam), orbits)
+        if madx_chromatic:
+            # MAD-X's tmsol_th: no delta column about the orbit (the z row that
+            # symplecticity pairs with it is zero: the thin map has no path length)
+            m[p["l"] == 0.0, :4, 5] = 0.0
+        return m
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """The linear solenoid at each particle's ``delta``."""
