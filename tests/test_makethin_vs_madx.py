@@ -35,12 +35,10 @@ def _program(seed: int, ring: bool) -> str:
     rng = random.Random(seed)
     u = rng.uniform
     k = u(0.08, 0.14)
-    # madcrab's thin solenoid about an orbit differs from MAD-X's (its dispersion): a
-    # program has solenoids or orbit kicks, not both
     solenoids = rng.random() < 0.5
-    # no orbit in the rings either: madcrab's DIPEDGE has no second-order terms, which
-    # about MAD-X's closed orbit move its dq1 by ~1e-4 (the linear optics agree)
-    kick = 0.0 if solenoids or ring else 1e-5
+    # an orbit through the thin solenoids and dipedges (MAD-X's rules about an orbit:
+    # tests/test_edges_about_orbit.py)
+    kick = 5e-5
     tilt = rng.choice([0.0, u(-0.3, 0.3)])
     defs = [
         "beam, particle=proton, energy=20;",
@@ -51,11 +49,11 @@ def _program(seed: int, ring: bool) -> str:
         f"e2={u(-0.03, 0.03):.4f}, k1={u(-0.01, 0.01):.5f}, fint={u(0, 0.6):.3f}, "
         f"hgap={u(0, 0.03):.4f}, tilt={tilt:.4f}"
         + rng.choice(["", f", fintx={u(0, 0.6):.3f}"]) + ";",
-        # k0 l unlike the angle: an orbit (none with solenoids, as the kicks); not in the
+        # k0 l unlike the angle: an orbit; not in the
         # rings: the thin MULTIPOLE with ANGLE unlike knl[0] it becomes has a dq1 up to
         # 7e-4 off MAD-X's there (its linear optics agree)
         f"mk: sbend, l=1.5, angle={u(0.01, 0.04):.5f}"
-        + ("" if solenoids or ring else f", k0={u(0.005, 0.03):.5f}") + ";",
+        + ("" if ring else f", k0={u(0.005, 0.03):.5f}") + ";",
         f"rb: rbend, l=1.5, angle={u(0.01, 0.05):.5f}, e1={u(-0.02, 0.02):.4f};",
         f"sx: sextupole, l=0.4, k2={u(-1, 1):.4f}, k2s={rng.choice([0.0, u(-0.3, 0.3)]):.4f};",
         f"oc: octupole, l=0.3, k3={u(-20, 20):.3f};",
