@@ -65,14 +65,16 @@ def test_survey_start_values_vs_madx():
 
 
 def test_survey_of_tilted_bends_and_rotations_vs_madx(tmp_path):
-    """Vertical bends (tilt), thin multipole bends, SROTATION, XROTATION, YROTATION and
-    TRANSLATION: every branch of MAD-X's suelem."""
+    """Vertical bends (tilt), thin multipole bends (by knl[0], and by an ANGLE other
+    than knl[0]), SROTATION, XROTATION, YROTATION and TRANSLATION: every branch of
+    MAD-X's suelem."""
     text = """
     beam, particle=proton, pc=10;
     bh: sbend, l=2, angle=0.3;
     bv: sbend, l=1.5, angle=0.2, tilt=pi/2;
     bt: rbend, l=1, angle=-0.1, tilt=0.3;
     mp: multipole, knl={0.05, 0.01}, tilt=0.2;
+    ma: multipole, knl={0.01, 0.02}, ksl={0.003}, angle=0.03, tilt=0.1;
     sr: srotation, angle=0.4;
     xr: xrotation, angle=0.01;
     yr: yrotation, angle=-0.02;
@@ -80,7 +82,7 @@ def test_survey_of_tilted_bends_and_rotations_vs_madx(tmp_path):
     q: quadrupole, l=0.5, k1=0.1, tilt=0.1;
     seq: sequence, l=20;
     bh, at=2; bv, at=5; sr, at=6; bt, at=8; xr, at=9; mp, at=10; yr, at=11;
-    tr, at=12; q, at=14; bh, at=17;
+    tr, at=12; q, at=14; ma, at=15; bh, at=17;
     endsequence;
     use, sequence=seq;
     """

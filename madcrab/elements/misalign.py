@@ -23,7 +23,6 @@ after ``tmali2``; TRACK at every node but the drifts.
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import numpy as np
@@ -31,63 +30,20 @@ import numpy as np
 from ..beam import Beam
 from ._core import from_madx_map, madx_scales
 from ._steps import MATRIX, ops_kernel
+from .geometry import element_frame, survey_rotation
 from .special import _AffineMadx, madx_affine_track
 
 #: the misalignment attributes, in MAD-X's order (EALIGN's first six)
 MISALIGNMENTS = ("dx", "dy", "ds", "dphi", "dtheta", "dpsi")
 
 
-def survey_rotation(dtheta: float, dphi: float, dpsi: float) -> np.ndarray:
-    """MAD-X's ``sumtrx(theta, phi, psi)``: ``W = Ry(theta) Rx(-phi) Rz(psi)`` in
-    ``(x, y, s)``."""
-    ct, cp, cs = math.cos(dtheta), math.cos(dphi), math.cos(dpsi)
-    st, sp, ss = math.sin(dtheta), math.sin(dphi), math.sin(dpsi)
-    return np.array([
-        [ct * cs - st * sp * ss, -ct * ss - st * sp * cs, st * cp],
-        [cp * ss, cp * cs, sp],
-        [-st * cs - ct * sp * ss, st * ss - ct * sp * cs, ct * cp]])
-
-
 def exit_frame(element, beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     """``(VE, WE)``: the exit frame's displacement ``(3,)`` and rotation ``(3, 3)`` with
-    respect to the entrance frame, as MAD-X's ``suelem`` (survey.f90) gives them."""
-    e = element.seen_by(beam)
-    el = float(e.length)
-    ve = np.array([0.0, 0.0, el])
-    we = np.eye(3)
-    kind = getattr(e, "keyword", "")
-    if kind in ("sbend", "rbend", "multipole"):
-        if kind == "multipole":   # its ANGLE, else knl[0] (MAD-X issue 872)
-            angle = float(e.angle) or float((e.knl or [0.0])[0])
-        else:
-            angle = float(e.angle)
-        tilt = float(getattr(e, "tilt", 0.0) or 0.0)
-        if kind != "multipole":
-            if abs(angle) >= 1e-13:
-                dx, ds = el * (math.cos(angle) - 1.0) / angle, el * math.sin(angle) / angle
-            else:
-                dx, ds = 0.0, el
-            ve = np.array([dx * math.cos(tilt), dx * math.sin(tilt), ds])
-        cp, sp = math.cos(tilt), math.sin(tilt)
-        ca, sa = math.cos(angle), math.sin(angle)
-        we = np.array([[ca * cp * cp + sp * sp, (ca - 1.0) * cp * sp, -sa * cp],
-                       [(ca - 1.0) * cp * sp, ca * sp * sp + cp * cp, -sa * sp],
-                       [sa * cp, sa * sp, ca]])
-    elif kind == "xrotation":
-        a = float(e.angle)
-        we[1, 1], we[2, 1], we[1, 2], we[2, 2] = math.cos(a), math.sin(a), -math.sin(a), \
-            math.cos(a)
-    elif kind == "yrotation":
-        a = float(e.angle)
-        we[0, 0], we[2, 0], we[0, 2], we[2, 2] = math.cos(a), -math.sin(a), math.sin(a), \
-            math.cos(a)
-    elif kind == "srotation":
-        a = float(e.angle)
-        we[0, 0], we[1, 0], we[0, 1], we[1, 1] = math.cos(a), math.sin(a), -math.sin(a), \
-            math.cos(a)
-    elif kind == "translation":
-        ve = np.array([float(e.dx), float(e.dy), float(e.ds)])
-    return ve, we
+    respect to the entrance frame, as MAD-X's ``suelem`` (survey.f90) gives them
+    (:func:`~madcrab.elements.geometry.element_frame` of the element as the beam sees
+    it)."""
+    ve, we, _, _ = element_frame(element.seen_by(beam))
+    return ve, np.eye(3) if we is None else we
 
 
 def entrance_shift(errors, beam: Beam) -> tuple[np.ndarray, np.ndarray]:
