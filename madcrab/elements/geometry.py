@@ -22,15 +22,16 @@ import math
 import numpy as np
 
 
-def survey_rotation(theta: float, phi: float, psi: float) -> np.ndarray:
+def survey_rotation(theta, phi, psi) -> np.ndarray:
     """MAD-X's ``sumtrx(theta, phi, psi)``: the frame rotation ``W = Ry(theta) Rx(-phi)
-    Rz(psi)`` of the survey angles [rad], in ``(x, y, s)``."""
-    ct, cp, cs = math.cos(theta), math.cos(phi), math.cos(psi)
-    st, sp, ss = math.sin(theta), math.sin(phi), math.sin(psi)
-    return np.array([
-        [ct * cs - st * sp * ss, -ct * ss - st * sp * cs, st * cp],
-        [cp * ss, cp * cs, sp],
-        [-st * cs - ct * sp * ss, st * ss - ct * sp * cs, ct * cp]])
+    Rz(psi)`` of the survey angles [rad], in ``(x, y, s)``: ``(3, 3)``, or ``(..., 3,
+    3)`` for arrays of angles."""
+    ct, cp, cs = np.cos(theta), np.cos(phi), np.cos(psi)
+    st, sp, ss = np.sin(theta), np.sin(phi), np.sin(psi)
+    rows = [[ct * cs - st * sp * ss, -ct * ss - st * sp * cs, st * cp],
+            [cp * ss, cp * cs, sp],
+            [-st * cs - ct * sp * ss, st * ss - ct * sp * cs, ct * cp]]
+    return np.stack([np.stack(np.broadcast_arrays(*row), axis=-1) for row in rows], axis=-2)
 
 
 def bend_rotation(angle: float, tilt: float) -> np.ndarray:

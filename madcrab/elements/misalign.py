@@ -48,29 +48,34 @@ def exit_frame(element, beam: Beam) -> tuple[np.ndarray, np.ndarray]:
 
 def entrance_shift(errors, beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     """MAD-X's ``tmali1``: ``(k, R)`` of ``x -> R x + k`` in ``(x, px, y, py, t, pt)``
-    (``errors``: the six of :data:`MISALIGNMENTS`)."""
-    dx, dy, ds, dphi, dtheta, dpsi = (float(v) for v in errors)
+    (``errors``: the six of :data:`MISALIGNMENTS`, ``(6,)``, or ``(m, 6)`` for ``m``
+    nodes at once: ``k (m, 6)``, ``R (m, 6, 6)``)."""
+    dx, dy, ds, dphi, dtheta, dpsi = np.moveaxis(np.asarray(errors, dtype=float), -1, 0)
     b, g = beam.beta, beam.gamma
     w = survey_rotation(dtheta, dphi, dpsi)
-    s2 = (w[0, 2] * dx + w[1, 2] * dy + w[2, 2] * ds) / w[2, 2]
-    r = np.eye(6)
-    r[1, 1], r[1, 3], r[1, 5] = w[0, 0], w[1, 0], w[2, 0] / b
-    r[3, 1], r[3, 3], r[3, 5] = w[0, 1], w[1, 1], w[2, 1] / b
-    r[0, 0] = w[1, 1] / w[2, 2]
-    r[0, 1] = r[0, 0] * s2
-    r[0, 2] = -w[0, 1] / w[2, 2]
-    r[0, 3] = r[0, 2] * s2
-    r[2, 0] = -w[1, 0] / w[2, 2]
-    r[2, 1] = r[2, 0] * s2
-    r[2, 2] = w[0, 0] / w[2, 2]
-    r[2, 3] = r[2, 2] * s2
-    r[4, 0] = w[0, 2] / (w[2, 2] * b)
-    r[4, 1] = r[4, 0] * s2
-    r[4, 2] = w[1, 2] / (w[2, 2] * b)
-    r[4, 3] = r[4, 2] * s2
-    r[4, 5] = -s2 / (b * g) ** 2
-    k = np.array([-(w[1, 1] * dx - w[0, 1] * dy) / w[2, 2], w[2, 0],
-                  -(w[0, 0] * dy - w[1, 0] * dx) / w[2, 2], w[2, 1], -s2 / b, 0.0])
+
+    def at(i: int, j: int) -> np.ndarray:
+        return w[..., i, j]
+    s2 = (at(0, 2) * dx + at(1, 2) * dy + at(2, 2) * ds) / at(2, 2)
+    r = np.broadcast_to(np.eye(6), w.shape[:-2] + (6, 6)).copy()
+    r[..., 1, 1], r[..., 1, 3], r[..., 1, 5] = at(0, 0), at(1, 0), at(2, 0) / b
+    r[..., 3, 1], r[..., 3, 3], r[..., 3, 5] = at(0, 1), at(1, 1), at(2, 1) / b
+    r[..., 0, 0] = at(1, 1) / at(2, 2)
+    r[..., 0, 1] = r[..., 0, 0] * s2
+    r[..., 0, 2] = -at(0, 1) / at(2, 2)
+    r[..., 0, 3] = r[..., 0, 2] * s2
+    r[..., 2, 0] = -at(1, 0) / at(2, 2)
+    r[..., 2, 1] = r[..., 2, 0] * s2
+    r[..., 2, 2] = at(0, 0) / at(2, 2)
+    r[..., 2, 3] = r[..., 2, 2] * s2
+    r[..., 4, 0] = at(0, 2) / (at(2, 2) * b)
+    r[..., 4, 1] = r[..., 4, 0] * s2
+    r[..., 4, 2] = at(1, 2) / (at(2, 2) * b)
+    r[..., 4, 3] = r[..., 4, 2] * s2
+    r[..., 4, 5] = -s2 / (b * g) ** 2
+    k = np.stack(np.broadcast_arrays(
+        -(at(1, 1) * dx - at(0, 1) * dy) / at(2, 2), at(2, 0),
+        -(at(0, 0) * dy - at(1, 0) * dx) / at(2, 2), at(2, 1), -s2 / b, 0.0 * s2), axis=-1)
     return k, r
 
 
@@ -78,33 +83,42 @@ def exit_shift(errors, ve: np.ndarray, we: np.ndarray,
                beam: Beam) -> tuple[np.ndarray, np.ndarray]:
     """MAD-X's ``tmali2``: ``(k, R)`` of ``x -> R x + k`` in ``(x, px, y, py, t, pt)``
     (MAD-X: ``R (x + c)``, so ``k = R c``), for the exit frame ``(ve, we)`` of
-    :func:`exit_frame`."""
-    dx, dy, ds, dphi, dtheta, dpsi = (float(v) for v in errors)
+    :func:`exit_frame`; ``errors (m, 6)``, ``ve (m, 3)``, ``we (m, 3, 3)`` for ``m``
+    nodes at once."""
+    errors = np.asarray(errors, dtype=float)
+    dx, dy, ds, dphi, dtheta, dpsi = np.moveaxis(errors, -1, 0)
     b, g = beam.beta, beam.gamma
     w = survey_rotation(dtheta, dphi, dpsi)
-    v = np.array([dx, dy, ds]) + w @ ve - ve     # the exit's displacement, entrance frame
-    v = we.T @ v                                 # ... and in the exit frame
-    w = we.T @ w @ we
-    s2 = -(w[0, 2] * v[0] + w[1, 2] * v[1] + w[2, 2] * v[2]) / w[2, 2]
-    r = np.eye(6)
-    r[0, 0], r[2, 0], r[4, 0] = w[0, 0], w[1, 0], w[2, 0] / b
-    r[0, 2], r[2, 2], r[4, 2] = w[0, 1], w[1, 1], w[2, 1] / b
-    r[1, 1] = w[1, 1] / w[2, 2]
-    r[0, 1] = r[1, 1] * s2
-    r[3, 1] = -w[0, 1] / w[2, 2]
-    r[2, 1] = r[3, 1] * s2
-    r[1, 3] = -w[1, 0] / w[2, 2]
-    r[0, 3] = r[1, 3] * s2
-    r[3, 3] = w[0, 0] / w[2, 2]
-    r[2, 3] = r[3, 3] * s2
-    r[1, 5] = w[0, 2] / (w[2, 2] * b)
-    r[0, 5] = r[1, 5] * s2
-    r[3, 5] = w[1, 2] / (w[2, 2] * b)
-    r[2, 5] = r[3, 5] * s2
-    r[4, 5] = -s2 / (b * g) ** 2
-    c = np.array([(w[1, 1] * v[0] - w[0, 1] * v[1]) / w[2, 2], -w[2, 0],
-                  (w[0, 0] * v[1] - w[1, 0] * v[0]) / w[2, 2], -w[2, 1], -s2 / b, 0.0])
-    return r @ c, r
+    ve, we = np.asarray(ve, dtype=float), np.asarray(we, dtype=float)
+    # the exit's displacement in the entrance frame, then in the exit frame
+    v = errors[..., :3] + np.einsum("...ij,...j->...i", w, ve) - ve
+    v = np.einsum("...ji,...j->...i", we, v)
+    w = np.swapaxes(we, -1, -2) @ w @ we
+
+    def at(i: int, j: int) -> np.ndarray:
+        return w[..., i, j]
+    s2 = -(at(0, 2) * v[..., 0] + at(1, 2) * v[..., 1] + at(2, 2) * v[..., 2]) / at(2, 2)
+    r = np.broadcast_to(np.eye(6), w.shape[:-2] + (6, 6)).copy()
+    r[..., 0, 0], r[..., 2, 0], r[..., 4, 0] = at(0, 0), at(1, 0), at(2, 0) / b
+    r[..., 0, 2], r[..., 2, 2], r[..., 4, 2] = at(0, 1), at(1, 1), at(2, 1) / b
+    r[..., 1, 1] = at(1, 1) / at(2, 2)
+    r[..., 0, 1] = r[..., 1, 1] * s2
+    r[..., 3, 1] = -at(0, 1) / at(2, 2)
+    r[..., 2, 1] = r[..., 3, 1] * s2
+    r[..., 1, 3] = -at(1, 0) / at(2, 2)
+    r[..., 0, 3] = r[..., 1, 3] * s2
+    r[..., 3, 3] = at(0, 0) / at(2, 2)
+    r[..., 2, 3] = r[..., 3, 3] * s2
+    r[..., 1, 5] = at(0, 2) / (at(2, 2) * b)
+    r[..., 0, 5] = r[..., 1, 5] * s2
+    r[..., 3, 5] = at(1, 2) / (at(2, 2) * b)
+    r[..., 2, 5] = r[..., 3, 5] * s2
+    r[..., 4, 5] = -s2 / (b * g) ** 2
+    c = np.stack(np.broadcast_arrays(
+        (at(1, 1) * v[..., 0] - at(0, 1) * v[..., 1]) / at(2, 2), -at(2, 0),
+        (at(0, 0) * v[..., 1] - at(1, 0) * v[..., 0]) / at(2, 2), -at(2, 1), -s2 / b,
+        0.0 * s2), axis=-1)
+    return np.einsum("...ij,...j->...i", r, c), r
 
 
 class FrameShift(_AffineMadx):
@@ -147,12 +161,25 @@ def track_each_frame_change(changes: list[FrameShift], coords: np.ndarray,
                           np.array([c._r for c in changes]), coords, beam)
 
 
-def frame_shifts(element, errors, beam: Beam) -> tuple[FrameShift, FrameShift]:
-    """The entrance and exit :class:`FrameShift` of ``element`` misaligned by ``errors``
-    (the six of :data:`MISALIGNMENTS`)."""
-    ve, we = exit_frame(element, beam)
-    return (FrameShift(f"{element.name}$entrance", *entrance_shift(errors, beam)),
-            FrameShift(f"{element.name}$exit", *exit_shift(errors, ve, we, beam)))
+def frame_shifts(elements: list, errors: np.ndarray,
+                 beam: Beam) -> list[tuple[FrameShift, FrameShift]]:
+    """The entrance and exit :class:`FrameShift` of each of ``elements`` misaligned by
+    its row of ``errors`` ``(m, 6)`` (the six of :data:`MISALIGNMENTS`), at once."""
+    if not len(elements):
+        return []
+    frames: dict[int, tuple] = {}   # an element object's exit frame once
+    ve = np.empty((len(elements), 3))
+    we = np.empty((len(elements), 3, 3))
+    for j, e in enumerate(elements):
+        got = frames.get(id(e))
+        if got is None:
+            got = frames[id(e)] = exit_frame(e, beam)
+        ve[j], we[j] = got
+    k_in, r_in = entrance_shift(errors, beam)
+    k_out, r_out = exit_shift(errors, ve, we, beam)
+    return [(FrameShift(f"{e.name}$entrance", k_in[j], r_in[j]),
+             FrameShift(f"{e.name}$exit", k_out[j], r_out[j]))
+            for j, e in enumerate(elements)]
 
 
 def permanent_misalignment(element) -> np.ndarray | None:
@@ -172,8 +199,15 @@ def node_frame_shifts(lattice) -> dict[int, tuple[FrameShift, FrameShift]]:
     (:meth:`~madcrab.lattice.Lattice.misalignments`), kept as its derived data."""
     def compute():
         index, errors = lattice.misalignments()
-        return {int(i): frame_shifts(lattice.elements[i], err, lattice.beam)
-                for i, err in zip(index.tolist(), errors, strict=True)}
+        # the elements that act alike in their own frame have one exit frame; the
+        # frame changes carry each node's own name
+        own = lattice.alike(misaligned_apart=False)
+        shifts = frame_shifts([lattice.elements[k] for k in own[index].tolist()], errors,
+                              lattice.beam)
+        for i, (into, out) in zip(index.tolist(), shifts, strict=True):
+            name = lattice.elements[i].name
+            into.name, out.name = f"{name}$entrance", f"{name}$exit"
+        return dict(zip(index.tolist(), shifts, strict=True))
     return lattice.derived("frame shifts", compute)
 
 
