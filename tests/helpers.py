@@ -59,3 +59,22 @@ def field_by_q_integral(x, y, sx, sy):
     ex = x * quad(integrand, 0, np.inf, args=(True,), epsabs=0, epsrel=1e-13, limit=500)[0]
     ey = y * quad(integrand, 0, np.inf, args=(False,), epsabs=0, epsrel=1e-13, limit=500)[0]
     return np.array([ex, ey]) / s
+
+
+def random_error_select(rng, ncell: int, prefixes: list[str], classes: list[str],
+                        kicker_range: bool = False) -> str:
+    """A random ``SELECT, FLAG=ERROR`` of the error tests' rings (``random.Random``
+    ``rng``; cells ``qd[k]``, ``mb[k]``): by pattern (a name prefix), by class, by range,
+    FULL, or (``kicker_range``) the kickers of ``#s/#e``."""
+    kind = rng.random()
+    if kind < 0.3:
+        return f'select, flag=error, pattern="^{rng.choice(prefixes)}";'
+    if kind < 0.55:
+        return f"select, flag=error, class={rng.choice(classes)};"
+    if kind < 0.75:
+        a, b = rng.randint(1, ncell), rng.randint(1, ncell)
+        return f"select, flag=error, range=qd[{a}]/mb[{b}];"
+    if not kicker_range or kind < 0.85:
+        return "select, flag=error, full;"
+    return "select, flag=error, range=#s/#e, class=kicker;"
+

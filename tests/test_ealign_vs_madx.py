@@ -17,6 +17,7 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import random_error_select
 
 import madcrab
 from madcrab.errors import MadcrabError, MadxWarning
@@ -63,19 +64,9 @@ def _ring(seed: int) -> str:
     total = at + 1.0
     errors = [f"eoption, seed={rng.randint(1, 10**6)};"]
     for _ in range(rng.randint(1, 3)):
-        kind = rng.random()
-        if kind < 0.3:
-            sel = f'select, flag=error, pattern="^{rng.choice(["q", "m", "s", "k"])}";'
-        elif kind < 0.55:
-            cls = rng.choice(["quadrupole", "sbend", "multipole", "qf", "solenoid"])
-            sel = f"select, flag=error, class={cls};"
-        elif kind < 0.75:
-            a, b = rng.randint(1, ncell), rng.randint(1, ncell)
-            sel = f"select, flag=error, range=qd[{a}]/mb[{b}];"
-        elif kind < 0.85:
-            sel = "select, flag=error, full;"
-        else:
-            sel = "select, flag=error, range=#s/#e, class=kicker;"
+        sel = random_error_select(rng, ncell, ["q", "m", "s", "k"],
+                                  ["quadrupole", "sbend", "multipole", "qf", "solenoid"],
+                                  kicker_range=True)
         values = []
         for att, scale in (("dx", 2e-4), ("dy", 2e-4), ("ds", 1e-3), ("dphi", 2e-4),
                            ("dtheta", 2e-4), ("dpsi", 2e-3)):

@@ -16,6 +16,7 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import random_error_select
 
 import madcrab
 from madcrab.errors import MadcrabError, MadcrabWarning, MadxError, MadxWarning
@@ -57,18 +58,9 @@ def _ring(seed: int) -> str:
     total = at + 1.0
     errors = [f"eoption, seed={rng.randint(1, 10**6)};"]
     for _ in range(rng.randint(2, 4)):
-        kind = rng.random()
-        if kind < 0.3:
-            sel = f'select, flag=error, pattern="^{rng.choice(["q", "m", "s", "o", "k"])}";'
-        elif kind < 0.55:
-            cls = rng.choice(["quadrupole", "sbend", "rbend", "multipole", "qf", "sextupole",
-                              "octupole", "hkicker", "kicker"])
-            sel = f"select, flag=error, class={cls};"
-        elif kind < 0.75:
-            a, b = rng.randint(1, ncell), rng.randint(1, ncell)
-            sel = f"select, flag=error, range=qd[{a}]/mb[{b}];"
-        else:
-            sel = "select, flag=error, full;"
+        sel = random_error_select(rng, ncell, ["q", "m", "s", "o", "k"],
+                                  ["quadrupole", "sbend", "rbend", "multipole", "qf",
+                                   "sextupole", "octupole", "hkicker", "kicker"])
         parts = []
         relative = rng.random() < 0.5
         if relative:
