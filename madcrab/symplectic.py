@@ -61,6 +61,13 @@ def det2(m: np.ndarray) -> np.ndarray:
     return m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0]
 
 
+def delta_paired_z_row(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The ``z`` row's transverse part ``c = b^T J A`` that makes ``[[A, b], [c, 1]]``
+    symplectic in ``(z, delta)``: ``A (..., 4, 4)`` the transverse map, ``b (..., 4)``
+    its ``delta`` column; ``(..., 4)``."""
+    return np.einsum("...i,ij,...jk->...k", b, J4, a)
+
+
 def symplectify_first_order(maps: np.ndarray, iterations: int = 2) -> np.ndarray:
     """Symplectic correction of nearly symplectic maps ``(n, 6, 6)``:
     ``M <- M (1 + J A / 2)`` with ``A = M^T J M - J``, which squares the error at each

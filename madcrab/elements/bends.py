@@ -15,7 +15,7 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import MadcrabWarning
-from ..symplectic import J6, symplectify_cayley, symplectify_first_order
+from ..symplectic import delta_paired_z_row, symplectify_cayley, symplectify_first_order
 from ._core import (
     MapElement,
     batch_memo,
@@ -260,8 +260,7 @@ class SBend(MapElement):
         t = np.stack([np.ones(n), 1 / p, np.ones(n), 1 / p], axis=1)
         a = got[1] * t[:, None, :] / t[:, :, None]          # T^-1 A T
         out[:, :4, :4] = a
-        d = out[:, :4, 5]
-        out[:, 4, :4] = np.einsum("ni,ij,njk->nk", d, J6[:4, :4], a)
+        out[:, 4, :4] = delta_paired_z_row(a, out[:, :4, 5])
         return out
 
     @staticmethod

@@ -12,7 +12,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..beam import Beam
-from ..symplectic import symplectify_first_order
+from ..symplectic import delta_paired_z_row, symplectify_first_order
 from ._core import (
     MapElement,
     batch_memo,
@@ -562,10 +562,15 @@ class Solenoid(MapElement):
             orbits[:, 5] = delta
         m = complex_step_jacobian(
             lambda c: cls._transfer(c, p["ks"], p["ksi"], p["lrad"], p["l"], beam), orbits)
+        thin = p["l"] == 0.0
         if madx_chromatic:
             # MAD-X's tmsol_th: no delta column about the orbit (the z row that
             # symplecticity pairs with it is zero: the thin map has no path length)
-            m[p["l"] == 0.0, :4, 5] = 0.0
+            m[thin, :4, 5] = 0.0
+        elif np.any(thin):
+            # the kick's delta column about an orbit, with the z row that keeps the map
+            # symplectic (track has no path length)
+            m[thin, 4, :4] = delta_paired_z_row(m[thin, :4, :4], m[thin, :4, 5])
         return m
 
     def track(self, coords: np.ndarray, beam: Beam) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import MadcrabWarning
-from ..symplectic import J6
+from ..symplectic import J6, delta_paired_z_row
 from ._core import (
     CSTEP,
     MapElement,
@@ -135,7 +135,7 @@ class ElSeparator(_AffineMadx):
                 dm = e._map_at(beam, d + 1j * CSTEP).imag / CSTEP   # dM/ddelta
                 b = dm[:4, :4] @ x
                 m[:4, 5] += b
-                m[4, :4] -= m[:4, :4].T @ J6[:4, :4] @ b
+                m[4, :4] += delta_paired_z_row(m[:4, :4], b)
                 m[4, 5] += dm[4, :4] @ x
             out[i] = m
         return out
