@@ -78,3 +78,12 @@ def random_error_select(rng, ncell: int, prefixes: list[str], classes: list[str]
         return "select, flag=error, full;"
     return "select, flag=error, range=#s/#e, class=kicker;"
 
+
+def quick_first(values: list, n: int = 1) -> list:
+    """``pytest.mark.parametrize`` values with the first ``n`` in the quick subset and
+    the others marked ``slow`` (each case of a live-MAD-X test starts a MAD-X: the quick
+    subset keeps a few of them)."""
+    return [v if i < n else pytest.param(*(v if isinstance(v, tuple) else (v,)),
+                                         marks=pytest.mark.slow)
+            for i, v in enumerate(values)]
+

@@ -11,6 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import quick_first
 
 import madcrab
 from madcrab import MadxWarning
@@ -225,7 +226,7 @@ def test_attribute_update_and_arrow():
 
 
 # ---------------------------------------------------------------------- positions
-@pytest.mark.parametrize("refer", ["entry", "centre", "exit"])
+@pytest.mark.parametrize("refer", quick_first(["entry", "centre", "exit"]))
 def test_refer_and_from(refer):
     text = (f"qa: quadrupole, l=2; qb: quadrupole, l=4;\n"
             f"s: sequence, l=40, refer={refer};\n"
@@ -235,9 +236,9 @@ def test_refer_and_from(refer):
     assert_same_rows(lat, m, "s")
 
 
-@pytest.mark.parametrize("inner,outer", [("entry", "centre"), ("entry", "entry"),
-                                         ("entry, refpos=mm", "centre"),
-                                         ("centre", "exit")])
+@pytest.mark.parametrize("inner,outer", quick_first([("entry", "centre"), ("entry", "entry"),
+                                                     ("entry, refpos=mm", "centre"),
+                                                     ("centre", "exit")], 2))
 def test_nested_sequences_and_refpos(inner, outer):
     text = ("q: quadrupole, l=2; m: marker;\n"
             f"sub: sequence, l=5, refer={inner};\nx1: q, at=1;\nmm: m, at=4;\nendsequence;\n"
@@ -289,31 +290,31 @@ SEQEDIT_BASE = ("q: quadrupole, l=1, k1=0.1;\nmk: marker;\nk: hkicker, l=0.2;\n"
                 "q3: q, at=12;\nq4: q, at=16;\nendsequence;\n")
 
 
-@pytest.mark.parametrize("edit", [
+@pytest.mark.parametrize("edit", quick_first([
     "install, element=k1, class=k, at=4;",
+    "move, element=q3, to=2, from=m1;",
+    "cycle, start=m1;",
     "install, element=k2, class=k, at=1.5, from=m1;",
     "remove, element=q2;",
     "move, element=q3, by=1.5;",
-    "move, element=q3, to=2, from=m1;",
     "replace, element=q4, by=k;",
-    "cycle, start=m1;",
     "reflect;",
     "flatten;",
-])
+], 3))
 def test_seqedit(edit):
     text = SEQEDIT_BASE + f"seqedit, sequence=s;\n{edit}\nendedit;\n"
     lat, m = load_both(text, "s")
     assert_same_rows(lat, m, "s")
 
 
-@pytest.mark.parametrize("edit", [
+@pytest.mark.parametrize("edit", quick_first([
+    "cycle, start=q3;",
+    "reflect; cycle, start=q2; install, element=k3, class=k, at=3;",
     "reflect;",
     "cycle, start=m1;",
-    "cycle, start=q3;",
     "cycle, start=m1; endedit; seqedit, sequence=s; cycle, start=q3;",
     "cycle, start=m1; reflect;",
-    "reflect; cycle, start=q2; install, element=k3, class=k, at=3;",
-])
+], 2))
 def test_seqedit_moves_the_boundary_markers_and_copies_a_cycle_start_as_madx(edit):
     """MAD-X's ``$start``/``$end`` markers are nodes of the sequence: REFLECT puts
     ``s$end`` first, CYCLE moves both inside. CYCLE links a copy of the start element,
@@ -342,12 +343,12 @@ def test_cycle_on_a_thick_element_warns_that_the_ring_grows():
     assert lat.length == pytest.approx(21.0)
 
 
-@pytest.mark.parametrize("edit", [
+@pytest.mark.parametrize("edit", quick_first([
     "seqedit, sequence=s; extract, sequence=s, from=m1, to=mk4, newname=part; endedit;",
     "extract, sequence=s, from=m1, to=mk4, newname=part;",   # MAD-X reads it outside too
     "seqedit, sequence=s; install, element=k9, class=k, at=13; endedit;\n"
     "extract, sequence=s, from=m1, to=mk4, newname=part;",
-])
+]))
 def test_extract_is_madx_extract(edit):
     """EXTRACT: the nodes from FROM to TO (both kept), positions from FROM's centre,
     length TO's centre less FROM's; the source sequence is unchanged."""
@@ -487,8 +488,9 @@ def test_beam_per_sequence():
     assert lat_t.beam.energy == pytest.approx(m.sequence.t.beam.energy, rel=1e-14)
 
 
-@pytest.mark.parametrize("option", ["", "option, -rbarc;", "option, rbarc;",
-                                    "if (version >= 50401) { option, -rbarc; };"])
+@pytest.mark.parametrize("option", quick_first(["", "option, -rbarc;", "option, rbarc;",
+                                                "if (version >= 50401) { option, -rbarc; };"],
+                                               2))
 def test_rbarc_option_reaches_rbend(option):
     text = (f"{option}\nb: rbend, l=2, angle=0.3;\ns: sequence, l=5;\nb, at=2;\n"
             "q: quadrupole, l=1, at=4;\nendsequence;\n")
