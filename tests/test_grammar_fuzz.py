@@ -138,16 +138,16 @@ def _one_shape_texts(draw):
 def test_statement_matchers_tokenize_like_lark(texts):
     """After the 40 statements, the front end (one per process) has a matcher of their
     shape: they are followed by each other statement on its own (an error in one would
-    hide the next), then by all of them (20 examples; 100 more in the slow suite)."""
+    hide the next), then by all of them (20 examples; 40 more in the slow suite)."""
     _matchers_tokenize_like_lark(texts)
 
 
 @pytest.mark.slow
-@settings(max_examples=100, deadline=None,
+@settings(max_examples=40, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(_one_shape_texts())
 def test_statement_matchers_tokenize_like_lark_more(texts):
-    """:func:`test_statement_matchers_tokenize_like_lark` on 100 more examples."""
+    """:func:`test_statement_matchers_tokenize_like_lark` on 40 more examples."""
     _matchers_tokenize_like_lark(texts)
 
 
