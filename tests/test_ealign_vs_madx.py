@@ -17,6 +17,7 @@ import warnings
 
 import numpy as np
 import pytest
+from corpus import madx_in
 from helpers import random_error_select
 
 import madcrab
@@ -235,13 +236,9 @@ def test_written_errors_are_read_back_by_madx(tmp_path):
         again = madcrab.loads(path.read_text())
     assert np.array_equal(again.align_errors, lat.align_errors)
     got = madcrab.twiss(lat)
-    m = Madx(stdout=False)
-    try:
-        m.call(str(path))
+    with madx_in(tmp_path, 'call, file="written.madx";') as m:
         want = m.twiss()
         x, y = np.asarray(want["x"]), np.asarray(want["y"])
-    finally:
-        m.quit()
     assert np.abs(x).max() > 1e-6
     assert np.abs(np.asarray(got["x"]) - x).max() <= 1e-7 * np.abs(x).max()
     assert np.abs(np.asarray(got["y"]) - y).max() <= 1e-7 * max(np.abs(y).max(), 1e-6)

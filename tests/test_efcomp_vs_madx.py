@@ -16,6 +16,7 @@ import warnings
 
 import numpy as np
 import pytest
+from corpus import madx_in
 from helpers import random_error_select
 
 import madcrab
@@ -224,13 +225,9 @@ def test_written_errors_are_read_back_by_madx(tmp_path):
     again = _load(path.read_text())
     assert np.allclose(again.field_errors, lat.field_errors, rtol=1e-15, atol=0)
     got = madcrab.twiss(lat)
-    m = Madx(stdout=False)
-    try:
-        m.call(str(path))
+    with madx_in(tmp_path, 'call, file="written.madx";') as m:
         want = m.twiss()
         x, bety = np.asarray(want["x"]), np.asarray(want["bety"])
-    finally:
-        m.quit()
     assert np.abs(x).max() > 1e-6
     assert np.abs(np.asarray(got["x"]) - x).max() <= 1e-7 * np.abs(x).max()
     assert np.abs(np.asarray(got["bety"]) - bety).max() <= 1e-9 * bety.max()

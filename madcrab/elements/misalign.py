@@ -161,10 +161,11 @@ def track_each_frame_change(changes: list[FrameShift], coords: np.ndarray,
                           np.array([c._r for c in changes]), coords, beam)
 
 
-def frame_shifts(elements: list, errors: np.ndarray,
-                 beam: Beam) -> list[tuple[FrameShift, FrameShift]]:
+def frame_shifts(elements: list, errors: np.ndarray, beam: Beam,
+                 names: list[str] | None = None) -> list[tuple[FrameShift, FrameShift]]:
     """The entrance and exit :class:`FrameShift` of each of ``elements`` misaligned by
-    its row of ``errors`` ``(m, 6)`` (the six of :data:`MISALIGNMENTS`), at once."""
+    its row of ``errors`` ``(m, 6)`` (the six of :data:`MISALIGNMENTS`), at once, named
+    after ``names`` (default: the elements')."""
     if not len(elements):
         return []
     frames: dict[int, tuple] = {}   # an element object's exit frame once
@@ -177,9 +178,10 @@ def frame_shifts(elements: list, errors: np.ndarray,
         ve[j], we[j] = got
     k_in, r_in = entrance_shift(errors, beam)
     k_out, r_out = exit_shift(errors, ve, we, beam)
-    return [(FrameShift(f"{e.name}$entrance", k_in[j], r_in[j]),
-             FrameShift(f"{e.name}$exit", k_out[j], r_out[j]))
-            for j, e in enumerate(elements)]
+    names = [e.name for e in elements] if names is None else names
+    return [(FrameShift(f"{name}$entrance", k_in[j], r_in[j]),
+             FrameShift(f"{name}$exit", k_out[j], r_out[j]))
+            for j, name in enumerate(names)]
 
 
 def permanent_misalignment(element) -> np.ndarray | None:
@@ -203,18 +205,20 @@ def node_frame_shifts(lattice) -> dict[int, tuple[FrameShift, FrameShift]]:
         # frame changes carry each node's own name
         own = lattice.alike(misaligned_apart=False)
         shifts = frame_shifts([lattice.elements[k] for k in own[index].tolist()], errors,
-                              lattice.beam)
-        for i, (into, out) in zip(index.tolist(), shifts, strict=True):
-            name = lattice.elements[i].name
-            into.name, out.name = f"{name}$entrance", f"{name}$exit"
+                              lattice.beam, [lattice.elements[i].name for i in index])
         return dict(zip(index.tolist(), shifts, strict=True))
     return lattice.derived("frame shifts", compute)
 
 
-def misaligned_orbit_step(shifts: tuple[FrameShift, FrameShift], element,
-                          coords: np.ndarray, beam: Beam, fixed_momentum: bool) -> None:
-    """:meth:`~madcrab.elements.base.Element.orbit_step` of a misaligned element: its
-    entrance frame change, the element in its own frame, the exit frame change."""
+def node_orbit_step(shifts: tuple[FrameShift, FrameShift] | None, element,
+                    coords: np.ndarray, beam: Beam, fixed_momentum: bool) -> None:
+    """:meth:`~madcrab.elements.base.Element.orbit_step` of a node: with its frame
+    changes ``shifts`` (a misaligned node, :func:`node_frame_shifts`) the entrance
+    change, the element in its own frame, the exit change; without (None) the
+    element's own step."""
+    if shifts is None:
+        element.orbit_step(coords, beam, fixed_momentum)
+        return
     entrance, exit_ = shifts
     entrance.track(coords, beam)
     element.orbit_step(coords, beam, fixed_momentum)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit_cache import paused_gc
-from ..elements.misalign import misaligned_ops, misaligned_orbit_step, node_frame_shifts
+from ..elements.misalign import misaligned_ops, node_frame_shifts, node_orbit_step
 from ..errors import LostParticleError, MadcrabError
 from ..lattice import Lattice
 from . import _jit
@@ -198,14 +198,7 @@ class OrbitPlan:
             return
         groups = []
         for d in np.unique(coords[5]):
-            mask = coords[5] == d
-            if d == 0.0:
-                groups.append((mask, True, self.off_momentum_tables(lattice, 0.0)
-                               if self.affine_on_momentum else None))
-            elif self.affine_complete:
-                groups.append((mask, True, self.off_momentum_tables(lattice, float(d))))
-            else:
-                groups.append((mask, False, None))
+            groups.append((coords[5] == d, *self._fixed_momentum_parts(lattice, float(d))))
         for mask, which, tables in groups:
             if mask.all():
                 self._run(lattice, coords, out, fixed, which, tables)
@@ -216,6 +209,18 @@ class OrbitPlan:
             self._run(lattice, c, o, fixed, which, tables)
             coords[:, mask] = c
             out[:, :, mask] = o
+
+    def _fixed_momentum_parts(self, lattice: Lattice, delta: float) -> tuple:
+        """``(on_momentum, tables)`` for particles at fixed ``delta``: the on-momentum
+        parts with the tables of :meth:`off_momentum_tables` (None: the plan's own
+        terms), or the off-momentum parts (their elements called) where a family of
+        operations that hold on momentum only has no ``_orbit_affine``."""
+        if delta == 0.0:
+            return True, (self.off_momentum_tables(lattice, 0.0)
+                          if self.affine_on_momentum else None)
+        if self.affine_complete:
+            return True, self.off_momentum_tables(lattice, delta)
+        return False, None
 
     def step_each(self, lattice: Lattice, inp: np.ndarray) -> np.ndarray:
         """Each element on its own at fixed momentum, from its entrance ``inp[i]``
@@ -238,24 +243,14 @@ class OrbitPlan:
         beam, shifts = lattice.beam, self.shifts
         for d in np.unique(inp[0, 5]):
             mask = inp[0, 5] == d
-            if d == 0.0:
-                which, tables = True, (self.off_momentum_tables(lattice, 0.0)
-                                       if self.affine_on_momentum else None)
-            elif self.affine_complete:
-                which, tables = True, self.off_momentum_tables(lattice, float(d))
-            else:
-                which, tables = False, None
+            which, tables = self._fixed_momentum_parts(lattice, float(d))
             te_of, te, ea_of, ea = tables or (self.te_of, self.te, *self._no_affine)
             src = np.ascontiguousarray(inp[:, :, mask])
             dst = np.zeros((self.n + 1, 6, src.shape[2]))
             for kind, item in self.programs(True, which):
                 if kind == "call":
                     c = src[item].copy()
-                    mis = shifts.get(item) if shifts else None
-                    if mis is None:
-                        lattice.elements[item].orbit_step(c, beam, True)
-                    else:
-                        misaligned_orbit_step(mis, lattice.elements[item], c, beam, True)
+                    node_orbit_step(shifts.get(item), lattice.elements[item], c, beam, True)
                     dst[item + 1] = c
                 else:
                     first = int(item.check[item.check >= 0][0])
@@ -273,11 +268,7 @@ class OrbitPlan:
         shifts = self.shifts
         for kind, item in self.programs(fixed, on_momentum):
             if kind == "call":
-                mis = shifts.get(item) if shifts else None
-                if mis is None:
-                    lattice.elements[item].orbit_step(coords, beam, fixed)
-                else:
-                    misaligned_orbit_step(mis, lattice.elements[item], coords, beam, fixed)
+                node_orbit_step(shifts.get(item), lattice.elements[item], coords, beam, fixed)
                 if fixed:
                     coords[4:6] = zd
                 out[item + 1] = coords
@@ -406,11 +397,7 @@ def _track_numpy(lattice: Lattice, coords: np.ndarray, out: np.ndarray, fixed: b
     for i, e in enumerate(lattice.elements):
         j = lookup.get(i)
         if j is None:
-            mis = shifts.get(i) if shifts else None
-            if mis is None:
-                e.orbit_step(coords, beam, fixed)
-            else:
-                misaligned_orbit_step(mis, e, coords, beam, fixed)
+            node_orbit_step(shifts.get(i), e, coords, beam, fixed)
         else:
             for c in range(kcols):
                 coords[:, c] = fmaps[c, j] @ coords[:, c]
