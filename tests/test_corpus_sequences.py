@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from corpus import CORPUS, Recipe, load, madx, params, recipe
+from helpers import quick_first
 
 import madcrab
 
@@ -132,7 +133,13 @@ def assert_matches_madx(lat: madcrab.Lattice, ref: dict) -> None:
 LATTICES = Path(__file__).resolve().parent.parent / "lattices"
 
 
-@pytest.mark.parametrize("path", sorted(LATTICES.glob("*.seq")), ids=lambda p: p.name)
+#: the example files in the quick subset (the others in the slow suite)
+QUICK_LATTICES = ("eic_like_ring.seq", "crab_ir_ideal.seq", "orbit_crab_ring.seq")
+
+
+@pytest.mark.parametrize("path", quick_first(sorted(
+    LATTICES.glob("*.seq"), key=lambda p: (p.name not in QUICK_LATTICES, p.name)),
+    len(QUICK_LATTICES)), ids=lambda p: p.name)
 def test_model_lattice_matches_live_madx(path):
     """The files of ``lattices/`` expand as in MAD-X (same comparison as the corpus)."""
     lat = madcrab.load(path)

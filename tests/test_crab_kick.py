@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import quick_first
 
 from madcrab.beam import CLIGHT, Beam
 from madcrab.elements import element_class
@@ -259,7 +260,7 @@ def _element_in_line_twiss(text: str, init: dict, name: str):
             (re[1] @ np.linalg.inv(re[0]), got[1] @ np.linalg.inv(got[0])))
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", quick_first(list(range(6)), 2))
 def test_crab_cavity_in_twiss_at_both_beam_directions_is_madx(seed):
     """A crab cavity in MAD-X's TWISS of a line, entered off axis and off phase (``x``,
     ``t`` of the orbit), at ``BEAM, BV = +1`` and ``-1``: the exit orbit and the

@@ -431,7 +431,13 @@ def _statement_boundary_slice(text, size):
     return text if cut < 0 else text[:cut + 2]
 
 
-@pytest.mark.parametrize("path", CORPUS_FILES, ids=lambda p: p.name)
+#: files above this size [bytes] are compared in the slow suite only (each takes ~1 s)
+QUICK_SIZE = 200_000
+
+
+@pytest.mark.parametrize("path", [
+    pytest.param(p, marks=pytest.mark.slow) if p.stat().st_size > QUICK_SIZE else p
+    for p in CORPUS_FILES], ids=lambda p: p.name)
 def test_fast_front_end_equals_plain_lark(path):
     """Oracle: lark's own ``Lark.parse`` with the same grammar and transformer."""
     text = path.read_text()

@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from corpus import NAMES, Recipe, load, madx, recipe
+from helpers import quick_first
 
 import madcrab
 from madcrab.errors import MadcrabError
@@ -330,7 +331,8 @@ def test_a_copied_or_pickled_lattice_writes_its_own_variables(tmp_path):
     assert madcrab.load(tmp_path / "orig.madx").vars["dpsi_b"] == lat.vars["dpsi_b"]
 
 
-@pytest.mark.parametrize("edit", ["cycle, start=q3;", "reflect;", "cycle, start=m1; reflect;"])
+@pytest.mark.parametrize("edit", quick_first(["cycle, start=m1; reflect;", "cycle, start=q3;",
+                                              "reflect;"]))
 def test_an_edited_sequence_is_written_as_madx_lays_it_out(edit, tmp_path):
     """After CYCLE (on a thick element: MAD-X counts from its centre and adds a copy of
     it after the end) or REFLECT, the written file gives MAD-X the TWISS that MAD-X
