@@ -33,12 +33,51 @@ def pytest_sessionstart(session: pytest.Session) -> None:
             "MADCRAB_ALLOW_MISSING_ORACLES=1 to run without them and skip their tests")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Under ``-n``, the tests of one ring in one file go to one worker (their
+    ``xdist_group``, set in :func:`pytest_collection_modifyitems`): those files load a
+    corpus ring once per process (module fixtures, ``lru_cache``), and a ring's tests
+    spread over both workers loaded the LHC-sized ones twice. ``-n`` alone means
+    ``--dist load``; it becomes ``--dist loadgroup``, which schedules every test without
+    a group as ``load`` does. The workers learn it from their ``workerinput``
+    (:func:`pytest_configure_node`): xdist reads their mode before this hook runs."""
+    if getattr(config.option, "dist", None) == "load":
+        config.option.dist = "loadgroup"
+    workerinput = getattr(config, "workerinput", None)
+    if workerinput is not None and workerinput.get("madcrab_loadgroup"):
+        config.option.loadgroup = True
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node) -> None:
+    """Tell an xdist worker that the run groups tests (see :func:`pytest_configure`)."""
+    node.workerinput["madcrab_loadgroup"] = node.config.getvalue("dist") == "loadgroup"
+
+
+def _ring_group(item: pytest.Item) -> str | None:
+    """``file::ring`` of a test parametrized by a corpus ring's name, else None."""
+    from corpus import NAMES
+
+    callspec = getattr(item, "callspec", None)
+    if callspec is None:
+        return None
+    rings = [v for v in callspec.params.values() if isinstance(v, str) and v in NAMES]
+    return f"{item.path.name}::{rings[0]}" if rings else None
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """``xtrack_build`` tests compile an xtrack tracking kernel for their line (xtrack
+    """Each test of a corpus ring gets its ``xdist_group`` (see
+    :func:`pytest_configure`).
+
+    ``xtrack_build`` tests compile an xtrack tracking kernel for their line (xtrack
     0.118 has none prebuilt for these element sets: 2-13 min of C compile each on 2
     cores), which does not fit the suite's 10 minutes: they run with
     ``MADCRAB_XTRACK_PEER=1`` (the README names the command) and are skipped, with that
     reason printed, otherwise."""
+    for item in items:
+        group = _ring_group(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
     if os.environ.get("MADCRAB_XTRACK_PEER"):
         return
     skip = pytest.mark.skip(reason="builds an xtrack kernel (minutes of compile); "
