@@ -138,6 +138,15 @@ RULES = {
         "na: marker; nb: drift, l=1; nc: quadrupole, l=1, k1=0.1; ns: line=(na, nc);\n"
         "n1: line=(na+nb+2*nc, ,, -(nb+nc));\nn2: line=(n1 2*ns nb/nc -ns,);\n",
         [], {}, "n2"),
+    # expand_line (mad_seq.c): of a LINE's tokens only those that start with a letter stay
+    # (a number that is no count is dropped, no message); the simple repetition `n*` copies
+    # the one token after it (`n*-x` copies the `-`: -x once; `n*m*x` copies m: x m times);
+    # a bracket is inverted when the token before it is `-` (`--x` is `-x`, `-(-x)` is x)
+    "line numbers and counts": (
+        "lma: marker; lmb: drift, l=1; lmc: quadrupole, l=1, k1=0.1; lmd: marker;\n"
+        "lms: line=(lma, lmb, lmc);\nlm1: line=(lmb, 3, lmc, 2.5 lmd, 7);\n"
+        "lm2: line=(2*-lms, lmd, 2*3*lms, --lms, -(-lms), 2*-lmc, 3*-(lmd, -(lms, lmd)));\n"
+        "lm3: line=(lm1, -2*lms, 2.5*lmd, lm2);\n", [], {}, "lm3"),
     # decode_par, string case (mad_cmdpar.c): a string value ends at the next parameter
     # name, so the comma after a quoted string may be missing (`TYPE="H20"E1:=0`)
     "string value then the next argument": (
@@ -205,6 +214,37 @@ def test_string_continued_on_the_next_line(runner, tmp_path):
     lat = madcrab.load(path)
     assert {e.name: e.extra.get("apertype", getattr(e, "apertype", None))
             for e in lat.elements if e.name in apertypes} == apertypes
+
+
+#: unquoted string values of several words, each with the numbers set after it
+WORDS = ('sw1: quadrupole, l=1, k1=0.1, type=high gradient;\n'
+         'sw2: quadrupole, l=1, type=a b, c, tilt=0.1, k1=0.2;\n'
+         'sw3: quadrupole, l=1, k1=0.1, type=Mixed Case k1=0.3;\n'
+         'sw4: sextupole, l=1, type=a-b c, k2=0.5;\n'
+         'sw5: quadrupole, l=1, type = x.y  z$1  2.5, k1=-0.1, tilt=0.2;\n'
+         "rs: sequence, l=10; sw1, at=1; sw2, at=3; sw3, at=5; sw4, at=7; sw5, at=9;\n"
+         "endsequence;\n")
+
+
+def test_unquoted_words_of_a_string_value(runner, tmp_path):
+    """decode_par, string case (mad_cmdpar.c): an unquoted string value of several words
+    is the words joined without blanks (lower-cased, the commas between them kept), up
+    to the next parameter, comma or not; madcrab read the second word as a syntax error."""
+    prog = Program(WORDS, [], {"sw1": ["k1"], "sw2": ["k1", "tilt"], "sw3": ["k1"],
+                               "sw4": ["k2"], "sw5": ["k1", "tilt"]}, "rs")
+    path = tmp_path / "words.madx"
+    path.write_text(WORDS)
+    want = runner.run(str(path), prog)
+    assert want is not None, "MAD-X refused the file"
+    got = madcrab_result(str(path), prog, tmp_path)
+    assert compare(want, got) == []
+    names = ("sw1", "sw2", "sw3", "sw4", "sw5")
+    types = {e: runner.m.elements[e].type for e in names}
+    assert types["sw2"] == "ab,c"   # MAD-X's own value, for the record
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.load(path)
+    assert {e.name: e.extra.get("type") for e in lat.elements if e.name in names} == types
 
 
 @pytest.mark.parametrize("statement", [

@@ -107,6 +107,7 @@ from ..errors import MadxFileError, MadxSyntaxError
 from ._front_fast import FastFrontEnd, accepted_terminals
 from ._kept import KeptCompilations
 from ._kept import default_path as kept_compilations_path
+from ._session import STRING_ATTRS
 from .ast import (
     Arg,
     Array,
@@ -271,6 +272,11 @@ class _Current:
     """Per-parse state shared by the callbacks (set by :func:`_parse` under the lock)."""
 
     file = "<string>"
+
+
+def _members(items) -> list:
+    """A LINE's members without the tokens MAD-X drops (``li_number``)."""
+    return [it for it in items if it is not None]
 
 
 def _pos(tok) -> tuple:
@@ -582,25 +588,38 @@ class _ToAst(Transformer):
             params, items = c[1], c[4:]  # name params LINE (= or :=) items
         else:
             params, items = (), c[3:]
-        return LineDef(t[1].lower(), tuple(params), items, _pos(t))
+        return LineDef(t[1].lower(), tuple(params), _members(items), _pos(t))
 
     def li_name(self, c):
         return LineItem(c[0][1].lower())
 
     def li_call(self, c):
-        return LineItem(c[0][1].lower(), None, 1, False, c[1:])
+        return LineItem(c[0][1].lower(), None, 1, False, _members(c[1:]))
 
     def li_group(self, c):
-        return LineItem(None, c)
+        return LineItem(None, _members(c))
+
+    def li_number(self, c):
+        # expand_line (mad_seq.c) keeps only the tokens that start with a letter: a number
+        # that is no repetition count is dropped, as MAD-X 5.09 does (without a message)
+        return None
 
     def li_reflect(self, c):
+        # expand_line inverts a bracket when the token before it is `-`: `--x` is `-x`
+        # (the bracket of `-(-x)` is another one: that is `x`)
         item = c[0]
-        item.reflect = not item.reflect
+        item.reflect = True
         return item
 
     def li_repeat(self, c):
         tok, item = c
-        item.repeat *= int(_to_float(tok[1]))
+        if item is None:   # `2*3`: the count and the dropped number
+            return None
+        if not item.reflect and item.repeat == 1:
+            # the simple repetition of expand_line copies the one token after `*`: in
+            # `n*-x` the `-` (the reflected item is there once), in `n*m*x` the `m` (x is
+            # there m times)
+            item.repeat = int(_to_float(tok[1]))
         return item
 
     def macro_def(self, c):
@@ -1453,6 +1472,9 @@ def _recover(text: str, where: int, filename: str):
     # a quoted string value ends where the next argument begins, comma or not
     if (fixed := _after_string_value(text, start, where)) is not None:
         return fixed, None
+    # a string value of several words, unquoted: MAD-X joins them
+    if (fixed := _joined_words_value(text, start, where)) is not None:
+        return fixed, None
     # an assignment whose value is not an expression: MAD-X's "NOT updated"
     assign = _ASSIGN_HEAD.match(text, head_at)
     if assign is not None and assign.end() <= where:
@@ -1490,6 +1512,51 @@ def _after_string_value(text: str, start: int, where: int) -> str | None:
     if not _STRING_ARG_BEFORE.search(text, start, where):
         return None
     return text[:where] + "," + text[where:]
+
+
+#: ``name = word`` (or ``:=``) of a string attribute (``STRING_ATTRS``), its value
+#: unquoted, ending right before offset ``where`` with a blank (a second word follows)
+_WORDS_ARG_BEFORE = re.compile(
+    r"[,\s]([a-z_][a-z0-9_.$%]*)\s*:?\s*=\s*([^\s\"',;=:]+)[ \t]+$", re.IGNORECASE)
+#: where the words end: ``;``, a quote or comment mark, the next argument (``name =``,
+#: ``name :=``, the comma before it included), or the end of the text
+_WORDS_END = re.compile(r"\s*,?\s*[a-z_][a-z0-9_.$%]*\s*(?::\s*)?=(?!=)|[;\"'!{}]|//|/\*|$",
+                        re.IGNORECASE)
+_WHOLE_NAME = re.compile(r"(?:[a-z_$#]|\.(?![0-9]))[a-z0-9_.$%]*", re.IGNORECASE)
+
+
+def _joined_words_value(text: str, start: int, where: int) -> str | None:
+    """``text`` with the unquoted words of a string attribute's value joined into one
+    value (``type=high gradient`` is ``type=highgradient``), or None.
+
+    MAD-X reads a string parameter's value as its tokens up to the next token that is one
+    of the command's parameter names, joined without blanks, the commas before that name
+    dropped (``decode_par``, string case, mad_cmdpar.c; the statement is lower-cased
+    outside quotes): ``type=a b, c, tilt=0.1`` is ``"ab,c"``. madcrab knows no command's
+    parameters here: the next parameter is a ``name =`` (or ``name :=``), and only the
+    attributes that are strings (``STRING_ATTRS``) read words; the text keeps its length.
+    """
+    m = _WORDS_ARG_BEFORE.search(text, start, where)
+    if m is None or m.group(1).lower() not in STRING_ATTRS:
+        return None
+    vstart = m.start(2)
+    end = _WORDS_END.search(text, where)
+    vend = end.start() if end is not None else len(text)
+    words = text[vstart:vend]
+    if "\n" in words.rstrip():
+        return None   # a statement over lines: left to the error
+    joined = "".join(words.split()).rstrip(",").lower()
+    value = joined if _WHOLE_NAME.fullmatch(joined) else '"' + joined + '"'
+    if end is not None and end.group()[:1] not in ";\"'!{}/" and end.group() and \
+            "," not in end.group():
+        value += ","   # the next argument, written without its comma
+    # the value takes the room of the words and of the blanks after them; only where it
+    # is longer (quotes, a comma) does the rest of the line move
+    rest = text[vend:]
+    room = len(words) + len(rest) - len(rest.lstrip(" \t"))
+    if len(value) > room:
+        return text[:vstart] + value + rest.lstrip(" \t")
+    return text[:vstart] + value.ljust(room) + rest.lstrip(" \t")
 
 
 def _parse_once(text: str, filename: str, engine: str, original: str | None = None) -> list:
