@@ -220,7 +220,7 @@ def test_string_continued_on_the_next_line(runner, tmp_path):
 WORDS = ('sw1: quadrupole, l=1, k1=0.1, type=high gradient;\n'
          'sw2: quadrupole, l=1, type=a b, c, tilt=0.1, k1=0.2;\n'
          'sw3: quadrupole, l=1, k1=0.1, type=Mixed Case k1=0.3;\n'
-         'sw4: sextupole, l=1, type=a-b c, k2=0.5;\n'
+         'sw4: sextupole, l=1, type=A-b C, k2=0.5;\n'
          'sw5: quadrupole, l=1, type = x.y  z$1  2.5, k1=-0.1, tilt=0.2;\n'
          "rs: sequence, l=10; sw1, at=1; sw2, at=3; sw3, at=5; sw4, at=7; sw5, at=9;\n"
          "endsequence;\n")
