@@ -144,7 +144,7 @@ RULES = {
     # a bracket is inverted when the token before it is `-` (`--x` is `-x`, `-(-x)` is x)
     "line numbers and counts": (
         "lma: marker; lmb: drift, l=1; lmc: quadrupole, l=1, k1=0.1; lmd: marker;\n"
-        "lms: line=(lma, lmb, lmc);\nlm1: line=(lmb, 3, lmc, 2.5 lmd, 7);\n"
+        "lms: line=(lma, lmb, lmc);\nlm1: line=(lmb, 3, lmc, 2.5 lmd, 7, -4, 2*-5);\n"
         "lm2: line=(2*-lms, lmd, 2*3*lms, --lms, -(-lms), 2*-lmc, 3*-(lmd, -(lms, lmd)));\n"
         "lm3: line=(lm1, -2*lms, 2.5*lmd, lm2);\n", [], {}, "lm3"),
     # decode_par, string case (mad_cmdpar.c): a string value ends at the next parameter

@@ -608,7 +608,8 @@ class _ToAst(Transformer):
         # expand_line inverts a bracket when the token before it is `-`: `--x` is `-x`
         # (the bracket of `-(-x)` is another one: that is `x`)
         item = c[0]
-        item.reflect = True
+        if item is not None:   # `-3`: the dropped number
+            item.reflect = True
         return item
 
     def li_repeat(self, c):
