@@ -23,7 +23,16 @@ from ._core import (
     thick_linear_maps,
     tilted,
 )
-from ._steps import KICK, MKICK, MULTIPOLE, SXORBIT, drift_step, ops_kernel, rotation_op
+from ._steps import (
+    KICK,
+    MATRIX,
+    MKICK,
+    MULTIPOLE,
+    SXORBIT,
+    drift_step,
+    ops_kernel,
+    rotation_op,
+)
 from .base import register
 from .drift import Drift, drift_kernel, drift_maps, drift_parameters, drift_track
 
@@ -348,9 +357,17 @@ class Multipole(MapElement):
     ``knl[0]`` the field, so every particle gets the residual kick
     ``Delta px = -(knl[0] - angle)`` (turned by the tilt as ``knl[0]``), while the
     momentum and path-length terms above keep ``knl[0]``; the weak focusing becomes
-    ``-angle knl[0] / lrad`` (TWISS's; MAD-X's TRACK keeps ``knl[0]^2``). MAD-X's TWISS
-    takes a tilted residual along ``knl[0]``'s direction with its magnitude only (its
-    TRACK, as madcrab, keeps the sign).
+    ``-angle knl[0] / lrad`` (TWISS's; MAD-X's TRACK keeps ``knl[0]^2``).
+
+    MAD-X's TWISS moves its orbit otherwise than its TRACK (tmmult, twiss.f90), and
+    :meth:`orbit_step` follows it: a tilted element's dipole kick (the residual and the
+    field errors) keeps its magnitude only, along the direction of ``knl[0] + i ksl[0]``
+    turned by the tilt (of ``-tilt`` without them); the orbit's path length takes
+    ``Delta z = -knl[0] x - ksl[0] y`` (its map, and TRACK, ``+ ksl[0] y``).
+    :meth:`track` is TRACK's (ttmult): the residual signed, turned by the tilt alone.
+    Where MAD-X reads a variable it never set (an untilted ``angle`` with ``lrad`` and
+    ``ksl[0]``: the vertical weak focusing ``ani dipi / lrad``, ``ani`` undefined; 5e-312
+    in a line of its own, anything in a ring) madcrab takes 0.
 
     ``dkn0``, ``dks0`` (not MAD-X attributes of MULTIPOLE: madcrab's record of EFCOMP's
     ``DKN(0)``, ``DKS(0)`` on this node, see :mod:`~madcrab.elements.field_errors`): the
@@ -383,6 +400,22 @@ class Multipole(MapElement):
             return 0j
         k0 = float((self.knl or [0.0])[0]) * (1 + float(self.ktap)) if a else 0.0
         return (k0 - a + err) * complex(math.cos(float(self.tilt)), -math.sin(float(self.tilt)))
+
+    def _twiss_residual(self) -> complex:
+        """The dipole kick of MAD-X TWISS's orbit (tmmult), as :meth:`_residual`: kick
+        ``Delta px - i Delta py = -r``. Untilted, :meth:`_residual`'s; tilted, its
+        magnitude along ``knl[0] + i ksl[0]`` turned by the tilt, ``|r| c0 / |c0|``
+        (``c0`` the turned dipole of :meth:`_coeffs`), or ``bv |r| exp(-i tilt)`` where
+        ``knl[0] = ksl[0] = 0`` (MAD-X turns the magnitude before multiplying by the
+        beam's direction ``BV``, which :meth:`seen_by` has given the strengths)."""
+        r = self._residual()
+        if not r or not float(self.tilt):
+            return r
+        c0 = complex(self._coeffs()[0])
+        if c0:
+            return abs(r) * c0 / abs(c0)
+        t = float(self.tilt)
+        return float(self.bv) * abs(r) * complex(math.cos(t), -math.sin(t))
 
     def _focusing(self, c0: complex, lrad: float) -> tuple[float, float]:
         """``thin_foc``'s weak focusing ``(fx, fy)`` [1/m] for ``lrad > 0``: ``b0^2 /
@@ -454,17 +487,41 @@ class Multipole(MapElement):
 
     def kernel(self, beam: Beam, *, crab_linear: bool = False):
         """The thin kick of the class docstring (exact, a symplectic map), coefficients
-        evaluated once; Horner's rule in ``w = x + iy``."""
+        evaluated once; Horner's rule in ``w = x + iy``: MAD-X's TRACK (ttmult)."""
+        return ops_kernel(*self._ops(self._residual()))
+
+    def _ops(self, residual: complex) -> list:
+        """The operations of the kick with the dipole kick ``residual`` (see
+        :meth:`_residual`): :data:`~madcrab.elements._steps.MULTIPOLE`, then
+        :data:`~madcrab.elements._steps.KICK` where ``residual`` is not 0."""
         c = self._coeffs()
         b0, a0 = float(c[0].real), float(c[0].imag)
         fx, fy = self._focusing(complex(c[0]), self._lrad())
         p = [float(len(c)), b0, a0, fx, fy]
         for v in c[1:]:
             p += [float(v.real), float(v.imag)]
-        r = self._residual()
-        if r:
-            return ops_kernel((MULTIPOLE, p), (KICK, (-r.real, r.imag)))
-        return ops_kernel((MULTIPOLE, p))
+        ops = [(MULTIPOLE, p)]
+        if residual:
+            ops.append((KICK, (-residual.real, residual.imag)))
+        return ops
+
+    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
+        """MAD-X TWISS's orbit through the multipole (tmmult, see the class docstring:
+        its tilted dipole kick and its path length in ``y``), :meth:`orbit_ops`."""
+        ops_kernel(*self.orbit_ops(beam)[0])(coords)
+
+    def orbit_ops(self, beam: Beam) -> tuple[list, None]:
+        """:meth:`orbit_step` as operations: :meth:`_ops` with
+        :meth:`_twiss_residual`, and where ``ksl[0]`` turned is not 0 an affine
+        :data:`~madcrab.elements._steps.MATRIX` that turns the path length's ``+a0 y``
+        into tmmult's ``-a0 y`` (``z -= 2 a0 y``)."""
+        ops = self._ops(self._twiss_residual())
+        a0 = float(self._coeffs()[0].imag)
+        if a0:
+            m = np.eye(6)
+            m[4, 2] = -2.0 * a0
+            ops.append((MATRIX, np.concatenate([m.ravel(), np.zeros(6)])))
+        return ops, None
 
 
 @register
