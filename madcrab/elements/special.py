@@ -16,7 +16,7 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import MadcrabWarning
-from ..symplectic import J6, delta_paired_z_row
+from ..symplectic import J6, delta_paired_z_row, symplectify_first_order
 from ._core import (
     CSTEP,
     MapElement,
@@ -112,25 +112,35 @@ class ElSeparator(_AffineMadx):
     map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
     orbit_dependent = True   # the map about an orbit (see _maps)
     cuttable = True          # MAD-X's tmsep at the slice length
-    map_options: ClassVar[tuple[str, ...]] = ()   # tmsep at each delta, tracked alike
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
 
     @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         """MAD-X's tmsep at ``deltap``: kick ``E / (p0 c (1 + delta))`` and a map in
         ``x' = px / (1 + delta)``, carried to ``px`` by ``T^-1 R T`` with the conformal
         ``T = diag(1, 1/P, 1, 1/P, 1, 1/P)`` (keeps it symplectic). Without the
         ``1/(1 + delta)`` of the drift part LEP's 40 separators moved its ``dq1`` by
         +0.8 from MAD-X.
 
-        About an orbit ``X`` the transverse map ``A(delta) X`` changes with ``delta``:
-        its ``delta`` column gets ``b = dA/ddelta X`` (MAD-X's second-order terms, ``2 T
-        X``: ``-l px / P^2`` from the drift part, the field's in ``y``), the ``z`` row the
-        terms that keep the map symplectic, ``-A^T J b``, and ``d(M_z X)/ddelta``."""
+        About an orbit ``X`` (``madx_chromatic``, TWISS's map): MAD-X's ``RE + 2 TE X``
+        (tmtrak), ``TE`` the second-order terms of spbody (:meth:`_madx_te`), all its
+        rows and columns. ``madx_chromatic=False``: the Jacobian of :meth:`track`, whose
+        transverse map ``A(delta) X`` is affine at each ``delta``: its ``delta`` column
+        gets ``b = dA/ddelta X`` (``-l px / P^2`` from the drift part, the field's in
+        ``y``), the ``z`` row the terms that keep the map symplectic, ``-A^T J b``, and
+        ``d(M_z X)/ddelta``."""
         out = np.empty((len(elems), 6, 6))
         for i, e in enumerate(elems):
             d = float(delta[i]) if orbits is None else float(orbits[i, 5])
+            moving = orbits is not None and bool(np.any(orbits[i, :4]))
+            if moving and madx_chromatic:
+                _, r = e._tmsep(beam, np.array([d]))
+                x = orbits[i, :4] * cls._conformal(np.array([d]))[0, :4]  # MAD-X's
+                r = r[0] + 2.0 * e._madx_te(beam, d)[:, :, :4] @ x
+                out[i] = symplectify_first_order(cls._in_probe_momenta(r[None], beam, d))[0]
+                continue
             m = e._map_at(beam, d)
-            if orbits is not None and np.any(orbits[i, :4]):
+            if moving:
                 x = np.asarray(orbits[i, :4], dtype=float)
                 dm = e._map_at(beam, d + 1j * CSTEP).imag / CSTEP   # dM/ddelta
                 b = dm[:4, :4] @ x
@@ -139,6 +149,65 @@ class ElSeparator(_AffineMadx):
                 m[4, 5] += dm[4, :4] @ x
             out[i] = m
         return out
+
+    def _madx_te(self, beam: Beam, delta: float) -> np.ndarray:
+        """MAD-X's second-order terms of the separator at ``deltap = delta`` (spbody,
+        twiss.f90; turned by tmtilt): ``TE[i, j, k]`` ``(6, 6, 6)``, symmetric in ``j,
+        k``, in MAD-X's ``(x, x', y, y', t, pt)`` of the probe, in the lab frame; zero
+        for ``l = 0``. With ``k = E q / (p0 c (1 + delta))``, ``C, S, D`` of
+        :func:`~madcrab.elements._steps.separator_functions`, ``sh = k S`` and the
+        probe's ``beta``, ``gamma``: the drift's ``-l/(2 beta)`` terms, the field's in
+        ``y`` (``l (3 sh/gamma^2 + k l C) / (2 beta^3)`` and its partner with ``C``,
+        ``sh`` exchanged, times powers of ``k``) and the cross terms ``l sh / (2 beta)``,
+        ``l C / (2 beta)``."""
+        t = np.zeros((6, 6, 6))
+        el = float(self.l)
+        if el == 0.0:
+            return t
+        beta = float(beam.beta / beta_ratio(beam, np.array(delta)))
+        igam2 = 1.0 - beta * beta
+        k0, closed = self._strength(beam)
+        k = k0 / (1.0 + delta)
+        kl = k * el
+        ch, _, _ = separator_functions(k, el, closed)
+        sh = separator_functions(k, el, closed)[1] * k
+        b3 = 2.0 * beta**3
+        # MAD-X's 1-based (i, j, k), j <= k, as spbody writes them
+        f = el / (2.0 * beta)
+        terms = {(1, 2, 3): -f * k, (1, 2, 6): -f}
+        f = el * (3.0 * sh * igam2 + kl * ch) / b3
+        terms |= {(3, 3, 3): f * k * k, (3, 3, 6): f * k, (3, 6, 6): f}
+        f = el * (3.0 * ch * igam2 + kl * sh) / b3
+        terms |= {(4, 3, 3): f * k**3, (4, 3, 6): f * k * k, (4, 6, 6): f * k,
+                  (5, 3, 3): -f * k * k, (5, 3, 6): -f * k, (5, 6, 6): -f}
+        f = el * sh / (2.0 * beta)
+        terms |= {(3, 2, 2): f, (3, 4, 4): f, (4, 3, 4): -f * k * k, (4, 4, 6): -f * k,
+                  (5, 3, 4): f * k, (5, 4, 6): f}
+        f = el * ch / (2.0 * beta)
+        terms |= {(3, 3, 4): -f * k, (3, 4, 6): -f, (4, 2, 2): f * k, (4, 4, 4): f * k,
+                  (5, 2, 2): -f, (5, 4, 4): -f}
+        for (a, b, c), v in terms.items():
+            t[a - 1, b - 1, c - 1] = t[a - 1, c - 1, b - 1] = v
+        tilt = self._field()[1]
+        if tilt:
+            from ._bend2 import rotate_te
+            t = rotate_te(t[None], rotation_maps(np.array([tilt])),
+                          rotation_maps(np.array([-tilt])))[0]
+        return t
+
+    def _transverse_te(self, beam: Beam, delta: float = 0.0) -> np.ndarray:
+        """:meth:`_madx_te` at ``delta``, transverse (``i, j, k < 4``), in madcrab's
+        ``px = P x'`` (``P = 1 + delta``): the terms MAD-X's TWISS orbit (tmtrak) adds,
+        ``T X X`` about the entrance orbit ``X``."""
+        key = (beam.mass, beam.energy, beam.charge, float(delta), self._param_key())
+        cache = self.__dict__.get("_te_cache")
+        if cache is not None and cache[0] == key:
+            return cache[1]
+        c = self._conformal(np.array([delta]))[0, :4]   # MAD-X's X = c X_madcrab
+        t = self._madx_te(beam, delta)[:4, :4, :4] / c[:, None, None] * c[None, :, None] \
+            * c[None, None, :]
+        self._te_cache = (key, t)
+        return t
 
     def _map_at(self, beam: Beam, delta: float | complex) -> np.ndarray:
         """The map of :meth:`_maps` about the off-momentum reference orbit at ``delta``
@@ -214,6 +283,53 @@ class ElSeparator(_AffineMadx):
     def track(self, coords: np.ndarray, beam: Beam) -> None:
         """Each particle through tmsep at its own ``delta`` (:meth:`kernel`)."""
         self.kernel(beam)(coords)
+
+    orbit_ops_on_momentum = True
+
+    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
+        """MAD-X TWISS's orbit (tmsep, then tmtrak): :meth:`track` (``kick + RE X`` at
+        the orbit's ``delta``) plus the transverse second-order terms ``T X X`` about
+        the entrance orbit ``X`` (:meth:`_transverse_te`, where ``max |X| > 1e-7``),
+        at each orbit's ``delta`` at fixed momentum, on momentum in a 6-D search
+        (MAD-X's maps are the command's ``deltap`` there)."""
+        x0 = coords[:4].copy()
+        self.track(coords, beam)
+        if float(self.l) == 0.0:
+            return
+        deltas = coords[5] if fixed_momentum else np.zeros(coords.shape[1])
+        for d in np.unique(deltas):
+            cols = (deltas == d) & (np.abs(x0).max(axis=0) > 1e-7)
+            if d != 0.0:   # _orbit_affine's map: no threshold
+                cols = deltas == d
+            if np.any(cols):
+                x = x0[:, cols]
+                coords[:4, cols] += np.einsum("ijk,jn,kn->in",
+                                              self._transverse_te(beam, float(d)), x, x)
+
+    def orbit_ops(self, beam: Beam) -> tuple[list, np.ndarray | None]:
+        """:meth:`orbit_step` on momentum as a compiled orbit search runs it: the
+        operations of :meth:`kernel` and the transverse second-order terms; at fixed
+        momentum off it, :meth:`_orbit_affine`."""
+        ops = self.kernel(beam).ops
+        if float(self.l) == 0.0:
+            return ops, None
+        return ops, self._transverse_te(beam)
+
+    @classmethod
+    def _orbit_affine(cls, elems, beam: Beam, delta: float):
+        """:meth:`orbit_step` at fixed ``delta`` for a compiled orbit (see
+        :attr:`~madcrab.elements.base.Element.orbit_ops_on_momentum`): the transverse
+        ``E (n, 4)``, ``A (n, 4, 4)`` of tmsep's ``kick + RE X`` at ``deltap = delta``
+        and ``T (n, 4, 4, 4)`` (:meth:`_transverse_te`), in madcrab's coordinates."""
+        n = len(elems)
+        e, a, t = np.zeros((n, 4)), np.zeros((n, 4, 4)), np.zeros((n, 4, 4, 4))
+        c = cls._conformal(np.array([delta]))[0, :4]
+        for i, el in enumerate(elems):
+            ek, r = el._tmsep(beam, np.array([delta]))
+            e[i] = ek[0, :4] / c
+            a[i] = r[0, :4, :4] / c[:, None] * c[None, :]
+            t[i] = el._transverse_te(beam, delta)
+        return e, a, t
 
     def kernel(self, beam: Beam, *, crab_linear: bool = False):
         """Each particle through tmsep at its own ``delta``: the affine map of
