@@ -180,6 +180,57 @@ def test_sliced_ring_is_madx_more(seed):
     _compare(_program(seed, ring=True), ring=True)
 
 
+def _separator_program(seed: int, ring: bool) -> str:
+    """A random program with ELSEPARATORs (``ex``, ``ey``, ``tilt``, a child class) among
+    FODO quadrupoles, sliced by MAKETHIN: some into ``n`` thin separators, some kept
+    thick (``slice=0``) so that an orbit runs through the thin ones."""
+    rng = random.Random(seed)
+    u = rng.uniform
+
+    def field() -> str:
+        return (f"l={u(0.5, 2):.4f}, ex={u(-2, 2):.4f}, ey={u(-3, 3):.4f}, "
+                f"tilt={rng.choice([0.0, u(-0.3, 0.3)]):.4f}")
+
+    k = u(0.1, 0.14)
+    defs = ["beam, particle=proton, energy=20;", f"qf: quadrupole, l=1, k1={k:.5f};",
+            f"qd: quadrupole, l=1, k1={-k:.5f};", f"sa: elseparator, {field()};",
+            f"sb: elseparator, {field()};", f"sc: sa, ey={u(-3, 3):.4f};"]
+    cell = ["qf", "sa", "qd", "sb", "qf", "sc", "qd", "sa"]
+    lengths = {"qf": 1, "qd": 1, "sa": 2, "sb": 2, "sc": 2}
+    body, at = [], 0.0
+    for _ in range(2 if ring else 1):
+        for name in cell:
+            at += u(0.3, 0.8) + lengths[name] / 2
+            body.append(f"{name}, at={at:.6f};")
+            at += lengths[name] / 2
+    keep = rng.choice(["sa", "sb", "sc"])
+    selects = [f"select, flag=makethin, class=elseparator, slice={rng.choice([1, 2, 3, 4])};",
+               f'select, flag=makethin, pattern="^{keep}$", slice=0;']
+    style = rng.choice(["teapot", "simple", "collim", "hybrid"])
+    return "\n".join(defs + [f"s: sequence, l={at + 1.0:.6f}, refer=centre;"] + body
+                     + ["endsequence;", "use, sequence=s;"] + selects
+                     + [f"makethin, sequence=s, style={style};", "use, sequence=s;"]) + "\n"
+
+
+@pytest.mark.parametrize(("seed", "ring"), [
+    (4, False), pytest.param(11, False, marks=pytest.mark.slow),
+    pytest.param(2, True, marks=pytest.mark.slow),
+    pytest.param(3, True, marks=pytest.mark.slow)])
+def test_sliced_separators_are_madx(seed, ring):
+    """MAKETHIN of ELSEPARATORs as MAD-X 5.09's create_thin_elseparator: thin separators
+    ``name..i`` (``ex_l = ex l / n``, ``ey_l = ey l / n``, ``lrad = l / n``) at the
+    style's positions with the centre marker, which MAD-X's TWISS passes as if absent
+    (tmsep has no map without length), among separators kept thick (``slice=0``): the
+    names, ``s`` and optics of every row, and of the rings ``q1 q2 dq1 dq2``."""
+    text = _separator_program(seed, ring)
+    _compare(text, ring=ring)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MadxWarning)
+        lat = madcrab.loads(text)
+    thin = [e for e in lat.elements if e.keyword == "elseparator" and e.length == 0.0]
+    assert thin and all(e.ex_l or e.ey_l for e in thin)
+
+
 @pytest.mark.slow
 def test_slice_positions_and_names_are_madx():
     """Every style's positions and the names of slices, middle markers and dipedges,

@@ -25,7 +25,9 @@ expands the thin sequence. The rules, read in MAD-X's source (routine names give
   then with ``angle = angle / n`` where ``k0 l`` differs from the angle). An RBEND is
   first made an SBEND of the arc length (option RBARC) with ``e1, e2 + angle/2``
   (``sbend_from_rbend``). SOLENOID: thin solenoids with ``ksi = ks l / n``
-  (``create_thin_solenoid``).
+  (``create_thin_solenoid``). ELSEPARATOR: thin separators with ``ex_l = ex l / n``,
+  ``ey_l = ey l / n`` (``create_thin_elseparator``), which MAD-X 5.09's TWISS passes as
+  if absent (tmsep has no map without length, measured) and madcrab too.
 - Positions (``at_shift``) from the centre, in units of the length, slice ``i`` of
   ``n``: TEAPOT (default) ``n (n + 1 - 2i) / (2 (1 - n^2))``, SIMPLE ``(2i - 1) / (2n) -
   1/2``, COLLIM ``(i - 1) / (n - 1) - 1/2``, HYBRID SIMPLE for ``n > 4`` else TEAPOT; 0
@@ -52,8 +54,7 @@ expands the thin sequence. The rules, read in MAD-X's source (routine names give
 madcrab keeps the strengths as expressions of the thick element's (``knl := k1 * l /
 n``), so that ``Lattice.vars`` reaches the slices as in MAD-X; the positions are numbers
 (MAD-X keeps them as expressions of ``at`` and ``l``). Nested sequences are sliced as
-one flat sequence. Not done: thin ELSEPARATORs (``ex_l``, ``ey_l``: madcrab's separator
-has no thin map; kept thick, with a warning) and wire collimators.
+one flat sequence. Not done: wire collimators.
 """
 
 from __future__ import annotations
@@ -411,15 +412,6 @@ class _Slicer:
     def translate(self, node, d: ElemDef, n: int, thick: bool) -> None:
         """QUADRUPOLE ... SOLENOID, ELSEPARATOR (slice_node_translate)."""
         base = d.base
-        if base == "elseparator":
-            if "elseparator" not in self.warned:
-                self.warned.add("elseparator")
-                self.ip.warn(f"MAKETHIN: ELSEPARATOR {d.name!r} (and any other) is kept "
-                             "thick: madcrab has no thin separator (MAD-X's ex_l, ey_l); "
-                             "the optics agree with MAD-X's only where its field is 0",
-                             self.pos, MadxUnsupportedError)
-            self.place(d, node.centre)
-            return
         is_bend = base in ("sbend", "rbend")
         if base == "rbend":
             d = self.as_sbend(d)
@@ -447,8 +439,12 @@ class _Slicer:
             for i in range(1, n + 1):
                 if i == middle:
                     self.place(self.middle_marker(d), c)
-                s = self.thin_solenoid(d, i, n) if base == "solenoid" else \
-                    self.thin_magnet(d, i, n)
+                if base == "solenoid":
+                    s = self.thin_solenoid(d, i, n)
+                elif base == "elseparator":
+                    s = self.thin_separator(d, i, n)
+                else:
+                    s = self.thin_magnet(d, i, n)
                 self.place(s, c + length * at_shift(n, i, self.style))
         self.end_marker(node, d, False)
         if exit_ is not None:
@@ -509,6 +505,23 @@ class _Slicer:
             attrs["ksi"] = _value(_over(_times(_expr(d.attrs["ks"]), length), n), d.pos)
         attrs["lrad"] = _value(_over(length, n), d.pos)
         return self.new_def(key, thin_name(_plain(d.name), i, n), "solenoid", attrs, d.parent)
+
+    def thin_separator(self, d: ElemDef, i: int, n: int) -> ElemDef:
+        """Thin ELSEPARATOR slice: ``ex_l = ex l / n``, ``ey_l = ey l / n`` (given
+        ``ex``, ``ey``), ``lrad = l / n``, the other attributes copied, ``ex``, ``ey``
+        not (create_thin_elseparator)."""
+        key = (id(d), "thin", i)
+        if key in self.made:
+            return self.made[key]
+        length = _expr(d.attrs.get("l", 0.0))
+        attrs = self.copied(d, "elseparator", drop=("ex", "ey"))
+        for field in ("ex", "ey"):
+            if field in d.attrs:
+                attrs[field + "_l"] = _value(_over(_times(_expr(d.attrs[field]), length), n),
+                                             d.pos)
+        attrs["lrad"] = _value(_over(length, n), d.pos)
+        return self.new_def(key, thin_name(_plain(d.name), i, n), "elseparator", attrs,
+                            d.parent)
 
     def dipedges(self, d: ElemDef) -> tuple[ElemDef | None, ElemDef | None]:
         """The entry and exit DIPEDGEs of bend ``d`` (create_bend_dipedge_element)."""
