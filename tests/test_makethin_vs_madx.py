@@ -227,8 +227,21 @@ def test_sliced_separators_are_madx(seed, ring):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MadxWarning)
         lat = madcrab.loads(text)
-    thin = [e for e in lat.elements if e.keyword == "elseparator" and e.length == 0.0]
-    assert thin and all(e.ex_l or e.ey_l for e in thin)
+    thin = {e.name: e for e in lat.elements if e.keyword == "elseparator" and not e.length}
+    assert thin
+    if ring:
+        return
+    # the thin separators' attributes, which TWISS does not see, against MAD-X's
+    m = Madx(stdout=False)
+    try:
+        m.input(text)
+        for name, e in thin.items():
+            want = m.elements[name]
+            for attr in ("ex_l", "ey_l", "tilt"):
+                assert getattr(e, attr) == pytest.approx(want[attr], rel=1e-12), (name, attr)
+            assert e.extra["lrad"] == pytest.approx(want.lrad, rel=1e-12), name
+    finally:
+        m.quit()
 
 
 @pytest.mark.slow
