@@ -337,3 +337,30 @@ def test_separator_map_and_exit_orbit_about_an_orbit_vs_madx(session, definition
     c = x0[:, None].copy()
     el.orbit_step(c, lat.beam)
     assert np.abs(c[:4, 0] - exit_orbit).max() < 1e-12
+
+
+SEPARATOR_LINE = """beam, particle=proton, pc=2;
+qf: quadrupole, l=0.5, k1=0.2;
+qd: quadrupole, l=0.5, k1=-0.2;
+s1: elseparator, l=1.5, ex=10, ey=-20, tilt=0.2;
+s2: elseparator, l=1.0, ey=25;
+ln: sequence, l=12, refer=entry;
+qf, at=0; s1, at=1; qd, at=4; s2, at=6; qf, at=9; s1, at=10;
+endsequence;
+use, sequence=ln;
+"""
+
+
+@pytest.mark.parametrize("fixed", [True, False])
+def test_compiled_orbit_through_separators_is_orbit_step(fixed):
+    """The compiled orbit engine (its operations, second-order terms on momentum and
+    :meth:`~madcrab.elements.ElSeparator._orbit_affine` at fixed momentum off it) moves
+    orbits through separators as their :meth:`orbit_step` (NumPy), to 1e-15 (oracle:
+    the NumPy engine, checked against MAD-X above)."""
+    from madcrab.tracking.orbit import track_orbit
+    lat = _madcrab(SEPARATOR_LINE)
+    start = np.array([[1e-3, -1e-3, 5e-4], [2e-4, 1e-4, -3e-4], [-1e-3, 8e-4, 2e-4],
+                      [3e-4, -2e-4, 1e-4], [0.0, 0.0, 0.0], [0.0, 1e-3, -2e-3]])
+    a = track_orbit(lat, start, fixed_momentum=fixed, engine="numba")
+    b = track_orbit(lat, start, fixed_momentum=fixed, engine="numpy")
+    assert np.abs(a - b)[:, :4].max() < 1e-15
