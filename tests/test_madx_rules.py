@@ -60,6 +60,15 @@ RULES = {
     "constant defined once": (
         "const kc = 1;\nconst kc = 2;\nkc = 3;\nreal const kd = kc + 1;\nkd := 7;\n"
         + SEQ, ["kc", "kd"], {}, "rs"),
+    # enter_variable (mad_var.c): MAD-X's predefined constants are constants too, a file
+    # cannot redefine them (RHIC's file writes PI:=3.1415926535898), `true` and `false`
+    # are no constants
+    "predefined constants stay": (
+        "PI:=3.1415926535898;\nka = pi;\ntwopi = 6;\nclight = 3e8;\nemass := 0.5e-3;\n"
+        "real version = 1;\nkb = twopi + clight + emass + version + degrad + pmass;\n"
+        "pq: quadrupole, l := 2*pi/3, k1 := pi/100;\n"
+        + SEQ.replace("m0: marker, at=1", "pq, at=5"),
+        ["ka", "kb"], {"pq": ["l", "k1"]}, "rs"),
     # enter_variable (mad_var.c): a value that is no expression is "NOT updated" (also
     # two statements fused by a missing `;`, the lines joined by get_stmt)
     "illegal expression not updated": (

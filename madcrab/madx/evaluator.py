@@ -208,7 +208,10 @@ class Evaluator:
         self.values: dict[str, float] = {}
         self.deferred: dict[str, Deferred] = {}
         self.cache: dict[str, float] = {}
-        self.const: set[str] = set()
+        #: names that keep their first value: MAD-X's predefined constants (``pi``,
+        #: ``clight``, the masses, ``version``; not ``true``/``false``, which MAD-X 5.09
+        #: lets a file define, measured) and those declared ``const``
+        self.const: set[str] = set(CONSTANTS) - {"true", "false"}
         self.defined_at: dict[str, tuple] = {}
         self.warn = warn
         self.attr_lookup = attr_lookup
