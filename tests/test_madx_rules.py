@@ -15,7 +15,7 @@ from madx_programs import Program
 from test_madx_differential import MadxRunner, compare, madcrab_result
 
 import madcrab
-from madcrab.errors import MadxSyntaxError, MadxWarning
+from madcrab.errors import MadxElementError, MadxSyntaxError, MadxWarning
 
 pytest.importorskip("cpymad.madx")
 
@@ -275,6 +275,54 @@ def test_comment_mark_as_text_in_an_element_statement_stops_madx(statement, runn
     assert runner.run(str(path), Program(text, ["zz"], {}, "rs")) is None
     with pytest.raises(MadxSyntaxError, match="where MAD-X 5.09 stops"):
         madcrab.load(path)
+
+
+#: el_par_value (mad_elem.c): MAD-X stops at a bend of zero length and at a marker of
+#: nonzero length, when it is defined, placed in a sequence or expanded by USE; the
+#: RHIC file's ``MARKER, L:=0`` and zero-length thick quadrupoles are read. name ->
+#: (statements before the sequence, element placed, statements after it, whether MAD-X
+#: stops, what madcrab's error names)
+LENGTH_RULES = {
+    "bend without length": ("b: sbend, angle=0.1;", "b", "", True, "bend with zero length: b"),
+    "class of zero length": ("mb: sbend;\nb: mb, l=2, angle=0.1;", "b", "", True,
+                             "bend with zero length: mb"),
+    "length set to 0 before the sequence": ("ll := 1;\nb: sbend, l:=ll, angle=0.1;\nll = 0;",
+                                            "b", "", True, "bend with zero length: b"),
+    "length set to 0 after the sequence": ("ll := 1;\nb: rbend, l:=ll, angle=0.1;", "b",
+                                           "ll = 0;", True, "bend with zero length: b"),
+    "marker given a length": ("mk: marker;\nmk, l=0.2;", "mk", "", True,
+                              "marker with nonzero length: mk"),
+    "marker of a tiny length": ("mk: marker, l=1e-30;", "mk", "", True,
+                                "marker with nonzero length: mk"),
+    "marker length through ->": ("mk: marker;\nmk->l = 0.3;", "mk", "", True,
+                                 "marker with nonzero length: mk"),
+    "marker l := 0": ("ll := 0;\nmk: marker, l:=ll;", "mk", "", False, None),
+    "bend of a tiny length": ("b: sbend, l=1e-30, angle=0;", "b", "", False, None),
+    "zero-length thick quadrupole": ("lm := 0;\nq: quadrupole, l:=lm, k1:=0.2, k1s:=0.1;",
+                                     "q", "", False, None),
+}
+LENGTH_QUICK = ("length set to 0 after the sequence", "marker l := 0")
+
+
+@pytest.mark.parametrize("case", [c if c in LENGTH_QUICK else
+                                  pytest.param(c, marks=pytest.mark.slow)
+                                  for c in LENGTH_RULES])
+def test_bend_and_marker_lengths_as_madx_checks_them(case, runner, tmp_path):
+    """Oracle: MAD-X 5.09 stops on the file, or reads it (and then its expanded
+    sequence equals madcrab's); madcrab raises MadxElementError where MAD-X stops
+    (it built a bend without length and a marker with one)."""
+    before, element, after, stops, message = LENGTH_RULES[case]
+    text = (f"{before}\nrs: sequence, l=10;\n{element}, at=5;\nendsequence;\n{after}\n")
+    path = tmp_path / "lengths.madx"
+    path.write_text(text)
+    want = runner.run(str(path), Program(text, [], {}, "rs"))
+    assert (want is None) == stops
+    if stops:
+        with pytest.raises(MadxElementError, match=message):
+            madcrab.load(path)
+    else:
+        got = madcrab_result(str(path), Program(text, [], {}, "rs"), tmp_path)
+        assert compare(want, got) == []
 
 
 # --------------------------------------------------------------------- messages

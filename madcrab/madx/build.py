@@ -80,6 +80,41 @@ class LatticeBuilder:
             obj = self.build(d)
         return obj.length
 
+    def check_length_rule(self, d: ElemDef, length: object = None, pos=None) -> None:
+        """Refuse a bend of zero length and a marker of nonzero length, as MAD-X does.
+
+        MAD-X's ``el_par_value`` (mad_elem.c) stops with "bend with zero length" for an
+        SBEND or RBEND whose ``l`` is 0 and "marker with nonzero length" for a MARKER
+        whose ``l`` is not; MAD-X evaluates it when the element is defined, placed in a
+        sequence and expanded by USE (measured with MAD-X 5.09: ``mb: sbend;`` stops at
+        its definition, ``b: sbend, l:=ll; ll = 0;`` at the sequence or at USE).
+
+        Parameters
+        ----------
+        d : ElemDef
+            The element definition.
+        length : float, optional
+            Its length in m, when already evaluated; else read from ``d``.
+        pos : tuple, optional
+            Where to report the error (default: the definition).
+        """
+        base = d.base
+        if base != "marker" and base != "sbend" and base != "rbend":
+            return
+        if length is None:
+            length = d.attrs.get("l", 0.0)
+            if type(length) is Deferred:
+                length = self.ev.eval(length.expr)
+        if not isinstance(length, (int, float)) or isinstance(length, bool):
+            return
+        if base == "marker":
+            if length != 0.0:
+                raise self.error(MadxElementError, f"marker with nonzero length: {d.name} "
+                                 f"(l = {length:g}; MAD-X stops)", pos or d.pos)
+        elif length == 0.0:
+            raise self.error(MadxElementError, f"bend with zero length: {d.name} (MAD-X "
+                             "stops)", pos or d.pos)
+
     def build(self, d: ElemDef) -> Element:
         """Create the element object of a definition with current values."""
         ev = self.ev
@@ -92,6 +127,7 @@ class LatticeBuilder:
                 finally:
                     ev.reader = None
             params[k] = v
+        self.check_length_rule(d, params.get("l", 0.0))
         cls = element_class(d.base)
         if cls is None:
             cls = _generic_class(d.base)

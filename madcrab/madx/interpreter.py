@@ -593,6 +593,8 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
                     self._set_attr(d, a.name, self._attr_arg(a), a.pos or st.pos)
             if d.base == "solenoid" and d is not parent:
                 self._solenoid_as_defined(d)
+            if not unknown:
+                self.check_length_rule(d, pos=st.pos)
             self.elements[label] = d
             self.ev.invalidate()
         if seq is not None:
@@ -654,6 +656,7 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
             elif a.name == "from":
                 frm = _name_arg(a)
         if not is_sequence:
+            self.check_length_rule(target, pos=st.pos)
             # MAD-X keeps the placement's at (and from) on the element: ``q->at``.
             target.attrs["at"] = at
             if frm is not None:
