@@ -20,7 +20,6 @@ sequence gets them as :attr:`~madcrab.lattice.Lattice.align_errors`.
 from __future__ import annotations
 
 import math
-import re
 import warnings
 
 import numpy as np
@@ -29,6 +28,7 @@ from ..errors import MadcrabWarning, MadxError, MadxNameError, MadxUnsupportedEr
 from . import ast as A
 from ._session import select_criteria
 from .evaluator import Deferred
+from .sequence import range_nodes
 
 #: EALIGN's attributes in MAD-X's order (``att`` of error_ealign): the first six move
 #: the element; the monitor and aperture ones do not enter the optics
@@ -251,7 +251,7 @@ class ErrorCommands:
         for sel in self.error_select:
             if sel.get("full"):
                 return list(range(n))
-            for i in (self._error_range(sel, elements) if "range_text" in sel
+            for i in (self._error_range(sel, elements, defs) if "range_text" in sel
                       else range(n)):
                 if i >= n:
                     continue
@@ -273,36 +273,16 @@ class ErrorCommands:
             return True
         return self._inherits(d, cls)
 
-    def _error_range(self, sel: dict, elements: list) -> list[int]:
-        """The node indices of ``range=a/b`` (``#s``, ``#e``, ``name[k]`` the k-th
-        occurrence of ``name``): from ``a`` on to ``b``, past the end and on from the
-        start when ``b`` comes first (MAD-X's node list is a ring: measured)."""
-        names = [e.name for e in elements]
-
-        def find(text: str) -> int:
-            text = text.strip()
-            if text in ("#s", ""):
-                return 0
-            if text == "#e":
-                return len(names) - 1
-            m = re.fullmatch(r"(.+?)\[(\d+)\]", text)
-            name, k = (m.group(1), int(m.group(2))) if m else (text, 1)
-            seen = 0
-            for i, nm in enumerate(names):
-                if nm == name:
-                    seen += 1
-                    if seen == k:
-                        return i
-            self.warn(f"select range {sel['range_text']!r}: no {text!r} in the sequence",
+    def _error_range(self, sel: dict, elements: list, defs: list) -> list[int]:
+        """The node indices of ``range=a/b`` (:func:`~madcrab.madx.sequence.range_nodes`,
+        MAD-X's rule), with a warning and none when a name is not in the sequence."""
+        nodes = range_nodes(sel["range_text"], [e.name for e in elements],
+                            [d is None for d in defs])
+        if nodes is None:
+            self.warn(f"select range {sel['range_text']!r}: a name is not in the sequence",
                       sel.get("pos"), MadxNameError)
-            return -1
-        a, _, b = sel["range_text"].partition("/")
-        i, j = find(a), find(b or a)
-        if i < 0 or j < 0:
             return []
-        if i <= j:
-            return list(range(i, j + 1))
-        return list(range(i, len(names))) + list(range(j + 1))
+        return nodes
 
     def lattice_align_errors(self, name: str, elements: list) -> np.ndarray | None:
         """The EALIGN errors of the lattice of sequence ``name`` (its ``elements``), as

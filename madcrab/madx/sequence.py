@@ -15,6 +15,7 @@ MAD-X's rules, checked against MAD-X 5.09.03 through cpymad:
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -224,3 +225,54 @@ def gaps(nodes: list[Node], seq_name: str) -> np.ndarray:
 
 def _label(node: Node) -> str:
     return repr(getattr(node.target, "name", "?"))
+
+
+_OCCURRENCE = re.compile(r"(.+?)\[(\d+)\]")
+
+
+def range_nodes(text: str, names: list[str], implicit: list[bool]) -> list[int] | None:
+    """The node indices of a MAD-X range ``a/b`` over an expanded sequence, in order.
+
+    MAD-X's ``get_ex_range`` and ``find_node_by_name`` (mad_select.c, mad_node.c): a
+    name starting with ``#s`` is the first node, with ``#e`` the last; ``name[k]`` is
+    the k-th node of that name and ``name`` the first; an implicit drift is the node
+    ``drift_N:0``, found as ``drift_N[0]`` only; ``a`` alone is the range ``a/a``. From
+    ``a`` on to ``b``, past the end and on from the start when ``b`` comes first (the
+    expanded sequence is a ring; measured with MAD-X 5.09 for USE and SELECT).
+
+    Parameters
+    ----------
+    text : str
+        The range (case does not matter).
+    names : list of str
+        The names of the expanded nodes, in order.
+    implicit : list of bool
+        Whether each node is an implicit drift.
+
+    Returns
+    -------
+    list of int or None
+        The indices; None when a name is not in the sequence (MAD-X: "illegal expand
+        range ignored").
+    """
+    n = len(names)
+
+    def find(part: str) -> int | None:
+        part = part.strip().lower()
+        if part.startswith("#"):
+            return 0 if part.startswith("#s") else n - 1 if part.startswith("#e") else None
+        m = _OCCURRENCE.fullmatch(part)
+        name, k = (m.group(1), int(m.group(2))) if m else (part, 1)
+        seen = 0
+        for i, (nm, drift) in enumerate(zip(names, implicit, strict=True)):
+            if nm == name and (k == 0) == drift:
+                seen += 1
+                if drift or seen == k:
+                    return i
+        return None
+
+    a, _, b = text.partition("/")
+    i, j = find(a), find(b or a)
+    if i is None or j is None or n == 0:
+        return None
+    return list(range(i, j + 1)) if i <= j else list(range(i, n)) + list(range(j + 1))
