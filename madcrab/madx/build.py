@@ -27,7 +27,7 @@ from ._session import (
 )
 from .evaluator import Deferred, free_names
 from .live import LatticeState, VarsMapping, set_rf_circumference
-from .sequence import ELEMENT_TOLERANCE, Expander, Placement, SeqDef, gaps
+from .sequence import ELEMENT_TOLERANCE, Expander, Placement, SeqDef, gaps, range_nodes
 from .writer import madx_text
 
 
@@ -321,6 +321,15 @@ class LatticeBuilder:
                 if m is not None:
                     m.obj = None
         elements, defs = self.expand(name)
+        align = self.lattice_align_errors(name, elements)
+        field = self.lattice_field_errors(name, elements)
+        use_range = self.use_range if self.use_range and self.use_range[0] == name else None
+        keep = self.range_of_use(use_range, elements, defs)
+        if keep is not None:
+            elements = [elements[i] for i in keep]
+            defs = [defs[i] for i in keep]
+            align = None if align is None else align[keep]
+            field = None if field is None else field[keep]
         if not self.beams:
             # not escalated by strict=True: a file without BEAM is correct MAD-X
             text = ("no BEAM command: MAD-X's default BEAM is taken (particle=positron, "
@@ -329,9 +338,10 @@ class LatticeBuilder:
             warnings.warn(MadxWarning(text), stacklevel=3)
         beam = self.beam_for(name)
         lat = Lattice(elements, beam=beam, name=name, warnings=self.warning_list)
-        lat.align_errors = self.lattice_align_errors(name, elements)
-        lat.field_errors = self.lattice_field_errors(name, elements)
-        state = LatticeState(self, lat, name, defs)
+        lat.align_errors = align
+        lat.field_errors = field
+        state = LatticeState(self, lat, name, defs,
+                             use_range if keep is not None else None)
         lat._vars = VarsMapping(state)
         lat._rebuild = state.rebuild
         # a partial, not a lambda: the lattice pickles (Dask) and deep-copies (scans)
@@ -342,6 +352,31 @@ class LatticeBuilder:
         lat.line_names = sorted(self.lines)
         set_rf_circumference(lat)
         return lat
+
+    def range_of_use(self, use_range: tuple | None, elements: list, defs: list
+                     ) -> list[int] | None:
+        """The node indices a USE's ``range=`` keeps of the expanded ``elements`` (their
+        ``defs``, None for implicit drifts), or None for all of them: MAD-X's
+        ``set_range`` (mad_select.c); a name not in the sequence makes MAD-X warn
+        "illegal expand range ignored" and keep the whole sequence.
+
+        Parameters
+        ----------
+        use_range : (str, str, tuple) or None
+            The sequence, the range text and the USE's position.
+        elements, defs : list
+            The expanded nodes and their definitions.
+        """
+        if use_range is None:
+            return None
+        name, text, pos = use_range
+        keep = range_nodes(text, [e.name for e in elements], [d is None for d in defs])
+        if keep is None:
+            self.warn(f"illegal expand range ignored: {text} (a name is not in {name!r}; "
+                      "MAD-X's warning): the whole sequence is used", pos, MadxNameError)
+        elif len(keep) == len(elements):
+            return None
+        return keep
 
     def sequence_length_of(self, name: str, lat: Lattice) -> float:
         """The declared ``L`` of sequence ``name`` [m]; for a LINE the sum of its

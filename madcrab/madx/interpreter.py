@@ -89,6 +89,8 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
         self.beams: dict[str | None, dict] = {}
         self.options: dict[str, bool] = {"rbarc": True}
         self.used: str | None = None
+        #: ``(sequence, range text, position)`` of the last USE with ``range=``
+        self.use_range: tuple[str, str, tuple | None] | None = None
         self.current_seq: SeqDef | None = None
         self.edit_seq: SeqDef | None = None
         self.selected: list[dict] = []
@@ -480,15 +482,25 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
             self.options[a.name] = v
 
     def cmd_use(self, st: A.Command) -> None:
+        """USE: the sequence (or line) to expand, and its ``range=a/b``: MAD-X's
+        ``use_sequ`` and ``set_range`` (mad_seq.c, mad_select.c) keep the range of the
+        USE that names a sequence (the next such USE drops it); TWISS then runs over the
+        range alone (the lattice is the range: periodic over it, ``s`` from its start)."""
         self.node_errors = None   # MAD-X expands the sequence again, without its errors
+        named = None
+        text = None
         for a in st.args:
             if a.name in ("sequence", "period") or a.name is None:
-                self.used = _name_arg(a)
+                self.used = named = _name_arg(a)
             elif a.value is True and (a.name in self.sequences or a.name in self.lines):
-                self.used = a.name  # ``use, lhcb1;``
-            elif a.name in ("range", "survey", "survtest"):
+                self.used = named = a.name  # ``use, lhcb1;``
+            elif a.name == "range":
+                text = _name_arg(a)
+            elif a.name in ("survey", "survtest"):
                 self.warn(f"USE, {a.name}= is ignored by madcrab", st.pos,
                           MadxUnsupportedError)
+        if named is not None:
+            self.use_range = (named, text, st.pos) if text else None
 
     def cmd_beam(self, st: A.Command) -> None:
         params = {}

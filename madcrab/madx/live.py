@@ -48,10 +48,13 @@ class LatticeState:
     copies carry the lattice with its state.
     """
 
-    def __init__(self, interp: Interpreter, lat: Lattice, name: str, defs: list):
+    def __init__(self, interp: Interpreter, lat: Lattice, name: str, defs: list,
+                 use_range: tuple | None = None):
         self.interp = interp
         self._lat = weak_reference(lat)
         self.name = name
+        #: the USE's ``range=`` the lattice is (``(sequence, text, position)``), or None
+        self.use_range = use_range
         self._set_defs(defs)
         self._reverse: dict[str, set[str]] | None = None
 
@@ -162,6 +165,10 @@ class LatticeState:
         # Keep the element objects: only positions and drifts change.
         interp._drift_count = 0
         elements, defs = interp.expand(self.name)
+        keep = interp.range_of_use(self.use_range, elements, defs)
+        if keep is not None:
+            elements = [elements[i] for i in keep]
+            defs = [defs[i] for i in keep]
         if lat.field_errors is not None and len(elements) != len(lat.nominal_elements):
             lat.field_errors = None
             lat.warnings.append("the lattice's nodes changed (positions): its EFCOMP field "

@@ -159,7 +159,7 @@ def madx_text(state: LatticeState) -> str:
     # 3. elements: those placed, then those an expression reads
     placed = []  # (definition, centre [m])
     reach = 0.0   # the exit of the last node written [m]
-    if seq_name in interp.sequences:
+    if seq_name in interp.sequences and state.use_range is None:
         # the centres as the expansion computed them (not the sum of the lengths, which
         # drops the gaps below 1e-6 m: they would add up into a drift before $end)
         nodes = interp._expander().nodes(interp.sequences[seq_name])
@@ -170,7 +170,7 @@ def madx_text(state: LatticeState) -> str:
             reach = max(reach, n.centre + 0.5 * n.length + shift)
             if n.target.name not in own_markers:
                 placed.append((n.target, n.centre + shift))
-    else:  # a LINE: the elements end to end
+    else:  # a LINE or the range of a USE: the elements end to end
         by_obj = {id(d.obj): d for d in state.defs if d.obj is not None}
         for e, s_exit in zip(lat.nominal_elements, lat.s.tolist(), strict=True):
             d = by_obj.get(id(e))
@@ -198,7 +198,9 @@ def madx_text(state: LatticeState) -> str:
     # 4. the sequence
     # the declared length, unless the nodes reach further than MAD-X's tolerance of an
     # overlap (a CYCLE on a thick element puts a copy of it after the end)
-    length = lat.length if lat.sequence_length is None else lat.sequence_length
+    # (the range of a USE is written as its own sequence: its length)
+    length = lat.length if lat.sequence_length is None or state.use_range is not None \
+        else lat.sequence_length
     if lat.sequence_length is not None and reach > length + ELEMENT_TOLERANCE:
         length = reach
     out += ["", f"{seq_name}: sequence, l={number_text(length)}, refer=centre;"]
