@@ -203,7 +203,7 @@ class MakethinCommands:
                         nodes, node_defs = self.expand(self.used)
                     finally:
                         self._drift_count = saved
-                chosen = [node_defs[i] for i in self._error_range(sel, nodes)
+                chosen = [node_defs[i] for i in self._error_range(sel, nodes, node_defs)
                           if node_defs[i] is not None]
             else:
                 chosen = defs
