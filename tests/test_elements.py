@@ -154,7 +154,9 @@ def test_bend_symplectic_property(l, k1, angle, e1, e2, fint, hgap, tilt):
 def test_non_symplectic_matrix_warns_with_size():
     el = make("matrix", {"rm12": 2.0, "rm21": 0.5})   # det of the x block = 0
     with pytest.warns(MadcrabWarning, match=r"not symplectic, max\|R\^T J R - J\| = 1"):
-        m = el.linear_map(BEAMS[0])
+        # the Jacobian of track keeps RM as given (TWISS's map is its symplectified
+        # form, as MAD-X's: tests/test_matrix_vs_madx.py)
+        m = el.linear_map(BEAMS[0], madx_chromatic=False)
     assert m[0, 1] == 2.0
 
 

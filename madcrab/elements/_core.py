@@ -163,7 +163,12 @@ def as_float(value: object, name: str = "value") -> float:
 #: ``1/(1+delta)``), and MATRIX, XROTATION, YROTATION apply their ``R`` in the probe's
 #: momenta ``px/(1+delta)``, so that chromaticities are MAD-X's; False: the exact
 #: linearisation of madcrab's expanded Hamiltonian (the Jacobian of ``track``).
-MAP_OPTIONS: dict[str, object] = {"madx_chromatic": True}
+#:
+#: ``probe_delta`` (float or None, default None): the ``delta`` of MAD-X's probe, about
+#: which the MATRIX's given map acts (MAD-X's TWISS at ``deltap``); None: each orbit's
+#: own ``delta`` (a 4-D orbit at fixed momentum). A 6-D orbit (RF) and a line's orbit
+#: have their own ``delta`` about the probe at the command's ``deltap``.
+MAP_OPTIONS: dict[str, object] = {"madx_chromatic": True, "probe_delta": None}
 
 
 def map_options(*given: dict | None, **options: object) -> dict[str, object]:

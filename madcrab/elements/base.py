@@ -210,6 +210,14 @@ class Element:
         return False
 
     @property
+    def changes_momentum(self) -> bool:
+        """True when the element's map changes the momentum with the coordinates
+        without being an RF cavity (a MATRIX whose ``pt`` row is not the identity's):
+        MAD-X's TWISS then closes the orbit in 6-D (tmclor: the one-turn map is not
+        static, m66sta), as with an active cavity."""
+        return False
+
+    @property
     def is_active_crab_cavity(self) -> bool:
         """True for a crab cavity (MAD-X CRABCAVITY) with nonzero ``volt``."""
         return False

@@ -16,7 +16,12 @@ import numpy as np
 
 from ..beam import Beam
 from ..errors import MadcrabWarning
-from ..symplectic import J6, delta_paired_z_row, symplectify_first_order
+from ..symplectic import (
+    J6,
+    delta_paired_z_row,
+    symplectify_cayley,
+    symplectify_first_order,
+)
 from ._core import (
     CSTEP,
     MapElement,
@@ -40,6 +45,8 @@ for _i in range(1, 7):
         _MATRIX[f"rm{_i}{_j}"] = 1.0 if _i == _j else 0.0
         for _k in range(1, 7):
             _MATRIX[f"tm{_i}{_j}{_k}"] = 0.0
+#: ``tm111 .. tm666`` in the order of ``TM[i, j, k]`` (row major)
+_TM_NAMES = tuple(k for k in _MATRIX if k.startswith("tm"))
 
 
 class _AffineMadx(MapElement):
@@ -365,22 +372,46 @@ def matrix_symplecticity(r: np.ndarray) -> float:
 
 @register
 class Matrix(_AffineMadx):
-    """MAD-X MATRIX: ``rm11..rm66`` and ``kick1..kick6`` in MAD-X's
-    ``(x, px, y, py, t, pt)`` (``tm`` terms are ignored: madcrab is linear here).
+    """MAD-X MATRIX: ``kick1..kick6``, ``rm11..rm66`` and ``tm111..tm666`` in MAD-X's
+    ``(x, px, y, py, t, pt)``; ``l`` only advances ``s`` (a straight piece in the
+    survey, no path length or velocity slip of its own).
 
-    Converted, not reinterpreted: ``M = S R S^-1``. MAD-X's TWISS silently changes a
-    non-symplectic ``RM``; madcrab keeps it and warns with ``max |R^T J R - J|``."""
+    MAD-X's TWISS (tmarb, then tmtrak, twiss.f90) takes the map as given about the
+    entrance orbit ``X`` (MAD-X's coordinates of the probe at ``deltap``): the orbit
+    leaves as ``EK + RM X + TM X X``, and the linear map of the optics is
+    ``RE = RM + 2 TM . X`` (``RE[i, k] += 2 TM[i, k, l] X[l]``), made symplectic by
+    ``tmsymp`` (the Cayley transform, :func:`~madcrab.symplectic.symplectify_cayley`)
+    under MAD-X's default ``option, sympl`` (:attr:`sympl`; a non-symplectic ``RM``
+    then has another dispersion, ``RE16`` filled from ``RM52``, ``RM61`` ...).
+    madcrab's TWISS map (map option ``madx_chromatic``, :meth:`twiss_map`) and orbit
+    (:meth:`orbit_step`) are those. :meth:`track` (MAD-X's TRACK) is the affine map
+    ``kick + RM x`` on the canonical momenta, linear; ``madx_chromatic=False`` gives
+    its Jacobian. A non-symplectic ``RM`` is kept there, with a warning giving
+    ``max |R^T J R - J|``."""
 
     keyword = "matrix"
-    parameters: ClassVar[dict[str, object]] = dict(_MATRIX)
-    map_params: ClassVar[tuple[str, ...]] = tuple(
-        k for k in _MATRIX if not k.startswith("tm"))
+    parameters: ClassVar[dict[str, object]] = {**_MATRIX, "sympl": True}
+    map_params: ClassVar[tuple[str, ...]] = (*_MATRIX, "sympl")
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic", "probe_delta")
+    orbit_dependent = True   # through its second-order terms TM
     _warned_key: tuple | None = None
+    _tm_cache: tuple | None = None
 
     def rm(self) -> np.ndarray:
         """The 6x6 ``RM`` as given (MAD-X coordinates)."""
         return np.array([[float(getattr(self, f"rm{i}{j}")) for j in range(1, 7)]
                          for i in range(1, 7)])
+
+    def tm(self) -> np.ndarray:
+        """The ``(6, 6, 6)`` second-order terms ``TM[i, j, k]`` as given (MAD-X
+        coordinates, not symmetrised: MAD-X's tmtrak contracts the last index with the
+        orbit for the map)."""
+        key = tuple(float(getattr(self, k)) for k in _TM_NAMES)
+        if self._tm_cache is not None and self._tm_cache[0] == key:
+            return self._tm_cache[1]
+        t = np.array(key).reshape(6, 6, 6)
+        self._tm_cache = (key, t)
+        return t
 
     def madx_map(self, beam: Beam, delta: float = 0.0):
         r = self.rm()
@@ -389,12 +420,84 @@ class Matrix(_AffineMadx):
             self._warned_key = key
             err = matrix_symplecticity(r)
             if err > 1e-10:
+                what = ("TWISS, as MAD-X's (option sympl), uses its symplectified form, "
+                        "tracking") if self.sympl else "madcrab"
                 warnings.warn(f"MATRIX {self.name}: RM is not symplectic, "
-                              f"max|R^T J R - J| = {err:.3g} (MAD-X's TWISS would change "
-                              "it silently; madcrab uses it as given)",
+                              f"max|R^T J R - J| = {err:.3g} ({what} uses it as given)",
                               MadcrabWarning, stacklevel=4)
         ek = np.array([float(getattr(self, f"kick{i}")) for i in range(1, 7)])
         return ek, r
+
+    @property
+    def changes_momentum(self) -> bool:
+        """True when the ``pt`` row of the TWISS map can differ from the identity's:
+        ``RM6j != 0`` for ``j < 6`` or ``RM66 != 1`` (MAD-X's m66sta tolerance 1e-12),
+        or a ``TM6jk`` (about an orbit)."""
+        row = [float(getattr(self, f"rm6{j}")) for j in range(1, 7)]
+        row[5] -= 1.0
+        return max(abs(v) for v in row) > 1e-12 or bool(np.any(self.tm()[5]))
+
+    @staticmethod
+    def _probe_orbit(coords: np.ndarray, beam: Beam, probe: np.ndarray) -> np.ndarray:
+        """Orbits ``(6, n)`` in MAD-X's coordinates of the probe at ``delta = probe``
+        (MAD-X's TWISS at ``deltap``), to first order: ``(x, px / P, y, py / P, z /
+        beta0, beta0 (delta - probe) / P)``, ``P = 1 + probe``."""
+        p = 1.0 + probe
+        return np.stack([coords[0], coords[1] / p, coords[2], coords[3] / p,
+                         coords[4] / beam.beta, beam.beta * (coords[5] - probe) / p])
+
+    def twiss_map(self, beam: Beam, x: np.ndarray | None = None) -> np.ndarray:
+        """MAD-X TWISS's ``RE`` (6x6, MAD-X's coordinates) about the entrance orbit
+        ``x`` (6, MAD-X's coordinates; None: on the axis): ``RM + 2 TM . x``, through
+        ``tmsymp`` when :attr:`sympl` is set."""
+        _, r = self.madx_map(beam)
+        if x is not None and np.any(x):
+            r = r + 2.0 * self.tm() @ x
+        return symplectify_cayley(r) if self.sympl else r
+
+    @classmethod
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic=True, probe_delta=None):
+        """``madx_chromatic``: :meth:`twiss_map` about the orbit, in MAD-X's coordinates
+        of the probe at ``probe_delta`` (None: at the orbit's own ``delta``), applied in
+        the probe's momenta (MAD-X's TWISS at ``deltap``, see :class:`_AffineMadx`);
+        else the Jacobian of :meth:`track` (``RM``)."""
+        if not madx_chromatic:
+            return super()._maps(elems, beam, delta, orbits, madx_chromatic=False)
+        out = np.empty((len(elems), 6, 6))
+        for i, e in enumerate(elems):
+            d = float(delta[i]) if orbits is None else float(orbits[i, 5])
+            probe = d if probe_delta is None else float(probe_delta)
+            x = None if orbits is None else cls._probe_orbit(
+                np.asarray(orbits[i], dtype=float)[:, None], beam, np.array(probe))[:, 0]
+            out[i] = cls._in_probe_momenta(e.twiss_map(beam, x), beam, probe)
+        return out
+
+    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
+        """MAD-X TWISS's orbit (tmarb, tmtrak): ``EK + RM X + TM X X`` with ``RM`` as
+        given. At fixed momentum ``X`` is the orbit in the probe's coordinates at its
+        ``delta`` (:meth:`_probe_orbit`: ``pt = 0``, so the ``RM_i6`` do not move it;
+        its ``pt`` after the map changes ``delta`` by ``P pt / beta0``); in a 6-D search
+        (MAD-X's maps those of the command's ``deltap = 0``) MAD-X's coordinates of
+        the orbit (:func:`madx_affine_track`)."""
+        ek, r = self.madx_map(beam)
+        t = self.tm()
+        has_t = bool(np.any(t))
+        if not fixed_momentum:
+            x0 = coords / madx_scales(beam.beta)[:, None] if has_t else None
+            madx_affine_track(ek, r, coords, beam)
+            if has_t:
+                coords += np.einsum("ijk,jn,kn->in", t, x0, x0) \
+                    * madx_scales(beam.beta)[:, None]
+            return
+        x = self._probe_orbit(coords, beam, coords[5])
+        out = ek[:, None] + r @ x
+        if has_t:
+            out += np.einsum("ijk,jn,kn->in", t, x, x)
+        p = 1.0 + coords[5]
+        coords[0], coords[1] = out[0], out[1] * p
+        coords[2], coords[3] = out[2], out[3] * p
+        coords[4] = out[4] * beam.beta
+        coords[5] = coords[5] + p * out[5] / beam.beta
 
 
 @register

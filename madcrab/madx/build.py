@@ -97,6 +97,8 @@ class LatticeBuilder:
             cls = _generic_class(d.base)
         if d.base == "rbend":
             params["rbarc"] = bool(self.options.get("rbarc", True))
+        elif d.base == "matrix":   # MAD-X's option sympl, which its TWISS map reads
+            params["sympl"] = bool(self.options.get("sympl", True))
         try:
             obj = cls(d.name, keyword=d.base, parent=d.parent, **params)
         except MadxError:

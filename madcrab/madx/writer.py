@@ -5,7 +5,8 @@ The file holds, in this order:
 1. the variables of the session: plain values as ``name = value;`` and deferred
    expressions as ``name := expression;`` (the expression trees the interpreter keeps,
    written back as text, fully parenthesised);
-2. ``option, rbarc=false;`` when the source turned RBARC off;
+2. ``option, rbarc=false;``, ``option, sympl=false;`` when the source turned
+   RBARC, SYMPL off;
 3. one definition per distinct element of the expanded sequence (and of the elements an
    expression reads with ``name->attr``): its MAD-X class and attributes with their MAD-X
    names and units as the source gave them; an attribute set with ``:=`` is written as
@@ -153,8 +154,9 @@ def madx_text(state: LatticeState) -> str:
         out.append(f"{name} := {expr_text(d.expr)};")
 
     # 2. options that change how a file is read
-    if not interp.options.get("rbarc", True):
-        out += ["", "option, rbarc=false;"]
+    for option in ("rbarc", "sympl"):
+        if not interp.options.get(option, True):
+            out += ["", f"option, {option}=false;"]
 
     # 3. elements: those placed, then those an expression reads
     placed = []  # (definition, centre [m])
