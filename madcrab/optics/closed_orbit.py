@@ -56,6 +56,14 @@ def has_active_rf(lattice: Lattice) -> bool:
     return any(e.is_active_cavity for e in lattice.elements)
 
 
+def has_momentum_focusing(lattice: Lattice) -> bool:
+    """MAD-X's dynamic case of the closed orbit (tmclor: the one-turn map changes
+    ``pt``, m66sta): an active RF cavity, or an element whose map changes the momentum
+    with the coordinates (:attr:`~madcrab.elements.base.Element.changes_momentum`, a
+    MATRIX); MAD-X's TWISS then closes the orbit in 6-D."""
+    return has_active_rf(lattice) or any(e.changes_momentum for e in lattice.elements)
+
+
 #: Families whose transverse motion at fixed momentum is linear with no kick on the axis
 #: (no dipole field): at fixed ``delta`` their ``track`` is their linear map, so the 4-D
 #: orbit search applies the (batched) map instead of calling ``track`` one by one.
@@ -84,9 +92,9 @@ def fast_maps(lattice: Lattice, deltas: np.ndarray) -> tuple[np.ndarray, np.ndar
     return idx, maps
 
 
-def _orbit_maps(lattice: Lattice, entrance: np.ndarray) -> np.ndarray:
+def _orbit_maps(lattice: Lattice, entrance: np.ndarray, **options: object) -> np.ndarray:
     """Element maps linearised about the entrance orbits ``(n + 1, 6)``."""
-    return element_maps(lattice, orbits=entrance[:-1])
+    return element_maps(lattice, orbits=entrance[:-1], **options)
 
 
 def _converged(residual: float, previous: float, x: np.ndarray, tol: float) -> bool:
@@ -255,7 +263,8 @@ def closed_orbit_4d(lattice: Lattice, delta: float | np.ndarray = 0.0,
 def closed_orbit_6d(lattice: Lattice, guess: np.ndarray | None = None,
                     tol: float = 1e-15, max_iter: int = 30,
                     linear_finish: float = 1e-9) -> ClosedOrbit:
-    """Full 6-D closed orbit (needs active RF: otherwise ``z`` has no fixed point).
+    """Full 6-D closed orbit (needs active RF, or a MATRIX that changes ``pt``:
+    otherwise ``z`` has no fixed point, :func:`has_momentum_focusing`).
 
     Newton steps with one Jacobian (recomputed only when a step stalls); below a
     residual of ``linear_finish`` the last step is applied through the linear maps.
@@ -267,9 +276,10 @@ def closed_orbit_6d(lattice: Lattice, guess: np.ndarray | None = None,
     UnstableLatticeError
         No convergence (the message gives the residual) or a singular Jacobian.
     """
-    if not has_active_rf(lattice):
-        raise MadcrabError("6-D closed orbit needs an RF cavity with nonzero VOLT; "
-                           "use the 4-D closed orbit (fixed delta) instead")
+    if not has_momentum_focusing(lattice):
+        raise MadcrabError("6-D closed orbit needs an RF cavity with nonzero VOLT (or a "
+                           "MATRIX that changes PT); use the 4-D closed orbit (fixed "
+                           "delta) instead")
     x = np.zeros(6) if guess is None else np.asarray(guess, dtype=float).reshape(6).copy()
     residual = previous = np.inf
     jac = jac_cum = None
@@ -285,7 +295,8 @@ def closed_orbit_6d(lattice: Lattice, guess: np.ndarray | None = None,
         if jac is None or residual > 0.05 * previous:
             # the Jacobian is reused while the steps converge fast (the maps are
             # expensive); the RF makes the 6-D problem more nonlinear than the 4-D one
-            jac_cum = cumulative_maps(_orbit_maps(lattice, orb))
+            # (MAD-X's maps at deltap = 0, the orbit's delta a coordinate)
+            jac_cum = cumulative_maps(_orbit_maps(lattice, orb, probe_delta=0.0))
             jac = jac_cum[-1]
         step = _newton_step(jac, f, "6-D")
         x += step

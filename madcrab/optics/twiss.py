@@ -39,12 +39,13 @@ from ..elements._core import fixed_parameters, linear_maps
 from ..elements.misalign import node_frame_shifts, track_each_frame_change
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
-from ..symplectic import adjugate2, det2, symplectify_cayley
+from ..symplectic import J4, adjugate2, det2, symplectify_cayley
 from ..tracking.orbit import orbit_plan
 from .closed_orbit import (
     closed_orbit_4d,
     closed_orbit_6d,
     has_active_rf,
+    has_momentum_focusing,
     track_orbit,
 )
 from .maps import cumulative_maps, element_maps
@@ -200,6 +201,47 @@ def madx_propagation_maps(maps: np.ndarray, cum: np.ndarray) -> np.ndarray:
     return cumulative_maps(p)
 
 
+#: an element whose transverse 4x4 block is farther than this from symplectic (``max
+#: |A^T J4 A - J4|``: a MATRIX that couples ``t``, ``pt`` into ``x``, ``y`` both ways) is
+#: carried by a step of its own (:func:`madx_edwards_teng`)
+STEP_ALONE_TOL = 1e-10
+
+
+def madx_edwards_teng(maps: np.ndarray, cum: np.ndarray, init: dict[str, float],
+                      r0: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The Edwards-Teng functions at each element exit as MAD-X's TWISS carries them
+    (``twcptk``, one element after the other, twiss.f90) from the element maps
+    ``maps`` (their cumulative products ``cum``), and the cumulative maps of
+    :func:`madx_propagation_maps` (which carry the dispersion).
+
+    Where the transverse 4x4 blocks are symplectic, the closed form of
+    :func:`propagate_edwards_teng` is MAD-X's recursion; an element whose block is not
+    (a MATRIX whose ``t``, ``pt`` rows and columns couple to ``x``, ``y``: its 6x6 map
+    is symplectic, its 4x4 block is not) is one step of ``twcptk`` on its own: the
+    second mode is carried by its ``F = D + C R^+`` and both modes are divided by
+    ``det E`` (``twcptk_twiss``), which no product of the blocks reproduces (measured,
+    MAD-X 5.09: ``bety`` after a 6-D coupled MATRIX and a drift, 11.4142 against 11.4197
+    from the closed form over both)."""
+    pcum = madx_propagation_maps(maps, cum)
+    p = madx_dispersion_maps(maps)
+    a4 = p[:, :4, :4]
+    err = np.abs(np.swapaxes(a4, -1, -2) @ J4 @ a4 - J4).max(axis=(1, 2))
+    alone = np.flatnonzero(err > STEP_ALONE_TOL)
+    if not len(alone):
+        return propagate_edwards_teng(pcum, init, r0), pcum
+    edges = sorted({0, len(p), *alone.tolist(), *(alone + 1).tolist()})
+    state, r = dict(init), np.asarray(r0, dtype=float)
+    parts: list[dict[str, np.ndarray]] = []
+    for begin, end in zip(edges[:-1], edges[1:], strict=True):
+        part = propagate_edwards_teng(cumulative_maps(p[begin:end]), state, r)
+        parts.append(part)
+        state = {k: float(part[k][-1]) for k in ("betx", "alfx", "mux", "bety", "alfy",
+                                                 "muy")}
+        r = np.array([[part["r11"][-1], part["r12"][-1]],
+                      [part["r21"][-1], part["r22"][-1]]])
+    return {k: np.concatenate([q[k] for q in parts]) for k in parts[0]}, pcum
+
+
 # --------------------------------------------------------------------------- helpers
 def _ring_default(ring: bool | None, init: dict) -> bool:
     if ring is not None:
@@ -277,7 +319,7 @@ def _no_path_on_axis(e) -> bool:
 
 
 def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
-                  dtbyds: float) -> np.ndarray:
+                  dtbyds: float, fixed_momentum: bool = True) -> np.ndarray:
     """MAD-X's ``t`` gained by the orbit in each element (see :func:`orbit_t_pt`).
 
     Parameters
@@ -290,6 +332,10 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         The probe's momentum offset.
     dtbyds : float
         MAD-X's ``dtbyds`` (:func:`madx_dtbyds`).
+    fixed_momentum : bool
+        The orbit is a 4-D one at fixed momentum (its ``delta`` the probe's); False: a
+        line's or a 6-D orbit, whose ``delta`` is a coordinate about the probe (the
+        elements' :meth:`~madcrab.elements.base.Element.orbit_step` as it was tracked).
 
     Returns
     -------
@@ -367,7 +413,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
                 continue
         idx = np.concatenate([np.arange(j, j + k) for _, j, k in members])
         c = np.ascontiguousarray(moved[:, idx])
-        elems[members[0][0]].orbit_step(c, beam)    # equal parameters: one call
+        elems[members[0][0]].orbit_step(c, beam, fixed_momentum)   # equal parameters
         moved[:, idx] = c
     if shifts:   # the exit frame changes of the misaligned nodes that were stepped
         column = {i: j for members in groups.values() for i, j, _ in members}
@@ -409,7 +455,8 @@ def _stepped_by_plan(lattice: Lattice, entrance: np.ndarray) -> np.ndarray | Non
 
 
 def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
-               t0: float = 0.0, ring: bool = True) -> tuple[np.ndarray, np.ndarray]:
+               t0: float = 0.0, ring: bool = True,
+               fixed_momentum: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """MAD-X's ``t`` and ``pt`` of the TWISS orbit at each element's exit.
 
     MAD-X moves its orbit vector ``(x, px, y, py, t, pt)`` through each element with the
@@ -439,6 +486,9 @@ def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
         ``t`` at the start [m].
     ring : bool
         A ring (``dtbyds`` with the periodic dispersion) or a line.
+    fixed_momentum : bool
+        A 4-D orbit at fixed momentum; False: a line's or a 6-D orbit (see
+        :func:`orbit_t_steps`).
 
     Returns
     -------
@@ -446,7 +496,8 @@ def orbit_t_pt(lattice: Lattice, entrance: np.ndarray, deltap: float,
         ``t`` [m] (MAD-X's sign: ``t > 0`` ahead of the probe) and ``pt = dE / (p0 c)``.
     """
     beam = lattice.beam
-    dt = orbit_t_steps(lattice, entrance[:-1], deltap, madx_dtbyds(lattice, deltap, ring))
+    dt = orbit_t_steps(lattice, entrance[:-1], deltap, madx_dtbyds(lattice, deltap, ring),
+                       fixed_momentum)
     t = t0 + np.cumsum(dt)
     return t, pt_of_delta(entrance[1:, 5], deltap, beam)
 
@@ -497,7 +548,7 @@ def _tunes_from_maps(maps: np.ndarray, deltap: float) -> tuple[float, float]:
     """Full tunes (phase advance over the lattice / 2 pi) from element maps."""
     cum = cumulative_maps(maps)
     per = edwards_teng_periodic(symplectify_cayley(cum[-1]), deltap)
-    opt = propagate_edwards_teng(madx_propagation_maps(maps, cum), per, per["r0"])
+    opt, _ = madx_edwards_teng(maps, cum, per, per["r0"])
     return float(opt["mux"][-1]), float(opt["muy"][-1])
 
 
@@ -588,8 +639,9 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     if is_ring:
         deltas = [deltap, deltap + CHROM_STEP] if chrom else [deltap]
         guess = co6 = None
-        if deltap == 0.0 and has_active_rf(lattice):
-            # MAD-X's TWISS (tmclor) finds the closed orbit in 6-D when a cavity is on:
+        if deltap == 0.0 and has_momentum_focusing(lattice):
+            # MAD-X's TWISS (tmclor) finds the closed orbit in 6-D when a cavity is on
+            # (or a MATRIX changes pt: the one-turn map is not static, m66sta):
             # a lag moves it in z to the RF zero crossing, the path length of a
             # transverse orbit (kickers) gives it z and delta != 0; the optics are
             # linearised about that orbit
@@ -622,8 +674,11 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
                           deltap])
         from .closed_orbit import ClosedOrbit
         co = ClosedOrbit(start, _line_orbit(lattice, start), 0.0, 0)
-    maps = co.maps if co.maps is not None else element_maps(lattice,
-                                                             orbits=co.entrance[:-1])
+    # a line's orbit and a 6-D one change delta along the lattice about MAD-X's probe
+    # at the command's deltap (a ring's 4-D orbits are each their own probe)
+    probe = None if is_ring and co6 is None else deltap
+    maps = co.maps if co.maps is not None else element_maps(
+        lattice, orbits=co.entrance[:-1], probe_delta=probe)
     if deltap != 0.0:
         maps = _rescale_momenta(maps, deltap)
     cum = cumulative_maps(maps)
@@ -646,8 +701,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
                                                                    "dpy")])
     # the periodic solution comes from the full one-turn map, the propagation from the
     # elements' transverse blocks (MAD-X: not exactly periodic with RF, PS Booster)
-    pcum = madx_propagation_maps(maps, cum)
-    opt = propagate_edwards_teng(pcum, start_opt, r0)
+    opt, pcum = madx_edwards_teng(maps, cum, start_opt, r0)
     disp = (pcum @ np.concatenate([d0, [0.0, 1.0]]))[:, :4] / beta_p
     df = _base_frame(lattice)
     for col in ("betx", "alfx", "mux", "bety", "alfy", "muy"):
@@ -660,7 +714,8 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         df[col] = exit_orbit[:, i] * scale[i]
     # MAD-X's t, pt of the orbit (4-D: pt = 0 about the probe at deltap)
     df["t"], df["pt"] = orbit_t_pt(lattice, co.entrance, deltap,
-                                   t0=float(co.start[4]) / lattice.beam.beta, ring=is_ring)
+                                   t0=float(co.start[4]) / lattice.beam.beta, ring=is_ring,
+                                   fixed_momentum=probe is None)
     for col in ("r11", "r12", "r21", "r22"):
         df[col] = opt[col]
 
@@ -710,10 +765,9 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         start = co.start.copy()
         start[5] = deltap + CHROM_STEP
         orb = _line_orbit(lattice, start)
-        mp = element_maps(lattice, orbits=orb[:-1])
+        mp = element_maps(lattice, orbits=orb[:-1], probe_delta=deltap + CHROM_STEP)
         mp = _rescale_momenta(mp, deltap + CHROM_STEP)
-        cp = madx_propagation_maps(mp, cumulative_maps(mp))
-        op = propagate_edwards_teng(cp, start_opt, np.zeros((2, 2)))
+        op, _ = madx_edwards_teng(mp, cumulative_maps(mp), start_opt, np.zeros((2, 2)))
         attrs["dq1"] = (float(op["mux"][-1]) - q1) / CHROM_STEP / beta_p
         attrs["dq2"] = (float(op["muy"][-1]) - q2) / CHROM_STEP / beta_p
     df.attrs.update(attrs)
