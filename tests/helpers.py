@@ -30,11 +30,17 @@ def lattice_path(name: str) -> Path:
     return path
 
 
-def random_symplectic(rng: np.random.Generator, n: int = 6, scale: float = 0.3) -> np.ndarray:
+def random_symplectic(rng: np.random.Generator, n: int = 6, scale: float = 0.3,
+                      free: tuple[int, ...] = ()) -> np.ndarray:
     """``exp(J (S + S^T))`` with ``S`` of normal entries times ``scale``: a random
-    ``n x n`` symplectic matrix, coupled in all planes."""
+    ``n x n`` symplectic matrix, coupled in all planes; the Hamiltonian does not depend
+    on the coordinates ``free`` (their rows and columns of ``S`` are zero: ``free=(4,)``
+    keeps the last momentum, ``(4, 5)`` gives a transverse map)."""
     s = rng.normal(size=(n, n)) * scale
-    return sl.expm(symplectic_form(n) @ (s + s.T))
+    s = s + s.T
+    s[list(free), :] = 0.0
+    s[:, list(free)] = 0.0
+    return sl.expm(symplectic_form(n) @ s)
 
 
 def rotation(mu: float, beta: float, alpha: float = 0.0) -> np.ndarray:
