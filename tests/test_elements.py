@@ -208,16 +208,14 @@ def test_map_is_jacobian_of_track(keyword, delta):
             jac = jacobian_of_track(el, beam, x0)
             m = el.linear_map(beam, orbit=x0, madx_chromatic=False)
             if keyword == "elseparator" and delta:
-                # tmsep at deltap converts MAD-X's pt with beta0 (as every MAD-X map
-                # here); the derivative of the tracked orbit has dpt = beta(delta)
-                # ddelta: the delta column differs by exactly beta(delta)/beta0 (its z
-                # entry to first order in the field's own term: 1e-6 relative, + 1e-9
-                # of finite-difference rounding)
+                # tmsep at deltap is read in MAD-X's probe's (t, pt) (its beta(delta)):
+                # the delta column is the derivative of the tracked orbit; the z row's
+                # transverse part, MAD-X's t about the probe (the time of flight in the
+                # field at beta(delta)), is beta(delta)/beta0 times the tracked z's
                 ratio = 1.0 / float(beta_ratio(beam, np.array(delta)))
                 scale = max(1.0, np.abs(m).max())
-                assert np.abs(jac[:4, 5] - ratio * m[:4, 5]).max() < 1e-7 * scale
-                assert abs(jac[4, 5] - ratio * m[4, 5]) < 1e-6 * abs(m[4, 5]) + 1e-9
-                jac[:, 5] = m[:, 5]
+                assert np.abs(ratio * jac[4, :4] - m[4, :4]).max() < 1e-7 * scale
+                jac[4, :4] = m[4, :4]
             err = np.abs(jac - m).max() / max(1.0, np.abs(m).max())
             assert err < 1e-7, (keyword, el, jac - m)
 

@@ -62,8 +62,8 @@ def sector_te(el, h, sk1, sk2, beta: float, gamma: float, return_coeffs: bool = 
     t5 = fx - sk1 * (gx - fx * dx / 2)
     te = np.zeros((n, 6, 6, 6))
     coeffs = {"t116": t116, "t126": t126, "t216": t216, "t226": t226, "t166": t166,
-              "t266": t266, "t566": t566, "t1": t1, "t2": t2, "t5": t5, "sx": sx,
-              "dx": dx, "fx": fx}
+              "t266": t266, "t516": t516, "t526": t526, "t566": t566, "t1": t1, "t2": t2,
+              "t5": t5, "sx": sx, "dx": dx, "fx": fx}
 
     def s(i, j, k, v):
         te[:, i - 1, j - 1, k - 1] = v
@@ -165,6 +165,48 @@ def madx_offmomentum_transverse(el, h, k0, k1, k2, delta) -> np.ndarray:
     r[:, 2, 3] = sy - dh * t["t346"]
     r[:, 3, 2] = sk1 * sy - dh * t["t436"]
     r[:, 3, 3] = cy - dh * t["t446"]
+    return r
+
+
+def madx_body_kick(el, h, k0, k1, k2, delta) -> np.ndarray:
+    """The transverse zero-order orbit ``(n, 4)`` of MAD-X's sector-bend body at
+    ``deltap = delta`` (tmsect's ``ek``: ``-dh D - dh^2 t166``, ``-dh S - dh^2 t266``,
+    ``dh = (k0 - h - h delta) / (1 + delta)``), in its ``x' = px/(1+delta)``: what
+    tmcat1 feeds into the exit fringe's second-order terms."""
+    p = 1.0 + np.asarray(delta, dtype=float)
+    dh = (k0 - h - h * (p - 1.0)) / p
+    t = sector_te(el, h, k1 / p, k2 / p, 1.0, 1.0, return_coeffs=True)
+    ea = np.zeros((np.size(el), 4))
+    ea[:, 0] = -dh * t["dx"] - dh**2 * t["t166"]
+    ea[:, 1] = -dh * t["sx"] - dh**2 * t["t266"]
+    return ea
+
+
+def madx_offmomentum_body(el, h, k0, k1, k2, delta, beta, gamma) -> np.ndarray:
+    """MAD-X's whole first-order map ``(n, 6, 6)`` of the off-momentum sector-bend body
+    (tmsect at ``deltap = delta``, MAD-X's coordinates of its probe: ``x' =
+    px/(1+delta)``, ``(t, pt)`` with the probe's ``beta``, ``gamma``): the transverse
+    4x4 of :func:`madx_offmomentum_transverse`, ``RE(1:2, 6) = (h D + dh (2 h t166 -
+    t1), h S + dh (2 h t266 - t2)) / beta``, ``RE(5, 1:2) = -(h S + dh t516, h D + dh
+    (t526 - D)) / beta`` and ``RE(5,6) = l / (beta gamma)^2 - h^2 F / beta^2 - dh h ((2
+    t566 + t5) / beta^2 + F / (beta gamma)^2)``, with the first-order "effect of dipole
+    error" ``dh = (k0 - h - h delta) / (1 + delta)`` (MAD-X composes its second-order
+    terms with this map, tmcat1)."""
+    p = 1.0 + np.asarray(delta, dtype=float)
+    dh = (k0 - h - h * (p - 1.0)) / p
+    t = sector_te(el, h, k1 / p, k2 / p, 1.0, 1.0, return_coeffs=True)
+    bi = 1.0 / np.asarray(beta, dtype=float)
+    bi2gi2 = 1.0 / (np.asarray(beta, dtype=float) * gamma) ** 2
+    n = np.size(el)
+    r = np.zeros((n, 6, 6))
+    r[:, :4, :4] = madx_offmomentum_transverse(el, h, k0, k1, k2, delta)
+    r[:, 4, 4] = r[:, 5, 5] = 1.0
+    r[:, 0, 5] = (h * t["dx"] + dh * (2.0 * h * t["t166"] - t["t1"])) * bi
+    r[:, 1, 5] = (h * t["sx"] + dh * (2.0 * h * t["t266"] - t["t2"])) * bi
+    r[:, 4, 0] = -(h * t["sx"] + dh * t["t516"]) * bi
+    r[:, 4, 1] = -(h * t["dx"] + dh * (t["t526"] - t["dx"])) * bi
+    r[:, 4, 5] = (el * bi2gi2 - h * h * t["fx"] * bi * bi
+                  - dh * h * ((2.0 * t["t566"] + t["t5"]) * bi * bi + t["fx"] * bi2gi2))
     return r
 
 

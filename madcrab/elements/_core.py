@@ -199,6 +199,12 @@ class MapElement(Element):
     map_params: ClassVar[tuple[str, ...]] = ()
     #: True when the map depends on the entrance orbit (feed-down, RF phase, ...)
     orbit_dependent: ClassVar[bool] = False
+    #: True when MAD-X's TWISS map of the family about an orbit has the orbit's
+    #: feed-down in ``RE(5,6)`` (second-order ``TE(5,6,k)``, ``k <= 4``: tmsect's bends,
+    #: tmsep's separator); for the other families MAD-X's ``RE(5,6)`` is the one on
+    #: the axis whatever the orbit (measured, MAD-X 5.09), while madcrab's ``dz/ddelta``
+    #: about an orbit has its path terms (a drift's ``l (px^2 + py^2) / (1 + delta)^3``)
+    madx_dz_ddelta_feed_down: ClassVar[bool] = False
     #: the :data:`MAP_OPTIONS` this family's :meth:`_maps` takes as keyword arguments
     map_options: ClassVar[tuple[str, ...]] = ()
 

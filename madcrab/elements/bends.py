@@ -25,7 +25,6 @@ from ._core import (
     thick_body_kernel,
     thick_linear_maps,
     thick_linear_track,
-    to_madx_map,
 )
 from ._core import tilted as _tilted
 from ._steps import EDGE, ops_kernel, rotation_op
@@ -118,6 +117,7 @@ class SBend(MapElement):
     bv_attributes: ClassVar[tuple[str, ...]] = ("angle", "k0", "k1", "k1s", "k2", "e1",
                                                 "e2")
     orbit_dependent = True
+    madx_dz_ddelta_feed_down = True
     #: ``madx_chromatic`` (see :data:`~madcrab.elements._core.MAP_OPTIONS`): off momentum,
     #: MAD-X's TWISS model of the transverse map, or madcrab's exact linearisation
     map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
@@ -242,22 +242,45 @@ class SBend(MapElement):
     def _madx_off_momentum(m, length, h, k0, hk, k1, k2, e12, hgap, fint, fintx, kill, beam,
                            delta, h2, bv=1.0) -> np.ndarray:
         """Off momentum, MAD-X's TWISS model of the bend (option ``madx_chromatic``): its
-        transverse 4x4 (:meth:`_madx_transverse`), carried to ``px = (1+delta) x'``; the
-        delta column is madcrab's and the z row follows from symplecticity in
-        ``(z, delta)``. On momentum (a bend with a dipole error, ``m`` that of the bend
-        without it) the delta column and ``dz/ddelta`` get the error's first-order
-        terms (:meth:`_madx_transverse` with ``gamma``)."""
+        transverse 4x4, delta column and ``dz/ddelta`` (:meth:`_madx_transverse`),
+        carried from MAD-X's probe at ``deltap = delta`` (``x' = px/(1+delta)``, the
+        probe's ``delta_s = (delta - deltap)/(1 + deltap)``) to madcrab's ``px``,
+        ``delta``; the z row follows from symplecticity in ``(z, delta)``. On momentum
+        (a bend with a dipole error, ``m`` that of the bend without it) the delta column
+        and ``dz/ddelta`` get the error's first-order terms.
+
+        Off momentum MAD-X's ``RE(1:2, 6)`` is tmsect's ``(h D + dh (2 h t166 - t1), h
+        S + dh (2 h t266 - t2)) / beta_s`` at ``k1/(1+delta)`` (``dh = (k0 - h - h
+        delta) / (1 + delta)``, first order), through the exit fringe about the body's
+        orbit, and its ``RE(5, 6)`` ``l / (beta_s gamma_s)^2 - (h^2 F + dh h ((2 t566 +
+        t5) + F / gamma_s^2)) / beta_s^2``: in madcrab's ``z`` (the velocity slip about
+        ``beta0``, :func:`~madcrab.elements._core.drift_factor`) ``dz/ddelta = l
+        slip(delta) - (h^2 F + dh h (2 t566 + t5 + F / gamma_s^2)) / (1 + delta)``.
+        (Measured against MAD-X 5.09's RE of single bends at ``deltap = 2e-3, -5e-3``:
+        ``RE(1:2, 6)`` to 1e-15 relative, where the exact linearisation differed by up
+        to 7.5e-4 for a bend of 0.5 rad with edges.)"""
+        from ._core import drift_factor
+
         on = delta == 0.0
+        p = 1.0 + delta
+        bg = beam.beta * beam.gamma * p
+        gamma_s = np.sqrt(1.0 + bg * bg)            # the probe's (beam.gamma on momentum)
         got = SBend._madx_transverse(length, h, k0, hk, k1, k2, e12, hgap, fint, fintx,
                                      kill, delta, h2, bv,
-                                     gamma=beam.gamma if np.any(on) else None)
+                                     gamma=np.where(on, beam.gamma, gamma_s))
         out = m.copy()
         if np.any(on):
             out[on, :4, 5] = got[2][on]
             out[on, 4, 5] += got[3][on]
         n = len(length)
-        p = 1.0 + delta
         t = np.stack([np.ones(n), 1 / p, np.ones(n), 1 / p], axis=1)
+        off = ~on
+        if np.any(off):
+            # the probe's delta column (per delta_s, in x') to madcrab's (per delta, px)
+            out[off, :4, 5] = got[2][off] / t[off] / p[off, None]
+            body = got[3][off] - (h[off] ** 2) * got[4][off]
+            out[off, 4, 5] = (length[off] * drift_factor(beam, delta[off])
+                              + body / p[off])
         a = got[1] * t[:, None, :] / t[:, :, None]          # T^-1 A T
         out[:, :4, :4] = a
         out[:, 4, :4] = delta_paired_z_row(a, out[:, :4, 5])
@@ -265,7 +288,7 @@ class SBend(MapElement):
 
     @staticmethod
     def _madx_transverse(length, h, k0, hk, k1, k2, e12, hgap, fint, fintx, kill, delta, h2,
-                         bv=1.0, gamma: float | None = None) -> tuple:
+                         bv=1.0, gamma: float | np.ndarray | None = None) -> tuple:
         """MAD-X's TWISS bend at ``deltap = delta`` (tmbend), transverse part, untilted,
         in MAD-X's ``x' = px/(1+delta)``: the zero-order orbit ``E`` ``(n, 4)`` and the
         4x4 ``A`` of entrance edge, body (tmsect at ``k1/(1+delta)`` with the
@@ -274,11 +297,13 @@ class SBend(MapElement):
         (tmcat1) feeds the body's off-momentum exit orbit ``-dh (D, S)`` into the exit
         fringe's second-order terms (even for ``e2 = 0``: its curvature term).
 
-        Given the beam's ``gamma`` also, on momentum, the transverse rows of the delta column
-        ``(n, 4)`` and the change of ``dz/ddelta`` ``(n,)`` that the dipole error makes
-        (tmsect's "effect of dipole error": ``dh (2 h t166 - t1)``, ``dh (2 h t266 -
-        t2)``, ``-dh h (2 t566 + t5 + F / gamma0^2)``, in madcrab's ``delta``, ``z``)."""
-        from ._bend2 import fringe_te, madx_offmomentum_transverse, sector_te
+        Given ``gamma`` (the probe's, per bend) also: the transverse rows of MAD-X's
+        delta column times ``beta`` ``(n, 4)`` (tmsect's ``h D``, ``h S`` and its
+        "effect of dipole error" ``dh (2 h t166 - t1)``, ``dh (2 h t266 - t2)``, through
+        the exit fringe), the dipole error's change of ``dz/ddelta`` ``(n,)``
+        (``-dh h (2 t566 + t5 + F / gamma^2)``) and tmsect's ``F`` ``(n,)``; on momentum
+        in madcrab's ``delta``, ``z``, off momentum per the probe's ``delta_s``."""
+        from ._bend2 import fringe_te, madx_body_kick, madx_offmomentum_transverse, sector_te
         body = madx_offmomentum_transverse(length, h, k0, k1, k2, delta)
         hk_ent = np.where(kill[:, 0], 0.0, hk)
         hk_exi = np.where(kill[:, 1], 0.0, hk)
@@ -287,9 +312,7 @@ class SBend(MapElement):
         p = 1.0 + delta
         dh = (k0 - h - h * delta) / p
         tc = sector_te(length, h, k1 / p, k2 / p, 1.0, 1.0, return_coeffs=True)
-        ea = np.zeros((len(length), 4))
-        ea[:, 0] = -dh * tc["dx"] - dh**2 * tc["t166"]
-        ea[:, 1] = -dh * tc["sx"] - dh**2 * tc["t266"]
+        ea = madx_body_kick(length, h, k0, k1, k2, delta)
         t_exi = fringe_te(bv * hk_exi, k1 / p, bv * e12[:, 1], h2, -1.0)[:, :4, :4, :4]
         es = np.einsum("nisk,ns->nik", t_exi, ea)
         a = (fx + 2.0 * es) @ body @ fe
@@ -300,7 +323,7 @@ class SBend(MapElement):
         col[:, 0] = h * tc["dx"] + dh * (2.0 * h * tc["t166"] - tc["t1"])
         col[:, 1] = h * tc["sx"] + dh * (2.0 * h * tc["t266"] - tc["t2"])
         dz = -dh * h * (2.0 * tc["t566"] + tc["t5"] + tc["fx"] / gamma**2)
-        return e, a, np.einsum("nij,nj->ni", fx + 2.0 * es, col), dz
+        return e, a, np.einsum("nij,nj->ni", fx + 2.0 * es, col), dz, tc["fx"]
 
     @classmethod
     def _orbit_feed_down(cls, elems, beam, orbits) -> np.ndarray:
@@ -367,8 +390,16 @@ class SBend(MapElement):
         coordinates, at momentum offsets ``delta`` (default 0) as MAD-X's TWISS at
         ``deltap`` takes it (tmbend): gradients ``k1/(1+delta)``, ``k2/(1+delta)`` in
         the body (tmsect) and the fringes (tmfrng), edges and curvature unchanged, in
-        MAD-X's ``x' = px/(1+delta)``; carried to ``px``."""
-        from ._bend2 import compose2, fringe_te, rotate_te, sector_te
+        MAD-X's ``x' = px/(1+delta)`` and its probe's ``delta_s = (delta - deltap) / (1 +
+        deltap)``; carried to ``px`` and ``delta``."""
+        from ._bend2 import (
+            compose2,
+            fringe_te,
+            madx_body_kick,
+            madx_offmomentum_body,
+            rotate_te,
+            sector_te,
+        )
         n = len(elems)
         delta = np.zeros(n) if delta is None else np.asarray(delta, dtype=float)
         p = 1.0 + delta
@@ -377,11 +408,26 @@ class SBend(MapElement):
         e12 = np.array([e._edge_angles() for e in elems]).reshape(n, 2)
         g = cls._gather(elems, ("tilt", "k2", "hgap", "fint", "h1", "h2"))
         kill = np.array([e._kill() for e in elems]).reshape(n, 2)
-        # momenta per the particle's own momentum: S^-1 M S, S = diag(1, p, 1, p, 1, 1)
-        sp = np.ones((n, 6))
-        sp[:, 1] = sp[:, 3] = p
+        # MAD-X's probe at deltap = delta (its beta_s, gamma_s; the beam's on momentum):
+        # momenta per its momentum, MAD-X's (t, pt) about it, S^-1 M S with S = diag(1,
+        # p, 1, p, beta_s, p / beta_s) (the probe's delta_s = (delta - deltap) / p)
+        bg = beam.beta * beam.gamma * p
+        on = delta == 0.0
+        beta_s = np.where(on, beam.beta, bg / np.sqrt(1.0 + bg * bg))
+        gamma_s = np.where(on, beam.gamma, np.sqrt(1.0 + bg * bg))
+        sc = np.ones((n, 6))
+        sc[:, 1] = sc[:, 3] = p
+        sc[:, 4] = beta_s
+        sc[:, 5] = p / beta_s
         body = thick_linear_maps(length, h, k0, k1, beam, delta)
-        body = to_madx_map(body * sp[:, None, :] / sp[:, :, None], beam.beta)
+        body = body / sc[:, :, None] * sc[:, None, :]
+        # where tmsect's dh = (k0 - h - h delta) / (1 + delta) is not 0 (off momentum, a
+        # dipole field error) MAD-X composes with its own first-order body (dh terms)
+        dh = ~on | (k0 != h)
+        if np.any(dh):
+            body[dh] = madx_offmomentum_body(length[dh], h[dh], k0[dh], k1[dh],
+                                             g["k2"][dh], delta[dh], beta_s[dh],
+                                             gamma_s[dh])
         ent = edge_maps(np.where(kill[:, 0], 0.0, hk), e12[:, 0], g["hgap"], g["fint"])
         exi = edge_maps(np.where(kill[:, 1], 0.0, hk), e12[:, 1], g["hgap"], fintx)
         bv = _bv_signs(elems)
@@ -390,16 +436,20 @@ class SBend(MapElement):
                           1.0)
         t_exi = fringe_te(bv * np.where(kill[:, 1], 0.0, hk), sk1, bv * e12[:, 1], g["h2"],
                           -1.0)
-        t_body = sector_te(length, h, sk1, g["k2"] / p, beam.beta, beam.gamma)
+        t_body = sector_te(length, h, sk1, g["k2"] / p, beta_s, gamma_s)
         r, t = compose2(ent, t_ent, body, t_body)
+        if np.any(dh):
+            # and its tmcat1 feeds the body's orbit EA into the exit fringe: T = (R_exi
+            # + 2 T_exi . EA) T_a + T_exi (R_a, R_a)
+            ea = np.zeros((n, 6))
+            ea[dh, :4] = madx_body_kick(length[dh], h[dh], k0[dh], k1[dh], g["k2"][dh],
+                                        delta[dh])
+            exi = exi + 2.0 * np.einsum("nisk,ns->nik", t_exi, ea)
         r, t = compose2(r, t, exi, t_exi)
         tilted = g["tilt"] != 0.0        # most bends: skip the rotation
         if np.any(tilted):
             tt = g["tilt"][tilted]
             t[tilted] = rotate_te(t[tilted], rotation_maps(tt), rotation_maps(-tt))
-        sc = np.empty((n, 6))
-        sc[:] = [1.0, 1.0, 1.0, 1.0, beam.beta, 1.0 / beam.beta]
-        sc[:, 1] = sc[:, 3] = p
         return (t * sc[:, :, None, None] / sc[:, None, :, None]
                 / sc[:, None, None, :])
 

@@ -369,6 +369,13 @@ class Multipole(MapElement):
                                              "dks0")
     bv_attributes: ClassVar[tuple[str, ...]] = ("knl", "ksl", "angle", "dkn0", "dks0")
     orbit_dependent = True
+    #: ``madx_chromatic`` (:data:`~madcrab.elements._core.MAP_OPTIONS`): off momentum the
+    #: delta column of MAD-X's TWISS at ``deltap = delta`` (tmmult: ``RE(2,6) = knl[0] /
+    #: ((1 + deltap) beta)`` in its probe's ``pt``, not the derivative of its own orbit
+    #: kick ``knl[0] deltap``): ``knl[0] / (1 + delta)``, ``-ksl[0] / (1 + delta)`` in
+    #: madcrab's ``px, py`` per ``delta`` (the ``z`` row alike); without it the exact
+    #: ``knl[0]``, ``-ksl[0]``
+    map_options: ClassVar[tuple[str, ...]] = ("madx_chromatic",)
 
     def _coeffs(self) -> np.ndarray:
         return multipole_coefficients(self.knl, self.ksl, float(self.tilt)) * (1 + self.ktap)
@@ -425,7 +432,7 @@ class Multipole(MapElement):
         return batch_memo((cls, "parameters"), elems, compute)
 
     @classmethod
-    def _maps(cls, elems, beam, delta, orbits):
+    def _maps(cls, elems, beam, delta, orbits, madx_chromatic: bool = True):
         n = len(elems)
         c, foc = cls._parameters(elems)
         nmax = c.shape[1]
@@ -436,6 +443,8 @@ class Multipole(MapElement):
         for k in range(nmax - 1, 0, -1):
             g = g * w / k + c[:, k]
         b0, a0 = c[:, 0].real, c[:, 0].imag
+        if madx_chromatic and np.any(delta != 0.0):
+            b0, a0 = b0 / (1.0 + delta), a0 / (1.0 + delta)
         m = eye_maps(n)
         foc_x, foc_y = foc[:, 0], foc[:, 1]
         m[:, 1, 0] = -g.real - foc_x

@@ -63,9 +63,17 @@ class _AffineMadx(MapElement):
     @classmethod
     def _in_probe_momenta(cls, r: np.ndarray, beam: Beam, delta: float | complex) -> np.ndarray:
         """madcrab's map of MAD-X's ``R`` (``(6, 6)``, MAD-X's coordinates) applied in the
-        probe's momenta at ``delta``: ``T^-1 S R S^-1 T`` (``T`` :meth:`_conformal`)."""
+        probe's coordinates at ``delta``: ``T^-1 S R S^-1 T`` (``T`` :meth:`_conformal`,
+        ``S`` :func:`~madcrab.elements._core.madx_scales` of the probe's velocity
+        ``beta_s``: MAD-X's ``pt`` at ``deltap`` is the probe's, measured on a separator
+        at ``deltap = 2e-3``: its ``RE(1,6)`` ``beta_s`` times the derivative in the
+        probe's ``delta``; with ``beta0`` 4.4e-4 off at 2 GeV)."""
         t = cls._conformal(np.array([delta]))[0]
-        return from_madx_map(r, beam.beta) * t[None, :] / t[:, None]
+        # the probe's velocity (the real part: a complex-step derivative in the
+        # particle's delta keeps the probe)
+        d = float(np.real(delta))
+        beta_s = beam.beta if d == 0.0 else float(beam.beta / beta_ratio(beam, d))
+        return from_madx_map(r, beta_s) * t[None, :] / t[:, None]
 
     @classmethod
     def _maps(cls, elems, beam, delta, orbits, madx_chromatic=True):
@@ -111,6 +119,7 @@ class ElSeparator(_AffineMadx):
                                                "ex_l": 0.0, "ey_l": 0.0}
     map_params: ClassVar[tuple[str, ...]] = ("ex", "ey", "tilt")
     orbit_dependent = True   # the map about an orbit (see _maps)
+    madx_dz_ddelta_feed_down = True
     cuttable = True          # MAD-X's tmsep at the slice length
     map_options: ClassVar[tuple[str, ...]] = ()   # tmsep at each delta, tracked alike
 
@@ -142,9 +151,19 @@ class ElSeparator(_AffineMadx):
 
     def _map_at(self, beam: Beam, delta: float | complex) -> np.ndarray:
         """The map of :meth:`_maps` about the off-momentum reference orbit at ``delta``
-        (complex for complex-step derivatives)."""
+        (complex for complex-step derivatives). MAD-X's ``t`` at ``deltap`` takes the
+        velocity slip about its probe's ``beta_s``, madcrab's ``z`` about ``beta0``: the
+        ``dz/ddelta`` gets ``l f (1 - beta_s/beta0)`` (``f``:
+        :func:`~madcrab.elements._core.drift_factor`; what
+        :func:`~madcrab.optics.twiss.madx_dz_corrections` takes back for MAD-X's
+        ``RE(5,6)``), so that the map is the Jacobian of :meth:`track`."""
         _, r = self._tmsep(beam, np.array([delta]))
-        return self._in_probe_momenta(r[0], beam, delta)
+        m = self._in_probe_momenta(r[0], beam, delta)
+        d = float(np.real(delta))
+        if d != 0.0 and self.length:
+            beta_s = float(beam.beta / beta_ratio(beam, d))
+            m[4, 5] += self.length * float(drift_factor(beam, d)) * (1.0 - beta_s / beam.beta)
+        return m
 
     def _field(self) -> tuple[float, float]:
         ex, ey = float(self.ex), float(self.ey)
