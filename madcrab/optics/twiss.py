@@ -9,7 +9,12 @@ lattice, at its exit, with MAD-X's column names and units:
   ``r11 r12 r21 r22``); uncoupled they are the usual Courant-Snyder functions.
   ``mux muy`` are in units of 2 pi.
 - ``dx dpx dy dpy``: MAD-X's dispersion, derivatives with respect to ``PT``
-  (= the derivative with respect to ``delta`` divided by ``beta0``).
+  (= the derivative with respect to ``delta`` divided by ``beta0``). At ``deltap``
+  MAD-X's probe of momentum ``p0 (1 + deltap)`` is the reference: the derivatives are
+  in its ``PT`` (``(1 + deltap) / beta_s`` times those in ``delta``, ``beta_s`` its
+  velocity), carried by the maps about the off-momentum closed orbit
+  (:func:`_rescale_momenta`); ``alfa`` is then MAD-X's
+  (:func:`madx_momentum_compaction`).
 - ``x px y py``: the closed orbit (4-D: at fixed ``delta = deltap``).
 - ``t pt``: MAD-X's longitudinal orbit coordinates, ``t = -c dt`` [m] (path length and
   time of flight relative to MAD-X's probe particle at ``deltap``, with its ``l
@@ -218,31 +223,117 @@ def _beta_at(lattice: Lattice, deltap: float) -> float:
     return bg / math.sqrt(1.0 + bg * bg)
 
 
+def madx_dz_corrections(lattice: Lattice, deltap: float,
+                        maps: np.ndarray | None = None) -> np.ndarray:
+    """What each element's MAD-X ``RE(5,6)`` at ``deltap`` adds to madcrab's: ``beta_s^2
+    RE(5,6) = M56 + c`` with ``M`` the element's map in the probe's coordinates
+    (:func:`_rescale_momenta`; MAD-X's ``t = z / beta_s`` and ``pt = beta_s delta_s``
+    otherwise, measured on single elements of every family against MAD-X 5.09).
+
+    ``c = (1 + deltap) f l (beta_s / beta0 - 1) - [feed-down]``: madcrab's ``z`` takes
+    the velocity slip ``l (1 - beta0/beta)`` about ``beta0`` (``f``:
+    :func:`~madcrab.elements._core.drift_factor`; none for MATRIX), MAD-X's ``t`` about
+    the probe's ``beta_s`` (a drift's ``RE(5,6) = l / (beta_s gamma_s)^2``); and about
+    an orbit MAD-X's ``RE(5,6)`` is the one on the axis except in the families with
+    ``madx_dz_ddelta_feed_down`` (bends, separators), so madcrab's orbit part of
+    ``M56`` (its path terms) is taken off the others.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    deltap : float
+        The probe's momentum offset; zeros when it is 0.
+    maps : array (n, 6, 6), optional
+        The element maps about the TWISS orbit in the probe's coordinates; without
+        them, the maps on the axis (no feed-down part).
+
+    Returns
+    -------
+    array (n,)
+        ``c`` per element [m].
+    """
+    elems = lattice.elements
+    if deltap == 0.0:
+        return np.zeros(len(elems))
+    from ..elements._core import drift_factor
+
+    beam = lattice.beam
+    beta_s = _beta_at(lattice, deltap)
+    length = np.array([0.0 if e.keyword in _NO_SLIP else e.length for e in elems])
+    c = length * ((1.0 + deltap) * float(drift_factor(beam, deltap))
+                  * (beta_s / beam.beta - 1.0))
+    if maps is not None:
+        axis = _rescale_momenta(element_maps(lattice, delta=deltap), deltap)[:, 4, 5]
+        none = np.array([not getattr(e, "madx_dz_ddelta_feed_down", False)
+                         for e in elems])
+        c = c - np.where(none, maps[:, 4, 5] - axis, 0.0)
+    return c
+
+
+def madx_momentum_compaction(lattice: Lattice, one_turn: np.ndarray, disp: np.ndarray,
+                             deltap: float, dz: float = 0.0) -> float:
+    """MAD-X's momentum compaction ``alfa`` [1] of a one-turn map at ``deltap``.
+
+    MAD-X (twiss.f90 ``tw_summ`` about the TWISS orbit; mad_beam.c ``adjust_probe``
+    about the axis, its probe's ``alfa``): ``alfa = 1/gamma_s^2 - beta_s^2 sd / C``,
+    ``sd = RT(5,6) + RT(5,1:4) D(1:4)`` in the ``(t, pt)`` of its probe at ``deltap``
+    (``beta_s``, ``gamma_s`` the probe's). In the probe's coordinates of madcrab
+    (:func:`_rescale_momenta`) ``beta_s^2 sd = M56 + dz + M5j D_j``, ``dz`` the sum of
+    the elements' :func:`madx_dz_corrections`.
+
+    Parameters
+    ----------
+    lattice : Lattice
+        Gives the beam and the circumference ``C`` [m].
+    one_turn : array (6, 6)
+        The one-turn map in the probe's coordinates at ``deltap``.
+    disp : array (4,)
+        The dispersion ``(x, px, y, py)`` per the probe's ``delta_s`` [m, 1] at the
+        map's start (MAD-X: the TWISS dispersion at the end; the periodic one).
+    deltap : float
+        The probe's momentum offset.
+    dz : float
+        The sum of :func:`madx_dz_corrections` [m] (0 on momentum).
+
+    Returns
+    -------
+    float
+        ``alfa``; on momentum ``1/gamma0^2 - (M56 + M5j D_j) / C``.
+    """
+    circ = lattice.length
+    beta_s = _beta_at(lattice, deltap)
+    if deltap == 0.0:
+        path = (one_turn[4, 5] + one_turn[4, :4] @ disp) / circ
+        return 1.0 / (1.0 / math.sqrt(1.0 - beta_s * beta_s)) ** 2 - path
+    path = (one_turn[4, 5] + dz + one_turn[4, :4] @ disp) / circ
+    return (1.0 - beta_s * beta_s) - path
+
+
+def _probe_beta(lattice: Lattice, deltap: float) -> float:
+    """The velocity of MAD-X's probe at ``deltap`` (:func:`_beta_at`), the beam's own
+    ``beta`` on momentum (for ``RMATRIX``'s ``(t, pt)``)."""
+    return _beta_at(lattice, deltap) if deltap != 0.0 else lattice.beam.beta
+
+
 def madx_dtbyds(lattice: Lattice, deltap: float, ring: bool = True) -> float:
     """MAD-X's ``DTBYDS`` of its probe particle at ``deltap`` (``adjust_probe``): the
     ``t`` per metre [1] that every thick element's map adds as ``ek(5) = l dtbyds``.
 
-    ``dtbyds = deltap tmp / beta_s`` with ``tmp = -beta_s^2 ds / C``, ``ds = R56 + R5j
-    D_j`` of the one-turn map about the axis at ``deltap`` (MAD-X's ``tmrefe``: no
-    orbit, no kicks) with its periodic dispersion, ``beta_s`` the velocity at
-    ``deltap``. In madcrab's coordinates ``tmp = -1/gamma_s^2 - (1 + deltap) P / C``,
-    with ``P = M56 + M5j D_j`` the path-length part (per ``delta``, transverse momenta
-    normalised to ``p0``): ``M56`` without the velocity slip's slope ``C d(1 -
-    beta0/beta)/d delta``, whose share of ``ds`` is the ``-1/gamma_s^2``. Zero on
-    momentum. For a line
-    (``ring=False``) MAD-X takes ``D = 0`` there (measured, MAD-X 5.09: the initial
-    ``dx`` of the TWISS command is not used).
+    ``dtbyds = deltap tmp / beta_s`` with ``tmp = -beta_s^2 ds / C = alfa - 1/gamma_s^2``,
+    ``ds = R56 + R5j D_j`` of the one-turn map about the axis at ``deltap`` (MAD-X's
+    ``tmrefe``: no orbit, no kicks) with its periodic dispersion, ``beta_s`` the
+    velocity at ``deltap``, ``alfa`` the probe's momentum compaction
+    (:func:`madx_momentum_compaction`). Zero on momentum. For a line (``ring=False``)
+    MAD-X takes ``D = 0`` there (measured, MAD-X 5.09: the initial ``dx`` of the TWISS
+    command is not used).
     """
     if deltap == 0.0:
         return 0.0
-    from ..elements._core import drift_factor
-
     beta_s = _beta_at(lattice, deltap)
-    circ = lattice.length
-    m = cumulative_maps(element_maps(lattice, delta=deltap))[-1]
+    m = _rescale_momenta(cumulative_maps(element_maps(lattice, delta=deltap))[-1], deltap)
     d = periodic_dispersion(m) if ring else np.zeros(4)
-    path = m[4, 5] - circ * float(drift_factor(lattice.beam, deltap)) + m[4, :4] @ d
-    tmp = -(1.0 - beta_s * beta_s) - (1.0 + deltap) * path / circ
+    dz = float(madx_dz_corrections(lattice, deltap).sum())
+    tmp = madx_momentum_compaction(lattice, m, d, deltap, dz) - (1.0 - beta_s * beta_s)
     return deltap * tmp / beta_s
 
 
@@ -475,13 +566,19 @@ def delta_of_pt(pt: np.ndarray, deltap: float, beam: Beam) -> np.ndarray:
     return np.where(pt == 0.0, deltap, np.sqrt((pt + e_s) ** 2 - 1.0 / (bg0 * bg0)) - 1.0)
 
 
-def _line_orbit(lattice: Lattice, start: np.ndarray) -> np.ndarray:
+def _line_orbit(lattice: Lattice, start: np.ndarray, deltap: float = 0.0) -> np.ndarray:
     """The orbit of a line from ``start`` (6 coordinates), at every element entrance and
     the end, ``(n + 1, 6)``: tracked in 6-D, as MAD-X's TWISS of a line moves its orbit
     (``tmtrak``, all six coordinates), so that a cavity off its zero crossing changes
     the orbit's momentum for the elements after it. (A ring's 4-D orbit is closed at
-    fixed momentum instead: ``closed_orbit_4d``.)"""
-    return track_orbit(lattice, start, fixed_momentum=False)
+    fixed momentum instead: ``closed_orbit_4d``.) At a TWISS ``deltap != 0`` without an
+    active cavity (the momentum stays the start's) the orbit steps are those at fixed
+    momentum: MAD-X's maps at its probe's ``deltap`` (the ring's 4-D orbit model; the
+    6-D tracking of the bends and edges is the physical particle's; measured on a line
+    of tilted bends with edges at ``deltap = 3e-3``: the orbit 2e-6 m off MAD-X's
+    before, 2e-12 m after)."""
+    fixed = deltap != 0.0 and not has_active_rf(lattice)
+    return track_orbit(lattice, start, fixed_momentum=fixed)
 
 
 def _base_frame(lattice: Lattice) -> pd.DataFrame:
@@ -514,7 +611,9 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
         ``"4d"``: MAD-X's TWISS (fixed momentum, RF only through the one-turn map);
         ``"6d"``: normal-mode optics of the 6-D one-turn map (needs active RF).
     deltap : float
-        Momentum offset dp/p0 of the 4-D optics.
+        Momentum offset dp/p0 of the 4-D optics: one number (MAD-X's ``DELTAP = a:b:c``,
+        one TWISS per offset of a range, is one call per offset here; a range or a
+        list is refused).
     chrom : bool
         Compute ``dq1 dq2`` as MAD-X's ``TWISS, CHROM`` (one more closed orbit).
     ring : bool, optional
@@ -545,6 +644,14 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
     MadcrabError
         Bad arguments.
     """
+    try:
+        deltap = float(deltap)
+    except (TypeError, ValueError):
+        raise MadcrabError(
+            f"twiss: deltap is one momentum offset (a number), not {deltap!r}; MAD-X's "
+            "TWISS, DELTAP=a:b:c (a range) makes one TWISS per offset: call twiss once "
+            "per offset, e.g. [twiss(lattice, deltap=d) for d in (1e-3, 2e-3, 3e-3)]"
+        ) from None
     known = {"betx", "alfx", "mux", "bety", "alfy", "muy", "dx", "dpx", "dy", "dpy",
              "x", "px", "y", "py", "t"}
     unknown = set(init) - known
@@ -562,15 +669,17 @@ def twiss(lattice: Lattice, method: str = "4d", deltap: float = 0.0, chrom: bool
     with fixed_parameters():
         if method == "6d":
             return _twiss_6d(lattice)
-        table, cum = _twiss_4d(lattice, float(deltap), chrom, is_ring, init)
+        table, cum, dz = _twiss_4d(lattice, deltap, chrom, is_ring, init)
         add_strength_columns(table, lattice)
         if rmatrix:   # the optics' own cumulative maps, about the orbit twiss found
-            _set_re_columns(table, cum, lattice.beam.beta, is_ring)
+            _set_re_columns(table, cum, _probe_beta(lattice, deltap), is_ring, dz)
         return centre_table(table, lattice) if centre else table
 
 
 def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
-              init: dict) -> pd.DataFrame:
+              init: dict) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
+    """The 4-D table, the cumulative maps of the optics (the probe's coordinates) and
+    the elements' :func:`madx_dz_corrections` (zeros on momentum)."""
     crabs = _crab_cavities_on(lattice)
     if crabs:
         warnings.warn(
@@ -617,16 +726,19 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     else:
         if "betx" not in init or "bety" not in init:
             raise MadcrabError("twiss of a line needs both betx and bety (> 0)")
-        start = np.array([init.get("x", 0.0), init.get("px", 0.0), init.get("y", 0.0),
-                          init.get("py", 0.0), lattice.beam.beta * init.get("t", 0.0),
+        # MAD-X's px, py at deltap are per its probe's momentum p0 (1 + deltap)
+        p = 1.0 + deltap
+        start = np.array([init.get("x", 0.0), init.get("px", 0.0) * p, init.get("y", 0.0),
+                          init.get("py", 0.0) * p, lattice.beam.beta * init.get("t", 0.0),
                           deltap])
         from .closed_orbit import ClosedOrbit
-        co = ClosedOrbit(start, _line_orbit(lattice, start), 0.0, 0)
+        co = ClosedOrbit(start, _line_orbit(lattice, start, deltap), 0.0, 0)
     maps = co.maps if co.maps is not None else element_maps(lattice,
                                                              orbits=co.entrance[:-1])
     if deltap != 0.0:
         maps = _rescale_momenta(maps, deltap)
     cum = cumulative_maps(maps)
+    dz = madx_dz_corrections(lattice, deltap, maps)
     if is_ring:
         # MAD-X's twcpin works on the symplectified one-turn map
         ms = symplectify_cayley(cum[-1])
@@ -682,10 +794,8 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         # momentum compaction as MAD-X: alfa = 1/gamma^2 - (M56 + M5,1:4 D)/C, at the
         # dispersion of the last element (per delta: M56 here is dz/ddelta)
         m = cum[-1]
-        d_end = disp[-1] * beta_p
-        eta = -(m[4, 5] + m[4, :4] @ d_end) / length
-        gamma_p = 1.0 / math.sqrt(1.0 - beta_p * beta_p)
-        alfa = 1.0 / gamma_p**2 + eta
+        alfa = madx_momentum_compaction(lattice, m, disp[-1] * beta_p, deltap,
+                                        float(dz.sum()))
         attrs["alfa"] = alfa
         # MAD-X: -sqrt(-1/alfa) below zero, 0 for alfa = 0
         attrs["gammatr"] = (math.copysign(math.sqrt(1.0 / abs(alfa)), alfa)
@@ -709,7 +819,10 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     elif chrom:
         start = co.start.copy()
         start[5] = deltap + CHROM_STEP
-        orb = _line_orbit(lattice, start)
+        if deltap != 0.0:
+            # MAD-X's px, py of the start are per the probe's momentum at deltap + step
+            start[[1, 3]] *= (1.0 + deltap + CHROM_STEP) / (1.0 + deltap)
+        orb = _line_orbit(lattice, start, deltap)
         mp = element_maps(lattice, orbits=orb[:-1])
         mp = _rescale_momenta(mp, deltap + CHROM_STEP)
         cp = madx_propagation_maps(mp, cumulative_maps(mp))
@@ -717,7 +830,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
         attrs["dq1"] = (float(op["mux"][-1]) - q1) / CHROM_STEP / beta_p
         attrs["dq2"] = (float(op["muy"][-1]) - q2) / CHROM_STEP / beta_p
     df.attrs.update(attrs)
-    return df, cum
+    return df, cum, dz
 
 
 def _closed_orbit_6d_checked(lattice: Lattice):
@@ -744,11 +857,34 @@ def _tune_difference(qa: float, qb: float) -> float:
 
 
 def _rescale_momenta(maps: np.ndarray, deltap: float) -> np.ndarray:
-    """Maps in transverse momenta normalised to the off-momentum particle
-    (``px / (1 + deltap)``), as MAD-X, which makes it the reference at ``deltap``."""
+    """Maps in the coordinates of MAD-X's probe at ``deltap``, which MAD-X's TWISS makes
+    the reference (``adjust_probe``; its maps: strengths over ``1 + deltap``, pt = 0):
+    transverse momenta and the momentum offset normalised to the probe's momentum,
+    ``px / (1 + deltap)``, ``py / (1 + deltap)``, ``delta_s = (delta - deltap) / (1 +
+    deltap)``, ``z`` unchanged (``T M T^-1``, ``T = diag(1, 1/P, 1, 1/P, 1, 1/P)``,
+    ``P = 1 + deltap``: a multiple of a symplectic matrix, so the map stays
+    symplectic). The ``delta`` column so becomes ``(1 + deltap)`` times the derivative
+    in ``delta``: MAD-X's dispersion ``dX/dPT`` at ``deltap`` is the derivative in the
+    probe's ``delta_s`` over its velocity ``beta_s`` (measured against MAD-X 5.09's RE
+    of each element about an orbit at ``deltap``: ``S^-1 T M T^-1 S`` with ``S =
+    diag(1, 1, 1, 1, beta_s, 1/beta_s)``, to 1e-10 outside bends).
+
+    Parameters
+    ----------
+    maps : array (..., 6, 6)
+        madcrab's maps at ``delta = deltap`` (momenta per ``p0``).
+    deltap : float
+        The probe's momentum offset.
+
+    Returns
+    -------
+    array (..., 6, 6)
+        The same array when ``deltap = 0``.
+    """
     if deltap == 0.0:
         return maps
-    s = np.array([1.0, 1.0 / (1.0 + deltap), 1.0, 1.0 / (1.0 + deltap), 1.0, 1.0])
+    q = 1.0 / (1.0 + deltap)
+    s = np.array([1.0, q, 1.0, q, 1.0, q])
     return maps * s[:, None] / s[None, :]
 
 
@@ -858,19 +994,25 @@ def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0) -
     orbit[:, :4] = entrance[:, :4] * np.array([1.0, p, 1.0, p])
     orbit[:, 5] = delta_of_pt(entrance[:, 4], deltap, lattice.beam)
     # MAD-X's maps at deltap: momenta per the probe's momentum (as the table's optics)
-    cum = cumulative_maps(_rescale_momenta(element_maps(lattice, orbits=orbit), deltap))
-    return _set_re_columns(table, cum, lattice.beam.beta, is_ring)
+    maps = _rescale_momenta(element_maps(lattice, orbits=orbit), deltap)
+    return _set_re_columns(table, cumulative_maps(maps), _probe_beta(lattice, deltap),
+                           is_ring, madx_dz_corrections(lattice, deltap, maps))
 
 
-def _set_re_columns(table: pd.DataFrame, cum: np.ndarray, beta0: float,
-                    is_ring: bool) -> pd.DataFrame:
+def _set_re_columns(table: pd.DataFrame, cum: np.ndarray, beta_s: float,
+                    is_ring: bool, dz: np.ndarray | None = None) -> pd.DataFrame:
     """The ``re..`` columns of :func:`add_re_columns` from the cumulative maps ``cum``
-    (madcrab's coordinates, momenta per the probe's)."""
+    (in the probe's coordinates, :func:`_rescale_momenta`): MAD-X's ``(t, pt)`` about
+    the probe at ``deltap`` (``beta_s`` its velocity), ``RE(5,6)`` with the elements'
+    :func:`madx_dz_corrections` ``dz`` (a line: those up to the row; a ring's one-turn
+    maps: all)."""
     from ..elements import to_madx_map
 
     if is_ring:
         cum = cum @ cum[-1] @ np.linalg.inv(cum)
-    rm = to_madx_map(cum, beta0)
+    rm = to_madx_map(cum, beta_s)
+    if dz is not None and np.any(dz):
+        rm[:, 4, 5] += (np.full(len(dz), dz.sum()) if is_ring else np.cumsum(dz)) / beta_s**2
     for i in range(6):
         for j in range(6):
             table[f"re{i + 1}{j + 1}"] = rm[:, i, j]
@@ -931,6 +1073,9 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
     from ..elements.misalign import FrameShift
 
     coords = np.ascontiguousarray(starts.T)
+    # at deltap != 0 without an active cavity: MAD-X's orbit at its probe's momentum
+    # (the orbit model of the table's 4-D closed orbit, see _line_orbit)
+    fixed = deltap != 0.0 and not has_active_rf(lattice)
     frame_t = np.zeros(n)                 # the z the entrance frame changes add
     flat: list = []
     owner: list[np.ndarray] = []          # the row of each piece of flat
@@ -949,7 +1094,7 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
             first = chains[members[0]][level]
             if isinstance(first, FrameShift):   # its t: its z change (no length)
                 frame_t[members] += -sub[4]
-            first.orbit_step(sub, beam, fixed_momentum=False)
+            first.orbit_step(sub, beam, fixed_momentum=fixed)
             if isinstance(first, FrameShift):
                 frame_t[members] += sub[4]
             coords[:, members] = sub
