@@ -166,11 +166,11 @@ def test_makethin_edges_about_an_orbit_vs_madx(seed):
 @pytest.mark.parametrize("seed", [30, 31])
 def test_edges_about_an_orbit_off_momentum_vs_madx(seed):
     """TWISS at ``deltap = 2e-3``: the orbit at fixed momentum through the edges with
-    MAD-X's ``(1 + deltap) h tan(e)``, the maps at that ``deltap``. The dispersion
-    columns are left out: at ``deltap`` madcrab's differ from MAD-X's by ``deltap / 2``
-    relative in any ring (the same without edges and solenoids; another matter)."""
-    columns = tuple(c for c in COLUMNS if not c.startswith(("dx", "dpx", "dy", "dpy")))
-    assert_agrees(deviations(ring(seed), deltap=2e-3, columns=columns), ring(seed))
+    MAD-X's ``(1 + deltap) h tan(e)``, the maps at that ``deltap``, the dispersion in
+    the probe's ``pt`` with the thin bends' MAD-X delta column ``knl[0] / (1 +
+    deltap)`` (measured 1.4e-12 of its size; before, ``deltap`` relative off: see
+    ``test_deltap_vs_madx.py``)."""
+    assert_agrees(deviations(ring(seed), deltap=2e-3), ring(seed))
 
 
 def one_element(text: str):
