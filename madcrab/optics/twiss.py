@@ -1055,8 +1055,10 @@ def add_re_columns(table: pd.DataFrame, lattice: Lattice, deltap: float = 0.0) -
     orbit = np.zeros((len(lattice.elements), 6))
     orbit[:, :4] = entrance[:, :4] * np.array([1.0, p, 1.0, p])
     orbit[:, 5] = delta_of_pt(entrance[:, 4], deltap, lattice.beam)
-    # MAD-X's maps at deltap: momenta per the probe's momentum (as the table's optics)
-    maps = _rescale_momenta(element_maps(lattice, orbits=orbit), deltap)
+    # MAD-X's maps at deltap: momenta per the probe's momentum (as the table's optics;
+    # a line's orbit has its delta about the probe at deltap)
+    maps = _rescale_momenta(element_maps(lattice, orbits=orbit,
+                                         probe_delta=None if is_ring else deltap), deltap)
     return _set_re_columns(table, cumulative_maps(maps), _probe_beta(lattice, deltap),
                            is_ring, madx_dz_corrections(lattice, deltap, maps))
 
