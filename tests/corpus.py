@@ -34,11 +34,12 @@ import os
 import shutil
 import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 CORPUS = Path(__file__).resolve().parent / "data" / "madx-corpus"
@@ -121,6 +122,29 @@ def _link_tree(src: Path, dst: Path) -> None:
             (dst / rel / d).mkdir(exist_ok=True)
         for f in files:
             os.symlink(Path(root) / f, dst / rel / f)
+
+
+SUMMARY = ("q1", "q2", "dq1", "dq2")
+
+
+def madx_twiss_of(text: str, columns: Sequence[str], summary: Sequence[str] = SUMMARY,
+                  **twiss) -> tuple[dict[str, np.ndarray], dict[str, float]] | None:
+    """MAD-X's ``TWISS`` (attributes ``twiss``) of the program ``text`` in a MAD-X
+    session of its own: the ``columns`` as arrays and the ``summary`` values of its SUMM
+    table, or None when its TWISS fails (no closed orbit, unstable)."""
+    from cpymad.madx import Madx, TwissFailed
+
+    m = Madx(stdout=False)
+    try:
+        m.input(text)
+        try:
+            t = m.twiss(**twiss)
+        except TwissFailed:
+            return None
+        return ({c: np.asarray(t[c], dtype=float) for c in columns},
+                {k: float(m.table.summ[k][0]) for k in summary})
+    finally:
+        m.quit()
 
 
 @contextmanager

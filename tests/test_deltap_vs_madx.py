@@ -41,6 +41,7 @@ from test_madx_physics import _num, _signed, bend
 import madcrab
 
 cpymad = pytest.importorskip("cpymad.madx")
+from corpus import madx_twiss_of  # noqa: E402
 
 #: column -> the column whose largest value scales its deviation (itself, or for the
 #: vertical dispersion 1e-2 of the horizontal one: a floor; ``re56`` at least
@@ -85,17 +86,11 @@ def madx_twiss(text: str, deltap: float, **twiss):
     ``TWISS, DELTAP=deltap, RMATRIX`` (``twiss``: more attributes), or None when its
     TWISS fails (no closed orbit, unstable) or a ring's tune is within 0.03 of an
     integer or a half-integer (where MAD-X's truncated maps and madcrab's part most)."""
-    m = cpymad.Madx(stdout=False)
-    try:
-        m.input(text)
-        try:
-            t = m.twiss(rmatrix=True, tolerance=1e-15, deltap=repr(deltap), **twiss)
-        except cpymad.TwissFailed:
-            return None
-        cols = {c: np.asarray(t[c], dtype=float) for c in COLUMNS}
-        summ = {k: float(m.table.summ[k][0]) for k in SUMMARY}
-    finally:
-        m.quit()
+    mx = madx_twiss_of(text, COLUMNS, SUMMARY, rmatrix=True, tolerance=1e-15,
+                       deltap=repr(deltap), **twiss)
+    if mx is None:
+        return None
+    cols, summ = mx
     if "betx" not in twiss and any(min(q % 0.5, -q % 0.5) < 0.03
                                    for q in (summ["q1"], summ["q2"])):
         return None

@@ -32,6 +32,7 @@ from madcrab.elements._core import from_madx_map
 from madcrab.symplectic import symplectic_form
 
 cpymad = pytest.importorskip("cpymad.madx")
+from corpus import madx_twiss_of  # noqa: E402
 
 #: the columns compared along a line (absolute; betas relative)
 LINE_COLUMNS = ("x", "px", "y", "py", "t", "betx", "bety", "alfx", "alfy", "dx", "dpx",
@@ -182,18 +183,11 @@ def _madcrab(text: str):
 def ring_deviations(text: str) -> dict[str, float] | None:
     """Largest deviations of madcrab's TWISS (CHROM) from MAD-X's on ring ``text``;
     None when MAD-X finds no optics."""
-    m = cpymad.Madx(stdout=False)
-    try:
-        m.input(text)
-        try:
-            tw = m.twiss(chrom=True, tolerance=1e-15)
-        except cpymad.TwissFailed:
-            return None
-        want = {c: np.asarray(tw[c]) for c in ("betx", "bety", "x", "px", "y", "py",
-                                                "dx", "dy")}
-        summ = {k: float(m.table.summ[k][0]) for k in ("q1", "q2", "dq1", "dq2")}
-    finally:
-        m.quit()
+    mx = madx_twiss_of(text, ("betx", "bety", "x", "px", "y", "py", "dx", "dy"),
+                       chrom=True, tolerance=1e-15)
+    if mx is None:
+        return None
+    want, summ = mx
     got = madcrab.twiss(_madcrab(text))
     dev = {c: float(np.max(np.abs(got[c].to_numpy() / want[c] - 1))) for c in ("betx",
                                                                                "bety")}

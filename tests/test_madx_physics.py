@@ -14,6 +14,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
@@ -21,6 +22,7 @@ from hypothesis import strategies as st
 import madcrab
 
 cpymad = pytest.importorskip("cpymad.madx")
+from corpus import madx_twiss_of  # noqa: E402
 
 #: each test runs MAD-X and madcrab on small rings (about 20 s of CPU for the module)
 pytestmark = pytest.mark.slow
@@ -30,20 +32,16 @@ BETA_TOL, ALFA_TOL, DISP_TOL, ORBIT_TOL, TUNE_TOL, CHROM_TOL = (1e-6, 1e-6, 1e-6
                                                                 1e-7, 1e-3)
 
 
-def madx_twiss(text: str):
-    """MAD-X's TWISS, CHROM of ``text`` (orbit to 1e-15); None when TWISS fails."""
-    m = cpymad.Madx(stdout=False)
-    try:
-        m.input(text)
-        try:
-            tw = m.twiss(chrom=True, tolerance=1e-15)
-        except cpymad.TwissFailed:
-            return None
-        df = tw.dframe().reset_index(drop=True)
-        summ = {k: float(m.table.summ[k][0]) for k in ("q1", "q2", "dq1", "dq2")}
-        return df, summ
-    finally:
-        m.quit()
+#: MAD-X's columns these tests compare
+MADX_COLUMNS = ("betx", "bety", "alfx", "alfy", "mux", "muy", "dx", "dpx", "dy", "dpy",
+                "x", "px", "y", "py", "r11", "r12", "r21", "r22", "t", "pt")
+
+
+def madx_twiss(text: str) -> tuple[pd.DataFrame, dict[str, float]] | None:
+    """MAD-X's TWISS, CHROM of ``text`` (orbit to 1e-15) as a table and its summary;
+    None when TWISS fails."""
+    mx = madx_twiss_of(text, MADX_COLUMNS, chrom=True, tolerance=1e-15)
+    return None if mx is None else (pd.DataFrame(mx[0]), mx[1])
 
 
 def madcrab_twiss(text: str):

@@ -186,18 +186,24 @@ def runner():
         r.m.quit()
 
 
+def _read_alike(runner, path, prog: Program) -> dict:
+    """Program ``prog`` written to ``path``, read by MAD-X (which must accept it) and by
+    madcrab: the same variables, attributes and expansion (:func:`compare`); MAD-X's
+    results."""
+    path.write_text(prog.text)
+    want = runner.run(str(path), prog)
+    assert want is not None, "MAD-X refused the file"
+    assert compare(want, madcrab_result(str(path), prog, path.parent)) == []
+    return want
+
+
 @pytest.mark.parametrize("name", list(RULES))
 def test_rule_as_madx_reads_it(name, runner, tmp_path):
     text, variables, elements, expand, *absent = RULES[name]
     absent = absent[0] if absent else []
     prog = Program(text, variables + absent, elements, expand)
-    path = tmp_path / "rule.madx"
-    path.write_text(text)
-    want = runner.run(str(path), prog)
-    assert want is not None, "MAD-X refused the file"
+    want = _read_alike(runner, tmp_path / "rule.madx", prog)
     assert set(want["vars"]) == set(variables)  # the absent ones too: compare() checks
-    got = madcrab_result(str(path), prog, tmp_path)
-    assert compare(want, got) == []
 
 
 STRING_OVER_LINES = ('sq: quadrupole, l=1, apertype="rect\nangle", k1 = 0.2;\n'
@@ -213,11 +219,7 @@ def test_string_continued_on_the_next_line(runner, tmp_path):
     prog = Program(STRING_OVER_LINES, ["sx", "sy"], {"sq": ["k1", "l"], "sm": ["mech_sep"]},
                    "rs")
     path = tmp_path / "strings.madx"
-    path.write_text(STRING_OVER_LINES)
-    want = runner.run(str(path), prog)
-    assert want is not None, "MAD-X refused the file"
-    got = madcrab_result(str(path), prog, tmp_path)
-    assert compare(want, got) == []
+    _read_alike(runner, path, prog)
     apertypes = {e: runner.m.elements[e].apertype for e in ("sq", "sm")}
     assert apertypes == {"sq": "rectangle", "sm": "circle"}
     lat = madcrab.load(path)
@@ -242,11 +244,7 @@ def test_unquoted_words_of_a_string_value(runner, tmp_path):
     prog = Program(WORDS, [], {"sw1": ["k1"], "sw2": ["k1", "tilt"], "sw3": ["k1"],
                                "sw4": ["k2"], "sw5": ["k1", "tilt"]}, "rs")
     path = tmp_path / "words.madx"
-    path.write_text(WORDS)
-    want = runner.run(str(path), prog)
-    assert want is not None, "MAD-X refused the file"
-    got = madcrab_result(str(path), prog, tmp_path)
-    assert compare(want, got) == []
+    _read_alike(runner, path, prog)
     names = ("sw1", "sw2", "sw3", "sw4", "sw5")
     types = {e: runner.m.elements[e].type for e in names}
     assert types["sw2"] == "ab,c"   # MAD-X's own value, for the record
