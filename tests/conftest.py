@@ -67,7 +67,8 @@ def _ring_group(item: pytest.Item) -> str | None:
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Each test of a corpus ring gets its ``xdist_group`` (see
-    :func:`pytest_configure`).
+    :func:`pytest_configure`), and so do the tests of a module that compile xtrack
+    kernels (:func:`xtrack_compiling`): one build per module, not one per worker.
 
     ``xtrack_build`` tests compile an xtrack tracking kernel for their line (xtrack
     0.118 has none prebuilt for these element sets: 2-13 min of C compile each on 2
@@ -76,6 +77,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     reason printed, otherwise."""
     for item in items:
         group = _ring_group(item)
+        if group is None and "xtrack_compiling" in item.fixturenames:
+            # the module's xtrack kernels are compiled once per process (30-60 s)
+            group = f"{item.path.name}::xtrack"
         if group is not None:
             item.add_marker(pytest.mark.xdist_group(group))
     if os.environ.get("MADCRAB_XTRACK_PEER"):

@@ -629,12 +629,13 @@ def _line_orbit(lattice: Lattice, start: np.ndarray, deltap: float = 0.0) -> np.
     of tilted bends with edges at ``deltap = 3e-3``: the orbit 2e-6 m off MAD-X's
     before, 2e-12 m after)."""
     return track_orbit(lattice, start,
-                       fixed_momentum=_line_at_fixed_momentum(lattice, deltap))
+                       fixed_momentum=_orbit_at_fixed_momentum(lattice, deltap))
 
 
-def _line_at_fixed_momentum(lattice: Lattice, deltap: float) -> bool:
-    """A line's TWISS orbit at ``deltap`` is moved at fixed momentum (see
-    :func:`_line_orbit`)."""
+def _orbit_at_fixed_momentum(lattice: Lattice, deltap: float) -> bool:
+    """A TWISS orbit at ``deltap`` that is not a ring's 4-D closed orbit (a line's, or
+    the orbit through the pieces of a CENTRE row) is moved at fixed momentum: at
+    ``deltap != 0`` without an active cavity (see :func:`_line_orbit`)."""
     return deltap != 0.0 and not has_active_rf(lattice)
 
 
@@ -835,7 +836,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
                                    t0=float(co.start[4]) / lattice.beam.beta, ring=is_ring,
                                    fixed_momentum=probe is None or (
                                        not is_ring
-                                       and _line_at_fixed_momentum(lattice, deltap)))
+                                       and _orbit_at_fixed_momentum(lattice, deltap)))
     for col in ("r11", "r12", "r21", "r22"):
         df[col] = opt[col]
 
@@ -1137,9 +1138,7 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
     from ..elements.misalign import FrameShift
 
     coords = np.ascontiguousarray(starts.T)
-    # at deltap != 0 without an active cavity: MAD-X's orbit at its probe's momentum
-    # (the orbit model of the table's 4-D closed orbit, see _line_orbit)
-    fixed = deltap != 0.0 and not has_active_rf(lattice)
+    fixed = _orbit_at_fixed_momentum(lattice, deltap)
     frame_t = np.zeros(n)                 # the z the entrance frame changes add
     flat: list = []
     owner: list[np.ndarray] = []          # the row of each piece of flat
