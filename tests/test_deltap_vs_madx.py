@@ -226,6 +226,54 @@ def test_line_and_centre_off_momentum_vs_madx():
     assert_agrees(deviations(FODO, -4e-3, centre=True), -4e-3, FODO)
 
 
+@st.composite
+def line_with_orbit(draw) -> tuple[str, float, dict[str, float]]:
+    """A random line (the cells of :func:`ring`) from initial conditions with an orbit
+    ``x px y py``, on momentum or at the ring's ``deltap``."""
+    text, deltap = draw(ring())
+    init = {"betx": draw(_num(3.0, 20.0)), "bety": draw(_num(3.0, 20.0)),
+            "alfx": draw(_signed(0.0, 1.0)), "alfy": draw(_signed(0.0, 1.0)),
+            "x": draw(_signed(1e-5, 2e-3)), "px": draw(_signed(1e-5, 1e-3)),
+            "y": draw(_signed(1e-5, 2e-3)), "py": draw(_signed(1e-5, 1e-3))}
+    return text, draw(st.sampled_from((0.0, deltap))), init
+
+
+def line_chrom_deviations(text: str, deltap: float, init: dict[str, float]) -> dict | None:
+    """``dq1 dq2`` (absolute) and the columns ``betx bety x y`` (relative to their
+    largest value; the orbit absolute) of a line's ``TWISS, CHROM`` from ``init`` at
+    ``deltap``, madcrab against MAD-X; None when MAD-X's TWISS fails."""
+    mx = madx_twiss_of(text, ("betx", "bety", "x", "y"), ("dq1", "dq2"), chrom=True,
+                       deltap=repr(deltap), **init)
+    if mx is None:
+        return None
+    want, summ = mx
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+        tw = madcrab.twiss(madcrab.loads(text), deltap=deltap, chrom=True, ring=False,
+                           **init)
+    dev = {k: abs(tw.attrs[k] - v) for k, v in summ.items()}
+    for c, w in want.items():
+        scale = 1.0 if c in ("x", "y") else float(np.abs(w).max())
+        dev[c] = float(np.abs(tw[c].to_numpy(dtype=float) - w).max()) / scale
+    return dev
+
+
+@pytest.mark.slow
+@settings(max_examples=6, **_SETTINGS)
+@given(case=line_with_orbit())
+def test_line_chromaticity_with_orbit_vs_madx(case):
+    """A line's ``TWISS, CHROM`` with an initial orbit, on momentum and off it: MAD-X's
+    second TWISS at ``deltap + 1e-6`` starts from the same ``px, py`` per its probe's
+    momentum and moves the orbit at that fixed momentum (measured before: a line with
+    ``px = 1.2e-3`` had ``dq1`` 6.8e-4 off MAD-X at ``deltap = 0``, 1e-10 at 2e-3;
+    after, 1.1e-10 at both)."""
+    text, deltap, init = case
+    dev = line_chrom_deviations(text, deltap, init)
+    assume(dev is not None)
+    assert_agrees(dev, deltap, text)
+
+
 @pytest.mark.slow
 def test_sps_off_momentum_vs_madx():
     """The SPS of the corpus (thick, 20.13/20.18) at ``deltap = 1e-3``: dispersion,

@@ -617,26 +617,31 @@ def delta_of_pt(pt: np.ndarray, deltap: float, beam: Beam) -> np.ndarray:
     return np.where(pt == 0.0, deltap, np.sqrt((pt + e_s) ** 2 - 1.0 / (bg0 * bg0)) - 1.0)
 
 
-def _line_orbit(lattice: Lattice, start: np.ndarray, deltap: float = 0.0) -> np.ndarray:
+def _line_orbit(lattice: Lattice, start: np.ndarray) -> np.ndarray:
     """The orbit of a line from ``start`` (6 coordinates), at every element entrance and
     the end, ``(n + 1, 6)``: tracked in 6-D, as MAD-X's TWISS of a line moves its orbit
     (``tmtrak``, all six coordinates), so that a cavity off its zero crossing changes
     the orbit's momentum for the elements after it. (A ring's 4-D orbit is closed at
-    fixed momentum instead: ``closed_orbit_4d``.) At a TWISS ``deltap != 0`` without an
-    active cavity (the momentum stays the start's) the orbit steps are those at fixed
-    momentum: MAD-X's maps at its probe's ``deltap`` (the ring's 4-D orbit model; the
-    6-D tracking of the bends and edges is the physical particle's; measured on a line
-    of tilted bends with edges at ``deltap = 3e-3``: the orbit 2e-6 m off MAD-X's
-    before, 2e-12 m after)."""
+    fixed momentum instead: ``closed_orbit_4d``.) Where the momentum stays the start's,
+    the orbit steps are those at fixed momentum (:func:`_orbit_at_fixed_momentum`):
+    MAD-X's maps at its probe's ``deltap`` (the ring's 4-D orbit model; the 6-D
+    tracking of the bends and edges is the physical particle's; measured on a line of
+    tilted bends with edges at ``deltap = 3e-3``: the orbit 2e-6 m off MAD-X's before,
+    2e-12 m after)."""
     return track_orbit(lattice, start,
-                       fixed_momentum=_orbit_at_fixed_momentum(lattice, deltap))
+                       fixed_momentum=_orbit_at_fixed_momentum(lattice))
 
 
-def _orbit_at_fixed_momentum(lattice: Lattice, deltap: float) -> bool:
-    """A TWISS orbit at ``deltap`` that is not a ring's 4-D closed orbit (a line's, or
-    the orbit through the pieces of a CENTRE row) is moved at fixed momentum: at
-    ``deltap != 0`` without an active cavity (see :func:`_line_orbit`)."""
-    return deltap != 0.0 and not has_active_rf(lattice)
+def _orbit_at_fixed_momentum(lattice: Lattice) -> bool:
+    """A TWISS orbit that is not a ring's 4-D closed orbit (a line's, or the orbit
+    through the pieces of a CENTRE row) is moved at fixed momentum, by
+    MAD-X's maps at its probe's momentum, whenever no element changes the momentum (no
+    active cavity, no MATRIX that changes ``pt``: :func:`has_momentum_focusing`; see
+    :func:`_line_orbit`), on momentum too: a line through bends with a dipole field
+    error (``k0 != angle / l``) and a 1 mm orbit had ``x`` 1.8e-9 m off MAD-X's at
+    ``deltap = 0`` tracked as a particle, 2e-13 m at fixed momentum (and its CHROM,
+    whose second TWISS at ``1e-6`` is at fixed momentum, ``dq1`` 1.9e-4 off)."""
+    return not has_momentum_focusing(lattice)
 
 
 def _base_frame(lattice: Lattice) -> pd.DataFrame:
@@ -791,7 +796,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
                           init.get("py", 0.0) * p, lattice.beam.beta * init.get("t", 0.0),
                           deltap])
         from .closed_orbit import ClosedOrbit
-        co = ClosedOrbit(start, _line_orbit(lattice, start, deltap), 0.0, 0)
+        co = ClosedOrbit(start, _line_orbit(lattice, start), 0.0, 0)
     # a line's orbit and a 6-D one change delta along the lattice about MAD-X's probe
     # at the command's deltap (a ring's 4-D orbits are each their own probe)
     probe = None if is_ring and co6 is None else deltap
@@ -836,7 +841,7 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
                                    t0=float(co.start[4]) / lattice.beam.beta, ring=is_ring,
                                    fixed_momentum=probe is None or (
                                        not is_ring
-                                       and _orbit_at_fixed_momentum(lattice, deltap)))
+                                       and _orbit_at_fixed_momentum(lattice)))
     for col in ("r11", "r12", "r21", "r22"):
         df[col] = opt[col]
 
@@ -883,10 +888,10 @@ def _twiss_4d(lattice: Lattice, deltap: float, chrom: bool, is_ring: bool,
     elif chrom:
         start = co.start.copy()
         start[5] = deltap + CHROM_STEP
-        if deltap != 0.0:
-            # MAD-X's px, py of the start are per the probe's momentum at deltap + step
-            start[[1, 3]] *= (1.0 + deltap + CHROM_STEP) / (1.0 + deltap)
-        orb = _line_orbit(lattice, start, deltap)
+        # MAD-X's px, py of the start are per the probe's momentum at deltap + step
+        # (on momentum too: the CHROM probe is at 1e-6)
+        start[[1, 3]] *= (1.0 + deltap + CHROM_STEP) / (1.0 + deltap)
+        orb = _line_orbit(lattice, start)   # MAD-X's second TWISS, at its probe's momentum
         mp = element_maps(lattice, orbits=orb[:-1], probe_delta=deltap + CHROM_STEP)
         mp = _rescale_momenta(mp, deltap + CHROM_STEP)
         op, _ = madx_edwards_teng(mp, cumulative_maps(mp), start_opt, np.zeros((2, 2)))
@@ -1138,7 +1143,7 @@ def _optics_through(table: pd.DataFrame, lattice: Lattice, rows: list[int],
     from ..elements.misalign import FrameShift
 
     coords = np.ascontiguousarray(starts.T)
-    fixed = _orbit_at_fixed_momentum(lattice, deltap)
+    fixed = _orbit_at_fixed_momentum(lattice)
     frame_t = np.zeros(n)                 # the z the entrance frame changes add
     flat: list = []
     owner: list[np.ndarray] = []          # the row of each piece of flat
