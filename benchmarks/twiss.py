@@ -5,7 +5,8 @@ same run.
 Usage::
 
     python benchmarks/twiss.py [NAME ...] [--repeat N] [--six-d NAME ...] [--no-xtrack]
-                               [--no-4d] [--fresh] [--misaligned] [--field-errors]
+                               [--no-4d] [--fresh [--processes N]] [--misaligned]
+                               [--field-errors]
 
 Part 1 (rings ``NAME``, default the five of :data:`DEFAULT`): each code computes the
 corpus recipe's lattice; madcrab's ``twiss`` (with the chromaticity: the closed orbits
@@ -23,7 +24,10 @@ MAD-X's EALIGN in both codes (:data:`MISALIGNED`: an error study's machine); wit
 
 With ``--fresh`` each ring of part 1 is measured in a process of its own, so that every
 ring's ``1st`` is the first twiss of a process (what a user who loads one ring sees;
-the once-per-process costs weigh most on the smallest ring).
+the once-per-process costs weigh most on the smallest ring). ``--processes N`` measures
+each ring in N such processes and prints the best of each column: a process has one
+first twiss, which a busy moment of the machine spoils more than the best of the later
+ones.
 
 Part 2 (rings ``--six-d``, default FCC-ee Z and LHC 2024): ``madcrab.twiss(method="6d")``,
 ``madcrab.dispersion`` and xtrack's ``line.twiss(method="6d")`` of the same sequence
@@ -196,15 +200,30 @@ def _xtrack_line(r, cavities, volt: float, lag: float, out: dict, tmp: str):
         return None
 
 
-def _fresh_row(name: str, repeat: int, extra: tuple[str, ...] = ()) -> str:
-    """Part 1's row of ring ``name``, measured by this script in a new process."""
-    proc = subprocess.run([sys.executable, __file__, name, "--repeat", str(repeat),
-                           "--six-d", *extra], capture_output=True, text=True, check=False)
-    rows = [ln for ln in proc.stdout.splitlines() if ln.startswith(name + " ")]
-    if rows:
-        return rows[-1]
-    last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
-    return f"{name:16s} failed: {last[:100]}"
+def _fresh_row(name: str, repeat: int, extra: tuple[str, ...] = (),
+               processes: int = 1) -> str:
+    """Part 1's row of ring ``name``, measured by this script in ``processes`` new
+    processes one after the other: each time the best of that process (madcrab's later
+    twiss, MAD-X's), ``1st`` the best first twiss of the processes (each process has
+    one first twiss, as it has ``repeat`` later ones)."""
+    rows = []
+    for _ in range(processes):
+        proc = subprocess.run([sys.executable, __file__, name, "--repeat", str(repeat),
+                               "--six-d", *extra], capture_output=True, text=True,
+                              check=False)
+        got = [ln for ln in proc.stdout.splitlines() if ln.startswith(name + " ")]
+        if not got or "failed" in got[-1]:
+            last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+            return got[-1] if got else f"{name:16s} failed: {last[:100]}"
+        rows.append(got[-1])
+    if processes == 1:
+        return rows[0]
+    fields = [r.split() for r in rows]
+    n = fields[0][1]
+    mc, mx, first = (min(float(f[k]) for f in fields) for k in (2, 3, 5))
+    loads = ", ".join(" ".join(f[7:10]) for f in fields)
+    return (f"{name:16s} {n:>8s} {_f(mc)} {_f(mx)} {mc / mx:8.2f} {_f(first)} "
+            f"{first / mc:9.2f}   {loads} ({processes} processes)")
 
 
 def _f(v) -> str:
@@ -227,6 +246,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fresh", action="store_true",
                    help="part 1: each ring in its own process (its first twiss is the "
                         "first of a process)")
+    p.add_argument("--processes", type=int, default=1,
+                   help="with --fresh: this many processes per ring, the best of each "
+                        "column over them")
     args = p.parse_args(argv)
     if args.no_4d:
         args.names = []
@@ -247,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
               f" {'1st':>8s} {'1st/later':>9s}   load average")
         for name in args.names:
             if args.fresh:
-                print(_fresh_row(name, args.repeat, flags), flush=True)
+                print(_fresh_row(name, args.repeat, flags, args.processes), flush=True)
                 continue
             r = bench_4d(name, args.repeat, errors)
             print(f"{name:16s} {r['n']:>8d} {_f(r['madcrab'])} {_f(r['madx'])} "

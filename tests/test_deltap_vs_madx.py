@@ -97,6 +97,14 @@ def madx_twiss(text: str, deltap: float, **twiss):
     return cols, summ
 
 
+def madcrab_twiss(text: str, **twiss):
+    """madcrab's ``twiss`` of the program ``text`` (its warnings silenced)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
+        return madcrab.twiss(madcrab.loads(text), **twiss)
+
+
 def deviations(text: str, deltap: float, **twiss) -> dict[str, float] | None:
     """madcrab's deviations from MAD-X at ``deltap`` (columns: see :data:`COLUMNS`;
     a ring's tunes and chromaticities absolute, ``alfa`` and ``sign(alfa)/gammatr^2``
@@ -108,14 +116,10 @@ def deviations(text: str, deltap: float, **twiss) -> dict[str, float] | None:
     if got_mx is None:
         return None
     want, summ = got_mx
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", madcrab.MadxWarning)
-        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
-        try:
-            tw = madcrab.twiss(madcrab.loads(text), deltap=deltap, rmatrix=True,
-                               chrom=is_ring, **twiss)
-        except madcrab.UnstableLatticeError:
-            pytest.fail(f"madcrab finds the ring unstable, MAD-X does not:\n{text}")
+    try:
+        tw = madcrab_twiss(text, deltap=deltap, rmatrix=True, chrom=is_ring, **twiss)
+    except madcrab.UnstableLatticeError:
+        pytest.fail(f"madcrab finds the ring unstable, MAD-X does not:\n{text}")
     dev = {}
     for c, ref in COLUMNS.items():
         if twiss.get("centre") and c.startswith("re"):
@@ -247,11 +251,7 @@ def line_chrom_deviations(text: str, deltap: float, init: dict[str, float]) -> d
     if mx is None:
         return None
     want, summ = mx
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", madcrab.MadxWarning)
-        warnings.simplefilter("ignore", madcrab.MadcrabWarning)
-        tw = madcrab.twiss(madcrab.loads(text), deltap=deltap, chrom=True, ring=False,
-                           **init)
+    tw = madcrab_twiss(text, deltap=deltap, chrom=True, ring=False, **init)
     dev = {k: abs(tw.attrs[k] - v) for k, v in summ.items()}
     for c, w in want.items():
         scale = 1.0 if c in ("x", "y") else float(np.abs(w).max())
