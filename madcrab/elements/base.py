@@ -223,6 +223,14 @@ class Element:
         return False
 
     @property
+    def kicks_momentum(self) -> bool:
+        """True when the element can change a particle's momentum (an active RF or crab
+        cavity, an RF multipole with a field, a MATRIX that changes ``pt``): an orbit
+        through it is not one at fixed momentum (a line's TWISS orbit, MAD-X's
+        ``tmtrak`` with all six coordinates)."""
+        return self.is_active_cavity or self.is_active_crab_cavity or self.changes_momentum
+
+    @property
     def kicks_reference(self) -> bool:
         """True when the element changes the momentum of the reference particle on the
         design orbit (an active RFCAVITY with ``sin(2 pi lag) != 0``), so that the closed

@@ -310,6 +310,13 @@ class RFMultipole(_RFBase):
                                              "pnl", "psl")
     orbit_dependent = True
 
+    @property
+    def kicks_momentum(self) -> bool:
+        """An accelerating ``volt`` or any ``knl``, ``ksl`` (their time dependence kicks
+        ``pt``)."""
+        return float(self.volt) != 0.0 or any(
+            float(v) != 0.0 for v in [*(self.knl or []), *(self.ksl or [])])
+
     def _apply_bv(self, bv: float) -> None:
         """``BEAM, BV = -1`` as MAD-X 5.09's tmrfmult: the map of ``-VOLT``, ``-KNL``,
         ``-KSL`` seen through ``P = diag(-1, 1, 1, -1, -1, 1)`` (``x, py, z`` reversed).

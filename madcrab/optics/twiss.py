@@ -635,13 +635,14 @@ def _line_orbit(lattice: Lattice, start: np.ndarray) -> np.ndarray:
 def _orbit_at_fixed_momentum(lattice: Lattice) -> bool:
     """A TWISS orbit that is not a ring's 4-D closed orbit (a line's, or the orbit
     through the pieces of a CENTRE row) is moved at fixed momentum, by
-    MAD-X's maps at its probe's momentum, whenever no element changes the momentum (no
-    active cavity, no MATRIX that changes ``pt``: :func:`has_momentum_focusing`; see
-    :func:`_line_orbit`), on momentum too: a line through bends with a dipole field
+    MAD-X's maps at its probe's momentum, whenever no element can change the momentum
+    (no active RF or crab cavity, RF multipole or MATRIX that changes ``pt``:
+    :attr:`~madcrab.elements.base.Element.kicks_momentum`; see :func:`_line_orbit`), on
+    momentum too: a line through bends with a dipole field
     error (``k0 != angle / l``) and a 1 mm orbit had ``x`` 1.8e-9 m off MAD-X's at
     ``deltap = 0`` tracked as a particle, 2e-13 m at fixed momentum (and its CHROM,
     whose second TWISS at ``1e-6`` is at fixed momentum, ``dq1`` 1.9e-4 off)."""
-    return not has_momentum_focusing(lattice)
+    return not any(e.kicks_momentum for e in lattice.elements)
 
 
 def _base_frame(lattice: Lattice) -> pd.DataFrame:
