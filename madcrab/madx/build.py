@@ -48,14 +48,7 @@ class LatticeBuilder:
                 return self.ev._undefined(f"{obj}->{attr}", pos)
         d = self.elements.get(obj)
         if d is not None:
-            v = d.attrs.get(attr)
-            if v is None:
-                cls = element_class(d.base)
-                default = cls.parameters.get(attr, 0.0) if cls is not None else 0.0
-                return default if isinstance(default, float) else 0.0
-            if type(v) is Deferred:
-                v = self.ev.eval(v.expr)
-            return v
+            return self.element_par_value(d, attr, pos)
         seq = self.sequences.get(obj)
         if seq is not None and attr in ("l", "length"):
             return self.eval_length(seq)
@@ -66,6 +59,94 @@ class LatticeBuilder:
                       "of SAVEBETA or of a table, which madcrab does not compute?); taken "
                       "as 0" + self.ev.reader_text(), pos, MadxNameError)
         return 0.0
+
+    def _own_value(self, d: ElemDef, attr: str) -> object:
+        """The value of ``d``'s attribute as stored (evaluated), else its class default."""
+        v = d.attrs.get(attr)
+        if v is None:
+            cls = element_class(d.base)
+            default = cls.parameters.get(attr, 0.0) if cls is not None else 0.0
+            return default if isinstance(default, float) else 0.0
+        if type(v) is Deferred:
+            v = self.ev.eval(v.expr)
+        return v
+
+    def _own_number(self, d: ElemDef, attr: str) -> float:
+        """:meth:`_own_value` as MAD-X's ``command_par_value``: an array or a string
+        attribute reads 0."""
+        v = self._own_value(d, attr)
+        if isinstance(v, bool):
+            return float(v)
+        return v if isinstance(v, float) else (float(v) if isinstance(v, int) else 0.0)
+
+    def element_par_value(self, d: ElemDef, attr: str, pos=None) -> float:
+        """``element->attr`` in an expression, as MAD-X's ``el_par_value`` (mad_elem.c).
+
+        - a bend (SBEND, RBEND and their children): ``l`` of an RBEND under ``option,
+          rbarc`` (the default) is its arc, ``l angle / (2 sin(angle/2))`` when
+          ``|angle| > 1e-8``; ``rhoinv`` is ``angle / l`` and ``blen`` is ``l`` (the
+          length as given); a bend of zero length stops MAD-X;
+        - any other element: ``rhoinv`` and ``blen`` are 0;
+        - a MULTIPOLE: ``l`` is 0, ``kNl`` / ``kNsl`` are the components ``knl[N]`` /
+          ``ksl[N]`` (0 past the given ones);
+        - an HKICKER (VKICKER) whose ``kick`` is 0 reads its ``hkick`` (``vkick``), and
+          the other way round;
+        - an array (``knl``) or a string attribute (``type``) reads 0.
+
+        Parameters
+        ----------
+        d : ElemDef
+            The element.
+        attr : str
+            The attribute, lower case.
+        pos : tuple, optional
+            Where the expression is, for an error.
+
+        Returns
+        -------
+        float
+            The value MAD-X gives (units of the attribute: m, rad, m^-n).
+        """
+        base = d.base
+        if base == "sbend" or base == "rbend":
+            length = self._own_number(d, "l")
+            if length == 0.0:
+                raise self.error(MadxElementError, f"bend with zero length: {d.name} "
+                                 f"(read as {d.name}->{attr}; MAD-X stops)", pos or d.pos)
+            if attr == "l":
+                angle = self._own_number(d, "angle")
+                if (base == "rbend" and self.options.get("rbarc", True)
+                        and abs(angle) > 1e-8):
+                    return length * angle / (2.0 * math.sin(angle / 2.0))
+                return length
+            if attr == "rhoinv":
+                return self._own_number(d, "angle") / length
+            if attr == "blen":
+                return length
+            val = self._own_number(d, attr)
+        elif attr == "rhoinv" or attr == "blen":
+            return 0.0
+        elif base == "multipole":
+            if attr == "l":
+                return 0.0
+            if len(attr) > 2 and attr[0] == "k" and attr[1].isdigit() and attr[-1] == "l":
+                digits = attr[1:len(attr) - len(attr[1:].lstrip("0123456789"))]
+                order = int(digits)
+                vec = self._own_value(d, "ksl" if "s" in attr else "knl")
+                if not isinstance(vec, list):
+                    vec = [vec] if isinstance(vec, float) else []
+                v = vec[order] if order < len(vec) else 0.0
+                return float(v) if isinstance(v, (int, float)) else 0.0
+            val = self._own_number(d, attr)
+        else:
+            val = self._own_number(d, attr)
+        if val == 0.0 and base in ("hkicker", "vkicker"):
+            other = {"kick": "hkick" if base == "hkicker" else "vkick"}.get(attr)
+            if other is None and attr == ("hkick" if base == "hkicker" else "vkick"):
+                other = "kick"
+            if other is not None:
+                val = self._own_number(d, other)
+        return val
 
     def eval_length(self, seq: SeqDef) -> float:
         v = seq.length

@@ -988,12 +988,29 @@ def _twiss_6d(lattice: Lattice) -> pd.DataFrame:
 STRENGTH_COLUMNS = ("angle", "k0l", "k1l", "k2l", "k3l", "k1sl", "tilt")
 
 
-def element_strengths(e) -> dict[str, float]:
+#: the frame rotations, whose ``angle`` MAD-X's TWISS table shows
+_ROTATIONS = frozenset({"srotation", "xrotation", "yrotation"})
+
+
+def element_strengths(e, bv: float = 1.0) -> dict[str, float]:
     """One element's MAD-X TWISS strength columns ``angle k0l k1l k2l k3l k1sl tilt``.
 
     Thick magnets ``k_n l`` (SBEND/RBEND: ``k0l = k0 l``, 0 when ``k0`` is not set, as
     MAD-X); thin MULTIPOLEs ``knl[n]``, ``ksl[1]`` (``angle``: its ANGLE attribute, not
-    ``knl[0]``); the rest 0 (``tilt`` where the element has one)."""
+    ``knl[0]``); SROTATION, XROTATION, YROTATION their ``angle``; the rest 0 (``tilt``
+    where the element has one).
+
+    ``bv`` is the beam's ``BV``: MAD-X's table (``complete_twiss_table``) multiplies
+    every column but ``tilt`` by the node's ``bv`` (measured with MAD-X 5.09 at
+    ``BV = -1``: ``angle``, ``k0l`` ... ``k1sl`` of bends, quadrupoles, sextupoles,
+    octupoles, multipoles and the rotations' ``angle`` change sign). An element whose
+    own ``bv`` is not 1 keeps its values (madcrab's node rule, ``Element.seen_by``)."""
+    if bv != 1.0 and getattr(e, "bv", 1.0) == 1.0:
+        out = element_strengths(e)
+        for c in STRENGTH_COLUMNS:
+            if c != "tilt":
+                out[c] = bv * out[c]
+        return out
     out = dict.fromkeys(STRENGTH_COLUMNS, 0.0)
     kw = e.keyword
     length = e.length
@@ -1005,6 +1022,12 @@ def element_strengths(e) -> dict[str, float]:
             return 0.0
 
     out["tilt"] = f("tilt")
+    if out["tilt"] == 0.0 and "tilt" not in e.parameters:
+        # a monitor's or an instrument's TILT (kept, not physics) is in MAD-X's column
+        try:
+            out["tilt"] = float(e.extra.get("tilt", 0.0) or 0.0)
+        except (TypeError, ValueError):
+            pass
     if kw in ("sbend", "rbend"):
         out["angle"] = f("angle")
         out["k0l"] = f("k0") * length
@@ -1027,6 +1050,8 @@ def element_strengths(e) -> dict[str, float]:
             out["angle"] = 0.0
         out["k0l"], out["k1l"], out["k2l"], out["k3l"] = knl[:4]
         out["k1sl"] = ksl[1]
+    elif kw in _ROTATIONS:
+        out["angle"] = f("angle")
     return out
 
 
@@ -1036,7 +1061,8 @@ def add_strength_columns(table: pd.DataFrame, lattice: Lattice) -> pd.DataFrame:
         # elements that act alike (Lattice.alike) have equal strengths: once each
         firsts, which = np.unique(lattice.alike(misaligned_apart=False),
                                   return_inverse=True)
-        rows = [element_strengths(lattice.elements[i]) for i in firsts.tolist()]
+        bv = float(getattr(lattice.beam, "bv", 1.0))
+        rows = [element_strengths(lattice.elements[i], bv) for i in firsts.tolist()]
         return {c: np.array([r[c] for r in rows], dtype=float)[which]
                 for c in STRENGTH_COLUMNS}
     for c, v in lattice.derived("twiss strength columns", compute).items():
