@@ -125,3 +125,60 @@ def test_the_lines_have_cavities_that_change_the_orbit_momentum():
         pt = madcrab.twiss(lat, **INIT)["pt"].to_numpy()
         changed += bool(np.abs(pt).max() > 1e-6)
     assert changed >= 8
+
+
+def zero_crossing_program(seed: int) -> str:
+    """A random on-axis line of drifts, quadrupoles and sector bends with cavities at
+    their zero crossing (``lag`` 0 or 0.5), for ultra-relativistic electrons and 450
+    GeV protons (MAD-X text; its sequence is ``zc``)."""
+    rng = random.Random(seed)
+    defs, places = [], []
+    s = 0.5
+    for i in range(rng.randint(6, 12)):
+        kind, name = rng.choice(["quadrupole", "sbend", "cavity", "cavity", "drift"]), f"z{i}"
+        length = rng.uniform(0.2, 12.0)
+        if kind == "quadrupole":
+            defs.append(f"{name}: quadrupole, l={length!r}, k1={rng.uniform(-0.05, 0.05)!r};")
+        elif kind == "sbend":
+            defs.append(f"{name}: sbend, l={length!r}, angle={rng.uniform(-0.01, 0.01)!r};")
+        elif kind == "cavity":
+            length = rng.choice([0.0, 1.0])
+            defs.append(f"{name}: rfcavity, l={length!r}, volt={rng.uniform(1.0, 50.0)!r}, "
+                        f"freq={rng.uniform(100, 800)!r}, lag={rng.choice([0.0, 0.5])!r};")
+        else:
+            defs.append(f"{name}: drift, l={length!r};")
+        places.append(f"{name}, at={s + length / 2!r};")
+        s += length + rng.uniform(0.5, 20.0)
+    particle, energy = rng.choice([("positron", 175.0), ("electron", 45.6),
+                                   ("electron", 3.0), ("proton", 450.0)])
+    return (f"beam, particle={particle}, energy={energy!r};\n" + "\n".join(defs)
+            + f"\nzc: sequence, l={s + 0.5!r};\n" + "\n".join(places)
+            + "\nendsequence;\nuse, sequence=zc;\n")
+
+
+@pytest.mark.parametrize("seed", [0, 1] + [pytest.param(k, marks=pytest.mark.slow)
+                                           for k in range(2, 6)])
+def test_line_orbit_at_cavity_zero_crossings_is_madx(seed):
+    """On the axis with cavities at their zero crossing MAD-X's orbit keeps ``t = 0``
+    through drifts and bodies (their path-length slip vanishes at ``pt = 0``), so its
+    ``pt`` is ``V/(p0 c) sin(2 pi lag)`` alone (1e-20): madcrab's ``t`` and ``pt`` are
+    MAD-X's to 1e-20. Computing the slip as ``1 - beta0/beta`` left ``l`` times a
+    rounding error in ``t`` (2.5e-15 m after 11 m at 175 GeV), which each cavity turned
+    into a ``pt`` up to 6000 times MAD-X's (the FCC-ee line of MAD-X's tests: ``bety``
+    1.4e-9 off)."""
+    text = zero_crossing_program(seed)
+    init = dict(betx=30.0, bety=20.0, alfx=0.5, alfy=-0.3)
+    m = cpymad.Madx(stdout=False)
+    try:
+        m.input(text)
+        ref = m.twiss(**init)
+        want = {c: np.array(ref[c]) for c in ("t", "pt")}
+    finally:
+        m.quit()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        table = madcrab.twiss(madcrab.loads(text), chrom=False, **init)
+    # (x: MAD-X's dispersion orbit of a pt below 1e-16, which 1 + delta cannot hold)
+    for c in ("t", "pt"):
+        dev = np.abs(table[c].to_numpy() - want[c]).max()
+        assert dev <= 1e-20, (c, dev, text)

@@ -28,6 +28,7 @@ from ._steps import (
     body_transfer,
     focus_series,
     ops_kernel,
+    path_slip,
     rotation_op,
 )
 from .base import Element, values_getter
@@ -353,6 +354,15 @@ def beta_ratio(beam: Beam, delta: np.ndarray) -> np.ndarray:
     p = 1.0 + delta
     bg0 = beam.beta * beam.gamma
     return beam.beta * np.sqrt(p * p + 1.0 / (bg0 * bg0)) / p
+
+
+def beta_slip(beam: Beam, delta: np.ndarray) -> np.ndarray:
+    """``1 - beta0/beta(delta)``, the path-length slip per metre, exactly 0 on momentum
+    (:func:`madcrab.elements._steps.path_slip`); accepts complex ``delta``."""
+    rpp = 1.0 / (1.0 + delta)
+    bg0 = beam.beta * beam.gamma
+    a = 1.0 / (bg0 * bg0)
+    return path_slip(delta, rpp, beam.beta * np.sqrt(1.0 + a * rpp * rpp), beam.beta, a)
 
 
 def drift_factor(beam: Beam, delta: np.ndarray | float) -> np.ndarray:

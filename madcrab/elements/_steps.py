@@ -71,6 +71,17 @@ def plane_functions(kn, mode, sq0, length, rpp):
     return k, c, s, d, f, is2
 
 
+def path_slip(d, rpp, br, beta0, a):
+    """``1 - beta0/beta`` of a particle at ``delta = d`` (``rpp = 1/(1 + d)``, ``br =
+    beta0/beta``, ``a = 1/(beta0 gamma0)^2``), written without the cancellation of
+    ``1 - br``: ``(1 - br^2)/(1 + br) = beta0^2 a d rpp (1 + rpp)/(1 + br)``. It is
+    exactly 0 on momentum, as the path-length slip of MAD-X's maps (tmdrf: ``t``
+    does not move at ``pt = 0``); ``1 - br`` gave ``l`` times a rounding error (a 175
+    GeV line: ``t`` 2.5e-15 m after 11 m, which cavities at their zero crossing turned
+    into a ``pt`` 6000 times MAD-X's)."""
+    return beta0 * beta0 * a * d * rpp * (1.0 + rpp) / (1.0 + br)
+
+
 def drift_step(x, px, y, py, z, d, p):
     """Expanded drift, solved exactly: ``p = (l, beta0, 1/(beta0 gamma0)^2)``;
     ``x += l px/P``, ``z += l (1 - beta0/beta) - l (x'^2 + y'^2)/2``,
@@ -81,7 +92,7 @@ def drift_step(x, px, y, py, z, d, p):
     yp = py * rpp
     br = p[1] * np.sqrt(1.0 + p[2] * rpp * rpp)
     return (x + length * xp, px, y + length * yp, py,
-            z + length * (1.0 - ((xp * xp + yp * yp) * 0.5 + br)), d)
+            z + length * (path_slip(d, rpp, br, p[1], p[2]) - (xp * xp + yp * yp) * 0.5), d)
 
 
 def body_step(x, px, y, py, z, d, p):
@@ -124,7 +135,7 @@ def body_transfer(x, px, y, py, z, d, p, fpx, fpy):
     int_p2 = (xp0 * xp0 * (length - kx * isx) + xp0 * bx * sx * sx + bx * bx * isx
               + yp0 * yp0 * (length - ky * isy) + yp0 * by * sy * sy + by * by * isy)
     br = p[4] * np.sqrt(1.0 + p[5] * rpp * rpp)
-    dz = length * (1.0 - br) - 0.5 * int_p2
+    dz = length * path_slip(d, rpp, br, p[4], p[5]) - 0.5 * int_p2
     if p[12] != 0.0:
         dz = dz - h * int_x
     return x1, xp1 * pp, y1, yp1 * pp, z + dz, d
@@ -309,7 +320,8 @@ def separator_step(x, px, y, py, z, d, p):
     return (x + el * px * rpp, px,
             dy * k * ib + (c - kl * sh * ib * ib) * y + sy * yp,
             (sy * k * ib + g * k * y + c * yp) * pp,
-            z - p[2] * (g * y + dy * k * yp) + el * (1.0 - br) + p[4] * d, d)
+            z - p[2] * (g * y + dy * k * yp) + el * path_slip(d, rpp, br, p[2], p[3])
+            + p[4] * d, d)
 
 
 #: operations that change ``delta`` (after them a program recomputes what depends on it)
@@ -319,7 +331,7 @@ STEPS = (drift_step, body_step, rotate_step, edge_step, mkick_step, multipole_st
          rfkick_step, crabkick_step, matrix_step, kick_step, sextupole_orbit_step,
          separator_step)
 #: helpers the steps call (compiled first by :mod:`madcrab.tracking._jit`)
-HELPERS = (focus_series, plane_functions, body_transfer, separator_functions)
+HELPERS = (path_slip, focus_series, plane_functions, body_transfer, separator_functions)
 
 
 class OpsKernel:

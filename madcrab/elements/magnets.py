@@ -16,7 +16,7 @@ from ..symplectic import delta_paired_z_row, symplectify_first_order
 from ._core import (
     MapElement,
     batch_memo,
-    beta_ratio,
+    beta_slip,
     complex_step_jacobian,
     eye_maps,
     thick_body_kernel,
@@ -615,8 +615,7 @@ class Solenoid(MapElement):
         p = 1.0 + d
         kinx = coords[1] + 0.5 * ks * coords[2]
         kiny = coords[3] - 0.5 * ks * coords[0]
-        br = beta_ratio(beam, d)
-        z = coords[4] + el * (1.0 - br) - 0.5 * el * (kinx**2 + kiny**2) / p**2
+        z = coords[4] + el * beta_slip(beam, d) - 0.5 * el * (kinx**2 + kiny**2) / p**2
         return np.concatenate([xt, z[None], d[None] + 0.0 * z[None]])
 
     @classmethod

@@ -433,13 +433,13 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
     array (n,)
         ``Delta t`` [m] per element.
     """
-    from ..elements._core import beta_ratio
+    from ..elements._core import beta_slip
     from .closed_orbit import _is_linear_on_axis
 
     beam = lattice.beam
     elems = lattice.elements
     beta_s = _beta_at(lattice, deltap)
-    slip = 1.0 - beam.beta / beta_s
+    slip = float(beta_slip(beam, np.float64(deltap)))   # 1 - beta0/beta_s, 0 at deltap = 0
     dt = np.zeros(len(elems))
     # a misaligned node: the element's own step from the orbit its entrance frame change
     # makes, and the z of both frame changes (``shifted``: the z they add)
@@ -462,7 +462,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         o = entrance[is_drift]
         length = np.array([v for v in drift_len if v is not None])
         p = 1.0 + o[:, 5]
-        dz = (length * (1.0 - beta_ratio(beam, o[:, 5]))
+        dz = (length * beta_slip(beam, o[:, 5])
               - length * (o[:, 1] ** 2 + o[:, 3] ** 2) / (2.0 * p * p))
         dt[is_drift] = length * dtbyds + (dz - length * slip) / beta_s
     # the other elements: their orbit columns (bends: the orbit, mirrored and on the
