@@ -22,6 +22,8 @@ API (import as ``from corpus import ...`` inside ``tests/``, or ``from tests.cor
         m.twiss(**r.twiss_init)    #   directory (MAD-X's output files land there, not
                                    #   in the repository); quit and removed on exit
     with madx_in(path) as m: ...   # the same for any folder (e.g. ``lattices/``), no text
+    madx_expanded_elements(m, seq, indices)   # cpymad Elements of those nodes, and
+    madx_elements(m, names)                   # {name: Element}, in fewer calls to MAD-X
 
 ``load`` and ``madx`` also accept a lattice name instead of a Recipe.
 """
@@ -34,7 +36,7 @@ import os
 import shutil
 import tempfile
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -145,6 +147,41 @@ def madx_twiss_of(text: str, columns: Sequence[str], summary: Sequence[str] = SU
                 {k: float(m.table.summ[k][0]) for k in summary})
     finally:
         m.quit()
+
+
+def madx_expanded_elements(m, sequence: str, indices: Sequence[int]) -> list:
+    """cpymad ``Element``s of the nodes ``indices`` of MAD-X's expanded ``sequence``, as
+    ``m.sequence[sequence].expanded_elements[i]`` gives them, one call to MAD-X each.
+
+    Each fetch is a round trip to the MAD-X process (~0.7 ms for the element's whole
+    command): fetch only the nodes compared (``expanded_element_names()`` gives every
+    name in one call). cpymad's ``__getitem__`` adds a call for the list's length."""
+    from cpymad.madx import Element
+
+    lib = m._libmadx
+    out = []
+    for i in indices:
+        data = lib.get_expanded_element(sequence, i)
+        data["index"] = i
+        out.append(Element(m, data))
+    return out
+
+
+def madx_elements(m, names: Iterable[str]) -> dict:
+    """``name -> m.elements[name]`` (cpymad ``Element``) for the ``names`` that MAD-X's
+    global element list has, two calls to MAD-X each (``m.elements[name]`` makes four,
+    ``name in m.elements`` two more)."""
+    from cpymad.madx import Element
+
+    lib = m._libmadx
+    out = {}
+    for name in names:
+        index = lib.get_global_element_index(name.lower())
+        if index >= 0:
+            data = lib.get_global_element(index)
+            data["index"] = index
+            out[name] = Element(m, data)
+    return out
 
 
 @contextmanager

@@ -11,13 +11,14 @@ ring length) as MAD-X's TWISS sets them. The recipe comes from ``tests/corpus.py
 from __future__ import annotations
 
 import csv
+import re
 import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from corpus import CORPUS, Recipe, load, madx, params, recipe
+from corpus import CORPUS, Recipe, load, madx, madx_elements, madx_expanded_elements, params, recipe
 from helpers import quick_first
 
 import madcrab
@@ -42,6 +43,11 @@ def _is_skipped(name: str) -> bool:
     return name.startswith("drift_") or "$start" in name or "$end" in name
 
 
+def _element_name(node: str) -> str:
+    """The element of an expanded node as cpymad names it (``mb[2]``: ``mb``)."""
+    return re.sub(r"\[\d+\]$", "", node)
+
+
 _MADX_CACHE: dict[str, dict] = {}
 
 
@@ -55,10 +61,25 @@ def madx_reference(name: str | Recipe) -> dict:
     with madx(r) as m:
         t_madx = time.perf_counter() - t0
         seq = m.sequence[r.sequence]
-        els = [e for e in seq.expanded_elements if not _is_skipped(e.name)]
+        # One fetch (a round trip to MAD-X) per element compared, not per node: the
+        # implicit drifts are half of a ring's nodes, and the nodes of one element
+        # (``name``, ``name[2]``, ...: MAD-X's occurrences, ``name:2``) point to the one
+        # element of that name (MAD-X keeps one per name and points every node to the
+        # new one when it is redefined: add_to_el_list, mad_elem.c). ESRF-EBS has 2998
+        # such nodes of 75 elements, CLIC's damping ring 5322 of 32. The names of all
+        # nodes come in one call.
+        kept = [(i, _element_name(n)) for i, n in enumerate(seq.expanded_element_names())
+                if not _is_skipped(n)]
+        first = {}
+        for i, el_name in kept:
+            first.setdefault(el_name, i)
+        fetched = dict(zip(first, madx_expanded_elements(m, r.sequence, list(first.values())),
+                           strict=True))
+        assert all(e.name == el_name for el_name, e in fetched.items())
         out = {"name": [], "s": [], "l": [], "strengths": [], "t_madx": t_madx}
         # Strengths before TWISS: TWISS rewrites FREQ from HARMON on RF cavities.
-        for e in els:
+        strengths = {}
+        for el_name, e in fetched.items():
             st = {}
             for a in STRENGTHS:
                 try:
@@ -67,7 +88,8 @@ def madx_reference(name: str | Recipe) -> dict:
                     continue
                 if par.inform:
                     st[a] = par.value
-            out["strengths"].append(st)
+            strengths[el_name] = st
+        out["strengths"] = [strengths[el_name] for _, el_name in kept]
         # A TWISS with initial values gives MAD-X's own s and l (RBEND: arc length) for
         # rings and lines alike.
         tw = m.twiss(betx=1, bety=1)
@@ -209,13 +231,23 @@ def test_reference_counts():
         assert lat.length == pytest.approx(lat.sequence_length, abs=1e-5)
 
 
-@pytest.mark.slow
-def test_lhc_vars_change_reevaluates_like_madx():
+@pytest.mark.parametrize("name", params(["xt_lhc_2024"]))
+def test_lhc_vars_change_reevaluates_like_madx(name):
     """Setting knobs through Lattice.vars gives the strengths MAD-X gives after the
-    same assignments (crossing-angle knob -> orbit correctors, a quadrupole family)."""
-    name = "xt_lhc_2024"
-    lat = load(name)
+    same assignments (crossing-angle knob -> orbit correctors, a quadrupole family).
+    The lattice is the module's (its ring's xdist group: one load), its knobs set back
+    afterwards."""
+    lat, _ = load_corpus(name)
     changes = {"on_x1": 100.0, "kqd.a12": -0.0091, "on_sep5": 1.5}
+    saved = {k: lat.vars[k] for k in changes}
+    try:
+        _check_vars_change(lat, name, changes)
+    finally:
+        for k, v in saved.items():
+            lat.vars[k] = v
+
+
+def _check_vars_change(lat: madcrab.Lattice, name: str, changes: dict) -> None:
     before = [param(e, "kick") for e in lat.elements if e.name.startswith("mcbx")]
     for k, v in changes.items():
         lat.vars[k] = v
@@ -225,10 +257,11 @@ def test_lhc_vars_change_reevaluates_like_madx():
         m.input("".join(f"{k} = {v!r};\n" for k, v in changes.items()))
         bad = []
         n_checked = 0
-        for el in lat.elements:
-            if _is_skipped(el.name) or not el.name.startswith(("mcb", "mq.")):
-                continue
-            ref = m.elements[el.name]
+        checked = [el for el in lat.elements
+                   if not _is_skipped(el.name) and el.name.startswith(("mcb", "mq."))]
+        refs = madx_elements(m, [el.name for el in checked])
+        for el in checked:
+            ref = refs[el.name]
             for attr in ("kick", "hkick", "vkick", "k1"):
                 try:
                     want = ref[attr]

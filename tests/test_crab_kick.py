@@ -150,8 +150,11 @@ xt = pytest.importorskip("xtrack")
 
 @pytest.fixture(scope="module")
 def xtrack_line(xtrack_compiling):
-    """One xtrack line (thin crab then thin RF cavity) made by xtrack's MAD-X importer;
-    built once because xtrack compiles its kernels here (~30 s)."""
+    """The elements of one xtrack line (thin crab then thin RF cavity) made by xtrack's
+    MAD-X importer, each tracking with its own kernel (``element.track``), compiled once
+    per module: two element kernels take 24 s of compile on 2 busy cores, the line's
+    tracker kernel (``build_tracker``) 62 s, and gives the same coordinates to the bit
+    (measured). The importer's start and end markers do nothing and are left out."""
     m = cpymad.Madx(stdout=False)
     m.input("""
         beam, particle=proton, energy=1.5;
@@ -161,9 +164,12 @@ def xtrack_line(xtrack_compiling):
         use, sequence=seq;
     """)
     line = xt.Line.from_madx_sequence(m.sequence.seq)
-    line.build_tracker()
-    line.track(xt.Particles(p0c=1e9))
-    return line
+    elements = [line.element_dict[n] for n in line.element_names]
+    elements = [e for e in elements if not isinstance(e, xt.Marker)]
+    assert [type(e).__name__ for e in elements] == ["CrabCavity", "Cavity"]
+    for e in elements:
+        e.track(xt.Particles(p0c=1e9))
+    return elements
 
 
 @pytest.mark.slow
@@ -176,7 +182,8 @@ def test_kicks_vs_xtrack(xtrack_line, particle, energy):
     zeta = np.array([0.0, 0.04, -0.1, 0.25])
     p = xt.Particles(mass0=b.mass * 1e9, p0c=b.pc * 1e9, x=x, zeta=zeta, delta=0.0)
     ptau0 = p.ptau.copy()
-    xtrack_line.track(p)
+    for element in xtrack_line:
+        element.track(p)
     c = np.zeros((6, 4))
     c[0], c[4] = x, zeta
     element_class("crabcavity")("cc", volt=4.0, freq=197.0, lag=0.21).track(c, b)

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from corpus import madx_elements
 
 cpymad = pytest.importorskip("cpymad.madx")
 
@@ -364,13 +365,16 @@ def _elements_from_madx(m, df, beam):
     """madcrab elements built from MAD-X's evaluated element attributes, row by row of
     MAD-X's twiss table (implicit drifts from its ``l`` column)."""
     out = []
+    # every element in two calls to MAD-X (m.elements[base] makes four, ``in`` two more)
+    found = madx_elements(m, {n.split(":")[0] for n, kw in zip(df.name, df.keyword,
+                                                              strict=True) if kw != "drift"})
     for name, kw, length in zip(df.name, df.keyword, df.l, strict=True):
         base = name.split(":")[0]
         cls = element_class(kw)
-        if kw == "drift" or base not in m.elements:
+        if kw == "drift" or base not in found:
             out.append(element_class("drift")(base, l=float(length)))
             continue
-        me = m.elements[base]
+        me = found[base]
         params = {"l": float(me.l)}
         for k in cls.parameters:
             if k in me:

@@ -102,10 +102,13 @@ def test_lattice_maps_symplectic(name):
     else:
         entrance = track_orbit(lat, np.zeros(6))
     maps = element_maps(lat, orbits=entrance[:-1])
-    errs = np.array([symplecticity_error(m) for m in maps])
-    worst = int(np.argmax(errs))
-    assert errs[worst] <= TOL, f"{name}: element {lat.elements[worst]!r}: {errs[worst]:.3e}"
+    # the error of the worst map, over the stack at once (one element at a time took 5 s
+    # on the HL-LHC); the element is named only when it fails
+    if symplecticity_error(maps) > TOL:
+        errs = np.array([symplecticity_error(m) for m in maps])
+        worst = int(np.argmax(errs))
+        pytest.fail(f"{name}: element {lat.elements[worst]!r}: {errs[worst]:.3e}")
     cum = cumulative_maps(maps)
-    cerr = max(symplecticity_error(c) for c in cum)
+    cerr = symplecticity_error(cum)
     assert cerr <= TOL, f"{name}: cumulative map error {cerr:.3e}"
     assert symplecticity_error(cum[-1]) <= TOL

@@ -84,14 +84,17 @@ def assert_same_table(a: pd.DataFrame, b: pd.DataFrame, what: str) -> None:
         try:  # a column of numbers: at once
             u, v = u.astype(float), v.astype(float)
         except (TypeError, ValueError):  # lists (tuples) or strings: cell by cell
+            names = a["name"].to_numpy()
             for i, (x, y) in enumerate(zip(u, v, strict=True)):
+                if type(x) is type(y) and x == y:
+                    continue  # the same tuple (string): within any tolerance
                 if isinstance(x, str) or isinstance(y, str):
-                    assert x == y, (what, col, a["name"][i], x, y)
+                    assert x == y, (what, col, names[i], x, y)
                     continue
                 x, y = np.asarray(x, float), np.asarray(y, float)
-                assert x.shape == y.shape, (what, col, a["name"][i], x, y)
+                assert x.shape == y.shape, (what, col, names[i], x, y)
                 np.testing.assert_allclose(y, x, rtol=1e-12, atol=1e-300,
-                                           err_msg=f"{what} {col} {a['name'][i]}")
+                                           err_msg=f"{what} {col} {names[i]}")
             continue
         np.testing.assert_allclose(v, u, rtol=1e-12, atol=1e-300, equal_nan=True,
                                    err_msg=f"{what} {col}")
@@ -179,13 +182,16 @@ def _madx_attributes(m, pairs) -> list[float]:
 
 
 class _Written:
-    """case -> (recipe, original lattice, path of the written file), built once; and the
-    lattice madcrab reads from that file (:meth:`back`), read once."""
+    """case -> (recipe, original lattice, path of the written file), built once; the
+    lattice madcrab reads from that file (:meth:`back`), read once; and the original
+    lattice's ``table(strengths=True)`` (:meth:`table`), made once (1.5 s for the LHC):
+    the tests that change a variable set it back."""
 
     def __init__(self, base: Path):
         self.base = base
         self.cache: dict = {}
         self.backs: dict = {}
+        self.tables: dict = {}
 
     def __call__(self, case: str):
         if case not in self.cache:
@@ -201,6 +207,11 @@ class _Written:
             self.backs[case] = _load_written(self(case)[2])
         return self.backs[case]
 
+    def table(self, case: str) -> pd.DataFrame:
+        if case not in self.tables:
+            self.tables[case] = self(case)[1].table(strengths=True)
+        return self.tables[case]
+
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory) -> _Written:
@@ -215,7 +226,7 @@ def test_madcrab_reads_back_the_same_lattice(case, written):
     assert back.beam.particle == lat.beam.particle
     np.testing.assert_allclose(back.beam.energy, lat.beam.energy, rtol=1e-14)
     assert back.sequence_length == pytest.approx(lat.sequence_length, abs=1e-12)
-    assert_same_table(lat.table(strengths=True), back.table(strengths=True), case)
+    assert_same_table(written.table(case), back.table(strengths=True), case)
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -259,7 +270,7 @@ def test_a_changed_variable_changes_the_same(case, written):
     back = written.back(case)
     v0 = lat.vars[name]
     v1 = _changed(v0)
-    before = lat.table(strengths=True)
+    before = written.table(case)
     lat.vars[name] = v1
     back.vars[name] = v1
     try:
