@@ -9,6 +9,10 @@ extra. Many tests ``importorskip`` them; if one is missing the run stops here wi
 message instead of skipping a third of the suite in silence. Set
 ``MADCRAB_ALLOW_MISSING_ORACLES=1`` to run without them on purpose.
 
+MAD-X processes (``cpymad.madx.Madx()``) come from a fork server, ``tests/madx_fork.py``:
+a fresh MAD-X each, started in 10 ms instead of 0.75 s; ``MADCRAB_MADX_FORK=0`` spawns
+them as cpymad does.
+
 Shared helpers (random symplectic maps, Twiss rotations, expected lattice files) are in
 ``tests/helpers.py``; the corpus recipes in ``tests/corpus.py``.
 """
@@ -17,6 +21,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+from pathlib import Path
 
 import pytest
 
@@ -33,14 +38,29 @@ def pytest_sessionstart(session: pytest.Session) -> None:
             "MADCRAB_ALLOW_MISSING_ORACLES=1 to run without them and skip their tests")
 
 
+def _fork_madx() -> None:
+    """MAD-X processes from a fork server (``tests/madx_fork.py``: 10 ms a start instead
+    of 0.75 s of CPU, ~560 starts in the suite); ``MADCRAB_MADX_FORK=0`` turns it off."""
+    if os.environ.get("MADCRAB_MADX_FORK", "1") == "0":
+        return
+    if importlib.util.find_spec("cpymad") is None:
+        return
+    import madx_fork
+
+    madx_fork.install()
+
+
 def pytest_configure(config: pytest.Config) -> None:
-    """Under ``-n``, the tests of one ring in one file go to one worker (their
+    """MAD-X processes come from a fork server (:func:`_fork_madx`).
+
+    Under ``-n``, the tests of one ring in one file go to one worker (their
     ``xdist_group``, set in :func:`pytest_collection_modifyitems`): those files load a
     corpus ring once per process (module fixtures, ``lru_cache``), and a ring's tests
     spread over both workers loaded the LHC-sized ones twice. ``-n`` alone means
     ``--dist load``; it becomes ``--dist loadgroup``, which schedules every test without
     a group as ``load`` does. The workers learn it from their ``workerinput``
     (:func:`pytest_configure_node`): xdist reads their mode before this hook runs."""
+    _fork_madx()
     if getattr(config.option, "dist", None) == "load":
         config.option.dist = "loadgroup"
     workerinput = getattr(config, "workerinput", None)
@@ -54,14 +74,29 @@ def pytest_configure_node(node) -> None:
     node.workerinput["madcrab_loadgroup"] = node.config.getvalue("dist") == "loadgroup"
 
 
-def _ring_group(item: pytest.Item) -> str | None:
-    """``file::ring`` of a test parametrized by a corpus ring's name, else None."""
+def _is_ring(value: object) -> bool:
+    """A parameter that names a lattice a module caches: a corpus ring, a variant of
+    one (``xt_lhc_2024_lhcb2_bv-1``: the LHC's recipe for beam 2), a file of
+    ``lattices/`` (``fodo_ring.seq``, or ``fodo_ring``)."""
     from corpus import NAMES
 
+    if not isinstance(value, str):
+        return False
+    return (value in NAMES or any(value.startswith(n + "_") for n in NAMES)
+            or value.removesuffix(".seq") in _LATTICE_FILES)
+
+
+_LATTICE_FILES = frozenset(
+    p.stem for p in (Path(__file__).resolve().parent.parent / "lattices").glob("*.seq"))
+
+
+def _ring_group(item: pytest.Item) -> str | None:
+    """``file::ring`` of a test parametrized by a ring's name (:func:`_is_ring`), else
+    None."""
     callspec = getattr(item, "callspec", None)
     if callspec is None:
         return None
-    rings = [v for v in callspec.params.values() if isinstance(v, str) and v in NAMES]
+    rings = [v for v in callspec.params.values() if _is_ring(v)]
     return f"{item.path.name}::{rings[0]}" if rings else None
 
 

@@ -32,13 +32,27 @@ def _strip(names):
     return [str(n).split(":")[0] for n in names]
 
 
+_CACHE: dict[str, tuple] = {}
+
+
+def computed(name: str) -> tuple:
+    """madcrab's lattice of ``name`` and MAD-X's TWISS tables without and with
+    ``centre=True``, from one MAD-X session (each TWISS starts from COGUESS zero), once
+    per module: the tests of one ring share its xdist group (tests/conftest.py) and
+    only read them."""
+    if name not in _CACHE:
+        r = recipe(name)
+        with madx(r) as m:
+            tables = {"plain": _madx_twiss(m), "centre": _madx_twiss(m, centre=True)}
+        _CACHE[name] = (load(r), tables)
+    return _CACHE[name]
+
+
 @pytest.mark.parametrize("name", PARAMS)
 def test_strength_columns_vs_madx(name):
-    r = recipe(name)
-    lat = load(r)
+    lat, tables = computed(name)
     mine = madcrab.twiss(lat, chrom=False)
-    with madx(r) as m:
-        ref = _madx_twiss(m)
+    ref = tables["plain"]
     assert list(mine.name) == _strip(ref.name)
     for c in STRENGTH_COLUMNS:
         dev = np.abs(mine[c].to_numpy() - ref[c].to_numpy()).max()
@@ -47,11 +61,9 @@ def test_strength_columns_vs_madx(name):
 
 @pytest.mark.parametrize("name", PARAMS)
 def test_centre_vs_madx(name):
-    r = recipe(name)
-    lat = load(r)
+    lat, tables = computed(name)
     mine = madcrab.twiss(lat, chrom=False, centre=True)
-    with madx(r) as m:
-        ref = _madx_twiss(m, centre=True)
+    ref = tables["centre"]
     assert np.abs(mine.s.to_numpy() - ref.s.to_numpy()).max() < 1e-9
     for c in ("betx", "bety"):
         rel = np.abs(mine[c].to_numpy() / ref[c].to_numpy() - 1).max()
