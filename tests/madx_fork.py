@@ -1,4 +1,4 @@
-"""MAD-X processes for the test suite from a fork server: a fresh MAD-X in 10 ms, not
+"""MAD-X processes for the test suite from a fork server: a fresh MAD-X in 15 ms, not
 0.75 s.
 
 Every ``cpymad.madx.Madx()`` starts a Python process that imports ``cpymad.libmadx``
@@ -11,14 +11,14 @@ cpymad would have spawned. MAD-X's state lives in the child only (the server nev
 starts MAD-X), so each ``Madx()`` is a fresh MAD-X, as before.
 
 :func:`install` replaces ``cpymad._rpc.LibMadxClient.spawn_subprocess`` (what ``Madx()``
-calls); the server starts at the first ``Madx()``. The child gets what ``Popen`` would
-have given: standard streams (``False``: ``/dev/null``, a file descriptor, ``PIPE``, or
-inherited), the working directory (``cwd``, else the test process's of the moment) and
-the environment of the moment. Other
-``Popen`` arguments, or a server that fails, fall back to cpymad's own spawn.
-``MADCRAB_MADX_FORK=0`` turns it off (tests/conftest.py).
+calls); the server starts at the first ``Madx()`` (a forked test process starts its
+own). The child gets what ``Popen`` would have given: standard streams (``False``:
+``/dev/null``, a file descriptor, ``PIPE``, or inherited), the working directory
+(``cwd``, else the test process's of the moment) and the environment of the moment.
+Other ``Popen`` arguments, a platform without ``fork`` and ``socket.send_fds``, or a
+server that fails, fall back to cpymad's own spawn. ``MADCRAB_MADX_FORK=0`` turns it
+off (tests/conftest.py).
 """
-
 from __future__ import annotations
 
 import atexit
@@ -35,6 +35,7 @@ from pathlib import Path
 _HANDLED = {"stdin", "stdout", "stderr", "cwd", "bufsize"}
 _lock = threading.Lock()
 _server: tuple[socket.socket, subprocess.Popen] | None = None
+_server_pid: int | None = None  # the process that started it (a fork of it starts its own)
 _failed = False
 
 
@@ -184,7 +185,7 @@ def _stream(value, default: int, devnull: int, pipes: list) -> int:
 def spawn_subprocess(cls, lock=None, **Popen_args):
     """``LibMadxClient.spawn_subprocess`` through the fork server (see the module
     docstring); cpymad's own spawn when the arguments or the server do not allow it."""
-    global _server, _failed
+    global _server, _server_pid, _failed
     if (_failed or set(Popen_args) - _HANDLED
             or subprocess.PIPE in (Popen_args.get("stdin"), Popen_args.get("stderr"))):
         return _ORIGINAL(cls, lock=lock, **Popen_args)
@@ -203,8 +204,8 @@ def spawn_subprocess(cls, lock=None, **Popen_args):
         fds = [*streams, int(remote_recv), int(remote_send), alive_w]
         with _lock:
             try:
-                if _server is None:
-                    _server = _start_server()
+                if _server is None or _server_pid != os.getpid():
+                    _server, _server_pid = _start_server(), os.getpid()
                 sock = _server[0]
                 socket.send_fds(sock, [json.dumps(request).encode()], fds)
                 (pid,) = struct.unpack("!i", sock.recv(4))
@@ -240,7 +241,7 @@ def install() -> None:
     global _ORIGINAL
     from cpymad import _rpc
 
-    if _ORIGINAL is not None:
+    if _ORIGINAL is not None or not (hasattr(socket, "send_fds") and hasattr(os, "fork")):
         return
     _ORIGINAL = _rpc.LibMadxClient.spawn_subprocess.__func__
     _rpc.LibMadxClient.spawn_subprocess = classmethod(spawn_subprocess)
@@ -251,7 +252,7 @@ def _stop_server() -> None:
     """Close the server's socket (it exits on the EOF) and reap it."""
     global _server
     with _lock:
-        if _server is None:
+        if _server is None or _server_pid != os.getpid():
             return
         sock, proc = _server
         _server = None
