@@ -54,9 +54,13 @@ ROUND_THRESHOLD = 1e-3
 
 _SQRT_PI = np.sqrt(np.pi)
 
-# (x/sx)^2 + (y/sy)^2 below which the flat field is its linear term
-# (x / (sx (sx + sy)), y / (sy (sx + sy))): relative error ~ 1e-10 / 4.
-_CORE_R2 = 1e-10
+# R^2 = (x/sx)^2 + (y/sy)^2 below which the flat field is its Taylor series to third
+# order (see _flat_fields). Measured against the q-integral: the series' neglected fifth
+# order ~4e-2 R^4 relative (3e-12 at the edge R = 3e-3); Bassetti-Erskine, a difference
+# of two Faddeeva values near 1, loses ~5e-14 / R relative (2.5e-11 at the edge for the
+# roundest flat beam, asymmetry 1e-3; 6e-9 at R = 1e-5, where the linear term ended
+# before). The edge is where the two are about equal.
+_CORE_R2 = 1e-5
 
 # Series of g_k(s) = int_0^1 v^k exp(-s v) dv for s < 1 (alternating, terms <= 1; the
 # truncation error after 22 terms is below 1/22! ~ 1e-21).
@@ -254,16 +258,26 @@ def _field_bassetti_erskine(x, y, sx, sy):
 
 
 def _flat_fields(x, y, sx, sy, sx2, sy2):
-    """Fields for ``sx > sy``: Bassetti-Erskine, the linear field in the core, and the
+    """Fields for ``sx > sy``: Bassetti-Erskine, its third-order series in the core, and the
     size derivatives from the field (exact identities, no expansion); also the Gaussian
     factor (for the density)."""
     ex, ey, expo = _field_bassetti_erskine(x, y, sx, sy)
-    # Very close to the centre Bassetti-Erskine is a difference of two numbers near
-    # sqrt(pi)/S: use the linear field there (its cubic correction is ~ r^2/sigma^2).
+    # Close to the centre Bassetti-Erskine is a difference of two numbers near
+    # sqrt(pi)/S: use the field's Taylor series there. Expanding the q-integral's
+    # exponential to first order, Ex / x = I10 - x^2 I20 - y^2 I11 and
+    # Ey / y = I01 - x^2 I11 - y^2 I02 with I_mn = int (2sx^2+q)^(-m-1/2)
+    # (2sy^2+q)^(-n-1/2) dq: I10 = 1/(sx S), I01 = 1/(sy S), I11 = 1/(2 sx sy S^2),
+    # I20 = (2sx + sy)/(6 sx^3 S^2), I02 = (2sy + sx)/(6 sy^3 S^2), S = sx + sy (from
+    # I10 and I01 by d/d(2sx^2) I_mn = -(m + 1/2) I_(m+1)n; the round beam's
+    # r/(2 sigma^2) - r^3/(8 sigma^4)).
     core = (x * x / sx2 + y * y / sy2) < _CORE_R2
     ssum = sx + sy
-    ex = _where(core, x / (sx * ssum), ex)
-    ey = _where(core, y / (sy * ssum), ey)
+    k = 1.0 / (ssum * ssum)
+    cross = 0.5 * k / (sx * sy)
+    ex = _where(core, x * (1.0 / (sx * ssum) - x * x * (k * (2.0 * sx + sy) / (6.0 * sx2 * sx))
+                           - y * y * cross), ex)
+    ey = _where(core, y * (1.0 / (sy * ssum) - x * x * cross
+                           - y * y * (k * (2.0 * sy + sx) / (6.0 * sy2 * sy))), ey)
     # Gx = -(x Ex + y Ey + (sy/sx) e - 1) / (2 (sx^2 - sy^2)),
     # Gy = +(x Ex + y Ey + (sx/sy) e - 1) / (2 (sx^2 - sy^2))
     inv = 0.5 / (sx2 - sy2)
@@ -364,8 +378,9 @@ def gaussian_field(x, y, sigma_x, sigma_y) -> tuple[np.ndarray, np.ndarray]:
     ``sigma_y > sigma_x``; for ``|sx^2 - sy^2| <= ROUND_THRESHOLD (sx^2 + sy^2)`` the
     round field with its first- and second-order asymmetry corrections (continuous
     across the switch to a few 1e-10 relative). Finite (zero) at ``x = y = 0``; within
-    ``1e-5 sigma`` of the centre a flat beam's field is its linear term (Bassetti-Erskine
-    loses digits there).
+    ``(x/sx)^2 + (y/sy)^2 < 1e-5`` a flat beam's field is its Taylor series to third
+    order (Bassetti-Erskine loses digits there): a few 1e-11 relative to the exact field
+    everywhere outside the round regime.
     """
     return _fields(x, y, sigma_x, sigma_y, with_g=False)
 

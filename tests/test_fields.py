@@ -18,7 +18,12 @@ from scipy.integrate import quad
 from scipy.special import erfc, erfcx
 
 from madcrab.errors import MadcrabError
-from madcrab.fields import ROUND_THRESHOLD, gaussian_field, gaussian_field_and_size_derivatives
+from madcrab.fields import (
+    _CORE_R2,
+    ROUND_THRESHOLD,
+    gaussian_field,
+    gaussian_field_and_size_derivatives,
+)
 
 
 def field_by_coulomb_sum(x, y, sx, sy):
@@ -67,14 +72,25 @@ def test_flat_and_round_field_vs_integral(x, y, ratio, scale):
     assert _rel_err(got, ref) < (2e-10 if r2 < 1e-8 else 1e-11)
 
 
-@pytest.mark.parametrize("ratio", [0.5, 2.0])
-def test_field_at_the_edge_of_the_linear_core(ratio):
-    """The case hypothesis found: on an axis at 1e-5 sigma, where the field switches from
-    its linear term to Bassetti-Erskine."""
-    sx, sy = 1e-6, 1e-6 * ratio
-    for x, y in ((0.0, 1e-5 * sy), (1e-5 * sx, 0.0), (0.0, 1.0001e-5 * sy)):
-        ref = field_by_q_integral(x, y, sx, sy)
-        assert _rel_err(gaussian_field(x, y, sx, sy), ref) < 2e-10
+@pytest.mark.parametrize("asym", [1.0001e-3, 2e-3, 1e-2, 0.3, 0.99])
+@pytest.mark.parametrize("swap", [False, True])
+def test_field_near_the_centre_of_a_flat_beam(asym, swap):
+    """Around the core's edge R^2 = (x/sx)^2 + (y/sy)^2 = _CORE_R2, where the field
+    switches from its third-order series to Bassetti-Erskine, for flat beams from the
+    roundest (asymmetry just above ROUND_THRESHOLD, where Bassetti-Erskine loses most)
+    to the flattest. Hypothesis found x = 0, y = 1e-5 sigma_y at asymmetry 1.95e-3 when
+    the core was the linear term to R = 1e-5: 3.4e-9 off."""
+    sy = 1.0
+    sx = np.sqrt((1 + asym) / (1 - asym))
+    if swap:
+        sx, sy = sy, sx
+    edge = np.sqrt(_CORE_R2)
+    for big_r in (1e-7, 1e-5, 1e-4, 0.999 * edge, 1.001 * edge, 3 * edge, 1e-1):
+        for theta in np.linspace(0.0, np.pi / 2, 6):
+            x, y = big_r * sx * np.cos(theta), big_r * sy * np.sin(theta)
+            ref = field_by_q_integral(x, y, sx, sy)
+            err = _rel_err(gaussian_field(x, y, sx, sy), ref)
+            assert err < 5e-11, (big_r, theta, err)
 
 
 @settings(max_examples=60, deadline=None)
@@ -86,8 +102,8 @@ def test_nearly_round_field_vs_integral(x, y, asym):
     ref = field_by_q_integral(x, y, sx, sy)
     if np.hypot(*ref) < 1e-300:
         return
-    # 1e-9: the round expansion's third order (~3e-10 at the threshold) and the
-    # Bassetti-Erskine cancellation just above it (~1/sqrt(d), measured 2e-11).
+    # 1e-9: the round expansion's third order (~3e-10 at the threshold); just above it
+    # Bassetti-Erskine and the core's series are within 5e-11 (the test above).
     assert _rel_err(gaussian_field(x, y, sx, sy), ref) < 1e-9
 
 
