@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from corpus import madx_elements
+from corpus import madx, madx_elements, recipe
 
 cpymad = pytest.importorskip("cpymad.madx")
 
@@ -340,27 +340,6 @@ def test_rf_frequency_from_harmon_as_madx():
 
 
 # ------------------------------------------------------------------ whole corpus lines
-CORPUS = __import__("pathlib").Path(__file__).parent / "data" / "madx-corpus"
-
-
-def _corpus_madx(name: str):
-    """Load a corpus lattice in MAD-X with the manifest's recipe (main, extra files,
-    BEAM; ``call`` resolved against the lattice's folder)."""
-    import pandas as pd
-    man = pd.read_csv(CORPUS / "manifest.csv").set_index("name").loc[name]
-    root = CORPUS / "files" / name
-    m = cpymad.Madx(stdout=False)
-    m.chdir(str(root))
-    m.call(str(man.main_file))
-    if isinstance(man.extra_calls, str):
-        for f in man.extra_calls.split("|"):
-            m.call(f)
-    if isinstance(man.beam, str) and man.beam != "(in file)":
-        m.input(man.beam)
-    m.use(sequence=man.sequence)
-    return m, man.sequence
-
-
 def _elements_from_madx(m, df, beam):
     """madcrab elements built from MAD-X's evaluated element attributes, row by row of
     MAD-X's twiss table (implicit drifts from its ``l`` column)."""
@@ -402,34 +381,35 @@ def test_corpus_line_maps_match_madx(name):
     ring, equal MAD-X's cumulative RE at every element (relative to the size of the
     map), and their one-turn map has MAD-X's tunes."""
     from madcrab.elements import linear_maps
-    m, seq = _corpus_madx(name)
-    m.twiss()
-    q1, q2 = float(m.table.summ.q1[0]), float(m.table.summ.q2[0])
-    d0 = m.table.twiss.dframe()
-    co = {k: repr(float(d0[k].iloc[0])) for k in ("x", "px", "y", "py", "t", "pt")}
-    # the same optics as a line from the closed orbit: RE is then cumulative from 1
-    m.twiss(rmatrix=True, betx=10, bety=10, **co)
-    df = m.table.twiss.dframe()
-    bm = m.sequence[seq].beam
-    beam = Beam.from_madx({"particle": bm.particle, "mass": bm.mass, "charge": bm.charge,
-                           "energy": bm.energy})
-    els = _elements_from_madx(m, df, beam)
-    for e in els:
-        if e.keyword == "rbend":
-            e.rbarc = bool(m.options.rbarc)
-    s = np.array([1, 1, 1, 1, beam.beta, 1 / beam.beta])
-    orbit = df[["x", "px", "y", "py", "t", "pt"]].to_numpy() * s
-    start = np.array([float(co[k]) for k in ("x", "px", "y", "py", "t", "pt")]) * s
-    maps = linear_maps(els, beam, orbits=np.vstack([start, orbit[:-1]]))
-    re = np.stack([np.stack([df[f"re{a}{b}"].to_numpy() for b in range(1, 7)], axis=-1)
-                   for a in range(1, 7)], axis=-2)
-    ref = from_madx_map(re, beam.beta)
-    cum = np.eye(6)
-    worst = 0.0
-    for i in range(len(els)):
-        cum = maps[i] @ cum
-        worst = max(worst, relerr(cum[:4], ref[i][:4]))
-    assert worst < 1e-8, worst
+    seq = recipe(name).sequence
+    with madx(name) as m:   # the manifest's recipe, MAD-X quit at the end
+        m.twiss()
+        q1, q2 = float(m.table.summ.q1[0]), float(m.table.summ.q2[0])
+        d0 = m.table.twiss.dframe()
+        co = {k: repr(float(d0[k].iloc[0])) for k in ("x", "px", "y", "py", "t", "pt")}
+        # the same optics as a line from the closed orbit: RE is then cumulative from 1
+        m.twiss(rmatrix=True, betx=10, bety=10, **co)
+        df = m.table.twiss.dframe()
+        bm = m.sequence[seq].beam
+        beam = Beam.from_madx({"particle": bm.particle, "mass": bm.mass, "charge": bm.charge,
+                               "energy": bm.energy})
+        els = _elements_from_madx(m, df, beam)
+        for e in els:
+            if e.keyword == "rbend":
+                e.rbarc = bool(m.options.rbarc)
+        s = np.array([1, 1, 1, 1, beam.beta, 1 / beam.beta])
+        orbit = df[["x", "px", "y", "py", "t", "pt"]].to_numpy() * s
+        start = np.array([float(co[k]) for k in ("x", "px", "y", "py", "t", "pt")]) * s
+        maps = linear_maps(els, beam, orbits=np.vstack([start, orbit[:-1]]))
+        re = np.stack([np.stack([df[f"re{a}{b}"].to_numpy() for b in range(1, 7)], axis=-1)
+                       for a in range(1, 7)], axis=-2)
+        ref = from_madx_map(re, beam.beta)
+        cum = np.eye(6)
+        worst = 0.0
+        for i in range(len(els)):
+            cum = maps[i] @ cum
+            worst = max(worst, relerr(cum[:4], ref[i][:4]))
+        assert worst < 1e-8, worst
 
     def tune(mm, k):
         return math.acos(0.5 * np.trace(mm[k:k + 2, k:k + 2])) / (2 * math.pi)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from corpus import CORPUS, MANIFEST, params
+from corpus import MANIFEST, load, params
 
 import madcrab
 from madcrab.optics.closed_orbit import closed_orbit_4d, track_orbit
@@ -72,28 +72,16 @@ def test_random_elements_symplectic(seed):
     assert symplecticity_error(cum) <= TOL
 
 
-def recipe(name: str) -> tuple[str, Path]:
-    if name == "fodo_ring":
-        return 'call, file="fodo_ring.seq";\n', HERE.parent / "lattices"
-    r = MANIFEST[name]
-    files = [r["main_file"]] + [f for f in r["extra_calls"].split("|") if f]
-    text = "".join(f'call, file="{f}";\n' for f in files)
-    if r["beam"] != "(in file)":
-        text += r["beam"] + "\n"
-    text += r["post_commands"] + f"\nuse, sequence={r['sequence']};\n"
-    return text, CORPUS / "files" / name
-
-
 NAMES = params(sorted(MANIFEST)) + ["fodo_ring"]
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_lattice_maps_symplectic(name):
-    text, cwd = recipe(name)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            lat = madcrab.loads(text, cwd=cwd)
+        if name == "fodo_ring":
+            lat = madcrab.loads('call, file="fodo_ring.seq";\n', cwd=HERE.parent / "lattices")
+        else:   # the manifest's recipe (corpus.recipe), MAD-X's warnings silenced
+            lat = load(name)
     except madcrab.MadxUnsupportedError as exc:
         pytest.skip(f"madcrab refuses {name}: {exc}")
     ring = MANIFEST.get(name, {}).get("twiss_mode", "ring") == "ring"
