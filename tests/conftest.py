@@ -13,6 +13,11 @@ MAD-X processes (``cpymad.madx.Madx()``) come from a fork server, ``tests/madx_f
 a fresh MAD-X each, started in 10 ms instead of 0.75 s; ``MADCRAB_MADX_FORK=0`` spawns
 them as cpymad does.
 
+Hypothesis draws its examples from a seed of each test (profile ``default``,
+``derandomize``): a run is reproducible, and a red CI is a defect, not a draw.
+``pytest --hypothesis-profile=explore`` draws new examples each run
+to look for what the fixed draws miss; what it finds goes into a test.
+
 Shared helpers (random symplectic maps, Twiss rotations, expected lattice files) are in
 ``tests/helpers.py``; the corpus recipes in ``tests/corpus.py``.
 """
@@ -26,6 +31,15 @@ from pathlib import Path
 import pytest
 
 ORACLES = ("cpymad", "xtrack", "xobjects", "xfields", "hypothesis")
+
+try:
+    from hypothesis import settings as _hypothesis_settings
+except ImportError:  # pragma: no cover - reported by pytest_sessionstart
+    pass
+else:
+    _hypothesis_settings.register_profile("default", derandomize=True)
+    _hypothesis_settings.register_profile("explore", derandomize=False)
+    _hypothesis_settings.load_profile("default")   # --hypothesis-profile overrides
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
