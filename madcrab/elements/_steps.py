@@ -239,6 +239,36 @@ def matrix_step(x, px, y, py, z, d, p):
     return o0, o1, o2, o3, o4, o5
 
 
+def to_probe(x, px, y, py, z, d, beta0, probe):
+    """madcrab's coordinates in MAD-X's ``(x, px, y, py, t, pt)`` of the probe particle
+    at ``delta = probe`` (MAD-X's TWISS at ``deltap``), to first order: ``(x, px / P, y,
+    py / P, z / beta0, beta0 (delta - probe) / P)``, ``P = 1 + probe``. At ``probe = 0``
+    the canonical ones (:func:`~madcrab.elements._core.madx_scales`); at the orbit's own
+    ``delta`` (a 4-D orbit at fixed momentum) ``pt = 0``."""
+    q = 1.0 + probe
+    return x, px / q, y, py / q, z / beta0, beta0 * (d - probe) / q
+
+
+def from_probe(x, px, y, py, t, pt, beta0, probe):
+    """The inverse of :func:`to_probe`: ``(x, P px, y, P py, beta0 t, probe + P pt /
+    beta0)``."""
+    q = 1.0 + probe
+    return x, px * q, y, py * q, t * beta0, probe + q * pt / beta0
+
+
+def madx_affine_step(x, px, y, py, z, d, p, probe):
+    """MAD-X's affine map ``X -> k + R X`` applied in MAD-X's coordinates of the probe
+    at ``delta = probe`` (:func:`to_probe`, :func:`from_probe`): ``p`` the 36 entries of
+    ``R`` (row major), the 6 of ``k`` and ``beta0`` (43 values). The orbit of MAD-X's
+    TWISS through its affine maps (a misaligned element's frame changes ``tmali1``,
+    ``tmali2``; MATRIX; XROTATION ...) at the orbit's ``delta`` (4-D, ``probe = d``);
+    ``probe = 0``: on the canonical momenta (tracking, a 6-D orbit)."""
+    b = p[42]
+    t = to_probe(x, px, y, py, z, d, b, probe)
+    o = matrix_step(t[0], t[1], t[2], t[3], t[4], t[5], p)
+    return from_probe(o[0], o[1], o[2], o[3], o[4], o[5], b, probe)
+
+
 def kick_step(x, px, y, py, z, d, p):
     """Orbit-corrector kick, ``p = (Delta px, Delta py)``."""
     return x, px + p[0], y, py + p[1], z, d
@@ -330,8 +360,10 @@ CHANGES_DELTA = frozenset({RFKICK, CRABKICK, MATRIX})
 STEPS = (drift_step, body_step, rotate_step, edge_step, mkick_step, multipole_step,
          rfkick_step, crabkick_step, matrix_step, kick_step, sextupole_orbit_step,
          separator_step)
-#: helpers the steps call (compiled first by :mod:`madcrab.tracking._jit`)
-HELPERS = (path_slip, focus_series, plane_functions, body_transfer, separator_functions)
+#: helpers the steps and the orbit engine call (compiled first by
+#: :mod:`madcrab.tracking._jit`)
+HELPERS = (path_slip, focus_series, plane_functions, body_transfer, separator_functions,
+           to_probe, from_probe, madx_affine_step)
 
 
 class OpsKernel:

@@ -125,8 +125,9 @@ class FrameShift(_AffineMadx):
     """One of a misaligned element's two frame changes (``tmali1`` or ``tmali2``) as an
     affine element: its linear map, orbit step and tracking are those of every MAD-X
     affine map here (:class:`~madcrab.elements.special._AffineMadx`: ``R`` applied in
-    the probe's momenta by the optics at ``deltap``, to the canonical ones in tracking,
-    ``(t, pt)`` converted to first order). Not a MAD-X element: not registered."""
+    the probe's momenta by the optics at ``deltap``, the TWISS orbit at fixed momentum
+    moved in the probe's coordinates, tracking on the canonical momenta, ``(t, pt)``
+    converted to first order). Not a MAD-X element: not registered."""
 
     keyword = "misalignment"
     parameters: ClassVar[dict[str, object]] = {}
@@ -151,14 +152,21 @@ class FrameShift(_AffineMadx):
         m = from_madx_map(self._r, beam.beta)
         return [(MATRIX, np.concatenate([m.ravel(), self._kick * madx_scales(beam.beta)]))]
 
+    def affine_parameters(self, beam: Beam) -> np.ndarray:
+        """``R`` (row major), ``k`` and ``beta0`` (43 values): the parameters of
+        :func:`~madcrab.elements._steps.madx_affine_step`, the compiled orbit's
+        :meth:`orbit_step`."""
+        return np.concatenate([self._r.ravel(), self._kick, [beam.beta]])
 
-def track_each_frame_change(changes: list[FrameShift], coords: np.ndarray,
-                            beam: Beam) -> None:
+
+def step_each_frame_change(changes: list[FrameShift], coords: np.ndarray, beam: Beam,
+                           fixed_momentum: bool = True) -> None:
     """Each of ``changes`` on its own column of ``coords`` ``(6, k)``, in place (what
-    their :meth:`FrameShift.track` does, at once)."""
+    their :meth:`FrameShift.orbit_step` does, at once)."""
     if changes:
         madx_affine_track(np.array([c._kick for c in changes]),
-                          np.array([c._r for c in changes]), coords, beam)
+                          np.array([c._r for c in changes]), coords, beam,
+                          probe=coords[5] if fixed_momentum else None)
 
 
 def frame_shifts(elements: list, errors: np.ndarray, beam: Beam,
@@ -220,9 +228,9 @@ def node_orbit_step(shifts: tuple[FrameShift, FrameShift] | None, element,
         element.orbit_step(coords, beam, fixed_momentum)
         return
     entrance, exit_ = shifts
-    entrance.track(coords, beam)
+    entrance.orbit_step(coords, beam, fixed_momentum)
     element.orbit_step(coords, beam, fixed_momentum)
-    exit_.track(coords, beam)
+    exit_.orbit_step(coords, beam, fixed_momentum)
 
 
 def misaligned_ops(shifts: tuple[FrameShift, FrameShift], ops: list, beam: Beam) -> list:

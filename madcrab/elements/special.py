@@ -30,11 +30,17 @@ from ._core import (
     drift_factor,
     eye_maps,
     from_madx_map,
-    madx_scales,
     rotate_coords,
     rotation_maps,
 )
-from ._steps import SEPARATOR, ops_kernel, rotation_op, separator_functions
+from ._steps import (
+    SEPARATOR,
+    from_probe,
+    ops_kernel,
+    rotation_op,
+    separator_functions,
+    to_probe,
+)
 from .base import register
 from .drift import _FieldFree, drift_maps_about, drift_track
 
@@ -99,20 +105,48 @@ class _AffineMadx(MapElement):
         """The affine map, with the first-order conversion of ``(z, delta)``."""
         madx_affine_track(*self.madx_map(beam, 0.0), coords, beam)
 
+    def _second_order(self) -> np.ndarray | None:
+        """MAD-X's second-order terms ``TM[i, j, k]`` ``(6, 6, 6)`` of the TWISS orbit
+        (MAD-X's coordinates), or None (an affine map)."""
+        return None
 
-def madx_affine_track(kick: np.ndarray, r: np.ndarray, coords: np.ndarray,
-                      beam: Beam) -> None:
+    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
+        """MAD-X TWISS's orbit through the map (tmtrak: ``kick + R X`` plus the
+        second-order terms of :meth:`_second_order`, ``TM X X``, about the entrance
+        ``X``). At fixed momentum ``X`` is the orbit in MAD-X's coordinates of the
+        probe at the orbit's ``delta`` (MAD-X's TWISS at ``deltap``, twiss.f90:
+        ``px / (1 + deltap)``, ``pt = 0``, so the ``R_i6`` do not move it; a ``pt``
+        after the map changes ``delta`` by ``P pt / beta0``,
+        :func:`~madcrab.elements._steps.to_probe`); in a 6-D search (MAD-X's maps
+        those of the command's ``deltap = 0``) the orbit's canonical MAD-X coordinates,
+        as :meth:`track`."""
+        madx_affine_track(*self.madx_map(beam, 0.0), coords, beam,
+                          probe=coords[5] if fixed_momentum else None,
+                          tm=self._second_order())
+
+
+def madx_affine_track(kick: np.ndarray, r: np.ndarray, coords: np.ndarray, beam: Beam,
+                      probe: np.ndarray | float | None = None,
+                      tm: np.ndarray | None = None) -> None:
     """MAD-X's affine map ``X -> kick + R X`` in ``(x, px, y, py, t, pt)`` on particles
     ``coords`` ``(6, n)`` in madcrab's coordinates, in place, ``(t, pt)`` converted to
-    first order (:func:`madx_scales`): one map, ``kick (6,)`` and ``r (6, 6)``, for all
-    of them, or one per particle, ``kick (n, 6)`` and ``r (n, 6, 6)``."""
-    s = madx_scales(beam.beta)
-    xm = coords / s[:, None]
+    first order: one map, ``kick (6,)`` and ``r (6, 6)``, for all of them, or one per
+    particle, ``kick (n, 6)`` and ``r (n, 6, 6)``.
+
+    ``probe``: ``X`` in MAD-X's coordinates of the probe particle at ``delta = probe``
+    (a number or one per particle, :func:`~madcrab.elements._steps.to_probe`; MAD-X's
+    TWISS at ``deltap``); None: of the reference particle (the canonical momenta,
+    :func:`~madcrab.elements._core.madx_scales`; MAD-X's TRACK). ``tm``: second-order
+    terms ``TM[i, j, k]`` ``(6, 6, 6)`` added as ``TM X X`` (MAD-X's tmtrak)."""
+    p = 0.0 if probe is None else probe
+    x = np.stack(to_probe(*coords, beam.beta, p))
     if np.ndim(r) == 3:
-        out = np.asarray(kick).T + np.einsum("kij,jk->ik", r, xm)
+        out = np.asarray(kick).T + np.einsum("kij,jk->ik", r, x)
     else:
-        out = np.asarray(kick)[:, None] + r @ xm
-    coords[:] = out * s[:, None]
+        out = np.asarray(kick)[:, None] + r @ x
+    if tm is not None and np.any(tm):
+        out += np.einsum("ijk,jn,kn->in", tm, x, x)
+    coords[:] = np.stack(from_probe(*out, beam.beta, p))
 
 
 @register
@@ -456,14 +490,9 @@ class Matrix(_AffineMadx):
         row[5] -= 1.0
         return max(abs(v) for v in row) > 1e-12 or bool(np.any(self.tm()[5]))
 
-    @staticmethod
-    def _probe_orbit(coords: np.ndarray, beam: Beam, probe: np.ndarray) -> np.ndarray:
-        """Orbits ``(6, n)`` in MAD-X's coordinates of the probe at ``delta = probe``
-        (MAD-X's TWISS at ``deltap``), to first order: ``(x, px / P, y, py / P, z /
-        beta0, beta0 (delta - probe) / P)``, ``P = 1 + probe``."""
-        p = 1.0 + probe
-        return np.stack([coords[0], coords[1] / p, coords[2], coords[3] / p,
-                         coords[4] / beam.beta, beam.beta * (coords[5] - probe) / p])
+    def _second_order(self) -> np.ndarray | None:
+        """:meth:`tm` (the orbit of MAD-X's TWISS, tmtrak)."""
+        return self.tm()
 
     def twiss_map(self, beam: Beam, x: np.ndarray | None = None) -> np.ndarray:
         """MAD-X TWISS's ``RE`` (6x6, MAD-X's coordinates) about the entrance orbit
@@ -486,38 +515,10 @@ class Matrix(_AffineMadx):
         for i, e in enumerate(elems):
             d = float(delta[i]) if orbits is None else float(orbits[i, 5])
             probe = d if probe_delta is None else float(probe_delta)
-            x = None if orbits is None else cls._probe_orbit(
-                np.asarray(orbits[i], dtype=float)[:, None], beam, np.array(probe))[:, 0]
+            x = None if orbits is None else np.array(to_probe(
+                *np.asarray(orbits[i], dtype=float), beam.beta, probe))
             out[i] = cls._in_probe_momenta(e.twiss_map(beam, x), beam, probe)
         return out
-
-    def orbit_step(self, coords: np.ndarray, beam: Beam, fixed_momentum: bool = True) -> None:
-        """MAD-X TWISS's orbit (tmarb, tmtrak): ``EK + RM X + TM X X`` with ``RM`` as
-        given. At fixed momentum ``X`` is the orbit in the probe's coordinates at its
-        ``delta`` (:meth:`_probe_orbit`: ``pt = 0``, so the ``RM_i6`` do not move it;
-        its ``pt`` after the map changes ``delta`` by ``P pt / beta0``); in a 6-D search
-        (MAD-X's maps those of the command's ``deltap = 0``) MAD-X's coordinates of
-        the orbit (:func:`madx_affine_track`)."""
-        ek, r = self.madx_map(beam)
-        t = self.tm()
-        has_t = bool(np.any(t))
-        if not fixed_momentum:
-            x0 = coords / madx_scales(beam.beta)[:, None] if has_t else None
-            madx_affine_track(ek, r, coords, beam)
-            if has_t:
-                coords += np.einsum("ijk,jn,kn->in", t, x0, x0) \
-                    * madx_scales(beam.beta)[:, None]
-            return
-        x = self._probe_orbit(coords, beam, coords[5])
-        out = ek[:, None] + r @ x
-        if has_t:
-            out += np.einsum("ijk,jn,kn->in", t, x, x)
-        p = 1.0 + coords[5]
-        coords[0], coords[1] = out[0], out[1] * p
-        coords[2], coords[3] = out[2], out[3] * p
-        coords[4] = out[4] * beam.beta
-        coords[5] = coords[5] + p * out[5] / beam.beta
-
 
 @register
 class SRotation(MapElement):

@@ -11,14 +11,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..elements._core import from_madx_map, linear_maps, madx_scales, map_options
+from ..elements._core import from_madx_map, linear_maps, map_options
 from ..elements.misalign import FrameShift, node_frame_shifts
+from ..elements.special import madx_affine_track
 from ..errors import MadcrabError
 from ..lattice import Lattice
 
 
 def element_maps(lattice: Lattice, delta: float = 0.0,
-                 orbits: np.ndarray | None = None, **options: object) -> np.ndarray:
+                 orbits: np.ndarray | None = None, *, frames_move_orbit: bool = True,
+                 **options: object) -> np.ndarray:
     """Linear map of every element, ``(n, 6, 6)``.
 
     Parameters
@@ -28,6 +30,11 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
         Momentum offset dp/p0 about which to linearise (ignored where ``orbits`` is given).
     orbits : array (n, 6), optional
         Entrance orbit of each element; ``orbits[:, 5]`` is then the ``delta`` used.
+    frames_move_orbit : bool
+        A misaligned element's map is taken about the orbit its entrance frame change
+        makes (MAD-X's TWISS); False: about the orbit it enters with (MAD-X's ``tmrefe``,
+        the maps of its probe's ``dtbyds``: ``tmfrst`` without tracking the orbit,
+        measured in MAD-X 5.09, see :func:`~madcrab.optics.twiss.madx_dtbyds`).
     **options
         Map options (:data:`madcrab.elements._core.MAP_OPTIONS`, e.g.
         ``madx_chromatic=False``); they override ``lattice.options``.
@@ -44,18 +51,21 @@ def element_maps(lattice: Lattice, delta: float = 0.0,
     maps = linear_maps(elements, lattice.beam, delta, orbits, **opts)
     shifts = node_frame_shifts(lattice)
     if shifts:
-        _misaligned_maps(lattice, maps, shifts, delta, orbits, opts)
+        _misaligned_maps(lattice, maps, shifts, delta, orbits, opts, frames_move_orbit)
     return maps
 
 
 def _misaligned_maps(lattice: Lattice, maps: np.ndarray, shifts: dict, delta: float,
-                     orbits: np.ndarray | None, opts: dict) -> None:
+                     orbits: np.ndarray | None, opts: dict, move: bool = True) -> None:
     """The maps of the misaligned nodes in ``maps``, replaced by MAD-X's ``X M E``: the
     entrance frame change ``E`` (tmali1), the element's map ``M`` about the orbit
     ``E`` makes, the exit one ``X`` (tmali2). The frame changes of all nodes at once,
     as :class:`~madcrab.elements.misalign.FrameShift` computes one: ``S R S^-1`` in the
     probe's momenta at the orbit's ``delta`` (MAD-X's TWISS at ``deltap``, option
-    ``madx_chromatic``), the orbit moved by ``S (k + R S^-1 x)``."""
+    ``madx_chromatic``), the orbit moved as its TWISS orbit
+    (:meth:`~madcrab.elements.special._AffineMadx.orbit_step`: in MAD-X's coordinates of
+    the probe at ``probe_delta``, or at the orbit's ``delta``; ``madx_chromatic=False``:
+    on the canonical momenta, as tracked; not moved without ``move``)."""
     beam = lattice.beam
     index = np.fromiter(shifts, dtype=np.int64, count=len(shifts))
     inside = np.zeros((len(index), 6))
@@ -66,12 +76,19 @@ def _misaligned_maps(lattice: Lattice, maps: np.ndarray, shifts: dict, delta: fl
     exits = [shifts[i][1].madx_map(beam) for i in index.tolist()]
     m_in = from_madx_map(np.stack([r for _, r in entrances]), beam.beta)
     m_out = from_madx_map(np.stack([r for _, r in exits]), beam.beta)
-    k_in = np.stack([k for k, _ in entrances]) * madx_scales(beam.beta)
-    moved = np.einsum("kij,kj->ki", m_in, inside) + k_in
-    if map_options(opts)["madx_chromatic"]:
+    opts = map_options(opts)
+    probe = None
+    if opts["madx_chromatic"]:
+        probe = inside[:, 5] if opts["probe_delta"] is None else float(opts["probe_delta"])
+    moved = np.ascontiguousarray(inside.T)
+    if move:
+        madx_affine_track(np.stack([k for k, _ in entrances]),
+                          np.stack([r for _, r in entrances]), moved, beam, probe=probe)
+    moved = moved.T
+    if opts["madx_chromatic"]:
         t = FrameShift._conformal(moved[:, 5])
-        probe = t[:, None, :] / t[:, :, None]
-        m_in, m_out = m_in * probe, m_out * probe
+        conformal = t[:, None, :] / t[:, :, None]
+        m_in, m_out = m_in * conformal, m_out * conformal
     body = linear_maps([lattice.elements[i] for i in index.tolist()], beam, delta, moved,
                        **opts)
     maps[index] = m_out @ body @ m_in

@@ -41,7 +41,7 @@ import pandas as pd
 
 from ..beam import Beam
 from ..elements._core import fixed_parameters, linear_maps
-from ..elements.misalign import node_frame_shifts, track_each_frame_change
+from ..elements.misalign import node_frame_shifts, step_each_frame_change
 from ..errors import LostParticleError, MadcrabError, MadcrabWarning, UnstableLatticeError
 from ..lattice import Lattice
 from ..symplectic import J4, adjugate2, det2, symplectify_cayley
@@ -363,7 +363,9 @@ def madx_dtbyds(lattice: Lattice, deltap: float, ring: bool = True) -> float:
 
     ``dtbyds = deltap tmp / beta_s`` with ``tmp = -beta_s^2 ds / C = alfa - 1/gamma_s^2``,
     ``ds = R56 + R5j D_j`` of the one-turn map about the axis at ``deltap`` (MAD-X's
-    ``tmrefe``: no orbit, no kicks) with its periodic dispersion, ``beta_s`` the
+    ``tmrefe``: no orbit, no kicks; a misaligned element's frame changes in its map,
+    which is about the axis, not about the orbit they make: ``tmfrst`` without ``ftrk``)
+    with its periodic dispersion, ``beta_s`` the
     velocity at ``deltap``, ``alfa`` the probe's momentum compaction
     (:func:`madx_momentum_compaction`). Zero on momentum. For a line (``ring=False``)
     MAD-X takes ``D = 0`` there (measured, MAD-X 5.09: the initial ``dx`` of the TWISS
@@ -372,7 +374,11 @@ def madx_dtbyds(lattice: Lattice, deltap: float, ring: bool = True) -> float:
     if deltap == 0.0:
         return 0.0
     beta_s = _beta_at(lattice, deltap)
-    m = _rescale_momenta(cumulative_maps(element_maps(lattice, delta=deltap))[-1], deltap)
+    # MAD-X's tmrefe: the misaligned elements' maps about the axis, not about the orbit
+    # their frame changes make (measured: a line through an sbend of angle 0.02 with
+    # dx = 2e-4 at deltap = -3e-3 had its t 7.5e-10 m per metre off MAD-X's with them)
+    m = _rescale_momenta(cumulative_maps(element_maps(
+        lattice, delta=deltap, frames_move_orbit=False))[-1], deltap)
     d = periodic_dispersion(m) if ring else np.zeros(4)
     dz = float(madx_dz_corrections(lattice, deltap).sum())
     tmp = madx_momentum_compaction(lattice, m, d, deltap, dz) - (1.0 - beta_s * beta_s)
@@ -450,7 +456,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         entrance = entrance.copy()
         nodes = list(shifts)
         c = np.ascontiguousarray(entrance[nodes].T)
-        track_each_frame_change([shifts[i][0] for i in nodes], c, beam)
+        step_each_frame_change([shifts[i][0] for i in nodes], c, beam, fixed_momentum)
         shifted[nodes] = c[4] - entrance[nodes, 4]
         entrance[nodes] = c.T
     # drifts (most elements of a ring) at once: drift_track's z, whose transverse path
@@ -478,7 +484,8 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         if is_drift[i]:
             continue
         x0 = entrance[i]
-        if e.keyword == "multipole" and e.length == 0.0 and _no_reference_bend(e):
+        if e.keyword == "multipole" and e.length == 0.0 and _no_reference_bend(e) \
+                and i not in shifts:
             continue                    # a thin kick without knl[0], ksl[0]: no path
         if not np.any(x0[:4]) and x0[5] == 0.0 and deltap == 0.0 and _no_path_on_axis(e) \
                 and i not in shifts:
@@ -511,7 +518,7 @@ def orbit_t_steps(lattice: Lattice, entrance: np.ndarray, deltap: float,
         nodes = [i for i in shifts if i in column]
         c = np.ascontiguousarray(moved[:, [column[i] for i in nodes]])
         z0 = c[4].copy()
-        track_each_frame_change([shifts[i][1] for i in nodes], c, beam)
+        step_each_frame_change([shifts[i][1] for i in nodes], c, beam, fixed_momentum)
         shifted[nodes] += c[4] - z0
     for members in groups.values():
         path = None                     # the bends' path terms, equal for the group

@@ -100,6 +100,7 @@ _focus_series = _plane_functions = _body_transfer = _separator_functions = _insi
 _drift_step = _body_step = _rotate_step = _edge_step = _mkick_step = None
 _multipole_step = _rfkick_step = _crabkick_step = _matrix_step = _kick_step = None
 _sextupole_orbit_step = _separator_step = None
+_to_probe = _from_probe = _madx_affine_step = None
 _apply_drift_step = _apply_body_step = _apply_rotate_step = _apply_edge_step = None
 _apply_mkick_step = _apply_multipole_step = _apply_rfkick_step = None
 _apply_crabkick_step = _apply_matrix_step = _apply_kick_step = None
@@ -113,8 +114,13 @@ SXORBIT, SEPARATOR = _steps.SXORBIT, _steps.SEPARATOR
 #: taken in its own frame, :class:`~madcrab.tracking.orbit.OrbitPlan`): ``ORBIT_MARK``
 #: keeps the transverse orbit there (the element's entrance in its frame);
 #: ``ORBIT_TERMS`` (``p = (e,)``) adds element ``e``'s second-order terms about it (or
-#: takes its off-momentum map), which its end then does not
-ORBIT_MARK, ORBIT_TERMS = len(_steps.STEPS), len(_steps.STEPS) + 1
+#: takes its off-momentum map), which its end then does not; ``ORBIT_FRAME`` (``p`` of
+#: :func:`~madcrab.elements._steps.madx_affine_step`) is a misaligned element's frame
+#: change as MAD-X's TWISS moves its orbit (:meth:`~madcrab.elements.special.
+#: _AffineMadx.orbit_step`): at fixed momentum in the probe's coordinates at the
+#: particle's ``delta``, in 6-D on the canonical momenta
+ORBIT_MARK, ORBIT_TERMS, ORBIT_FRAME = (len(_steps.STEPS), len(_steps.STEPS) + 1,
+                                        len(_steps.STEPS) + 2)
 
 
 def _apply(coords, p, j0, j1, lost, e, a2, ap):  # pragma: no cover - compiled
@@ -341,6 +347,9 @@ def _run_orbit(coords, codes, params, ends, slots, ref_ptr, ref_slots, te_of, te
                 m1 = px
                 m2 = y
                 m3 = py
+            elif c == ORBIT_FRAME:
+                x, px, y, py, z, d = _madx_affine_step(x, px, y, py, z, d, p,
+                                                       d if fixed else 0.0)
             elif c == ORBIT_TERMS:
                 done = int(p[0])
                 x, px, y, py = _element_terms(x, px, y, py, (m0, m1, m2, m3),
@@ -541,9 +550,10 @@ def orbit_engine():
 #: the operations of an empty kernel (a zero-length body): a zero kick, still checked
 _EMPTY_OPS = ((_steps.KICK, np.zeros(2)),)
 #: by operation code (an index of :data:`~madcrab.elements._steps.STEPS`): True for
-#: those of :data:`~madcrab.elements._steps.CHANGES_DELTA`
-_CHANGES_DELTA = np.zeros(ORBIT_TERMS + 1, dtype=bool)
-_CHANGES_DELTA[list(_steps.CHANGES_DELTA)] = True
+#: those of :data:`~madcrab.elements._steps.CHANGES_DELTA` (and a frame change, an
+#: affine map as MATRIX)
+_CHANGES_DELTA = np.zeros(ORBIT_FRAME + 1, dtype=bool)
+_CHANGES_DELTA[[*_steps.CHANGES_DELTA, ORBIT_FRAME]] = True
 
 
 class Program:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit_cache import paused_gc
-from ..elements.misalign import misaligned_ops, node_frame_shifts, node_orbit_step
+from ..elements.misalign import node_frame_shifts, node_orbit_step
 from ..errors import LostParticleError, MadcrabError
 from ..lattice import Lattice
 from . import _jit
@@ -89,14 +89,16 @@ class OrbitPlan:
                 got = None   # no map to take on momentum: called
             mis = self.shifts.get(i)   # a misaligned node is one of its own (alike)
             if mis is not None and got is not None:
-                # its frame changes compiled around its operations; its second-order
+                # its frame changes compiled around its operations (as their orbit
+                # steps: at fixed momentum in the probe's coordinates); its second-order
                 # terms or off-momentum map where it has them, about its entrance in its
                 # own frame (marked there) and before the exit change
                 inner = got[0]
                 if got[1] is not None or on_momentum[j]:
                     inner = [(_jit.ORBIT_MARK, np.zeros(1)), *inner,
                              (_jit.ORBIT_TERMS, np.array([float(i)]))]
-                got = (misaligned_ops(mis, inner, beam), got[1])
+                got = ([(_jit.ORBIT_FRAME, mis[0].affine_parameters(beam)), *inner,
+                        (_jit.ORBIT_FRAME, mis[1].affine_parameters(beam))], got[1])
             if got is None:
                 ops_of.append(None)
                 tes_of.append(None)
