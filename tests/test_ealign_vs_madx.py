@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 import pytest
 from corpus import madx_in
-from helpers import random_error_select
+from helpers import quick_first, random_error_select
 
 import madcrab
 from madcrab.errors import MadcrabError, MadxWarning
@@ -84,30 +84,49 @@ def _ring(seed: int) -> str:
                      + ["endsequence;", "use, sequence=ring;"] + errors) + "\n"
 
 
-def _compare(text: str, line: bool) -> None:
-    init = dict(betx=12.0, bety=7.0, alfx=0.3, alfy=-0.2, dx=0.4, x=1e-4) if line else {}
-    m = Madx(stdout=False)
-    try:
-        m.input(text)
+_LINE_START = dict(betx=12.0, bety=7.0, alfx=0.3, alfy=-0.2, dx=0.4, x=1e-4)
+
+
+def _madx_twiss(text: str, line: bool, deltaps: tuple[float, ...] = (0.0,)) -> list[dict]:
+    """MAD-X's TWISS columns (and a ring's tunes, CHROM's chromaticities) at each of
+    ``deltaps``, each in a MAD-X of its own (a second TWISS of a line in one MAD-X
+    5.09 session has another ``t``: 7.7e-4 m off at the same ``deltap``); the test is
+    skipped when MAD-X finds no optics at one of them."""
+    init = _LINE_START if line else {}
+    out = []
+    for deltap in deltaps:
+        at = {"deltap": repr(deltap)} if deltap else {}
+        m = Madx(stdout=False)
         try:
-            want = m.twiss(**init)
-            chrom = m.twiss(chrom=True, **init) if not line else None
-        except Exception:    # noqa: BLE001 - an unstable draw: not a test case
-            pytest.skip("MAD-X finds no optics for this draw")
-        want = {c: np.asarray(want[c]) for c in COLUMNS} | {
-            "q1": want.summary.q1, "q2": want.summary.q2,
-            "dq1": chrom.summary.dq1 if chrom else None,
-            "dq2": chrom.summary.dq2 if chrom else None}
-    finally:
-        m.quit()
+            m.input(text)
+            try:
+                want = m.twiss(**at, **init)
+                chrom = m.twiss(chrom=True, **at, **init) if not line else None
+            except Exception:    # noqa: BLE001 - an unstable draw: not a test case
+                pytest.skip("MAD-X finds no optics for this draw")
+            out.append({c: np.asarray(want[c]) for c in COLUMNS} | {
+                "q1": want.summary.q1, "q2": want.summary.q2,
+                "dq1": chrom.summary.dq1 if chrom else None,
+                "dq2": chrom.summary.dq2 if chrom else None})
+        finally:
+            m.quit()
+    return out
+
+
+def _madcrab_twiss(text: str, line: bool, deltap: float = 0.0):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", MadxWarning)
         lat = madcrab.loads(text)
     assert lat.align_errors is not None and np.any(lat.align_errors)
+    at = {"deltap": deltap} if deltap else {}
     if line:
-        got = madcrab.twiss(lat, ring=False, chrom=False, **init)
-    else:
-        got = madcrab.twiss(lat)
+        return madcrab.twiss(lat, ring=False, chrom=False, **at, **_LINE_START)
+    return madcrab.twiss(lat, **at)
+
+
+def _compare(text: str, line: bool) -> None:
+    want = _madx_twiss(text, line)[0]
+    got = _madcrab_twiss(text, line)
     for c in COLUMNS:
         w, g = want[c], np.asarray(got[c])
         assert g.shape == w.shape, c
@@ -122,6 +141,43 @@ def _compare(text: str, line: bool) -> None:
             assert got.attrs[c] == pytest.approx(want[c], abs=1e-9), c
         for c in ("dq1", "dq2"):   # MAD-X's CHROM: finite differences of 1e-6 in deltap
             assert got.attrs[c] == pytest.approx(want[c], abs=1e-6), c
+
+
+#: off momentum, measured on the rings and lines of :func:`_ring` (seeds 0-11, deltap =
+#: +-3e-3, MAD-X 5.09; the rings stable at both) with the frame changes applied in the
+#: probe's coordinates: the orbit within 7.5e-11 of its size, ``t`` within 2.5e-8 m
+#: (1.8e-8 without any error), betas, alphas and phases within 1.6e-10, the dispersion
+#: within 8e-9 of its size (as without errors), the tunes 5e-11, the chromaticities
+#: 2.7e-9. With the frame changes on the canonical momenta (madcrab before) ring 0 at
+#: -3e-3 had its orbit 6.4e-7 of its size off, ``t`` 9.2e-7 m, ``betx`` 2e-7 and ``dq1``
+#: 2.8e-6; ring 4 ``dq2`` 3e-7, ring 8 its orbit 1.6e-7.
+_OFF_MOMENTUM = {"orbit": 1e-9, "t": 5e-8, "optics": 1e-9, "dispersion": 2e-8,
+                 "q": 1e-9, "dq": 1e-8}
+
+
+def _compare_off_momentum(text: str, line: bool, deltap: float) -> None:
+    """TWISS at ``deltap`` within :data:`_OFF_MOMENTUM` (a ring: MAD-X's optics stable
+    at ``-deltap`` too, else not a test case: near its stability limit MAD-X's closed
+    orbit converges less, 7.5e-9 of its size at 3e-3 on ring 2, unstable at -3e-3)."""
+    tol = _OFF_MOMENTUM
+    want = _madx_twiss(text, line, (deltap,) if line else (deltap, -deltap))[0]
+    got = _madcrab_twiss(text, line, deltap)
+    for c in COLUMNS:
+        w, g = want[c], np.asarray(got[c])
+        err = float(np.abs(g - w).max())
+        if c == "t":
+            assert err <= tol["t"], (c, err, text)
+            continue
+        orbit = c in ("x", "px", "y", "py")
+        scale = max(float(np.abs(w).max()), 1e-6 if orbit else 1e-3)
+        kind = "orbit" if orbit else "dispersion" if c in ("dx", "dpx", "dy", "dpy") \
+            else "optics"
+        assert err <= tol[kind] * scale, (c, err, scale, text)
+    if not line:
+        for c in ("q1", "q2"):
+            assert got.attrs[c] == pytest.approx(want[c], abs=tol["q"]), c
+        for c in ("dq1", "dq2"):
+            assert got.attrs[c] == pytest.approx(want[c], abs=tol["dq"]), c
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -139,6 +195,42 @@ def test_misaligned_ring_twiss_is_madx_more(seed):
                                   pytest.param(102, marks=pytest.mark.slow)])
 def test_misaligned_line_twiss_is_madx(seed):
     _compare(_ring(seed), line=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "deltap"), [(0, -3e-3), (4, 3e-3), (3, -3e-3), (8, 3e-3)])
+def test_misaligned_ring_off_momentum_is_madx(seed, deltap):
+    """MAD-X's TWISS at ``deltap``: the frame changes move its orbit in the probe's
+    coordinates (``px / (1 + deltap)``, ``pt = 0``), CHROM's second TWISS at
+    ``deltap + 1e-6`` too; its ``dtbyds`` from the maps about the axis."""
+    _compare_off_momentum(_ring(seed), line=False, deltap=deltap)
+
+
+@pytest.mark.parametrize(("seed", "deltap"), quick_first([(0, 3e-3), (2, -3e-3), (5, 3e-3)], 1))
+def test_misaligned_line_off_momentum_is_madx(seed, deltap):
+    _compare_off_momentum(_ring(seed), line=True, deltap=deltap)
+
+
+@pytest.mark.parametrize("deltap", quick_first([0.0, -3e-3], 1))
+def test_t_through_misaligned_thin_multipoles_is_madx(deltap):
+    """A thin multipole without ``knl[0]``, ``ksl[0]`` has no path length of its own,
+    but misaligned its frame changes still move ``t`` (by ``-ds / beta`` and back in
+    ``tmali1``, ``tmali2``, with the orbit's slopes and ``dphi``, ``dtheta`` in between):
+    MAD-X's ``t`` (it was left out: 1.1e-3 m off for a lone ``ds = 1e-3``)."""
+    text = """beam, particle=proton, energy=2;
+mq: multipole, knl={0, 0.05, 0.3}, ksl={0, 0.01};
+d: drift, l=1.5;
+lin: sequence, l=12; mq, at=2; mq, at=5; mq, at=8; mq, at=11; endsequence;
+use, sequence=lin;
+eoption, seed=11; select, flag=error, class=multipole;
+ealign, dx := 2e-4*gauss(), dy := 2e-4*gauss(), ds := 1e-3*gauss(),
+        dphi := 2e-4*gauss(), dtheta := 2e-4*gauss(), dpsi := 2e-3*gauss();
+"""
+    want = _madx_twiss(text, True, (deltap,))[0]
+    got = _madcrab_twiss(text, True, deltap)
+    # measured: within 5.2e-18 m (t) and 1.5e-18 (the orbit) of MAD-X's
+    for c in ("x", "px", "y", "py", "t"):
+        assert np.abs(np.asarray(got[c]) - want[c]).max() <= 1e-15, c
 
 
 def test_one_pass_track_is_madx():
