@@ -373,10 +373,11 @@ def test_extract_refuses_what_madx_cannot_build(edit, error, match):
         madcrab.loads(SEQEDIT_BASE + edit + "\nbeam;\nuse, sequence=p;\n")
 
 
-def test_seqedit_insertion_place_is_numpys_search_of_the_centres():
-    """INSTALL and MOVE put a placement where numpy.searchsorted(centres, at,
-    side="right") says, whatever the centres: unsorted ones, repeats, infinities and NaN
-    (sqrt(-1) is MAD-X's NaN) included (the interpreter's bisection must agree)."""
+def test_seqedit_insertion_place_is_numpys_search_of_the_positions():
+    """INSTALL and MOVE put a placement where numpy.searchsorted(positions, position,
+    side="right") says (MAD-X's node positions during a SEQEDIT), whatever the
+    positions: unsorted ones, repeats, infinities and NaN (sqrt(-1) is MAD-X's NaN)
+    included (the interpreter's bisection must agree)."""
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
@@ -392,9 +393,10 @@ def test_seqedit_insertion_place_is_numpys_search_of_the_centres():
     def check(centres, at, sort):
         if sort:
             centres = sorted(centres, key=lambda c: (c != c, c))
-        seq = SeqDef("s", placements=[Placement(None, c) for c in centres])
-        new = Placement(None, at)
-        interp._insert_sorted(seq, new)
+        seq = SeqDef("s", placements=[Placement(None, c, position=c, epoch=0)
+                                      for c in centres])
+        new = Placement(None, at, position=at, epoch=0)
+        interp._insert_by_position(seq, new)
         want = int(np.searchsorted(np.asarray(centres, float), at, side="right"))
         assert [i for i, p in enumerate(seq.placements) if p is new] == [want], (centres, at)
 

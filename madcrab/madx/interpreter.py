@@ -674,8 +674,8 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
             if frm is not None:
                 target.attrs["from"] = frm
         seq.placements.append(Placement(target, at, frm, st.pos, is_sequence))
-        seq.all_absolute = False
         seq.edited()
+        seq.from_names = None
 
     # ------------------------------------------------------------------ sequences
     def cmd_sequence(self, st: A.Command) -> None:

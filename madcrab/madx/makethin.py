@@ -332,7 +332,6 @@ class _Slicer:
         for node in nodes:
             self.node(node)
         seq.placements = [Placement(d, c, None, self.pos, False, True) for d, c in self.out]
-        seq.all_absolute = True
         seq.edited()
         self.ip.ev.invalidate()
 

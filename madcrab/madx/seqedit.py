@@ -16,18 +16,29 @@ from ._session import (
     _name_arg,
     select_criteria,
 )
-from .sequence import Placement, SeqDef
+from .sequence import Placement, SeqDef, from_base, split_occurrence
 
 
-def centre_order(p: Placement) -> tuple[bool, float]:
-    """A placement's key in the order of its centre (an absolute ``at``), a NaN after
-    every number, as NumPy sorts and searches floats."""
-    c = p.at
-    return (c != c, c)
+def _position_order(position: float) -> tuple[bool, float]:
+    """A position's key in the order MAD-X inserts nodes, a NaN after every number, as
+    NumPy sorts and searches floats."""
+    return (position != position, position)
 
 
 class SeqEditCommands:
     """SEQEDIT and its commands (``edit_*``), mixed into the interpreter."""
+
+    # MAD-X's SEQEDIT works on the nodes of the sequence as defined (mad_seq.c): each
+    # keeps its at_value (or at_expr) and from_name, read with the sequence's REFER when
+    # the sequence is expanded (get_node_pos: centre = at + refer * l / 2 + centre of
+    # from), and a position, set to that centre when the SEQEDIT starts (all_node_pos).
+    # The commands write at_value from positions without taking the REFER's half length
+    # off: REFLECT at = L - position, MOVE BY at = position + by, CYCLE at = position -
+    # position of the start; INSTALL and MOVE TO set position = at (+ from); REPLACE keeps
+    # at_value and from; FLATTEN makes every at a centre and the sequence REFER=CENTRE.
+    # So with REFER=ENTRY or EXIT an edited element lands half its length away from
+    # where a geometric edit would put it (measured in MAD-X 5.09: REFLECT, MOVE BY,
+    # CYCLE, REPLACE by a shorter element); madcrab follows MAD-X.
 
     def cmd_seqedit(self, st: A.Command) -> None:
         name = None
@@ -37,38 +48,142 @@ class SeqEditCommands:
         seq = self.sequences.get(name)
         if seq is None:
             raise self.error(MadxNameError, f"SEQEDIT of unknown sequence {name!r}", st.pos)
+        if seq.unresolved_from:
+            # MAD-X's seq_edit_ex computes every node's position: a FROM whose node an
+            # earlier REMOVE or REPLACE took stops it ("'from' reference to unknown
+            # element")
+            for p in seq.placements:
+                if p.frm is not None and seq.placement(p.frm) is None:
+                    raise self.error(MadxNameError, f"SEQEDIT of {seq.name!r}: {p.name!r} "
+                                     f"is placed from={p.frm!r}, which an earlier edit "
+                                     "removed or replaced (MAD-X stops: 'from' reference "
+                                     "to unknown element)", st.pos)
+            seq.unresolved_from = False
         self.edit_seq = seq
+        seq.epoch += 1   # every position as MAD-X's seq_edit_ex computes it, on demand
+        seq.occurrences, seq.installed, seq.reordered = None, [], False
 
     def edit_endedit(self, st: A.Command) -> None:
+        seq = self.edit_seq
+        if seq is not None:
+            # MAD-X numbers the nodes again in the list's order here, but its index of
+            # node names keeps the old names' order: names whose numbers changed are not
+            # found reliably by later SEQEDITs (see _node)
+            changed = {p.name for p in seq.installed}
+            if seq.reordered:
+                counts: dict[str, int] = {}
+                for p in seq.placements:
+                    counts[p.name] = counts.get(p.name, 0) + 1
+                changed |= {name for name, n in counts.items() if n > 1}
+            seq.renumbered |= changed
         self.edit_seq = None
 
-    def _absolute(self, seq: SeqDef) -> None:
-        """Turn every placement of ``seq`` into an absolute centre (SEQEDIT edits)."""
-        if seq.all_absolute:
-            return
-        centres, _ = self._expander().centres(seq)
-        for p, c in zip(seq.placements, centres.tolist(), strict=True):
-            p.at = c
-            p.frm = None
-            p.absolute = True
-        seq.all_absolute = True
-        seq.edited()
+    def _position(self, seq: SeqDef, p: Placement) -> float:
+        """MAD-X's ``node->position`` of ``p`` in the current SEQEDIT: what a command of
+        it set, else the centre (``all_node_pos``: ``get_node_pos``, plus the sequence's
+        length when negative)."""
+        if p.epoch != seq.epoch:
+            c = self._expander().centre_of(seq, p)
+            if c < 0.0:
+                c += self.eval_length(seq)
+            p.position, p.epoch = c, seq.epoch
+        return p.position
 
-    def _centre_of(self, seq: SeqDef, name: str, pos) -> float:
-        p = seq.first_placement(name)
-        if p is not None:
-            return p.at
-        raise self.error(MadxNameError, f"no element {name!r} in sequence {seq.name!r}",
-                         pos)
+    def _keep_positions(self, seq: SeqDef, changed: list[Placement] | None = None) -> None:
+        """Fix the positions a command is about to invalidate: before ``changed`` nodes
+        get a new ``at``, element or place in the list, their own and those of the
+        placements ``from`` anything (which ``get_node_pos`` would read through them),
+        as MAD-X computed them all when the SEQEDIT started; every one with
+        ``changed=None``."""
+        if changed is None:
+            todo = seq.placements
+        else:
+            todo = list(changed)
+            names = seq.referenced_from()
+            if names and any(p.name in names for p in changed):
+                todo += [p for p in seq.placements if p.frm is not None]
+        for p in todo:
+            if p.epoch != seq.epoch:
+                try:
+                    self._position(seq, p)
+                except MadxNameError:   # placed from a removed node: MAD-X stops at USE
+                    pass
 
-    def _insert_sorted(self, seq: SeqDef, placement: Placement) -> None:
-        # after the placements whose centres are <= this one's: numpy.searchsorted's
-        # bisection (side "right", a NaN after every number), without a pass over the
-        # placements per INSTALL (HL-LHC installs hundreds among 13,000)
-        i = bisect.bisect_right(seq.placements, centre_order(placement), key=centre_order)
-        seq.placements.insert(i, placement)
-        if seq.first is not None:
-            seq.first.setdefault(placement.name, placement)
+    def _note_from_targets(self, seq: SeqDef, taken: list[Placement]) -> None:
+        """REMOVE and REPLACE take nodes by name: one some placement is FROM may leave
+        that FROM without its node (checked when the next SEQEDIT starts)."""
+        names = seq.referenced_from()
+        if any(p.name in names for p in taken):
+            seq.unresolved_from = True
+
+    def _set_position(self, seq: SeqDef, p: Placement, at: float) -> None:
+        """A command's new ``at_value`` and ``position`` (MAD-X: ``install_one``)."""
+        p.at, p.frm, p.absolute = at, None, False
+        p.position, p.epoch = at, seq.epoch
+
+    def _occurrences(self, seq: SeqDef) -> dict:
+        """``(name, k) -> placement``: MAD-X's node names ``name:k`` in this SEQEDIT,
+        numbered in the list's order when it started (``resequence_nodes``), an
+        installed node the next number of its name (``install_one``). Made when first
+        needed, before a command reorders the list."""
+        if seq.occurrences is None:
+            new = {id(p) for p in seq.installed}
+            counts: dict[str, int] = {}
+            tags = {}
+            for p in seq.placements:
+                if id(p) not in new:
+                    k = counts[p.name] = counts.get(p.name, 0) + 1
+                    tags[(p.name, k)] = p
+            for p in seq.installed:
+                k = counts[p.name] = counts.get(p.name, 0) + 1
+                tags.setdefault((p.name, k), p)
+            seq.occurrences = tags
+        return seq.occurrences
+
+    def _reordering(self, seq: SeqDef) -> None:
+        """A command is about to change the list's order: the node names first."""
+        self._occurrences(seq)
+        seq.reordered = True
+
+    def _node(self, seq: SeqDef, ref: str, command: str, pos) -> Placement | None:
+        """The node ``ref`` names (``name`` is ``name[1]``, MAD-X's ``square_to_colon``)
+        in this SEQEDIT; None, with MAD-X's warning ("ignored because of unknown
+        element"), when there is none."""
+        name, k = split_occurrence(ref)
+        if name in seq.renumbered and seq.placement(f"{name}[2]") is not None:
+            self.warn(f"{command} {ref!r}: an earlier SEQEDIT of {seq.name!r} numbered the "
+                      f"nodes {name!r} again, and MAD-X 5.09 then finds another node or "
+                      "none (its index of node names keeps their old order); madcrab "
+                      "takes the one with this number in the list now", pos, MadxNameError)
+        if k == 1 and not seq.reordered and all(q.name != name for q in seq.installed):
+            p = seq.first_placement(name)   # the list as the SEQEDIT found it
+        else:
+            p = self._occurrences(seq).get((name, k))
+        if p is None:
+            self.warn(f"{command}: no element {ref!r} in sequence {seq.name!r}, ignored "
+                      "(as MAD-X does)", pos, MadxNameError)
+        return p
+
+    def _insert_by_position(self, seq: SeqDef, placement: Placement) -> None:
+        """Link ``placement`` in by its position, after the nodes at or before it
+        (measured in MAD-X 5.09: an INSTALL at the position of a marker lands after
+        it), never in front of the first node or after the last one when the
+        ``$start``/``$end`` markers are nodes (MAD-X's ``insert_elem``). A bisection
+        (the positions are in order), without a pass over the placements per INSTALL
+        (HL-LHC installs hundreds among 13,000)."""
+        pl = seq.placements
+        lo, hi = 0, len(pl)
+        if not seq.boundary_markers and pl:
+            lo, hi = 1, len(pl) - 1
+        key = _position_order(placement.position)
+        i = bisect.bisect_right(pl, key, lo, max(lo, hi),
+                                key=lambda q: _position_order(self._position(seq, q)))
+        pl.insert(i, placement)
+        if seq.first is not None:   # the first of its name: the list is in position order
+            first = seq.first.get(placement.name)
+            if first is None or _position_order(placement.position) < _position_order(
+                    self._position(seq, first)):
+                seq.first[placement.name] = placement
 
     def _edit_args(self, st: A.Command) -> dict:
         out = {}
@@ -148,6 +263,9 @@ class SeqEditCommands:
         self.selected.append(sel)
 
     def edit_install(self, st: A.Command) -> None:
+        """INSTALL, ELEMENT=e, [CLASS=c,] AT=a [, FROM=f]: a node whose ``at`` is ``a``
+        (from ``f``: kept, the node moves with it as MAD-X's does), at position
+        ``a + centre(f)``; FROM=SELECTED: one per selected node."""
         seq = self.edit_seq
         args = self._edit_args(st)
         name = args.get("element")
@@ -163,23 +281,44 @@ class SeqEditCommands:
             self.warn(f"INSTALL of undefined element {name!r} skipped (as MAD-X does)",
                       st.pos, MadxNameError)
             return
-        self._absolute(seq)
         at_arg = args.get("at")
         at = self.ev.eval_position(at_arg.value, st.pos) if at_arg is not None else 0.0
         frm = args.get("from")
+        expander = self._expander()
+        if frm == "selected":
+            # MAD-X names each from node by its occurrence; here its centre now
+            for q in [q for q in seq.placements if self._is_selected(q)]:
+                new = Placement(d, 0.0, None, st.pos)
+                self._set_position(seq, new, at + expander.centre_of(seq, q))
+                self._install(seq, new)
+            return
+        new = Placement(d, 0.0, None, st.pos)
+        self._set_position(seq, new, at)
         if frm is not None:
-            if frm == "selected":
-                for sel_name in self._selected_names(seq, "selected"):
-                    c = self._centre_of(seq, sel_name, st.pos) + at
-                    self._insert_sorted(seq, self._abs_placement(seq, d, c, st.pos))
+            ref = self._node(seq, frm, "INSTALL from", st.pos)
+            if ref is None:
                 return
-            at += self._centre_of(seq, frm, st.pos)
-        self._insert_sorted(seq, self._abs_placement(seq, d, at, st.pos))
+            new.frm = frm
+            new.position = at + expander.centre_of(seq, ref)
+            seq.referenced_from().add(from_base(frm))
+        self._install(seq, new)
 
-    def _abs_placement(self, seq: SeqDef, d: ElemDef, at: float, pos) -> Placement:
-        shift = {"entry": 0.5, "exit": -0.5}.get(seq.refer, 0.0)
-        centre = at + shift * self.length_of(d)
-        return Placement(d, centre, None, pos, False, True)
+    def _install(self, seq: SeqDef, new: Placement) -> None:
+        """Link a new node in, with the next number of its name."""
+        self._insert_by_position(seq, new)
+        seq.installed.append(new)
+        if seq.occurrences is not None:
+            tags = seq.occurrences
+            k = 1 + sum(1 for name, _ in tags if name == new.name)
+            tags.setdefault((new.name, k), new)
+
+    def _targets(self, seq: SeqDef, which: str, command: str, pos) -> list[Placement]:
+        """The nodes ELEMENT= names: every selected one for SELECTED, else the one node
+        ``which`` names (``name`` its first, ``name[k]`` its k-th: MAD-X edits one)."""
+        if which == "selected":
+            return [p for p in seq.placements if self._is_selected(p)]
+        p = self._node(seq, which, command, pos)
+        return [] if p is None else [p]
 
     def edit_remove(self, st: A.Command) -> None:
         seq = self.edit_seq
@@ -187,67 +326,100 @@ class SeqEditCommands:
         which = args.get("element")
         if which is None:
             raise self.error(MadxError, "REMOVE without element=", st.pos)
-        self._absolute(seq)
-        if which == "selected":
-            seq.placements = [p for p in seq.placements if not self._is_selected(p)]
+        targets = self._targets(seq, which, "REMOVE", st.pos)
+        self._keep_positions(seq, targets)
+        self._note_from_targets(seq, targets)
+        gone = {id(p) for p in targets}
+        if gone and seq.occurrences is not None:
+            seq.occurrences = {t: p for t, p in seq.occurrences.items() if id(p) not in gone}
+        if len(targets) == 1:
+            self._unlink(seq, targets[0])
+        elif gone:
+            seq.placements = [p for p in seq.placements if id(p) not in gone]
             seq.edited()
-        else:
-            # The name index answers "not there" without a pass over the placements
-            # (HL-LHC removes hundreds of names from 13,000 placements).
-            if seq.first_placement(which) is None:
-                self.warn(f"REMOVE: no element {which!r} in {seq.name!r}", st.pos,
-                          MadxNameError)
-                return
-            seq.placements = [p for p in seq.placements if p.target.name != which]
-            seq.first.pop(which, None)
+
+    def _unlink(self, seq: SeqDef, p: Placement) -> None:
+        """Take one node out of the list, keeping the index of first names (HL-LHC
+        removes hundreds of nodes among 13,000 by name)."""
+        pl = seq.placements
+        i = pl.index(p)   # identity (Placement compares so)
+        del pl[i]
+        if seq.first is not None and seq.first.get(p.name) is p:
+            following = next((q for q in pl[i:] if q.name == p.name), None)
+            if following is None:
+                del seq.first[p.name]
+            else:
+                seq.first[p.name] = following
 
     def edit_move(self, st: A.Command) -> None:
+        """MOVE, ELEMENT=e, BY=b: ``at = position + b``; MOVE, ELEMENT=e, TO=t [, FROM=f]:
+        ``at = t + centre(f)`` (MAD-X's seq_move: the node is installed again there,
+        without its FROM)."""
         seq = self.edit_seq
         args = self._edit_args(st)
         which = args.get("element")
-        self._absolute(seq)
-        names = self._selected_names(seq, which) if which else []
-        for name in names:
-            idx = [i for i, p in enumerate(seq.placements) if p.name == name]
-            if not idx:
-                self.warn(f"MOVE: no element {name!r} in {seq.name!r}", st.pos,
-                          MadxNameError)
-                continue
-            p = seq.placements.pop(idx[0])
-            seq.edited()
+        if not which:
+            return
+        targets = self._targets(seq, which, "MOVE", st.pos)
+        self._keep_positions(seq, targets)
+        if targets:
+            self._reordering(seq)
+        for p in targets:
             if "by" in args:
-                p.at += self.ev.eval_number(args["by"].value, st.pos)
-            elif "to" in args:
-                to = self.ev.eval_position(args["to"].value, st.pos)
+                at = self._position(seq, p) + self.ev.eval_number(args["by"].value, st.pos)
+            elif "to" in args and which != "selected":
+                at = self.ev.eval_position(args["to"].value, st.pos)
                 if "from" in args:
-                    to += self._centre_of(seq, args["from"], st.pos)
-                shift = {"entry": 0.5, "exit": -0.5}.get(seq.refer, 0.0)
-                p.at = to + shift * self.length_of(p.target)
-            self._insert_sorted(seq, p)
+                    ref = self._node(seq, args["from"], "MOVE from", st.pos)
+                    if ref is None:
+                        return
+                    at += self._expander().centre_of(seq, ref)
+            else:
+                self.warn("MOVE without BY (or TO for one element) ignored (as MAD-X "
+                          "does)", st.pos, MadxError)
+                return
+            self._unlink(seq, p)
+            self._set_position(seq, p, at)
+            self._insert_by_position(seq, p)
 
     def edit_replace(self, st: A.Command) -> None:
+        """REPLACE, ELEMENT=e, BY=n: the node keeps its ``at`` and ``from`` (with REFER
+        ENTRY or EXIT the new element's half length then moves its centre)."""
         seq = self.edit_seq
         args = self._edit_args(st)
         which, by = args.get("element"), args.get("by")
         new = self.elements.get(by or "")
         if new is None:
             raise self.error(MadxNameError, f"REPLACE by undefined element {by!r}", st.pos)
-        self._absolute(seq)
-        for p in seq.placements:
-            if p.name == which or (which == "selected" and self._is_selected(p)):
-                p.target = new
+        targets = self._targets(seq, which or "", "REPLACE", st.pos)
+        self._keep_positions(seq, targets)
+        self._note_from_targets(seq, targets)
+        for p in targets:
+            p.target = new
+            if seq.occurrences is not None:   # replace_one: the node's new name
+                tags = {t: q for t, q in seq.occurrences.items() if q is not p}
+                k = 1 + sum(1 for name, _ in tags if name == new.name)
+                tags.setdefault((new.name, k), p)
+                seq.occurrences = tags
         seq.edited()
 
     def edit_flatten(self, st: A.Command) -> None:
+        """FLATTEN: the nodes of nested sequences in line, every ``at`` the node's centre
+        and the sequence REFER=CENTRE, also when nothing is nested (MAD-X's
+        seq_flatten: ``ref_flag = 0``; an INSTALL after it places centres)."""
         seq = self.edit_seq
-        if not any(p.is_sequence for p in seq.placements):
-            return
         nodes = self._expander().nodes(seq)
+        total = self.eval_length(seq)
+        inner = nodes if not seq.boundary_markers else nodes[1:-1]
         new = []
-        for n in nodes[1:-1]:
+        for n in inner:
             if isinstance(n.target, ElemDef):
-                new.append(Placement(n.target, n.centre, None, n.pos, False, True))
+                c = n.centre + total if n.centre < 0.0 else n.centre
+                p = Placement(n.target, c, None, n.pos, False, False, c, seq.epoch)
+                new.append(p)
         seq.placements = new
+        seq.refer = "centre"
+        seq.occurrences, seq.installed, seq.reordered = None, [], False   # new nodes
         seq.edited()
 
     def _markers_as_nodes(self, seq: SeqDef) -> None:
@@ -265,33 +437,25 @@ class SeqEditCommands:
         seq.edited()
 
     def edit_cycle(self, st: A.Command) -> None:
+        """CYCLE, START=s: MAD-X's seq_cycle. A copy of ``s`` named
+        ``<sequence><s>_p_`` is linked in front of it (unless the node before it is such
+        a copy), the list starts at ``s``, and every node without FROM gets
+        ``at = position - position(s)`` (plus the length where that is negative, or zero
+        after a positive one: ``set_new_position``), the copy ``at = L``."""
         seq = self.edit_seq
         args = self._edit_args(st)
         start = args.get("start")
-        self._absolute(seq)
+        first = self._node(seq, start or "", "CYCLE start", st.pos)
+        if first is None:
+            return
+        self._reordering(seq)
         self._markers_as_nodes(seq)
-        names = [p.name for p in seq.placements]
-        if start not in names:
-            raise self.error(MadxNameError, f"CYCLE start={start!r} not in {seq.name!r}",
-                             st.pos)
-        i = names.index(start)
+        self._keep_positions(seq)
+        pl = seq.placements
+        i = next(k for k, p in enumerate(pl) if p is first)
         total = self.eval_length(seq)
-        first = seq.placements[i]
-        # MAD-X's seq_cycle: positions are counted from the start element's centre (the
-        # table's s from its entry), and unless the node before it is such a copy
-        # already, a copy of the start element named ``<sequence><start>_p_`` is linked
-        # in front of it: the last node, centred at L (for a marker, a marker at L; for
-        # a thick element the ring gets it twice and is longer by its length: measured
-        # in MAD-X 5.09)
-        half = 0.0 if first.is_sequence else 0.5 * self.length_of(first.target)
-        origin = first.at
-        rotated = seq.placements[i:] + seq.placements[:i]
-        for k, p in enumerate(rotated):
-            p.at -= origin
-            if k >= len(seq.placements) - i:
-                p.at += total
-        if "_p_" not in rotated[-1].name:
-            mark_name = f"{seq.name}{start}_p_"
+        if "_p_" not in pl[i - 1].name:
+            mark_name = f"{seq.name}{first.name}_p_"
             copy = self.elements.get(mark_name)
             if copy is None:
                 d = first.target
@@ -300,22 +464,42 @@ class SeqEditCommands:
                 else:
                     copy = ElemDef(mark_name, d.base, d.parent, dict(d.attrs), st.pos)
                 self.elements[mark_name] = copy
-            if half:
-                self.warn(f"CYCLE start={start!r} is not a marker: MAD-X puts a copy of it, "
-                          f"{mark_name!r}, at the end of {seq.name!r}, which makes the ring "
-                          f"{2 * half:g} m longer (madcrab does the same; cycle on a marker "
-                          "to keep the ring)", st.pos)
-            rotated.append(Placement(copy, total, None, st.pos, False, True))
+            if not first.is_sequence and self.length_of(first.target):
+                self.warn(f"CYCLE start={start!r} is not a marker: MAD-X puts a copy of "
+                          f"it, {mark_name!r}, at the end of {seq.name!r}, which makes the "
+                          f"ring {self.length_of(first.target):g} m longer (madcrab does "
+                          "the same; cycle on a marker to keep the ring)", st.pos)
+            clone = Placement(copy, first.at, first.frm, st.pos, False, first.absolute,
+                              first.position, first.epoch)
+            pl.insert(i, clone)
+            i += 1
+        rotated = pl[i:] + pl[:i]
+        zero = first.position
+        after_positive = False
+        for p in rotated:
+            if p.frm is None:
+                c = p.position - zero
+                if c < 0.0 or (after_positive and c == 0.0):
+                    c += total
+                if c > 0.0:
+                    after_positive = True
+                p.at, p.absolute, p.position = c, False, c
+        end = rotated[-1]
+        end.at, end.absolute, end.position = total, False, total
         seq.placements = rotated
+        seq.epoch += 1   # all_node_pos: every position its centre again
         seq.edited()
 
     def edit_reflect(self, st: A.Command) -> None:
+        """REFLECT: the list reversed, every node's ``at = L - position``, FROM dropped
+        (MAD-X's seq_reflect)."""
         seq = self.edit_seq
-        self._absolute(seq)
+        self._reordering(seq)
         self._markers_as_nodes(seq)
+        self._keep_positions(seq)
         total = self.eval_length(seq)
         for p in seq.placements:
-            p.at = total - p.at
+            self._set_position(seq, p, total - p.position)
         seq.placements.reverse()
         seq.edited()
 
@@ -352,4 +536,4 @@ class SeqEditCommands:
             name, length=nodes[j].centre - origin, refer="centre",
             placements=[Placement(n.target, n.centre - origin, None, n.pos, False, True)
                         for n in nodes[i:j + 1]],
-            pos=st.pos, closed=True, all_absolute=True)
+            pos=st.pos, closed=True)

@@ -28,18 +28,24 @@ ELEMENT_TOLERANCE = 1e-6
 _REFER_SHIFT = {"entry": 0.5, "centre": 0.0, "center": 0.0, "exit": -0.5}
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, eq=False)
 class Placement:
     """One node of a sequence: an element definition (or a sequence) at a position.
 
-    ``at`` is a float or a deferred expression (``evaluator.Deferred``); ``absolute``
-    means ``at`` is already the element's centre (after a SEQEDIT)."""
+    ``at`` is a float or a deferred expression (``evaluator.Deferred``): MAD-X's
+    ``at_value``/``at_expr``, read with the sequence's ``refer`` and ``from``, also after
+    a SEQEDIT changed it; ``absolute`` means ``at`` is the element's centre whatever the
+    ``refer`` (the placements MAKETHIN and EXTRACT make). ``position`` is MAD-X's
+    ``node->position`` during a SEQEDIT, valid while ``epoch`` is the sequence's
+    (:mod:`madcrab.madx.seqedit`)."""
     target: object  # ElemDef or SeqDef
     at: object = 0.0
     frm: str | None = None
     pos: tuple | None = None
     is_sequence: bool = False
     absolute: bool = False
+    position: float = 0.0
+    epoch: int = -1
 
     @property
     def name(self) -> str:
@@ -62,10 +68,31 @@ class SeqDef:
     #: expanded; False once CYCLE or REFLECT has made them nodes of its list (MAD-X's
     #: markers are nodes: REFLECT puts ``$end`` first, CYCLE moves both inside)
     boundary_markers: bool = True
-    #: every placement holds an absolute centre (after a SEQEDIT): nothing to compute
-    all_absolute: bool = False
     #: name -> first placement, built on demand, dropped on every edit
     first: dict | None = None
+    #: counts the SEQEDITs of this sequence (the placements' ``position`` of an earlier
+    #: one are stale: MAD-X computes every node's position when a SEQEDIT starts)
+    epoch: int = 0
+    #: the names ``from=`` refers to (``name`` of ``name[k]``), a superset once edits
+    #: dropped some FROMs; built on demand, dropped when a placement is added
+    from_names: set | None = None
+    #: during a SEQEDIT: MAD-X's node names ``name:k`` as its start numbered them
+    #: (``(name, k) -> placement``; None until needed), the placements it installed (in
+    #: order) and whether a command reordered the list (:mod:`madcrab.madx.seqedit`)
+    occurrences: dict | None = None
+    installed: list = field(default_factory=list)
+    reordered: bool = False
+    #: names whose nodes an earlier SEQEDIT renumbered (see seqedit._node), and whether
+    #: a REMOVE or REPLACE took a node some placement is placed FROM
+    renumbered: set = field(default_factory=set)
+    unresolved_from: bool = False
+
+    def referenced_from(self) -> set:
+        """The names of the nodes some placement is placed ``from``."""
+        if self.from_names is None:
+            self.from_names = {from_base(p.frm) for p in self.placements
+                               if p.frm is not None}
+        return self.from_names
 
     def edited(self) -> None:
         """Forget what was derived from the placement list."""
@@ -78,6 +105,21 @@ class SeqDef:
                 first.setdefault(p.name, p)
             self.first = first
         return self.first.get(name)
+
+    def placement(self, ref: str):
+        """The placement MAD-X's node reference ``ref`` names (``square_to_colon``):
+        ``name[k]`` the k-th placement of ``name`` in the list, ``name`` the first;
+        None when there is none."""
+        m = _OCCURRENCE.fullmatch(ref)
+        if m is None:
+            return self.first_placement(ref)
+        name, k = m.group(1), int(m.group(2))
+        for p in self.placements:
+            if p.name == name:
+                k -= 1
+                if k == 0:
+                    return p
+        return None
 
 
 @dataclass(slots=True)
@@ -148,6 +190,9 @@ class Expander:
                                         file, line, col)
                 visiting.add(i)
                 j = first_index.get(p.frm)
+                if j is None and "[" in p.frm:
+                    q = seq.placement(p.frm)
+                    j = None if q is None else next(k for k, r in enumerate(pl) if r is q)
                 if j is None:
                     file, line, col = _where(p.pos)
                     raise MadxNameError(
@@ -164,6 +209,28 @@ class Expander:
             for i in pending:
                 resolve(i)
         return centre, length
+
+    def centre_of(self, seq: SeqDef, p: Placement, depth: int = 0) -> float:
+        """The centre of one placement of ``seq`` (local frame): MAD-X's ``get_node_pos``,
+        ``at + shift + centre(from)`` as :meth:`centres` computes them all."""
+        if depth > len(seq.placements):
+            file, line, col = _where(p.pos)
+            raise SequenceError(f"from= references form a cycle at {p.name!r}", file,
+                                line, col)
+        c = self.eval_at(p)
+        if not p.absolute:
+            length = (self.eval_length(p.target) if p.is_sequence
+                      else self.length_of(p.target))
+            c += self._shift(p, _REFER_SHIFT.get(seq.refer, 0.0), length)
+        if p.frm is not None:
+            q = seq.placement(p.frm)
+            if q is None:
+                file, line, col = _where(p.pos)
+                raise MadxNameError(
+                    f"from={p.frm!r}: no such element in sequence {seq.name!r}",
+                    file, line, col)
+            c += self.centre_of(seq, q, depth + 1)
+        return c
 
     def _shift(self, p: Placement, shift: float, length: float) -> float:
         """From the placement's reference point to its centre."""
@@ -228,6 +295,17 @@ def _label(node: Node) -> str:
 
 
 _OCCURRENCE = re.compile(r"(.+?)\[(\d+)\]")
+
+
+def from_base(ref: str) -> str:
+    """The element name of a node reference (``name`` of ``name[k]``)."""
+    return split_occurrence(ref)[0]
+
+
+def split_occurrence(ref: str) -> tuple[str, int]:
+    """``(name, k)`` of a node reference ``name[k]``; ``(name, 1)`` of ``name``."""
+    m = _OCCURRENCE.fullmatch(ref)
+    return (ref, 1) if m is None else (m.group(1), int(m.group(2)))
 
 
 def range_nodes(text: str, names: list[str], implicit: list[bool]) -> list[int] | None:
