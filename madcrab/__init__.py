@@ -19,6 +19,7 @@ from .errors import (
     MadxElementError,
     MadxError,
     MadxFileError,
+    MadxKeywordError,
     MadxNameError,
     MadxSyntaxError,
     MadxUnsupportedError,
@@ -75,7 +76,8 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "Beam", "Lattice", "LostParticleError", "MadcrabError", "MadcrabWarning",
-    "MadxCycleError", "MadxElementError", "MadxError", "MadxFileError", "MadxNameError",
-    "MadxSyntaxError", "MadxUnsupportedError", "MadxWarning", "SequenceError",
+    "MadxCycleError", "MadxElementError", "MadxError", "MadxFileError", "MadxKeywordError",
+    "MadxNameError", "MadxSyntaxError", "MadxUnsupportedError", "MadxWarning",
+    "SequenceError",
     "UnstableLatticeError", *_LAZY, *_SUBPACKAGES,
 ]

@@ -75,6 +75,29 @@ class MadxElementError(MadxError):
     """An unknown element class or attribute (raised with ``strict=True``)."""
 
 
+class MadxKeywordError(MadxElementError):
+    """A word MAD-X refuses as a keyword of a command or element class ("illegal
+    keyword": MAD-X stops there); the message names the nearest attribute of the class.
+
+    Attributes
+    ----------
+    keyword : str
+        The word as written.
+    owner : str
+        The command or element class whose definition lacks it (``"quadrupole"``).
+    suggestion : str or None
+        The nearest attribute of ``owner`` (difflib), if any.
+    """
+
+    def __init__(self, message: str, file: str | None = None, line: int | None = None,
+                 column: int | None = None, source_line: str | None = None,
+                 keyword: str = "", owner: str = "", suggestion: str | None = None):
+        self.keyword = keyword
+        self.owner = owner
+        self.suggestion = suggestion
+        super().__init__(message, file, line, column, source_line)
+
+
 class SequenceError(MadxError):
     """A sequence that cannot be expanded: overlap, negative drift, missing end."""
 

@@ -79,8 +79,7 @@ def test_madx_also_stops_on_the_overlap():
         m.input(CASES["two elements overlapping"][0] + "beam; use, sequence=s;")
 
 
-@pytest.mark.parametrize("case", ["unknown element class", "unknown attribute",
-                                  "undefined variable", "system"])
+@pytest.mark.parametrize("case", ["unknown element class", "undefined variable", "system"])
 def test_non_strict_warns_with_file_and_line(case, tmp_path):
     text, _, line = CASES[case]
     text += "m: marker;\nzz_s: sequence, l=1;\nm, at=0.5;\nendsequence;\n"
@@ -89,7 +88,7 @@ def test_non_strict_warns_with_file_and_line(case, tmp_path):
     assert any(w.startswith(f"bad.madx:{line}:") for w in lat.warnings)
 
 
-@pytest.mark.parametrize("case", ["undefined variable in a position",
+@pytest.mark.parametrize("case", ["unknown attribute", "undefined variable in a position",
                                   "deferred-expression cycle", "two elements overlapping",
                                   "call of a missing file", "endsequence missing"])
 def test_errors_even_without_strict(case, tmp_path):

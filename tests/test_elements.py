@@ -279,11 +279,17 @@ def test_defaults_are_madx_defaults():
 
 
 def test_accepts_and_extra():
-    q = element_class("quadrupole")
-    assert q.accepts("k1") and q.accepts("tilt") and q.accepts("apertype")
-    assert not q.accepts("k2") and not q.accepts("angle")
-    assert element_class("sbend").accepts("fintx")
-    assert element_class("rbend").accepts("rbarc")
+    # what a class accepts is MAD-X's dictionary (madcrab.madx.dictionary); RBEND's
+    # ``rbarc`` is madcrab's parameter (from OPTION, RBARC), which MAD-X 5.09 refuses
+    # in an RBEND statement ("illegal keyword: rbarc", measured)
+    from madcrab.madx.dictionary import element_keywords
+
+    q = element_keywords("quadrupole")
+    assert "k1" in q and "tilt" in q and "apertype" in q
+    assert "k2" not in q and "angle" not in q
+    assert "fintx" in element_keywords("sbend")
+    assert "rbarc" in element_class("rbend").parameters
+    assert "rbarc" not in element_keywords("rbend")
     assert element_class("hkicker") is element_class("kicker")
     assert element_class("HMONITOR") is element_class("monitor")
     assert element_class("ecollimator") is element_class("collimator")

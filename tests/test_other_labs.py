@@ -102,7 +102,7 @@ def test_twiss_silent_attributes_cover_the_labs_files():
     import warnings
 
     import madcrab
-    from madcrab.elements.base import TWISS_SILENT_ATTRIBUTES
+    from madcrab.madx.dictionary import TWISS_SILENT_ATTRIBUTES
 
     assert "true_rbend" in TWISS_SILENT_ATTRIBUTES["rbend"]
     text = ("bb: rbend, l=0.9, angle=0.13, true_rbend;\nqq: quadrupole, l=1, k1=0.1, "
@@ -125,7 +125,7 @@ def test_twiss_silent_attributes_do_not_change_madx_twiss(cls):
     import numpy as np
     from cpymad.madx import Madx
 
-    from madcrab.elements.base import TWISS_SILENT_ATTRIBUTES
+    from madcrab.madx.dictionary import TWISS_SILENT_ATTRIBUTES
 
     base = f", {SILENT_BASE[cls]}" if SILENT_BASE[cls] else ""
     m = Madx(stdout=False)

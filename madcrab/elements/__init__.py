@@ -7,7 +7,7 @@ from / to MAD-X's ``(x, px, y, py, t, pt)``.
 """
 
 from ._core import from_madx_map, linear_maps, to_madx_map
-from .base import COMMON_ATTRIBUTES, ELEMENT_TYPES, Element, element_class, register
+from .base import ELEMENT_TYPES, Element, element_class, register
 from .beambeam_lens import BeamBeam
 from .bends import DipEdge, RBend, SBend
 from .drift import Collimator, Drift, Marker, Monitor
@@ -27,7 +27,7 @@ from .special import (
 )
 
 __all__ = [
-    "COMMON_ATTRIBUTES", "ELEMENT_TYPES", "BeamBeam", "ChangeRef", "Collimator",
+    "ELEMENT_TYPES", "BeamBeam", "ChangeRef", "Collimator",
     "CrabCavity", "DipEdge", "Drift", "ElSeparator", "Element", "Kicker", "Marker",
     "Matrix", "Monitor", "Multipole", "NLLens", "Octupole", "Quadrupole", "RBend",
     "RFCavity", "RFMultipole", "SBend", "SRotation", "Sextupole", "Solenoid",

@@ -18,55 +18,6 @@ import numpy as np
 from ..beam import Beam
 from ..errors import MadxError
 
-#: Attributes MAD-X accepts on every element and that carry no physics for madcrab
-#: (aperture, bookkeeping, survey and slicing options). They are kept, never warned about.
-COMMON_ATTRIBUTES: frozenset[str] = frozenset({
-    "l", "at", "from", "apertype", "aperture", "aper_offset", "aper_tol", "aper_vx",
-    "aper_vy", "slot_id", "assembly_id", "mech_sep", "v_pos", "magnet", "kmax", "kmin",
-    "calib", "polarity", "type", "comments", "model", "method", "nst", "thick",
-    "mad8_type", "dx", "dy", "ds", "dphi", "dtheta", "dpsi", "add_angle", "bv",
-    "lrad", "kill_ent_fringe", "kill_exi_fringe", "fringe", "slice", "sequence",
-    "exact", "aper_tilt",
-})
-
-_FRINGE_PTC = ("knl", "ksl", "e1", "e2", "f1", "f2", "h1", "h2", "fint", "fintx", "hgap",
-               "frngmax")
-_KICKER_FLAGS = ("chflag", "cvflag", "frngmax")
-_DETECTOR = ("tilt",)
-
-#: Attributes MAD-X 5.09 defines for a class (its ``mad_dict.c``) that do not change its
-#: TWISS (PTC, MAKETHIN, tracking, aperture or noise options): madcrab keeps them and
-#: does not warn. Measured with MAD-X 5.09.03 (cpymad): each set alone on the element in
-#: a small ring leaves the tunes, chromaticities, beta, orbit and dispersion of TWISS
-#: unchanged, chromaticity to 1e-9 (``tests/test_other_labs.py``). Not here because they
-#: change MAD-X's TWISS and madcrab does not read them (so they are warned about): KICKER
-#: ``chkick cvkick`` (the orbit correctors' settings), SOLENOID ``xtilt``; not measured:
-#: RFCAVITY's and BEAMBEAM's others.
-TWISS_SILENT_ATTRIBUTES: dict[str, frozenset[str]] = {k: frozenset(v) for k, v in {
-    "drift": ("tilt", "rbend_length"),
-    "sbend": ("fcsr", "knl", "ksl", "f1", "f2", "frngmax", "slice_straight"),
-    "rbend": ("fcsr", "knl", "ksl", "f1", "f2", "frngmax", "true_rbend", "slice_straight"),
-    "quadrupole": _FRINGE_PTC + ("k0",),
-    "sextupole": _FRINGE_PTC,
-    "octupole": _FRINGE_PTC,
-    "multipole": ("noise", "noisemax", "npeak", "ntune", "nlag", "frngmax", "ksi",
-                  "time_var"),
-    "solenoid": ("knl", "ksl", "rot_start", "f1", "f2", "fint", "fintx", "hgap", "frngmax"),
-    "hkicker": ("chflag", "frngmax"), "vkicker": ("cvflag", "frngmax"),
-    "kicker": _KICKER_FLAGS, "tkicker": _KICKER_FLAGS,
-    "crabcavity": ("betrf", "pg", "shunt", "tfill", "eloss", "volterr", "lagerr", "nbin",
-                   "binmax", "lfile", "tfile"),
-    "monitor": _DETECTOR, "hmonitor": _DETECTOR, "vmonitor": _DETECTOR,
-    "instrument": _DETECTOR, "placeholder": _DETECTOR, "rcollimator": _DETECTOR,
-    "ecollimator": _DETECTOR,
-    "collimator": ("tilt", "xma", "yma", "current", "l_int", "closed_orbit"),
-    "matrix": ("time_var",),
-    "dipedge": ("he", "entrance"),
-    "changeref": ("misexit",),
-    "rfmultipole": ("noise", "noisemax", "npeak", "ntune", "nlag", "no_cavity_totalpath"),
-    "wire": ("closed_orbit",),
-}.items()}
-
 #: Extra attributes that only place or label an element: no element computation reads
 #: them, so two elements that differ only in these act alike (:meth:`Element.physics_key`).
 BOOKKEEPING_ATTRIBUTES: frozenset[str] = frozenset({
@@ -165,14 +116,6 @@ class Element:
             self.set(key, value)
 
     # ------------------------------------------------------------------ parameters
-    @classmethod
-    def accepts(cls, attr: str, madx_class: str | None = None) -> bool:
-        """True when ``attr`` is a MAD-X attribute of this family (or a common one), or
-        one MAD-X's TWISS does not read for ``madx_class`` (default: :attr:`keyword`;
-        an alias, e.g. ``hkicker``; see :data:`TWISS_SILENT_ATTRIBUTES`)."""
-        return (attr in cls.parameters or attr in COMMON_ATTRIBUTES
-                or attr in TWISS_SILENT_ATTRIBUTES.get(madx_class or cls.keyword, ()))
-
     def set(self, attr: str, value: object) -> None:
         """Set one evaluated attribute; attributes outside :attr:`parameters` are kept
         in :attr:`extra`."""

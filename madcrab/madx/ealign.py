@@ -81,8 +81,9 @@ class ErrorCommands:
     def _error_nodes(self, command: str, st: A.Command, known: tuple[str, ...]):
         """``(node state, arguments by name)`` of error command ``command``: the USEd
         sequence's node state (:attr:`node_errors`), expanded at the first error
-        command, and the command's named arguments, those not in ``known`` warned
-        about; None (warned) when no sequence is USEd."""
+        command, and the command's named arguments of ``known`` (its keywords are
+        MAD-X's check before, :meth:`~madcrab.madx.interpreter.Interpreter.check_keywords`);
+        None (warned) when no sequence is USEd."""
         if self.used is None:
             self.warn(f"{command}, but no sequence is USEd: ignored (as MAD-X does)",
                       st.pos, MadxNameError)
@@ -94,11 +95,7 @@ class ErrorCommands:
             finally:
                 self._drift_count = saved
             self.node_errors = (self.used, elements, defs, {}, {})
-        args = {a.name: a for a in st.args if a.name}
-        for name in args:
-            if name not in known:
-                self.warn(f"{command}: unknown attribute {name!r} ignored", st.pos,
-                          MadxError)
+        args = {a.name: a for a in st.args if a.name in known}
         return self.node_errors, args
 
     def cmd_ealign(self, st: A.Command) -> None:

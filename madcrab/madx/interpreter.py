@@ -40,6 +40,7 @@ from ..errors import (
     MadxElementError,
     MadxError,
     MadxFileError,
+    MadxKeywordError,
     MadxNameError,
     MadxSyntaxError,
     MadxUnsupportedError,
@@ -63,6 +64,14 @@ from ._session import (
 )
 from .build import LatticeBuilder
 from .commands import MADX_CLASSES, SKIPPED_COMMANDS
+from .dictionary import (
+    MADX_VERSION,
+    command_keywords,
+    element_keywords,
+    illegal_keywords,
+    kept_silently,
+    nearest,
+)
 from .ealign import ErrorCommands
 from .evaluator import Deferred, Evaluator, _first_pos, calls_random
 from .makethin import MakethinCommands
@@ -106,6 +115,8 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
         self._drift_count = 0
         #: names of the files (and texts) read, in order
         self.files_read: list[str] = []
+        #: their texts by name (the line an error shows)
+        self._texts: dict[str, str] = {}
 
     # ------------------------------------------------------------------ diagnostics
     def warn(self, message: str, pos=None, error: type = MadxError) -> None:
@@ -122,6 +133,42 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
         file, line, col = _where(pos)
         return cls(message, file, line, col)
 
+    def check_keywords(self, st: A.Command, keywords: dict[str, str] | None, owner: str,
+                       what: str, args: Iterable[A.Arg] | None = None) -> None:
+        """Stop, as MAD-X does, at the first argument of ``st`` (or of ``args``) that is
+        no keyword of MAD-X's definition ``keywords`` of command or class ``owner``
+        (:func:`~madcrab.madx.dictionary.illegal_keywords`); ``what`` names the
+        statement in the message (``"QUADRUPOLE 'q'"``). Nothing when ``keywords`` is
+        None (no definition).
+
+        Raises
+        ------
+        MadxKeywordError
+            With file, line, column, the line, and the nearest attribute of ``owner``.
+        """
+        if keywords is None:
+            return
+        for a in illegal_keywords(st.args if args is None else args, keywords):
+            word = a.name if a.name is not None else (a.text or str(a.value))
+            hint = nearest(word, keywords)
+            message = (f"illegal keyword: {word} ({what}; MAD-X {MADX_VERSION} stops here, "
+                       f"\"illegal keyword\")")
+            message += (f"; the nearest attribute of {owner.upper()} is {hint!r}" if hint
+                        else f"; {owner.upper()} has no attribute like it")
+            file, line, col = _where(a.pos or st.pos)
+            text = self._texts.get(file) if file is not None else None
+            source = None
+            if text is not None and line is not None:
+                lines = text.splitlines()
+                source = lines[line - 1] if 0 < line <= len(lines) else None
+            raise MadxKeywordError(message, file, line, col, source, keyword=word,
+                                   owner=owner, suggestion=hint)
+
+    def _check_element_statement(self, st: A.Command, d: ElemDef, what: str) -> None:
+        """MAD-X's check of an element statement's keywords against its base class."""
+        self.check_keywords(st, element_keywords(d.base), d.base,
+                            f"{what} of {d.base.upper()} {d.name!r}")
+
     # ------------------------------------------------------------------ files
     def run_file(self, path: str | os.PathLike, pos=None, base: Path | None = None) -> None:
         """Read and run one file (as ``CALL, file=path``, relative to ``cwd``)."""
@@ -137,6 +184,7 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
     def run_text(self, text: str, filename: str, cached: bool = False) -> None:
         """Parse and run MAD-X text; ``cached``: through the parse cache, if enabled."""
         self.files_read.append(filename)
+        self._texts[filename] = text
         if not text.strip():
             self.warn(f"{filename} is empty", None, MadxFileError)
         if cached and self.parse_cache is not None:
@@ -225,6 +273,12 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
                 seq.length = value
                 return
             self.warn(f"{obj}->{st.attr}: no element {obj!r}", st.pos, MadxNameError)
+            return
+        keywords = element_keywords(d.base)
+        if keywords is not None and st.attr not in keywords:
+            self.warn(f"{obj}->{st.attr}: {st.attr!r} is no attribute of {d.base.upper()}; "
+                      "MAD-X ignores the assignment (its value stays 0)", st.pos,
+                      MadxElementError)
             return
         self._set_attr(d, st.attr, value, st.pos)
         self.ev.invalidate()
@@ -335,6 +389,9 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
     def do_command(self, st: A.Command) -> None:
         name = st.name
         label = st.label
+        keywords = command_keywords(name)
+        if keywords is not None and name not in self.elements:
+            self.check_keywords(st, keywords, name, name.upper())
         if self.edit_seq is not None and name in _SEQEDIT_COMMANDS:
             getattr(self, "edit_" + name)(st)
             return
@@ -376,18 +433,22 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
             # MAD-X looks in the sequence list first (``process``, mad_eval.c): a sequence
             # takes precedence over an element of the same name
             if name in self.sequences:
+                self.check_keywords(st, command_keywords("sequence"), "sequence",
+                                    f"the placement of sequence {name!r}")
                 self.place(seq, self.sequences[name], st, is_sequence=True)
                 return
             if name in self.elements:
+                self._check_element_statement(st, self.elements[name], "the placement")
                 self.place(seq, self.elements[name], st)
                 return
             if name in MADX_CLASSES:
                 # MAD-X: a bare class in a sequence places an element named after it.
                 self.define_element(A.Command(name, name, st.args, st.qualifiers, st.pos),
-                                    seq)
+                                    seq, checked=False)
                 return
         elif name in self.elements:
             d = self.elements[name]
+            self._check_element_statement(st, d, "a re-statement")
             for a in st.args:
                 if a.name is None:
                     continue
@@ -566,19 +627,34 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
         return self.ev.eval(v)
 
     def _set_attr(self, d: ElemDef, attr: str, value, pos) -> None:
+        """Set an attribute MAD-X's class of ``d`` has (the statement's keywords are
+        checked before, :meth:`check_keywords`); warn once per class and attribute when
+        no madcrab element reads it and it is not known to be without physics
+        (:func:`~madcrab.madx.dictionary.kept_silently`)."""
         d.attrs[attr] = value
         key = (d.base, attr)
         if key in self._checked_attrs:
             return
         self._checked_attrs.add(key)
         cls = element_class(d.base)
-        if cls is not None and not cls.accepts(attr, d.base):
-            self.warn(f"unknown attribute {attr!r} of {d.base.upper()} {d.name!r} "
-                      "(warned once per class and attribute)", pos, MadxElementError)
+        if cls is not None and attr not in cls.parameters and attr != "l" \
+                and not kept_silently(d.base, attr):
+            self.warn(f"attribute {attr!r} of {d.base.upper()} {d.name!r} is MAD-X's but "
+                      "madcrab does not model it: kept, without its physics (warned once "
+                      "per class and attribute)", pos, MadxElementError)
 
-    def define_element(self, st: A.Command, seq: SeqDef | None, unknown: bool = False) -> None:
+    def define_element(self, st: A.Command, seq: SeqDef | None, unknown: bool = False,
+                       checked: bool = True) -> None:
+        """Define (or re-state) the element of ``label: class, ...`` and place it when in
+        a sequence; ``checked``: its keywords are MAD-X's check (False: a bare class in a
+        sequence, which MAD-X skips, "statement illegal in this context")."""
         label, cls_name = st.label, st.name
         place_args = st.args
+        if checked and not unknown:
+            parent = self.elements.get(cls_name)
+            base = parent.base if parent is not None else cls_name
+            self.check_keywords(st, element_keywords(base), base,
+                                f"the definition of {label!r}, a {base.upper()}")
         if seq is not None and label in self.elements and label != cls_name:
             # MAD-X: "implicit element re-definition ignored" inside a sequence.
             d = self.elements[label]

@@ -63,6 +63,7 @@ from ..elements import element_class
 from ..errors import MadxError, MadxNameError, MadxUnsupportedError
 from . import ast as A
 from ._session import ElemDef, _name_arg, select_criteria
+from .dictionary import element_keywords
 from .evaluator import Deferred
 from .sequence import Placement
 
@@ -314,11 +315,14 @@ class _Slicer:
 
     def copied(self, d: ElemDef, base: str, drop=()) -> dict:
         """The attributes of ``d`` a new element of class ``base`` takes
-        (copy_params_from_elem: those the class has)."""
+        (copy_params_from_elem: those MAD-X's class has, or madcrab's family reads)."""
         cls = element_class(base)
+        keywords = element_keywords(base)
         return {k: v for k, v in d.attrs.items()
                 if k not in DO_NOT_COPY and k not in drop
-                and (cls is None or cls.accepts(k))}
+                and ((cls is None and keywords is None) or k == "l"
+                     or (keywords is not None and k in keywords)
+                     or (cls is not None and k in cls.parameters))}
 
     def place(self, d: ElemDef, centre: float) -> None:
         self.out.append((d, centre))
