@@ -32,6 +32,7 @@ import re
 import sys
 from collections.abc import Iterable, Iterator
 
+from . import ast as A
 from . import mad_dict
 
 __all__ = ["COMMON_ATTRIBUTES", "MADX_VERSION", "TWISS_SILENT_ATTRIBUTES",
@@ -45,9 +46,6 @@ MADX_VERSION = mad_dict.MADX_VERSION
 UNCHECKED_COMMANDS = frozenset({"stop", "quit", "exit", "help", "show", "return", "value",
                                 "system", "title", "resplot", "exec"})
 
-#: type codes of :mod:`~madcrab.madx.mad_dict`: logical, integer, real, string,
-#: constraint; upper case for an array (a default in braces)
-_SWALLOWING = frozenset("sSIR")  # a value read up to the next keyword of the definition
 
 
 #: Attributes of MAD-X's element classes (of most, see :func:`element_keywords`) that
@@ -139,10 +137,13 @@ def command_keywords(name: str) -> dict[str, str] | None:
 
 
 def illegal_keywords(args: Iterable, keywords: dict[str, str]) -> Iterator:
-    """The arguments of one statement that MAD-X refuses ("illegal keyword"), in order:
-    a named argument whose name is no attribute of the definition, or a positional
-    value; the arguments after a string (or brace-less array) value are part of that
-    value until the next attribute of the definition (``decode_par``).
+    """The arguments of one statement that MAD-X refuses, in order: a named argument
+    whose name is no attribute of the definition ("illegal keyword"), or a positional
+    value. After a string value the arguments up to the next attribute of the
+    definition are part of that value (``decode_par``); after an array written without
+    braces (``knl = 0.1, 0.2``) the positional values are its items, and a named
+    argument that is no attribute stops MAD-X too (it is read as an item: "illegal
+    format").
 
     Parameters
     ----------
@@ -151,20 +152,18 @@ def illegal_keywords(args: Iterable, keywords: dict[str, str]) -> Iterator:
     keywords : dict
         The definition's attributes (:func:`element_keywords`, :func:`command_keywords`).
     """
-    swallowing = False
+    after = ""   # "s": inside a string value, "a": after a brace-less array
     for a in args:
         name = a.name
         if name is not None and name in keywords:
-            swallowing = keywords[name] in _SWALLOWING and not _braced(a)
+            kind = keywords[name]
+            braced = type(a.value) is A.Array
+            after = "s" if kind in "sS" and not braced else \
+                "a" if kind in "IR" and not braced else ""
             continue
-        if swallowing:
+        if after == "s" or (after == "a" and name is None):
             continue
         yield a
-
-
-def _braced(a) -> bool:
-    """True when an array value was written in braces (it then ends at its ``}``)."""
-    return isinstance(a.value, (list, tuple))
 
 
 def nearest(word: str, keywords: Iterable[str]) -> str | None:
