@@ -23,8 +23,9 @@ from madcrab.tracking import Particles, Tracker, _jit
 
 ENGINES = ["numpy"] + (["numba"] if _jit.AVAILABLE else [])
 
-#: one 2 m element with an aperture between two markers (``{keyword}``: its class; a
-#: drift for madcrab's own checks, a collimator for the MAD-X TRACK comparison)
+#: one 2 m element with an aperture between two markers (``{keyword}``: its class; an
+#: instrument for madcrab's own checks, a collimator for the MAD-X TRACK comparison; not
+#: a drift: MAD-X 5.09's DRIFT has no APERTYPE, it stops, "illegal keyword: apertype")
 _LINE = """
 beam, particle = proton, energy = 7000;
 d1: {keyword}, l = 2.0, apertype = {kind}, aperture = {{{vals}}}, aper_offset = {{{dx}, {dy}}};
@@ -33,7 +34,7 @@ ring: sequence, l = 10, refer = entry;
 m1, at = 1; d1, at = 3; m1, at = 7;
 endsequence;
 """
-LINE = _LINE.replace("{keyword}", "drift")
+LINE = _LINE.replace("{keyword}", "instrument")
 
 
 def outside(kind: str, vals, u, v):
