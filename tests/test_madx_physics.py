@@ -11,6 +11,7 @@ madcrab's TWISS with MAD-X's at ``BV = -1``. A ring MAD-X finds unstable is not 
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -401,7 +402,9 @@ def test_beambeam_lenses_twiss_vs_madx(case):
     assert mx is not None
     df, summ = mx
     lat, tw = madcrab_twiss(text)
-    without = madcrab_twiss(text.replace("beambeam,", "marker,"))[1]
+    # the lenses made markers (without the lenses' attributes: MAD-X's MARKER has no
+    # SIGX, it stops, "illegal keyword", as madcrab now does)
+    without = madcrab_twiss(re.sub(r"beambeam,[^;]*;", "marker;", text))[1]
     # the lenses matter: tune shifts far above the tolerance
     shift = max(abs(tw.attrs["q1"] - without.attrs["q1"]),
                 abs(tw.attrs["q2"] - without.attrs["q2"]))
