@@ -271,3 +271,26 @@ def test_an_attribute_madx_has_and_madcrab_does_not_model_is_kept_with_a_warning
     with pytest.warns(madcrab.MadxWarning, match="ignores"):
         lat = madcrab.loads("hk: kicker, hkick=1e-4; hk->k2 = 3;" + seq)
     assert "k2" not in next(e for e in lat.elements if e.name == "hk").extra
+
+
+@pytest.mark.parametrize(("cls", "ref"), [
+    ("quadrupole, l=1", "e1"), ("quadrupole, l=1", "k1"), ("quadrupole, l=1", '"e1"'),
+    ("quadrupole, l=1", "e0"), ("hkicker, l=0.2", "e1"), ("sextupole, l=0.3", "k2"),
+    ("marker", "e1"), ("marker", "at"),
+])
+def test_from_a_name_that_is_an_attribute_is_read_as_madx_reads_it(cls, ref):
+    """``decode_par`` ends a string value at a word that is a keyword of the class: a
+    bare FROM naming such an element is read empty, and MAD-X stops at USE; quoted, it
+    is the name (measured with MAD-X 5.09.03)."""
+    name = ref.strip('"')
+    text = (f"c: {cls};\nmk: marker;\ns: sequence, l=20;\n{name}: mk, at=6;\n"
+            f"p: c, at=7, from={ref};\nendsequence;\nbeam;\n")
+    want = madx_stops(text + "use, sequence=s;\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", madcrab.MadxWarning)
+        lat = None
+        try:
+            lat = madcrab.loads(text + "use, sequence=s;\n")
+        except madcrab.MadxNameError as exc:
+            assert "read this FROM as empty" in str(exc)
+    assert (lat is None) == want

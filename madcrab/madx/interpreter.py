@@ -743,6 +743,18 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
                     at = self.ev.eval_position(v, a.pos or st.pos)
             elif a.name == "from":
                 frm = _name_arg(a)
+                keywords = None if is_sequence else element_keywords(target.base)
+                if keywords is not None and type(a.value) is not str and frm in keywords:
+                    # decode_par ends a string value at a word that is a keyword of the
+                    # class: FROM is read empty (measured, MAD-X 5.09: `p: q, at=7,
+                    # from=e1;` stops at USE; from="e1" is read)
+                    self.warn(f"from={frm}: {frm!r} is also an attribute of "
+                              f"{target.base.upper()}, so MAD-X {MADX_VERSION} reads this "
+                              "FROM as empty and stops when the sequence is expanded "
+                              "(\"'from' reference to unknown element\"); madcrab too. Quote "
+                              f"the name (from=\"{frm}\") or rename the element",
+                              a.pos or st.pos, MadxNameError)
+                    frm = ""
         if not is_sequence:
             self.check_length_rule(target, pos=st.pos)
             # MAD-X keeps the placement's at (and from) on the element: ``q->at``.

@@ -196,8 +196,10 @@ class Expander:
                 if j is None:
                     file, line, col = _where(p.pos)
                     raise MadxNameError(
-                        f"from={p.frm!r}: no such element in sequence {seq.name!r}",
-                        file, line, col)
+                        f"from={p.frm!r}: no such element in sequence {seq.name!r}"
+                        + (" (MAD-X read this FROM as empty: it names an attribute of "
+                           "the element's class; see the warning of the placement)"
+                           if p.frm == "" else ""), file, line, col)
                 c = self.eval_at(p) + resolve(j)
                 if not p.absolute:
                     c += self._shift(p, shift, length[i])
