@@ -148,7 +148,13 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
         """
         if keywords is None:
             return
-        for a in illegal_keywords(st.args if args is None else args, keywords):
+        args = st.args if args is None else args
+        for a in args:   # most statements: every argument a keyword (nothing to refuse)
+            if a.name is None or a.name not in keywords:
+                break
+        else:
+            return
+        for a in illegal_keywords(args, keywords):
             word = a.name if a.name is not None else (a.text or str(a.value))
             hint = nearest(word, keywords)
             message = (f"illegal keyword: {word} ({what}; MAD-X {MADX_VERSION} stops here, "
