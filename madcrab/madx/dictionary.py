@@ -110,9 +110,14 @@ def _table(source: dict[str, str]) -> dict[str, dict[str, str]]:
             for name, text in source.items()}
 
 
+#: the element classes' attributes once read (asked once per element statement)
+_ELEMENTS: dict[str, dict[str, str]] = {}
+
+
 @functools.cache
 def _elements() -> dict[str, dict[str, str]]:
-    return _table(mad_dict.ELEMENTS)
+    _ELEMENTS.update(_table(mad_dict.ELEMENTS))
+    return _ELEMENTS
 
 
 @functools.cache
@@ -124,7 +129,7 @@ def element_keywords(base: str) -> dict[str, str] | None:
     """The attributes of MAD-X element class ``base`` with their type codes (``"r"``
     real, ``"i"`` integer, ``"l"`` logical, ``"s"`` string; upper case: an array), or
     None when ``base`` is no MAD-X class."""
-    return _elements().get(base)
+    return _ELEMENTS.get(base) if _ELEMENTS else _elements().get(base)
 
 
 def command_keywords(name: str) -> dict[str, str] | None:

@@ -31,7 +31,7 @@ import math
 import os
 import re
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from ..beam import Beam
@@ -134,12 +134,13 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
         return cls(message, file, line, col)
 
     def check_keywords(self, st: A.Command, keywords: dict[str, str] | None, owner: str,
-                       what: str, args: Iterable[A.Arg] | None = None) -> None:
+                       what: str | Callable[[], str],
+                       args: Iterable[A.Arg] | None = None) -> None:
         """Stop, as MAD-X does, at the first argument of ``st`` (or of ``args``) that is
         no keyword of MAD-X's definition ``keywords`` of command or class ``owner``
         (:func:`~madcrab.madx.dictionary.illegal_keywords`); ``what`` names the
-        statement in the message (``"QUADRUPOLE 'q'"``). Nothing when ``keywords`` is
-        None (no definition).
+        statement in the message (``"QUADRUPOLE 'q'"``; or a function that makes it, called
+        only for the message). Nothing when ``keywords`` is None (no definition).
 
         Raises
         ------
@@ -155,6 +156,8 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
         else:
             return
         for a in illegal_keywords(args, keywords):
+            if callable(what):
+                what = what()
             word = a.name if a.name is not None else (a.text or str(a.value))
             hint = nearest(word, keywords)
             message = (f"illegal keyword: {word} ({what}; MAD-X {MADX_VERSION} stops here, "
@@ -173,7 +176,7 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
     def _check_element_statement(self, st: A.Command, d: ElemDef, what: str) -> None:
         """MAD-X's check of an element statement's keywords against its base class."""
         self.check_keywords(st, element_keywords(d.base), d.base,
-                            f"{what} of {d.base.upper()} {d.name!r}")
+                            lambda: f"{what} of {d.base.upper()} {d.name!r}")
 
     # ------------------------------------------------------------------ files
     def run_file(self, path: str | os.PathLike, pos=None, base: Path | None = None) -> None:
@@ -397,7 +400,7 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
         label = st.label
         keywords = command_keywords(name)
         if keywords is not None and name not in self.elements:
-            self.check_keywords(st, keywords, name, name.upper())
+            self.check_keywords(st, keywords, name, name.upper)
         if self.edit_seq is not None and name in _SEQEDIT_COMMANDS:
             getattr(self, "edit_" + name)(st)
             return
@@ -660,7 +663,7 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
             parent = self.elements.get(cls_name)
             base = parent.base if parent is not None else cls_name
             self.check_keywords(st, element_keywords(base), base,
-                                f"the definition of {label!r}, a {base.upper()}")
+                                lambda: f"the definition of {label!r}, a {base.upper()}")
         if seq is not None and label in self.elements and label != cls_name:
             # MAD-X: "implicit element re-definition ignored" inside a sequence.
             d = self.elements[label]
