@@ -168,8 +168,8 @@ class Interpreter(SeqEditCommands, ErrorCommands, MakethinCommands, LatticeBuild
             text = self._texts.get(file) if file is not None else None
             source = None
             if text is not None and line is not None:
-                lines = text.splitlines()
-                source = lines[line - 1] if 0 < line <= len(lines) else None
+                from .parser import _source_line  # the parser's, imported when needed
+                source = _source_line(text, line) or None
             raise MadxKeywordError(message, file, line, col, source, keyword=word,
                                    owner=owner, suggestion=hint)
 

@@ -25,6 +25,13 @@ def _position_order(position: float) -> tuple[bool, float]:
     return (position != position, position)
 
 
+def _number_next(tags: dict, p: Placement) -> None:
+    """Give ``p`` the next number of its name in ``tags`` (``(name, k) -> placement``):
+    MAD-X's ``install_one`` and ``replace_one`` (``++occ_list->inform``)."""
+    k = 1 + sum(1 for name, _ in tags if name == p.name)
+    tags.setdefault((p.name, k), p)
+
+
 class SeqEditCommands:
     """SEQEDIT and its commands (``edit_*``), mixed into the interpreter."""
 
@@ -197,15 +204,6 @@ class SeqEditCommands:
                 out[a.name] = a
         return out
 
-    def _selected_names(self, seq: SeqDef, which: str) -> list[str]:
-        if which != "selected":
-            return [which]
-        names = []
-        for p in seq.placements:
-            if self._is_selected(p):
-                names.append(p.name)
-        return names
-
     def _is_selected(self, p: Placement) -> bool:
         for sel in self.selected:
             cls = sel.get("class")
@@ -308,9 +306,7 @@ class SeqEditCommands:
         self._insert_by_position(seq, new)
         seq.installed.append(new)
         if seq.occurrences is not None:
-            tags = seq.occurrences
-            k = 1 + sum(1 for name, _ in tags if name == new.name)
-            tags.setdefault((new.name, k), new)
+            _number_next(seq.occurrences, new)
 
     def _targets(self, seq: SeqDef, which: str, command: str, pos) -> list[Placement]:
         """The nodes ELEMENT= names: every selected one for SELECTED, else the one node
@@ -397,10 +393,8 @@ class SeqEditCommands:
         for p in targets:
             p.target = new
             if seq.occurrences is not None:   # replace_one: the node's new name
-                tags = {t: q for t, q in seq.occurrences.items() if q is not p}
-                k = 1 + sum(1 for name, _ in tags if name == new.name)
-                tags.setdefault((new.name, k), p)
-                seq.occurrences = tags
+                seq.occurrences = {t: q for t, q in seq.occurrences.items() if q is not p}
+                _number_next(seq.occurrences, p)
         seq.edited()
 
     def edit_flatten(self, st: A.Command) -> None:

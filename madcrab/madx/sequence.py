@@ -110,10 +110,9 @@ class SeqDef:
         """The placement MAD-X's node reference ``ref`` names (``square_to_colon``):
         ``name[k]`` the k-th placement of ``name`` in the list, ``name`` the first;
         None when there is none."""
-        m = _OCCURRENCE.fullmatch(ref)
-        if m is None:
-            return self.first_placement(ref)
-        name, k = m.group(1), int(m.group(2))
+        name, k = split_occurrence(ref)
+        if k == 1:
+            return self.first_placement(name)
         for p in self.placements:
             if p.name == name:
                 k -= 1
@@ -194,12 +193,7 @@ class Expander:
                     q = seq.placement(p.frm)
                     j = None if q is None else next(k for k, r in enumerate(pl) if r is q)
                 if j is None:
-                    file, line, col = _where(p.pos)
-                    raise MadxNameError(
-                        f"from={p.frm!r}: no such element in sequence {seq.name!r}"
-                        + (" (MAD-X read this FROM as empty: it names an attribute of "
-                           "the element's class; see the warning of the placement)"
-                           if p.frm == "" else ""), file, line, col)
+                    raise _unknown_from(seq, p)
                 c = self.eval_at(p) + resolve(j)
                 if not p.absolute:
                     c += self._shift(p, shift, length[i])
@@ -227,10 +221,7 @@ class Expander:
         if p.frm is not None:
             q = seq.placement(p.frm)
             if q is None:
-                file, line, col = _where(p.pos)
-                raise MadxNameError(
-                    f"from={p.frm!r}: no such element in sequence {seq.name!r}",
-                    file, line, col)
+                raise _unknown_from(seq, p)
             c += self.centre_of(seq, q, depth + 1)
         return c
 
@@ -290,6 +281,16 @@ def gaps(nodes: list[Node], seq_name: str) -> np.ndarray:
             f"{a.entry:.9g} m, exit {a.entry + a.length:.9g} m) overlaps {_label(b)} "
             f"(entry {b.entry:.9g} m) by {-gap[i]:.6g} m", file, line, col)
     return gap
+
+
+def _unknown_from(seq: SeqDef, p: Placement) -> MadxNameError:
+    """The error of a placement whose FROM names no node of ``seq``."""
+    file, line, col = _where(p.pos)
+    return MadxNameError(
+        f"from={p.frm!r}: no such element in sequence {seq.name!r}"
+        + (" (MAD-X read this FROM as empty: it names an attribute of the element's "
+           "class; see the warning of the placement)" if p.frm == "" else ""),
+        file, line, col)
 
 
 def _label(node: Node) -> str:
